@@ -1,0 +1,138 @@
+cmake_minimum_required(VERSION 3.18)
+
+# The version lives in pyproject.toml only.
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(_vsplan_version "${SKBUILD_PROJECT_VERSION}")
+else()
+  file(READ "${CMAKE_CURRENT_SOURCE_DIR}/pyproject.toml" _pyproject)
+  string(REGEX MATCH "\nversion = \"([0-9]+\\.[0-9]+\\.[0-9]+)\"" _ "${_pyproject}")
+  set(_vsplan_version "${CMAKE_MATCH_1}")
+endif()
+project(vsplan VERSION ${_vsplan_version} LANGUAGES CXX)
+
+option(VSPLAN_BUILD_PYTHON "Build the pybind11 module vsplan._core" ON)
+option(VSPLAN_BUILD_TESTS "Build the GoogleTest suite and the C++ benchmarks" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+include(GNUInstallDirs)
+include(GenerateExportHeader)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(ompl REQUIRED)
+# OMPL's config lists Boost libraries whose -dev packages Debian does not pull in; the
+# shared libompl carries its own dependencies, so link it alone.
+find_library(VSPLAN_OMPL_LIBRARY NAMES ompl HINTS ${OMPL_LIBRARY_DIRS} REQUIRED)
+find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features)
+find_package(Threads REQUIRED)
+
+# ---------------------------------------------------------------- the engine
+file(GLOB VSPLAN_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp")
+add_library(vsplan SHARED ${VSPLAN_SOURCES})
+add_library(vsplan::vsplan ALIAS vsplan)
+generate_export_header(vsplan
+  BASE_NAME VSPLAN
+  EXPORT_FILE_NAME "${CMAKE_CURRENT_BINARY_DIR}/include/vsplan/export.hpp")
+set_target_properties(vsplan PROPERTIES
+  VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(vsplan PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_definitions(vsplan PRIVATE VSPLAN_VERSION="${PROJECT_VERSION}")
+target_link_options(vsplan PRIVATE -Wl,--no-undefined)
+target_compile_options(vsplan PRIVATE -Wall -Wextra -Wno-deprecated-copy -Wno-unused-parameter)
+target_link_libraries(vsplan
+  PUBLIC Eigen3::Eigen
+  PRIVATE ${orocos_kdl_LIBRARIES} ${urdfdom_LIBRARIES} tinyxml console_bridge ${VSPLAN_OMPL_LIBRARY} ${VISP_LIBRARIES}
+          Threads::Threads)
+target_include_directories(vsplan SYSTEM PRIVATE
+  ${orocos_kdl_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS} ${VISP_INCLUDE_DIRS})
+
+# ---------------------------------------------------------------- install (the SDK)
+if(SKBUILD)
+  # Everything lands inside the Python package (wheel.install-dir = vsplan).
+  set(VSPLAN_LIBDIR lib)
+  set(VSPLAN_INCDIR include)
+  set(VSPLAN_CMAKEDIR lib/cmake/vsplan)
+else()
+  set(VSPLAN_LIBDIR ${CMAKE_INSTALL_LIBDIR})
+  set(VSPLAN_INCDIR ${CMAKE_INSTALL_INCLUDEDIR})
+  set(VSPLAN_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/vsplan)
+endif()
+set_target_properties(vsplan PROPERTIES INSTALL_RPATH "$ORIGIN")
+install(TARGETS vsplan EXPORT vsplanTargets
+  LIBRARY DESTINATION ${VSPLAN_LIBDIR}
+  ARCHIVE DESTINATION ${VSPLAN_LIBDIR}
+  RUNTIME DESTINATION ${VSPLAN_LIBDIR}
+  INCLUDES DESTINATION ${VSPLAN_INCDIR})
+install(DIRECTORY cpp/include/vsplan DESTINATION ${VSPLAN_INCDIR})
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/include/vsplan/export.hpp" DESTINATION ${VSPLAN_INCDIR}/vsplan)
+install(EXPORT vsplanTargets NAMESPACE vsplan:: DESTINATION ${VSPLAN_CMAKEDIR})
+configure_package_config_file(cmake/vsplanConfig.cmake.in
+  "${CMAKE_CURRENT_BINARY_DIR}/vsplanConfig.cmake"
+  INSTALL_DESTINATION ${VSPLAN_CMAKEDIR})
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/vsplanConfigVersion.cmake"
+  COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/vsplanConfig.cmake"
+              "${CMAKE_CURRENT_BINARY_DIR}/vsplanConfigVersion.cmake"
+        DESTINATION ${VSPLAN_CMAKEDIR})
+
+# ---------------------------------------------------------------- Python module
+if(VSPLAN_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB VSPLAN_BINDINGS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp")
+  pybind11_add_module(_core ${VSPLAN_BINDINGS})
+  target_link_libraries(_core PRIVATE vsplan)
+  set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib")
+  if(SKBUILD)
+    install(TARGETS _core LIBRARY DESTINATION .)
+  else()
+    # Development tree: <build>/python/vsplan is an importable package
+    # (PYTHONPATH=<build>/python) with the sources copied on every build.
+    set_target_properties(_core PROPERTIES
+      LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/python/vsplan")
+    add_custom_target(vsplan_python_tree ALL
+      COMMAND ${CMAKE_COMMAND} -E copy_directory
+              "${CMAKE_CURRENT_SOURCE_DIR}/python/vsplan" "${CMAKE_CURRENT_BINARY_DIR}/python/vsplan"
+      COMMENT "Copying the Python sources into the build tree")
+    add_dependencies(_core vsplan_python_tree)
+  endif()
+endif()
+
+# ---------------------------------------------------------------- tests
+if(VSPLAN_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB VSPLAN_TESTS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/test_*.cpp")
+  foreach(test_src ${VSPLAN_TESTS})
+    get_filename_component(test_name ${test_src} NAME_WE)
+    add_executable(${test_name} ${test_src})
+    target_link_libraries(${test_name} PRIVATE vsplan GTest::gtest GTest::gtest_main)
+    target_compile_definitions(${test_name} PRIVATE
+      VSPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tests/data"
+      VSPLAN_MODEL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/vsplan/data/models")
+    gtest_discover_tests(${test_name} DISCOVERY_MODE PRE_TEST)
+  endforeach()
+  # C++ benchmark programs used by scripts/bench_*.py
+  file(GLOB VSPLAN_BENCHES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/bench/bench_*.cpp")
+  foreach(bench_src ${VSPLAN_BENCHES})
+    get_filename_component(bench_name ${bench_src} NAME_WE)
+    add_executable(${bench_name} ${bench_src})
+    target_link_libraries(${bench_name} PRIVATE vsplan)
+  endforeach()
+endif()

@@ -1,0 +1,8 @@
+#include "bindings.hpp"
+
+PYBIND11_MODULE(_core, m) {
+  using namespace vsplan::py_bindings;
+  m.doc() = "vsplan engine: kinematics, camera model, LQG-MP, success probability, planning";
+  m.attr("__version__") = vsplan::version();
+  bind_robot(m);
+}

@@ -1,0 +1,517 @@
+#include "vsplan/robot.hpp"
+
+#include <console_bridge/console.h>
+#include <tinyxml.h>
+#include <urdf_parser/urdf_parser.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <kdl/chain.hpp>
+#include <kdl/chainiksolverpos_lma.hpp>
+#include <kdl/frames.hpp>
+#include <kdl/jntarray.hpp>
+#include <map>
+#include <mutex>
+#include <random>
+#include <sstream>
+
+namespace vsplan {
+
+namespace {
+
+Mat4 to_eigen(const KDL::Frame& f) {
+  Mat4 T = Mat4::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) T(i, j) = f.M(i, j);
+    T(i, 3) = f.p(i);
+  }
+  return T;
+}
+
+KDL::Frame to_kdl(const Mat4& T) {
+  KDL::Rotation R(T(0, 0), T(0, 1), T(0, 2), T(1, 0), T(1, 1), T(1, 2), T(2, 0), T(2, 1), T(2, 2));
+  return KDL::Frame(R, KDL::Vector(T(0, 3), T(1, 3), T(2, 3)));
+}
+
+}  // namespace
+
+// The chain in the form our recursion evaluates: T(q) = Pre_1 J_1(q_1) Pre_2 ... J_n(q_n) Tail Tool,
+// J_i a rotation about (or translation along) a fixed unit axis through the origin.
+struct Robot::Impl {
+  std::string name;
+  KDL::Chain chain;                 // includes the tool as a last fixed segment
+  std::vector<JointType> types;
+  std::vector<std::string> joint_names;
+  // For joint i: the fixed transform from the previous joint's moving frame to a frame at
+  // the joint's origin, and the unit axis in that frame; `tail` follows the last joint.
+  std::vector<Eigen::Isometry3d> pre;  // dof entries
+  std::vector<Vec3> axis;              // dof entries, in the joint frame
+  Eigen::Isometry3d tail = Eigen::Isometry3d::Identity();  // after the last joint, tool excluded
+  Mat4 tool = Mat4::Identity();
+  Eigen::Isometry3d tool_iso = Eigen::Isometry3d::Identity();
+  Mat limits;
+
+  // Builds pre/axis/tail from the KDL chain (without the tool segment).
+  void compile(const KDL::Chain& c) {
+    pre.clear();
+    axis.clear();
+    types.clear();
+    joint_names.clear();
+    Eigen::Isometry3d acc = Eigen::Isometry3d::Identity();
+    for (unsigned s = 0; s < c.getNrOfSegments(); ++s) {
+      const KDL::Segment& seg = c.getSegment(s);
+      const KDL::Joint& j = seg.getJoint();
+      const KDL::Frame tip = seg.getFrameToTip();
+      Eigen::Isometry3d tip_e(to_eigen(tip));
+      if (j.getType() == KDL::Joint::None) {
+        acc = acc * tip_e;
+        continue;
+      }
+      // KDL: segment pose(q) = joint.pose(q) * tip, the joint acting about/along `axis`
+      // through `origin`, both in the segment's root frame. Re-express it as a frame at the
+      // origin with the joint's own axis, so that the recursion is Pre * Rot(axis, q) * Post.
+      const KDL::Vector o = j.JointOrigin();
+      const KDL::Vector a = j.JointAxis();
+      Eigen::Isometry3d at_origin = Eigen::Isometry3d::Identity();
+      at_origin.translation() = Vec3(o.x(), o.y(), o.z());
+      pre.push_back(acc * at_origin);
+      Vec3 ax(a.x(), a.y(), a.z());
+      ax.normalize();
+      axis.push_back(ax);
+      const bool prismatic = j.getType() == KDL::Joint::TransAxis || j.getType() == KDL::Joint::TransX ||
+                             j.getType() == KDL::Joint::TransY || j.getType() == KDL::Joint::TransZ;
+      types.push_back(prismatic ? JointType::Prismatic : JointType::Revolute);
+      joint_names.push_back(j.getName());
+      acc = at_origin.inverse() * tip_e;
+    }
+    tail = acc;
+  }
+
+  template <class Jac>
+  void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J) const {
+    const int n = static_cast<int>(pre.size());
+    Eigen::Isometry3d acc = Eigen::Isometry3d::Identity();
+    // Joint frames in the base: z_i (axis) and o_i (point on the axis).
+    Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 16> zs(3, n), os(3, n);
+    for (int i = 0; i < n; ++i) {
+      acc = acc * pre[i];
+      const Vec3 z = acc.linear() * axis[i];
+      if (J) {
+        zs.col(i) = z;
+        os.col(i) = acc.translation();
+      }
+      if (types[i] == JointType::Revolute) {
+        acc.linear() = acc.linear() * Eigen::AngleAxisd(q[i], axis[i]).toRotationMatrix();
+      } else {
+        acc.translation() += z * q[i];
+      }
+    }
+    acc = acc * tail * tool_iso;
+    T = acc.matrix();
+    if (J) {
+      const Vec3 p = acc.translation();
+      for (int i = 0; i < n; ++i) {
+        if (types[i] == JointType::Revolute) {
+          J->template block<3, 1>(0, i) = zs.col(i).cross(p - os.col(i));
+          J->template block<3, 1>(3, i) = zs.col(i);
+        } else {
+          J->template block<3, 1>(0, i) = zs.col(i);
+          J->template block<3, 1>(3, i).setZero();
+        }
+      }
+    }
+  }
+};
+
+Robot::Robot(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
+
+namespace {
+
+Mat default_limits(const std::vector<JointType>& types) {
+  Mat L(types.size(), 2);
+  for (size_t i = 0; i < types.size(); ++i) {
+    if (types[i] == JointType::Revolute)
+      L.row(i) << -M_PI, M_PI;
+    else
+      L.row(i) << -1.0, 1.0;
+  }
+  return L;
+}
+
+void check_limits(const Mat& L, int dof, const std::string& name) {
+  check::matrix(L, dof, 2, name);
+  for (int i = 0; i < dof; ++i)
+    if (!(L(i, 0) <= L(i, 1)))
+      throw std::invalid_argument(name + ": expected lower <= upper in every row, got row " + std::to_string(i) +
+                                  " = [" + std::to_string(L(i, 0)) + ", " + std::to_string(L(i, 1)) + "]");
+}
+
+std::shared_ptr<Robot::Impl> finish(std::shared_ptr<Robot::Impl> impl, const KDL::Chain& joints,
+                                    const std::optional<Mat4>& tool) {
+  impl->compile(joints);
+  if (impl->pre.empty()) throw std::invalid_argument("robot: expected at least one movable joint, got none");
+  if (impl->pre.size() > 16) throw std::invalid_argument("robot: expected at most 16 movable joints, got " + std::to_string(impl->pre.size()));
+  impl->chain = joints;
+  if (tool) {
+    check::transform(*tool, "tool");
+    impl->tool = *tool;
+  }
+  impl->tool_iso = Eigen::Isometry3d(impl->tool);
+  impl->chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None), to_kdl(impl->tool)));
+  return impl;
+}
+
+}  // namespace
+
+Robot Robot::from_dh(const std::vector<DHRow>& rows, bool modified, const std::optional<Mat4>& tool,
+                     const std::optional<Mat>& joint_limits, const std::string& name) {
+  if (rows.empty()) throw std::invalid_argument("dh: expected at least one row, got none");
+  KDL::Chain chain;
+  std::vector<JointType> types;
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const DHRow& r = rows[i];
+    for (double v : {r.a, r.alpha, r.d, r.offset})
+      if (!std::isfinite(v)) throw std::invalid_argument("dh: expected finite values, got a non-finite one in row " + std::to_string(i));
+    const bool prismatic = r.type == JointType::Prismatic;
+    types.push_back(r.type);
+    const std::string jn = "joint" + std::to_string(i + 1);
+    if (!modified) {
+      // Rz(q + offset) Tz(d) Tx(a) Rx(alpha); prismatic: Rz(offset) Tz(q + d) Tx(a) Rx(alpha).
+      if (!prismatic) {
+        chain.addSegment(KDL::Segment(jn, KDL::Joint(jn, KDL::Joint::RotZ), KDL::Frame::DH(r.a, r.alpha, r.d, r.offset)));
+      } else {
+        chain.addSegment(KDL::Segment(jn, KDL::Joint(jn, KDL::Joint::TransZ), KDL::Frame::DH(r.a, r.alpha, r.d, r.offset)));
+      }
+    } else {
+      // Rx(alpha) Tx(a) Rz(q + offset) Tz(d); prismatic: Rx(alpha) Tx(a) Rz(offset) Tz(q + d).
+      KDL::Frame pre = KDL::Frame(KDL::Rotation::RotX(r.alpha)) * KDL::Frame(KDL::Vector(r.a, 0, 0));
+      chain.addSegment(KDL::Segment("pre" + std::to_string(i + 1), KDL::Joint(KDL::Joint::None), pre));
+      KDL::Frame post = KDL::Frame(KDL::Rotation::RotZ(r.offset)) * KDL::Frame(KDL::Vector(0, 0, r.d));
+      chain.addSegment(KDL::Segment(jn, KDL::Joint(jn, prismatic ? KDL::Joint::TransZ : KDL::Joint::RotZ), post));
+    }
+  }
+  auto impl = std::make_shared<Impl>();
+  impl->name = name;
+  finish(impl, chain, tool);
+  if (joint_limits) {
+    check_limits(*joint_limits, static_cast<int>(rows.size()), "joint_limits");
+    impl->limits = *joint_limits;
+  } else {
+    impl->limits = default_limits(impl->types);
+  }
+  return Robot(impl);
+}
+
+namespace {
+
+// Collects what urdfdom reports through console_bridge while a parse runs.
+class CaptureHandler : public console_bridge::OutputHandler {
+ public:
+  std::string text;
+  void log(const std::string& t, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) text += (text.empty() ? "" : "; ") + t;
+  }
+};
+std::mutex urdf_mutex;
+
+std::string link_list(const urdf::ModelInterface& model) {
+  std::vector<std::string> names;
+  for (const auto& kv : model.links_) names.push_back(kv.first);
+  std::sort(names.begin(), names.end());
+  std::string s;
+  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+
+KDL::Frame to_kdl(const urdf::Pose& p) {
+  double x, y, z, w;
+  p.rotation.getQuaternion(x, y, z, w);
+  return KDL::Frame(KDL::Rotation::Quaternion(x, y, z, w), KDL::Vector(p.position.x, p.position.y, p.position.z));
+}
+
+}  // namespace
+
+Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
+                              const std::optional<Mat4>& tool, const std::string& source) {
+  {
+    TiXmlDocument doc;
+    doc.Parse(xml.c_str());
+    if (doc.Error()) {
+      std::ostringstream s;
+      s << "urdf " << source << ": not well-formed XML at line " << doc.ErrorRow() << ", column " << doc.ErrorCol()
+        << ": " << doc.ErrorDesc();
+      throw std::invalid_argument(s.str());
+    }
+  }
+  urdf::ModelInterfaceSharedPtr model;
+  std::string messages;
+  {
+    std::lock_guard<std::mutex> lock(urdf_mutex);
+    CaptureHandler handler;
+    console_bridge::useOutputHandler(&handler);
+    try {
+      model = urdf::parseURDF(xml);
+    } catch (const std::exception& e) {
+      handler.text += e.what();
+    }
+    console_bridge::restorePreviousOutputHandler();
+    messages = handler.text;
+  }
+  if (!model)
+    throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description" +
+                                (messages.empty() ? std::string() : ": " + messages));
+  if (!model->getLink(base_link))
+    throw std::invalid_argument("base_link: no link named '" + base_link + "' in " + source + "; links: " + link_list(*model));
+  if (!model->getLink(tip_link))
+    throw std::invalid_argument("tip_link: no link named '" + tip_link + "' in " + source + "; links: " + link_list(*model));
+
+  // Walk from the tip up to the base, then build the chain base -> tip.
+  std::vector<urdf::JointConstSharedPtr> joints;
+  urdf::LinkConstSharedPtr link = model->getLink(tip_link);
+  while (link->name != base_link) {
+    if (!link->parent_joint)
+      throw std::invalid_argument("tip_link: '" + tip_link + "' is not below base_link '" + base_link + "' in " + source);
+    joints.push_back(link->parent_joint);
+    link = model->getLink(link->parent_joint->parent_link_name);
+    if (!link) throw std::invalid_argument("urdf " + source + ": broken parent link chain");
+  }
+  std::reverse(joints.begin(), joints.end());
+
+  KDL::Chain chain;
+  std::vector<std::pair<double, double>> limits;
+  for (const auto& j : joints) {
+    const KDL::Frame f = to_kdl(j->parent_to_joint_origin_transform);
+    const KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
+    switch (j->type) {
+      case urdf::Joint::REVOLUTE:
+      case urdf::Joint::CONTINUOUS: {
+        chain.addSegment(KDL::Segment(j->child_link_name, KDL::Joint(j->name, f.p, f.M * axis, KDL::Joint::RotAxis), f));
+        if (j->type == urdf::Joint::REVOLUTE && j->limits)
+          limits.emplace_back(j->limits->lower, j->limits->upper);
+        else
+          limits.emplace_back(-2 * M_PI, 2 * M_PI);
+        break;
+      }
+      case urdf::Joint::PRISMATIC: {
+        chain.addSegment(KDL::Segment(j->child_link_name, KDL::Joint(j->name, f.p, f.M * axis, KDL::Joint::TransAxis), f));
+        if (j->limits)
+          limits.emplace_back(j->limits->lower, j->limits->upper);
+        else
+          limits.emplace_back(-1.0, 1.0);
+        break;
+      }
+      case urdf::Joint::FIXED:
+        chain.addSegment(KDL::Segment(j->child_link_name, KDL::Joint(j->name, KDL::Joint::None), f));
+        break;
+      default:
+        throw std::invalid_argument("urdf " + source + ": joint '" + j->name +
+                                    "' is floating or planar; expected revolute, continuous, prismatic or fixed");
+    }
+  }
+  auto impl = std::make_shared<Impl>();
+  impl->name = model->getName();
+  finish(impl, chain, tool);
+  impl->limits.resize(limits.size(), 2);
+  for (size_t i = 0; i < limits.size(); ++i) impl->limits.row(i) << limits[i].first, limits[i].second;
+  check_limits(impl->limits, static_cast<int>(limits.size()), "urdf " + source + " joint limits");
+  return Robot(impl);
+}
+
+Robot Robot::from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link,
+                       const std::optional<Mat4>& tool) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("path: cannot read URDF file '" + path + "'");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return from_urdf_string(ss.str(), base_link, tip_link, tool, "'" + path + "'");
+}
+
+int Robot::dof() const { return static_cast<int>(impl_->pre.size()); }
+const std::string& Robot::name() const { return impl_->name; }
+const Mat& Robot::joint_limits() const { return impl_->limits; }
+const std::vector<JointType>& Robot::joint_types() const { return impl_->types; }
+const std::vector<std::string>& Robot::joint_names() const { return impl_->joint_names; }
+const Mat4& Robot::tool() const { return impl_->tool; }
+
+Robot Robot::with_tool(const Mat4& tool) const {
+  check::transform(tool, "tool");
+  auto impl = std::make_shared<Impl>(*impl_);
+  impl->tool = tool;
+  impl->tool_iso = Eigen::Isometry3d(tool);
+  impl->chain = KDL::Chain();
+  for (unsigned s = 0; s + 1 < impl_->chain.getNrOfSegments(); ++s) impl->chain.addSegment(impl_->chain.getSegment(s));
+  impl->chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None), to_kdl(tool)));
+  return Robot(impl);
+}
+
+Robot Robot::with_joint_limits(const Mat& limits) const {
+  check_limits(limits, dof(), "joint_limits");
+  auto impl = std::make_shared<Impl>(*impl_);
+  impl->limits = limits;
+  return Robot(impl);
+}
+
+void Robot::check_q(const Eigen::Ref<const Vec>& q, const std::string& name) const {
+  check::vector(q, dof(), name);
+}
+
+Mat4 Robot::fk(const Eigen::Ref<const Vec>& q) const {
+  check_q(q);
+  Mat4 T;
+  impl_->evaluate<Mat>(q, T, nullptr);
+  return T;
+}
+
+Mat Robot::jacobian(const Eigen::Ref<const Vec>& q) const {
+  check_q(q);
+  Mat4 T;
+  Mat J(6, dof());
+  impl_->evaluate<Mat>(q, T, &J);
+  return J;
+}
+
+void Robot::fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat> J) const {
+  impl_->evaluate<Eigen::Ref<Mat>>(q, T, &J);
+}
+
+void Robot::fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const {
+  impl_->evaluate<Mat>(q, T, nullptr);
+}
+
+bool Robot::within_limits(const Eigen::Ref<const Vec>& q, double tol) const {
+  if (q.size() != dof()) return false;
+  for (int i = 0; i < dof(); ++i)
+    if (q[i] < impl_->limits(i, 0) - tol || q[i] > impl_->limits(i, 1) + tol) return false;
+  return true;
+}
+
+IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint64_t seed, int max_restarts,
+                   double tolerance) const {
+  check::transform(T, "T");
+  check_q(q_seed, "q_seed");
+  if (max_restarts < 0) throw std::invalid_argument("max_restarts: expected >= 0, got " + std::to_string(max_restarts));
+  check::positive(tolerance, "tolerance");
+  const int n = dof();
+  const Mat& L = impl_->limits;
+  const KDL::Frame target = to_kdl(T);
+  Eigen::Matrix<double, 6, 1> weights;
+  weights << 1, 1, 1, 0.1, 0.1, 0.1;
+  KDL::ChainIkSolverPos_LMA solver(impl_->chain, weights, 1e-12, 500, 1e-15);
+  std::mt19937_64 rng(seed);
+
+  IKResult best;
+  best.q = q_seed;
+  best.position_error = std::numeric_limits<double>::infinity();
+  best.orientation_error = std::numeric_limits<double>::infinity();
+  KDL::JntArray qin(n), qout(n);
+  for (int attempt = 0; attempt <= max_restarts; ++attempt) {
+    for (int i = 0; i < n; ++i) {
+      if (attempt == 0) {
+        qin(i) = q_seed[i];
+      } else {
+        std::uniform_real_distribution<double> u(L(i, 0), L(i, 1));
+        qin(i) = u(rng);
+      }
+    }
+    solver.CartToJnt(qin, target, qout);
+    best.iterations += solver.lastNrOfIter;
+    Vec q(n);
+    for (int i = 0; i < n; ++i) q[i] = qout(i);
+    // Wrap revolute joints into their limits by multiples of 2 pi where that fits.
+    for (int i = 0; i < n; ++i) {
+      if (impl_->types[i] != JointType::Revolute) continue;
+      if (!std::isfinite(q[i])) continue;
+      q[i] = std::remainder(q[i], 2 * M_PI);
+      while (q[i] < L(i, 0) && q[i] + 2 * M_PI <= L(i, 1)) q[i] += 2 * M_PI;
+      while (q[i] > L(i, 1) && q[i] - 2 * M_PI >= L(i, 0)) q[i] -= 2 * M_PI;
+      // Prefer the representative closest to the seed when several fit.
+      double cand = q[i];
+      for (int k = -2; k <= 2; ++k) {
+        const double c = q[i] + 2 * M_PI * k;
+        if (c >= L(i, 0) && c <= L(i, 1) && std::abs(c - q_seed[i]) < std::abs(cand - q_seed[i])) cand = c;
+      }
+      q[i] = cand;
+    }
+    if (!q.allFinite()) continue;
+    Mat4 Tq;
+    impl_->evaluate<Mat>(q, Tq, nullptr);
+    const double pe = (Tq.block<3, 1>(0, 3) - T.block<3, 1>(0, 3)).norm();
+    const Mat3 dR = Tq.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>();
+    const double oe = Eigen::AngleAxisd(dR).angle();
+    const bool inside = within_limits(q, 1e-9);
+    const bool better_than_best = inside && (pe + oe < best.position_error + best.orientation_error);
+    if (better_than_best || (attempt == 0 && !inside && !std::isfinite(best.position_error))) {
+      best.q = q;
+      best.position_error = pe;
+      best.orientation_error = oe;
+      best.restarts = attempt;
+    }
+    if (inside && pe <= tolerance && oe <= tolerance) {
+      best.success = true;
+      break;
+    }
+  }
+  if (!best.success) best.success = within_limits(best.q, 1e-9) && best.position_error <= tolerance &&
+                                    best.orientation_error <= tolerance;
+  return best;
+}
+
+// ---------------------------------------------------------------- compiled-in models
+
+namespace {
+struct ModelSpec {
+  std::vector<DHRow> rows;
+  bool modified;
+  Mat limits;
+};
+
+std::map<std::string, ModelSpec> model_table() {
+  std::map<std::string, ModelSpec> m;
+  const double pi = M_PI, deg = M_PI / 180.0;
+  auto ur = [&](double d1, double a2, double a3, double d4, double d5, double d6) {
+    ModelSpec s;
+    s.modified = false;
+    s.rows = {{0, pi / 2, d1, 0}, {a2, 0, 0, 0}, {a3, 0, 0, 0}, {0, pi / 2, d4, 0}, {0, -pi / 2, d5, 0}, {0, 0, d6, 0}};
+    s.limits = Mat(6, 2);
+    for (int i = 0; i < 6; ++i) s.limits.row(i) << -2 * pi, 2 * pi;
+    return s;
+  };
+  // Universal Robots' published DH parameters (standard convention), m.
+  m["ur5"] = ur(0.089159, -0.425, -0.39225, 0.10915, 0.09465, 0.0823);
+  m["ur10"] = ur(0.1273, -0.612, -0.5723, 0.163941, 0.1157, 0.0922);
+  m["ur3"] = ur(0.1519, -0.24365, -0.21325, 0.11235, 0.08535, 0.0819);
+  // Unimation PUMA 560, standard DH as in Corke's Robotics Toolbox, with its joint limits.
+  {
+    ModelSpec s;
+    s.modified = false;
+    s.rows = {{0, pi / 2, 0, 0},          {0.4318, 0, 0, 0},        {0.0203, -pi / 2, 0.15005, 0},
+              {0, pi / 2, 0.4318, 0},     {0, -pi / 2, 0, 0},       {0, 0, 0, 0}};
+    s.limits = Mat(6, 2);
+    s.limits << -160 * deg, 160 * deg, -45 * deg, 225 * deg, -225 * deg, 45 * deg, -110 * deg, 170 * deg,
+        -100 * deg, 100 * deg, -266 * deg, 266 * deg;
+    m["puma560"] = s;
+  }
+  return m;
+}
+}  // namespace
+
+std::vector<std::string> model_names() {
+  std::vector<std::string> names;
+  for (const auto& kv : model_table()) names.push_back(kv.first);
+  return names;
+}
+
+Robot load_model(const std::string& name) {
+  const auto table = model_table();
+  auto it = table.find(name);
+  if (it == table.end()) {
+    std::string all;
+    for (const auto& kv : table) all += (all.empty() ? "" : ", ") + kv.first;
+    throw std::invalid_argument("name: no compiled-in robot model '" + name + "'; known: " + all);
+  }
+  return Robot::from_dh(it->second.rows, it->second.modified, std::nullopt, it->second.limits, name);
+}
+
+}  // namespace vsplan

@@ -1,0 +1,37 @@
+"""vsplan: visual-servo capture planning under uncertainty.
+
+Plans eye-in-hand PBVS capture motions for robot arms and predicts, before the arm moves,
+the probability that the tool ends inside its tolerance box (LQG-MP with a Kalman filter and
+an LQR tracker, success probability by sequential Gaussian truncation and exactly).
+"""
+
+from __future__ import annotations
+
+from vsplan import _core
+from vsplan._core import IKResult, JointType, Robot
+from vsplan import models
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "IKResult",
+    "JointType",
+    "Robot",
+    "models",
+    "cmake_dir",
+    "__version__",
+]
+
+
+def cmake_dir() -> str:
+    """The folder holding ``vsplanConfig.cmake`` of the installed SDK (for ``CMAKE_PREFIX_PATH``)."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    path = here / "lib" / "cmake" / "vsplan"
+    if not (path / "vsplanConfig.cmake").is_file():
+        raise FileNotFoundError(
+            f"vsplan's CMake package is not installed next to {here}; "
+            "install vsplan with pip (scripts/setup) to get the C++ SDK"
+        )
+    return str(path)

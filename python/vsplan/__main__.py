@@ -1,0 +1,3 @@
+from vsplan.cli import main
+
+raise SystemExit(main())
