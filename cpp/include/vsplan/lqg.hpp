@@ -1,0 +1,92 @@
+// LQG-MP (METHOD.md s.3-5): LQR gains backward, Kalman gains forward (Joseph form), the
+// joint covariance R_t of the true deviation and its estimate forward, and the tool
+// position's mean and covariance per step.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "vsplan/camera.hpp"
+#include "vsplan/common.hpp"
+
+namespace vsplan {
+
+/// Gains of the LQG tracker along one nominal trajectory of l+1 rows (METHOD.md s.3).
+/// Neither depends on measurements, so both are computed once per trajectory.
+struct VSPLAN_EXPORT LqgGains {
+  int dof = 0;
+  int steps = 0;                 ///< l
+  std::vector<Mat> L;            ///< L_t, t = 0..l-1, each dof x dof: ub_t = L_t xt_t
+  std::vector<Mat> K;            ///< K_t, t = 0..l, each dof x 6; K_0 = 0 (no update at t = 0)
+  std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x dof
+  std::vector<Vec6> z_nominal;   ///< h(x*_t), t = 0..l
+  std::vector<Vec6> noise_var;   ///< diag N_t, t = 0..l
+  std::vector<Mat> P;            ///< filter covariance P_t, t = 0..l, dof x dof (P_0 = P0)
+};
+
+/// The belief along a nominal trajectory: LQG-MP's Gaussian of [true dev; estimate] and
+/// the tool position. Buffers are contiguous, one column-major matrix after another.
+class VSPLAN_EXPORT Belief {
+ public:
+  Belief() = default;
+  Belief(int dof, int steps);
+
+  int dof() const { return dof_; }
+  int steps() const { return steps_; }   ///< l; there are l+1 time points
+  double tau() const { return tau_; }
+
+  /// Nominal states x*_t, (l+1) x dof, rad; and controls u*_t, (l+1) x dof, rad/s (u*_l = 0).
+  const RowMat& x_nominal() const { return x_nominal_; }
+  const RowMat& u_nominal() const { return u_nominal_; }
+
+  /// X_t = top-left block of R_t: joint-space covariance at step t, dof x dof, rad^2.
+  Eigen::Map<const Mat> state_cov(int t) const;
+  /// R_t, 2dof x 2dof (METHOD.md s.4).
+  Eigen::Map<const Mat> R(int t) const;
+  /// Tool position g(x*_t), m.
+  Eigen::Map<const Vec3> ee_mean(int t) const;
+  /// Sigma_t = J X_t J', 3x3, m^2.
+  Eigen::Map<const Mat3> ee_cov(int t) const;
+  /// k-sigma ellipsoid at step t: center and semi-axes (columns), m.
+  std::pair<Vec3, Mat3> ellipsoid(int t, double k = 3.0) const;
+
+  const std::vector<double>& state_cov_buffer() const { return state_cov_; }
+  const std::vector<double>& R_buffer() const { return R_; }
+  const std::vector<double>& ee_mean_buffer() const { return ee_mean_; }
+  const std::vector<double>& ee_cov_buffer() const { return ee_cov_; }
+  const LqgGains& gains() const { return gains_; }
+
+  // Writable access for the propagation.
+  double* state_cov_data(int t) { return state_cov_.data() + static_cast<size_t>(t) * dof_ * dof_; }
+  double* R_data(int t) { return R_.data() + static_cast<size_t>(t) * 4 * dof_ * dof_; }
+  double* ee_mean_data(int t) { return ee_mean_.data() + static_cast<size_t>(t) * 3; }
+  double* ee_cov_data(int t) { return ee_cov_.data() + static_cast<size_t>(t) * 9; }
+  RowMat& x_nominal_mut() { return x_nominal_; }
+  RowMat& u_nominal_mut() { return u_nominal_; }
+  LqgGains& gains_mut() { return gains_; }
+  void set_tau(double tau) { tau_ = tau; }
+
+ private:
+  int dof_ = 0, steps_ = 0;
+  double tau_ = 0;
+  RowMat x_nominal_, u_nominal_;
+  std::vector<double> state_cov_, R_, ee_mean_, ee_cov_;
+  LqgGains gains_;
+};
+
+/// Checks a nominal trajectory for `model` (at least 2 rows, dof columns, finite) and
+/// returns P0 (given, checked SPD, or the default diag(joint_noise_std^2)).
+VSPLAN_EXPORT Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& q_traj,
+                                          const std::optional<Mat>& P0);
+
+/// The LQR and Kalman gains along q_traj ((l+1) x dof, one row per control period;
+/// u*_t = (q_{t+1} - q_t) / tau). C = alpha I, D = beta I. Throws std::invalid_argument on
+/// bad input (names the argument), std::runtime_error if the target leaves the view.
+VSPLAN_EXPORT LqgGains compute_gains(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha = 1.0,
+                                     double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
+
+/// LQG-MP along q_traj: gains, R_t, X_t, tool mean and covariance per step.
+VSPLAN_EXPORT Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha = 1.0,
+                               double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
+
+}  // namespace vsplan

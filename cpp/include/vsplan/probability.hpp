@@ -1,0 +1,68 @@
+// The probability of ending inside the tolerance box (METHOD.md s.6): sequential Gaussian
+// truncation (the paper's approximation), the exact box probability of a multivariate normal
+// (Genz's separation of variables with a randomized quasi-Monte Carlo rule), and plain
+// Monte Carlo of the Gaussian.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "vsplan/common.hpp"
+
+namespace vsplan {
+
+/// Axis-aligned box center +- half_width in the base frame, m.
+struct VSPLAN_EXPORT ToleranceBox {
+  Vec3 center = Vec3::Zero();
+  Vec3 half_width = Vec3::Constant(0.0025);
+  ToleranceBox() = default;
+  /// Throws std::invalid_argument unless finite and half_width > 0.
+  ToleranceBox(const Vec3& center, const Vec3& half_width);
+  bool contains(const Vec3& p) const;
+  Vec3 lower() const { return center - half_width; }
+  Vec3 upper() const { return center + half_width; }
+};
+
+enum class ProbabilityMethod { Truncation, Exact, MonteCarlo };
+/// "truncation", "exact" or "montecarlo"; throws std::invalid_argument otherwise.
+VSPLAN_EXPORT ProbabilityMethod parse_probability_method(const std::string& name);
+
+/// One half-space of the truncation: the probability of that plane given the earlier ones,
+/// and the truncated Gaussian after it.
+struct TruncationStep {
+  int axis = 0;         ///< 0, 1, 2 = x, y, z
+  int side = 0;         ///< +1: y_axis <= upper; -1: y_axis >= lower
+  double probability = 1.0;
+  Vec3 mean = Vec3::Zero();
+  Mat3 cov = Mat3::Zero();
+};
+
+/// Sequential truncation (METHOD.md s.6) in the plane order x<=, x>=, y<=, y>=, z<=, z>=
+/// (upper then lower face of each axis). Returns the six steps; the success probability
+/// is the product of their probabilities.
+VSPLAN_EXPORT std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, const ToleranceBox& box);
+
+/// Exact box probability with an error estimate.
+struct BoxProbability {
+  double value = 0;
+  double error = 0;     ///< about 3 standard errors of the randomized rule
+  long evaluations = 0;
+};
+
+/// P(lower <= y <= upper) for y ~ N(mean, cov), any dimension; infinite bounds allowed.
+/// Genz's separation of variables with a seeded randomized lattice/Sobol rule, refined until
+/// error <= abs_tol or max_evaluations are used.
+VSPLAN_EXPORT BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper,
+                                                 double abs_tol = 1e-4, std::uint64_t seed = 0,
+                                                 long max_evaluations = 2000000);
+
+/// Monte Carlo of the Gaussian: the fraction of `samples` draws inside the box.
+VSPLAN_EXPORT double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper,
+                                            long samples, std::uint64_t seed = 0);
+
+/// The success probability of a tool position y ~ N(mean, cov) for the box, by method.
+VSPLAN_EXPORT double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox& box,
+                                         ProbabilityMethod method = ProbabilityMethod::Truncation,
+                                         std::uint64_t seed = 0);
+
+}  // namespace vsplan
