@@ -5,6 +5,7 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <Eigen/Geometry>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -87,6 +88,41 @@ struct Robot::Impl {
       acc = at_origin.inverse() * tip_e;
     }
     tail = acc;
+  }
+
+  // Gauss-Newton refinement of an IK solution on the exact pose error. KDL's LMA measures the
+  // rotation error with Rotation::GetRot, which returns zero for any rotation whose matrix is
+  // symmetric to 1e-6 (KDL::epsilon), so it stalls at orientation errors of 1e-8..1e-6 rad;
+  // here the error is the angle-axis vector of R_target R(q)^T, accurate to machine precision.
+  // Steps are accepted only while they reduce the error. Returns the iterations used.
+  int polish(const Mat4& target, Vec& q) const {
+    const int n = static_cast<int>(pre.size());
+    const Vec3 p_t = target.block<3, 1>(0, 3);
+    const Mat3 R_t = target.topLeftCorner<3, 3>();
+    Mat4 T;
+    Mat J(6, n);
+    auto error = [&](const Mat4& Tq) {
+      Vec6 e;
+      e.head<3>() = p_t - Tq.block<3, 1>(0, 3);
+      const Eigen::AngleAxisd aa(Mat3(R_t * Tq.topLeftCorner<3, 3>().transpose()));
+      e.tail<3>() = aa.angle() * aa.axis();
+      return e;
+    };
+    evaluate<Mat>(q, T, &J);
+    Vec6 e = error(T);
+    int it = 0;
+    for (; it < 20 && e.norm() > 1e-15; ++it) {
+      const Vec dq = J.completeOrthogonalDecomposition().solve(e);
+      Vec q_new = q + dq;
+      Mat4 T_new;
+      evaluate<Mat>(q_new, T_new, nullptr);
+      const Vec6 e_new = error(T_new);
+      if (!(e_new.norm() < e.norm())) break;
+      q = q_new;
+      e = e_new;
+      evaluate<Mat>(q, T, &J);
+    }
+    return it;
   }
 
   template <class Jac>
@@ -419,6 +455,8 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
     best.iterations += solver.lastNrOfIter;
     Vec q(n);
     for (int i = 0; i < n; ++i) q[i] = qout(i);
+    if (!q.allFinite()) continue;
+    best.iterations += impl_->polish(T, q);
     // Wrap revolute joints into their limits by multiples of 2 pi where that fits.
     for (int i = 0; i < n; ++i) {
       if (impl_->types[i] != JointType::Revolute) continue;
@@ -434,7 +472,6 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
       }
       q[i] = cand;
     }
-    if (!q.allFinite()) continue;
     Mat4 Tq;
     impl_->evaluate<Mat>(q, Tq, nullptr);
     const double pe = (Tq.block<3, 1>(0, 3) - T.block<3, 1>(0, 3)).norm();
