@@ -81,7 +81,8 @@ VSPLAN_EXPORT Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<c
 
 /// The LQR and Kalman gains along q_traj ((l+1) x dof, one row per control period;
 /// u*_t = (q_{t+1} - q_t) / tau). C = alpha I, D = beta I. Throws std::invalid_argument on
-/// bad input (names the argument), std::runtime_error if the target leaves the view.
+/// bad input (names the argument), also when the target leaves the view (the message names
+/// the step); std::runtime_error if a covariance turns non-finite.
 VSPLAN_EXPORT LqgGains compute_gains(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha = 1.0,
                                      double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
 

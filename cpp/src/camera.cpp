@@ -1,0 +1,230 @@
+#include "vsplan/camera.hpp"
+
+#include <visp3/core/vpHomogeneousMatrix.h>
+#include <visp3/core/vpRotationMatrix.h>
+#include <visp3/core/vpThetaUVector.h>
+#include <visp3/core/vpTranslationVector.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <sstream>
+
+namespace vsplan {
+
+namespace {
+
+vpHomogeneousMatrix to_visp(const Mat4& T) {
+  vpHomogeneousMatrix M;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) M[i][j] = T(i, j);
+  return M;
+}
+
+Mat4 to_eigen(const vpHomogeneousMatrix& M) {
+  Mat4 T;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) T(i, j) = M[i][j];
+  return T;
+}
+
+Mat3 skew(const Vec3& v) {
+  Mat3 S;
+  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return S;
+}
+
+// theta-u of R with theta in [0, pi], through the quaternion (Eigen uses Shepperd's
+// method), which stays accurate near theta = 0 and theta = pi where the usual
+// (R - R')/(2 sinc) extraction loses digits.
+Vec3 theta_u(const Mat3& R) {
+  Eigen::Quaterniond q(R);
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  const double s = q.vec().norm();
+  if (s < 1e-10) return (2.0 / q.w()) * q.vec();  // theta/s = 2/w (1 + O(s^2))
+  const double theta = 2.0 * std::atan2(s, q.w());
+  return (theta / s) * q.vec();
+}
+
+// The exact theta-u interaction matrix: with R' = [omega]x R (angular velocity omega in the
+// frame R maps into), d(theta-u)/dt = Lw omega, Lw = I - [tu]x / 2 + c2 [tu]x^2, the inverse
+// left Jacobian of SO(3); c2 = 1/theta^2 - cot(theta/2) / (2 theta). This is ViSP's
+// I - theta/2 [u]x + (1 - sinc(theta)/sinc^2(theta/2)) [u]x^2 written in tu.
+Mat3 theta_u_interaction(const Vec3& tu) {
+  const double theta = tu.norm();
+  double c2;
+  if (theta < 1e-2) {
+    const double t2 = theta * theta;
+    c2 = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0;
+  } else {
+    const double h = 0.5 * theta;
+    c2 = 1.0 / (theta * theta) - std::cos(h) / (std::sin(h) * 2.0 * theta);
+  }
+  const Mat3 S = skew(tu);
+  return Mat3::Identity() - 0.5 * S + c2 * S * S;
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+[[noreturn]] void behind_camera(double z) {
+  throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z) + " m");
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- CameraNoise
+
+CameraNoise CameraNoise::constant_noise(const Vec6& stds) {
+  CameraNoise n;
+  n.constant = true;
+  n.constant_std = stds;
+  n.validate();
+  return n;
+}
+
+void CameraNoise::validate() const {
+  if (constant) {
+    for (int i = 0; i < 6; ++i)
+      if (!(constant_std[i] > 0) || !std::isfinite(constant_std[i]))
+        throw std::invalid_argument("stds: expected six finite stds > 0 (m, m, m, rad, rad, rad), got " + num(constant_std[i]) +
+                                    " at index " + std::to_string(i));
+    return;
+  }
+  check::non_negative(k_xy, "k_xy");
+  check::non_negative(k_z, "k_z");
+  check::non_negative(k_rxy, "k_rxy");
+  check::non_negative(k_rz, "k_rz");
+  check::non_negative(floor_t, "floor_t");
+  check::non_negative(floor_r, "floor_r");
+  // The viewing angle reaches 0 (target on the optical axis), so only the floor keeps the
+  // rotation stds positive; the distance stays > 0 in front of the camera.
+  if (!(floor_r > 0))
+    throw std::invalid_argument("floor_r: expected > 0 so that N stays positive definite at phi = 0, got " + num(floor_r));
+  if (!(floor_t > 0) && !(k_xy > 0 && k_z > 0))
+    throw std::invalid_argument("floor_t: expected > 0 (or k_xy > 0 and k_z > 0) so that N stays positive definite, got " +
+                                num(floor_t));
+}
+
+Vec6 CameraNoise::stds(double d, double phi) const {
+  if (constant) return constant_std;
+  const double et = k_xy * d + floor_t, ez = k_z * d + floor_t;
+  const double p2 = phi * phi;
+  Vec6 s;
+  s << et, et, ez, k_rxy * p2 + floor_r, k_rxy * p2 + floor_r, k_rz * p2 + floor_r;
+  return s;
+}
+
+// ---------------------------------------------------------------- EyeInHandCamera
+
+EyeInHandCamera::EyeInHandCamera(const Mat4& hand_eye, const CameraNoise& noise) : noise_(noise) {
+  check::transform(hand_eye, "hand_eye");
+  noise_.validate();
+  eTc_ = hand_eye;
+  cTe_ = to_eigen(to_visp(hand_eye).inverse());
+}
+
+Mat4 EyeInHandCamera::camera_to_target(const Mat4& bTe, const Mat4& bTo) const {
+  check::transform(bTe, "bTe");
+  check::transform(bTo, "target");
+  const vpHomogeneousMatrix cTo = (to_visp(bTe) * to_visp(eTc_)).inverse() * to_visp(bTo);
+  return to_eigen(cTo);
+}
+
+Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  const vpHomogeneousMatrix cTo = (to_visp(robot.fk(q)) * to_visp(eTc_)).inverse() * to_visp(bTo);
+  const vpTranslationVector t = cTo.getTranslationVector();
+  if (!(t[2] > 0)) behind_camera(t[2]);
+  const vpThetaUVector tu(cTo.getRotationMatrix());
+  Vec6 z;
+  z << t[0], t[1], t[2], tu[0], tu[1], tu[2];
+  return z;
+}
+
+Mat EyeInHandCamera::measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Mat H(6, robot.dof());
+  Eigen::Ref<Mat> Href(H);
+  Vec6 z;
+  if (!evaluate(bTe, J, bTo, z, &Href, nullptr)) behind_camera(z[2]);
+  return H;
+}
+
+Mat6 EyeInHandCamera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 z, var;
+  Mat J(6, 0);
+  if (!evaluate(bTe, J, bTo, z, nullptr, &var)) behind_camera(z[2]);
+  return var.asDiagonal();
+}
+
+bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                               Eigen::Ref<Mat>* H, Vec6* noise_var) const {
+  // bTc = bTe eTc, cTo = cTb bTo (METHOD.md s.1), in fixed-size Eigen: this runs once per
+  // control period inside the propagation and must not allocate.
+  const Mat3 bRe = bTe.topLeftCorner<3, 3>();
+  const Vec3 pe = bTe.topRightCorner<3, 1>();
+  const Mat3 cRb = (bRe * eTc_.topLeftCorner<3, 3>()).transpose();
+  const Vec3 pc = pe + bRe * eTc_.topRightCorner<3, 1>();
+  const Vec3 po = bTo.topRightCorner<3, 1>();
+  const Vec3 t = cRb * (po - pc);
+  z.head<3>() = t;
+  if (!(t.z() > 0)) return false;
+  const Mat3 cRo = cRb * bTo.topLeftCorner<3, 3>();
+  const Vec3 tu = theta_u(cRo);
+  z.tail<3>() = tu;
+
+  if (H) {
+    // A tool twist (v_e, w) (base frame, at the tool point) moves the camera with
+    // v_c = cRb (v_e + w x (p_c - p_e)), w_c = cRb w. Then (METHOD.md s.2)
+    //   d t  = -v_c - w_c x t = -cRb v_e + [cRb (p_o - p_e)]x w_c,
+    //   d tu = -Lw w_c, since d(cRo) = -[w_c]x cRo.
+    const Mat3 Lw = theta_u_interaction(tu);
+    const Vec3 r = cRb * (po - pe);
+    for (Eigen::Index j = 0; j < J.cols(); ++j) {
+      const Vec3 v = cRb * J.block<3, 1>(0, j);
+      const Vec3 w = cRb * J.block<3, 1>(3, j);
+      H->block<3, 1>(0, j) = r.cross(w) - v;
+      H->block<3, 1>(3, j) = -(Lw * w);
+    }
+  }
+  if (noise_var) {
+    const double d = t.norm();
+    const double phi = std::atan2(std::hypot(t.x(), t.y()), t.z());
+    *noise_var = noise_.stds(d, phi).array().square();
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- Model
+
+Model::Model(const Robot& robot, const EyeInHandCamera& camera, const Mat4& target, const Vec& joint_noise_std,
+             double tau)
+    : robot_(robot), camera_(camera) {
+  check::transform(target, "target");
+  check::vector(joint_noise_std, robot.dof(), "joint_noise_std");
+  for (Eigen::Index i = 0; i < joint_noise_std.size(); ++i)
+    if (!(joint_noise_std[i] >= 0))
+      throw std::invalid_argument("joint_noise_std: expected stds >= 0 (rad), got " + num(joint_noise_std[i]) +
+                                  " at index " + std::to_string(i));
+  check::positive(tau, "tau");
+  target_ = target;
+  sigma_ = joint_noise_std;
+  tau_ = tau;
+}
+
+Mat Model::motion_cov() const { return sigma_.array().square().matrix().asDiagonal(); }
+
+}  // namespace vsplan
