@@ -10,6 +10,8 @@ from __future__ import annotations
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan import models
+from vsplan import scenario
+from vsplan.scenario import Scenario, ScenarioError
 
 __version__: str = _core.__version__
 
@@ -18,6 +20,9 @@ __all__ = [
     "JointType",
     "Robot",
     "models",
+    "scenario",
+    "Scenario",
+    "ScenarioError",
     "cmake_dir",
     "__version__",
 ]
