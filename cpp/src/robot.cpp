@@ -252,6 +252,41 @@ class CaptureHandler : public console_bridge::OutputHandler {
 };
 std::mutex urdf_mutex;
 
+// Line numbers of the <link> and <joint> elements of a URDF document, by kind and name, so
+// that errors urdfdom reports without a position ("Joint [j] ...") can point at the line.
+struct UrdfLines {
+  std::map<std::string, int> joint, link;
+  int robot = 1;
+
+  explicit UrdfLines(const TiXmlDocument& doc) {
+    const TiXmlElement* root = doc.FirstChildElement("robot");
+    if (!root) return;
+    robot = root->Row();
+    for (const TiXmlElement* e = root->FirstChildElement(); e; e = e->NextSiblingElement()) {
+      const char* name = e->Attribute("name");
+      if (!name) continue;
+      if (e->ValueStr() == "joint") joint.emplace(name, e->Row());
+      if (e->ValueStr() == "link") link.emplace(name, e->Row());
+    }
+  }
+  int of_joint(const std::string& name) const {
+    auto it = joint.find(name);
+    return it == joint.end() ? robot : it->second;
+  }
+  // The line of the element a urdfdom message is about: the first "[name]" in it that names
+  // a joint or a link; the <robot> element otherwise.
+  std::string locate(const std::string& message) const {
+    for (size_t open = message.find('['); open != std::string::npos; open = message.find('[', open + 1)) {
+      const size_t close = message.find(']', open);
+      if (close == std::string::npos) break;
+      const std::string name = message.substr(open + 1, close - open - 1);
+      if (joint.count(name)) return "line " + std::to_string(joint.at(name)) + " (joint '" + name + "')";
+      if (link.count(name)) return "line " + std::to_string(link.at(name)) + " (link '" + name + "')";
+    }
+    return "line " + std::to_string(robot) + " (robot element)";
+  }
+};
+
 std::string link_list(const urdf::ModelInterface& model) {
   std::vector<std::string> names;
   for (const auto& kv : model.links_) names.push_back(kv.first);
@@ -271,16 +306,15 @@ KDL::Frame to_kdl(const urdf::Pose& p) {
 
 Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
                               const std::optional<Mat4>& tool, const std::string& source) {
-  {
-    TiXmlDocument doc;
-    doc.Parse(xml.c_str());
-    if (doc.Error()) {
-      std::ostringstream s;
-      s << "urdf " << source << ": not well-formed XML at line " << doc.ErrorRow() << ", column " << doc.ErrorCol()
-        << ": " << doc.ErrorDesc();
-      throw std::invalid_argument(s.str());
-    }
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  if (doc.Error()) {
+    std::ostringstream s;
+    s << "urdf " << source << ": not well-formed XML at line " << doc.ErrorRow() << ", column " << doc.ErrorCol()
+      << ": " << doc.ErrorDesc();
+    throw std::invalid_argument(s.str());
   }
+  const UrdfLines lines(doc);
   urdf::ModelInterfaceSharedPtr model;
   std::string messages;
   {
@@ -296,7 +330,7 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
     messages = handler.text;
   }
   if (!model)
-    throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description" +
+    throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description at " + lines.locate(messages) +
                                 (messages.empty() ? std::string() : ": " + messages));
   if (!model->getLink(base_link))
     throw std::invalid_argument("base_link: no link named '" + base_link + "' in " + source + "; links: " + link_list(*model));
@@ -318,8 +352,20 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   KDL::Chain chain;
   std::vector<std::pair<double, double>> limits;
   for (const auto& j : joints) {
+    const std::string where = "urdf " + source + " line " + std::to_string(lines.of_joint(j->name)) + ": joint '" + j->name + "'";
     const KDL::Frame f = to_kdl(j->parent_to_joint_origin_transform);
-    const KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
+    KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
+    if (j->type != urdf::Joint::FIXED) {
+      const double norm = axis.Norm();
+      if (!(norm > 1e-9) || !std::isfinite(norm))
+        throw std::invalid_argument(where + ": expected a non-zero finite axis, got (" + std::to_string(j->axis.x) + ", " +
+                                    std::to_string(j->axis.y) + ", " + std::to_string(j->axis.z) + ")");
+      axis = axis / norm;
+    }
+    if ((j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::PRISMATIC) && j->limits &&
+        !(j->limits->lower <= j->limits->upper))
+      throw std::invalid_argument(where + ": expected limit lower <= upper, got lower=" + std::to_string(j->limits->lower) +
+                                  " upper=" + std::to_string(j->limits->upper));
     switch (j->type) {
       case urdf::Joint::REVOLUTE:
       case urdf::Joint::CONTINUOUS: {
@@ -342,8 +388,7 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
         chain.addSegment(KDL::Segment(j->child_link_name, KDL::Joint(j->name, KDL::Joint::None), f));
         break;
       default:
-        throw std::invalid_argument("urdf " + source + ": joint '" + j->name +
-                                    "' is floating or planar; expected revolute, continuous, prismatic or fixed");
+        throw std::invalid_argument(where + " is floating or planar; expected revolute, continuous, prismatic or fixed");
     }
   }
   auto impl = std::make_shared<Impl>();
