@@ -1,0 +1,135 @@
+// Closed-loop Monte Carlo of the full nonlinear system (issue 4): the LQG tracker of
+// METHOD.md s.3 run against the true kinematics and camera, with motion noise M and
+// measurement noise N(x) drawn at the TRUE state. Runs are spread over threads; each run has
+// its own generator keyed by (seed, run index), so results do not depend on the thread count.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "vsplan/camera.hpp"
+#include "vsplan/common.hpp"
+#include "vsplan/probability.hpp"
+
+namespace vsplan {
+
+/// splitmix64 finaliser: a bijective 64-bit mix (Steele, Lea, Flood 2014).
+inline std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+/// xoshiro256++ (Blackman, Vigna) with Marsaglia's polar method for normal draws. Fully
+/// specified here (std::normal_distribution is implementation-defined), so a run's numbers
+/// are the same on every platform. Seeded from (seed, stream): one stream per run.
+class Rng {
+ public:
+  Rng(std::uint64_t seed, std::uint64_t stream) {
+    std::uint64_t k = splitmix64(seed) ^ splitmix64(stream + 0x632BE59BD9B4E019ull);
+    for (auto& s : s_) s = k = splitmix64(k);
+  }
+  std::uint64_t next() {
+    const std::uint64_t r = rotl(s_[0] + s_[3], 23) + s_[0];
+    const std::uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = rotl(s_[3], 45);
+    return r;
+  }
+  /// Uniform on (-1, 1), 53 bits.
+  double symmetric_uniform() { return static_cast<double>(static_cast<std::int64_t>(next()) >> 10) * 0x1.0p-53; }
+  /// A standard normal draw.
+  double normal() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    double u, v, s;
+    do {
+      u = symmetric_uniform();
+      v = symmetric_uniform();
+      s = u * u + v * v;
+    } while (s >= 1.0 || s == 0.0);
+    const double f = std::sqrt(-2.0 * std::log(s) / s);
+    spare_ = v * f;
+    has_spare_ = true;
+    return u * f;
+  }
+
+ private:
+  static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+  std::uint64_t s_[4];
+  double spare_ = 0;
+  bool has_spare_ = false;
+};
+
+/// Wilson score interval of a binomial proportion (successes of runs) at confidence z
+/// (1.959964 = 95 %). Returns (lo, hi) within [0, 1].
+VSPLAN_EXPORT std::pair<double, double> wilson_interval(long successes, long runs, double z = 1.959963984540054);
+
+/// Threads for `runs` runs: `threads` (0 = std::thread::hardware_concurrency()), at most runs.
+/// Throws std::invalid_argument naming `threads` when negative.
+VSPLAN_EXPORT int resolve_threads(int threads, long runs);
+
+/// Calls body(begin, end) on contiguous chunks of [0, runs) over `threads` std::threads
+/// (the calling thread takes the first chunk). The first exception thrown by any chunk is
+/// rethrown after all threads have joined.
+VSPLAN_EXPORT void parallel_chunks(long runs, int threads, const std::function<void(long, long)>& body);
+
+/// The result of a closed-loop Monte Carlo (LQG tracking or PBVS).
+struct VSPLAN_EXPORT Simulation {
+  long runs = 0;
+  int steps = 0;                 ///< control periods per run (the trajectory's l)
+  std::uint64_t seed = 0;
+  int threads = 0;               ///< threads actually used
+  /// Final true tool position of each run, runs x 3, m. A diverged run keeps the last
+  /// position it reached.
+  RowMat final_positions;
+  /// Tool position per run and step, runs * (steps+1) * 3, row-major (run, step, xyz), m;
+  /// empty unless traces were kept. Steps after a divergence (or after a PBVS run stopped
+  /// at convergence) repeat the last position reached.
+  std::vector<double> traces;
+  std::vector<std::uint8_t> success;    ///< per run: ended inside the box and did not diverge
+  std::vector<std::uint8_t> diverged;   ///< per run: target left the view or the state became non-finite
+  std::vector<int> steps_run;           ///< per run: control periods actually run
+  long successes = 0;
+  long diverged_count = 0;
+  double success_rate = 0;
+  std::pair<double, double> confidence_interval{0.0, 1.0};   ///< Wilson 95 %
+  Vec3 final_mean = Vec3::Zero();        ///< mean of final_positions over the runs that did not diverge, m
+  Mat3 final_cov = Mat3::Zero();         ///< their sample covariance (n - 1), m^2
+
+  /// Allocates the per-run outputs.
+  void allocate(long runs, int steps, bool keep_traces);
+  /// Fills successes, the rate, the interval and the final moments from the per-run outputs.
+  void summarise(const ToleranceBox& box);
+  double* trace(long run) { return traces.data() + static_cast<size_t>(run) * (steps + 1) * 3; }
+};
+
+/// Monte Carlo of LQG tracking along q_traj ((l+1) x dof), issue 4 item 1: per run
+/// x_0 = x*_0 + N(0, P0) and estimate deviation 0; each period
+///   u = u*_{t-1} + L_{t-1} xt,  x_t = x_{t-1} + tau u + m_t,  z_t = h(x_t) + n_t, n_t ~ N(0, N(x_t)),
+///   xt <- (A + B L_{t-1}) xt + K_t (zb_t - H_t (A + B L_{t-1}) xt),  zb_t = z_t - h(x*_t)
+/// with the gains of compute_gains. `runs` >= 1; threads as in resolve_threads.
+/// Throws std::invalid_argument naming the argument on bad input, in particular `q_traj`
+/// when the target is not in front of the camera at one of its rows.
+VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box,
+                                  long runs, std::uint64_t seed = 0, double alpha = 1.0, double beta = 1.0,
+                                  const std::optional<Mat>& P0 = std::nullopt, int threads = 0,
+                                  bool keep_traces = false);
+
+/// Throws std::invalid_argument naming `name` unless the camera sees the target in front of
+/// it at q (c_t_o z > 0); `what` describes q in the message ("row 3", "the start").
+VSPLAN_EXPORT void check_target_in_front(const Model& model, const Eigen::Ref<const Vec>& q, const std::string& name,
+                                         const std::string& what);
+
+}  // namespace vsplan

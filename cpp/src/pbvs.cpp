@@ -1,0 +1,341 @@
+#include "vsplan/pbvs.hpp"
+
+#include <visp3/core/vpColVector.h>
+#include <visp3/core/vpHomogeneousMatrix.h>
+#include <visp3/visual_features/vpFeatureThetaU.h>
+#include <visp3/visual_features/vpFeatureTranslation.h>
+#include <visp3/vs/vpServo.h>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <cmath>
+#include <sstream>
+
+namespace vsplan {
+
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+Mat3 rotation_from_theta_u(const Vec3& tu) {
+  const double theta = tu.norm();
+  if (theta < 1e-12) {
+    Mat3 R = Mat3::Identity();
+    R(0, 1) = -tu.z(); R(0, 2) = tu.y();
+    R(1, 0) = tu.z();  R(1, 2) = -tu.x();
+    R(2, 0) = -tu.y(); R(2, 1) = tu.x();
+    return R;
+  }
+  return Eigen::AngleAxisd(theta, tu / theta).toRotationMatrix();
+}
+
+Mat4 pose_from_z(const Vec6& z) {
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = rotation_from_theta_u(z.tail<3>());
+  T.topRightCorner<3, 1>() = z.head<3>();
+  return T;
+}
+
+Mat4 rigid_inverse(const Mat4& T) {
+  Mat4 I = Mat4::Identity();
+  I.topLeftCorner<3, 3>() = T.topLeftCorner<3, 3>().transpose();
+  I.topRightCorner<3, 1>() = -T.topLeftCorner<3, 3>().transpose() * T.topRightCorner<3, 1>();
+  return I;
+}
+
+vpHomogeneousMatrix to_visp(const Mat4& T) {
+  vpHomogeneousMatrix M;
+  for (unsigned i = 0; i < 4; ++i)
+    for (unsigned j = 0; j < 4; ++j) M[i][j] = T(i, j);
+  return M;
+}
+
+Mat symmetric_sqrt(const Mat& P) {
+  Eigen::SelfAdjointEigenSolver<Mat> es(P);
+  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- options
+
+void PbvsOptions::validate(int dof) const {
+  check::positive(gain, "gain");
+  check::non_negative(gain_at_zero, "gain_at_zero");
+  check::non_negative(gain_slope, "gain_slope");
+  if (gain_at_zero > 0 && !(gain_at_zero > gain))
+    throw std::invalid_argument("gain_at_zero: expected 0 (constant gain) or a value > gain = " + num(gain) + ", got " +
+                                num(gain_at_zero));
+  if (steps < 1) throw std::invalid_argument("steps: expected >= 1, got " + std::to_string(steps));
+  if (max_joint_speed.size() != 0) {
+    check::vector(max_joint_speed, dof, "max_joint_speed");
+    for (int i = 0; i < dof; ++i)
+      if (!(max_joint_speed[i] > 0))
+        throw std::invalid_argument("max_joint_speed: expected speeds > 0 rad/s, got " + num(max_joint_speed[i]) +
+                                    " at index " + std::to_string(i));
+  }
+  check::non_negative(damping, "damping");
+  check::positive(singular_threshold, "singular_threshold");
+  check::positive(tolerance_t, "tolerance_t");
+  check::positive(tolerance_r, "tolerance_r");
+}
+
+Vec PbvsOptions::speed_limits(int dof) const {
+  return max_joint_speed.size() == dof ? max_joint_speed : Vec::Constant(dof, M_PI / 2);
+}
+
+// ---------------------------------------------------------------- the law
+
+struct PbvsLaw::Impl {
+  Model model;
+  PbvsOptions opt;
+  Vec limits;
+  vpServo task;
+  vpFeatureTranslation s_t{vpFeatureTranslation::cdMc}, s_t_star{vpFeatureTranslation::cdMc};
+  vpFeatureThetaU s_tu{vpFeatureThetaU::cdRc}, s_tu_star{vpFeatureThetaU::cdRc};
+  Mat4 cdTo;   // the camera's view of the target at the capture pose: eTc^-1
+  Vec6 zd;
+  Mat4 T;
+  Mat J, Jc;
+
+  Impl(const Model& m, const PbvsOptions& o) : model(m), opt(o) {
+    const int n = m.dof();
+    limits = o.speed_limits(n);
+    cdTo = rigid_inverse(m.camera().hand_eye());
+    zd.head<3>() = cdTo.topRightCorner<3, 1>();
+    const Eigen::AngleAxisd aa(Mat3(cdTo.topLeftCorner<3, 3>()));
+    zd.tail<3>() = aa.angle() * aa.axis();
+    J.resize(6, n);
+    Jc.resize(6, n);
+    task.setServo(vpServo::EYEINHAND_CAMERA);
+    task.setInteractionMatrixType(vpServo::CURRENT, vpServo::PSEUDO_INVERSE);
+    if (o.gain_at_zero > 0)
+      task.setLambda(o.gain_at_zero, o.gain, o.gain_slope > 0 ? o.gain_slope : 7.5 * o.gain_at_zero);
+    else
+      task.setLambda(o.gain);
+    // s* = 0: the desired camera frame is the camera at the capture pose.
+    s_t_star.buildFrom(vpHomogeneousMatrix());
+    s_tu_star.buildFrom(vpHomogeneousMatrix());
+    task.addFeature(s_t, s_t_star);
+    task.addFeature(s_tu, s_tu_star);
+  }
+  ~Impl() { task.kill(); }
+};
+
+PbvsLaw::PbvsLaw(const Model& model, const PbvsOptions& options) {
+  options.validate(model.dof());
+  impl_ = std::make_unique<Impl>(model, options);
+}
+
+PbvsLaw::~PbvsLaw() = default;
+
+const Vec6& PbvsLaw::z_desired() const { return impl_->zd; }
+
+void PbvsLaw::command(const Eigen::Ref<const Vec>& q, const Vec6& z, Eigen::Ref<Vec> qd, bool* converged) {
+  Impl& m = *impl_;
+  const int n = m.model.dof();
+  // cd_T_c = cd_T_o (c_T_o measured)^-1: where the camera is, seen from where it should be.
+  const Mat4 cdTc = m.cdTo * rigid_inverse(pose_from_z(z));
+  if (converged) {
+    const Eigen::AngleAxisd aa(Mat3(cdTc.topLeftCorner<3, 3>()));
+    *converged = cdTc.topRightCorner<3, 1>().norm() < m.opt.tolerance_t && std::abs(aa.angle()) < m.opt.tolerance_r;
+  }
+  const vpHomogeneousMatrix M = to_visp(cdTc);
+  m.s_t.buildFrom(M);
+  m.s_tu.buildFrom(M);
+  const vpColVector v = m.task.computeControlLaw();   // camera twist [v; w] in the camera frame
+  Vec6 vc;
+  for (int i = 0; i < 6; ++i) vc[i] = v[i];
+
+  // Camera-frame Jacobian: v_c = cRb (v_e + w x (p_c - p_e)), w_c = cRb w.
+  m.model.robot().fk_jacobian(q, m.T, m.J);
+  const Mat3 bRe = m.T.topLeftCorner<3, 3>();
+  const Mat4& eTc = m.model.camera().hand_eye();
+  const Mat3 cRb = (bRe * eTc.topLeftCorner<3, 3>()).transpose();
+  const Vec3 r = bRe * eTc.topRightCorner<3, 1>();
+  for (int j = 0; j < n; ++j) {
+    const Vec3 ve = m.J.block<3, 1>(0, j), w = m.J.block<3, 1>(3, j);
+    m.Jc.block<3, 1>(0, j) = cRb * (ve + w.cross(r));
+    m.Jc.block<3, 1>(3, j) = cRb * w;
+  }
+  // Damped least squares, the damping switched on smoothly below the singular threshold.
+  Eigen::JacobiSVD<Mat> svd(m.Jc, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Vec& s = svd.singularValues();
+  const double smin = s.size() ? s[s.size() - 1] : 0.0;
+  const double ratio = smin / m.opt.singular_threshold;
+  const double lambda2 = ratio < 1.0 ? (1.0 - ratio * ratio) * m.opt.damping * m.opt.damping : 0.0;
+  Vec proj = svd.matrixU().transpose() * vc;
+  for (Eigen::Index i = 0; i < s.size(); ++i) {
+    const double d = s[i] * s[i] + lambda2;
+    proj[i] = d > 0 ? proj[i] * s[i] / d : 0.0;
+  }
+  qd = svd.matrixV() * proj;
+  double scale = 1.0;
+  for (int j = 0; j < n; ++j) scale = std::max(scale, std::abs(qd[j]) / m.limits[j]);
+  if (scale > 1.0) qd /= scale;
+}
+
+// ---------------------------------------------------------------- start and prediction
+
+Mat check_pbvs_start(const Model& model, const Eigen::Ref<const Vec>& q_start, const std::optional<Mat>& P0) {
+  model.robot().check_q(q_start, "q_start");
+  check_target_in_front(model, q_start, "q_start", "the start configuration");
+  if (P0) {
+    check::spd(*P0, model.dof(), "P0");
+    return *P0;
+  }
+  return model.motion_cov();
+}
+
+PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start, const PbvsOptions& options,
+                            const std::optional<Mat>& P0) {
+  const int n = model.dof();
+  options.validate(n);
+  const Mat X0 = check_pbvs_start(model, q_start, P0);
+  PbvsLaw law(model, options);
+  const Robot& robot = model.robot();
+  const EyeInHandCamera& camera = model.camera();
+  const double tau = model.tau();
+  const int steps = options.steps;
+
+  PbvsPrediction p;
+  p.dof = n;
+  p.steps = steps;
+  p.tau = tau;
+  p.q = RowMat::Zero(steps + 1, n);
+  p.qd = RowMat::Zero(steps + 1, n);
+  p.ee_mean = RowMat::Zero(steps + 1, 3);
+  p.state_cov.assign(static_cast<size_t>(steps + 1) * n * n, 0.0);
+  p.ee_cov.assign(static_cast<size_t>(steps + 1) * 9, 0.0);
+
+  const Mat M = model.motion_cov();
+  Mat X = X0, A(n, n), Fz(n, 6), Fx(n, n), J(6, n);
+  Vec x = q_start, qd(n), qp(n), qm(n), xp(n);
+  Mat4 T;
+  Vec6 z, nv;
+  const double hz = 1e-7, hx = 1e-7;
+  bool stopped = false;
+  for (int t = 0; t <= steps; ++t) {
+    robot.fk_jacobian(x, T, J);
+    p.q.row(t) = x.transpose();
+    p.ee_mean.row(t) = T.topRightCorner<3, 1>().transpose();
+    Eigen::Map<Mat>(p.state_cov.data() + static_cast<size_t>(t) * n * n, n, n) = X;
+    Eigen::Map<Mat3>(p.ee_cov.data() + static_cast<size_t>(t) * 9) = J.topRows<3>() * X * J.topRows<3>().transpose();
+    if (t == steps) break;
+    if (!camera.evaluate(T, J, model.target(), z, nullptr, &nv))
+      throw std::runtime_error("predict_pbvs: the noise-free PBVS run loses the target (behind the camera) at step " +
+                               std::to_string(t));
+    bool conv = false;
+    law.command(x, z, qd, &conv);
+    if (conv && p.converged_step < 0) p.converged_step = t;
+    // A converged run stops (qd = 0) but the noisy runs do not, so the spread keeps being
+    // propagated with the law linearised at the final point.
+    if (conv) stopped = true;
+    // METHOD.md s.4 analogue: linearise f(x, z) at (x*_t, h(x*_t)) by central differences.
+    for (int i = 0; i < 6; ++i) {
+      Vec6 zp = z, zm = z;
+      zp[i] += hz;
+      zm[i] -= hz;
+      law.command(x, zp, qp);
+      law.command(x, zm, qm);
+      Fz.col(i) = (qp - qm) / (2 * hz);
+    }
+    for (int j = 0; j < n; ++j) {
+      xp = x;
+      xp[j] += hx;
+      law.command(xp, z, qp);
+      xp[j] = x[j] - hx;
+      law.command(xp, z, qm);
+      Fx.col(j) = (qp - qm) / (2 * hx);
+    }
+    const Mat H = camera.measurement_jacobian(robot, x, model.target());
+    A = Mat::Identity(n, n) + tau * (Fx + Fz * H);
+    X = A * X * A.transpose() + tau * tau * Fz * nv.asDiagonal() * Fz.transpose() + M;
+    X = 0.5 * (X + X.transpose()).eval();
+    if (!stopped) {
+      p.qd.row(t) = qd.transpose();
+      x += tau * qd;
+    }
+  }
+  return p;
+}
+
+// ---------------------------------------------------------------- Monte Carlo
+
+Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start, const ToleranceBox& box, long runs,
+                         std::uint64_t seed, const PbvsOptions& options, const std::optional<Mat>& P0, int threads,
+                         bool keep_traces) {
+  if (runs < 1) throw std::invalid_argument("runs: expected >= 1, got " + std::to_string(runs));
+  const int n = model.dof();
+  options.validate(n);
+  const Mat X0 = check_pbvs_start(model, q_start, P0);
+  const int nthreads = resolve_threads(threads, runs);
+  const Mat X0_sqrt = symmetric_sqrt(X0);
+  const Vec sigma = model.joint_noise_std();
+  const double tau = model.tau();
+  const int steps = options.steps;
+  const Vec q0 = q_start;
+
+  Simulation out;
+  out.seed = seed;
+  out.threads = nthreads;
+  out.allocate(runs, steps, keep_traces);
+  parallel_chunks(runs, nthreads, [&](long begin, long end) {
+    const Robot& robot = model.robot();
+    const EyeInHandCamera& camera = model.camera();
+    Vec x(n), w(n), qd(n);
+    Mat J(6, n);
+    Mat4 T;
+    Vec6 z, nv;
+    for (long r = begin; r < end; ++r) {
+      PbvsLaw law(model, options);   // vpServo is stateful and not thread-safe: one per run
+      Rng rng(seed, static_cast<std::uint64_t>(r));
+      x = q0;
+      if (options.noise) {
+        for (int j = 0; j < n; ++j) w[j] = rng.normal();
+        x += X0_sqrt * w;
+      }
+      robot.fk_jacobian(x, T, J);
+      Vec3 last = T.topRightCorner<3, 1>();
+      double* tr = keep_traces ? out.trace(r) : nullptr;
+      if (tr) for (int k = 0; k < 3; ++k) tr[k] = last[k];
+      bool diverged = false;
+      int t = 0;
+      for (; t < steps; ++t) {
+        if (!camera.evaluate(T, J, model.target(), z, nullptr, &nv)) {
+          diverged = true;
+          break;
+        }
+        if (options.noise)
+          for (int i = 0; i < 6; ++i) z[i] += std::sqrt(nv[i]) * rng.normal();
+        bool conv = false;
+        law.command(x, z, qd, &conv);
+        if (conv) break;
+        for (int j = 0; j < n; ++j) x[j] += tau * qd[j] + (options.noise ? sigma[j] * rng.normal() : 0.0);
+        robot.fk_jacobian(x, T, J);
+        if (!T.allFinite()) {
+          diverged = true;
+          break;
+        }
+        last = T.topRightCorner<3, 1>();
+        if (tr) for (int k = 0; k < 3; ++k) tr[3 * (t + 1) + k] = last[k];
+      }
+      // t = the periods run; later trace rows hold the last position reached.
+      if (tr)
+        for (int s = t + 1; s <= steps; ++s)
+          for (int k = 0; k < 3; ++k) tr[3 * s + k] = last[k];
+      for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
+      out.steps_run[r] = t;
+      out.diverged[r] = diverged ? 1 : 0;
+    }
+  });
+  out.summarise(box);
+  return out;
+}
+
+}  // namespace vsplan
