@@ -1,0 +1,775 @@
+#include "vsplan/planner.hpp"
+
+#include <ompl/base/PlannerTerminationCondition.h>
+#include <ompl/base/ProblemDefinition.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/goals/GoalStates.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/geometric/PathGeometric.h>
+#include <ompl/geometric/planners/est/BiEST.h>
+#include <ompl/geometric/planners/est/EST.h>
+#include <ompl/geometric/planners/rrt/LazyRRT.h>
+#include <ompl/geometric/planners/rrt/RRT.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/geometric/planners/rrt/RRTstar.h>
+#include <ompl/util/Console.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <numeric>
+#include <random>
+#include <sstream>
+#include <thread>
+
+namespace vsplan {
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+// A seed for item k of stream `stream` under the user's seed: independent of thread count.
+std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t stream, std::uint64_t k) {
+  return splitmix64(splitmix64(seed ^ (stream * 0xD1B54A32D192ED03ull)) + k);
+}
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  const unsigned hw = std::thread::hardware_concurrency();
+  return hw == 0 ? 1 : static_cast<int>(hw);
+}
+
+// Runs f(0..n-1) on up to `threads` threads; rethrows the exception of the lowest index.
+template <class F>
+void parallel_for(int n, int threads, F&& f) {
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(n, 0)));
+  auto guarded = [&](int i) {
+    try {
+      f(i);
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  };
+  const int workers = std::min(threads, n);
+  if (workers <= 1) {
+    for (int i = 0; i < n; ++i) guarded(i);
+  } else {
+    std::atomic<int> next{0};
+    std::vector<std::thread> pool;
+    pool.reserve(workers);
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back([&]() {
+        for (int i = next++; i < n; i = next++) guarded(i);
+      });
+    for (auto& t : pool) t.join();
+  }
+  for (auto& e : errors)
+    if (e) std::rethrow_exception(e);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+// ---------------------------------------------------------------- geometry
+
+double point_segment_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (a + t * ab - p).norm();
+}
+
+double point_aabb_distance(const Vec3& p, const Vec3& h) {
+  return (p.cwiseAbs() - h).cwiseMax(0.0).norm();
+}
+
+// Distance from segment a-b (box coordinates) to the box +-h: the distance of a point moving
+// along a line to a convex set is convex in the line parameter, so golden-section search finds
+// its minimum.
+double segment_aabb_distance(const Vec3& a, const Vec3& b, const Vec3& h) {
+  auto f = [&](double t) { return point_aabb_distance(a + t * (b - a), h); };
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  double lo = 0, hi = 1;
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+  double f1 = f(x1), f2 = f(x2);
+  for (int it = 0; it < 40 && hi - lo > 1e-7; ++it) {
+    if (f1 <= f2) {
+      hi = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = hi - g * (hi - lo);
+      f1 = f(x1);
+    } else {
+      lo = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = lo + g * (hi - lo);
+      f2 = f(x2);
+    }
+  }
+  return std::min({f(0.0), f(1.0), f1, f2});
+}
+
+Vec3 project_on_line(const Vec3& p, const Vec3& o, const Vec3& d) { return o + d * (p - o).dot(d); }
+
+}  // namespace
+
+// ---------------------------------------------------------------- workspace
+
+void WorkspaceOptions::validate() const {
+  check::non_negative(link_radius, "link_radius");
+  if (!(fov_half_angle > 0.0) || !(fov_half_angle <= kPi / 2 + 1e-12))
+    throw std::invalid_argument("fov_half_angle: expected an angle in (0, pi/2] rad, got " + num(fov_half_angle));
+  for (size_t k = 0; k < spheres.size(); ++k) {
+    check::vector(spheres[k].center, 3, "spheres[" + std::to_string(k) + "].center");
+    check::positive(spheres[k].radius, "spheres[" + std::to_string(k) + "].radius");
+  }
+  for (size_t k = 0; k < boxes.size(); ++k) {
+    check::transform(boxes[k].pose, "boxes[" + std::to_string(k) + "].pose");
+    for (int i = 0; i < 3; ++i) check::positive(boxes[k].half_extents[i], "boxes[" + std::to_string(k) + "].half_extents");
+  }
+}
+
+WorkspaceChecker::WorkspaceChecker(const Model& model, const WorkspaceOptions& options)
+    : model_(model), options_(options) {
+  options_.validate();
+  for (const auto& b : options_.boxes) box_inv_.push_back(b.pose.inverse());
+}
+
+std::pair<double, bool> WorkspaceChecker::view_angle(const Eigen::Ref<const Vec>& q) const {
+  model_.robot().check_q(q, "q");
+  Mat4 T;
+  model_.robot().fk_unchecked(q, T);
+  const Mat4 bTc = T * model_.camera().hand_eye();
+  const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
+  return {std::atan2(c_t_o.head<2>().norm(), c_t_o.z()), c_t_o.z() > 0.0};
+}
+
+namespace {
+
+// The skeleton of WorkspaceChecker::link_segments from the tool pose and base-frame Jacobian.
+void skeleton(const Mat4& T, const Eigen::Ref<const Mat>& J, const std::vector<JointType>& types, const Mat4& eTc,
+              std::vector<Vec3>& pts) {
+  const int n = static_cast<int>(J.cols());
+  const Vec3 p = T.block<3, 1>(0, 3);
+  pts.clear();
+  pts.push_back(Vec3::Zero());
+  Vec3 prev_o = Vec3::Zero(), prev_d = Vec3::Zero();
+  bool have_prev = false;
+  for (int i = 0; i < n; ++i) {
+    Vec3 d, o;
+    if (types[i] == JointType::Revolute) {
+      d = J.block<3, 1>(3, i).normalized();
+      // v = z x (p - o): the foot of the perpendicular from p onto the axis is p + z x v.
+      o = p + d.cross(Vec3(J.block<3, 1>(0, i)));
+    } else {
+      d = J.block<3, 1>(0, i).normalized();
+      o = pts.back();
+    }
+    Vec3 entry;
+    if (!have_prev) {
+      entry = project_on_line(pts.back(), o, d);
+    } else {
+      const double b = prev_d.dot(d);
+      const double denom = 1.0 - b * b;
+      if (denom < 1e-10) {
+        entry = project_on_line(pts.back(), o, d);
+      } else {
+        // Closest points of the previous axis and this one: the common normal (the DH link).
+        const Vec3 w = prev_o - o;
+        const double dd = prev_d.dot(w), e = d.dot(w);
+        const double s = (b * e - dd) / denom, t = (e - b * dd) / denom;
+        pts.push_back(prev_o + s * prev_d);
+        entry = o + t * d;
+      }
+    }
+    pts.push_back(entry);
+    prev_o = entry;
+    prev_d = d;
+    have_prev = true;
+  }
+  if (have_prev) pts.push_back(project_on_line(p, prev_o, prev_d));
+  pts.push_back(p);
+  pts.push_back((T * eTc).block<3, 1>(0, 3));
+}
+
+}  // namespace
+
+std::vector<std::pair<Vec3, Vec3>> WorkspaceChecker::link_segments(const Eigen::Ref<const Vec>& q) const {
+  const Robot& robot = model_.robot();
+  robot.check_q(q, "q");
+  Mat4 T;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, T, J);
+  std::vector<Vec3> pts;
+  skeleton(T, J, robot.joint_types(), model_.camera().hand_eye(), pts);
+  std::vector<std::pair<Vec3, Vec3>> segs;
+  for (size_t i = 1; i < pts.size(); ++i) segs.emplace_back(pts[i - 1], pts[i]);
+  return segs;
+}
+
+std::string WorkspaceChecker::check(const Eigen::Ref<const Vec>& q, bool want_reason) const {
+  const Robot& robot = model_.robot();
+  const Mat& L = robot.joint_limits();
+  for (int j = 0; j < robot.dof(); ++j)
+    if (!(q[j] >= L(j, 0) - 1e-9 && q[j] <= L(j, 1) + 1e-9)) {
+      if (!want_reason) return "x";
+      return "outside the joint limits: joint " + std::to_string(j) + " = " + num(q[j]) + " rad, limits [" +
+             num(L(j, 0)) + ", " + num(L(j, 1)) + "]";
+    }
+  Mat4 T;
+  Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 16> J(6, robot.dof());
+  const bool obstacles = has_obstacles();
+  if (obstacles)
+    robot.fk_jacobian(q, T, J);
+  else
+    robot.fk_unchecked(q, T);
+  const Mat4 bTc = T * model_.camera().hand_eye();
+  const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
+  if (!(c_t_o.z() > 0.0)) return want_reason ? "target not in view: it is behind the camera" : "x";
+  const double angle = std::atan2(c_t_o.head<2>().norm(), c_t_o.z());
+  if (angle > options_.fov_half_angle)
+    return want_reason ? "target not in view: " + num(angle) + " rad off the optical axis (limit " +
+                             num(options_.fov_half_angle) + " rad)"
+                       : "x";
+  if (!obstacles) return "";
+  thread_local std::vector<Vec3> pts;
+  skeleton(T, J, robot.joint_types(), model_.camera().hand_eye(), pts);
+  const double r = options_.link_radius;
+  for (size_t i = 1; i < pts.size(); ++i) {
+    for (size_t k = 0; k < options_.spheres.size(); ++k) {
+      const auto& s = options_.spheres[k];
+      if (point_segment_distance(s.center, pts[i - 1], pts[i]) < s.radius + r)
+        return want_reason ? "in collision: link " + std::to_string(i - 1) + " touches sphere obstacle " + std::to_string(k)
+                           : "x";
+    }
+    for (size_t k = 0; k < options_.boxes.size(); ++k) {
+      const Mat4& inv = box_inv_[k];
+      const Vec3 a = inv.topLeftCorner<3, 3>() * pts[i - 1] + inv.block<3, 1>(0, 3);
+      const Vec3 b = inv.topLeftCorner<3, 3>() * pts[i] + inv.block<3, 1>(0, 3);
+      if (segment_aabb_distance(a, b, options_.boxes[k].half_extents) < r)
+        return want_reason ? "in collision: link " + std::to_string(i - 1) + " touches box obstacle " + std::to_string(k)
+                           : "x";
+    }
+  }
+  return "";
+}
+
+bool WorkspaceChecker::valid(const Eigen::Ref<const Vec>& q) const {
+  if (q.size() != model_.dof() || !q.allFinite()) return false;
+  return check(q, false).empty();
+}
+
+std::string WorkspaceChecker::why_invalid(const Eigen::Ref<const Vec>& q) const {
+  model_.robot().check_q(q, "q");
+  return check(q, true);
+}
+
+bool WorkspaceChecker::motion_valid(const Eigen::Ref<const Vec>& a, const Eigen::Ref<const Vec>& b,
+                                    double resolution) const {
+  check::positive(resolution, "resolution");
+  const double len = (b - a).norm();
+  const int steps = std::max(1, static_cast<int>(std::ceil(len / resolution)));
+  Vec q(a.size());
+  for (int i = 0; i <= steps; ++i) {
+    const double s = static_cast<double>(i) / steps;
+    q = (1.0 - s) * a + s * b;
+    if (!valid(q)) return false;
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- OMPL
+
+namespace {
+
+// OMPL 1.5's samplers draw from ompl::RNG; a sampler seeded per run makes runs reproducible
+// without the process-wide seed (which can be set only once).
+class SeededSampler : public ob::RealVectorStateSampler {
+ public:
+  SeededSampler(const ob::StateSpace* space, std::uint_fast32_t seed) : ob::RealVectorStateSampler(space) {
+    rng_.setLocalSeed(seed);
+  }
+};
+
+template <class P>
+class Seeded : public P {
+ public:
+  Seeded(const ob::SpaceInformationPtr& si, std::uint_fast32_t seed) : P(si) { this->rng_.setLocalSeed(seed); }
+};
+
+const std::vector<std::string>& known_planners() {
+  static const std::vector<std::string> names = {"rrtconnect", "rrt", "rrtstar", "lazyrrt", "est", "biest"};
+  return names;
+}
+
+ob::PlannerPtr make_planner(const std::string& name, const ob::SpaceInformationPtr& si, std::uint_fast32_t seed,
+                            const PlanOptions& o) {
+  if (name == "rrtconnect") {
+    auto p = std::make_shared<Seeded<og::RRTConnect>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    return p;
+  }
+  if (name == "rrt") {
+    auto p = std::make_shared<Seeded<og::RRT>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    p->setGoalBias(o.goal_bias);
+    return p;
+  }
+  if (name == "rrtstar") {
+    auto p = std::make_shared<Seeded<og::RRTstar>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    p->setGoalBias(o.goal_bias);
+    return p;
+  }
+  if (name == "lazyrrt") {
+    auto p = std::make_shared<Seeded<og::LazyRRT>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    p->setGoalBias(o.goal_bias);
+    return p;
+  }
+  if (name == "est") {
+    auto p = std::make_shared<Seeded<og::EST>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    p->setGoalBias(o.goal_bias);
+    return p;
+  }
+  if (name == "biest") {
+    auto p = std::make_shared<Seeded<og::BiEST>>(si, seed);
+    if (o.range > 0) p->setRange(o.range);
+    return p;
+  }
+  std::string all;
+  for (const auto& n : known_planners()) all += (all.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("planner: expected one of " + all + ", got '" + name + "'");
+}
+
+struct RunResult {
+  bool exact = false;
+  RowMat path;        // raw OMPL waypoints, start to goal
+  RowMat shortcut;    // after shortcutting (empty when simplification is off)
+  int goal = -1;
+};
+
+RowMat shortcut_path(const RowMat& path, const WorkspaceChecker& checker, double resolution, int attempts,
+                     std::uint64_t seed) {
+  std::vector<Vec> pts;
+  for (Eigen::Index i = 0; i < path.rows(); ++i) pts.push_back(path.row(i).transpose());
+  std::mt19937_64 rng(seed);
+  for (int a = 0; a < attempts && pts.size() > 2; ++a) {
+    std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+    size_t i = pick(rng), j = pick(rng);
+    if (i > j) std::swap(i, j);
+    if (j < i + 2) continue;
+    if (checker.motion_valid(pts[i], pts[j], resolution)) pts.erase(pts.begin() + i + 1, pts.begin() + j);
+  }
+  RowMat out(pts.size(), path.cols());
+  for (size_t i = 0; i < pts.size(); ++i) out.row(i) = pts[i].transpose();
+  return out;
+}
+
+RunResult run_planner(const Model& model, const WorkspaceChecker& checker, const Vec& q_start, const RowMat& goals,
+                      const PlanOptions& o, std::uint64_t seed) {
+  const int dof = model.dof();
+  const Mat& L = model.robot().joint_limits();
+  auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
+  ob::RealVectorBounds bounds(dof);
+  for (int j = 0; j < dof; ++j) {
+    bounds.setLow(j, L(j, 0));
+    // OMPL requires low < high; a locked joint gets a sliver it can never use (states are checked).
+    bounds.setHigh(j, L(j, 1) > L(j, 0) ? L(j, 1) : L(j, 0) + 1e-12);
+  }
+  space->setBounds(bounds);
+  const auto sampler_seed = static_cast<std::uint_fast32_t>(derive_seed(seed, 1, 0) & 0xFFFFFFFFu);
+  auto allocations = std::make_shared<std::uint_fast32_t>(0);
+  space->setStateSamplerAllocator([sampler_seed, allocations](const ob::StateSpace* s) -> ob::StateSamplerPtr {
+    return std::make_shared<SeededSampler>(s, sampler_seed + 7919u * (*allocations)++);
+  });
+  auto si = std::make_shared<ob::SpaceInformation>(space);
+  si->setStateValidityChecker([&checker, dof](const ob::State* st) {
+    const double* v = st->as<ob::RealVectorStateSpace::StateType>()->values;
+    return checker.valid(Eigen::Map<const Vec>(v, dof));
+  });
+  si->setStateValidityCheckingResolution(std::min(0.5, o.resolution / std::max(1e-12, space->getMaximumExtent())));
+  si->setup();
+
+  auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+  ob::ScopedState<ob::RealVectorStateSpace> start(space);
+  for (int j = 0; j < dof; ++j) start[j] = q_start[j];
+  pdef->addStartState(start);
+  auto goal = std::make_shared<ob::GoalStates>(si);
+  for (Eigen::Index g = 0; g < goals.rows(); ++g) {
+    ob::ScopedState<ob::RealVectorStateSpace> gs(space);
+    for (int j = 0; j < dof; ++j) gs[j] = goals(g, j);
+    goal->addState(gs);
+  }
+  goal->setThreshold(1e-9);
+  pdef->setGoal(goal);
+  if (o.planner == "rrtstar") {
+    // Stop at the first exact solution (the iteration budget bounds the rest).
+    auto obj = std::make_shared<ob::PathLengthOptimizationObjective>(si);
+    obj->setCostThreshold(ob::Cost(std::numeric_limits<double>::infinity()));
+    pdef->setOptimizationObjective(obj);
+  }
+
+  auto planner = make_planner(o.planner, si, static_cast<std::uint_fast32_t>(derive_seed(seed, 2, 0) & 0xFFFFFFFFu), o);
+  planner->setProblemDefinition(pdef);
+  planner->setup();
+  // Iteration-bounded, not wall-time: every planner asks the condition once per iteration.
+  long calls = 0;
+  const long budget = o.max_iterations;
+  ob::PlannerTerminationCondition ptc([&calls, budget]() { return ++calls > budget; });
+  const ob::PlannerStatus status = planner->solve(ptc);
+
+  RunResult r;
+  // OMPL 1.5.2's RRTConnect may report an approximate path grown from the goal tree: only an
+  // exact solution that really runs from q_start to a goal counts.
+  if (status != ob::PlannerStatus::EXACT_SOLUTION || !pdef->hasExactSolution()) return r;
+  auto* path = pdef->getSolutionPath()->as<og::PathGeometric>();
+  if (!path || path->getStateCount() < 2) return r;
+  RowMat w(path->getStateCount(), dof);
+  for (size_t i = 0; i < path->getStateCount(); ++i) {
+    const double* v = path->getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
+    for (int j = 0; j < dof; ++j) w(i, j) = v[j];
+  }
+  if ((w.row(0).transpose() - q_start).norm() > 1e-9) return r;
+  int best = -1;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (Eigen::Index g = 0; g < goals.rows(); ++g) {
+    const double d = (w.row(w.rows() - 1) - goals.row(g)).norm();
+    if (d < best_d) {
+      best_d = d;
+      best = static_cast<int>(g);
+    }
+  }
+  if (best < 0 || best_d > 1e-6) return r;
+  w.row(0) = q_start.transpose();
+  w.row(w.rows() - 1) = goals.row(best);
+  r.exact = true;
+  r.goal = best;
+  r.path = std::move(w);
+  if (o.simplify) r.shortcut = shortcut_path(r.path, checker, o.resolution, o.simplify_attempts, derive_seed(seed, 3, 0));
+  return r;
+}
+
+// Largest joint-space distance between points at equal arc-length fractions.
+constexpr int kResample = 16;
+double path_distance(const RowMat& a, const RowMat& b) {
+  return (a - b).rowwise().norm().maxCoeff();
+}
+
+void check_options(const PlanOptions& o) {
+  if (o.candidates < 1) throw std::invalid_argument("candidates: expected >= 1, got " + std::to_string(o.candidates));
+  if (o.max_iterations < 1) throw std::invalid_argument("max_iterations: expected >= 1, got " + std::to_string(o.max_iterations));
+  if (o.max_attempts < 0) throw std::invalid_argument("max_attempts: expected >= 0, got " + std::to_string(o.max_attempts));
+  if (o.threads < 0) throw std::invalid_argument("threads: expected >= 0 (0 = all cores), got " + std::to_string(o.threads));
+  if (o.ik_attempts < 1) throw std::invalid_argument("ik_attempts: expected >= 1, got " + std::to_string(o.ik_attempts));
+  if (o.max_goals < 1) throw std::invalid_argument("max_goals: expected >= 1, got " + std::to_string(o.max_goals));
+  if (o.simplify_attempts < 0)
+    throw std::invalid_argument("simplify_attempts: expected >= 0, got " + std::to_string(o.simplify_attempts));
+  check::positive(o.alpha, "alpha");
+  check::positive(o.beta, "beta");
+  check::positive(o.resolution, "resolution");
+  check::positive(o.ik_tolerance, "ik_tolerance");
+  check::non_negative(o.min_distinct, "min_distinct");
+  check::non_negative(o.goal_distinct, "goal_distinct");
+  check::non_negative(o.range, "range");
+  if (!(o.goal_bias >= 0.0 && o.goal_bias <= 1.0))
+    throw std::invalid_argument("goal_bias: expected a value in [0, 1], got " + num(o.goal_bias));
+  if (std::find(known_planners().begin(), known_planners().end(), o.planner) == known_planners().end()) {
+    std::string all;
+    for (const auto& n : known_planners()) all += (all.empty() ? "" : ", ") + n;
+    throw std::invalid_argument("planner: expected one of " + all + ", got '" + o.planner + "'");
+  }
+}
+
+std::mutex log_mutex;
+
+}  // namespace
+
+std::vector<std::string> planner_names() { return known_planners(); }
+
+const RowMat& PlanResult::best_trajectory() const {
+  if (best < 0 || best >= static_cast<int>(candidates.size())) throw std::runtime_error("plan: no best candidate");
+  return candidates[best];
+}
+
+// ---------------------------------------------------------------- goals
+
+GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, const PlanOptions& o,
+                      const WorkspaceChecker& checker) {
+  const Robot& robot = model.robot();
+  const int dof = robot.dof();
+  robot.check_q(q_start, "q_start");
+  check_options(o);
+  const Mat& L = robot.joint_limits();
+  const Mat4& T = model.target();
+  const int n = o.ik_attempts;
+
+  // Seeds: q_start, then a Latin hypercube over the joint limits, so the starts cover every
+  // IK branch the limits allow.
+  std::mt19937_64 rng(derive_seed(o.seed, 10, 0));
+  std::vector<Vec> seeds(n, Vec(dof));
+  seeds[0] = q_start;
+  if (n > 1) {
+    for (int j = 0; j < dof; ++j) {
+      std::vector<int> perm(n - 1);
+      std::iota(perm.begin(), perm.end(), 0);
+      std::shuffle(perm.begin(), perm.end(), rng);
+      std::uniform_real_distribution<double> u(0.0, 1.0);
+      for (int k = 1; k < n; ++k)
+        seeds[k][j] = L(j, 0) + (perm[k - 1] + u(rng)) / (n - 1) * (L(j, 1) - L(j, 0));
+    }
+  }
+  std::vector<IKResult> results(n);
+  parallel_for(n, resolve_threads(o.threads),
+               [&](int k) { results[k] = robot.ik(T, seeds[k], derive_seed(o.seed, 11, k), 1, o.ik_tolerance); });
+
+  GoalSet out;
+  out.attempts = n;
+  out.best_position_error = std::numeric_limits<double>::infinity();
+  out.best_orientation_error = std::numeric_limits<double>::infinity();
+  std::vector<Vec> kept;
+  for (int k = 0; k < n; ++k) {
+    const IKResult& r = results[k];
+    if (r.position_error + r.orientation_error < out.best_position_error + out.best_orientation_error) {
+      out.best_position_error = r.position_error;
+      out.best_orientation_error = r.orientation_error;
+    }
+    if (!r.success || !robot.within_limits(r.q, 1e-9)) continue;
+    ++out.successes;
+    bool dup = false;
+    for (const auto& q : kept) dup = dup || (q - r.q).norm() < std::max(o.goal_distinct, 1e-12);
+    if (dup) continue;
+    const std::string why = checker.why_invalid(r.q);
+    if (!why.empty()) {
+      out.rejected.push_back("IK goal " + std::to_string(kept.size() + out.rejected.size()) + ": " + why);
+      kept.push_back(r.q);  // remembered so that its duplicates are not reported again
+      continue;
+    }
+    kept.push_back(r.q);
+  }
+  std::vector<Vec> good;
+  for (const auto& q : kept)
+    if (checker.valid(q)) good.push_back(q);
+  if (out.successes == 0)
+    throw std::invalid_argument("model.target: the capture pose (tool frame on the target) is unreachable: inverse "
+                                "kinematics failed in " + std::to_string(n) + " seeded attempts inside the joint "
+                                "limits; best residual " + num(out.best_position_error) + " m, " +
+                                num(out.best_orientation_error) + " rad");
+  if (good.empty())
+    throw std::invalid_argument("model.target: every inverse-kinematics solution of the capture pose is invalid (" +
+                                out.rejected.front() + ")");
+  std::stable_sort(good.begin(), good.end(),
+                   [&](const Vec& a, const Vec& b) { return (a - q_start).norm() < (b - q_start).norm(); });
+  if (static_cast<int>(good.size()) > o.max_goals) good.resize(o.max_goals);
+  out.q.resize(good.size(), dof);
+  for (size_t i = 0; i < good.size(); ++i) out.q.row(i) = good[i].transpose();
+  return out;
+}
+
+// ---------------------------------------------------------------- plan
+
+PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, const ToleranceBox& box,
+                const PlanOptions& options) {
+  const auto t_all = std::chrono::steady_clock::now();
+  PlanOptions o = options;
+  check_options(o);
+  const Robot& robot = model.robot();
+  const int dof = robot.dof();
+  robot.check_q(q_start_in, "q_start");
+  const Vec q_start = q_start_in;
+  if (o.limits.max_velocity.size() == 0) o.limits.max_velocity = Vec::Constant(dof, 20.0 * kPi / 180.0);
+  if (o.limits.max_acceleration.size() == 0) o.limits.max_acceleration = Vec::Constant(dof, 60.0 * kPi / 180.0);
+  o.limits.validate(dof);
+  if (o.P0) check::spd(*o.P0, dof, "P0");
+  const int threads = resolve_threads(o.threads);
+  const WorkspaceChecker checker(model, o.workspace);
+  {
+    const std::string why = checker.why_invalid(q_start);
+    if (!why.empty()) throw std::invalid_argument("q_start: " + why);
+  }
+  {
+    std::lock_guard<std::mutex> lock(log_mutex);
+    ompl::msg::setLogLevel(o.verbose ? ompl::msg::LOG_WARN : ompl::msg::LOG_NONE);
+  }
+
+  PlanResult res;
+  // ---- goals
+  auto t0 = std::chrono::steady_clock::now();
+  if (o.q_goals.empty()) {
+    GoalSet gs = capture_goals(model, q_start, o, checker);
+    res.goals = gs.q;
+    res.rejected = gs.rejected;
+  } else {
+    std::vector<Vec> good;
+    for (size_t g = 0; g < o.q_goals.size(); ++g) {
+      const std::string name = o.q_goals.size() == 1 ? "q_goal" : "q_goal[" + std::to_string(g) + "]";
+      robot.check_q(o.q_goals[g], name);
+      const std::string why = checker.why_invalid(o.q_goals[g]);
+      if (!why.empty()) throw std::invalid_argument(name + ": " + why);
+      bool dup = false;
+      for (const auto& q : good) dup = dup || (q - o.q_goals[g]).norm() < std::max(o.goal_distinct, 1e-12);
+      if (!dup) good.push_back(o.q_goals[g]);
+    }
+    res.goals.resize(good.size(), dof);
+    for (size_t i = 0; i < good.size(); ++i) res.goals.row(i) = good[i].transpose();
+  }
+  res.timing.ik = seconds_since(t0);
+
+  // ---- candidate paths
+  t0 = std::chrono::steady_clock::now();
+  struct Accepted {
+    RowMat path, sampled;
+    int goal;
+    std::string source;
+    std::uint64_t seed;
+  };
+  std::vector<Accepted> accepted;
+  auto distinct = [&](const RowMat& sampled) {
+    for (const auto& a : accepted)
+      if (path_distance(a.sampled, sampled) < o.min_distinct) return false;
+    return true;
+  };
+  const int want = o.candidates;
+  if (o.straight_lines) {
+    for (Eigen::Index g = 0; g < res.goals.rows() && static_cast<int>(accepted.size()) < want; ++g) {
+      const Vec qg = res.goals.row(g).transpose();
+      if (!checker.motion_valid(q_start, qg, o.resolution)) {
+        res.rejected.push_back("straight line to goal " + std::to_string(g) + ": invalid on the way");
+        continue;
+      }
+      RowMat p = straight_path(q_start, qg);
+      RowMat s = resample_path(p, kResample);
+      if (!distinct(s)) {
+        res.rejected.push_back("straight line to goal " + std::to_string(g) + ": near-duplicate of another");
+        continue;
+      }
+      accepted.push_back({p, s, static_cast<int>(g), "straight", 0});
+    }
+  }
+  std::vector<Accepted> reserve;  // near-duplicates, used only when diversity runs out
+  const int max_attempts = o.max_attempts > 0 ? o.max_attempts : 4 * want + 8;
+  int next = 0;
+  while (static_cast<int>(accepted.size()) < want && next < max_attempts) {
+    const int needed = want - static_cast<int>(accepted.size());
+    const int batch = std::min(std::max(needed, threads), max_attempts - next);
+    std::vector<RunResult> runs(batch);
+    std::vector<std::uint64_t> run_seeds(batch);
+    for (int b = 0; b < batch; ++b) run_seeds[b] = derive_seed(o.seed, 20, static_cast<std::uint64_t>(next + b));
+    parallel_for(batch, threads,
+                 [&](int b) { runs[b] = run_planner(model, checker, q_start, res.goals, o, run_seeds[b]); });
+    // Accept in attempt order, so the outcome does not depend on the thread count.
+    for (int b = 0; b < batch && static_cast<int>(accepted.size()) < want; ++b) {
+      ++res.planner_runs;
+      RunResult& r = runs[b];
+      if (!r.exact) {
+        ++res.planner_failures;
+        continue;
+      }
+      if (o.simplify && r.shortcut.rows() > 0) {
+        RowMat s = resample_path(r.shortcut, kResample);
+        if (distinct(s)) {
+          accepted.push_back({r.shortcut, s, r.goal, o.planner + "+shortcut", run_seeds[b]});
+          continue;
+        }
+      }
+      RowMat s = resample_path(r.path, kResample);
+      if (distinct(s)) {
+        accepted.push_back({r.path, s, r.goal, o.planner, run_seeds[b]});
+        continue;
+      }
+      ++res.duplicates;
+      reserve.push_back({o.simplify && r.shortcut.rows() > 0 ? r.shortcut : r.path, s, r.goal,
+                         o.planner + (o.simplify ? "+shortcut" : ""), run_seeds[b]});
+    }
+    next += batch;
+  }
+  for (size_t k = 0; k < reserve.size() && static_cast<int>(accepted.size()) < want; ++k) accepted.push_back(reserve[k]);
+  if (accepted.empty())
+    throw std::runtime_error("planner: no exact solution from " + o.planner + " within max_iterations=" +
+                             std::to_string(o.max_iterations) + " in " + std::to_string(res.planner_runs) +
+                             " attempts, and no valid straight line to any of the " + std::to_string(res.goals.rows()) +
+                             " goal configurations");
+  if (static_cast<int>(accepted.size()) < want)
+    res.rejected.push_back("only " + std::to_string(accepted.size()) + " of " + std::to_string(want) +
+                           " candidates found: " + std::to_string(res.planner_failures) + " of " +
+                           std::to_string(res.planner_runs) + " planner runs had no exact solution");
+  res.timing.planning = seconds_since(t0);
+
+  // ---- time parameterisation
+  t0 = std::chrono::steady_clock::now();
+  const int n = static_cast<int>(accepted.size());
+  std::vector<RowMat> traj(n);
+  parallel_for(n, threads, [&](int i) { traj[i] = time_parameterize(accepted[i].path, model.tau(), o.limits); });
+  res.timing.parameterisation = seconds_since(t0);
+
+  // ---- evaluation
+  t0 = std::chrono::steady_clock::now();
+  std::vector<double> prob(n, 0.0);
+  std::vector<std::string> failure(n);
+  std::vector<Belief> beliefs(o.keep_beliefs ? n : 0);
+  parallel_for(n, threads, [&](int i) {
+    try {
+      Belief b = propagate(model, traj[i], o.alpha, o.beta, o.P0);
+      const int l = b.steps();
+      prob[i] = success_probability(Vec3(b.ee_mean(l)), Mat3(b.ee_cov(l)), box, o.method, o.probability_seed);
+      if (o.keep_beliefs) beliefs[i] = std::move(b);
+    } catch (const std::exception& e) {
+      failure[i] = e.what();
+    }
+  });
+  for (int i = 0; i < n; ++i) {
+    if (!failure[i].empty()) {
+      res.rejected.push_back("candidate from " + accepted[i].source + " to goal " + std::to_string(accepted[i].goal) +
+                             " dropped: " + failure[i]);
+      continue;
+    }
+    res.candidates.push_back(std::move(traj[i]));
+    res.paths.push_back(std::move(accepted[i].path));
+    res.goal_index.push_back(accepted[i].goal);
+    res.sources.push_back(accepted[i].source);
+    res.seeds.push_back(accepted[i].seed);
+    if (o.keep_beliefs) res.beliefs.push_back(std::move(beliefs[i]));
+  }
+  if (res.candidates.empty())
+    throw std::runtime_error("plan: every candidate trajectory failed evaluation (" + failure.front() + ")");
+  res.probabilities.resize(res.candidates.size());
+  for (int i = 0, k = 0; i < n; ++i)
+    if (failure[i].empty()) res.probabilities[k++] = prob[i];
+  res.ranking.resize(res.candidates.size());
+  std::iota(res.ranking.begin(), res.ranking.end(), 0);
+  std::stable_sort(res.ranking.begin(), res.ranking.end(),
+                   [&](int a, int b) { return res.probabilities[a] > res.probabilities[b]; });
+  res.best = res.ranking.front();
+  res.best_belief = o.keep_beliefs ? res.beliefs[res.best]
+                                   : propagate(model, res.candidates[res.best], o.alpha, o.beta, o.P0);
+  res.timing.evaluation = seconds_since(t0);
+  res.timing.total = seconds_since(t_all);
+  return res;
+}
+
+}  // namespace vsplan
