@@ -5,4 +5,6 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "vsplan engine: kinematics, camera model, LQG-MP, success probability, planning";
   m.attr("__version__") = vsplan::version();
   bind_robot(m);
+  bind_camera(m);
+  bind_lqg(m);
 }

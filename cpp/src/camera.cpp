@@ -140,9 +140,22 @@ Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q
   const vpHomogeneousMatrix cTo = (to_visp(robot.fk(q)) * to_visp(eTc_)).inverse() * to_visp(bTo);
   const vpTranslationVector t = cTo.getTranslationVector();
   if (!(t[2] > 0)) behind_camera(t[2]);
-  const vpThetaUVector tu(cTo.getRotationMatrix());
+  const vpRotationMatrix R = cTo.getRotationMatrix();
   Vec6 z;
-  z << t[0], t[1], t[2], tu[0], tu[1], tu[2];
+  z << t[0], t[1], t[2], 0, 0, 0;
+  // ViSP 3.5 switches to a square-root extraction when 1 + cos(theta) < 1e-4, which keeps only
+  // about half the digits (theta-u off by ~1e-9, so finite differences of h are off by ~1e-3);
+  // there the quaternion route gives full precision.
+  const double c = 0.5 * (R[0][0] + R[1][1] + R[2][2] - 1.0);
+  if (1.0 + c > 1e-3) {
+    const vpThetaUVector tu(R);
+    z.tail<3>() << tu[0], tu[1], tu[2];
+  } else {
+    Mat3 Re;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Re(i, j) = R[i][j];
+    z.tail<3>() = theta_u(Re);
+  }
   return z;
 }
 

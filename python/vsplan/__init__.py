@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
+from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan import models
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
@@ -19,6 +20,11 @@ __all__ = [
     "IKResult",
     "JointType",
     "Robot",
+    "CameraNoise",
+    "EyeInHandCamera",
+    "Model",
+    "Belief",
+    "propagate",
     "models",
     "scenario",
     "Scenario",

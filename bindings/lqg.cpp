@@ -1,0 +1,143 @@
+#include "vsplan/lqg.hpp"
+
+#include "bindings.hpp"
+
+namespace vsplan::py_bindings {
+
+namespace {
+
+// A read-only (rows, cols) NumPy view of a contiguous row-major buffer owned by `owner`.
+py::array_t<double> matrix_view(const double* data, py::ssize_t rows, py::ssize_t cols, py::handle owner) {
+  const py::ssize_t s = sizeof(double);
+  py::array_t<double> a({rows, cols}, {cols * s, s}, data, owner);
+  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return a;
+}
+
+// Stacks equally sized matrices into a fresh (count, rows, cols) array.
+template <class M>
+py::array_t<double> stack(const std::vector<M>& ms, py::ssize_t rows, py::ssize_t cols) {
+  py::array_t<double> a({static_cast<py::ssize_t>(ms.size()), rows, cols});
+  auto r = a.mutable_unchecked<3>();
+  for (size_t k = 0; k < ms.size(); ++k)
+    for (py::ssize_t i = 0; i < rows; ++i)
+      for (py::ssize_t j = 0; j < cols; ++j) r(k, i, j) = ms[k](i, j);
+  return a;
+}
+
+py::array_t<double> stack_vec6(const std::vector<Vec6>& vs) {
+  py::array_t<double> a({static_cast<py::ssize_t>(vs.size()), py::ssize_t(6)});
+  auto r = a.mutable_unchecked<2>();
+  for (size_t k = 0; k < vs.size(); ++k)
+    for (py::ssize_t j = 0; j < 6; ++j) r(k, j) = vs[k][j];
+  return a;
+}
+
+std::optional<Mat> optional_p0(py::handle obj, int dof) {
+  if (obj.is_none()) return std::nullopt;
+  return to_mat(obj, "P0", dof, dof);
+}
+
+RowMat to_trajectory(py::handle obj, int dof) {
+  Mat q = to_mat(obj, "q_traj", -1, dof);
+  return q;
+}
+
+}  // namespace
+
+void bind_lqg(py::module_& m) {
+  py::class_<Belief>(m, "Belief",
+                     R"doc(LQG-MP belief along a nominal trajectory (METHOD.md s.3-5).
+
+The arrays are read-only views of the engine's buffers (no copy).)doc")
+      .def_property_readonly("dof", &Belief::dof)
+      .def_property_readonly("steps", &Belief::steps, "l; there are l+1 time points.")
+      .def_property_readonly("tau", &Belief::tau, "Control period, s.")
+      .def_property_readonly(
+          "state_cov",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return stacked_view(b.state_cov_buffer().data(), b.steps() + 1, b.dof(), b.dof(), self);
+          },
+          "X_t, (l+1, dof, dof), rad^2: the top-left block of R_t.")
+      .def_property_readonly(
+          "R",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return stacked_view(b.R_buffer().data(), b.steps() + 1, 2 * b.dof(), 2 * b.dof(), self);
+          },
+          "R_t, (l+1, 2 dof, 2 dof): covariance of [true deviation; its estimate].")
+      .def_property_readonly(
+          "ee_mean",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.ee_mean_buffer().data(), b.steps() + 1, 3, self);
+          },
+          "Tool position g(x*_t), (l+1, 3), m.")
+      .def_property_readonly(
+          "ee_cov",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return stacked_view(b.ee_cov_buffer().data(), b.steps() + 1, 3, 3, self);
+          },
+          "Tool position covariance J X_t J', (l+1, 3, 3), m^2.")
+      .def_property_readonly(
+          "x_nominal",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.x_nominal().data(), b.steps() + 1, b.dof(), self);
+          },
+          "Nominal states x*_t, (l+1, dof), rad.")
+      .def_property_readonly(
+          "u_nominal",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.u_nominal().data(), b.steps() + 1, b.dof(), self);
+          },
+          "Nominal controls u*_t, (l+1, dof), rad/s; u*_l = 0.")
+      .def_property_readonly(
+          "L", [](const Belief& b) { return stack(b.gains().L, b.dof(), b.dof()); },
+          "LQR gains L_t, (l, dof, dof): ub_t = L_t xt_t (a copy).")
+      .def_property_readonly(
+          "K", [](const Belief& b) { return stack(b.gains().K, b.dof(), 6); },
+          "Kalman gains K_t, (l+1, dof, 6); K_0 = 0 (a copy).")
+      .def_property_readonly(
+          "H", [](const Belief& b) { return stack(b.gains().H, 6, b.dof()); },
+          "Measurement Jacobians H_t at x*_t, (l+1, 6, dof) (a copy).")
+      .def_property_readonly(
+          "P", [](const Belief& b) { return stack(b.gains().P, b.dof(), b.dof()); },
+          "Filter covariances P_t, (l+1, dof, dof), rad^2 (a copy).")
+      .def_property_readonly(
+          "z_nominal", [](const Belief& b) { return stack_vec6(b.gains().z_nominal); },
+          "Nominal measurements h(x*_t), (l+1, 6) (a copy).")
+      .def_property_readonly(
+          "noise_var", [](const Belief& b) { return stack_vec6(b.gains().noise_var); },
+          "Diagonals of N_t, (l+1, 6) (a copy).")
+      .def(
+          "ellipsoid",
+          [](const Belief& b, int t, double k) {
+            if (t < 0) t += b.steps() + 1;  // Python-style negative index
+            return b.ellipsoid(t, k);
+          },
+          py::arg("t"), py::arg("k") = 3.0,
+          "k-sigma ellipsoid of the tool position at step t: (center (3,), axes (3, 3) with the semi-axes as columns), m.")
+      .def("__repr__", [](const Belief& b) {
+        return "Belief(dof=" + std::to_string(b.dof()) + ", steps=" + std::to_string(b.steps()) + ")";
+      });
+
+  m.def(
+      "propagate",
+      [](const Model& model, py::object q_traj, double alpha, double beta, py::object P0) {
+        const RowMat q = to_trajectory(q_traj, model.dof());
+        const std::optional<Mat> p0 = optional_p0(P0, model.dof());
+        py::gil_scoped_release release;
+        return propagate(model, q, alpha, beta, p0);
+      },
+      py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
+      R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (METHOD.md s.3-5).
+
+u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
+default diag(joint_noise_std^2). Returns a Belief.)doc");
+}
+
+}  // namespace vsplan::py_bindings
