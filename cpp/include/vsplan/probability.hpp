@@ -23,6 +23,20 @@ struct VSPLAN_EXPORT ToleranceBox {
   Vec3 upper() const { return center + half_width; }
 };
 
+/// Standard normal density.
+VSPLAN_EXPORT double normal_pdf(double x);
+/// Standard normal cdf Phi(x) = erfc(-x / sqrt 2) / 2: full relative accuracy in the lower tail.
+VSPLAN_EXPORT double normal_cdf(double x);
+/// Phi^-1(p), Wichura's AS241 (PPND16, about 1e-16 relative); -inf at p = 0, +inf at p = 1,
+/// NaN for p outside [0, 1] or NaN.
+VSPLAN_EXPORT double normal_quantile(double p);
+/// The inverse Mills ratio lambda = pdf(alpha) / cdf(alpha) of METHOD.md s.6, finite for every
+/// finite alpha (a continued fraction where cdf(alpha) would underflow); ~ -alpha as alpha -> -inf.
+VSPLAN_EXPORT double inverse_mills_ratio(double alpha);
+
+/// Draws used by success_probability(..., MonteCarlo): standard error <= 0.5 / sqrt(1e6) = 5e-4.
+constexpr long kSuccessMonteCarloSamples = 1000000;
+
 enum class ProbabilityMethod { Truncation, Exact, MonteCarlo };
 /// "truncation", "exact" or "montecarlo"; throws std::invalid_argument otherwise.
 VSPLAN_EXPORT ProbabilityMethod parse_probability_method(const std::string& name);
@@ -60,7 +74,11 @@ VSPLAN_EXPORT BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov
 VSPLAN_EXPORT double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper,
                                             long samples, std::uint64_t seed = 0);
 
-/// The success probability of a tool position y ~ N(mean, cov) for the box, by method.
+/// The success probability of a tool position y ~ N(mean, cov) for the box, by method:
+/// Truncation = product of the six truncation_steps probabilities; Exact = mvn_box_probability
+/// at abs_tol 1e-4; MonteCarlo = mvn_box_probability_mc with kSuccessMonteCarloSamples draws.
+/// cov must be symmetric (asymmetry below 1e-8 relative is averaged away) and positive
+/// semi-definite, m^2; otherwise std::invalid_argument naming `cov`.
 VSPLAN_EXPORT double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox& box,
                                          ProbabilityMethod method = ProbabilityMethod::Truncation,
                                          std::uint64_t seed = 0);

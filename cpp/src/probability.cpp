@@ -1,0 +1,508 @@
+#include "vsplan/probability.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <sstream>
+
+namespace vsplan {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kInvSqrt2 = 0.70710678118654752440;
+constexpr double kInvSqrt2Pi = 0.39894228040143267794;
+
+inline double phi(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
+inline double cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
+
+// Wichura, AS241 (PPND16). Valid for 0 < p < 1.
+inline double quantile(double p) {
+  const double q = p - 0.5;
+  if (std::abs(q) <= 0.425) {
+    const double r = 0.180625 - q * q;
+    return q *
+           (((((((2.5090809287301226727e3 * r + 3.3430575583588128105e4) * r + 6.7265770927008700853e4) * r +
+                4.5921953931549871457e4) * r + 1.3731693765509461125e4) * r + 1.9715909503065514427e3) * r +
+             1.3314166789178437745e2) * r + 3.3871328727963666080e0) /
+           (((((((5.2264952788528545610e3 * r + 2.8729085735721942674e4) * r + 3.9307895800092710610e4) * r +
+                2.1213794301586595867e4) * r + 5.3941960214247511077e3) * r + 6.8718700749205790830e2) * r +
+             4.2313330701600911252e1) * r + 1.0);
+  }
+  double r = std::sqrt(-std::log(q < 0 ? p : 1.0 - p));
+  double x;
+  if (r <= 5.0) {
+    r -= 1.6;
+    x = (((((((7.74545014278341407640e-4 * r + 2.27238449892691845833e-2) * r + 2.41780725177450611770e-1) * r +
+             1.27045825245236838258e0) * r + 3.64784832476320460504e0) * r + 5.76949722146069140550e0) * r +
+          4.63033784615654529590e0) * r + 1.42343711074968357734e0) /
+        (((((((1.05075007164441684324e-9 * r + 5.47593808499534494600e-4) * r + 1.51986665636164571966e-2) * r +
+             1.48103976427480074590e-1) * r + 6.89767334985100004550e-1) * r + 1.67638483018380384940e0) * r +
+          2.05319162663775882187e0) * r + 1.0);
+  } else {
+    r -= 5.0;
+    x = (((((((2.01033439929228813265e-7 * r + 2.71155556874348757815e-5) * r + 1.24266094738807843860e-3) * r +
+             2.65321895265761230930e-2) * r + 2.96560571828504891230e-1) * r + 1.78482653991729133580e0) * r +
+          5.46378491116411436990e0) * r + 6.65790464350110377720e0) /
+        (((((((2.04426310338993978564e-15 * r + 1.42151175831644588870e-7) * r + 1.84631831751005468180e-5) * r +
+             7.86869131145613259100e-4) * r + 1.48753612908506148525e-2) * r + 1.36929880922735805310e-1) * r +
+          5.99832206555887937690e-1) * r + 1.0);
+  }
+  return q < 0 ? -x : x;
+}
+
+// lambda = pdf(alpha) / cdf(alpha) and delta = alpha + lambda (the variance factor of METHOD.md
+// s.6 is lambda * delta). Below -5 both come from the continued fraction of the Mills ratio,
+// lambda = t + 1/(t + 2/(t + 3/(t + ...))) with t = -alpha, so delta is the tail itself and
+// neither cancels nor underflows.
+struct Mills {
+  double lambda;
+  double delta;
+};
+inline Mills mills(double alpha) {
+  if (alpha >= -5.0) {
+    const double lambda = phi(alpha) / cdf(alpha);
+    return {lambda, alpha + lambda};
+  }
+  const double t = -alpha;
+  double d = t;
+  for (int k = 60; k >= 2; --k) d = t + k / d;
+  const double tail = 1.0 / d;
+  return {t + tail, tail};
+}
+
+[[noreturn]] void fail(const std::string& name, const std::string& expected, const std::string& got) {
+  throw std::invalid_argument(name + ": expected " + expected + ", got " + got);
+}
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+// A symmetric positive semi-definite n x n covariance from `cov`: asymmetry up to 1e-8 of the
+// largest entry is rounding and is averaged away; more, or an eigenvalue below -1e-10 of the
+// largest, is an error naming the argument.
+template <class M>
+M checked_cov(const Eigen::Ref<const Mat>& cov, Eigen::Index n, const std::string& name) {
+  check::matrix(cov, n, n, name);
+  const double scale = cov.cwiseAbs().maxCoeff();
+  M S = 0.5 * (cov + cov.transpose());
+  if (scale == 0.0) return S;
+  const double asym = (cov - cov.transpose()).cwiseAbs().maxCoeff();
+  if (asym > 1e-8 * scale)
+    fail(name, "a symmetric matrix", "one with |P - P'| up to " + num(asym) + " (largest entry " + num(scale) + ")");
+  double lo, hi;
+  if constexpr (M::RowsAtCompileTime == 3) {
+    Eigen::SelfAdjointEigenSolver<Mat3> es;
+    es.computeDirect(S, Eigen::EigenvaluesOnly);
+    lo = es.eigenvalues().minCoeff();
+    hi = es.eigenvalues().cwiseAbs().maxCoeff();
+  } else {
+    Eigen::SelfAdjointEigenSolver<Mat> es(S, Eigen::EigenvaluesOnly);
+    lo = es.eigenvalues().minCoeff();
+    hi = es.eigenvalues().cwiseAbs().maxCoeff();
+  }
+  if (lo < -1e-10 * hi)
+    fail(name, "a positive semi-definite covariance", "smallest eigenvalue " + num(lo) + " (largest " + num(hi) + ")");
+  return S;
+}
+
+void check_bounds(const Vec& mean, const Eigen::Ref<const Vec>& lower, const Eigen::Ref<const Vec>& upper) {
+  const Eigen::Index n = mean.size();
+  if (lower.size() != n) fail("lower", "a vector of length " + std::to_string(n) + " like mean", "length " + std::to_string(lower.size()));
+  if (upper.size() != n) fail("upper", "a vector of length " + std::to_string(n) + " like mean", "length " + std::to_string(upper.size()));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (std::isnan(lower[i])) fail("lower", "numbers or +-inf", "NaN at index " + std::to_string(i));
+    if (std::isnan(upper[i])) fail("upper", "numbers or +-inf", "NaN at index " + std::to_string(i));
+    if (lower[i] > upper[i])
+      fail("upper", "upper >= lower", num(upper[i]) + " < " + num(lower[i]) + " at index " + std::to_string(i));
+  }
+}
+
+// Genz's separation of variables (Genz 1992; Genz & Bretz 2009, s.4.1): after reordering and a
+// Cholesky factor C of the reordered covariance, P = E_w[ prod_i (e_i - d_i) ] over the unit cube
+// of dimension rank - 1, with d_i, e_i the conditional standardized limits given the earlier
+// y_k = Phi^-1(d_k + w_k (e_k - d_k)). Rows beyond the rank are exact linear functions of the
+// first `rank` y's; their limits are folded into the last variable's interval.
+class GenzIntegrand {
+ public:
+  GenzIntegrand(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper) {
+    n_ = static_cast<int>(mean.size());
+    a_.resize(n_);
+    b_.resize(n_);
+    C_.assign(static_cast<std::size_t>(n_) * n_, 0.0);
+    Mat S = cov;
+    for (int i = 0; i < n_; ++i) {
+      a_[i] = lower[i] - mean[i];
+      b_[i] = upper[i] - mean[i];
+    }
+    const double tol = 1e-12 * std::max(S.diagonal().maxCoeff(), 0.0);
+    std::vector<double> y(n_, 0.0);
+    rank_ = 0;
+    for (int i = 0; i < n_; ++i) {
+      // Genz-Bretz prioritisation: next, the variable least likely to be inside its limits
+      // given the expected values of the variables already placed.
+      int best = -1;
+      double best_p = kInf, best_lo = 0, best_hi = 0;
+      for (int j = i; j < n_; ++j) {
+        double v = S(j, j), t = 0;
+        for (int k = 0; k < i; ++k) {
+          v -= c(j, k) * c(j, k);
+          t += c(j, k) * y[k];
+        }
+        if (v <= tol) continue;
+        const double s = std::sqrt(v);
+        const double lo = (a_[j] - t) / s, hi = (b_[j] - t) / s;
+        const double p = interval(lo, hi);
+        if (p < best_p) {
+          best = j;
+          best_p = p;
+          best_lo = lo;
+          best_hi = hi;
+        }
+      }
+      if (best < 0) break;  // the rest are exact linear functions of the first i variables
+      swap_variables(S, i, best);
+      double v = S(i, i);
+      for (int k = 0; k < i; ++k) v -= c(i, k) * c(i, k);
+      const double cii = std::sqrt(v);
+      c(i, i) = cii;
+      for (int l = i + 1; l < n_; ++l) {
+        double x = S(l, i);
+        for (int k = 0; k < i; ++k) x -= c(l, k) * c(i, k);
+        c(l, i) = x / cii;
+      }
+      // Expected value of a standard normal truncated to [lo, hi].
+      if (best_p > 1e-300) {
+        y[i] = (phi(best_lo) - phi(best_hi)) / best_p;
+      } else {
+        y[i] = best_lo > 0 ? best_lo : (best_hi < 0 ? best_hi : 0.0);
+      }
+      rank_ = i + 1;
+    }
+    // Scale row i by 1/c_ii so that the integrand needs no divisions: the limits of variable i
+    // are (a_i - t) / c_ii with t = sum_k c_ik y_k.
+    for (int i = 0; i < rank_; ++i) {
+      const double inv = 1.0 / c(i, i);
+      a_[i] *= inv;
+      b_[i] *= inv;
+      for (int k = 0; k < i; ++k) c(i, k) *= inv;
+    }
+    if (rank_ > 0) {
+      lo0_ = a_[0];
+      hi0_ = b_[0];
+      flip0_ = lo0_ > 0;
+      d0_ = flip0_ ? cdf(-hi0_) : cdf(lo0_);
+      p0_ = flip0_ ? cdf(-lo0_) - d0_ : cdf(hi0_) - d0_;
+      p0_ = std::max(p0_, 0.0);
+    }
+  }
+
+  int dimension() const { return n_; }
+  int rank() const { return rank_; }
+  /// Dimension of the integral: rank - 1 (0 for a rank of 0 or 1: exact).
+  int cube_dimension() const { return std::max(rank_ - 1, 0); }
+
+  /// The integrand at w in [0, 1]^cube_dimension; y: scratch of rank() entries.
+  template <int R>
+  double eval(const double* w, double* y) const {
+    const int r = R > 0 ? R : rank_;
+    if (r == 0) return deterministic_inside();
+    if (r == 1) {
+      double lo = lo0_, hi = hi0_;
+      if (r < n_ && !fold_deterministic(y, r, lo, hi)) return 0.0;
+      return r < n_ ? interval(lo, hi) : p0_;
+    }
+    if (!(p0_ > 0)) return 0.0;
+    double f = p0_;
+    y[0] = sample(d0_, p0_, flip0_, w[0]);
+    for (int i = 1; i < r; ++i) {
+      const double* ci = &C_[static_cast<std::size_t>(i) * n_];
+      double t = 0;
+      for (int k = 0; k < i; ++k) t += ci[k] * y[k];
+      double lo = a_[i] - t, hi = b_[i] - t;
+      if (i == r - 1) {
+        if (r < n_ && !fold_deterministic(y, r, lo, hi)) return 0.0;
+        return f * interval(lo, hi);
+      }
+      // Work in the lower tail for accuracy: flip an interval above the mean.
+      const bool flip = lo > 0;
+      if (flip) {
+        const double tmp = lo;
+        lo = -hi;
+        hi = -tmp;
+      }
+      const double d = cdf(lo), p = cdf(hi) - d;
+      if (!(p > 0)) return 0.0;
+      f *= p;
+      y[i] = sample(d, p, flip, w[i]);
+    }
+    return f;
+  }
+
+ private:
+  double& c(int i, int k) { return C_[static_cast<std::size_t>(i) * n_ + k]; }
+  double c(int i, int k) const { return C_[static_cast<std::size_t>(i) * n_ + k]; }
+
+  static double interval(double lo, double hi) {
+    if (lo > 0) return std::max(cdf(-lo) - cdf(-hi), 0.0);
+    return std::max(cdf(hi) - cdf(lo), 0.0);
+  }
+
+  void swap_variables(Mat& S, int i, int j) {
+    if (i == j) return;
+    S.row(i).swap(S.row(j));
+    S.col(i).swap(S.col(j));
+    std::swap(a_[i], a_[j]);
+    std::swap(b_[i], b_[j]);
+    for (int k = 0; k < i; ++k) std::swap(c(i, k), c(j, k));
+  }
+
+  // Rows j >= r: y_j = sum_{k<r} c_jk y_k exactly. Given y_0..y_{r-2}, each constrains the
+  // last smooth variable y_{r-1} (standardized) linearly, or is a plain indicator.
+  bool fold_deterministic(const double* y, int r, double& lo, double& hi) const {
+    const int last = r - 1;
+    for (int j = r; j < n_; ++j) {
+      const double* cj = &C_[static_cast<std::size_t>(j) * n_];
+      double t = 0;
+      for (int k = 0; k < last; ++k) t += cj[k] * y[k];
+      const double g = cj[last];
+      if (g != 0.0) {
+        double l = (a_[j] - t) / g, h = (b_[j] - t) / g;
+        if (g < 0) std::swap(l, h);
+        lo = std::max(lo, l);
+        hi = std::min(hi, h);
+        if (!(lo < hi)) return false;
+      } else if (!(a_[j] <= t && t <= b_[j])) {
+        return false;
+      }
+    }
+    return true;
+  }
+
+  // y = Phi^-1(d + w p) in the (possibly flipped) frame where [d, d + p] is the cdf interval.
+  static double sample(double d, double p, bool flip, double w) {
+    double u = d + (flip ? 1.0 - w : w) * p;
+    u = std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
+    const double y = quantile(u);
+    return flip ? -y : y;
+  }
+
+  double deterministic_inside() const {
+    for (int j = 0; j < n_; ++j)
+      if (!(a_[j] <= 0.0 && 0.0 <= b_[j])) return 0.0;
+    return 1.0;
+  }
+
+  int n_ = 0, rank_ = 0;
+  std::vector<double> a_, b_, C_;  // C_ row-major n x n; rows < rank scaled by 1/c_ii
+  double lo0_ = 0, hi0_ = 0;         // limits of the first variable (fixed)
+  double d0_ = 0, p0_ = 0;           // its cdf interval, in the lower-tail frame when flip0_
+  bool flip0_ = false;
+};
+
+inline double uniform01(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1p-53; }
+
+std::vector<int> primes(int count) {
+  std::vector<int> p;
+  for (int k = 2; static_cast<int>(p.size()) < count; ++k) {
+    bool prime = true;
+    for (int q : p) {
+      if (q * q > k) break;
+      if (k % q == 0) {
+        prime = false;
+        break;
+      }
+    }
+    if (prime) p.push_back(k);
+  }
+  return p;
+}
+
+// Randomized Richtmyer (Kronecker) rule, x_k = frac(k sqrt(p_j) + shift_j) with the baker's
+// (tent) transform, as in Genz's QSIMVN: the points of every shift are nested, so doubling N
+// only adds the new ones. The spread of the per-shift means gives the standard error.
+template <int R>
+BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t seed, long max_evaluations) {
+  constexpr int kShifts = 8;
+  const int m = f.cube_dimension();
+  BoxProbability out;
+  if (m == 0) {
+    std::vector<double> y(std::max(f.rank(), 1));
+    out.value = std::clamp(f.eval<R>(nullptr, y.data()), 0.0, 1.0);
+    out.evaluations = 1;
+    return out;
+  }
+  std::vector<double> q(m);
+  const std::vector<int> p = primes(m);
+  for (int j = 0; j < m; ++j) {
+    const double s = std::sqrt(static_cast<double>(p[j]));
+    q[j] = s - std::floor(s);
+  }
+  std::mt19937_64 gen(seed);
+  std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
+  for (double& s : shift) s = uniform01(gen);
+  std::array<double, kShifts> sum{};
+  std::vector<double> w(m), y(f.rank());
+  long n_done = 0, n = 64;
+  while (true) {
+    for (int s = 0; s < kShifts; ++s) {
+      const double* sh = &shift[static_cast<std::size_t>(s) * m];
+      double acc = 0;
+      for (long k = n_done + 1; k <= n; ++k) {
+        for (int j = 0; j < m; ++j) {
+          const double x = static_cast<double>(k) * q[j] + sh[j];
+          const double frac = x - std::floor(x);
+          w[j] = 1.0 - std::abs(2.0 * frac - 1.0);
+        }
+        acc += f.eval<R>(w.data(), y.data());
+      }
+      sum[s] += acc;
+    }
+    double mean = 0;
+    for (double v : sum) mean += v / n;
+    mean /= kShifts;
+    double var = 0;
+    for (double v : sum) var += (v / n - mean) * (v / n - mean);
+    var /= kShifts - 1;
+    out.value = std::clamp(mean, 0.0, 1.0);
+    out.error = 3.0 * std::sqrt(var / kShifts);
+    out.evaluations = kShifts * n;
+    if (out.error <= abs_tol || kShifts * 2 * n > max_evaluations) break;
+    n_done = n;
+    n *= 2;
+  }
+  return out;
+}
+
+}  // namespace
+
+double normal_pdf(double x) { return phi(x); }
+double normal_cdf(double x) { return cdf(x); }
+double normal_quantile(double p) {
+  if (!(p >= 0.0 && p <= 1.0)) return std::numeric_limits<double>::quiet_NaN();
+  if (p == 0.0) return -kInf;
+  if (p == 1.0) return kInf;
+  return quantile(p);
+}
+double inverse_mills_ratio(double alpha) { return mills(alpha).lambda; }
+
+ToleranceBox::ToleranceBox(const Vec3& c, const Vec3& h) : center(c), half_width(h) {
+  check::vector(center, 3, "center");
+  check::vector(half_width, 3, "half_width");
+  for (int i = 0; i < 3; ++i)
+    if (!(half_width[i] > 0.0)) fail("half_width", "values > 0 (m)", num(half_width[i]) + " at index " + std::to_string(i));
+}
+
+bool ToleranceBox::contains(const Vec3& p) const {
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(p[i] - center[i]) <= half_width[i])) return false;
+  return true;
+}
+
+ProbabilityMethod parse_probability_method(const std::string& name) {
+  if (name == "truncation") return ProbabilityMethod::Truncation;
+  if (name == "exact") return ProbabilityMethod::Exact;
+  if (name == "montecarlo") return ProbabilityMethod::MonteCarlo;
+  fail("method", "one of 'truncation', 'exact', 'montecarlo'", "'" + name + "'");
+}
+
+std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, const ToleranceBox& box) {
+  check::vector(mean, 3, "mean");
+  Mat3 P = checked_cov<Mat3>(cov, 3, "cov");
+  Vec3 mu = mean;
+  // A variance this small along a plane's normal is a point mass there.
+  const double degenerate = 1e-14 * P.diagonal().maxCoeff();
+  const Vec3 lower = box.lower(), upper = box.upper();
+  std::vector<TruncationStep> steps;
+  steps.reserve(6);
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int side : {+1, -1}) {
+      // METHOD.md s.6, plane a'y <= b with a = side * e_axis: b = upper (side +1), -lower (side -1).
+      const double b = side > 0 ? upper[axis] : -lower[axis];
+      const double amu = side * mu[axis];
+      const double s2 = P(axis, axis);  // a'Pa
+      TruncationStep st;
+      st.axis = axis;
+      st.side = side;
+      if (!(s2 > degenerate)) {
+        st.probability = amu <= b ? 1.0 : 0.0;
+      } else {
+        const double s = std::sqrt(s2);
+        const double alpha = (b - amu) / s;
+        const Mills ml = mills(alpha);
+        const Vec3 Pa = side * P.col(axis);
+        st.probability = cdf(alpha);
+        // METHOD.md s.6: mean shift -P a lambda / s; variance factor alpha*lambda + lambda^2 = lambda*delta.
+        mu -= Pa * (ml.lambda / s);
+        const double factor = std::clamp(ml.lambda * ml.delta, 0.0, 1.0);
+        P.noalias() -= (Pa * Pa.transpose()) * (factor / s2);
+        P = 0.5 * (P + P.transpose()).eval();
+      }
+      st.mean = mu;
+      st.cov = P;
+      steps.push_back(st);
+    }
+  }
+  return steps;
+}
+
+BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper, double abs_tol,
+                                   std::uint64_t seed, long max_evaluations) {
+  if (mean.size() < 1) fail("mean", "at least one dimension", "length 0");
+  check::vector(mean, mean.size(), "mean");
+  const Eigen::Index n = mean.size();
+  const Mat S = n == 3 ? Mat(checked_cov<Mat3>(cov, 3, "cov")) : checked_cov<Mat>(cov, n, "cov");
+  check_bounds(mean, lower, upper);
+  check::positive(abs_tol, "abs_tol");
+  if (max_evaluations < 1) fail("max_evaluations", "a count >= 1", std::to_string(max_evaluations));
+  const GenzIntegrand f(mean, S, lower, upper);
+  if (f.rank() == 3) return integrate<3>(f, abs_tol, seed, max_evaluations);
+  return integrate<0>(f, abs_tol, seed, max_evaluations);
+}
+
+double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper, long samples,
+                              std::uint64_t seed) {
+  if (mean.size() < 1) fail("mean", "at least one dimension", "length 0");
+  check::vector(mean, mean.size(), "mean");
+  const Eigen::Index n = mean.size();
+  const Mat S = checked_cov<Mat>(cov, n, "cov");
+  check_bounds(mean, lower, upper);
+  if (samples < 1) fail("samples", "a count >= 1", std::to_string(samples));
+  // A square root that also serves semi-definite covariances: V sqrt(D).
+  Eigen::SelfAdjointEigenSolver<Mat> es(S);
+  const Mat L = es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+  std::mt19937_64 gen(seed);
+  Vec z(n), y(n);
+  long inside = 0;
+  for (long s = 0; s < samples; ++s) {
+    for (Eigen::Index i = 0; i < n; ++i) z[i] = quantile((static_cast<double>(gen() >> 11) + 0.5) * 0x1p-53);
+    y.noalias() = mean + L * z;
+    bool in = true;
+    for (Eigen::Index i = 0; i < n && in; ++i) in = lower[i] <= y[i] && y[i] <= upper[i];
+    inside += in;
+  }
+  return static_cast<double>(inside) / static_cast<double>(samples);
+}
+
+double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox& box, ProbabilityMethod method,
+                           std::uint64_t seed) {
+  switch (method) {
+    case ProbabilityMethod::Truncation: {
+      double p = 1.0;
+      for (const TruncationStep& s : truncation_steps(mean, cov, box)) p *= s.probability;
+      return p;
+    }
+    case ProbabilityMethod::Exact:
+      return mvn_box_probability(mean, cov, box.lower(), box.upper(), 1e-4, seed).value;
+    case ProbabilityMethod::MonteCarlo:
+      return mvn_box_probability_mc(mean, cov, box.lower(), box.upper(), kSuccessMonteCarloSamples, seed);
+  }
+  fail("method", "a ProbabilityMethod", "an unknown value");
+}
+
+}  // namespace vsplan
