@@ -486,6 +486,7 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
   best.q = q_seed;
   best.position_error = std::numeric_limits<double>::infinity();
   best.orientation_error = std::numeric_limits<double>::infinity();
+  bool best_inside = false;
   KDL::JntArray qin(n), qout(n);
   for (int attempt = 0; attempt <= max_restarts; ++attempt) {
     for (int i = 0; i < n; ++i) {
@@ -502,20 +503,20 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
     for (int i = 0; i < n; ++i) q[i] = qout(i);
     if (!q.allFinite()) continue;
     best.iterations += impl_->polish(T, q);
-    // Wrap revolute joints into their limits by multiples of 2 pi where that fits.
+    // Wrap revolute joints by multiples of 2 pi into their limits where that fits, taking the
+    // representative closest to the seed when several do.
     for (int i = 0; i < n; ++i) {
       if (impl_->types[i] != JointType::Revolute) continue;
-      if (!std::isfinite(q[i])) continue;
-      q[i] = std::remainder(q[i], 2 * M_PI);
-      while (q[i] < L(i, 0) && q[i] + 2 * M_PI <= L(i, 1)) q[i] += 2 * M_PI;
-      while (q[i] > L(i, 1) && q[i] - 2 * M_PI >= L(i, 0)) q[i] -= 2 * M_PI;
-      // Prefer the representative closest to the seed when several fit.
-      double cand = q[i];
-      for (int k = -2; k <= 2; ++k) {
-        const double c = q[i] + 2 * M_PI * k;
-        if (c >= L(i, 0) && c <= L(i, 1) && std::abs(c - q_seed[i]) < std::abs(cand - q_seed[i])) cand = c;
+      const double r = std::remainder(q[i], 2 * M_PI);
+      double pick = q[i];
+      bool found = false;
+      for (int k = -3; k <= 3; ++k) {
+        const double c = r + 2 * M_PI * k;
+        if (c < L(i, 0) || c > L(i, 1)) continue;
+        if (!found || std::abs(c - q_seed[i]) < std::abs(pick - q_seed[i])) pick = c;
+        found = true;
       }
-      q[i] = cand;
+      q[i] = pick;
     }
     Mat4 Tq;
     impl_->evaluate<Mat>(q, Tq, nullptr);
@@ -523,20 +524,21 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
     const Mat3 dR = Tq.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>();
     const double oe = Eigen::AngleAxisd(dR).angle();
     const bool inside = within_limits(q, 1e-9);
-    const bool better_than_best = inside && (pe + oe < best.position_error + best.orientation_error);
-    if (better_than_best || (attempt == 0 && !inside && !std::isfinite(best.position_error))) {
+    // A solution inside the limits beats any outside; among equals the smaller error wins.
+    const bool better = (inside && !best_inside) ||
+                        (inside == best_inside && pe + oe < best.position_error + best.orientation_error);
+    if (better) {
       best.q = q;
       best.position_error = pe;
       best.orientation_error = oe;
       best.restarts = attempt;
+      best_inside = inside;
     }
-    if (inside && pe <= tolerance && oe <= tolerance) {
+    if (best_inside && best.position_error <= tolerance && best.orientation_error <= tolerance) {
       best.success = true;
       break;
     }
   }
-  if (!best.success) best.success = within_limits(best.q, 1e-9) && best.position_error <= tolerance &&
-                                    best.orientation_error <= tolerance;
   return best;
 }
 
