@@ -8,7 +8,6 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <cmath>
 #include <sstream>
 
@@ -66,11 +65,10 @@ Mat symmetric_sqrt(const Mat& P) {
 
 void PbvsOptions::validate(int dof) const {
   check::positive(gain, "gain");
-  check::non_negative(gain_at_zero, "gain_at_zero");
+  if (!(adaptive_ratio >= 1.0) || !std::isfinite(adaptive_ratio))
+    throw std::invalid_argument("adaptive_ratio: expected a finite lambda(0) / lambda(inf) >= 1 (1 = constant gain), got " +
+                                num(adaptive_ratio));
   check::non_negative(gain_slope, "gain_slope");
-  if (gain_at_zero > 0 && !(gain_at_zero > gain))
-    throw std::invalid_argument("gain_at_zero: expected 0 (constant gain) or a value > gain = " + num(gain) + ", got " +
-                                num(gain_at_zero));
   if (steps < 1) throw std::invalid_argument("steps: expected >= 1, got " + std::to_string(steps));
   if (max_joint_speed.size() != 0) {
     check::vector(max_joint_speed, dof, "max_joint_speed");
@@ -114,10 +112,12 @@ struct PbvsLaw::Impl {
     Jc.resize(6, n);
     task.setServo(vpServo::EYEINHAND_CAMERA);
     task.setInteractionMatrixType(vpServo::CURRENT, vpServo::PSEUDO_INVERSE);
-    if (o.gain_at_zero > 0)
-      task.setLambda(o.gain_at_zero, o.gain, o.gain_slope > 0 ? o.gain_slope : 7.5 * o.gain_at_zero);
-    else
+    if (o.adaptive_ratio > 1.0) {
+      const double g0 = o.adaptive_ratio * o.gain;
+      task.setLambda(g0, o.gain, o.gain_slope > 0 ? o.gain_slope : 7.5 * g0);
+    } else {
       task.setLambda(o.gain);
+    }
     // s* = 0: the desired camera frame is the camera at the capture pose.
     s_t_star.buildFrom(vpHomogeneousMatrix());
     s_tu_star.buildFrom(vpHomogeneousMatrix());
@@ -164,17 +164,20 @@ void PbvsLaw::command(const Eigen::Ref<const Vec>& q, const Vec6& z, Eigen::Ref<
     m.Jc.block<3, 1>(3, j) = cRb * w;
   }
   // Damped least squares, the damping switched on smoothly below the singular threshold.
-  Eigen::JacobiSVD<Mat> svd(m.Jc, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const Vec& s = svd.singularValues();
-  const double smin = s.size() ? s[s.size() - 1] : 0.0;
-  const double ratio = smin / m.opt.singular_threshold;
+  // From the 6x6 eigen-decomposition Jc Jc' = U S^2 U' (cheaper than an SVD of Jc, any dof):
+  // qd = V S/(S^2 + l^2) U' v = Jc' U (S^2 + l^2)^-1 U' v.
+  const Mat6 G = m.Jc * m.Jc.transpose();
+  const Eigen::SelfAdjointEigenSolver<Mat6> es(G);
+  const Vec6 s2 = es.eigenvalues().cwiseMax(0.0);   // ascending
+  const double ratio = std::sqrt(s2[0]) / m.opt.singular_threshold;
   const double lambda2 = ratio < 1.0 ? (1.0 - ratio * ratio) * m.opt.damping * m.opt.damping : 0.0;
-  Vec proj = svd.matrixU().transpose() * vc;
-  for (Eigen::Index i = 0; i < s.size(); ++i) {
-    const double d = s[i] * s[i] + lambda2;
-    proj[i] = d > 0 ? proj[i] * s[i] / d : 0.0;
+  Vec6 proj = es.eigenvectors().transpose() * vc;
+  const double floor = 1e-12 * std::max(1.0, s2[5]);
+  for (int i = 0; i < 6; ++i) {
+    const double d = s2[i] + lambda2;
+    proj[i] = d > floor ? proj[i] / d : 0.0;
   }
-  qd = svd.matrixV() * proj;
+  qd = m.Jc.transpose() * (es.eigenvectors() * proj);
   double scale = 1.0;
   for (int j = 0; j < n; ++j) scale = std::max(scale, std::abs(qd[j]) / m.limits[j]);
   if (scale > 1.0) qd /= scale;

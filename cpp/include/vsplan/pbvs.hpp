@@ -19,13 +19,14 @@ namespace vsplan {
 
 /// Settings of the PBVS law and of its runs.
 struct VSPLAN_EXPORT PbvsOptions {
-  /// lambda, 1/s: v_c = -lambda L^+ (s - s*). With gain_at_zero > 0 this is vpAdaptiveGain's
+  /// lambda, 1/s: v_c = -lambda L^+ (s - s*); with adaptive_ratio > 1 it is vpAdaptiveGain's
   /// lambda(inf), the gain at large errors.
   double gain = 0.5;
-  /// vpAdaptiveGain's lambda(0), 1/s (the gain near convergence); 0 = constant gain.
-  double gain_at_zero = 0.0;
-  /// vpAdaptiveGain's slope lambda'(0); used with gain_at_zero > 0 (0 = ViSP's usual ratio,
-  /// 7.5 * gain_at_zero).
+  /// vpAdaptiveGain's lambda(0) / lambda(inf), >= 1; 1 = constant gain. The default 4 (gain 2/s
+  /// near convergence at gain 0.5) lets the loop settle within 200 periods of 0.05 s and damps the
+  /// random walk of the motion noise, as in ViSP's examples (lambda(0) = 4, lambda(inf) = 0.4).
+  double adaptive_ratio = 4.0;
+  /// vpAdaptiveGain's slope lambda'(0); 0 = 7.5 lambda(0), ViSP's usual ratio.
   double gain_slope = 0.0;
   /// Control periods per run (the run stops earlier at convergence), >= 1.
   int steps = 200;

@@ -1,0 +1,114 @@
+#include "vsplan/pbvs.hpp"
+
+#include "bindings.hpp"
+#include "simulate_common.hpp"
+
+namespace vsplan::py_bindings {
+
+namespace {
+
+PbvsOptions make_options(const Model& model, double gain, int steps, double adaptive_ratio, py::object max_joint_speed,
+                         bool noise) {
+  PbvsOptions o;
+  o.gain = gain;
+  o.steps = steps;
+  o.adaptive_ratio = adaptive_ratio;
+  o.noise = noise;
+  if (!max_joint_speed.is_none()) o.max_joint_speed = to_vec(max_joint_speed, "max_joint_speed", model.dof());
+  o.validate(model.dof());
+  return o;
+}
+
+std::optional<Mat> optional_p0(const Model& model, py::object P0) {
+  if (P0.is_none()) return std::nullopt;
+  return to_mat(P0, "P0", model.dof(), model.dof());
+}
+
+}  // namespace
+
+void bind_pbvs(py::module_& m) {
+  py::class_<PbvsPrediction>(m, "PbvsPrediction",
+                             "The noise-free PBVS run and its linearised spread (vsplan.predict_pbvs).")
+      .def_readonly("dof", &PbvsPrediction::dof)
+      .def_readonly("steps", &PbvsPrediction::steps)
+      .def_readonly("tau", &PbvsPrediction::tau, "Control period, s.")
+      .def_readonly("converged_step", &PbvsPrediction::converged_step,
+                    "First step where the nominal run met the convergence tolerances, -1 if never.")
+      .def_readonly("q", &PbvsPrediction::q, "(steps+1, dof) nominal joint states, rad.")
+      .def_readonly("qd", &PbvsPrediction::qd, "(steps+1, dof) nominal joint velocity commands, rad/s.")
+      .def_readonly("ee_mean", &PbvsPrediction::ee_mean, "(steps+1, 3) nominal tool position, m.")
+      .def_property_readonly(
+          "ee_cov",
+          [](py::object self) {
+            const PbvsPrediction& p = self.cast<const PbvsPrediction&>();
+            return stacked_view(p.ee_cov.data(), p.steps + 1, 3, 3, self);
+          },
+          "(steps+1, 3, 3) predicted covariance of the tool position, m^2.")
+      .def_property_readonly(
+          "state_cov",
+          [](py::object self) {
+            const PbvsPrediction& p = self.cast<const PbvsPrediction&>();
+            return stacked_view(p.state_cov.data(), p.steps + 1, p.dof, p.dof, self);
+          },
+          "(steps+1, dof, dof) predicted joint-space covariance, rad^2.")
+      .def(
+          "probability",
+          [](const PbvsPrediction& p, py::object box, const std::string& method, py::object seed, int step) {
+            const ToleranceBox b = to_box(box);
+            const ProbabilityMethod mt = parse_probability_method(method);
+            const std::uint64_t s = to_seed(seed);
+            if (step < -(p.steps + 1) || step > p.steps)
+              throw std::invalid_argument("step: expected an index in [-" + std::to_string(p.steps + 1) + ", " +
+                                          std::to_string(p.steps) + "], got " + std::to_string(step));
+            const int t = step < 0 ? p.steps + 1 + step : step;
+            const Vec3 mean = p.ee_mean.row(t).transpose();
+            const Mat3 cov = p.ee_cov_at(t);
+            py::gil_scoped_release release;
+            return success_probability(mean, cov, b, mt, s);
+          },
+          py::arg("box"), py::arg("method") = "exact", py::arg("seed") = 0, py::arg("step") = -1,
+          "Predicted probability that the tool is inside box at `step` (default: the end), by method "
+          "'truncation', 'exact' or 'montecarlo'.");
+
+  m.def(
+      "predict_pbvs",
+      [](const Model& model, py::object q_start, double gain, int steps, py::object P0, double adaptive_ratio,
+         py::object max_joint_speed) {
+        const Vec q = to_vec(q_start, "q_start", model.dof());
+        const PbvsOptions o = make_options(model, gain, steps, adaptive_ratio, max_joint_speed, true);
+        const std::optional<Mat> p0 = optional_p0(model, P0);
+        py::gil_scoped_release release;
+        return predict_pbvs(model, q, o, p0);
+      },
+      py::arg("model"), py::arg("q_start"), py::arg("gain") = 0.5, py::arg("steps") = 200, py::arg("P0") = py::none(),
+      py::arg("adaptive_ratio") = 4.0, py::arg("max_joint_speed") = py::none(),
+      R"doc(The plain PBVS loop's noise-free run from q_start and its predicted spread.
+
+ViSP vpServo (eye-in-hand, cd_t_c and theta-u features, CURRENT interaction matrix), gain by
+vpAdaptiveGain: lambda(inf) = gain (1/s), lambda(0) = adaptive_ratio * gain (adaptive_ratio=1:
+constant gain); joint velocities by a damped pseudo-inverse of the camera Jacobian under max_joint_speed (rad/s, default pi/2). The covariance is propagated through
+the loop linearised about the nominal run. Returns a PbvsPrediction.)doc");
+
+  m.def(
+      "simulate_pbvs",
+      [](const Model& model, py::object q_start, py::object box, long runs, py::object seed, double gain, int steps,
+         int threads, bool keep_traces, py::object P0, double adaptive_ratio, py::object max_joint_speed, bool noise) {
+        const Vec q = to_vec(q_start, "q_start", model.dof());
+        const ToleranceBox b = to_box(box);
+        const std::uint64_t s = to_seed(seed);
+        const PbvsOptions o = make_options(model, gain, steps, adaptive_ratio, max_joint_speed, noise);
+        const std::optional<Mat> p0 = optional_p0(model, P0);
+        py::gil_scoped_release release;
+        return simulate_pbvs(model, q, b, runs, s, o, p0, threads, keep_traces);
+      },
+      py::arg("model"), py::arg("q_start"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("gain") = 0.5,
+      py::arg("steps") = 200, py::arg("threads") = 0, py::arg("keep_traces") = false, py::arg("P0") = py::none(),
+      py::arg("adaptive_ratio") = 4.0, py::arg("max_joint_speed") = py::none(), py::arg("noise") = true,
+      R"doc(Monte Carlo of the plain PBVS loop from q_start (the law of predict_pbvs).
+
+Each run: x_0 = q_start + N(0, P0), camera noise N(x) at the true state and motion noise M, stop at
+convergence or after `steps`; a run that loses the target counts as diverged (a failure).
+noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.)doc");
+}
+
+}  // namespace vsplan::py_bindings

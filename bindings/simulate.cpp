@@ -1,0 +1,81 @@
+#include "vsplan/simulate.hpp"
+
+#include "bindings.hpp"
+#include "simulate_common.hpp"
+
+namespace vsplan::py_bindings {
+
+void bind_simulate(py::module_& m) {
+  py::class_<Simulation>(m, "Simulation", "Result of a closed-loop Monte Carlo (vsplan.simulate or vsplan.simulate_pbvs).")
+      .def_readonly("runs", &Simulation::runs)
+      .def_readonly("steps", &Simulation::steps, "Control periods per run.")
+      .def_readonly("seed", &Simulation::seed)
+      .def_readonly("threads", &Simulation::threads, "Threads actually used.")
+      .def_property_readonly(
+          "final_positions",
+          [](py::object self) {
+            const Simulation& s = self.cast<const Simulation&>();
+            return readonly_view(s.final_positions.data(), {static_cast<py::ssize_t>(s.runs), 3}, self);
+          },
+          "(runs, 3) final true tool position of each run, m (a diverged run: the last position reached).")
+      .def_property_readonly(
+          "traces",
+          [](py::object self) -> py::object {
+            const Simulation& s = self.cast<const Simulation&>();
+            if (s.traces.empty()) return py::none();
+            return readonly_view(s.traces.data(),
+                                 {static_cast<py::ssize_t>(s.runs), static_cast<py::ssize_t>(s.steps) + 1, 3}, self);
+          },
+          "(runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces. After a divergence "
+          "(or a PBVS stop at convergence) the rows repeat the last position reached.")
+      .def_property_readonly("success", [](const Simulation& s) {
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            auto r = a.mutable_unchecked<1>();
+            for (long i = 0; i < s.runs; ++i) r(i) = s.success[i] != 0;
+            return a;
+          }, "(runs,) bool: the run ended inside the box (and did not diverge).")
+      .def_property_readonly("diverged_runs", [](const Simulation& s) {
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            auto r = a.mutable_unchecked<1>();
+            for (long i = 0; i < s.runs; ++i) r(i) = s.diverged[i] != 0;
+            return a;
+          }, "(runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.")
+      .def_property_readonly("steps_run", [](const Simulation& s) {
+            return py::array_t<int>(static_cast<py::ssize_t>(s.runs), s.steps_run.data());
+          }, "(runs,) control periods each run actually ran.")
+      .def_readonly("successes", &Simulation::successes)
+      .def_readonly("diverged", &Simulation::diverged_count, "Number of runs that diverged (counted as failures).")
+      .def_readonly("success_rate", &Simulation::success_rate, "successes / runs.")
+      .def_readonly("confidence_interval", &Simulation::confidence_interval, "(lo, hi) Wilson 95 % interval of the rate.")
+      .def_property_readonly("final_mean", [](const Simulation& s) { return Vec3(s.final_mean); },
+                             "(3,) mean final position of the runs that did not diverge, m.")
+      .def_property_readonly("final_cov", [](const Simulation& s) { return Mat3(s.final_cov); },
+                             "(3, 3) sample covariance of those final positions, m^2.")
+      .def("__repr__", [](const Simulation& s) {
+        return "Simulation(runs=" + std::to_string(s.runs) + ", steps=" + std::to_string(s.steps) +
+               ", success_rate=" + std::to_string(s.success_rate) + ", diverged=" + std::to_string(s.diverged_count) + ")";
+      });
+
+  m.def(
+      "simulate",
+      [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, double alpha, double beta,
+         py::object P0, int threads, bool keep_traces) {
+        const RowMat q = to_mat(q_traj, "q_traj", -1, -1);
+        const ToleranceBox b = to_box(box);
+        const std::uint64_t s = to_seed(seed);
+        std::optional<Mat> p0;
+        if (!P0.is_none()) p0 = to_mat(P0, "P0", model.dof(), model.dof());
+        py::gil_scoped_release release;
+        return simulate(model, q, b, runs, s, alpha, beta, p0, threads, keep_traces);
+      },
+      py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("alpha") = 1.0,
+      py::arg("beta") = 1.0, py::arg("P0") = py::none(), py::arg("threads") = 0, py::arg("keep_traces") = false,
+      R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+
+Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
+M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
+(or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
+Returns a Simulation.)doc");
+}
+
+}  // namespace vsplan::py_bindings

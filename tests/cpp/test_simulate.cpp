@@ -1,0 +1,179 @@
+// Closed-loop Monte Carlo of LQG tracking against LQG-MP's prediction (METHOD.md s.4-6),
+// determinism across thread counts, the generator and the Wilson interval, bad input.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "vsplan/lqg.hpp"
+#include "vsplan/probability.hpp"
+#include "vsplan/simulate.hpp"
+
+using namespace vsplan;
+
+namespace {
+
+const double kDeg = M_PI / 180;
+
+struct Scene {
+  Robot robot = load_model("puma560");
+  Vec goal = Vec(6), start = Vec(6), sigma = Vec(6);
+  Mat4 eTc = Mat4::Identity();
+  Mat4 bTo;
+  std::optional<Model> model;
+  ToleranceBox box;
+  RowMat traj;
+
+  explicit Scene(int steps = 60, double half_width = 0.0025) {
+    goal << 86, 52.17, -158.17, -8, -82, 0;
+    start << 85.2, 60.0, -150.0, -12.0, -90.0, 2.0;
+    sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
+    goal *= kDeg;
+    start *= kDeg;
+    sigma *= kDeg;
+    eTc(1, 3) = 0.05;
+    eTc(2, 3) = -0.15;
+    bTo = robot.fk(goal);
+    model.emplace(robot, EyeInHandCamera(eTc), bTo, sigma, 0.05);
+    box = ToleranceBox(bTo.topRightCorner<3, 1>(), Vec3::Constant(half_width));
+    traj.resize(steps + 1, 6);
+    for (int t = 0; t <= steps; ++t) traj.row(t) = (start + (goal - start) * (double(t) / steps)).transpose();
+  }
+};
+
+}  // namespace
+
+TEST(Rng, NormalMomentsAndStreams) {
+  Rng a(7, 0), b(7, 0), c(7, 1);
+  EXPECT_EQ(a.next(), b.next());
+  Rng d(7, 0);
+  EXPECT_NE(d.next(), c.next());
+  const int n = 200000;
+  double s1 = 0, s2 = 0, s4 = 0;
+  long inside = 0;
+  Rng r(42, 3);
+  for (int i = 0; i < n; ++i) {
+    const double x = r.normal();
+    s1 += x;
+    s2 += x * x;
+    s4 += x * x * x * x;
+    inside += std::abs(x) < 1.959963984540054;
+  }
+  EXPECT_NEAR(s1 / n, 0.0, 4 / std::sqrt(n));
+  EXPECT_NEAR(s2 / n, 1.0, 4 * std::sqrt(2.0 / n));
+  EXPECT_NEAR(s4 / n, 3.0, 4 * std::sqrt(96.0 / n));
+  EXPECT_NEAR(double(inside) / n, 0.95, 4 * std::sqrt(0.95 * 0.05 / n));
+}
+
+TEST(Wilson, EndpointsSolveTheScoreEquation) {
+  // The Wilson interval is {p : |phat - p| <= z sqrt(p (1 - p) / n)}: its ends satisfy equality.
+  const double z = 1.959963984540054;
+  for (auto [k, n] : {std::pair<long, long>{86, 100}, {0, 50}, {50, 50}, {8196, 10000}}) {
+    const auto [lo, hi] = wilson_interval(k, n);
+    const double ph = double(k) / n;
+    for (double p : {lo, hi}) {
+      if (p <= 0 || p >= 1) continue;
+      EXPECT_NEAR(std::abs(ph - p), z * std::sqrt(p * (1 - p) / n), 1e-12);
+    }
+    EXPECT_LE(lo, ph);
+    EXPECT_GE(hi, ph);
+  }
+  EXPECT_DOUBLE_EQ(wilson_interval(0, 50).first, 0.0);
+  EXPECT_DOUBLE_EQ(wilson_interval(50, 50).second, 1.0);
+}
+
+TEST(Simulate, MatchesThePredictionWithinTheStandardError) {
+  Scene s(60);
+  const Belief b = propagate(*s.model, s.traj);
+  const Vec3 mean = b.ee_mean(b.steps());
+  const Mat3 cov = b.ee_cov(b.steps());
+  const double p = success_probability(mean, cov, s.box, ProbabilityMethod::Exact);
+  const long runs = 6000;
+  const Simulation sim = simulate(*s.model, s.traj, s.box, runs, 11, 1.0, 1.0, std::nullopt, 2);
+  ASSERT_EQ(sim.diverged_count, 0);
+  const double se = std::sqrt(p * (1 - p) / runs);
+  EXPECT_GT(p, 0.2);
+  EXPECT_LT(p, 0.95);
+  EXPECT_NEAR(sim.success_rate, p, 3.5 * se + 0.005);
+  EXPECT_LE(sim.confidence_interval.first, sim.success_rate);
+  EXPECT_GE(sim.confidence_interval.second, sim.success_rate);
+  // Final covariance within 10 % (sampling error of a covariance from 6000 runs is ~2 %).
+  EXPECT_LT((sim.final_cov - cov).norm() / cov.norm(), 0.10);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(sim.final_cov(i, i), cov(i, i), 0.1 * cov(i, i));
+    // The mean ends on the nominal to within 4 standard errors plus linearisation bias.
+    EXPECT_NEAR(sim.final_mean[i], mean[i], 4 * std::sqrt(cov(i, i) / runs) + 2e-5);
+  }
+}
+
+TEST(Simulate, SameNumbersForAnyThreadCount) {
+  Scene s(30);
+  const Simulation one = simulate(*s.model, s.traj, s.box, 301, 5, 1.0, 1.0, std::nullopt, 1, true);
+  const Simulation two = simulate(*s.model, s.traj, s.box, 301, 5, 1.0, 1.0, std::nullopt, 2, true);
+  const Simulation three = simulate(*s.model, s.traj, s.box, 301, 5, 1.0, 1.0, std::nullopt, 3, true);
+  EXPECT_EQ(one.threads, 1);
+  EXPECT_EQ(two.threads, 2);
+  EXPECT_TRUE((one.final_positions.array() == two.final_positions.array()).all());
+  EXPECT_TRUE((one.final_positions.array() == three.final_positions.array()).all());
+  EXPECT_EQ(one.traces, two.traces);
+  EXPECT_EQ(one.successes, three.successes);
+  const Simulation other = simulate(*s.model, s.traj, s.box, 301, 6, 1.0, 1.0, std::nullopt, 2);
+  EXPECT_FALSE((one.final_positions.array() == other.final_positions.array()).all());
+}
+
+TEST(Simulate, TracesStartAtTheInitialStateAndEndAtTheFinalPosition) {
+  Scene s(20);
+  Mat P0 = Mat::Identity(6, 6) * 1e-20;   // effectively x_0 = x*_0
+  const Simulation sim = simulate(*s.model, s.traj, s.box, 4, 0, 1.0, 1.0, P0, 1, true);
+  ASSERT_EQ(sim.traces.size(), size_t(4 * 21 * 3));
+  const Mat4 T0 = s.robot.fk(s.traj.row(0).transpose());
+  for (long r = 0; r < 4; ++r) {
+    const double* tr = sim.traces.data() + r * 21 * 3;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(tr[k], T0(k, 3), 1e-9);
+      EXPECT_EQ(tr[20 * 3 + k], sim.final_positions(r, k));
+    }
+    EXPECT_EQ(sim.steps_run[r], 20);
+  }
+}
+
+TEST(Simulate, LosingTheTargetIsADivergenceNotACrash) {
+  // Noise so large that the camera turns away from the target in some runs.
+  Scene s(40);
+  const Model noisy(s.robot, EyeInHandCamera(s.eTc), s.bTo, Vec::Constant(6, 8 * kDeg), 0.05);
+  const Simulation sim = simulate(noisy, s.traj, s.box, 400, 3, 1.0, 1.0, std::nullopt, 2, true);
+  EXPECT_GT(sim.diverged_count, 0);
+  long flagged = 0;
+  for (long r = 0; r < sim.runs; ++r) {
+    flagged += sim.diverged[r];
+    if (sim.diverged[r]) EXPECT_EQ(sim.success[r], 0);
+    EXPECT_TRUE(sim.final_positions.row(r).allFinite());
+  }
+  EXPECT_EQ(flagged, sim.diverged_count);
+  EXPECT_LE(sim.successes, sim.runs - sim.diverged_count);
+}
+
+TEST(Simulate, BadInput) {
+  Scene s(10);
+  EXPECT_THROW(simulate(*s.model, s.traj, s.box, 0), std::invalid_argument);
+  try {
+    simulate(*s.model, s.traj, s.box, 0);
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("runs"), std::string::npos);
+  }
+  EXPECT_THROW(simulate(*s.model, s.traj, s.box, 10, 0, 1.0, 1.0, std::nullopt, -1), std::invalid_argument);
+  EXPECT_THROW(simulate(*s.model, s.traj.topRows(1), s.box, 10), std::invalid_argument);
+  EXPECT_THROW(simulate(*s.model, s.traj, s.box, 10, 0, -1.0), std::invalid_argument);
+  // A camera that looks backwards (eTc turned by 180 degrees about x): the target is behind it.
+  Mat4 back = s.eTc;
+  back.topLeftCorner<3, 3>() = Eigen::AngleAxisd(M_PI, Vec3::UnitX()).toRotationMatrix();
+  const Model away(s.robot, EyeInHandCamera(back), s.bTo, s.sigma, 0.05);
+  try {
+    simulate(away, s.traj, s.box, 10);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("q_traj"), std::string::npos) << w;
+    EXPECT_NE(w.find("row 0"), std::string::npos) << w;
+  }
+}
