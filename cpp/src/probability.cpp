@@ -348,7 +348,8 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
   for (double& s : shift) s = uniform01(gen);
   std::array<double, kShifts> sum{};
   std::vector<double> w(m), y(f.rank());
-  long n_done = 0, n = 64;
+  // 32 points a shift already meet 1e-4 for typical 3-D boxes; never exceed max_evaluations.
+  long n_done = 0, n = std::min(32L, max_evaluations / kShifts);
   while (true) {
     for (int s = 0; s < kShifts; ++s) {
       const double* sh = &shift[static_cast<std::size_t>(s) * m];
@@ -442,6 +443,7 @@ std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, 
         const double factor = std::clamp(ml.lambda * ml.delta, 0.0, 1.0);
         P.noalias() -= (Pa * Pa.transpose()) * (factor / s2);
         P = 0.5 * (P + P.transpose()).eval();
+        P.diagonal() = P.diagonal().cwiseMax(0.0);  // rounding when nearly all mass is cut
       }
       st.mean = mu;
       st.cov = P;
@@ -459,7 +461,7 @@ BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& l
   const Mat S = n == 3 ? Mat(checked_cov<Mat3>(cov, 3, "cov")) : checked_cov<Mat>(cov, n, "cov");
   check_bounds(mean, lower, upper);
   check::positive(abs_tol, "abs_tol");
-  if (max_evaluations < 1) fail("max_evaluations", "a count >= 1", std::to_string(max_evaluations));
+  if (max_evaluations < 8) fail("max_evaluations", "a count >= 8 (one point for each of the 8 random shifts)", std::to_string(max_evaluations));
   const GenzIntegrand f(mean, S, lower, upper);
   if (f.rank() == 3) return integrate<3>(f, abs_tol, seed, max_evaluations);
   return integrate<0>(f, abs_tol, seed, max_evaluations);

@@ -64,8 +64,11 @@ struct BoxProbability {
 };
 
 /// P(lower <= y <= upper) for y ~ N(mean, cov), any dimension; infinite bounds allowed.
-/// Genz's separation of variables with a seeded randomized lattice/Sobol rule, refined until
-/// error <= abs_tol or max_evaluations are used.
+/// Genz's separation of variables (Genz-Bretz variable ordering) with a seeded randomly shifted
+/// Richtmyer rule (8 shifts), points doubled until error <= abs_tol or max_evaluations (>= 8)
+/// would be exceeded. cov: symmetric positive semi-definite (a singular one is handled: rows
+/// beyond its rank are folded into the limits). Dimension 1 (or rank 1) is exact, error 0.
+/// Throws std::invalid_argument naming mean, cov, lower, upper, abs_tol or max_evaluations.
 VSPLAN_EXPORT BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper,
                                                  double abs_tol = 1e-4, std::uint64_t seed = 0,
                                                  long max_evaluations = 2000000);
