@@ -10,6 +10,7 @@ from __future__ import annotations
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan import models
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
@@ -25,6 +26,11 @@ __all__ = [
     "Model",
     "Belief",
     "propagate",
+    "Simulation",
+    "simulate",
+    "simulate_pbvs",
+    "PbvsPrediction",
+    "predict_pbvs",
     "models",
     "scenario",
     "Scenario",
