@@ -7,7 +7,9 @@ PYBIND11_MODULE(_core, m) {
   bind_robot(m);
   bind_camera(m);
   bind_lqg(m);
+  bind_trajectory(m);
   bind_probability(m);
   bind_simulate(m);
   bind_pbvs(m);
+  bind_planner(m);
 }
