@@ -1,0 +1,219 @@
+// LQG-MP (METHOD.md s.3-5): the propagated R_t against a Monte Carlo of the linearised closed
+// loop (LQR on the estimate, Kalman filter in predict/update form), on the fixed-size 6-DOF
+// path and the dynamic 7-DOF path; the gains against the general matrix formulas; the
+// filter's consistency; the tool statistics; input checks.
+#include <gtest/gtest.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include <cmath>
+#include <random>
+#include <string>
+
+#include "vsplan/lqg.hpp"
+
+namespace vsplan {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct Scene {
+  Model model;
+  RowMat q;
+};
+
+// The paper's set-up: target = tool pose at the goal, camera 15 cm behind and 5 cm beside
+// the flange, a straight joint-space line of `steps` periods.
+Scene capture_scene(const Robot& robot, const Vec& q_goal, const Vec& q_start, const Vec& sigma, int steps,
+                    const CameraNoise& noise = CameraNoise()) {
+  Mat4 eTc = Mat4::Identity();
+  eTc.block<3, 1>(0, 3) << 0.0, 0.05, -0.15;
+  Model model(robot, EyeInHandCamera(eTc, noise), robot.fk(q_goal), sigma, 0.05);
+  RowMat q(steps + 1, robot.dof());
+  for (int t = 0; t <= steps; ++t) {
+    const double s = static_cast<double>(t) / steps;
+    q.row(t) = ((1 - s) * q_start + s * q_goal).transpose();
+  }
+  return {model, q};
+}
+
+Scene puma(int steps, const CameraNoise& noise = CameraNoise()) {
+  Vec g(6), s(6), sigma(6);
+  g << 86.0, 52.17, -158.17, -8.0, -82.0, 0.0;
+  s << 85.2, 52.6, -117.0, -19.8, -113.9, 3.6;
+  sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
+  return capture_scene(load_model("puma560"), g * kDeg, s * kDeg, sigma * kDeg, steps, noise);
+}
+
+Scene arm7(int steps) {
+  const Robot r = Robot::from_urdf(std::string(VSPLAN_TEST_DATA_DIR) + "/arm7_redundant.urdf", "arm7_link0", "arm7_hand_tcp");
+  Vec g(7), d(7), sigma(7);
+  g << 0.3, 0.6, -0.2, -1.4, 0.1, 1.9, 0.4;
+  d << 0.1, -0.15, 0.1, 0.2, -0.1, 0.1, 0.2;
+  sigma << 0.02, 0.05, 0.03, 0.02, 0.01, 0.02, 0.04;
+  return capture_scene(r, g, g + d, sigma * kDeg, steps);
+}
+
+// Samples the linearised closed loop with the engine's gains and compares the sample
+// covariance of [xb_l; xt_l] with R_l, element by element within 5 standard errors.
+void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0) {
+  const Belief b = propagate(s.model, s.q, alpha, beta, P0);
+  const LqgGains& g = b.gains();
+  const int n = s.model.dof(), l = b.steps(), runs = 20000;
+  const double tau = s.model.tau();
+  const Vec sigma = s.model.joint_noise_std();
+  std::mt19937_64 rng(2022);
+  std::normal_distribution<double> gauss;
+  const Mat C0 = Eigen::LLT<Mat>(P0).matrixL();
+  Mat sum = Mat::Zero(2 * n, 2 * n);
+  Vec xb(n), xt(n), e(n), w(6), y(2 * n);
+  for (int r = 0; r < runs; ++r) {
+    for (int i = 0; i < n; ++i) e[i] = gauss(rng);
+    xb = C0 * e;
+    xt.setZero();
+    for (int t = 1; t <= l; ++t) {
+      const Vec ub = g.L[t - 1] * xt;
+      for (int i = 0; i < n; ++i) xb[i] += tau * ub[i] + sigma[i] * gauss(rng);
+      const Vec pred = xt + tau * ub;
+      for (int i = 0; i < 6; ++i) w[i] = std::sqrt(g.noise_var[t][i]) * gauss(rng);
+      const Vec zb = g.H[t] * xb + w;
+      xt = pred + g.K[t] * (zb - g.H[t] * pred);
+    }
+    y << xb, xt;
+    sum.noalias() += y * y.transpose();
+  }
+  const Mat Rmc = sum / runs;
+  const Mat R = b.R(l);
+  double worst = 0;
+  for (int i = 0; i < 2 * n; ++i)
+    for (int j = 0; j < 2 * n; ++j) {
+      const double se = std::sqrt((R(i, i) * R(j, j) + R(i, j) * R(i, j)) / runs);
+      worst = std::max(worst, std::abs(Rmc(i, j) - R(i, j)) / se);
+    }
+  EXPECT_LT(worst, 5.0) << "max |R_mc - R| / se";
+}
+
+TEST(Lqg, MonteCarloOfTheLinearisedLoopSixDof) {
+  const Scene s = puma(20);
+  monte_carlo_check(s, 1.0, 1.0, s.model.motion_cov());
+  Mat P0 = Mat::Identity(6, 6) * std::pow(0.3 * kDeg, 2);
+  P0(0, 1) = P0(1, 0) = 0.5 * P0(0, 0);
+  monte_carlo_check(s, 10.0, 0.2, P0);
+}
+
+TEST(Lqg, MonteCarloOfTheLinearisedLoopSevenDof) {
+  const Scene s = arm7(15);
+  monte_carlo_check(s, 2.0, 0.5, s.model.motion_cov());
+}
+
+TEST(Lqg, GainsMatchTheGeneralFormulas) {
+  const Scene s = puma(12);
+  const double alpha = 3.0, beta = 0.7, tau = s.model.tau();
+  const Belief b = propagate(s.model, s.q, alpha, beta);
+  const LqgGains& g = b.gains();
+  const int n = 6, l = b.steps();
+  ASSERT_EQ(g.L.size(), static_cast<size_t>(l));
+  ASSERT_EQ(g.K.size(), static_cast<size_t>(l + 1));
+  // LQR, METHOD.md s.3, with full matrices.
+  const Mat I = Mat::Identity(n, n), A = I, B = tau * I, C = alpha * I, D = beta * I;
+  Mat S = C;
+  for (int t = l - 1; t >= 0; --t) {
+    const Mat L = -(B.transpose() * S * B + D).inverse() * B.transpose() * S * A;
+    EXPECT_LT((L - g.L[t]).cwiseAbs().maxCoeff(), 1e-12 * L.cwiseAbs().maxCoeff()) << "t = " << t;
+    S = C + A.transpose() * S * A + A.transpose() * S * B * L;
+  }
+  // Kalman, METHOD.md s.3, in the textbook form (the Joseph form equals it for the optimal K).
+  Mat P = s.model.motion_cov();
+  EXPECT_EQ(g.K[0], Mat::Zero(n, 6));
+  for (int t = 1; t <= l; ++t) {
+    const Mat Pm = P + s.model.motion_cov();
+    const Mat H = s.model.camera().measurement_jacobian(s.model.robot(), s.q.row(t).transpose(), s.model.target());
+    const Mat N = s.model.camera().noise_cov(s.model.robot(), s.q.row(t).transpose(), s.model.target());
+    const Mat K = Pm * H.transpose() * (H * Pm * H.transpose() + N).inverse();
+    P = (I - K * H) * Pm;
+    EXPECT_LT((K - g.K[t]).cwiseAbs().maxCoeff(), 1e-8 * K.cwiseAbs().maxCoeff()) << "t = " << t;
+    EXPECT_LT((P - g.P[t]).cwiseAbs().maxCoeff(), 1e-8 * P.cwiseAbs().maxCoeff()) << "t = " << t;
+  }
+  // compute_gains is the same computation without R.
+  const LqgGains g2 = compute_gains(s.model, s.q, alpha, beta);
+  for (int t = 1; t <= l; ++t) EXPECT_EQ(g2.K[t], g.K[t]);
+  EXPECT_EQ(g2.P[l], g.P[l]);
+}
+
+TEST(Lqg, BeliefIsConsistent) {
+  for (const Scene& s : {puma(30), arm7(10)}) {
+    const Belief b = propagate(s.model, s.q);
+    const int n = s.model.dof();
+    Mat E(n, 2 * n);
+    E << Mat::Identity(n, n), -Mat::Identity(n, n);
+    for (int t = 0; t <= b.steps(); ++t) {
+      const Mat R = b.R(t);
+      EXPECT_EQ(R, R.transpose());
+      EXPECT_EQ(Mat(b.state_cov(t)), Mat(R.topLeftCorner(n, n)));
+      // cov(xb - xt) is the filter's P_t.
+      const Mat P = b.gains().P[t];
+      EXPECT_LT((E * R * E.transpose() - P).cwiseAbs().maxCoeff(), 1e-8 * P.cwiseAbs().maxCoeff()) << "t = " << t;
+      // Tool statistics at x*_t (METHOD.md s.5).
+      const Vec q = s.q.row(t).transpose();
+      EXPECT_LT((Vec3(b.ee_mean(t)) - s.model.robot().fk(q).topRightCorner<3, 1>()).norm(), 1e-14);
+      const Mat Jp = s.model.robot().jacobian(q).topRows(3);
+      const Mat Sig = Jp * b.state_cov(t) * Jp.transpose();
+      EXPECT_LT((Mat(b.ee_cov(t)) - Sig).cwiseAbs().maxCoeff(), 1e-12 * Sig.cwiseAbs().maxCoeff());
+    }
+    EXPECT_EQ(Mat(b.R(0).bottomRows(n)), Mat::Zero(n, 2 * n));
+    EXPECT_EQ(b.u_nominal().row(b.steps()), RowMat::Zero(1, n));
+    EXPECT_LT((b.u_nominal().row(0) - (s.q.row(1) - s.q.row(0)) / s.model.tau()).norm(), 1e-12);
+    const auto [center, axes] = b.ellipsoid(b.steps(), 3.0);
+    EXPECT_LT((axes * axes.transpose() - 9.0 * Mat3(b.ee_cov(b.steps()))).cwiseAbs().maxCoeff(),
+              1e-9 * Mat3(b.ee_cov(b.steps())).cwiseAbs().maxCoeff());
+    EXPECT_EQ(center, Vec3(b.ee_mean(b.steps())));
+  }
+}
+
+template <class F>
+void expect_invalid(F&& f, const std::string& word) {
+  try {
+    f();
+    ADD_FAILURE() << "expected std::invalid_argument naming " << word;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
+  }
+}
+
+TEST(Lqg, BadInputIsNamed) {
+  const Scene s = puma(10);
+  const Model& m = s.model;
+  expect_invalid([&] { propagate(m, s.q.topRows(1)); }, "q_traj");
+  expect_invalid([&] { propagate(m, s.q.leftCols(5)); }, "q_traj");
+  RowMat bad = s.q;
+  bad(4, 1) = NAN;
+  expect_invalid([&] { propagate(m, bad); }, "row 4");
+  expect_invalid([&] { propagate(m, s.q, 0.0, 1.0); }, "alpha");
+  expect_invalid([&] { propagate(m, s.q, 1.0, -2.0); }, "beta");
+  expect_invalid([&] { compute_gains(m, s.q, NAN, 1.0); }, "alpha");
+  expect_invalid([&] { propagate(m, s.q, 1.0, 1.0, Mat(-Mat::Identity(6, 6))); }, "P0");
+  expect_invalid([&] { propagate(m, s.q, 1.0, 1.0, Mat(Mat::Identity(5, 5))); }, "P0");
+  RowMat away = s.q;
+  away.bottomRows(4).col(0).array() += M_PI / 2;
+  away.bottomRows(4).col(4).array() += M_PI / 2;
+  expect_invalid([&] { propagate(m, away); }, "step 7");
+  expect_invalid([&] { compute_gains(m, away); }, "step 7");
+  const Belief b = propagate(m, s.q);
+  expect_invalid([&] { b.state_cov(11); }, "t");
+  expect_invalid([&] { b.ee_cov(-1); }, "t");
+  expect_invalid([&] { b.ellipsoid(0, 0.0); }, "k");
+}
+
+TEST(Lqg, ZeroMotionNoiseStaysFinite) {
+  // M = 0 and P0 = 0: no uncertainty at all, and no NaN from the filter.
+  Scene s = puma(8);
+  const Model quiet(s.model.robot(), s.model.camera(), s.model.target(), Vec::Zero(6), s.model.tau());
+  const Belief b = propagate(quiet, s.q);
+  for (int t = 0; t <= b.steps(); ++t) {
+    EXPECT_TRUE(b.R(t).allFinite());
+    EXPECT_EQ(b.R(t).cwiseAbs().maxCoeff(), 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace vsplan
