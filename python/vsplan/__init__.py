@@ -14,6 +14,7 @@ from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, sim
 from vsplan import models
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
+from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
 
 __version__: str = _core.__version__
 
@@ -35,6 +36,12 @@ __all__ = [
     "scenario",
     "Scenario",
     "ScenarioError",
+    "run_demo",
+    "run_plan",
+    "run_evaluate",
+    "run_validate",
+    "run_pbvs",
+    "list_models",
     "cmake_dir",
     "__version__",
 ]

@@ -1,53 +1,248 @@
-"""The ``vsplan`` command line."""
+"""The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
+
+Commands: demo, plan, evaluate, validate, pbvs, models. Each writes its files to an output
+folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
+without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
+progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
+2 bad input (scenario, arguments, files).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+from typing import Any, Callable
 
 import numpy as np
 
-import vsplan
-from vsplan import models
+from vsplan import api, report
+from vsplan.scenario import ScenarioError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _models_info() -> list[dict]:
-    out = []
-    for name in models.names():
-        r = models.load(name)
-        lim = np.degrees(r.joint_limits) if all(t == "R" for t in r.joint_types) else r.joint_limits
-        out.append({"name": name, "dof": r.dof, "joint_types": r.joint_types,
-                    "joint_limits": r.joint_limits.tolist(),
-                    "reach_m": float(np.linalg.norm(r.fk(np.zeros(r.dof))[:3, 3])),
-                    "_lim_display": lim})
-    return out
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its usage errors as one line plus a hint (exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def cmd_models(args: argparse.Namespace) -> int:
-    info = _models_info()
-    if args.json:
-        json.dump({"models": [{k: v for k, v in m.items() if not k.startswith("_")} for m in info]},
-                  sys.stdout, indent=2)
-        sys.stdout.write("\n")
-        return 0
-    for m in info:
-        print(f"{m['name']:12s} dof={m['dof']}  joints={m['joint_types']}  "
-              f"|p(q=0)|={m['reach_m']:.3f} m")
-    return 0
+def _common(p: argparse.ArgumentParser, scenario: bool = True, output: bool = True) -> None:
+    if scenario:
+        p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO.toml",
+                       help="scenario file (default: the shipped paper scenario)")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    if output:
+        p.add_argument("--output", "-o", default=None, metavar="DIR",
+                       help="output folder (default: the scenario's output.folder)")
+        p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.add_argument("--quiet", "-q", action="store_true", help="no messages or progress bars on stderr")
+
+
+def _runs(p: argparse.ArgumentParser, help_: str, default: int | None = None) -> None:
+    p.add_argument("--runs", "-n", type=int, default=default, metavar="N", help=help_)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vsplan", description=__doc__)
+    import vsplan
+
+    p = _Parser(prog="vsplan", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"vsplan {vsplan.__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
-    m = sub.add_parser("models", help="list the shipped robot models")
-    m.add_argument("--json", action="store_true", help="one JSON document on stdout")
-    m.set_defaults(func=cmd_models)
-    d = sub.add_parser("demo", help="the paper's capture scenario, end to end")
-    d.add_argument("--json", action="store_true", help="one JSON document on stdout")
-    d.set_defaults(func=cmd_models)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    d = sub.add_parser("demo", help="the paper's capture experiment end to end, with a report",
+                       description="Plan candidates, rank them by success probability, predict the chosen one's "
+                                   "spread, compare the plain PBVS loop, validate both by Monte Carlo; write "
+                                   "report.json, report.html, trajectory.csv, scenario.toml and the figures.")
+    _common(d)
+    _runs(d, "Monte Carlo runs for each loop (default: the scenario's montecarlo.runs)")
+    d.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
+    d.set_defaults(func=_cmd_demo)
+
+    pl = sub.add_parser("plan", help="plan, rank and write the chosen trajectory",
+                        description="Plan candidate trajectories, rank them by predicted success probability and "
+                                    "write the most likely one to trajectory.csv (plus plan.json and figures).")
+    _common(pl)
+    pl.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
+    pl.set_defaults(func=_cmd_plan)
+
+    ev = sub.add_parser("evaluate", help="predict the success probability of a given trajectory",
+                        description="Predict (LQG-MP; truncation and exact box probability) the success of a "
+                                    "trajectory CSV (t_s, q1_rad, ...; one row per control period), optionally "
+                                    "with a Monte Carlo of the closed loop.")
+    _common(ev)
+    ev.add_argument("--trajectory", "-t", required=True, metavar="FILE", help="trajectory CSV (as `vsplan plan` writes)")
+    _runs(ev, "Monte Carlo runs (default 0: prediction only)", default=0)
+    ev.set_defaults(func=_cmd_evaluate)
+
+    va = sub.add_parser("validate", help="predicted against simulated success",
+                        description="Plan (or read --trajectory), predict the success probability and check it "
+                                    "against a closed-loop Monte Carlo of the full nonlinear system.")
+    _common(va)
+    _runs(va, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
+    va.add_argument("--trajectory", "-t", default=None, metavar="FILE", help="validate this trajectory instead of planning")
+    va.set_defaults(func=_cmd_validate)
+
+    pb = sub.add_parser("pbvs", help="the plain PBVS baseline: predicted spread and Monte Carlo",
+                        description="Run the plain PBVS loop from the start configuration: its predicted spread "
+                                    "and success probability, and its Monte Carlo.")
+    _common(pb)
+    _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
+    pb.set_defaults(func=_cmd_pbvs)
+
+    m = sub.add_parser("models", help="list the shipped robot models",
+                       description="List the robot models shipped with vsplan (use one as robot.model).")
+    m.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    m.add_argument("--quiet", "-q", action="store_true", help=argparse.SUPPRESS)
+    m.set_defaults(func=_cmd_models, seed=None)
     return p
+
+
+# --------------------------------------------------------------------------------------
+
+
+def _progress(args: argparse.Namespace) -> api.Progress:
+    if args.quiet:
+        return api.Progress()
+    tty = sys.stdout.isatty() and sys.stderr.isatty()
+    return api.Progress(bars=tty, messages=False)
+
+
+def _check_count(name: str, value: int | None, minimum: int) -> None:
+    if value is not None and value < minimum:
+        raise ValueError(f"--{name}: expected an integer >= {minimum}, got {value}")
+
+
+def _pct(x: Any) -> str:
+    return "-" if x is None else f"{100 * x:6.2f} %"
+
+
+def _print_prediction(title: str, pred: dict) -> None:
+    print(f"{title}: predicted success {_pct(pred['truncation'])} (truncation), {_pct(pred['exact'])} (exact)")
+    print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in pred['final_std_mm'])} mm")
+
+
+def _print_mc(title: str, mc: dict) -> None:
+    lo, hi = mc["confidence_interval"]
+    print(f"{title}: simulated {mc['successes']} of {mc['runs']} in the box = {_pct(mc['success_rate'])} "
+          f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %), diverged {mc['diverged']}")
+    print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in mc['final_std_mm'])} mm")
+
+
+def _print_plan(info: dict) -> None:
+    probs = info["probabilities"]
+    print(f"planned {info['count']} candidates; ranked by {info['method']} probability:")
+    for rank, i in enumerate(info["ranking"][:5]):
+        mark = "  <- chosen" if i == info["best"] else ""
+        print(f"  {rank + 1:2d}. candidate {i:3d}: {_pct(probs[i])}, {info['durations_s'][i]:.2f} s{mark}")
+    if info["count"] > 5:
+        print(f"  ... {info['count'] - 5} more")
+
+
+def _emit(args: argparse.Namespace, doc: dict, human: Callable[[dict], None]) -> int:
+    if args.json:
+        sys.stdout.write(report.dumps(doc))
+    else:
+        human(doc)
+        if "output" in doc:
+            print(f"wrote {', '.join(doc.get('files', []))} to {doc['output']}")
+    sys.stdout.flush()
+    return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 0)
+    _check_count("candidates", args.candidates, 1)
+    doc = api.run_demo(args.scenario, output=args.output, seed=args.seed, runs=args.runs,
+                       candidates=args.candidates, force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        _print_plan(d["plan"])
+        _print_prediction("chosen trajectory", d["prediction"])
+        if "montecarlo" in d:
+            _print_mc("chosen trajectory", d["montecarlo"])
+        _print_prediction("plain PBVS", d["pbvs"]["prediction"])
+        if "montecarlo" in d["pbvs"]:
+            _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+        c = d["comparison"]
+        if "pbvs_over_planned_spread" in c:
+            print(f"PBVS ends {c['pbvs_over_planned_spread']:.2f} times as spread out as the planned trajectory")
+        print(f"total {d['timing_s']['total']:.1f} s; open {d['output']}/report.html")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    _check_count("candidates", args.candidates, 1)
+    doc = api.run_plan(args.scenario, output=args.output, seed=args.seed, candidates=args.candidates,
+                       force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        _print_plan(d["plan"])
+        _print_prediction("chosen trajectory", d["prediction"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 0)
+    doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
+                           force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        _print_prediction(f"trajectory {d['trajectory']}", d["prediction"])
+        for s in d["prediction"]["truncation_steps"]:
+            print(f"    {s['axis']} {s['side']}: {s['probability']:.4f}")
+        if "montecarlo" in d:
+            _print_mc("closed loop", d["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 1)
+    doc = api.run_validate(args.scenario, output=args.output, runs=args.runs, seed=args.seed,
+                           trajectory=args.trajectory, force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        _print_prediction("predicted", d["prediction"])
+        _print_mc("simulated", d["montecarlo"])
+        a = d["agreement"]
+        print(f"exact prediction {'inside' if a['exact_inside_interval'] else 'OUTSIDE'} the simulated 95 % interval "
+              f"(difference {100 * a['exact_minus_simulated']:+.2f} points)")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_pbvs(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 0)
+    doc = api.run_pbvs(args.scenario, output=args.output, runs=args.runs, seed=args.seed, force=args.force,
+                       progress=_progress(args))
+
+    def human(d: dict) -> None:
+        p = d["pbvs"]["prediction"]
+        _print_prediction("plain PBVS", p)
+        conv = p["converged_step"]
+        print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
+        if "montecarlo" in d["pbvs"]:
+            _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_models(args: argparse.Namespace) -> int:
+    doc = api.list_models()
+
+    def human(d: dict) -> None:
+        for m in d["models"]:
+            lim = np.asarray(m["joint_limits"], dtype=float)
+            print(f"{m['name']:10s} {m['dof']} DOF  joints {m['joint_types']}  "
+                  f"|flange| at q = 0: {m['flange_distance_at_zero_m']:.3f} m  "
+                  f"limits (deg): {' '.join(f'[{lo:.0f},{hi:.0f}]' for lo, hi in np.degrees(lim))}")
+
+    return _emit(args, doc, human)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,6 +250,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except ValueError as e:
+    except (ScenarioError, report.OutputExists) as e:
         print(f"vsplan: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except (ValueError, OSError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"vsplan {args.command}: error: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RuntimeError as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"vsplan {args.command}: failed: {msg}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("vsplan: interrupted", file=sys.stderr)
+        return 130

@@ -106,6 +106,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                    length="dof", min=0.0),
         "max_joint_speed_deg_s": Key("vec", "joint speed limits for time-parameterising paths, deg/s",
                                      length="dof", positive=True),
+        "max_joint_accel_deg_s2": Key("vec", "joint acceleration limits for time-parameterising paths, deg/s^2",
+                                      length="dof", positive=True),
     },
     "tolerance": {
         "half_width_mm": Key("vec", "half widths of the box around the target position (base axes), mm",
@@ -118,7 +120,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           length="dof", positive=True),
     },
     "planner": {
-        "planner": Key("str", "OMPL planner", "rrtconnect", choices=("rrtconnect", "rrt", "rrtstar", "prm")),
+        "planner": Key("str", "OMPL planner", "rrtconnect", choices=("rrtconnect", "rrt", "rrtstar", "lazyrrt", "est", "biest")),
         "candidates": Key("int", "number of candidate trajectories", 32, min=1, max=10000),
         "method": Key("str", "probability used to rank candidates", "exact", choices=("exact", "truncation")),
         "goal": Key("str", "goal configurations: 'ik' (inverse kinematics of bTo) or 'goal_deg'", "ik",
@@ -205,6 +207,7 @@ class Scenario:
     tau: float                         # s
     joint_noise_std: np.ndarray        # (dof,) rad
     max_joint_speed: np.ndarray | None  # (dof,) rad/s
+    max_joint_accel: np.ndarray | None  # (dof,) rad/s^2
     box_center: np.ndarray             # (3,) m, the target position
     box_half_width: np.ndarray         # (3,) m
     alpha: float
@@ -420,6 +423,7 @@ def _from_table(table: dict, source: str, base_dir: Path) -> Scenario:
         raise ScenarioError(f"{source}: lqg.p0_std_deg: needed (all > 0) when some of "
                             "motion.joint_noise_std_deg are 0, since P0 defaults to the joint noise")
     speed = mo.get("max_joint_speed_deg_s")
+    accel = mo.get("max_joint_accel_deg_s2")
     tool = _tool(raw)
     return Scenario(
         name=raw["scenario"]["name"],
@@ -440,6 +444,7 @@ def _from_table(table: dict, source: str, base_dir: Path) -> Scenario:
         tau=float(mo["tau_s"]),
         joint_noise_std=noise,
         max_joint_speed=None if speed is None else rad(np.asarray(speed, dtype=float)),
+        max_joint_accel=None if accel is None else rad(np.asarray(accel, dtype=float)),
         box_center=target[:3, 3].copy(),
         box_half_width=np.asarray(raw["tolerance"]["half_width_mm"], dtype=float) * 1e-3,
         alpha=float(raw["lqg"]["alpha"]),

@@ -1,0 +1,546 @@
+"""The functions behind each ``vsplan`` command, for scripts.
+
+Each takes a scenario (a :class:`vsplan.Scenario`, a path, or None for the shipped paper
+scenario), writes its files to the output folder and returns the report as a dict (the
+same document ``--json`` prints)::
+
+    import vsplan
+    report = vsplan.run_demo(output="out", seed=1)
+    print(report["prediction"]["exact"], report["montecarlo"]["success_rate"])
+
+Seeds: the planner and the probabilities use the scenario's seed ``s``; the Monte Carlo of
+the planned trajectory ``s + 1``; the Monte Carlo of the PBVS loop ``s + 2``.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, TypeVar
+
+import numpy as np
+
+from vsplan import report
+from vsplan.scenario import Scenario, load, load_default
+
+__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "list_models",
+           "OUTPUT_FILES"]
+
+T = TypeVar("T")
+
+
+class _Figures:
+    """vsplan.figures, imported on first use: matplotlib stays out of ``import vsplan``."""
+
+    def __getattr__(self, name: str) -> Any:
+        from vsplan import figures as module
+
+        return getattr(module, name)
+
+
+figures = _Figures()
+
+#: Files each command writes into its output folder.
+OUTPUT_FILES: dict[str, list[str]] = {
+    "plan": ["plan.json", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png"],
+    "evaluate": ["evaluation.json", "scenario.toml", "final_spread.png", "truncation.png"],
+    "validate": ["validation.json", "trajectory.csv", "scenario.toml", "tube.png", "final_spread.png"],
+    "pbvs": ["pbvs.json", "scenario.toml", "pbvs_tube.png", "pbvs_final_spread.png"],
+    "demo": ["report.json", "report.html", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png",
+             "tube.png", "pbvs_tube.png", "final_spread.png", "truncation.png", "comparison.png"],
+}
+
+
+# --------------------------------------------------------------------------------------
+# Progress on stderr
+
+
+class Progress:
+    """Messages and progress bars on stderr. ``bars``: draw bars (meant for a terminal);
+    ``messages``: one line per stage. Both off: silent."""
+
+    def __init__(self, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28):
+        self.bars, self.messages, self.width = bars, messages, width
+        self.stream = stream if stream is not None else sys.stderr
+
+    def log(self, msg: str) -> None:
+        if self.messages:
+            print(msg, file=self.stream, flush=True)
+
+    def _draw(self, label: str, frac: float | None, elapsed: float, tick: int) -> None:
+        if frac is None:  # indeterminate: a block bouncing along the bar
+            pos = tick % (2 * (self.width - 4))
+            pos = pos if pos < self.width - 4 else 2 * (self.width - 4) - pos
+            bar = " " * pos + "####" + " " * (self.width - 4 - pos)
+            tail = f"{elapsed:6.1f} s"
+        else:
+            n = int(round(frac * self.width))
+            bar = "#" * n + "." * (self.width - n)
+            tail = f"{100 * frac:5.1f} % {elapsed:6.1f} s"
+        self.stream.write(f"\r{label[:40]:40s} [{bar}] {tail}")
+        self.stream.flush()
+
+    def _end(self, label: str, elapsed: float) -> None:
+        self.stream.write(f"\r{label[:40]:40s} [{'#' * self.width}] done {elapsed:6.1f} s\n")
+        self.stream.flush()
+
+    def task(self, label: str, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        """Run fn(*args, **kwargs); while it runs (the engine releases the GIL), animate a bar."""
+        self.log(f"{label} ...") if not self.bars else None
+        t0 = time.perf_counter()
+        if not self.bars:
+            out = fn(*args, **kwargs)
+            return out
+        box: dict[str, Any] = {}
+
+        def work() -> None:
+            try:
+                box["out"] = fn(*args, **kwargs)
+            except BaseException as e:  # re-raised in the calling thread
+                box["err"] = e
+
+        th = threading.Thread(target=work, daemon=True)
+        th.start()
+        tick = 0
+        while th.is_alive():
+            self._draw(label, None, time.perf_counter() - t0, tick)
+            tick += 1
+            th.join(0.1)
+        if "err" in box:
+            self.stream.write("\n")
+            raise box["err"]
+        self._end(label, time.perf_counter() - t0)
+        return box["out"]
+
+    def each(self, label: str, items: Iterable[T], total: int | None = None) -> Iterator[T]:
+        """Iterate with a bar that fills item by item."""
+        items = list(items) if total is None else items
+        n = total if total is not None else len(items)  # type: ignore[arg-type]
+        self.log(f"{label} ...") if not self.bars else None
+        t0 = time.perf_counter()
+        for i, it in enumerate(items):
+            if self.bars:
+                self._draw(label, i / max(n, 1), time.perf_counter() - t0, i)
+            yield it
+        if self.bars:
+            self._end(label, time.perf_counter() - t0)
+
+
+_SILENT = Progress()
+
+
+# --------------------------------------------------------------------------------------
+# Helpers
+
+
+def _scenario(scenario: Scenario | str | Path | None, seed: int | None = None, runs: int | None = None,
+              candidates: int | None = None) -> Scenario:
+    if scenario is None:
+        sc = load_default()
+    elif isinstance(scenario, Scenario):
+        sc = scenario
+    else:
+        sc = load(scenario)
+    changes: dict[str, Any] = {}
+    if seed is not None:
+        changes["scenario__seed"] = seed
+    if runs is not None:
+        changes["montecarlo__runs"] = runs
+    if candidates is not None:
+        changes["planner__candidates"] = candidates
+    return sc.replace(**changes) if changes else sc
+
+
+def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) -> Path:
+    folder = Path(output) if output is not None else sc.output
+    report.check_writable(folder, OUTPUT_FILES[command], force)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _header(command: str, sc: Scenario, folder: Path) -> dict:
+    return {
+        "command": command,
+        "seed": sc.seed,
+        "seeds": {"planner": sc.seed, "probability": sc.seed, "montecarlo": sc.seed + 1, "pbvs_montecarlo": sc.seed + 2},
+        "versions": report.versions(),
+        "output": str(folder),
+        "scenario": sc.summary() | {"description": sc.description},
+    }
+
+
+def _gaussian_summary(mean: np.ndarray, cov: np.ndarray) -> dict:
+    return {"final_mean_m": np.asarray(mean), "final_cov_m2": np.asarray(cov),
+            "final_std_mm": np.sqrt(np.clip(np.diag(cov), 0, None)) * 1e3}
+
+
+def _sim_summary(sim: Any, seed: int) -> dict:
+    return {
+        "runs": int(sim.runs),
+        "seed": int(seed),
+        "steps": int(sim.steps),
+        "successes": int(sim.successes),
+        "success_rate": float(sim.success_rate),
+        "confidence_interval": list(sim.confidence_interval),
+        "diverged": int(sim.diverged),
+        "final_mean_m": np.asarray(sim.final_mean),
+        "final_cov_m2": np.asarray(sim.final_cov),
+        "final_std_mm": np.sqrt(np.clip(np.diag(np.asarray(sim.final_cov)), 0, None)) * 1e3,
+    }
+
+
+def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray) -> tuple[Any, dict, list]:
+    """LQG-MP along q_traj (METHOD.md s.3-5) and the final success probability both ways."""
+    import vsplan
+
+    belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    mean = np.asarray(belief.ee_mean[-1])
+    cov = np.asarray(belief.ee_cov[-1])
+    steps = vsplan.truncation_steps(mean, cov, box)
+    pred = {
+        "steps": int(q_traj.shape[0] - 1),
+        "duration_s": float((q_traj.shape[0] - 1) * sc.tau),
+        "truncation": float(vsplan.success_probability(mean, cov, box, method="truncation")),
+        "exact": float(vsplan.success_probability(mean, cov, box, method="exact", seed=sc.seed)),
+        "truncation_steps": [{"axis": "xyz"[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
+                              "probability": float(s.probability)} for s in steps],
+        "final_state_std_rad": np.sqrt(np.clip(np.diag(np.asarray(belief.state_cov[-1])), 0, None)),
+    } | _gaussian_summary(mean, cov)
+    return belief, pred, steps
+
+
+def _simulate(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray, runs: int, seed: int, traces: bool):
+    import vsplan
+
+    return vsplan.simulate(model, q_traj, box, runs, seed=seed, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
+                           threads=sc.threads, keep_traces=traces)
+
+
+def _plan_kwargs(sc: Scenario) -> dict:
+    kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, planner=sc.planner, alpha=sc.alpha,
+                              beta=sc.beta, method=sc.method, threads=sc.threads, P0=sc.P0,
+                              probability_seed=sc.seed, keep_beliefs=True)
+    if sc.goal == "goal_deg":
+        kw["q_goal"] = sc.q_goal
+    if sc.max_joint_speed is not None:
+        kw["max_velocity"] = sc.max_joint_speed
+    if sc.max_joint_accel is not None:
+        kw["max_acceleration"] = sc.max_joint_accel
+    return kw
+
+
+def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[Any, dict, list, list]:
+    """Plan and rank; every candidate's belief and both probabilities."""
+    import vsplan
+
+    plan = progress.task(f"planning {sc.candidates} candidates", vsplan.plan, model, sc.q_start, box,
+                         **_plan_kwargs(sc))
+    cands = [np.asarray(c) for c in plan.candidates]
+    probs = np.asarray(plan.probabilities, dtype=float)
+    beliefs = list(plan.beliefs)
+    other_method = "truncation" if sc.method == "exact" else "exact"
+    other = [float(vsplan.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), box,
+                                              method=other_method, seed=sc.seed)) for b in beliefs]
+    best = int(plan.best)
+    ranking = [int(i) for i in plan.ranking]
+    info = {
+        "count": len(cands),
+        "best": best,
+        "method": sc.method,
+        "probabilities": probs,
+        f"probabilities_{other_method}": np.asarray(other),
+        "ranking": ranking,
+        "steps": [int(c.shape[0] - 1) for c in cands],
+        "durations_s": [float((c.shape[0] - 1) * sc.tau) for c in cands],
+        "path_lengths_rad": [float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum()) for c in cands],
+        "q_goal_rad": cands[best][-1],
+    }
+    info |= {"sources": list(plan.sources), "goal_index": [int(g) for g in plan.goal_index],
+             "goals_rad": np.asarray(plan.goals), "planner_runs": int(plan.planner_runs),
+             "planner_failures": int(plan.planner_failures), "duplicates": int(plan.duplicates),
+             "rejected": list(plan.rejected)}
+    return plan, info, cands, beliefs
+
+
+def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: list) -> dict[str, str]:
+    other_method = "truncation" if sc.method == "exact" else "exact"
+    figures.candidates(folder / "candidates.png", [np.asarray(b.ee_mean) for b in beliefs], info["probabilities"],
+                       info["best"], [np.asarray(b.ee_cov) for b in beliefs], sc.box_center, sc.box_half_width)
+    figures.ranking(folder / "ranking.png", info["probabilities"], info["best"],
+                    other=info[f"probabilities_{other_method}"], method=sc.method, other_method=other_method)
+    return {"Candidate tool paths with 3-sigma ellipsoids (paper Fig. 8)": "candidates.png",
+            "Candidates ranked by predicted success probability": "ranking.png"}
+
+
+# --------------------------------------------------------------------------------------
+# The commands
+
+
+def list_models() -> dict:
+    """The shipped robot models: name, dof, joint types and limits (rad or m)."""
+    from vsplan import models
+
+    out = []
+    for name in models.names():
+        r = models.load(name)
+        out.append({"name": name, "dof": int(r.dof), "joint_types": r.joint_types,
+                    "joint_limits": np.asarray(r.joint_limits),
+                    "flange_distance_at_zero_m": float(np.linalg.norm(np.asarray(r.fk(np.zeros(r.dof)))[:3, 3]))})
+    return report.jsonable({"command": "models", "models": out})
+
+
+def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+             seed: int | None = None, candidates: int | None = None, force: bool = False,
+             progress: Progress | None = None) -> dict:
+    """Plan candidates, rank them by success probability, write the chosen trajectory
+    (trajectory.csv), plan.json and the candidate and ranking figures."""
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed, candidates=candidates)
+    folder = _output(sc, output, "plan", force)
+    model, box = sc.model(), sc.box()
+    t0 = time.perf_counter()
+    plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    _, pred, _ = _predict(sc, model, box, cands[info["best"]])
+    report.write_trajectory(folder / "trajectory.csv", cands[info["best"]], sc.tau)
+    sc.save(folder / "scenario.toml")
+    figs = _plan_figures(folder, sc, info, cands, beliefs)
+    doc = _header("plan", sc, folder) | {"plan": info, "prediction": pred,
+                                         "files": ["plan.json", "trajectory.csv", "scenario.toml", *figs.values()],
+                                         "timing_s": {"total": time.perf_counter() - t0}}
+    report.write_json(folder / "plan.json", doc)
+    return report.jsonable(doc)
+
+
+def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str | Path | None = None,
+                 output: str | Path | None = None, runs: int = 0, seed: int | None = None,
+                 force: bool = False, progress: Progress | None = None) -> dict:
+    """Predict the success probability of a given trajectory (a CSV file or an (l+1, dof)
+    array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo."""
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed)
+    folder = _output(sc, output, "evaluate", force)
+    model, box = sc.model(), sc.box()
+    if isinstance(trajectory, (str, Path)):
+        q = report.read_trajectory(trajectory, sc.dof, sc.tau)
+        source = str(trajectory)
+    else:
+        q = np.asarray(trajectory, dtype=float)
+        source = "<array>"
+    t0 = time.perf_counter()
+    belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q)
+    doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred}
+    points, rate = None, None
+    if runs > 0:
+        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, q, runs, sc.seed + 1, False)
+        doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
+        points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
+    mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
+    figures.final_spread(folder / "final_spread.png", mean, cov, sc.box_center, sc.box_half_width, points,
+                         probability=pred["exact"], simulated=rate)
+    figures.truncation(folder / "truncation.png", mean, cov, sc.box_center, sc.box_half_width,
+                       [tuple(s) for s in steps], planes=[(s.axis, s.side) for s in steps])
+    sc.save(folder / "scenario.toml")
+    doc["files"] = ["evaluation.json", "scenario.toml", "final_spread.png", "truncation.png"]
+    doc["timing_s"] = {"total": time.perf_counter() - t0}
+    report.write_json(folder / "evaluation.json", doc)
+    return report.jsonable(doc)
+
+
+def run_validate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+                 runs: int | None = None, seed: int | None = None, trajectory: str | Path | None = None,
+                 force: bool = False, progress: Progress | None = None) -> dict:
+    """Predicted against simulated: plan (or read ``trajectory``), predict, then the
+    closed-loop Monte Carlo on the full nonlinear system."""
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed, runs=runs)
+    if sc.runs < 1:
+        raise ValueError("runs: expected at least 1 Monte Carlo run to validate against, got 0")
+    folder = _output(sc, output, "validate", force)
+    model, box = sc.model(), sc.box()
+    t0 = time.perf_counter()
+    doc = _header("validate", sc, folder)
+    if trajectory is None:
+        _, info, cands, _ = _do_plan(sc, model, box, progress)
+        q = cands[info["best"]]
+        doc["plan"] = info
+    else:
+        q = report.read_trajectory(trajectory, sc.dof, sc.tau)
+        doc["trajectory"] = str(trajectory)
+    belief, pred, _ = _predict(sc, model, box, q)
+    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True)
+    mc = _sim_summary(sim, sc.seed + 1)
+    doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
+    _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
+    figures.final_spread(folder / "final_spread.png", belief.ee_mean[-1], belief.ee_cov[-1], sc.box_center,
+                         sc.box_half_width, np.asarray(sim.final_positions), probability=pred["exact"],
+                         simulated=mc["success_rate"])
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    sc.save(folder / "scenario.toml")
+    doc["files"] = OUTPUT_FILES["validate"]
+    doc["timing_s"] = {"total": time.perf_counter() - t0}
+    report.write_json(folder / "validation.json", doc)
+    return report.jsonable(doc)
+
+
+def _agreement(pred: dict, mc: dict) -> dict:
+    """Is the predicted probability inside the simulated rate's 95 % interval?"""
+    lo, hi = mc["confidence_interval"]
+    return {"exact_minus_simulated": pred["exact"] - mc["success_rate"],
+            "truncation_minus_simulated": pred["truncation"] - mc["success_rate"],
+            "exact_inside_interval": bool(lo <= pred["exact"] <= hi),
+            "predicted_over_simulated_std": np.asarray(pred["final_std_mm"]) / np.maximum(
+                np.asarray(mc["final_std_mm"]), 1e-300)}
+
+
+def _tube(path: Path, pred: Any, sim: Any, sc: Scenario, title: str, color: str = "#1f77b4",
+          ylim: tuple[float, float] | None = None) -> None:
+    mean = np.asarray(pred.ee_mean)
+    t = np.arange(mean.shape[0]) * sc.tau
+    traces = None if sim is None or sim.traces is None else np.asarray(sim.traces)[: sc.traces]
+    figures.tube(path, t, mean, np.asarray(pred.ee_cov), traces, box_half_width=sc.box_half_width, color=color,
+                 title=title, ylim_mm=ylim)
+
+
+def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: bool) -> tuple[Any, Any, dict]:
+    import vsplan
+
+    kw: dict[str, Any] = {}
+    if sc.max_joint_speed is not None:
+        kw["max_joint_speed"] = sc.max_joint_speed
+    pred = progress.task("predicting the PBVS loop", vsplan.predict_pbvs, model, sc.q_start, gain=sc.pbvs_gain,
+                         steps=sc.pbvs_steps, P0=sc.P0, **kw)
+    mean, cov = np.asarray(pred.ee_mean[-1]), np.asarray(pred.ee_cov[-1])
+    p = {"steps": int(pred.steps), "converged_step": int(pred.converged_step),
+         "truncation": float(pred.probability(box, method="truncation")),
+         "exact": float(pred.probability(box, method="exact", seed=sc.seed)),
+         "gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
+    out: dict[str, Any] = {"prediction": p}
+    sim = None
+    if sc.runs > 0:
+        sim = progress.task(f"Monte Carlo of PBVS ({sc.runs} runs)", vsplan.simulate_pbvs, model, sc.q_start, box,
+                            sc.runs, seed=sc.seed + 2, gain=sc.pbvs_gain, steps=sc.pbvs_steps, threads=sc.threads,
+                            keep_traces=traces, P0=sc.P0, **kw)
+        out["montecarlo"] = _sim_summary(sim, sc.seed + 2)
+    return pred, sim, out
+
+
+def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+             runs: int | None = None, seed: int | None = None, force: bool = False,
+             progress: Progress | None = None) -> dict:
+    """The plain PBVS loop from the start configuration: its predicted spread and success
+    probability, and its Monte Carlo."""
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed, runs=runs)
+    folder = _output(sc, output, "pbvs", force)
+    model, box = sc.model(), sc.box()
+    t0 = time.perf_counter()
+    pred, sim, out = _do_pbvs(sc, model, box, progress, traces=True)
+    _tube(folder / "pbvs_tube.png", pred, sim, sc, "Plain PBVS loop: simulated vs predicted", "#d62728")
+    figures.final_spread(folder / "pbvs_final_spread.png", pred.ee_mean[-1], pred.ee_cov[-1], sc.box_center,
+                         sc.box_half_width, None if sim is None else np.asarray(sim.final_positions),
+                         probability=out["prediction"]["exact"],
+                         simulated=None if sim is None else float(sim.success_rate),
+                         title="PBVS: final 3-sigma ellipsoid against the tolerance box")
+    sc.save(folder / "scenario.toml")
+    doc = _header("pbvs", sc, folder) | {"pbvs": out, "files": OUTPUT_FILES["pbvs"],
+                                         "timing_s": {"total": time.perf_counter() - t0}}
+    report.write_json(folder / "pbvs.json", doc)
+    return report.jsonable(doc)
+
+
+def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+             seed: int | None = None, runs: int | None = None, candidates: int | None = None,
+             force: bool = False, progress: Progress | None = None) -> dict:
+    """The paper's experiment end to end (METHOD.md s.8): plan candidates, rank them, pick
+    the best, predict its spread, compare the plain PBVS loop, validate both by Monte Carlo;
+    writes report.json, report.html, trajectory.csv, scenario.toml and the figures."""
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed, runs=runs, candidates=candidates)
+    folder = _output(sc, output, "demo", force)
+    model, box = sc.model(), sc.box()
+    timing: dict[str, float] = {}
+    t0 = time.perf_counter()
+    _, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    timing["plan"] = time.perf_counter() - t0
+    q = cands[info["best"]]
+    t1 = time.perf_counter()
+    belief, pred, steps = _predict(sc, model, box, q)
+    timing["predict"] = time.perf_counter() - t1
+    doc = _header("demo", sc, folder) | {"plan": info, "prediction": pred}
+    sim = None
+    if sc.runs > 0:
+        t1 = time.perf_counter()
+        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True)
+        doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
+        doc["agreement"] = _agreement(pred, doc["montecarlo"])
+        timing["montecarlo"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    pb_pred, pb_sim, pb = _do_pbvs(sc, model, box, progress, traces=True)
+    doc["pbvs"] = pb
+    timing["pbvs"] = time.perf_counter() - t1
+    doc["comparison"] = _comparison(doc)
+
+    t1 = time.perf_counter()
+    figs = _plan_figures(folder, sc, info, cands, beliefs)
+    # The two tubes on the same scale, so that the spreads compare at a glance (Fig. 10 vs 11).
+    ylim = _shared_ylim([(belief, sim), (pb_pred, pb_sim)], sc)
+    _tube(folder / "tube.png", belief, sim, sc, "Planned trajectory (LQG tracking): simulated vs predicted 3-sigma",
+          ylim=ylim)
+    _tube(folder / "pbvs_tube.png", pb_pred, pb_sim, sc, "Plain PBVS loop: simulated vs predicted 3-sigma",
+          "#d62728", ylim=ylim)
+    mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
+    figures.final_spread(folder / "final_spread.png", mean, cov, sc.box_center, sc.box_half_width,
+                         None if sim is None else np.asarray(sim.final_positions), probability=pred["exact"],
+                         simulated=None if sim is None else float(sim.success_rate))
+    figures.truncation(folder / "truncation.png", mean, cov, sc.box_center, sc.box_half_width,
+                       [tuple(s) for s in steps], planes=[(s.axis, s.side) for s in steps])
+    figs |= {"Planned trajectory: simulated traces against the predicted 3-sigma tube (Fig. 10)": "tube.png",
+             "Plain PBVS: simulated traces against its predicted tube, same scale (Fig. 11)": "pbvs_tube.png",
+             "Final 3-sigma ellipsoid and simulated end points against the tolerance box (Fig. 12)": "final_spread.png",
+             "The six truncation steps of the success probability (Fig. 13)": "truncation.png"}
+    if sim is not None and pb_sim is not None:
+        figures.comparison(folder / "comparison.png", np.asarray(sim.final_positions), np.asarray(pb_sim.final_positions),
+                           sc.box_center, sc.box_half_width, (mean, cov),
+                           (np.asarray(pb_pred.ee_mean[-1]), np.asarray(pb_pred.ee_cov[-1])),
+                           rates=(float(sim.success_rate), float(pb_sim.success_rate)))
+        figs["Final positions: planned trajectory vs plain PBVS"] = "comparison.png"
+    timing["figures"] = time.perf_counter() - t1
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    sc.save(folder / "scenario.toml")
+    timing["total"] = time.perf_counter() - t0
+    doc["figures"] = list(figs.values())
+    doc["files"] = ["report.json", "report.html", "trajectory.csv", "scenario.toml", *figs.values()]
+    doc["timing_s"] = timing
+    doc = report.jsonable(doc)
+    report.write_json(folder / "report.json", doc)
+    report.write_html(folder / "report.html", doc, figs)
+    return doc
+
+
+def _comparison(doc: dict) -> dict:
+    pred, pb = doc["prediction"], doc["pbvs"]
+    out = {"planned_predicted_exact": pred["exact"], "pbvs_predicted_exact": pb["prediction"]["exact"],
+           "planned_predicted_std_mm": pred["final_std_mm"], "pbvs_predicted_std_mm": pb["prediction"]["final_std_mm"]}
+    if "montecarlo" in doc and "montecarlo" in pb:
+        a, b = doc["montecarlo"], pb["montecarlo"]
+        out |= {"planned_success_rate": a["success_rate"], "pbvs_success_rate": b["success_rate"],
+                "planned_final_std_mm": a["final_std_mm"], "pbvs_final_std_mm": b["final_std_mm"],
+                # > 1: PBVS ends more spread out than the planned trajectory (paper Fig. 10 vs 11).
+                "pbvs_over_planned_spread": float(np.sqrt(np.trace(b["final_cov_m2"]) /
+                                                          max(np.trace(a["final_cov_m2"]), 1e-300)))}
+    return out
+
+
+def _shared_ylim(pairs: list, sc: Scenario) -> tuple[float, float]:
+    ext = float(np.max(sc.box_half_width)) * 1e3 * 1.3
+    for pred, sim in pairs:
+        mean = np.asarray(pred.ee_mean)
+        std = np.sqrt(np.clip(np.einsum("nii->ni", np.asarray(pred.ee_cov)), 0, None))
+        ext = max(ext, 3.0 * float(std.max()) * 1e3 * 1.15)
+        if sim is not None and sim.traces is not None:
+            tr = np.asarray(sim.traces)[: sc.traces]
+            m = min(tr.shape[1], mean.shape[0])
+            ext = max(ext, float(np.abs(tr[:, :m] - mean[None, :m]).max()) * 1e3 * 1.1)
+    return (-ext, ext)

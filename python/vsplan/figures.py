@@ -1,0 +1,395 @@
+"""Figures of a capture study (matplotlib, Agg backend, PNG); every axis in mm.
+
+Each function takes plain NumPy arrays in SI units (m, m^2, s), draws one figure, writes it
+to ``path`` and returns the path. They mirror the paper's figures:
+
+- :func:`candidates`   tool paths in 3-D with 3-sigma ellipsoids along them (Fig. 8)
+- :func:`tube`         simulated traces against the predicted 3-sigma tube (Fig. 10, Fig. 11)
+- :func:`final_spread` the final 3-sigma ellipsoid and the simulated end points against the
+                       tolerance box (Fig. 12)
+- :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
+- :func:`ranking`      the candidates ranked by success probability
+- :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.cm  # noqa: E402
+import matplotlib.colors  # noqa: E402
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Ellipse, Rectangle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+__all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison"]
+
+MM = 1e3
+AXES = "xyz"
+PLAN_COLOR = "#1f77b4"
+PBVS_COLOR = "#d62728"
+BOX_COLOR = "#2ca02c"
+DPI = 110
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _ellipsoid_mesh(center: np.ndarray, cov: np.ndarray, k: float, scale: float = 1.0, n: int = 18):
+    """Surface points of the k-sigma ellipsoid of cov (semi-axes V sqrt(D) k, METHOD.md s.5),
+    magnified `scale` times about its centre."""
+    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    A = V * np.sqrt(np.clip(w, 0.0, None)) * k * scale
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2 + 1))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    pts = np.einsum("ij,jkl->ikl", A, sphere) + center[:, None, None]
+    return pts[0], pts[1], pts[2]
+
+
+def _round_down_nice(x: float) -> float:
+    """x rounded down to 1, 2 or 5 times a power of ten (a readable magnification)."""
+    e = 10.0 ** np.floor(np.log10(x))
+    m = x / e
+    return float(e * (5 if m >= 5 else 2 if m >= 2 else 1))
+
+
+def _box_edges(lower: np.ndarray, upper: np.ndarray):
+    """The 12 edges of an axis-aligned box, each a (2, 3) segment."""
+    c = np.array([[lower[i] if (j >> i) & 1 == 0 else upper[i] for i in range(3)] for j in range(8)])
+    return [(c[a], c[b]) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+
+
+def _draw_box3d(ax, lower, upper, **kw):
+    for i, (p, q) in enumerate(_box_edges(lower, upper)):
+        ax.plot(*np.stack([p, q]).T, color=BOX_COLOR, lw=1.4, label="tolerance box" if i == 0 else None, **kw)
+
+
+def _ellipse2d(ax, mean2: np.ndarray, cov2: np.ndarray, k: float, **kw):
+    w, V = np.linalg.eigh(0.5 * (cov2 + cov2.T))
+    w = np.clip(w, 0.0, None)
+    angle = np.degrees(np.arctan2(V[1, 1], V[0, 1]))
+    e = Ellipse(mean2, 2 * k * np.sqrt(w[1]), 2 * k * np.sqrt(w[0]), angle=angle, fill=False, **kw)
+    ax.add_patch(e)
+    return e
+
+
+def _set_equal_3d(ax, pts: np.ndarray):
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, max((hi - lo).max() / 2, 1e-9) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
+def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Sequence[float],
+               best: int, ellipsoid_covs: Sequence[np.ndarray] | None = None,
+               box_center: np.ndarray | None = None, box_half_width: np.ndarray | None = None,
+               k: float = 3.0, count: int = 9, magnify: float | None = None,
+               title: str = "Candidate tool paths with 3-sigma ellipsoids") -> Path:
+    """Fig. 8: tool paths (each (n_i, 3), m) in 3-D, coloured by success probability (left),
+    and the chosen path with the k-sigma ellipsoids of ``ellipsoid_covs[best]``
+    ((n_best, 3, 3), m^2) at ``count`` points along it (right). The ellipsoids are a few mm
+    across on paths tens of cm long, so they are magnified (the factor is in the legend)."""
+    if len(paths) == 0:
+        raise ValueError("paths: expected at least one candidate path, got none")
+    probabilities = np.asarray(probabilities, dtype=float)
+    if probabilities.shape != (len(paths),):
+        raise ValueError(f"probabilities: expected ({len(paths)},), got {probabilities.shape}")
+    fig = plt.figure(figsize=(14, 6.8))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    allpts = np.concatenate([np.asarray(p) for p in paths]) * MM
+    cmap = plt.get_cmap("viridis")
+    pmin, pmax = float(probabilities.min()), float(probabilities.max())
+    norm = matplotlib.colors.Normalize(vmin=100 * pmin, vmax=100 * max(pmax, pmin + 1e-9))
+    order = np.argsort(probabilities)  # the best drawn last, on top
+    for i in order:
+        if i == best:
+            continue
+        p = np.asarray(paths[i]) * MM
+        ax.plot(*p.T, color=cmap(norm(100 * probabilities[i])), lw=1.0, alpha=0.8)
+    pb = np.asarray(paths[best]) * MM
+    ax.plot(*pb.T, color=PBVS_COLOR, lw=3.0, label=f"chosen: candidate {best}, P = {probabilities[best]:.3f}")
+    ax.plot([], [], color=cmap(0.5), lw=1.0, label=f"other candidates ({len(paths) - 1})")
+    ax.scatter(*pb[0], color="k", s=30, label="start", depthshade=False)
+    if box_center is not None:
+        ax.scatter(*(np.asarray(box_center) * MM), color=BOX_COLOR, marker="*", s=140, label="target",
+                   depthshade=False)
+    _set_equal_3d(ax, allpts)
+    for name, setl in (("x", ax.set_xlabel), ("y", ax.set_ylabel), ("z", ax.set_zlabel)):
+        setl(f"{name} (mm)")
+    ax.set_title(f"{len(paths)} candidates, coloured by predicted success")
+    ax.legend(loc="upper left", fontsize=8)
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.08, label="predicted success (%)")
+
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    ax2.plot(*pb.T, color=PBVS_COLOR, lw=2.0, label=f"candidate {best} (chosen)")
+    pts = [pb]
+    if ellipsoid_covs is not None:
+        covs = np.asarray(ellipsoid_covs[best], dtype=float)
+        span = max(float(np.ptp(pb, axis=0).max()), 1e-6)
+        if magnify is None:
+            # The largest k-sigma semi-axis drawn at about 20 % of the path's extent.
+            biggest = max(float(np.sqrt(max(np.linalg.eigvalsh(c).max(), 0.0))) for c in covs)
+            magnify = _round_down_nice(max(1.0, 0.20 * span / max(k * biggest * MM, 1e-12)))
+        idx = np.unique(np.linspace(0, len(pb) - 1, max(2, count)).round().astype(int))
+        for j in idx:
+            X, Y, Z = _ellipsoid_mesh(pb[j], covs[j] * MM * MM, k, magnify, n=16)
+            ax2.plot_surface(X, Y, Z, color=PLAN_COLOR, alpha=0.5, linewidth=0, shade=True, zorder=1)
+            pts.append(np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1))
+        ax2.plot([], [], color=PLAN_COLOR, alpha=0.5, lw=6,
+                 label=f"{k:g}-sigma ellipsoids, magnified x{magnify:g}")
+    ax2.scatter(*pb[0], color="k", s=30, label="start", depthshade=False)
+    if box_center is not None:
+        ax2.scatter(*(np.asarray(box_center) * MM), color=BOX_COLOR, marker="*", s=140, label="target",
+                    depthshade=False)
+    _set_equal_3d(ax2, np.concatenate(pts))
+    for name, setl in (("x", ax2.set_xlabel), ("y", ax2.set_ylabel), ("z", ax2.set_zlabel)):
+        setl(f"{name} (mm)")
+    ax2.set_title("the chosen path and its predicted spread")
+    ax2.legend(loc="upper left", fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
+         traces: np.ndarray | None = None, reference: np.ndarray | None = None,
+         box_half_width: np.ndarray | None = None, k: float = 3.0, color: str = PLAN_COLOR,
+         title: str = "Simulated traces against the predicted 3-sigma tube",
+         ylim_mm: Sequence[float] | None = None) -> Path:
+    """Fig. 10 / 11: per axis, the simulated tool positions (``traces`` (runs, n, 3), m)
+    against the predicted mean ``mean`` (n, 3) and its k-sigma band from ``cov`` (n, 3, 3),
+    all as deviations from ``reference`` (n, 3), default the predicted mean, in mm, over time
+    ``t`` (n,) in s. The tolerance half widths are drawn at the end."""
+    t = np.asarray(t, dtype=float)
+    mean = np.asarray(mean, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    n = t.size
+    if mean.shape != (n, 3) or cov.shape != (n, 3, 3):
+        raise ValueError(f"mean, cov: expected ({n}, 3) and ({n}, 3, 3) for {n} times, got {mean.shape} and {cov.shape}")
+    ref = mean if reference is None else np.asarray(reference, dtype=float)
+    std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0.0, None))
+    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    for a, ax in enumerate(axs):
+        dm = (mean[:, a] - ref[:, a]) * MM
+        ax.fill_between(t, dm - k * std[:, a] * MM, dm + k * std[:, a] * MM, color=color, alpha=0.22,
+                        label=f"predicted {k:g}-sigma tube")
+        ax.plot(t, dm, color=color, lw=1.5, label="predicted mean")
+        if traces is not None and len(traces):
+            tr = np.asarray(traces, dtype=float)
+            m = min(tr.shape[1], n)
+            for r, trace in enumerate(tr):
+                ax.plot(t[:m], (trace[:m, a] - ref[:m, a]) * MM, color="0.25", lw=0.5, alpha=0.55,
+                        label=f"simulated runs ({len(tr)})" if r == 0 else None)
+        if box_half_width is not None:
+            h = float(box_half_width[a]) * MM
+            ax.errorbar([t[-1]], [(ref[-1, a] - ref[-1, a])], yerr=[[h], [h]], color=BOX_COLOR, capsize=5, lw=2,
+                        label="tolerance at the end")
+        ax.set_ylabel(f"{AXES[a]} deviation (mm)")
+        ax.grid(alpha=0.3)
+        if ylim_mm is not None:
+            ax.set_ylim(*ylim_mm)
+    axs[-1].set_xlabel("time (s)")
+    axs[0].legend(loc="upper left", fontsize=8, ncol=2)
+    axs[0].set_title(title)
+    fig.align_ylabels(axs)
+    return _save(fig, path)
+
+
+def _draw_projection(ax, a: int, b: int, mean: np.ndarray, cov: np.ndarray, center: np.ndarray,
+                     half: np.ndarray, points: np.ndarray | None, k: float, color: str, label: str):
+    ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, ec=BOX_COLOR, lw=1.8,
+                           label="tolerance box"))
+    if points is not None and len(points):
+        d = (np.asarray(points) - center) * MM
+        ax.scatter(d[:, a], d[:, b], s=4, color="0.3", alpha=0.5, label=f"simulated end points ({len(d)})")
+    m = (mean - center) * MM
+    _ellipse2d(ax, m[[a, b]], cov[np.ix_([a, b], [a, b])] * MM * MM, k, ec=color, lw=2, label=label)
+    ax.plot(*m[[a, b]], "+", color=color, ms=10)
+
+
+def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
+                 box_half_width: np.ndarray, points: np.ndarray | None = None, k: float = 3.0,
+                 probability: float | None = None, simulated: float | None = None,
+                 title: str = "Final 3-sigma ellipsoid against the tolerance box") -> Path:
+    """Fig. 12: the final tool position's k-sigma ellipsoid (``mean`` (3,), ``cov`` (3, 3), m)
+    and simulated end points ``points`` (runs, 3) against the box, in 3-D and in the three
+    coordinate planes, as mm from the box centre."""
+    mean, cov = np.asarray(mean, float), np.asarray(cov, float)
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig = plt.figure(figsize=(11, 9))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    _draw_box3d(ax3, -half, half)
+    X, Y, Z = _ellipsoid_mesh((mean - center) * MM, cov * MM * MM, k)
+    ax3.plot_surface(X, Y, Z, color=PLAN_COLOR, alpha=0.35, linewidth=0)
+    ax3.plot([], [], color=PLAN_COLOR, lw=6, alpha=0.4, label=f"predicted {k:g}-sigma ellipsoid")
+    if points is not None and len(points):
+        d = (np.asarray(points) - center) * MM
+        ax3.scatter(*d.T, s=3, color="0.3", alpha=0.4, label="simulated end points")
+    ext = max(float(half.max()), float(np.abs(np.concatenate([X.ravel(), Y.ravel(), Z.ravel()])).max())) * 1.1
+    for setlim in (ax3.set_xlim, ax3.set_ylim, ax3.set_zlim):
+        setlim(-ext, ext)
+    ax3.set_box_aspect((1, 1, 1))
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
+    ax3.set_xlabel("x (mm)")
+    ax3.set_ylabel("y (mm)")
+    ax3.set_zlabel("z (mm)")
+    ax3.legend(loc="upper left", fontsize=7)
+    for pos, (a, b) in zip((2, 3, 4), ((0, 1), (0, 2), (1, 2))):
+        ax = fig.add_subplot(2, 2, pos)
+        _draw_projection(ax, a, b, mean, cov, center, half, points, k, PLAN_COLOR,
+                         f"predicted {k:g}-sigma")
+        ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
+        ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        lim = ext
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.grid(alpha=0.3)
+        if pos == 2:
+            ax.legend(loc="upper right", fontsize=7)
+    sub = []
+    if probability is not None:
+        sub.append(f"predicted success {100 * probability:.1f} %")
+    if simulated is not None:
+        sub.append(f"simulated {100 * simulated:.1f} %")
+    fig.suptitle(title + (f"\n({', '.join(sub)})" if sub else ""))
+    return _save(fig, path)
+
+
+_PLANE_NAMES = {(0, 1): "x <= upper", (0, -1): "x >= lower", (1, 1): "y <= upper", (1, -1): "y >= lower",
+                (2, 1): "z <= upper", (2, -1): "z >= lower"}
+
+
+def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
+               box_half_width: np.ndarray, steps: Sequence[tuple], k: float = 3.0,
+               planes: Sequence[tuple[int, int]] | None = None,
+               title: str = "Success probability by sequential truncation") -> Path:
+    """Fig. 13: the six truncations (METHOD.md s.6). ``steps`` holds per plane
+    (probability, mean (3,), cov (3, 3)) after the cut; ``planes`` the (axis, side) of each
+    (default x<=, x>=, y<=, y>=, z<=, z>=). Each panel shows, in the plane of the cut axis and
+    the next one, the Gaussian before (dashed) and after (solid) the cut."""
+    if len(steps) != 6:
+        raise ValueError(f"steps: expected 6 truncation steps, got {len(steps)}")
+    planes = list(planes or [(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)])
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig, axs = plt.subplots(2, 3, figsize=(13, 8.5))
+    prev_m, prev_c = np.asarray(mean, float), np.asarray(cov, float)
+    total = 1.0
+    ext = max(float(half.max()), k * float(np.sqrt(np.diag(prev_c)).max()) * MM + float(np.abs((prev_m - center) * MM).max())) * 1.15
+    for i, (ax, st, (axis, side)) in enumerate(zip(axs.ravel(), steps, planes)):
+        p, m, c = float(st[0]), np.asarray(st[1], float), np.asarray(st[2], float)
+        total *= p
+        a, b = axis, (axis + 1) % 3
+        ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, ec=BOX_COLOR, lw=1.0,
+                               ls=":", label="tolerance box"))
+        _ellipse2d(ax, ((prev_m - center) * MM)[[a, b]], prev_c[np.ix_([a, b], [a, b])] * MM * MM, k, ec="0.4",
+                   ls="--", lw=1.3, label="before")
+        _ellipse2d(ax, ((m - center) * MM)[[a, b]], c[np.ix_([a, b], [a, b])] * MM * MM, k, ec=PLAN_COLOR, lw=2,
+                   label="after")
+        cut = side * half[a]
+        ax.axvline(cut, color=PBVS_COLOR, lw=2, label="cutting plane")
+        ax.axvspan(cut, side * ext * 2, color=PBVS_COLOR, alpha=0.08)
+        ax.set_xlim(-ext, ext)
+        ax.set_ylim(-ext, ext)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
+        ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+        ax.set_title(f"step {i + 1}: {_PLANE_NAMES[(axis, side)]}\nPr = {p:.4f}, product = {total:.4f}", fontsize=10)
+        if i == 0:
+            ax.legend(loc="lower left", fontsize=7)
+        prev_m, prev_c = m, c
+    fig.suptitle(f"{title}: P = {total:.4f} ({k:g}-sigma ellipses)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def ranking(path: str | Path, probabilities: Sequence[float], best: int,
+            other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
+            simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
+    """The candidates sorted by success probability (``probabilities``, by ``method``), the
+    chosen one marked; ``other`` the same by a second method, ``simulated`` Monte Carlo rates
+    for some candidates (index -> rate)."""
+    p = np.asarray(probabilities, dtype=float)
+    if p.ndim != 1 or p.size == 0:
+        raise ValueError(f"probabilities: expected a non-empty 1-D array, got shape {p.shape}")
+    order = np.argsort(-p, kind="stable")
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.32 * p.size + 2.5), 4.8))
+    x = np.arange(p.size)
+    colors = [PBVS_COLOR if i == best else PLAN_COLOR for i in order]
+    ax.bar(x, 100 * p[order], color=colors, width=0.7)
+    ax.bar([], [], color=PLAN_COLOR, label=f"predicted ({method})")
+    if other is not None:
+        o = np.asarray(other, dtype=float)
+        ax.plot(x, 100 * o[order], "D", color="k", ms=4, label=f"predicted ({other_method})")
+    if simulated:
+        xs = [int(np.where(order == i)[0][0]) for i in simulated]
+        ax.plot(xs, [100 * v for v in simulated.values()], "o", mfc="none", mec="#ff7f0e", mew=2, ms=9,
+                label="simulated (Monte Carlo)")
+    ax.set_xticks(x)
+    ax.set_xticklabels([str(i) for i in order], fontsize=8 if p.size > 20 else 10)
+    ax.set_xlabel("candidate (sorted by predicted probability)")
+    ax.set_ylabel("success probability (%)")
+    ax.set_ylim(0, 105)
+    ax.grid(axis="y", alpha=0.3)
+    ax.bar([], [], color=PBVS_COLOR, label=f"chosen: candidate {best} ({100 * p[best]:.1f} %)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_center: np.ndarray,
+               box_half_width: np.ndarray, planned_pred: tuple[np.ndarray, np.ndarray] | None = None,
+               pbvs_pred: tuple[np.ndarray, np.ndarray] | None = None, k: float = 3.0,
+               rates: tuple[float, float] | None = None,
+               title: str = "Final positions: planned trajectory vs plain PBVS") -> Path:
+    """End points of the planned trajectory (``planned`` (runs, 3), m) and of plain PBVS
+    (``pbvs``) in the three coordinate planes against the box, with the predicted k-sigma
+    ellipses (mean, cov) of each when given."""
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig, axs = plt.subplots(1, 3, figsize=(14, 5))
+    pts = [np.asarray(planned, float), np.asarray(pbvs, float)]
+    allp = np.concatenate([(p - center) * MM for p in pts if len(p)] or [np.zeros((1, 3))])
+    ext = max(float(half.max()) * 1.5, float(np.percentile(np.abs(allp), 99.5)) * 1.15)
+    for pred in (planned_pred, pbvs_pred):
+        if pred is not None:
+            reach = np.abs((np.asarray(pred[0]) - center) * MM) + k * np.sqrt(np.diag(np.asarray(pred[1]))) * MM
+            ext = max(ext, float(reach.max()) * 1.08)
+    names = ["planned (LQG)", "plain PBVS"]
+    if rates is not None:
+        names = [f"{names[0]}: {100 * rates[0]:.1f} % in box", f"{names[1]}: {100 * rates[1]:.1f} % in box"]
+    for ax, (a, b) in zip(axs, ((0, 1), (0, 2), (1, 2))):
+        ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, ec=BOX_COLOR, lw=2,
+                               label="tolerance box"))
+        for p, col, name, pred in zip(pts, (PLAN_COLOR, PBVS_COLOR), names, (planned_pred, pbvs_pred)):
+            d = (p - center) * MM
+            ax.scatter(d[:, a], d[:, b], s=5, color=col, alpha=0.45, label=name)
+            if pred is not None:
+                m = (np.asarray(pred[0]) - center) * MM
+                c = np.asarray(pred[1]) * MM * MM
+                _ellipse2d(ax, m[[a, b]], c[np.ix_([a, b], [a, b])], k, ec=col, lw=2)
+        ax.set_xlim(-ext, ext)
+        ax.set_ylim(-ext, ext)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
+        ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+    axs[0].legend(loc="upper left", fontsize=8)
+    fig.suptitle(title + (f" (ellipses: predicted {k:g}-sigma)" if planned_pred is not None else ""))
+    fig.tight_layout()
+    return _save(fig, path)

@@ -1,0 +1,199 @@
+"""Reports of a run: JSON (every number, the seed, versions), the trajectory CSV, and a
+one-page HTML summary with the figures."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import json
+import math
+import platform
+import sys
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+__all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "read_trajectory",
+           "write_html", "OutputExists", "check_writable"]
+
+
+class OutputExists(ValueError):
+    """An output file exists and overwriting was not asked for (--force)."""
+
+
+def versions() -> dict[str, str]:
+    """Versions of vsplan and of what it ran on."""
+    import matplotlib
+    import scipy
+
+    import vsplan
+
+    return {
+        "vsplan": vsplan.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "matplotlib": matplotlib.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+
+
+def jsonable(obj: Any) -> Any:
+    """Plain JSON types from NumPy arrays and scalars, paths and tuples; non-finite floats
+    become None (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def dumps(doc: dict) -> str:
+    """One JSON document, indented, with a final newline."""
+    return json.dumps(jsonable(doc), indent=2, allow_nan=False) + "\n"
+
+
+def write_json(path: str | Path, doc: dict) -> Path:
+    path = Path(path)
+    path.write_text(dumps(doc), encoding="utf-8")
+    return path
+
+
+def check_writable(folder: Path, names: Iterable[str], force: bool) -> None:
+    """Before any work: the folder can be made and none of `names` exists in it unless `force`."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputExists(f"{folder}: the output folder is a file")
+    if not force:
+        for n in names:
+            p = folder / n
+            if p.exists():
+                raise OutputExists(f"{p}: exists; not overwritten without --force")
+
+
+def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float) -> Path:
+    """The trajectory as CSV: a header ``t_s,q1_rad,...``, one row per control period."""
+    q = np.asarray(q_traj, dtype=float)
+    t = np.arange(q.shape[0]) * tau
+    header = ",".join(["t_s"] + [f"q{i + 1}_rad" for i in range(q.shape[1])])
+    np.savetxt(path, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.17g")
+    return Path(path)
+
+
+def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
+    """A trajectory CSV (as written by :func:`write_trajectory`, or ``dof`` columns of joint
+    angles in rad without a time column) -> (l+1, dof). A time column must step by ``tau``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such trajectory file")
+    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+    if not lines:
+        raise ValueError(f"{path}: empty trajectory file")
+    header = None
+    if any(c.isalpha() for c in lines[0].replace("e-", "").replace("e+", "").replace("E", "")):
+        header = [h.strip() for h in lines[0].split(",")]
+        lines = lines[1:]
+    try:
+        rows = [[float(x) for x in ln.split(",")] for ln in lines]
+    except ValueError as e:
+        raise ValueError(f"{path}: expected comma-separated numbers: {e}") from None
+    widths = {len(r) for r in rows}
+    if len(widths) != 1:
+        raise ValueError(f"{path}: rows of different lengths {sorted(widths)}")
+    a = np.array(rows, dtype=float)
+    has_t = (header is not None and header[0].lower().startswith("t")) or (header is None and a.shape[1] == dof + 1)
+    if has_t:
+        t, a = a[:, 0], a[:, 1:]
+        if a.shape[0] > 1 and not np.allclose(np.diff(t), tau, rtol=1e-6, atol=1e-9):
+            raise ValueError(f"{path}: time column: expected steps of tau = {tau:g} s (the scenario's "
+                             f"motion.tau_s), got steps from {np.diff(t).min():g} to {np.diff(t).max():g} s")
+    if a.shape[1] != dof:
+        raise ValueError(f"{path}: expected {dof} joint columns (rad) for the {dof}-DOF arm, got {a.shape[1]}")
+    if a.shape[0] < 2:
+        raise ValueError(f"{path}: expected at least 2 rows (control periods), got {a.shape[0]}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{path}: non-finite joint values")
+    return a
+
+
+def _pct(x: Any) -> str:
+    return "-" if x is None else f"{100 * float(x):.1f} %"
+
+
+def _ci(ci: Any) -> str:
+    return "" if not ci else f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
+
+
+def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
+    """One page: the headline numbers in a short table (predicted vs simulated, PBVS vs
+    planned) and the figures (``figures``: caption -> file name next to the page)."""
+    path = Path(path)
+    sc = report.get("scenario", {})
+    pred = report.get("prediction", {})
+    mc = report.get("montecarlo", {})
+    pb = report.get("pbvs", {})
+    pbp, pbm = pb.get("prediction", {}), pb.get("montecarlo", {})
+    cmp_ = report.get("comparison", {})
+    def fmt_std(v: Any) -> str:
+        return "-" if not v else ", ".join("-" if x is None else f"{x:.2f}" for x in v)
+
+    rows = [
+        ("Planned trajectory (LQG tracking)", _pct(pred.get("truncation")), _pct(pred.get("exact")),
+         _pct(mc.get("success_rate")) + _ci(mc.get("confidence_interval")), fmt_std(cmp_.get("planned_final_std_mm"))),
+        ("Plain PBVS loop", _pct(pbp.get("truncation")), _pct(pbp.get("exact")),
+         _pct(pbm.get("success_rate")) + _ci(pbm.get("confidence_interval")), fmt_std(cmp_.get("pbvs_final_std_mm"))),
+    ]
+    table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
+                      for a, b, c, d, e in rows)
+    plan = report.get("plan", {})
+    v = report.get("versions", {})
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
+        for cap, f in figures.items())
+    runs = mc.get("runs", 0)
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
+td:first-child, th:first-child {{ text-align: left; }}
+th {{ background: #eef; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
+figcaption {{ color: #555; font-size: 0.95em; }}
+.small {{ color: #666; font-size: 0.85em; }}
+</style></head><body>
+<h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
+<p>{html.escape(str(sc.get('description', '')))}</p>
+<p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
+chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm;
+seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
+<table>
+<tr><th></th><th>predicted (truncation)</th><th>predicted (exact)</th><th>simulated (95 % interval)</th><th>final std x, y, z (mm)</th></tr>
+{table}
+</table>
+{figs}
+<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
+Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
+Every number is in report.json next to this page.</p>
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def eprint(*args: Any) -> None:
+    print(*args, file=sys.stderr, flush=True)
