@@ -11,6 +11,7 @@ from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
+from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
 from vsplan import models
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
@@ -32,6 +33,10 @@ __all__ = [
     "simulate_pbvs",
     "PbvsPrediction",
     "predict_pbvs",
+    "ToleranceBox",
+    "TruncationStep",
+    "success_probability",
+    "truncation_steps",
     "models",
     "scenario",
     "Scenario",
