@@ -320,14 +320,16 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo."""
     progress = progress or _SILENT
     sc = _scenario(scenario, seed=seed)
-    folder = _output(sc, output, "evaluate", force)
-    model, box = sc.model(), sc.box()
+    if runs < 0:
+        raise ValueError(f"runs: expected an integer >= 0, got {runs}")
     if isinstance(trajectory, (str, Path)):
         q = report.read_trajectory(trajectory, sc.dof, sc.tau)
         source = str(trajectory)
     else:
         q = np.asarray(trajectory, dtype=float)
         source = "<array>"
+    folder = _output(sc, output, "evaluate", force)
+    model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
     belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q)
     doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred}
@@ -357,16 +359,17 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     sc = _scenario(scenario, seed=seed, runs=runs)
     if sc.runs < 1:
         raise ValueError("runs: expected at least 1 Monte Carlo run to validate against, got 0")
+    given = None if trajectory is None else report.read_trajectory(trajectory, sc.dof, sc.tau)
     folder = _output(sc, output, "validate", force)
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
     doc = _header("validate", sc, folder)
-    if trajectory is None:
+    if given is None:
         _, info, cands, _ = _do_plan(sc, model, box, progress)
         q = cands[info["best"]]
         doc["plan"] = info
     else:
-        q = report.read_trajectory(trajectory, sc.dof, sc.tau)
+        q = given
         doc["trajectory"] = str(trajectory)
     belief, pred, _ = _predict(sc, model, box, q)
     sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True)
