@@ -273,3 +273,16 @@ def test_bad_input_files_and_arguments(tmp_path):
     assert r.returncode == 2 and "--runs" in r.stderr and "Traceback" not in r.stderr
     r = vsplan("plan", "--bogus")
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_example_script_runs(tmp_path):
+    script = HERE.parents[1] / "scripts" / "example.py"
+    r = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, MPLBACKEND="Agg"))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("chosen candidate") and lines[1].startswith("simulated:")
+    # The hand-made prediction equals the command's.
+    planned = json.loads((tmp_path / "plan" / "plan.json").read_text())["prediction"]["exact"]
+    assert f"by hand: predicted success {100 * planned:.1f} %" in lines[2]
+    assert (tmp_path / "validate" / "validation.json").is_file()
