@@ -203,7 +203,7 @@ void bind_planner(py::module_& m) {
       py::arg("method") = "exact", py::arg("threads") = 0, py::arg("max_velocity") = py::none(),
       py::arg("max_acceleration") = py::none(), py::arg("simplify") = true, py::arg("obstacles") = py::none(),
       py::arg("link_radius") = 0.05, py::arg("fov_half_angle") = py::none(), py::arg("max_iterations") = 2000,
-      py::arg("max_attempts") = 0, py::arg("range") = 0.0, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
+      py::arg("max_attempts") = 0, py::arg("range") = 0.5, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
       py::arg("max_goals") = 8, py::arg("straight_lines") = true, py::arg("P0") = py::none(),
       py::arg("keep_beliefs") = false, py::arg("probability_seed") = 0, py::arg("verbose") = false,
       R"doc(Plan capture trajectories and rank them by success probability (METHOD.md s.7).
@@ -211,7 +211,7 @@ void bind_planner(py::module_& m) {
 Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
 (tool frame on model.target), several branches, nearest to q_start first. Candidates: the
 straight joint-space line to each goal, then seeded OMPL runs (planner: see planner_names())
-with max_iterations iterations each, exact solutions only, near-duplicates (closer than
+with max_iterations iterations each and step `range` rad (0: OMPL's default), exact solutions only, near-duplicates (closer than
 min_distinct rad) replaced; `candidates` in all. Each is time-parameterised at model.tau under
 max_velocity (rad/s, default 20 deg/s) and max_acceleration (rad/s^2, default 60 deg/s^2,
 inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,

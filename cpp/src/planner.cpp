@@ -374,21 +374,35 @@ struct RunResult {
   int goal = -1;
 };
 
+// Largest joint-space distance between points at equal arc-length fractions.
+constexpr int kResample = 16;
+double path_distance(const RowMat& a, const RowMat& b) { return (a - b).rowwise().norm().maxCoeff(); }
+
+// Random shortcutting with the seeded generator. A shortcut that would bring the path within
+// `min_distinct` of the straight line to its goal (already a candidate) is not taken, so that
+// in free space simplification shortens paths without collapsing them all onto that line.
 RowMat shortcut_path(const RowMat& path, const WorkspaceChecker& checker, double resolution, int attempts,
-                     std::uint64_t seed) {
+                     double min_distinct, std::uint64_t seed) {
   std::vector<Vec> pts;
   for (Eigen::Index i = 0; i < path.rows(); ++i) pts.push_back(path.row(i).transpose());
+  const RowMat line = resample_path(straight_path(pts.front(), pts.back()), kResample);
+  auto to_rows = [&](const std::vector<Vec>& v) {
+    RowMat out(v.size(), path.cols());
+    for (size_t i = 0; i < v.size(); ++i) out.row(i) = v[i].transpose();
+    return out;
+  };
   std::mt19937_64 rng(seed);
   for (int a = 0; a < attempts && pts.size() > 2; ++a) {
     std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
     size_t i = pick(rng), j = pick(rng);
     if (i > j) std::swap(i, j);
     if (j < i + 2) continue;
-    if (checker.motion_valid(pts[i], pts[j], resolution)) pts.erase(pts.begin() + i + 1, pts.begin() + j);
+    std::vector<Vec> shorter(pts.begin(), pts.begin() + i + 1);
+    shorter.insert(shorter.end(), pts.begin() + j, pts.end());
+    if (path_distance(resample_path(to_rows(shorter), kResample), line) < min_distinct) continue;
+    if (checker.motion_valid(pts[i], pts[j], resolution)) pts = std::move(shorter);
   }
-  RowMat out(pts.size(), path.cols());
-  for (size_t i = 0; i < pts.size(); ++i) out.row(i) = pts[i].transpose();
-  return out;
+  return to_rows(pts);
 }
 
 RunResult run_planner(const Model& model, const WorkspaceChecker& checker, const Vec& q_start, const RowMat& goals,
@@ -471,14 +485,8 @@ RunResult run_planner(const Model& model, const WorkspaceChecker& checker, const
   r.exact = true;
   r.goal = best;
   r.path = std::move(w);
-  if (o.simplify) r.shortcut = shortcut_path(r.path, checker, o.resolution, o.simplify_attempts, derive_seed(seed, 3, 0));
+  if (o.simplify) r.shortcut = shortcut_path(r.path, checker, o.resolution, o.simplify_attempts, o.min_distinct, derive_seed(seed, 3, 0));
   return r;
-}
-
-// Largest joint-space distance between points at equal arc-length fractions.
-constexpr int kResample = 16;
-double path_distance(const RowMat& a, const RowMat& b) {
-  return (a - b).rowwise().norm().maxCoeff();
 }
 
 void check_options(const PlanOptions& o) {
@@ -546,7 +554,7 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
   }
   std::vector<IKResult> results(n);
   parallel_for(n, resolve_threads(o.threads),
-               [&](int k) { results[k] = robot.ik(T, seeds[k], derive_seed(o.seed, 11, k), 1, o.ik_tolerance); });
+               [&](int k) { results[k] = robot.ik(T, seeds[k], derive_seed(o.seed, 11, k), 0, o.ik_tolerance); });
 
   GoalSet out;
   out.attempts = n;

@@ -97,7 +97,9 @@ struct VSPLAN_EXPORT PlanOptions {
   WorkspaceOptions workspace;
   int max_iterations = 2000;          ///< planner iterations per OMPL run (not wall time)
   int max_attempts = 0;               ///< OMPL runs at most; 0 = 4 * candidates + 8
-  double range = 0.0;                 ///< planner step, rad; 0 = OMPL's default (0.2 x extent)
+  /// Planner step, rad; 0 = OMPL's default (0.2 x the joint space's diagonal, several rad:
+  /// candidates then wander far from the capture).
+  double range = 0.5;
   double goal_bias = 0.05;            ///< RRT, RRT*, LazyRRT, EST
   double resolution = 0.02;           ///< motion validity checking step, rad
   /// Two paths closer than this (rad, largest joint-space distance between points at equal
