@@ -12,6 +12,9 @@ from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
+from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
+from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
+                          planner_names)
 from vsplan import models
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
@@ -37,6 +40,16 @@ __all__ = [
     "TruncationStep",
     "success_probability",
     "truncation_steps",
+    "time_parameterize",
+    "path_duration",
+    "nominal_controls",
+    "resample_path",
+    "plan",
+    "Plan",
+    "planner_names",
+    "SphereObstacle",
+    "BoxObstacle",
+    "WorkspaceChecker",
     "models",
     "scenario",
     "Scenario",
