@@ -177,3 +177,32 @@ TEST(Simulate, BadInput) {
     EXPECT_NE(w.find("row 0"), std::string::npos) << w;
   }
 }
+
+TEST(Simulate, SevenJointArmUsesTheDynamicPathAndMatchesThePrediction) {
+  const Robot robot = Robot::from_urdf(std::string(VSPLAN_TEST_DATA_DIR) + "/arm7_redundant.urdf", "arm7_link0",
+                                       "arm7_hand_tcp");
+  ASSERT_EQ(robot.dof(), 7);
+  Vec goal(7), start(7);
+  goal << 0.2, 0.3, -0.1, -1.9, 0.1, 2.2, 0.6;
+  start = goal;
+  start[1] -= 0.08;
+  start[3] += 0.1;
+  start[5] -= 0.05;
+  Mat4 eTc = Mat4::Identity();
+  eTc(0, 3) = 0.04;
+  eTc(2, 3) = -0.12;
+  const Mat4 bTo = robot.fk(goal);
+  const Model model(robot, EyeInHandCamera(eTc), bTo, Vec::Constant(7, 0.03 * kDeg), 0.05);
+  const ToleranceBox box(bTo.topRightCorner<3, 1>(), Vec3::Constant(0.001));
+  const int l = 40;
+  RowMat traj(l + 1, 7);
+  for (int t = 0; t <= l; ++t) traj.row(t) = (start + (goal - start) * (double(t) / l)).transpose();
+  const Belief b = propagate(model, traj);
+  const Mat3 cov = b.ee_cov(l);
+  const long runs = 4000;
+  const Simulation sim = simulate(model, traj, box, runs, 2);
+  ASSERT_EQ(sim.diverged_count, 0);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(sim.final_cov(i, i), cov(i, i), 0.1 * cov(i, i)) << i;
+  const double p = success_probability(b.ee_mean(l), cov, box, ProbabilityMethod::Exact);
+  EXPECT_NEAR(sim.success_rate, p, 3.5 * std::sqrt(p * (1 - p) / runs) + 0.005);
+}
