@@ -323,58 +323,96 @@ std::vector<int> primes(int count) {
   return p;
 }
 
-// Randomized Richtmyer (Kronecker) rule, x_k = frac(k sqrt(p_j) + shift_j) with the baker's
-// (tent) transform, as in Genz's QSIMVN: the points of every shift are nested, so doubling N
-// only adds the new ones. The spread of the per-shift means gives the standard error.
+// Randomized quasi-Monte Carlo with kShifts independent uniform shifts of one point set, the
+// baker's (tent) transform applied to every coordinate; the spread of the per-shift means
+// gives the standard error. Two-dimensional integrals (3-D boxes) use Fibonacci lattices, the
+// best rank-1 lattices in two dimensions, every other Fibonacci number (N x 2.6 a round);
+// higher dimensions a Richtmyer (Kronecker) rule x_k = frac(k sqrt(p_j)) as in Genz's QSIMVN,
+// whose points are nested so that doubling N only adds the new ones.
 template <int R>
 BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t seed, long max_evaluations) {
   constexpr int kShifts = 8;
   const int m = f.cube_dimension();
   BoxProbability out;
+  std::vector<double> w(std::max(m, 1)), y(std::max(f.rank(), 1));
   if (m == 0) {
-    std::vector<double> y(std::max(f.rank(), 1));
     out.value = std::clamp(f.eval<R>(nullptr, y.data()), 0.0, 1.0);
     out.evaluations = 1;
+    return out;
+  }
+  std::mt19937_64 gen(seed);
+  std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
+  for (double& s : shift) s = uniform01(gen);
+  auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - std::floor(x)) - 1.0); };
+  std::array<double, kShifts> sum{};
+  long per_shift = 0;  // points of the current estimate, per shift
+  long spent = 0;
+  auto finish_round = [&]() {
+    double mean = 0;
+    for (double v : sum) mean += v / per_shift;
+    mean /= kShifts;
+    double var = 0;
+    for (double v : sum) var += (v / per_shift - mean) * (v / per_shift - mean);
+    var /= kShifts - 1;
+    out.value = std::clamp(mean, 0.0, 1.0);
+    out.error = 3.0 * std::sqrt(var / kShifts);
+    out.evaluations = spent;
+  };
+  if (m == 2) {
+    // Fibonacci F_k, F_{k+1}: lattice z = (1, F_{k-1}) / F_k. Start at 34 points a shift.
+    long f_prev = 21, f_cur = 34;
+    while (kShifts * f_cur > max_evaluations && f_cur > 1) {
+      const long back = f_cur - f_prev;
+      f_cur = f_prev;
+      f_prev = back;
+    }
+    while (true) {
+      const long n = f_cur, g = f_prev;
+      for (int s = 0; s < kShifts; ++s) {
+        const double s0 = shift[2 * s], s1 = shift[2 * s + 1];
+        double acc = 0;
+        long ig = 0;  // i * g mod n, exact in integers
+        for (long i = 0; i < n; ++i) {
+          w[0] = tent(static_cast<double>(i) / n + s0);
+          w[1] = tent(static_cast<double>(ig) / n + s1);
+          acc += f.eval<R>(w.data(), y.data());
+          ig += g;
+          if (ig >= n) ig -= n;
+        }
+        sum[s] = acc;
+      }
+      per_shift = n;
+      spent += kShifts * n;
+      finish_round();
+      // Two Fibonacci steps ahead.
+      const long f1 = f_prev + f_cur, f2 = f1 + f_cur;
+      if (out.error <= abs_tol || spent + kShifts * f2 > max_evaluations) break;
+      f_prev = f1;
+      f_cur = f2;
+    }
     return out;
   }
   std::vector<double> q(m);
   const std::vector<int> p = primes(m);
   for (int j = 0; j < m; ++j) {
-    const double s = std::sqrt(static_cast<double>(p[j]));
-    q[j] = s - std::floor(s);
+    const double r = std::sqrt(static_cast<double>(p[j]));
+    q[j] = r - std::floor(r);
   }
-  std::mt19937_64 gen(seed);
-  std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
-  for (double& s : shift) s = uniform01(gen);
-  std::array<double, kShifts> sum{};
-  std::vector<double> w(m), y(f.rank());
-  // 32 points a shift already meet 1e-4 for typical 3-D boxes; never exceed max_evaluations.
-  long n_done = 0, n = std::min(32L, max_evaluations / kShifts);
+  long n = std::min(32L, max_evaluations / kShifts);
   while (true) {
     for (int s = 0; s < kShifts; ++s) {
       const double* sh = &shift[static_cast<std::size_t>(s) * m];
       double acc = 0;
-      for (long k = n_done + 1; k <= n; ++k) {
-        for (int j = 0; j < m; ++j) {
-          const double x = static_cast<double>(k) * q[j] + sh[j];
-          const double frac = x - std::floor(x);
-          w[j] = 1.0 - std::abs(2.0 * frac - 1.0);
-        }
+      for (long k = per_shift + 1; k <= n; ++k) {
+        for (int j = 0; j < m; ++j) w[j] = tent(static_cast<double>(k) * q[j] + sh[j]);
         acc += f.eval<R>(w.data(), y.data());
       }
       sum[s] += acc;
     }
-    double mean = 0;
-    for (double v : sum) mean += v / n;
-    mean /= kShifts;
-    double var = 0;
-    for (double v : sum) var += (v / n - mean) * (v / n - mean);
-    var /= kShifts - 1;
-    out.value = std::clamp(mean, 0.0, 1.0);
-    out.error = 3.0 * std::sqrt(var / kShifts);
-    out.evaluations = kShifts * n;
+    spent += kShifts * (n - per_shift);
+    per_shift = n;
+    finish_round();
     if (out.error <= abs_tol || kShifts * 2 * n > max_evaluations) break;
-    n_done = n;
     n *= 2;
   }
   return out;
@@ -479,13 +517,17 @@ double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower,
   Eigen::SelfAdjointEigenSolver<Mat> es(S);
   const Mat L = es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
   std::mt19937_64 gen(seed);
-  Vec z(n), y(n);
+  std::vector<double> z(n);
   long inside = 0;
   for (long s = 0; s < samples; ++s) {
+    // Every draw uses n variates whether or not it leaves early: the stream stays aligned.
     for (Eigen::Index i = 0; i < n; ++i) z[i] = quantile((static_cast<double>(gen() >> 11) + 0.5) * 0x1p-53);
-    y.noalias() = mean + L * z;
     bool in = true;
-    for (Eigen::Index i = 0; i < n && in; ++i) in = lower[i] <= y[i] && y[i] <= upper[i];
+    for (Eigen::Index i = 0; i < n && in; ++i) {
+      double y = mean[i];
+      for (Eigen::Index j = 0; j < n; ++j) y += L(i, j) * z[j];
+      in = lower[i] <= y && y <= upper[i];
+    }
     inside += in;
   }
   return static_cast<double>(inside) / static_cast<double>(samples);

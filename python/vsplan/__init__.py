@@ -12,6 +12,7 @@ from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
+from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probability_mc
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
                           planner_names)
@@ -40,6 +41,9 @@ __all__ = [
     "TruncationStep",
     "success_probability",
     "truncation_steps",
+    "BoxProbability",
+    "mvn_box_probability",
+    "mvn_box_probability_mc",
     "time_parameterize",
     "path_duration",
     "nominal_controls",
