@@ -22,7 +22,8 @@ struct VSPLAN_EXPORT CameraNoise {
   /// A constant-noise model with the given stds (6), m and rad.
   static CameraNoise constant_noise(const Vec6& stds);
   /// Throws std::invalid_argument naming the coefficient unless all are finite and >= 0
-  /// and the stds cannot reach zero (floors > 0, or constant stds > 0).
+  /// and the stds cannot reach zero: floor_r > 0 (phi reaches 0 on the optical axis) and
+  /// floor_t > 0 unless k_xy, k_z > 0 (d > 0 in front of the camera); constant stds > 0.
   void validate() const;
   /// The six stds at distance d and viewing angle phi.
   Vec6 stds(double d, double phi) const;
@@ -40,8 +41,8 @@ class VSPLAN_EXPORT EyeInHandCamera {
   /// cTo = (bTe eTc)^-1 bTo.
   Mat4 camera_to_target(const Mat4& bTe, const Mat4& bTo) const;
 
-  /// z = [c_t_o (m); theta-u of c_R_o (rad)] at q. Throws if the target is not in front of
-  /// the camera (c_t_o z <= 0).
+  /// z = [c_t_o (m); theta-u of c_R_o (rad), theta in [0, pi]] at q. Throws
+  /// std::invalid_argument if the target is not in front of the camera (c_t_o z <= 0).
   Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
   /// H = dz/dq (6 x dof), exact (the theta-u interaction matrix, no small-angle shortcut).
   Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
