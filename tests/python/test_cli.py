@@ -286,3 +286,18 @@ def test_example_script_runs(tmp_path):
     planned = json.loads((tmp_path / "plan" / "plan.json").read_text())["prediction"]["exact"]
     assert f"by hand: predicted success {100 * planned:.1f} %" in lines[2]
     assert (tmp_path / "validate" / "validation.json").is_file()
+
+
+def test_type_stub_covers_the_engine_module():
+    import ast
+
+    import vsplan._core as core
+
+    stub = Path(core.__file__).resolve().parent / "_core.pyi"
+    assert (stub.parent / "py.typed").is_file()
+    tree = ast.parse(stub.read_text())
+    declared = {n.name for n in tree.body if isinstance(n, (ast.ClassDef, ast.FunctionDef))}
+    declared |= {t.id for n in tree.body if isinstance(n, (ast.Assign, ast.AnnAssign))
+                 for t in (n.targets if isinstance(n, ast.Assign) else [n.target]) if isinstance(t, ast.Name)}
+    public = {n for n in dir(core) if not n.startswith("_")}
+    assert public <= declared, f"not in _core.pyi (regenerate it): {sorted(public - declared)}"
