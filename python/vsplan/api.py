@@ -264,12 +264,14 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[An
     return plan, info, cands, beliefs
 
 
-def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: list) -> dict[str, str]:
+def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: list,
+                  simulated: dict[int, float] | None = None) -> dict[str, str]:
     other_method = "truncation" if sc.method == "exact" else "exact"
     figures.candidates(folder / "candidates.png", [np.asarray(b.ee_mean) for b in beliefs], info["probabilities"],
                        info["best"], [np.asarray(b.ee_cov) for b in beliefs], sc.box_center, sc.box_half_width)
     figures.ranking(folder / "ranking.png", info["probabilities"], info["best"],
-                    other=info[f"probabilities_{other_method}"], method=sc.method, other_method=other_method)
+                    other=info[f"probabilities_{other_method}"], method=sc.method, other_method=other_method,
+                    simulated=simulated)
     return {"Candidate tool paths with 3-sigma ellipsoids (paper Fig. 8)": "candidates.png",
             "Candidates ranked by predicted success probability": "ranking.png"}
 
@@ -486,7 +488,8 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     doc["comparison"] = _comparison(doc)
 
     t1 = time.perf_counter()
-    figs = _plan_figures(folder, sc, info, cands, beliefs)
+    figs = _plan_figures(folder, sc, info, cands, beliefs,
+                         None if sim is None else {info["best"]: float(sim.success_rate)})
     # The two tubes on the same scale, so that the spreads compare at a glance (Fig. 10 vs 11).
     ylim = _shared_ylim([(belief, sim), (pb_pred, pb_sim)], sc)
     _tube(folder / "tube.png", belief, sim, sc, "Planned trajectory (LQG tracking): simulated vs predicted 3-sigma",

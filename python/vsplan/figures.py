@@ -26,7 +26,7 @@ import matplotlib.colors  # noqa: E402
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Ellipse, Rectangle  # noqa: E402
+from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison"]
@@ -333,7 +333,8 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     x = np.arange(p.size)
     colors = [PBVS_COLOR if i == best else PLAN_COLOR for i in order]
     ax.bar(x, 100 * p[order], color=colors, width=0.7)
-    ax.bar([], [], color=PLAN_COLOR, label=f"predicted ({method})")
+    handles = [Patch(color=PLAN_COLOR, label=f"predicted ({method})"),
+               Patch(color=PBVS_COLOR, label=f"chosen: candidate {best} ({100 * p[best]:.1f} %)")]
     if other is not None:
         o = np.asarray(other, dtype=float)
         ax.plot(x, 100 * o[order], "D", color="k", ms=4, label=f"predicted ({other_method})")
@@ -347,8 +348,8 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     ax.set_ylabel("success probability (%)")
     ax.set_ylim(0, 105)
     ax.grid(axis="y", alpha=0.3)
-    ax.bar([], [], color=PBVS_COLOR, label=f"chosen: candidate {best} ({100 * p[best]:.1f} %)")
-    ax.legend(loc="upper right", fontsize=8)
+    handles += ax.get_legend_handles_labels()[0]
+    ax.legend(handles=handles, loc="upper right", fontsize=8)
     ax.set_title(title)
     return _save(fig, path)
 
