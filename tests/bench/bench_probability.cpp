@@ -1,7 +1,10 @@
 // Times the success-probability methods (METHOD.md s.6) on the paper's final covariance in a
-// +-2.5 mm box: sequential truncation and the exact box probability at abs_tol 1e-4 (3-D),
-// plus the normal cdf and quantile the exact method is built on. Prints one "name value" line
-// per figure (microseconds per call) for scripts/bench_probability.py.
+// +-2.5 mm box: sequential truncation, the exact box probability at abs_tol 1e-4 (3-D) with a
+// new seed each call, Monte Carlo with 1e6 draws, and the normal cdf and quantile the exact
+// method is built on. Each figure is the best mean over several batches (robust to a loaded
+// machine). Prints one JSON line for scripts/bench_probability.py.
+//     bench_probability [calls_per_batch=500]
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -11,15 +14,19 @@
 using Clock = std::chrono::steady_clock;
 
 template <class F>
-double time_us(F&& f, int reps) {
+double best_us(F&& f, int calls, int batches = 7) {
   f();  // warm up
-  const auto t0 = Clock::now();
-  for (int i = 0; i < reps; ++i) f();
-  return std::chrono::duration<double, std::micro>(Clock::now() - t0).count() / reps;
+  double best = 1e300;
+  for (int b = 0; b < batches; ++b) {
+    const auto t0 = Clock::now();
+    for (int i = 0; i < calls; ++i) f();
+    best = std::min(best, std::chrono::duration<double, std::micro>(Clock::now() - t0).count() / calls);
+  }
+  return best;
 }
 
 int main(int argc, char** argv) {
-  const int reps = argc > 1 ? std::atoi(argv[1]) : 2000;
+  const int calls = argc > 1 ? std::max(1, std::atoi(argv[1])) : 500;
   vsplan::Mat3 S;
   S << 0.9198, 0.0921, 0.5957, 0.0921, 1.2549, 0.1591, 0.5957, 0.1591, 2.7584;
   S *= 1e-6;
@@ -30,40 +37,40 @@ int main(int argc, char** argv) {
 
   volatile double sink = 0;
   std::uint64_t seed = 0;
-  long evaluations = 0;
-  double value = 0, error = 0;
-  const double exact_us = time_us([&] {
+  long evaluations = 0, calls_made = 0;
+  double error_max = 0;
+  const double exact_us = best_us([&] {
     const vsplan::BoxProbability r = vsplan::mvn_box_probability(mu, P, lo, hi, 1e-4, seed++);
-    evaluations = r.evaluations;
-    value = r.value;
-    error = r.error;
+    evaluations += r.evaluations;
+    ++calls_made;
+    error_max = std::max(error_max, r.error);
     sink = sink + r.value;
-  }, reps);
-  const double trunc_us = time_us([&] {
+  }, calls);
+  const double value = vsplan::mvn_box_probability(mu, P, lo, hi, 1e-4, 0).value;
+  const double trunc_us = best_us([&] {
     sink = sink + vsplan::success_probability(mean, S, box, vsplan::ProbabilityMethod::Truncation);
-  }, reps * 10);
+  }, calls * 20);
+  const double truncation = vsplan::success_probability(mean, S, box);
   double x = -3.0;
-  const double cdf_ns = 1e3 * time_us([&] {
+  const double cdf_ns = 1e3 * best_us([&] {
     sink = sink + vsplan::normal_cdf(x);
     x += 1e-5;
-  }, reps * 100);
+  }, calls * 200);
   double p = 0.01;
-  const double quantile_ns = 1e3 * time_us([&] {
+  const double quantile_ns = 1e3 * best_us([&] {
     sink = sink + vsplan::normal_quantile(p);
-    p += 4e-7;
-  }, reps * 100);
-  const double mc_ms = 1e-3 * time_us([&] {
+    p = p < 0.99 ? p + 1e-6 : 0.01;
+  }, calls * 200);
+  const double mc_ms = 1e-3 * best_us([&] {
     sink = sink + vsplan::success_probability(mean, S, box, vsplan::ProbabilityMethod::MonteCarlo, seed++);
-  }, 3);
+  }, 1, 3);
 
-  std::printf("exact_us %.3f\n", exact_us);
-  std::printf("exact_value %.6f\n", value);
-  std::printf("exact_error %.2e\n", error);
-  std::printf("exact_evaluations %ld\n", evaluations);
-  std::printf("exact_ns_per_evaluation %.1f\n", 1e3 * exact_us / static_cast<double>(evaluations));
-  std::printf("truncation_us %.3f\n", trunc_us);
-  std::printf("montecarlo_ms %.2f\n", mc_ms);
-  std::printf("normal_cdf_ns %.1f\n", cdf_ns);
-  std::printf("normal_quantile_ns %.1f\n", quantile_ns);
+  const double mean_evals = static_cast<double>(evaluations) / static_cast<double>(calls_made);
+  std::printf(
+      "{\"exact_us\": %.4f, \"exact_value\": %.7f, \"exact_error_max\": %.3e, \"exact_mean_evaluations\": %.1f, "
+      "\"exact_ns_per_evaluation\": %.2f, \"truncation_us\": %.4f, \"truncation_value\": %.7f, "
+      "\"montecarlo_ms\": %.3f, \"normal_cdf_ns\": %.2f, \"normal_quantile_ns\": %.2f}\n",
+      exact_us, value, error_max, mean_evals, 1e3 * exact_us / mean_evals, trunc_us, truncation, mc_ms, cdf_ns,
+      quantile_ns);
   return sink == 12345.678 ? 1 : 0;
 }

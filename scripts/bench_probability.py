@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""Success-probability speed: the engine's exact box probability and truncation (from C++ and
+from Python) against SciPy's multivariate_normal.cdf and a plain NumPy truncation.
+
+The case is the paper's final covariance (METHOD.md s.6) centred in a +-2.5 mm box. The exact
+method runs at abs_tol 1e-4 with a new seed on every call; SciPy's cdf (also Genz's method) runs
+with its defaults and with abseps=1e-4, the same absolute tolerance. The values are checked to
+agree before anything is timed. All timings are best of several batches in this same process,
+so the ratios are measured under the same machine load.
+
+    .venv/bin/python scripts/bench_probability.py [--build-dir build/wheel] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import multivariate_normal, norm
+
+import vsplan
+
+ROOT = Path(__file__).resolve().parents[1]
+COV = np.array([[0.9198, 0.0921, 0.5957], [0.0921, 1.2549, 0.1591], [0.5957, 0.1591, 2.7584]]) * 1e-6
+HALF = 0.0025
+
+
+def truncation_numpy(mean, cov, lower, upper):
+    """METHOD.md s.6 in plain NumPy/SciPy, planes x<=, x>=, y<=, y>=, z<=, z>=."""
+    mu, P, prob = np.array(mean, float), np.array(cov, float), 1.0
+    for axis in range(3):
+        for side in (1.0, -1.0):
+            a = np.zeros(3)
+            a[axis] = side
+            b = upper[axis] if side > 0 else -lower[axis]
+            s = np.sqrt(a @ P @ a)
+            alpha = (b - a @ mu) / s
+            lam = norm.pdf(alpha) / norm.cdf(alpha)
+            Pa = P @ a
+            mu = mu - Pa * lam / s
+            P = P - np.outer(Pa, Pa) * (alpha * lam + lam**2) / s**2
+            prob *= norm.cdf(alpha)
+    return prob
+
+
+def best_us(f, calls, batches=5):
+    f()
+    best = np.inf
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            f()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best * 1e6
+
+
+def find_bench(build_dir: str | None) -> Path | None:
+    dirs = [Path(build_dir)] if build_dir else [ROOT / "build" / "wheel"]
+    for d in dirs:
+        for cand in (d / "bench_probability", d / "tests" / "bench" / "bench_probability"):
+            if cand.is_file():
+                return cand.resolve()
+    return None
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=300, help="engine calls per batch")
+    ap.add_argument("--scipy-calls", type=int, default=5)
+    ap.add_argument("--build-dir", help="folder with the bench_probability program (default build/wheel)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    mean = np.zeros(3)
+    box = vsplan.ToleranceBox(mean, [HALF] * 3)
+    lo, hi = box.lower, box.upper
+
+    exact = vsplan.mvn_box_probability(mean, COV, lo, hi, abs_tol=1e-4, seed=0)
+    sp_default = multivariate_normal.cdf(hi, mean, COV, lower_limit=lo)
+    sp_1e4 = multivariate_normal.cdf(hi, mean, COV, lower_limit=lo, abseps=1e-4)
+    trunc = vsplan.success_probability(mean, COV, box, method="truncation")
+    trunc_np = truncation_numpy(mean, COV, lo, hi)
+    if abs(exact.value - sp_default) > 5e-4 or abs(trunc - trunc_np) > 1e-12:
+        print(f"bench_probability: disagreement: exact {exact.value} vs SciPy {sp_default}, "
+              f"truncation {trunc} vs NumPy {trunc_np}", file=sys.stderr)
+        return 1
+
+    seeds = iter(range(10**9))
+    py_exact = best_us(lambda: vsplan.mvn_box_probability(mean, COV, lo, hi, abs_tol=1e-4, seed=next(seeds)), args.calls)
+    py_trunc = best_us(lambda: vsplan.success_probability(mean, COV, box), args.calls * 5)
+    np_trunc = best_us(lambda: truncation_numpy(mean, COV, lo, hi), max(args.calls // 10, 5))
+    sp_def_us = best_us(lambda: multivariate_normal.cdf(hi, mean, COV, lower_limit=lo), args.scipy_calls, 3)
+    sp_1e4_us = best_us(lambda: multivariate_normal.cdf(hi, mean, COV, lower_limit=lo, abseps=1e-4), args.scipy_calls, 3)
+
+    out = {
+        "exact_value": exact.value, "exact_error": exact.error, "exact_evaluations": exact.evaluations,
+        "scipy_value": float(sp_default), "scipy_value_abseps_1e-4": float(sp_1e4),
+        "truncation_value": trunc,
+        "exact_from_python_us": py_exact, "truncation_from_python_us": py_trunc,
+        "numpy_truncation_us": np_trunc,
+        "scipy_cdf_us": sp_def_us, "scipy_cdf_abseps_1e-4_us": sp_1e4_us,
+        "ratio_scipy_over_exact_python": sp_def_us / py_exact,
+        "ratio_scipy_1e-4_over_exact_python": sp_1e4_us / py_exact,
+        "ratio_numpy_over_truncation_python": np_trunc / py_trunc,
+    }
+    exe = find_bench(args.build_dir)
+    if exe is not None:
+        res = subprocess.run([str(exe), str(args.calls)], capture_output=True, text=True, check=True)
+        cpp = json.loads(res.stdout.strip().splitlines()[-1])
+        out.update({f"cpp_{k}": v for k, v in cpp.items()})
+        out["ratio_scipy_over_exact_cpp"] = sp_def_us / cpp["exact_us"]
+        out["ratio_scipy_1e-4_over_exact_cpp"] = sp_1e4_us / cpp["exact_us"]
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"Box probability, paper covariance in a +-{HALF * 1e3:.1f} mm box: exact {exact.value:.5f} "
+          f"(+-{exact.error:.1e}, {exact.evaluations} evaluations), SciPy {sp_default:.5f}, truncation {trunc:.5f}")
+    if exe is not None:
+        print(f"  exact, C++          {cpp['exact_us']:9.1f} us  ({cpp['exact_mean_evaluations']:.0f} evaluations, "
+              f"{cpp['exact_ns_per_evaluation']:.0f} ns each; target <= 200 us)")
+        print(f"  truncation, C++     {cpp['truncation_us']:9.2f} us")
+        print(f"  Monte Carlo 1e6, C++ {cpp['montecarlo_ms']:8.1f} ms")
+    else:
+        print("  engine from C++     (bench_probability not found; build with VSPLAN_BUILD_TESTS=ON or pass --build-dir)")
+    print(f"  exact, Python       {py_exact:9.1f} us")
+    print(f"  truncation, Python  {py_trunc:9.2f} us")
+    print(f"  SciPy mvn.cdf       {sp_def_us:9.1f} us (defaults), {sp_1e4_us:.1f} us (abseps=1e-4)")
+    print(f"  NumPy truncation    {np_trunc:9.1f} us")
+    line = (f"  SciPy / exact: {out['ratio_scipy_over_exact_python']:.0f}x from Python "
+            f"({out['ratio_scipy_1e-4_over_exact_python']:.0f}x at abseps=1e-4)")
+    if exe is not None:
+        line += f", {out['ratio_scipy_over_exact_cpp']:.0f}x from C++"
+    print(line)
+    print(f"  NumPy / truncation: {out['ratio_numpy_over_truncation_python']:.0f}x from Python")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
