@@ -1,6 +1,6 @@
 // FK + Jacobian per call, in microseconds, for the compiled-in models and an optional URDF
 // chain. Used by scripts/bench_kinematics.py; prints one JSON object per line.
-//   bench_kinematics [calls] [urdf base_link tip_link]
+//   bench_kinematics [calls] [name urdf base_link tip_link]
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   }
   try {
     for (const auto& name : vsplan::model_names()) report(name, vsplan::load_model(name), calls);
-    if (argc > 4) report(argv[2], vsplan::Robot::from_urdf(argv[2], argv[3], argv[4]), calls);
+    if (argc > 5) report(argv[2], vsplan::Robot::from_urdf(argv[3], argv[4], argv[5]), calls);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_kinematics: %s\n", e.what());
     return 2;
