@@ -22,15 +22,6 @@ namespace vsplan {
 
 namespace {
 
-Mat4 to_eigen(const KDL::Frame& f) {
-  Mat4 T = Mat4::Identity();
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) T(i, j) = f.M(i, j);
-    T(i, 3) = f.p(i);
-  }
-  return T;
-}
-
 KDL::Frame to_kdl(const Mat4& T) {
   KDL::Rotation R(T(0, 0), T(0, 1), T(0, 2), T(1, 0), T(1, 1), T(1, 2), T(2, 0), T(2, 1), T(2, 2));
   return KDL::Frame(R, KDL::Vector(T(0, 3), T(1, 3), T(2, 3)));
@@ -38,56 +29,75 @@ KDL::Frame to_kdl(const Mat4& T) {
 
 }  // namespace
 
-// The chain in the form our recursion evaluates: T(q) = Pre_1 J_1(q_1) Pre_2 ... J_n(q_n) Tail Tool,
-// J_i a rotation about (or translation along) a fixed unit axis through the origin.
+// The chain in the form our recursion evaluates:
+//   T(q) = Pre_1 M_1(q_1) Pre_2 M_2(q_2) ... Pre_n M_n(q_n) Tail Tool,
+// every joint turned so that it moves about (or along) the z axis of its own frame:
+// M_i = Rz(q_i) or Tz(q_i). R Rz(q) then costs two column updates instead of a 3x3 product.
 struct Robot::Impl {
+  static constexpr int kStackJoints = 16;  // fk_jacobian allocates nothing up to this many joints
+
+  struct Rigid {
+    Mat3 R = Mat3::Identity();
+    Vec3 p = Vec3::Zero();
+    Rigid operator*(const Rigid& o) const { return Rigid{R * o.R, R * o.p + p}; }
+    Rigid inverse() const { return Rigid{R.transpose(), -(R.transpose() * p)}; }
+  };
+
   std::string name;
   KDL::Chain chain;                 // includes the tool as a last fixed segment
   std::vector<JointType> types;
   std::vector<std::string> joint_names;
-  // For joint i: the fixed transform from the previous joint's moving frame to a frame at
-  // the joint's origin, and the unit axis in that frame; `tail` follows the last joint.
-  std::vector<Eigen::Isometry3d> pre;  // dof entries
-  std::vector<Vec3> axis;              // dof entries, in the joint frame
-  Eigen::Isometry3d tail = Eigen::Isometry3d::Identity();  // after the last joint, tool excluded
+  std::vector<Rigid> pre;           // dof entries: previous joint's moving frame -> joint i's frame
+  Rigid tail;                       // last joint's moving frame -> flange
+  Rigid tail_tool;                  // tail * tool, what evaluate() applies
   Mat4 tool = Mat4::Identity();
-  Eigen::Isometry3d tool_iso = Eigen::Isometry3d::Identity();
   Mat limits;
 
-  // Builds pre/axis/tail from the KDL chain (without the tool segment).
+  static Rigid from_kdl(const KDL::Frame& f) {
+    Rigid r;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r.R(i, j) = f.M(i, j);
+      r.p[i] = f.p(i);
+    }
+    return r;
+  }
+
+  void set_tool(const Mat4& T) {
+    tool = T;
+    tail_tool = tail * Rigid{T.topLeftCorner<3, 3>(), T.block<3, 1>(0, 3)};
+  }
+
+  // Builds pre/tail from the KDL chain (without the tool segment).
   void compile(const KDL::Chain& c) {
     pre.clear();
-    axis.clear();
     types.clear();
     joint_names.clear();
-    Eigen::Isometry3d acc = Eigen::Isometry3d::Identity();
+    Rigid acc;
     for (unsigned s = 0; s < c.getNrOfSegments(); ++s) {
       const KDL::Segment& seg = c.getSegment(s);
       const KDL::Joint& j = seg.getJoint();
-      const KDL::Frame tip = seg.getFrameToTip();
-      Eigen::Isometry3d tip_e(to_eigen(tip));
+      const Rigid tip = from_kdl(seg.getFrameToTip());
       if (j.getType() == KDL::Joint::None) {
-        acc = acc * tip_e;
+        acc = acc * tip;
         continue;
       }
-      // KDL: segment pose(q) = joint.pose(q) * tip, the joint acting about/along `axis`
-      // through `origin`, both in the segment's root frame. Re-express it as a frame at the
-      // origin with the joint's own axis, so that the recursion is Pre * Rot(axis, q) * Post.
+      // KDL: segment pose(q) = Trans(o) Rot(a, q) Trans(-o) tip (Trans(a q) tip if prismatic),
+      // o and a the joint's origin and unit axis in the segment's root frame. With A a rotation
+      // taking z onto a, Rot(a, q) = A Rz(q) A^T, so the joint frame is Trans(o) A.
       const KDL::Vector o = j.JointOrigin();
       const KDL::Vector a = j.JointAxis();
-      Eigen::Isometry3d at_origin = Eigen::Isometry3d::Identity();
-      at_origin.translation() = Vec3(o.x(), o.y(), o.z());
-      pre.push_back(acc * at_origin);
-      Vec3 ax(a.x(), a.y(), a.z());
-      ax.normalize();
-      axis.push_back(ax);
+      Rigid at_joint;
+      at_joint.p = Vec3(o.x(), o.y(), o.z());
+      at_joint.R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), Vec3(a.x(), a.y(), a.z()).normalized()).toRotationMatrix();
+      pre.push_back(acc * at_joint);
       const bool prismatic = j.getType() == KDL::Joint::TransAxis || j.getType() == KDL::Joint::TransX ||
                              j.getType() == KDL::Joint::TransY || j.getType() == KDL::Joint::TransZ;
       types.push_back(prismatic ? JointType::Prismatic : JointType::Revolute);
       joint_names.push_back(j.getName());
-      acc = at_origin.inverse() * tip_e;
+      acc = at_joint.inverse() * tip;
     }
     tail = acc;
+    set_tool(tool);
   }
 
   // Gauss-Newton refinement of an IK solution on the exact pose error. KDL's LMA measures the
@@ -125,29 +135,41 @@ struct Robot::Impl {
     return it;
   }
 
+  // T = base -> tool; J (6 x dof, rows [v; w]) when not null. No heap allocation.
   template <class Jac>
   void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J) const {
     const int n = static_cast<int>(pre.size());
-    Eigen::Isometry3d acc = Eigen::Isometry3d::Identity();
-    // Joint frames in the base: z_i (axis) and o_i (point on the axis).
-    Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 16> zs(3, n), os(3, n);
+    Mat3 R = Mat3::Identity();
+    Vec3 p = Vec3::Zero();
+    // Joint axes and points on them in the base frame: on the stack up to 16 joints.
+    Eigen::Matrix<double, 3, 2 * kStackJoints> stack;
+    Eigen::Matrix3Xd heap;
+    const bool on_heap = J && n > kStackJoints;
+    if (on_heap) heap.resize(3, 2 * n);
+    double* store = on_heap ? heap.data() : stack.data();  // unused without J
+    Eigen::Map<Eigen::Matrix3Xd> zs(store, 3, n), os(store + 3 * n, 3, n);
     for (int i = 0; i < n; ++i) {
-      acc = acc * pre[i];
-      const Vec3 z = acc.linear() * axis[i];
+      p += R * pre[i].p;
+      R = R * pre[i].R;
       if (J) {
-        zs.col(i) = z;
-        os.col(i) = acc.translation();
+        zs.col(i) = R.col(2);
+        os.col(i) = p;
       }
       if (types[i] == JointType::Revolute) {
-        acc.linear() = acc.linear() * Eigen::AngleAxisd(q[i], axis[i]).toRotationMatrix();
+        const double c = std::cos(q[i]), s = std::sin(q[i]);
+        const Vec3 x = R.col(0);
+        R.col(0) = c * x + s * R.col(1);
+        R.col(1) = c * R.col(1) - s * x;
       } else {
-        acc.translation() += z * q[i];
+        p += q[i] * R.col(2);
       }
     }
-    acc = acc * tail * tool_iso;
-    T = acc.matrix();
+    p += R * tail_tool.p;
+    R = R * tail_tool.R;
+    T.topLeftCorner<3, 3>() = R;
+    T.block<3, 1>(0, 3) = p;
+    T.row(3) << 0, 0, 0, 1;
     if (J) {
-      const Vec3 p = acc.translation();
       for (int i = 0; i < n; ++i) {
         if (types[i] == JointType::Revolute) {
           J->template block<3, 1>(0, i) = zs.col(i).cross(p - os.col(i));
@@ -188,13 +210,11 @@ std::shared_ptr<Robot::Impl> finish(std::shared_ptr<Robot::Impl> impl, const KDL
                                     const std::optional<Mat4>& tool) {
   impl->compile(joints);
   if (impl->pre.empty()) throw std::invalid_argument("robot: expected at least one movable joint, got none");
-  if (impl->pre.size() > 16) throw std::invalid_argument("robot: expected at most 16 movable joints, got " + std::to_string(impl->pre.size()));
   impl->chain = joints;
   if (tool) {
     check::transform(*tool, "tool");
-    impl->tool = *tool;
+    impl->set_tool(*tool);
   }
-  impl->tool_iso = Eigen::Isometry3d(impl->tool);
   impl->chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None), to_kdl(impl->tool)));
   return impl;
 }
@@ -419,8 +439,7 @@ const Mat4& Robot::tool() const { return impl_->tool; }
 Robot Robot::with_tool(const Mat4& tool) const {
   check::transform(tool, "tool");
   auto impl = std::make_shared<Impl>(*impl_);
-  impl->tool = tool;
-  impl->tool_iso = Eigen::Isometry3d(tool);
+  impl->set_tool(tool);
   impl->chain = KDL::Chain();
   for (unsigned s = 0; s + 1 < impl_->chain.getNrOfSegments(); ++s) impl->chain.addSegment(impl_->chain.getSegment(s));
   impl->chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None), to_kdl(tool)));

@@ -170,7 +170,9 @@ TEST_P(DhChains, JacobianMatchesFiniteDifferences) {
 INSTANTIATE_TEST_SUITE_P(Robot, DhChains,
                          ::testing::Values(DhCase{"RRRRRR", false, false}, DhCase{"RRRRRR", true, false},
                                            DhCase{"RRPRRR", false, true}, DhCase{"PRRRRRP", true, true},
-                                           DhCase{"RPRRPRRRRRRRRRRR", false, true}));
+                                           DhCase{"RPRRPRRRRRRRRRRR", false, true},
+                                           // beyond the 16 joints kept on the stack
+                                           DhCase{"RRRRPRRRRRRRRRRRRRRP", true, true}));
 
 TEST(Robot, ShippedUrdfUr5EqualsTheDhUr5) {
   const Robot dh = vsplan::load_model("ur5");

@@ -72,7 +72,8 @@ class VSPLAN_EXPORT Robot {
   Mat4 fk(const Eigen::Ref<const Vec>& q) const;
   /// Geometric Jacobian (6 x dof) in the base frame at the tool point, rows [v; w].
   Mat jacobian(const Eigen::Ref<const Vec>& q) const;
-  /// Hot path: both at once, no checks, no heap allocation. J must be 6 x dof.
+  /// Hot path: both at once, no checks, no heap allocation up to 16 joints (thread-safe).
+  /// \warning q must have length dof and J must be 6 x dof; neither is checked.
   void fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat> J) const;
   /// Hot path: the tool pose only, no checks, no heap allocation.
   void fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const;
