@@ -11,5 +11,6 @@ PYBIND11_MODULE(_core, m) {
   bind_probability(m);
   bind_simulate(m);
   bind_pbvs(m);
+  bind_controller(m);
   bind_planner(m);
 }

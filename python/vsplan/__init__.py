@@ -16,7 +16,10 @@ from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probabilit
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
                           planner_names)
+from vsplan._core import CaptureController
 from vsplan import models
+from vsplan import arm
+from vsplan.execution import ExecutionLog, execute
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
@@ -55,6 +58,10 @@ __all__ = [
     "BoxObstacle",
     "WorkspaceChecker",
     "models",
+    "CaptureController",
+    "arm",
+    "execute",
+    "ExecutionLog",
     "scenario",
     "Scenario",
     "ScenarioError",

@@ -1,0 +1,188 @@
+"""The C interface (vsplan_c.h) through ctypes, loading the INSTALLED libvsplan.so.
+
+Skipped only when VSPLAN_DEV_TREE=1 (a development tree without the installed SDK);
+otherwise a missing library is a failure."""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import vsplan
+
+DEV_TREE = os.environ.get("VSPLAN_DEV_TREE") == "1"
+PAPER = str(vsplan.scenario.default_path())
+
+c_double_p = ctypes.POINTER(ctypes.c_double)
+
+
+def _library_path() -> Path:
+    return Path(vsplan.__file__).resolve().parent / "lib" / "libvsplan.so"
+
+
+@pytest.fixture(scope="module")
+def lib():
+    path = _library_path()
+    if not path.is_file():
+        if DEV_TREE:
+            pytest.skip("VSPLAN_DEV_TREE=1: no installed libvsplan.so next to the package")
+        pytest.fail(f"the installed package has no C library at {path}; install vsplan with pip (scripts/setup)")
+    L = ctypes.CDLL(str(path))
+    L.vsplan_version.restype = ctypes.c_char_p
+    L.vsplan_last_error.restype = ctypes.c_char_p
+    L.vsplan_controller_create.restype = ctypes.c_void_p
+    L.vsplan_controller_create.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
+    L.vsplan_controller_destroy.argtypes = [ctypes.c_void_p]
+    L.vsplan_controller_step.argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
+    for name in ("done", "aborted", "dof", "steps", "t", "reset"):
+        getattr(L, f"vsplan_controller_{name}").argtypes = [ctypes.c_void_p]
+    L.vsplan_controller_rejected.argtypes = [ctypes.c_void_p]
+    L.vsplan_controller_rejected.restype = ctypes.c_long
+    L.vsplan_controller_period.argtypes = [ctypes.c_void_p]
+    L.vsplan_controller_period.restype = ctypes.c_double
+    L.vsplan_controller_nominal.argtypes = [ctypes.c_void_p, ctypes.c_int, c_double_p]
+    for name in ("measure", "noise_std", "tool_position"):
+        getattr(L, f"vsplan_controller_{name}").argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
+    L.vsplan_controller_estimate.argtypes = [ctypes.c_void_p, c_double_p]
+    L.vsplan_controller_box.argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
+    return L
+
+
+def arr(n):
+    return (ctypes.c_double * n)()
+
+
+def ptr(a):
+    return ctypes.cast(a, c_double_p)
+
+
+def from_np(x):
+    a = arr(len(x))
+    for i, v in enumerate(x):
+        a[i] = float(v)
+    return a
+
+
+@pytest.fixture
+def controller(lib):
+    c = lib.vsplan_controller_create(PAPER.encode(), None)
+    assert c, lib.vsplan_last_error().decode()
+    yield c
+    lib.vsplan_controller_destroy(c)
+
+
+def test_version_and_shape(lib, controller):
+    assert lib.vsplan_version().decode() == vsplan.__version__
+    sc = vsplan.scenario.load_default()
+    assert lib.vsplan_controller_dof(controller) == 6
+    assert lib.vsplan_controller_period(controller) == pytest.approx(sc.tau)
+    # Without a trajectory file: the straight path start -> goal under the scenario's speed limits.
+    q_ref = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
+                                     np.full(6, np.radians(60.0)))
+    assert lib.vsplan_controller_steps(controller) == q_ref.shape[0] - 1
+    for t in (0, 7, q_ref.shape[0] - 1):
+        q = arr(6)
+        assert lib.vsplan_controller_nominal(controller, t, ptr(q)) == 0
+        np.testing.assert_allclose(list(q), q_ref[t], atol=1e-12)
+
+
+def test_scenario_read_in_cpp_matches_the_python_loader(lib, controller):
+    """The C++ TOML reader builds the same model as vsplan.scenario (camera, target, noise)."""
+    sc = vsplan.scenario.load_default()
+    model = sc.model()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = sc.q_start + rng.normal(0, 0.05, 6)
+        z, s = arr(6), arr(6)
+        assert lib.vsplan_controller_measure(controller, ptr(from_np(q)), ptr(z)) == 0
+        assert lib.vsplan_controller_noise_std(controller, ptr(from_np(q)), ptr(s)) == 0
+        np.testing.assert_allclose(list(z), model.camera.measure(model.robot, q, model.target), atol=1e-12)
+        N = np.asarray(model.camera.noise_cov(model.robot, q, model.target))
+        np.testing.assert_allclose(list(s), np.sqrt(np.diag(N)), rtol=1e-12)
+    c, h = arr(3), arr(3)
+    assert lib.vsplan_controller_box(controller, ptr(c), ptr(h)) == 0
+    np.testing.assert_allclose(list(c), sc.box_center, atol=1e-12)
+    np.testing.assert_allclose(list(h), sc.box_half_width, atol=1e-15)
+
+
+def test_steps_match_the_python_controller(lib, controller, tmp_path):
+    sc = vsplan.scenario.load_default()
+    model = sc.model()
+    nominal = []
+    for t in range(lib.vsplan_controller_steps(controller) + 1):
+        q = arr(6)
+        lib.vsplan_controller_nominal(controller, t, ptr(q))
+        nominal.append(list(q))
+    q_traj = np.array(nominal)
+    py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    arm = vsplan.arm.SimulatedArm(model, seed=11, q0=q_traj[0] + np.radians(0.02), outlier_steps=[9],
+                                  dropout_steps=[4])
+    u = arr(6)
+    flags_seen = 0
+    while not lib.vsplan_controller_done(controller):
+        z = arm.target_measurement()
+        flags = lib.vsplan_controller_step(controller, None if z is None else ptr(from_np(z)), ptr(u))
+        assert flags >= 0, lib.vsplan_last_error().decode()
+        flags_seen |= flags
+        up = py.step(z)
+        np.testing.assert_allclose(list(u), up, rtol=0, atol=1e-12)
+        arm.command_joint_velocities(np.array(list(u)))
+    assert flags_seen & 4 and flags_seen & 2 and flags_seen & 32     # rejected, missing, done
+    assert lib.vsplan_controller_rejected(controller) == py.rejected == 1
+    # After done: zeros and the after-end flag.
+    flags = lib.vsplan_controller_step(controller, None, ptr(u))
+    assert flags & 128 and list(u) == [0.0] * 6
+    assert lib.vsplan_controller_reset(controller) == 0 and lib.vsplan_controller_t(controller) == 0
+
+    # A trajectory CSV as vsplan writes it gives the same controller.
+    path = tmp_path / "trajectory.csv"
+    vsplan.report.write_trajectory(path, q_traj, sc.tau)
+    c2 = lib.vsplan_controller_create(PAPER.encode(), str(path).encode())
+    assert c2, lib.vsplan_last_error().decode()
+    try:
+        assert lib.vsplan_controller_steps(c2) == q_traj.shape[0] - 1
+        z = np.asarray(model.camera.measure(model.robot, q_traj[0], model.target))
+        u2 = arr(6)
+        lib.vsplan_controller_step(c2, ptr(from_np(z)), ptr(u2))
+        lib.vsplan_controller_step(controller, ptr(from_np(z)), ptr(u))
+        assert list(u2) == list(u)
+    finally:
+        lib.vsplan_controller_destroy(c2)
+
+
+def test_nan_measurement_is_rejected_and_counted(lib, controller):
+    u = arr(6)
+    z = from_np([0.0, 0.0, 0.3, math.nan, 0.0, 0.0])
+    flags = lib.vsplan_controller_step(controller, ptr(z), ptr(u))
+    assert flags & 8
+    assert lib.vsplan_controller_rejected(controller) == 1
+    assert all(math.isfinite(v) for v in u)
+
+
+def test_errors_come_back_as_codes_and_messages(lib, tmp_path):
+    assert not lib.vsplan_controller_create(b"/no/such/file.toml", None)
+    assert "no such scenario file" in lib.vsplan_last_error().decode()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(PAPER).read_text().replace("tau_s = 0.05", "tau = 0.05"))
+    assert not lib.vsplan_controller_create(str(bad).encode(), None)
+    msg = lib.vsplan_last_error().decode()
+    assert "motion.tau" in msg and "unknown key" in msg
+    bad.write_text(Path(PAPER).read_text().replace("k_xy = 0.005", "k_xy = 0.005 0.1"))
+    assert not lib.vsplan_controller_create(str(bad).encode(), None)
+    assert "bad.toml:" in lib.vsplan_last_error().decode()
+    csv = tmp_path / "narrow.csv"
+    csv.write_text("t_s,q1_rad,q2_rad\n0,0,0\n0.05,0,0\n")
+    assert not lib.vsplan_controller_create(PAPER.encode(), str(csv).encode())
+    assert "joint columns" in lib.vsplan_last_error().decode()
+    # NULL pointers: an error code, not a crash.
+    u = arr(6)
+    assert lib.vsplan_controller_step(None, None, ptr(u)) == -1
+    assert "controller" in lib.vsplan_last_error().decode()
+    assert lib.vsplan_controller_done(None) == -1
+    assert not lib.vsplan_controller_create(None, None)
+    lib.vsplan_controller_destroy(None)
