@@ -124,8 +124,9 @@ s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "m
       py::arg("max_evaluations") = 2000000,
       R"doc(P(lower <= y <= upper) for y ~ N(mean, cov) in any dimension n.
 
-Genz's separation of variables (with Genz-Bretz variable ordering) integrated by a randomly
-shifted Richtmyer rule, the points doubled until 3 standard errors <= abs_tol or
+Genz's separation of variables (with Genz-Bretz variable ordering) integrated by 8 random
+shifts of a Fibonacci lattice (3-D) or a Richtmyer rule (other dimensions), the points
+increased until 3 standard errors <= abs_tol or
 max_evaluations are spent. Bounds may be +-inf; cov may be semi-definite. Seeded.
 Returns BoxProbability (.value, .error, .evaluations).)doc");
 

@@ -64,9 +64,10 @@ struct BoxProbability {
 };
 
 /// P(lower <= y <= upper) for y ~ N(mean, cov), any dimension; infinite bounds allowed.
-/// Genz's separation of variables (Genz-Bretz variable ordering) with a seeded randomly shifted
-/// Richtmyer rule (8 shifts), points doubled until error <= abs_tol or max_evaluations (>= 8)
-/// would be exceeded. cov: symmetric positive semi-definite (a singular one is handled: rows
+/// Genz's separation of variables (Genz-Bretz variable ordering) with a seeded randomized
+/// quasi-Monte Carlo rule, 8 random shifts (Fibonacci lattices when the integral is 2-D, i.e. a
+/// full-rank 3-D box; a Richtmyer rule otherwise), points increased until error <= abs_tol or
+/// max_evaluations (>= 8) would be exceeded. cov: symmetric positive semi-definite (a singular one is handled: rows
 /// beyond its rank are folded into the limits). Dimension 1 (or rank 1) is exact, error 0.
 /// Throws std::invalid_argument naming mean, cov, lower, upper, abs_tol or max_evaluations.
 VSPLAN_EXPORT BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper,
