@@ -241,7 +241,8 @@ const std::vector<SectionSpec>& schema() {
         {"floor_r_rad", Kind::Float, 0}}},
       {"target", {{"goal_deg", Kind::Vec, -1}, {"xyz_m", Kind::Vec, 3}, {"rpy_deg", Kind::Vec, 3}}},
       {"start", {{"q_deg", Kind::Vec, -1}}},
-      {"motion", {{"tau_s", Kind::Float, 0}, {"joint_noise_std_deg", Kind::Vec, -1}, {"max_joint_speed_deg_s", Kind::Vec, -1}}},
+      {"motion", {{"tau_s", Kind::Float, 0}, {"joint_noise_std_deg", Kind::Vec, -1}, {"max_joint_speed_deg_s", Kind::Vec, -1},
+                  {"max_joint_accel_deg_s2", Kind::Vec, -1}}},
       {"tolerance", {{"half_width_mm", Kind::Vec, 3}}},
       {"lqg", {{"alpha", Kind::Float, 0}, {"beta", Kind::Float, 0}, {"p0_std_deg", Kind::Vec, -1}}},
       {"planner", {{"planner", Kind::Str, 0}, {"candidates", Kind::Int, 0}, {"method", Kind::Str, 0}, {"goal", Kind::Str, 0}}},
@@ -391,6 +392,13 @@ void check_limits(const Robot& robot, const Vec& q, const std::string& source, c
 
 }  // namespace
 
+std::vector<std::string> scenario_keys() {
+  std::vector<std::string> out;
+  for (const auto& sec : schema())
+    for (const auto& k : sec.keys) out.push_back(std::string(sec.name) + "." + k.name);
+  return out;
+}
+
 ScenarioSpec parse_scenario(const std::string& text, const std::string& source, const std::string& base_dir) {
   const TomlTables tables = parse_toml_subset(text, source);
   const Reader r(tables, source);
@@ -462,6 +470,7 @@ ScenarioSpec parse_scenario(const std::string& text, const std::string& source, 
   if (tau > 10.0) r.fail("motion.tau_s", "out of range: expected a number <= 10, got " + std::to_string(tau));
   const Vec sigma = r.vec("motion", "joint_noise_std_deg", dof, false, true) * kDeg;
   if (r.has("motion", "max_joint_speed_deg_s")) spec.max_joint_speed = r.vec("motion", "max_joint_speed_deg_s", dof, true) * kDeg;
+  if (r.has("motion", "max_joint_accel_deg_s2")) spec.max_joint_accel = r.vec("motion", "max_joint_accel_deg_s2", dof, true) * kDeg;
   if (r.has("tolerance", "half_width_mm")) spec.box_half_width = r.vec("tolerance", "half_width_mm", 3, true) * 1e-3;
   spec.alpha = r.number("lqg", "alpha", 1.0, true, false);
   spec.beta = r.number("lqg", "beta", 1.0, true, false);
@@ -515,7 +524,7 @@ RowMat straight_trajectory(const ScenarioSpec& spec) {
   const int dof = m.dof();
   MotionLimits limits;
   limits.max_velocity = spec.max_joint_speed.size() == dof ? spec.max_joint_speed : Vec(Vec::Constant(dof, 20.0 * kDeg));
-  limits.max_acceleration = Vec::Constant(dof, 60.0 * kDeg);
+  limits.max_acceleration = spec.max_joint_accel.size() == dof ? spec.max_joint_accel : Vec(Vec::Constant(dof, 60.0 * kDeg));
   return time_parameterize(straight_path(spec.q_start, scenario_goal(spec)), m.tau(), limits);
 }
 

@@ -47,6 +47,15 @@ const char* vsplan_version(void) { return vsplan::version(); }
 
 const char* vsplan_last_error(void) { return g_last_error.c_str(); }
 
+const char* vsplan_scenario_keys(void) {
+  static const std::string keys = [] {
+    std::string s;
+    for (const auto& k : vsplan::scenario_keys()) s += (s.empty() ? "" : ",") + k;
+    return s;
+  }();
+  return keys.c_str();
+}
+
 vsplan_controller_options vsplan_controller_options_default(void) {
   vsplan_controller_options o;
   o.gate_probability = 0.999;

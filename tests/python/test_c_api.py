@@ -83,12 +83,19 @@ def test_version_and_shape(lib, controller):
     assert lib.vsplan_controller_period(controller) == pytest.approx(sc.tau)
     # Without a trajectory file: the straight path start -> goal under the scenario's speed limits.
     q_ref = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
-                                     np.full(6, np.radians(60.0)))
+                                     sc.max_joint_accel)
     assert lib.vsplan_controller_steps(controller) == q_ref.shape[0] - 1
     for t in (0, 7, q_ref.shape[0] - 1):
         q = arr(6)
         assert lib.vsplan_controller_nominal(controller, t, ptr(q)) == 0
         np.testing.assert_allclose(list(q), q_ref[t], atol=1e-12)
+
+
+def test_cpp_reader_knows_the_python_schema(lib):
+    lib.vsplan_scenario_keys.restype = ctypes.c_char_p
+    cpp = set(lib.vsplan_scenario_keys().decode().split(","))
+    py = {f"{s}.{k}" for s, keys in vsplan.scenario.SCHEMA.items() for k in keys}
+    assert cpp == py
 
 
 def test_scenario_read_in_cpp_matches_the_python_loader(lib, controller):

@@ -34,6 +34,7 @@ struct VSPLAN_EXPORT ScenarioSpec {
   Vec q_start;                        ///< (dof) rad
   std::optional<Vec> q_goal;          ///< (dof) rad, when the target came from target.goal_deg
   Vec max_joint_speed;                ///< (dof) rad/s, or empty when not given
+  Vec max_joint_accel;                ///< (dof) rad/s^2, or empty when not given
   double alpha = 1.0, beta = 1.0;     ///< LQR weights
   Mat P0;                             ///< dof x dof, rad^2
   Vec3 box_half_width = Vec3::Constant(0.0025);  ///< m
@@ -46,7 +47,7 @@ struct VSPLAN_EXPORT ScenarioSpec {
 /// robot.model | robot.urdf (+ base_link, tip_link, relative to the file), robot.tool_*,
 /// camera.hand_eye_xyz_m / hand_eye_rpy_deg (R = Rz(yaw) Ry(pitch) Rx(roll)) and the noise
 /// coefficients, target.goal_deg (target = fk(goal)) | target.xyz_m (+ rpy_deg), start.q_deg,
-/// motion.tau_s, joint_noise_std_deg, max_joint_speed_deg_s, tolerance.half_width_mm,
+/// motion.tau_s, joint_noise_std_deg, max_joint_speed_deg_s, max_joint_accel_deg_s2, tolerance.half_width_mm,
 /// lqg.alpha / beta / p0_std_deg. Throws std::invalid_argument naming the file and the key.
 VSPLAN_EXPORT ScenarioSpec load_scenario(const std::string& path);
 /// The same from text; relative URDF paths are taken from base_dir.
@@ -57,8 +58,11 @@ VSPLAN_EXPORT ScenarioSpec parse_scenario(const std::string& text, const std::st
 /// capture pose from q_start. Throws std::invalid_argument if IK does not converge.
 VSPLAN_EXPORT Vec scenario_goal(const ScenarioSpec& spec);
 
+/// Every "section.key" the reader accepts (the schema of python/vsplan/scenario.py).
+VSPLAN_EXPORT std::vector<std::string> scenario_keys();
+
 /// The straight joint path q_start -> goal, time-parameterised at tau under the scenario's
-/// speed limits (20 deg/s when not given) and 60 deg/s^2 (the planner's defaults).
+/// speed and acceleration limits (20 deg/s and 60 deg/s^2 when not given, the planner's defaults).
 VSPLAN_EXPORT RowMat straight_trajectory(const ScenarioSpec& spec);
 
 /// A trajectory CSV as vsplan writes it (header t_s,q1_rad,...; or dof columns of rad without

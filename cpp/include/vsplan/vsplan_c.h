@@ -49,6 +49,9 @@ VSPLAN_EXPORT const char* vsplan_version(void);
  *  into vsplan from this thread. */
 VSPLAN_EXPORT const char* vsplan_last_error(void);
 
+/** Every "section.key" the scenario reader accepts, comma-separated. */
+VSPLAN_EXPORT const char* vsplan_scenario_keys(void);
+
 /** The defaults of vsplan_controller_options. */
 VSPLAN_EXPORT vsplan_controller_options vsplan_controller_options_default(void);
 
