@@ -104,7 +104,7 @@ Vec deg(std::initializer_list<double> v) {
 /// The paper scenario (python/vsplan/data/scenarios/paper.toml).
 struct Scenario {
   Robot robot = load_model("puma560");
-  Vec q_start = deg({85.2, 52.6, -117.0, -19.8, -113.9, 3.6});
+  Vec q_start = deg({85.4, 76.4, -156.0, -14.2, -80.8, -3.4});
   Vec q_goal = deg({86.0, 52.17, -158.17, -8.0, -82.0, 0.0});
   Model model = make_model();
 
