@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
     const vsplan::Vec q_start = deg({85.4, 76.4, -156.0, -14.2, -80.8, -3.4});
     const vsplan::Model model(robot, vsplan::EyeInHandCamera(eTc, vsplan::CameraNoise()), robot.fk(q_goal),
                               deg({0.01, 0.05, 0.03, 0.02, 0.01, 0.02}), 0.05);
+    const double alpha = 1.0, beta = 0.01;   // the scenario's LQR weights
     const vsplan::ToleranceBox box(model.target().topRightCorner<3, 1>(), vsplan::Vec3::Constant(0.0025));
 
     // The trajectory: planned (best of a few candidates) or the straight joint path.
@@ -110,6 +111,8 @@ int main(int argc, char** argv) {
       po.threads = 1;
       po.limits = limits;
       po.q_goals = {q_goal};
+      po.alpha = alpha;
+      po.beta = beta;
       const vsplan::PlanResult plan = vsplan::plan(model, q_start, box, po);
       q_traj = plan.best_trajectory();
       std::printf("planned %zu candidates; best %d (%s), predicted success %.3f\n", plan.candidates.size(), plan.best,
@@ -117,7 +120,7 @@ int main(int argc, char** argv) {
     }
     const double plan_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-    const vsplan::Belief belief = vsplan::propagate(model, q_traj);
+    const vsplan::Belief belief = vsplan::propagate(model, q_traj, alpha, beta);
     const int l = belief.steps();
     const double predicted = vsplan::success_probability(belief.ee_mean(l), belief.ee_cov(l), box,
                                                          vsplan::ProbabilityMethod::Exact);
@@ -125,7 +128,10 @@ int main(int argc, char** argv) {
                 straight ? "straight" : "planned", plan_s, predicted);
 
     // The controller, built once; reset() between runs.
-    vsplan::CaptureController controller(model, q_traj);
+    vsplan::ControllerOptions options;
+    options.alpha = alpha;
+    options.beta = beta;
+    vsplan::CaptureController controller(model, q_traj, options);
     const vsplan::Mat P0 = vsplan::check_trajectory_and_p0(model, q_traj, std::nullopt);
     const Eigen::LLT<vsplan::Mat> P0_chol(P0);
     std::mt19937_64 start_rng(seed);
