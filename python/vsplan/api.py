@@ -154,8 +154,24 @@ def _scenario(scenario: Scenario | str | Path | None, seed: int | None = None, r
 
 
 def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) -> Path:
-    folder = Path(output) if output is not None else sc.output
-    report.check_writable(folder, OUTPUT_FILES[command], force)
+    if output is not None:
+        folder = Path(output)
+        report.check_writable(folder, OUTPUT_FILES[command], force)
+    else:
+        # The scenario's default folder: an earlier run's files are kept, and this run goes
+        # to the first free sibling (vsplan-demo-2, -3, ...), so the README's command can be
+        # run again without --force and without losing anything.
+        folder = sc.output
+        for k in range(2, 10000):
+            try:
+                report.check_writable(folder, OUTPUT_FILES[command], force)
+                break
+            except report.OutputExists:
+                if force or (folder.exists() and not folder.is_dir()):
+                    raise
+                folder = sc.output.with_name(f"{sc.output.name}-{k}")
+        else:
+            raise report.OutputExists(f"{sc.output}: no free output folder beside it; give --output")
     folder.mkdir(parents=True, exist_ok=True)
     return folder
 

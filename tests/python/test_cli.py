@@ -301,3 +301,21 @@ def test_type_stub_covers_the_engine_module():
                  for t in (n.targets if isinstance(n, ast.Assign) else [n.target]) if isinstance(t, ast.Name)}
     public = {n for n in dir(core) if not n.startswith("_")}
     assert public <= declared, f"not in _core.pyi (regenerate it): {sorted(public - declared)}"
+
+
+def test_default_output_folder_is_never_overwritten(tmp_path):
+    # Without --output the scenario's folder is used; a second run keeps the first run's
+    # files and writes beside them, so the README's demo command can be run again.
+    first = vsplan("plan", SMALL, "--json", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    def resolve(p: str) -> Path:
+        return Path(p) if Path(p).is_absolute() else tmp_path / p
+
+    out1 = resolve(json.loads(first.stdout)["output"])
+    before = (out1 / "trajectory.csv").read_bytes()
+    second = vsplan("plan", SMALL, "--json", "--seed", "9", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    out2 = resolve(json.loads(second.stdout)["output"])
+    assert out2 != out1 and out2.name == out1.name + "-2"
+    assert (out1 / "trajectory.csv").read_bytes() == before
+    assert (out2 / "trajectory.csv").is_file()
