@@ -9,6 +9,7 @@
 
 #include "vsplan/pbvs.hpp"
 #include "vsplan/simulate.hpp"
+#include "paper_scene.hpp"
 
 using namespace vsplan;
 
@@ -17,23 +18,11 @@ int main(int argc, char** argv) {
   const int steps = argc > 2 ? std::atoi(argv[2]) : 100;
   const int threads = argc > 3 ? std::atoi(argv[3]) : 0;
   const bool pbvs = argc > 4 && std::strcmp(argv[4], "pbvs") == 0;
-  const double deg = M_PI / 180;
-  const Robot robot = load_model("puma560");
-  Vec goal(6), start(6), sigma(6);
-  goal << 86, 52.17, -158.17, -8, -82, 0;
-  start << 85.2, 60.0, -150.0, -12.0, -90.0, 2.0;
-  sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
-  goal *= deg;
-  start *= deg;
-  sigma *= deg;
-  Mat4 eTc = Mat4::Identity();
-  eTc(1, 3) = 0.05;
-  eTc(2, 3) = -0.15;
-  const Mat4 bTo = robot.fk(goal);
-  const Model model(robot, EyeInHandCamera(eTc), bTo, sigma, 0.05);
-  const ToleranceBox box(bTo.topRightCorner<3, 1>(), Vec3::Constant(0.0025));
-  RowMat traj(steps + 1, 6);
-  for (int t = 0; t <= steps; ++t) traj.row(t) = (start + (goal - start) * (double(t) / steps)).transpose();
+  const vsplan::test_support::PaperScene scene;
+  const Model& model = *scene.model;
+  const ToleranceBox& box = scene.box;
+  const Vec& start = scene.start;
+  const RowMat traj = scene.straight(steps);
 
   const auto t0 = std::chrono::steady_clock::now();
   Simulation sim;

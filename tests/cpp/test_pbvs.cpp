@@ -8,36 +8,13 @@
 
 #include "vsplan/pbvs.hpp"
 #include "vsplan/probability.hpp"
+#include "paper_scene.hpp"
 
 using namespace vsplan;
 
 namespace {
 
-const double kDeg = M_PI / 180;
-
-struct Scene {
-  Robot robot = load_model("puma560");
-  Vec goal = Vec(6), start = Vec(6), sigma = Vec(6);
-  Mat4 eTc = Mat4::Identity();
-  Mat4 bTo;
-  std::optional<Model> model;
-  ToleranceBox box;
-
-  Scene() {
-    goal << 86, 52.17, -158.17, -8, -82, 0;
-    start << 85.2, 60.0, -150.0, -12.0, -90.0, 2.0;
-    sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
-    goal *= kDeg;
-    start *= kDeg;
-    sigma *= kDeg;
-    eTc(1, 3) = 0.05;
-    eTc(2, 3) = -0.15;
-    bTo = robot.fk(goal);
-    model.emplace(robot, EyeInHandCamera(eTc), bTo, sigma, 0.05);
-    box = ToleranceBox(bTo.topRightCorner<3, 1>(), Vec3::Constant(0.0025));
-  }
-  Vec3 target() const { return bTo.topRightCorner<3, 1>(); }
-};
+using Scene = vsplan::test_support::PaperScene;
 
 Vec3 theta_u(const Mat3& R) {
   const Eigen::AngleAxisd aa(R);

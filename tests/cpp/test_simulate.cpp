@@ -8,37 +8,17 @@
 #include "vsplan/lqg.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/simulate.hpp"
+#include "paper_scene.hpp"
 
 using namespace vsplan;
+using vsplan::test_support::PaperScene;
 
 namespace {
 
-const double kDeg = M_PI / 180;
-
-struct Scene {
-  Robot robot = load_model("puma560");
-  Vec goal = Vec(6), start = Vec(6), sigma = Vec(6);
-  Mat4 eTc = Mat4::Identity();
-  Mat4 bTo;
-  std::optional<Model> model;
-  ToleranceBox box;
+// The paper's set-up with a straight trajectory of `steps` periods.
+struct Scene : vsplan::test_support::PaperScene {
   RowMat traj;
-
-  explicit Scene(int steps = 60, double half_width = 0.0025) {
-    goal << 86, 52.17, -158.17, -8, -82, 0;
-    start << 85.2, 60.0, -150.0, -12.0, -90.0, 2.0;
-    sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
-    goal *= kDeg;
-    start *= kDeg;
-    sigma *= kDeg;
-    eTc(1, 3) = 0.05;
-    eTc(2, 3) = -0.15;
-    bTo = robot.fk(goal);
-    model.emplace(robot, EyeInHandCamera(eTc), bTo, sigma, 0.05);
-    box = ToleranceBox(bTo.topRightCorner<3, 1>(), Vec3::Constant(half_width));
-    traj.resize(steps + 1, 6);
-    for (int t = 0; t <= steps; ++t) traj.row(t) = (start + (goal - start) * (double(t) / steps)).transpose();
-  }
+  explicit Scene(int steps = 60, double half_width = 0.0025) : PaperScene(half_width), traj(straight(steps)) {}
 };
 
 }  // namespace
@@ -140,7 +120,7 @@ TEST(Simulate, TracesStartAtTheInitialStateAndEndAtTheFinalPosition) {
 TEST(Simulate, LosingTheTargetIsADivergenceNotACrash) {
   // Noise so large that the camera turns away from the target in some runs.
   Scene s(40);
-  const Model noisy(s.robot, EyeInHandCamera(s.eTc), s.bTo, Vec::Constant(6, 8 * kDeg), 0.05);
+  const Model noisy(s.robot, EyeInHandCamera(s.eTc), s.bTo, Vec::Constant(6, 8 * PaperScene::kDeg), 0.05);
   const Simulation sim = simulate(noisy, s.traj, s.box, 400, 3, 1.0, 1.0, std::nullopt, 2, true);
   EXPECT_GT(sim.diverged_count, 0);
   long flagged = 0;
@@ -192,7 +172,7 @@ TEST(Simulate, SevenJointArmUsesTheDynamicPathAndMatchesThePrediction) {
   eTc(0, 3) = 0.04;
   eTc(2, 3) = -0.12;
   const Mat4 bTo = robot.fk(goal);
-  const Model model(robot, EyeInHandCamera(eTc), bTo, Vec::Constant(7, 0.03 * kDeg), 0.05);
+  const Model model(robot, EyeInHandCamera(eTc), bTo, Vec::Constant(7, 0.03 * PaperScene::kDeg), 0.05);
   const ToleranceBox box(bTo.topRightCorner<3, 1>(), Vec3::Constant(0.001));
   const int l = 40;
   RowMat traj(l + 1, 7);
