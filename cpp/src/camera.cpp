@@ -1,5 +1,7 @@
 #include "vsplan/camera.hpp"
 
+#include "visp_convert.hpp"
+
 #include <visp3/core/vpHomogeneousMatrix.h>
 #include <visp3/core/vpRotationMatrix.h>
 #include <visp3/core/vpThetaUVector.h>
@@ -13,19 +15,8 @@ namespace vsplan {
 
 namespace {
 
-vpHomogeneousMatrix to_visp(const Mat4& T) {
-  vpHomogeneousMatrix M;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) M[i][j] = T(i, j);
-  return M;
-}
-
-Mat4 to_eigen(const vpHomogeneousMatrix& M) {
-  Mat4 T;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) T(i, j) = M[i][j];
-  return T;
-}
+using detail::to_eigen;
+using detail::to_visp;
 
 Mat3 skew(const Vec3& v) {
   Mat3 S;

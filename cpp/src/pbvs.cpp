@@ -1,5 +1,7 @@
 #include "vsplan/pbvs.hpp"
 
+#include "visp_convert.hpp"
+
 #include <visp3/core/vpColVector.h>
 #include <visp3/core/vpHomogeneousMatrix.h>
 #include <visp3/visual_features/vpFeatureThetaU.h>
@@ -47,12 +49,7 @@ Mat4 rigid_inverse(const Mat4& T) {
   return I;
 }
 
-vpHomogeneousMatrix to_visp(const Mat4& T) {
-  vpHomogeneousMatrix M;
-  for (unsigned i = 0; i < 4; ++i)
-    for (unsigned j = 0; j < 4; ++j) M[i][j] = T(i, j);
-  return M;
-}
+using detail::to_visp;
 
 Mat symmetric_sqrt(const Mat& P) {
   Eigen::SelfAdjointEigenSolver<Mat> es(P);

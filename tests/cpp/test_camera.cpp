@@ -4,6 +4,8 @@
 // the per-period evaluation.
 #include <gtest/gtest.h>
 
+#include "expect_invalid.hpp"
+
 #include <Eigen/Geometry>
 #include <atomic>
 #include <cmath>
@@ -172,15 +174,7 @@ TEST(Camera, EvaluateAllocatesNothing) {
   EXPECT_EQ(big.rows(), 50);
 }
 
-template <class F>
-void expect_invalid(F&& f, const std::string& word) {
-  try {
-    f();
-    ADD_FAILURE() << "expected std::invalid_argument naming " << word;
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
-  }
-}
+using vsplan::test_support::expect_invalid;
 
 TEST(Camera, TargetBehindTheCameraIsAnError) {
   std::mt19937_64 rng(15);

@@ -4,6 +4,8 @@
 // filter's consistency; the tool statistics; input checks.
 #include <gtest/gtest.h>
 
+#include "expect_invalid.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <cmath>
@@ -170,15 +172,7 @@ TEST(Lqg, BeliefIsConsistent) {
   }
 }
 
-template <class F>
-void expect_invalid(F&& f, const std::string& word) {
-  try {
-    f();
-    ADD_FAILURE() << "expected std::invalid_argument naming " << word;
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
-  }
-}
+using vsplan::test_support::expect_invalid;
 
 TEST(Lqg, BadInputIsNamed) {
   const Scene s = puma(10);

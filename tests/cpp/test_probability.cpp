@@ -4,6 +4,8 @@
 // degenerate covariance) and Monte Carlo, and bad input.
 #include <gtest/gtest.h>
 
+#include "expect_invalid.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <random>
@@ -33,15 +35,7 @@ Mat random_spd(int n, std::mt19937_64& g) {
   return A * A.transpose() + 0.2 * Mat::Identity(n, n);
 }
 
-template <class F>
-void expect_invalid(F&& f, const std::string& name) {
-  try {
-    f();
-    FAIL() << "expected std::invalid_argument naming " << name;
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
-  }
-}
+using vsplan::test_support::expect_invalid;
 
 }  // namespace
 
