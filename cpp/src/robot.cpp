@@ -330,8 +330,12 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   doc.Parse(xml.c_str());
   if (doc.Error()) {
     std::ostringstream s;
-    s << "urdf " << source << ": not well-formed XML at line " << doc.ErrorRow() << ", column " << doc.ErrorCol()
-      << ": " << doc.ErrorDesc();
+    // TinyXML reports row 0 when the text holds no XML element at all.
+    if (doc.ErrorRow() > 0)
+      s << "urdf " << source << ": not well-formed XML at line " << doc.ErrorRow() << ", column " << doc.ErrorCol()
+        << ": " << doc.ErrorDesc();
+    else
+      s << "urdf " << source << ": not an XML document (line 1): " << doc.ErrorDesc();
     throw std::invalid_argument(s.str());
   }
   const UrdfLines lines(doc);

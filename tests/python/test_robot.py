@@ -491,3 +491,12 @@ def test_bad_urdf_names_file_and_line(tmp_path, body, line, what):
     good = '<?xml version="1.0"?>\n<robot name="r">\n  <link name="a"/>\n  <link name="b"/>\n' + GOOD_JOINT + "</robot>\n"
     path.write_text(good)
     assert Robot.from_urdf(str(path), "a", "b").dof == 1
+
+
+@pytest.mark.parametrize("text", ["", "just some words\n"])
+def test_a_file_that_is_no_xml_at_all_is_named(tmp_path, text):
+    path = tmp_path / "not_a_robot.urdf"
+    path.write_text(text)
+    with pytest.raises(ValueError) as e:
+        Robot.from_urdf(str(path), "a", "b")
+    assert str(path) in str(e.value) and "not an XML document (line 1)" in str(e.value)
