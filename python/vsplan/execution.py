@@ -73,6 +73,12 @@ class ExecutionLog:
     def periods(self) -> int:
         return int(self.flags.shape[0])
 
+    def __repr__(self) -> str:
+        # The arrays are long; say what happened, not every number.
+        return (f"ExecutionLog(periods={self.periods}, stop_reason={self.stop_reason!r}, done={self.done}, "
+                f"aborted={self.aborted}, rejected={self.rejected}, events={len(self.events)}, "
+                f"error={self.error!r})")
+
     @property
     def states(self) -> np.ndarray:
         """Joint positions at every period plus the final one, (n+1, dof) rad (the last row

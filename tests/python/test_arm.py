@@ -127,6 +127,8 @@ def test_execute_reaches_the_goal_and_logs(scene, tmp_path):
     assert log.states.shape == (l + 1, 6)
     assert np.all(np.isnan(log.z[3])) and log.stale[3] and log.stale[4]
     assert log.rejected == 1 and any(e[:2] == (7, "rejected") for e in log.events)
+    assert repr(log) == (f"ExecutionLog(periods={l}, stop_reason='done', done=True, aborted=False, "
+                         f"rejected=1, events={len(log.events)}, error=None)")
     assert np.linalg.norm(arm.tool_position() - sc.box_center) < 0.01
     cols = vsplan.ExecutionLog.read_csv(tmp_path / "run.csv")
     np.testing.assert_array_equal(cols["u3_rad_s"], log.u[:, 2])
