@@ -75,6 +75,16 @@ def _draw_box3d(ax, lower, upper, **kw):
         ax.plot(*np.stack([p, q]).T, color=BOX_COLOR, lw=1.4, label="tolerance box" if i == 0 else None, **kw)
 
 
+def _plane_axes(ax, a: int, b: int, ext: float) -> None:
+    """A square +-ext mm view of the (a, b) plane of the deviation from the target."""
+    ax.set_xlim(-ext, ext)
+    ax.set_ylim(-ext, ext)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
+    ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+
+
 def _ellipse2d(ax, mean2: np.ndarray, cov2: np.ndarray, k: float, **kw):
     w, V = np.linalg.eigh(0.5 * (cov2 + cov2.T))
     w = np.clip(w, 0.0, None)
@@ -304,12 +314,7 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
         cut = side * half[a]
         ax.axvline(cut, color=PBVS_COLOR, lw=2, label="cutting plane")
         ax.axvspan(cut, side * ext * 2, color=PBVS_COLOR, alpha=0.08)
-        ax.set_xlim(-ext, ext)
-        ax.set_ylim(-ext, ext)
-        ax.set_aspect("equal")
-        ax.grid(alpha=0.3)
-        ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
-        ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+        _plane_axes(ax, a, b, ext)
         ax.set_title(f"step {i + 1}: {_PLANE_NAMES[(axis, side)]}\nPr = {p:.4f}, product = {total:.4f}", fontsize=10)
         if i == 0:
             ax.legend(loc="lower left", fontsize=7)
@@ -384,12 +389,7 @@ def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_cent
                 m = (np.asarray(pred[0]) - center) * MM
                 c = np.asarray(pred[1]) * MM * MM
                 _ellipse2d(ax, m[[a, b]], c[np.ix_([a, b], [a, b])], k, ec=col, lw=2)
-        ax.set_xlim(-ext, ext)
-        ax.set_ylim(-ext, ext)
-        ax.set_aspect("equal")
-        ax.grid(alpha=0.3)
-        ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
-        ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
+        _plane_axes(ax, a, b, ext)
     axs[0].legend(loc="upper left", fontsize=8)
     fig.suptitle(title + (f" (ellipses: predicted {k:g}-sigma)" if planned_pred is not None else ""))
     fig.tight_layout()

@@ -12,15 +12,6 @@ import vsplan
 from vsplan.arm import Arm, SimulatedArm
 
 
-@pytest.fixture(scope="module")
-def scene():
-    sc = vsplan.scenario.load_default()
-    model = sc.model()
-    q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
-                                 np.full(6, np.radians(60.0)))
-    return sc, model, q
-
-
 class FakeArm(Arm):
     """A noise-free arm whose camera goes stale (None or a frozen frame) from a given period,
     and whose commands can take longer than the period."""

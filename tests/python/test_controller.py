@@ -10,15 +10,6 @@ from scipy.stats import chi2
 import vsplan
 
 
-@pytest.fixture(scope="module")
-def scene():
-    sc = vsplan.scenario.load_default()
-    model = sc.model()
-    q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
-                                 np.full(6, np.radians(60.0)))
-    return sc, model, q
-
-
 def measure(model, q):
     return np.asarray(model.camera.measure(model.robot, q, model.target))
 
