@@ -13,6 +13,12 @@ project(vsplan VERSION ${_vsplan_version} LANGUAGES CXX)
 option(VSPLAN_BUILD_PYTHON "Build the pybind11 module vsplan._core" ON)
 option(VSPLAN_BUILD_TESTS "Build the GoogleTest suite and the C++ benchmarks" OFF)
 
+# A compiler cache, where one is installed, makes rebuilds across worktrees cheap.
+find_program(VSPLAN_CCACHE ccache)
+if(VSPLAN_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${VSPLAN_CCACHE}")
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
