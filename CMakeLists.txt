@@ -38,7 +38,7 @@ find_package(ompl REQUIRED)
 # OMPL's config lists Boost libraries whose -dev packages Debian does not pull in; the
 # shared libompl carries its own dependencies, so link it alone.
 find_library(VSPLAN_OMPL_LIBRARY NAMES ompl HINTS ${OMPL_LIBRARY_DIRS} REQUIRED)
-find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features)
+find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features visp_detection)
 find_package(Threads REQUIRED)
 
 # ---------------------------------------------------------------- the engine
