@@ -19,6 +19,12 @@ PbvsOptions make_options(const Model& model, double gain, int steps, double adap
   return o;
 }
 
+// vpServo inside PbvsLaw is not copyable; Python holds it by pointer with its dof.
+struct PbvsLawHandle {
+  std::unique_ptr<PbvsLaw> law;
+  int dof = 0;
+};
+
 std::optional<Mat> optional_p0(const Model& model, py::object P0) {
   if (P0.is_none()) return std::nullopt;
   return to_mat(P0, "P0", model.dof(), model.dof());
@@ -109,6 +115,32 @@ the loop linearised about the nominal run. Returns a PbvsPrediction.)doc");
 Each run: x_0 = q_start + N(0, P0), camera noise N(x) at the true state and motion noise M, stop at
 convergence or after `steps`; a run that loses the target counts as diverged (a failure).
 noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.)doc");
+
+  py::class_<PbvsLawHandle>(m, "PbvsLaw",
+                            "The plain PBVS law of predict_pbvs / simulate_pbvs, one command at a time (for an arm).")
+      .def(py::init([](const Model& model, double gain, int steps, double adaptive_ratio, py::object max_joint_speed) {
+             PbvsLawHandle h;
+             h.law = std::make_unique<PbvsLaw>(model, make_options(model, gain, steps, adaptive_ratio, max_joint_speed, true));
+             h.dof = model.dof();
+             return h;
+           }),
+           py::arg("model"), py::arg("gain") = 0.5, py::arg("steps") = 200, py::arg("adaptive_ratio") = 4.0,
+           py::arg("max_joint_speed") = py::none(), "The law's settings as in predict_pbvs.")
+      .def(
+          "command",
+          [](PbvsLawHandle& h, py::object q, py::object z) {
+            const Vec qv = to_vec(q, "q", h.dof);
+            const Vec zv = to_vec(z, "z", 6);
+            Vec qd(h.dof);
+            bool converged = false;
+            h.law->command(qv, Vec6(zv), qd, &converged);
+            return py::make_tuple(qd, converged);
+          },
+          py::arg("q"), py::arg("z"),
+          "(qd (dof,) rad/s, converged bool): the command at encoder joints q (dof,) for the measured pose6 z (6,).")
+      .def_property_readonly("dof", [](const PbvsLawHandle& h) { return h.dof; })
+      .def_property_readonly("z_desired", [](const PbvsLawHandle& h) { return Vec6(h.law->z_desired()); },
+                             "(6,) the pose6 the camera measures at the capture pose.");
 }
 
 }  // namespace vsplan::py_bindings
