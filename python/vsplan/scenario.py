@@ -138,6 +138,31 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "output": {
         "folder": Key("str", "output folder, relative to the current directory", "vsplan-output"),
     },
+    # The physics arm of `vsplan experiment` (vsplan.arm.MujocoArm); every key optional.
+    "mujoco": {
+        "timestep_s": Key("float", "physics time step, s (a divisor of motion.tau_s)", 0.002, positive=True),
+        "servo_time_constant_s": Key("float", "velocity servo time constant, s: kv = joint inertia / this", 0.005,
+                                     positive=True),
+        "armature_kgm2": Key("vec", "reflected rotor inertia per joint, kg m^2", length="dof", min=0.0),
+        "damping_Nms": Key("vec", "viscous joint damping per joint, N m s/rad", length="dof", min=0.0),
+        "friction_Nm": Key("vec", "Coulomb joint friction per joint, N m", length="dof", min=0.0),
+        "torque_noise_Nm": Key("vec", "std of the random actuator torque (held one period) per joint, N m",
+                               length="dof", min=0.0),
+        "encoder_counts": Key("int", "encoder counts per revolution (0: exact joint readings)", 2**20, min=0,
+                              max=2**40),
+        "link_density_kg_m3": Key("float", "density of the link capsules, kg/m^3", 1200.0, positive=True),
+        "image_width_px": Key("int", "camera image width, pixels", 640, min=16, max=8192),
+        "image_height_px": Key("int", "camera image height, pixels", 480, min=16, max=8192),
+        "focal_px": Key("vec", "focal lengths px, py, pixels", [260.0, 260.0], length=2, positive=True),
+        "principal_px": Key("vec", "principal point u0, v0, pixels (default: the image centre)", length=2),
+        "image_noise": Key("float", "std of the Gaussian pixel noise, grey levels (0-255)", 2.0, min=0.0, max=100.0),
+        "tag_size_m": Key("float", "side of the AprilTag's black square, m", 0.06, positive=True),
+        "tag_id": Key("int", "tag36h11 id of the target's tag", 0, min=0, max=586),
+        "detector_decimate": Key("float", "AprilTag quad decimation (1: full resolution)", 1.0, min=1.0, max=8.0),
+        "detector_blur_px": Key("float", "Gaussian blur before quad detection, pixels", 0.0, min=0.0, max=10.0),
+        "settle_periods": Key("int", "periods the arm holds still at the start of a run", 1, min=0, max=1000),
+        "max_stale": Key("int", "periods in a row without a detection that stop a run", 10, min=1, max=100000),
+    },
 }
 
 
