@@ -137,7 +137,8 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
             log_path: str | Path | None = None, overwrite: bool = False, start_tolerance: float | None = None,
             raise_on_watchdog: bool = False, clock: Callable[[], float] = time.perf_counter,
             sleep: Callable[[float], None] = time.sleep) -> ExecutionLog:
-    """Run ``controller`` (a vsplan.CaptureController at t = 0) on ``arm`` until done.
+    """Run ``controller`` (a vsplan.CaptureController, or a vsplan.PbvsController for plain PBVS, at
+    t = 0) on ``arm`` until done.
 
     Parameters
     ----------
@@ -166,8 +167,11 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
 
     if not isinstance(arm, Arm):
         raise ValueError(f"arm: expected a vsplan.arm.Arm, got {type(arm).__name__}")
-    if not isinstance(controller, _core.CaptureController):
-        raise ValueError(f"controller: expected a vsplan.CaptureController, got {type(controller).__name__}")
+    from vsplan.experiment import PbvsController
+
+    if not isinstance(controller, (_core.CaptureController, PbvsController)):
+        raise ValueError(f"controller: expected a vsplan.CaptureController or a vsplan.PbvsController, got "
+                         f"{type(controller).__name__}")
     if controller.t != 0 or controller.aborted:
         raise ValueError(f"controller: expected a controller at t = 0 (call reset()), got t = {controller.t}"
                          f"{' (aborted)' if controller.aborted else ''}")

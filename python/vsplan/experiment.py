@@ -1,0 +1,798 @@
+"""The paper's experiment (section 4) on a physics arm: calibrate, plan, predict, execute, compare.
+
+:func:`run_experiment` does on a :class:`vsplan.arm.MujocoArm` what the paper did on its arm:
+
+1. **Calibrate** both noise models from logs taken on the arm: repeated camera measurements at
+   static poses between the start and the capture pose (the camera model), and the encoder
+   readings of a few commanded motions (the per-period joint noise) (docs/method.md s.1).
+2. **Plan and predict** with the calibrated model: candidates, ranked by the exact success
+   probability; the best one's prediction (docs/method.md s.3-6).
+3. **Execute** the chosen trajectory ``runs`` times through :func:`vsplan.execute` and the
+   shipped :class:`vsplan.CaptureController`, and plain PBVS (:class:`PbvsController`, the law
+   of :func:`vsplan.predict_pbvs`) as many times, scoring each run by the true tool position
+   from the physics state against the tolerance box.
+4. **Report** predicted against measured success with 95 % (Wilson) intervals for both, the
+   Fig. 10 / 11 analogs drawn from the executed traces, the calibration, camera frames with the
+   detected tag, and a GIF of one capture seen from outside.
+
+Seeds: calibration ``s + 10``; run ``k`` of the planned trajectory ``(s, 1, k)``, of PBVS
+``(s, 2, k)`` (NumPy SeedSequence entropy), so a run's numbers do not depend on the number of
+worker processes.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vsplan import report
+from vsplan.scenario import Scenario
+
+__all__ = ["PbvsController", "run_experiment", "wilson_interval", "EXPERIMENT_FILES"]
+
+EXPERIMENT_FILES = ["experiment.json", "report.html", "trajectory.csv", "scenario.toml", "tube.png",
+                    "pbvs_tube.png", "final_spread.png", "comparison.png", "calibration_camera.png",
+                    "calibration_joints.png", "camera_frames.png", "capture.gif"]
+
+
+def wilson_interval(successes: int, runs: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate (the same as the Monte Carlo's)."""
+    if runs <= 0:
+        return (0.0, 1.0)
+    p = successes / runs
+    d = 1.0 + z * z / runs
+    c = (p + z * z / (2 * runs)) / d
+    h = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+class PbvsController:
+    """The plain PBVS law (:class:`vsplan.PbvsLaw`, the law of :func:`vsplan.predict_pbvs`) as a
+    controller for :func:`vsplan.execute`: each period the command for the measured pose6 at
+    the arm's encoder joints; zero velocity when there is no measurement. Done after ``steps``
+    periods or at convergence.
+    """
+
+    def __init__(self, model: Any, arm: Any, q_start: np.ndarray, gain: float = 0.5, steps: int = 200,
+                 max_joint_speed: np.ndarray | None = None) -> None:
+        from vsplan import _core
+
+        self._law_args = dict(gain=gain, steps=steps, max_joint_speed=max_joint_speed)
+        self._model = model
+        self._law = _core.PbvsLaw(model, **self._law_args)
+        self._arm = arm
+        self.dof = int(model.dof)
+        self.tau = float(model.tau)
+        self.steps = int(steps)
+        q = np.asarray(q_start, dtype=float)
+        if q.shape != (self.dof,):
+            raise ValueError(f"q_start: expected shape ({self.dof},), got {q.shape}")
+        self.q_nominal = q[None, :].copy()
+        self.reset()
+
+    def reset(self) -> None:
+        self._law = __import__("vsplan")._core.PbvsLaw(self._model, **self._law_args)
+        self.t = 0
+        self.converged = False
+        self.aborted = False
+        self.rejected = 0
+        self.last_flags = 0
+        self.last_mahalanobis2 = 0.0
+        self.last_status = {"rejected": False, "invalid": False}
+        self.estimate = np.zeros(self.dof)
+
+    @property
+    def done(self) -> bool:
+        return self.converged or self.t >= self.steps
+
+    def step(self, z: np.ndarray | None) -> np.ndarray:
+        if self.done:
+            return np.zeros(self.dof)
+        self.t += 1
+        if z is None:
+            return np.zeros(self.dof)
+        zz = np.asarray(z, dtype=float)
+        if zz.shape != (6,) or not np.all(np.isfinite(zz)):
+            self.rejected += 1
+            self.last_status = {"rejected": False, "invalid": True}
+            return np.zeros(self.dof)
+        self.last_status = {"rejected": False, "invalid": False}
+        qd, conv = self._law.command(np.asarray(self._arm.joint_positions(), dtype=float), zz)
+        self.converged = bool(conv)
+        return np.asarray(qd, dtype=float)
+
+
+# --------------------------------------------------------------------------------------
+# Calibration on the arm
+
+
+def _calibration_centres(sc: Scenario, arm: Any, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """Static poses for the camera: along the straight joint path from the start to the capture
+    pose, each moved a little at random, kept where the tag is detected."""
+    q0 = np.asarray(sc.q_start, dtype=float)
+    q1 = np.asarray(sc.q_goal if sc.q_goal is not None else q0, dtype=float)
+    lim = np.asarray(arm.robot.joint_limits, dtype=float)
+    out: list[np.ndarray] = []
+    for tries in range(20 * count):
+        if len(out) >= count:
+            break
+        a = (len(out) + 0.5) / count if tries < 3 * count else rng.random()
+        q = np.clip(q0 + a * (q1 - q0) + rng.normal(0.0, math.radians(1.0), q0.size), lim[:, 0], lim[:, 1])
+        arm.place(q)
+        if arm.target_measurement() is not None:
+            out.append(q)
+    return out
+
+
+def _stack_logs(q_logs: list[np.ndarray], u_logs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Several motion logs as one: each next log shifted to start where the last one ended, so
+    that every per-period residual is one of a log's own."""
+    Q, U = [q_logs[0]], [u_logs[0]]
+    for q, u in zip(q_logs[1:], u_logs[1:]):
+        Q.append(q[1:] - q[0] + Q[-1][-1])
+        U.append(u)
+    return np.vstack(Q), np.vstack(U)
+
+
+def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, motions: int = 3,
+                     motion_periods: int = 40, jitter_deg: float = 0.3, seed: int = 0, progress: Any = None) -> dict:
+    """Logs taken on the arm and both noise models fitted to them (docs/method.md s.1).
+
+    Camera: at each of ``poses`` static poses, ``frames`` measurements, each at the pose moved by
+    a small random joint offset (std ``jitter_deg``) and referred back to the pose with the
+    kinematics, ``z - h(q_k) + h(q)`` (encoder q_k): the spread then holds the detector's errors
+    that change with the view as well as the pixel noise. Joints: the encoder readings of
+    ``motions`` smooth commanded motions of ``motion_periods`` periods from the start.
+
+    Returns {"camera", "joints", "logs", ...}: the CameraNoise keyword arguments and the
+    per-joint std (rad) with their 95 % intervals, and the logs themselves."""
+    import vsplan
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 10]))
+    arm.reset(int(rng.integers(2**31)))
+    robot, target = arm.robot, arm.target
+    ref_cam = vsplan.EyeInHandCamera(arm.hand_eye, vsplan.CameraNoise())
+    centres = _calibration_centres(sc, arm, poses, rng)
+    if len(centres) < 3:
+        raise ValueError("camera calibration: the tag was detected at fewer than 3 static poses between the start "
+                         "and the capture pose; check the [mujoco] image and tag settings")
+    measurements, errors = [], []
+    it = progress.each("calibration: camera at static poses", centres) if progress is not None else centres
+    lim = np.asarray(robot.joint_limits, dtype=float)
+    for qc in it:
+        hc = np.asarray(ref_cam.measure(robot, qc, target))
+        zs, es = [], []
+        for _ in range(frames):
+            q = np.clip(qc + rng.normal(0.0, math.radians(jitter_deg), qc.size), lim[:, 0], lim[:, 1])
+            arm.place(q)
+            z = arm.target_measurement()
+            if z is None:
+                continue
+            qe = arm.joint_positions()
+            zs.append(z - np.asarray(ref_cam.measure(robot, qe, target)) + hc)
+            es.append(z - arm.true_measurement())
+        if len(zs) >= 4:
+            measurements.append(np.asarray(zs))
+            errors.append(np.asarray(es))
+    cam = _fit_camera(measurements)
+    q_logs, u_logs = [], []
+    speed = sc.max_joint_speed if sc.max_joint_speed is not None else np.full(sc.dof, math.radians(20))
+    it = progress.each("calibration: joint motions", range(motions)) if progress is not None else range(motions)
+    for _ in it:
+        arm.place(np.asarray(sc.q_start, dtype=float))
+        amp = 0.5 * speed * rng.uniform(0.3, 1.0, sc.dof)
+        freq = rng.uniform(0.3, 1.0, sc.dof)
+        phase = rng.uniform(0, 2 * math.pi, sc.dof)
+        t = np.arange(motion_periods) * sc.tau
+        env = np.sin(np.pi * t / (motion_periods * sc.tau)) ** 2      # start and end at rest
+        U = env[:, None] * amp[None, :] * np.sin(2 * np.pi * freq[None, :] * t[:, None] + phase[None, :])
+        Q = [arm.joint_positions()]
+        for u in U:
+            arm.command_joint_velocities(u)
+            Q.append(arm.joint_positions())
+        q_logs.append(np.asarray(Q))
+        u_logs.append(U)
+    arm.stop()
+    Q, U = _stack_logs(q_logs, u_logs)
+    joints = _fit_joints(Q, U, sc.tau)
+    return {"camera": cam, "joints": joints,
+            "logs": {"camera_poses": len(measurements), "frames_per_pose": frames, "jitter_deg": jitter_deg,
+                     "motions": motions, "motion_periods": motion_periods},
+            "camera_measurements": measurements, "camera_errors": errors, "joint_log": (Q, U)}
+
+
+def _fit_joints(Q: np.ndarray, U: np.ndarray, tau: float) -> dict:
+    """Per-joint motion noise std from q_t - q_{t-1} - tau u_{t-1} (docs/method.md s.1)."""
+    import vsplan
+
+    res = np.diff(Q, axis=0) - tau * U
+    if hasattr(vsplan, "calibrate_joints"):
+        cal = vsplan.calibrate_joints(Q, U, tau)
+        return {"std_rad": np.asarray(cal.std), "ci_rad": np.asarray(cal.ci), "periods": int(res.shape[0]),
+                "mean_rad": res.mean(axis=0), "method": "vsplan.calibrate_joints"}
+    from scipy import stats
+
+    n = res.shape[0]
+    std = np.sqrt(np.mean(res**2, axis=0))
+    lo = std * np.sqrt(n / stats.chi2.ppf(0.975, n))
+    hi = std * np.sqrt(n / stats.chi2.ppf(0.025, n))
+    return {"std_rad": std, "ci_rad": np.stack([lo, hi], axis=1), "periods": int(n), "mean_rad": res.mean(axis=0),
+            "method": "rms of the per-period residuals, chi-square intervals"}
+
+
+_NOISE_KEYS = ("k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r")
+
+
+def _paper_stds(params: np.ndarray, d: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    k_xy, k_z, k_rxy, k_rz, f_t, f_r = params
+    a2 = phi**2
+    return np.stack([k_xy * d + f_t, k_xy * d + f_t, k_z * d + f_t, k_rxy * a2 + f_r, k_rxy * a2 + f_r,
+                     k_rz * a2 + f_r], axis=1)
+
+
+def _fit_camera(measurements: list[np.ndarray]) -> dict:
+    """The paper model's coefficients, maximum likelihood from the spread at each static pose
+    (docs/method.md s.1: stds k_xy d + floor_t, k_z d + floor_t, k_rxy phi^2 + floor_r, ...)."""
+    import vsplan
+
+    if hasattr(vsplan, "calibrate_camera"):
+        cal = vsplan.calibrate_camera(measurements, model="paper")
+        kw = {k: float(getattr(cal.noise, k)) for k in _NOISE_KEYS}
+        return {"noise": kw, "ci": {k: list(v) for k, v in dict(cal.ci).items()}, "method": "vsplan.calibrate_camera"}
+    from scipy import optimize
+
+    d = np.array([np.linalg.norm(m[:, :3].mean(axis=0)) for m in measurements])
+    phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / max(np.linalg.norm(m[:, :3].mean(axis=0)), 1e-12),
+                                            -1, 1))) for m in measurements])
+    centred = [m - m.mean(axis=0) for m in measurements]
+    n_k = np.array([m.shape[0] for m in measurements], dtype=float)
+    ss = np.array([np.sum(c**2, axis=0) for c in centred])        # (K, 6)
+    dof_k = n_k - 1.0                                               # the mean is fitted per pose
+
+    def nll(logp: np.ndarray) -> float:
+        s = _paper_stds(np.exp(logp), d, phi)
+        return float(np.sum(dof_k[:, None] * np.log(s) + ss / (2 * s * s)))
+
+    sd = np.sqrt(ss / dof_k[:, None]).mean(axis=0)
+    start = np.log(np.maximum([sd[0] / d.mean() * 0.5, sd[2] / d.mean() * 0.5, 1e-4, 1e-4,
+                               sd[:3].min() * 0.5, sd[3:].min() * 0.5], 1e-9))
+    best = optimize.minimize(nll, start, method="Nelder-Mead", options={"maxiter": 20000, "xatol": 1e-7, "fatol": 1e-10})
+    best = optimize.minimize(nll, best.x, method="BFGS")
+    p = np.exp(best.x)
+    ci: dict[str, list[float]] = {}
+    try:
+        H = np.linalg.inv(best.hess_inv) if hasattr(best, "hess_inv") else None
+        cov = np.asarray(best.hess_inv)
+        se = np.sqrt(np.clip(np.diag(cov), 0, None))
+        for i, k in enumerate(_NOISE_KEYS):
+            ci[k] = [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
+        del H
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    return {"noise": {k: float(v) for k, v in zip(_NOISE_KEYS, p)}, "ci": ci,
+            "method": "maximum likelihood (log parameters), Wald intervals", "distance_m": d, "angle_rad": phi,
+            "measured_std": np.sqrt(ss / dof_k[:, None])}
+
+
+def calibrated_model(sc: Scenario, robot: Any, calibration: dict) -> Any:
+    """The scenario's model with the calibrated camera noise and joint noise."""
+    import vsplan
+
+    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**calibration["camera"]["noise"]))
+    std = np.maximum(np.asarray(calibration["joints"]["std_rad"], dtype=float), 1e-7)
+    return vsplan.Model(robot, cam, sc.target, std, sc.tau)
+
+
+# --------------------------------------------------------------------------------------
+# The runs, in worker processes (each with its own arm and renderer)
+
+_WORKER: dict[str, Any] = {}
+
+
+@dataclass
+class _Job:
+    scenario: Scenario
+    settings: Any
+    noise: dict
+    joint_std: np.ndarray
+    q_traj: np.ndarray
+    seed: int
+    max_stale: int
+    traces: int
+
+
+def _worker_init(job: _Job) -> None:
+    from vsplan.mujoco_arm import MujocoArm
+    import vsplan
+
+    arm = MujocoArm(job.scenario, seed=0, settings=job.settings)
+    cam = vsplan.EyeInHandCamera(job.scenario.hand_eye, vsplan.CameraNoise(**job.noise))
+    model = vsplan.Model(arm.robot, cam, job.scenario.target, np.maximum(job.joint_std, 1e-7), job.scenario.tau)
+    _WORKER.update(arm=arm, model=model, job=job, box=job.scenario.box())
+
+
+def _one_run(kind: str, k: int) -> dict:
+    import vsplan
+
+    arm, model, job, box = _WORKER["arm"], _WORKER["model"], _WORKER["job"], _WORKER["box"]
+    sc = job.scenario
+    entropy = [job.seed, 1 if kind == "planned" else 2, k]
+    arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
+    P0 = np.diag(np.maximum(job.joint_std, 1e-7) ** 2)
+    if kind == "planned":
+        controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta, P0=P0)
+    else:
+        controller = PbvsController(model, arm, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps,
+                                    max_joint_speed=sc.max_joint_speed)
+    t0 = time.perf_counter()
+    log = vsplan.execute(arm, controller, max_stale=job.max_stale)
+    elapsed = time.perf_counter() - t0
+    p = arm.true_tool_pose()[:3, 3].copy()
+    out = {"kind": kind, "run": k, "final_position": p, "success": bool(box.contains(p)),
+           "stop_reason": log.stop_reason, "periods": log.periods, "frames": arm.frames,
+           "detections": arm.detections, "rejected": int(log.rejected), "time_s": elapsed,
+           "lost": log.stop_reason.startswith("watchdog")}
+    if k < job.traces:
+        robot = arm.robot
+        out["trace"] = np.array([np.asarray(robot.fk(q))[:3, 3] for q in log.states if np.all(np.isfinite(q))])
+    return out
+
+
+def _run_many(job: _Job, kind: str, runs: int, workers: int, progress: Any) -> list[dict]:
+    label = f"{'planned trajectory' if kind == 'planned' else 'plain PBVS'} on the arm ({runs} runs)"
+    results: list[dict] = []
+    if workers <= 1:
+        _worker_init(job)
+        try:
+            it = progress.each(label, range(runs)) if progress is not None else range(runs)
+            for k in it:
+                results.append(_one_run(kind, k))
+        finally:
+            _WORKER["arm"].close()
+            _WORKER.clear()
+        return results
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(job,)) as ex:
+        futures = [ex.submit(_one_run, kind, k) for k in range(runs)]
+        try:
+            it = progress.each(label, futures) if progress is not None else futures
+            for f in it:
+                results.append(f.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    return results
+
+
+def _measured(results: list[dict]) -> dict:
+    n = len(results)
+    s = sum(r["success"] for r in results)
+    P = np.array([r["final_position"] for r in results]) if results else np.zeros((0, 3))
+    return {"successes": int(s), "runs": n, "success_rate": s / n if n else float("nan"),
+            "confidence_interval": list(wilson_interval(s, n)),
+            "lost": int(sum(r["lost"] for r in results)),
+            "stop_reasons": sorted({r["stop_reason"] for r in results}),
+            "final_mean_m": P.mean(axis=0) if n else None,
+            "final_cov_m2": np.cov(P.T) if n > 1 else None,
+            "final_std_mm": P.std(axis=0, ddof=1) * 1e3 if n > 1 else None,
+            "periods_mean": float(np.mean([r["periods"] for r in results])) if n else None,
+            "detection_rate": float(sum(r["detections"] for r in results) / max(1, sum(r["frames"] for r in results))),
+            "rejected": int(sum(r["rejected"] for r in results))}
+
+
+# --------------------------------------------------------------------------------------
+# The experiment
+
+
+def _default_workers(runs: int) -> int:
+    env = os.environ.get("VSPLAN_WORKERS")
+    if env:
+        return max(1, int(env))
+    return max(1, min(os.cpu_count() or 1, runs, 2))
+
+
+def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 100, arm: str = "mujoco",
+                   seed: int | None = None, output: str | Path | None = None, *, workers: int | None = None,
+                   force: bool = False, progress: Any = None, figures: bool = True) -> dict:
+    """The paper's experiment (section 4) on a physics arm; see the module docstring.
+
+    Parameters
+    ----------
+    scenario : Scenario, path or None
+        None: the shipped paper scenario. Its ``[mujoco]`` section sets the arm.
+    runs : int
+        Executions of the planned trajectory, and of plain PBVS (each), >= 1.
+    arm : str
+        ``"mujoco"`` (the only physics arm).
+    seed : int, optional
+        Replaces the scenario's seed.
+    output : path, optional
+        Folder for experiment.json, report.html, the figures and the GIF (default: the
+        scenario's output folder + ``-experiment``).
+    workers : int, optional
+        Processes running the executions (default: up to 2, or VSPLAN_WORKERS); the numbers do
+        not depend on it.
+
+    Returns the report (the JSON document): ``report["planned"]["predicted"]`` (the exact
+    probability of the calibrated model), ``report["planned"]["measured"]`` ({successes,
+    runs, success_rate, confidence_interval}), the same under ``report["pbvs"]``, and
+    ``report["calibration"]``.
+    """
+    import vsplan
+    from vsplan import api
+    from vsplan.mujoco_arm import MujocoArm, MujocoSettings, tag_in_view
+
+    if arm != "mujoco":
+        raise ValueError(f"arm: expected 'mujoco' (the physics arm), got {arm!r}")
+    if not isinstance(runs, (int, np.integer)) or isinstance(runs, bool) or runs < 1:
+        raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
+    progress = progress or api._SILENT
+    sc = api._scenario(scenario, seed=seed)
+    workers = _default_workers(runs) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers}")
+    settings = MujocoSettings.from_scenario(sc)
+    max_stale = int(sc.raw.get("mujoco", {}).get("max_stale", 10))
+    if output is not None:
+        folder = Path(output)
+        report.check_writable(folder, EXPERIMENT_FILES, force)
+    else:
+        folder = sc.output.with_name(sc.output.name + "-experiment")
+        for k in range(2, 10000):
+            try:
+                report.check_writable(folder, EXPERIMENT_FILES, force)
+                break
+            except report.OutputExists:
+                if force:
+                    raise
+                folder = sc.output.with_name(f"{sc.output.name}-experiment-{k}")
+    timing: dict[str, float] = {}
+    t_all = time.perf_counter()
+
+    # 1. The arm, and the tag in view at the start.
+    t0 = time.perf_counter()
+    the_arm = MujocoArm(sc, seed=sc.seed, settings=settings)
+    try:
+        the_arm.place(sc.q_start)
+        if the_arm.target_measurement() is None:
+            raise ValueError(f"{sc.source}: start.q_deg: the tag is not detected at the start configuration "
+                             "(outside the image, too small or too oblique); move the start or change "
+                             "mujoco.focal_px / tag_size_m / image size")
+        start_frame = (the_arm.camera_image(noise=True, full=True), the_arm.last_detection)
+        timing["arm"] = time.perf_counter() - t0
+
+        # 2. Calibration on the arm.
+        t0 = time.perf_counter()
+        cal = calibrate_on_arm(sc, the_arm, seed=sc.seed, progress=progress)
+        timing["calibration"] = time.perf_counter() - t0
+
+        # 3. Plan and predict with the calibrated model.
+        t0 = time.perf_counter()
+        robot = the_arm.robot
+        model = calibrated_model(sc, robot, cal)
+        box = sc.box()
+        P0 = np.diag(np.maximum(cal["joints"]["std_rad"], 1e-7) ** 2)
+        sc_cal = sc.replace(motion__joint_noise_std_deg=np.degrees(np.maximum(cal["joints"]["std_rad"], 1e-7)).tolist(),
+                            camera__k_xy=cal["camera"]["noise"]["k_xy"], camera__k_z=cal["camera"]["noise"]["k_z"],
+                            camera__k_rxy=cal["camera"]["noise"]["k_rxy"], camera__k_rz=cal["camera"]["noise"]["k_rz"],
+                            camera__floor_t_m=cal["camera"]["noise"]["floor_t"],
+                            camera__floor_r_rad=cal["camera"]["noise"]["floor_r"], lqg__p0_std_deg=None)
+        plan, info, cands, beliefs = api._do_plan(sc_cal, model, box, progress)
+        # The camera model of the plan has no field of view: keep the candidates that hold the
+        # tag in the image all the way, and take the most likely of those.
+        in_view = [all(tag_in_view(robot, sc.hand_eye, sc.target, settings, q) for q in c) for c in cands]
+        ranked = [i for i in info["ranking"] if in_view[i]]
+        if not ranked:
+            raise ValueError(f"{sc.source}: none of the {len(cands)} planned candidates keeps the tag inside the "
+                             "image all the way; widen the view (mujoco.focal_px, image size) or move the start")
+        info["best_unconstrained"] = info["best"]
+        info["best"] = ranked[0]
+        info["tag_in_view"] = in_view
+        q_traj = cands[info["best"]]
+        belief, pred, steps = api._predict(sc_cal, model, box, q_traj)
+        del steps
+        kw: dict[str, Any] = {}
+        if sc.max_joint_speed is not None:
+            kw["max_joint_speed"] = sc.max_joint_speed
+        pb_pred = vsplan.predict_pbvs(model, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps, P0=P0, **kw)
+        pb_exact = float(pb_pred.probability(box, method="exact", seed=sc.seed))
+        timing["plan_and_predict"] = time.perf_counter() - t0
+
+        # Frames for the report: the camera at the start, half way and at the capture pose.
+        frames_shown = [start_frame]
+        for q in (q_traj[len(q_traj) // 2], q_traj[-1]):
+            the_arm.place(q)
+            img = the_arm.camera_image(noise=True, full=True)
+            det = [d for d in the_arm._detector.detect(img) if d.id == settings.tag_id]
+            frames_shown.append((img, det[0] if det else None))
+    finally:
+        the_arm.close()
+
+    # 4. The executions.
+    job = _Job(scenario=sc, settings=settings, noise=cal["camera"]["noise"],
+               joint_std=np.asarray(cal["joints"]["std_rad"], dtype=float), q_traj=q_traj, seed=sc.seed,
+               max_stale=max_stale, traces=max(sc.traces, 1))
+    t0 = time.perf_counter()
+    planned = _run_many(job, "planned", runs, workers, progress)
+    timing["planned_runs"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    pbvs = _run_many(job, "pbvs", runs, workers, progress)
+    timing["pbvs_runs"] = time.perf_counter() - t0
+
+    m_planned, m_pbvs = _measured(planned), _measured(pbvs)
+    doc: dict[str, Any] = {
+        "command": "experiment", "arm": arm, "seed": sc.seed, "runs": runs, "workers": workers,
+        "versions": report.versions(), "output": str(folder),
+        "scenario": sc.summary() | {"description": sc.description},
+        "mujoco": {f: getattr(settings, f) for f in settings.__dataclass_fields__},
+        "calibration": {"camera": _public(cal["camera"]), "joints": _public(cal["joints"]), "logs": cal["logs"],
+                        "camera_error_std": np.concatenate(cal["camera_errors"]).std(axis=0),
+                        "camera_error_mean": np.concatenate(cal["camera_errors"]).mean(axis=0)},
+        "plan": info,
+        "planned": {"predicted": pred["exact"], "predicted_truncation": pred["truncation"], "prediction": pred,
+                    "measured": m_planned,
+                    "gap_points": 100 * (m_planned["success_rate"] - pred["exact"]),
+                    "predicted_inside_interval": bool(m_planned["confidence_interval"][0] <= pred["exact"]
+                                                      <= m_planned["confidence_interval"][1])},
+        "pbvs": {"predicted": pb_exact,
+                 "predicted_truncation": float(pb_pred.probability(box, method="truncation")),
+                 "prediction": {"final_std_mm": np.sqrt(np.clip(np.diag(np.asarray(pb_pred.ee_cov[-1])), 0, None)) * 1e3,
+                                "steps": int(pb_pred.steps)},
+                 "measured": m_pbvs, "gap_points": 100 * (m_pbvs["success_rate"] - pb_exact)},
+    }
+    folder.mkdir(parents=True, exist_ok=True)
+    figs: dict[str, str] = {}
+    if figures:
+        t0 = time.perf_counter()
+        figs = _figures(folder, sc, belief, pb_pred, planned, pbvs, pred, pb_exact, cal, frames_shown, settings)
+        figs |= _gif(folder, sc, settings, job)
+        timing["figures"] = time.perf_counter() - t0
+    report.write_trajectory(folder / "trajectory.csv", q_traj, sc.tau)
+    sc_cal.save(folder / "scenario.toml")
+    timing["total"] = time.perf_counter() - t_all
+    doc["timing_s"] = timing
+    doc["files"] = ["experiment.json", "report.html", "trajectory.csv", "scenario.toml", *figs.values()]
+    doc = report.jsonable(doc)
+    report.write_json(folder / "experiment.json", doc)
+    _write_html(folder / "report.html", doc, figs)
+    return doc
+
+
+def _public(d: dict) -> dict:
+    return {k: v for k, v in d.items() if k not in ("measured_std",)}
+
+
+def _figures(folder: Path, sc: Scenario, belief: Any, pb_pred: Any, planned: list, pbvs: list, pred: dict,
+             pb_exact: float, cal: dict, frames_shown: list, settings: Any) -> dict[str, str]:
+    from vsplan import figures as F
+
+    out: dict[str, str] = {}
+    tr_p = [r["trace"] for r in planned if "trace" in r]
+    tr_b = [r["trace"] for r in pbvs if "trace" in r]
+    mean = np.asarray(belief.ee_mean)
+    t = np.arange(mean.shape[0]) * sc.tau
+
+    def stack(traces: list, n: int) -> np.ndarray | None:
+        if not traces:
+            return None
+        A = np.full((len(traces), n, 3), np.nan)
+        for i, tr in enumerate(traces):
+            m = min(n, tr.shape[0])
+            A[i, :m] = tr[:m]
+            if m < n:
+                A[i, m:] = tr[m - 1]
+        return A
+
+    ylim = None
+    F.tube(folder / "tube.png", t, mean, np.asarray(belief.ee_cov), stack(tr_p, mean.shape[0]),
+           box_half_width=sc.box_half_width, title="Planned trajectory on the MuJoCo arm: executed traces vs predicted "
+           "3-sigma tube", ylim_mm=ylim)
+    out["Fig. 10 analog: the planned trajectory executed on the physics arm against its predicted tube"] = "tube.png"
+    pm = np.asarray(pb_pred.ee_mean)
+    F.tube(folder / "pbvs_tube.png", np.arange(pm.shape[0]) * sc.tau, pm, np.asarray(pb_pred.ee_cov),
+           stack(tr_b, pm.shape[0]), box_half_width=sc.box_half_width, color="#d62728",
+           title="Plain PBVS on the MuJoCo arm: executed traces vs predicted 3-sigma tube")
+    out["Fig. 11 analog: plain PBVS executed on the physics arm against its predicted tube"] = "pbvs_tube.png"
+    P = np.array([r["final_position"] for r in planned])
+    Pb = np.array([r["final_position"] for r in pbvs])
+    rate = float(np.mean([r["success"] for r in planned]))
+    rate_b = float(np.mean([r["success"] for r in pbvs]))
+    F.final_spread(folder / "final_spread.png", mean[-1], np.asarray(belief.ee_cov[-1]), sc.box_center,
+                   sc.box_half_width, P, probability=pred["exact"], simulated=rate,
+                   title="Planned trajectory: executed end points (physics arm) against the predicted ellipsoid")
+    out["End points of the executed planned trajectory against the predicted 3-sigma ellipsoid and the box"] = \
+        "final_spread.png"
+    F.comparison(folder / "comparison.png", P, Pb, sc.box_center, sc.box_half_width,
+                 (mean[-1], np.asarray(belief.ee_cov[-1])), (pm[-1], np.asarray(pb_pred.ee_cov[-1])),
+                 rates=(rate, rate_b))
+    out["End points on the physics arm: planned trajectory vs plain PBVS"] = "comparison.png"
+    _calibration_figures(folder, cal)
+    out["Camera calibration: measured spread at each static pose against the fitted noise model"] = \
+        "calibration_camera.png"
+    out["Joint calibration: per-period residuals of the commanded motions and the fitted stds"] = \
+        "calibration_joints.png"
+    _camera_frames(folder / "camera_frames.png", frames_shown)
+    out["The eye-in-hand camera at the start, half way and at the capture pose, with the detected tag"] = \
+        "camera_frames.png"
+    return out
+
+
+def _calibration_figures(folder: Path, cal: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cam = cal["camera"]
+    ms = cal["camera_measurements"]
+    d = np.array([np.linalg.norm(m[:, :3].mean(axis=0)) for m in ms])
+    phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / np.linalg.norm(m[:, :3].mean(axis=0)), -1, 1)))
+                    for m in ms])
+    sd = np.array([m.std(axis=0, ddof=1) for m in ms])
+    p = np.array([cam["noise"][k] for k in _NOISE_KEYS])
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+    names = ["x", "y", "z", "rx", "ry", "rz"]
+    order = np.argsort(d)
+    fit = _paper_stds(p, d, phi)
+    for i, ax in enumerate(axes.flat):
+        scale, unit = (1e3, "mm") if i < 3 else (math.degrees(1), "deg")
+        ax.plot(d[order], sd[order, i] * scale, "o", label="measured std at a pose")
+        ax.plot(d[order], fit[order, i] * scale, "-", label="fitted model")
+        ax.set_title(f"{names[i]}")
+        ax.set_xlabel("viewing distance (m)")
+        ax.set_ylabel(f"std ({unit})")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Camera noise: spread of the AprilTag pose at static poses vs the calibrated paper model")
+    fig.tight_layout()
+    fig.savefig(folder / "calibration_camera.png", dpi=90)
+    plt.close(fig)
+
+    Q, U = cal["joint_log"]
+    tau = float(np.median(np.diff(Q, axis=0)[:, 0] / np.where(U[:, 0] == 0, np.nan, U[:, 0]))) if False else None
+    del tau
+    res = None
+    j = cal["joints"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    std = np.degrees(np.asarray(j["std_rad"]))
+    ci = np.degrees(np.asarray(j["ci_rad"]))
+    x = np.arange(std.size) + 1
+    ax.bar(x, std, color="#1f77b4", alpha=0.7, label="calibrated std per period")
+    ax.errorbar(x, std, yerr=[std - ci[:, 0], ci[:, 1] - std], fmt="none", color="k", capsize=4, label="95 % interval")
+    ax.set_xlabel("joint")
+    ax.set_ylabel("deg per period")
+    ax.set_title(f"Joint motion noise from {j['periods']} periods of commanded motion")
+    ax.legend()
+    del res
+    fig.tight_layout()
+    fig.savefig(folder / "calibration_joints.png", dpi=90)
+    plt.close(fig)
+
+
+def _camera_frames(path: Path, frames: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 3.4))
+    for ax, (img, det), title in zip(np.atleast_1d(axes), frames, ["start", "half way", "capture pose"]):
+        ax.imshow(img, cmap="gray", vmin=0, vmax=255)
+        if det is not None:
+            c = np.asarray(det.corners)
+            cc = np.vstack([c, c[:1]])
+            ax.plot(cc[:, 0], cc[:, 1], "-", color="#2ca02c", lw=1.5)
+            ax.plot(c[0, 0], c[0, 1], "o", color="#d62728", ms=4)
+            z = np.asarray(det.cTo)[2, 3]
+            ax.set_title(f"{title}: tag {det.id} at {z * 1e3:.0f} mm")
+        else:
+            ax.set_title(f"{title}: no tag detected")
+        ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]:
+    """Run 0 of the planned trajectory again, seen from outside, as an animated GIF."""
+    from PIL import Image
+
+    import vsplan
+    from vsplan.mujoco_arm import MujocoArm
+
+    arm = MujocoArm(sc, seed=0, settings=settings)
+    images: list = []
+    try:
+        entropy = [job.seed, 1, 0]
+        arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
+        cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
+        model = vsplan.Model(arm.robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau)
+        controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta,
+                                              P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2))
+
+        class Filmed(type(arm)):   # noqa: D401 - a thin recorder around the same arm
+            pass
+
+        every = max(1, int(round(0.1 / sc.tau)))
+        arm.prepare(job.q_traj[0])
+        k = 0
+        images.append(Image.fromarray(arm.outside_image(360, 270)))
+        while not controller.done and not controller.aborted and k < 10 * len(job.q_traj):
+            z = arm.target_measurement()
+            arm.command_joint_velocities(controller.step(z))
+            k += 1
+            if k % every == 0:
+                images.append(Image.fromarray(arm.outside_image(360, 270)))
+        arm.stop()
+        images.append(Image.fromarray(arm.outside_image(360, 270)))
+        del Filmed
+    finally:
+        arm.close()
+    path = folder / "capture.gif"
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 * every * sc.tau), loop=0)
+    return {"One capture on the physics arm, seen from outside (run 0 of the planned trajectory)": "capture.gif"}
+
+
+def _write_html(path: Path, doc: dict, figs: dict[str, str]) -> None:
+    import datetime as _dt
+    import html
+
+    def pct(x: Any) -> str:
+        return "-" if x is None else f"{100 * x:.1f} %"
+
+    def row(name: str, part: dict) -> str:
+        m = part["measured"]
+        lo, hi = m["confidence_interval"]
+        std = m.get("final_std_mm") or []
+        return (f"<tr><td>{html.escape(name)}</td><td>{pct(part['predicted'])}</td>"
+                f"<td>{m['successes']} / {m['runs']} = {pct(m['success_rate'])} [{pct(lo)}, {pct(hi)}]</td>"
+                f"<td>{part['gap_points']:+.1f}</td><td>{m['lost']}</td>"
+                f"<td>{', '.join(f'{v:.2f}' for v in std) if std else '-'}</td></tr>")
+
+    sc = doc["scenario"]
+    cal = doc["calibration"]
+    noise = cal["camera"]["noise"]
+    jstd = ", ".join(f"{math.degrees(v):.4f}" for v in cal["joints"]["std_rad"])
+    figures = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(c)}"><figcaption>{html.escape(c)}</figcaption></figure>'
+        for c, f in figs.items())
+    t = doc["timing_s"]
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>vsplan experiment: {html.escape(sc['name'])}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }} td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
+td:first-child, th:first-child {{ text-align: left; }} th {{ background: #eef; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }} figcaption {{ color: #555; }}
+.small {{ color: #666; font-size: 0.85em; }}
+</style></head><body>
+<h1>vsplan experiment on the MuJoCo arm: {html.escape(sc['name'])}</h1>
+<p>{html.escape(sc.get('description', ''))}. The noise models were calibrated on the arm, the trajectory planned and
+its success predicted with them, then executed {doc['runs']} times (and plain PBVS as often); each run is scored by
+the true tool position from the physics state against the &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc['box_half_width_m'])} mm box.
+Seed {doc['seed']}.</p>
+<table><tr><th></th><th>predicted (exact)</th><th>measured on the arm (95 % interval)</th><th>gap (points)</th>
+<th>lost (watchdog)</th><th>final std x, y, z (mm)</th></tr>
+{row('Planned trajectory (LQG tracking)', doc['planned'])}
+{row('Plain PBVS', doc['pbvs'])}
+</table>
+<p>Calibrated: joint noise std per period {jstd} deg ({html.escape(cal['joints']['method'])});
+camera k_xy = {noise['k_xy']:.4g}, k_z = {noise['k_z']:.4g}, k_rxy = {noise['k_rxy']:.4g}, k_rz = {noise['k_rz']:.4g},
+floor_t = {noise['floor_t']:.3g} m, floor_r = {noise['floor_r']:.3g} rad ({html.escape(cal['camera']['method'])}).</p>
+<p>Time: calibration {t.get('calibration', 0):.1f} s, planning {t.get('plan_and_predict', 0):.1f} s, planned runs
+{t.get('planned_runs', 0):.1f} s, PBVS runs {t.get('pbvs_runs', 0):.1f} s, total {t.get('total', 0):.1f} s
+with {doc['workers']} worker processes.</p>
+{figures}
+<p class="small">vsplan {html.escape(doc['versions'].get('vsplan', ''))}; written
+{_dt.datetime.now().isoformat(timespec='seconds')}. Every number is in experiment.json next to this page.</p>
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
