@@ -249,6 +249,15 @@ const std::vector<SectionSpec>& schema() {
       {"pbvs", {{"gain", Kind::Float, 0}, {"steps", Kind::Int, 0}}},
       {"montecarlo", {{"runs", Kind::Int, 0}, {"traces", Kind::Int, 0}, {"threads", Kind::Int, 0}}},
       {"output", {{"folder", Kind::Str, 0}}},
+      // The physics arm of `vsplan experiment` (Python only; read here so that the file is valid).
+      {"mujoco",
+       {{"timestep_s", Kind::Float, 0}, {"servo_time_constant_s", Kind::Float, 0}, {"armature_kgm2", Kind::Vec, -1},
+        {"damping_Nms", Kind::Vec, -1}, {"friction_Nm", Kind::Vec, -1}, {"torque_noise_Nm", Kind::Vec, -1},
+        {"encoder_counts", Kind::Int, 0}, {"link_density_kg_m3", Kind::Float, 0}, {"image_width_px", Kind::Int, 0},
+        {"image_height_px", Kind::Int, 0}, {"focal_px", Kind::Vec, 2}, {"principal_px", Kind::Vec, 2},
+        {"image_noise", Kind::Float, 0}, {"tag_size_m", Kind::Float, 0}, {"tag_id", Kind::Int, 0},
+        {"detector_decimate", Kind::Float, 0}, {"detector_blur_px", Kind::Float, 0}, {"settle_periods", Kind::Int, 0},
+        {"max_stale", Kind::Int, 0}}},
   };
   return s;
 }

@@ -17,12 +17,14 @@ from vsplan._core import nominal_controls, path_duration, resample_path, time_pa
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
                           planner_names)
 from vsplan._core import CaptureController
+from vsplan._core import PbvsLaw, TagDetection, TagDetector, tag36h11_count, tag36h11_image
 from vsplan import models
 from vsplan import arm
 from vsplan.execution import ExecutionLog, execute
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
+from vsplan.experiment import PbvsController, run_experiment
 
 __version__: str = _core.__version__
 
@@ -71,6 +73,13 @@ __all__ = [
     "run_validate",
     "run_pbvs",
     "list_models",
+    "run_experiment",
+    "PbvsController",
+    "PbvsLaw",
+    "TagDetector",
+    "TagDetection",
+    "tag36h11_image",
+    "tag36h11_count",
     "cmake_dir",
     "__version__",
 ]

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["Arm", "SimulatedArm"]
+__all__ = ["Arm", "MujocoArm", "SimulatedArm"]
 
 
 class Arm(abc.ABC):
@@ -228,3 +228,12 @@ class SimulatedArm(Arm):
             raise RuntimeError("SimulatedArm: no start configuration; give q0 or call prepare(q_start) "
                                "(vsplan.execute does)")
         return self._q
+
+
+def __getattr__(name: str):
+    # The physics arm imports MuJoCo (an optional extra): only when asked for.
+    if name in ("MujocoArm", "MujocoSettings"):
+        from vsplan import mujoco_arm
+
+        return getattr(mujoco_arm, name)
+    raise AttributeError(f"module 'vsplan.arm' has no attribute {name!r}")

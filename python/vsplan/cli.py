@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, experiment, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -60,6 +60,18 @@ def build_parser() -> argparse.ArgumentParser:
     _runs(d, "Monte Carlo runs for each loop (default: the scenario's montecarlo.runs)")
     d.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
     d.set_defaults(func=_cmd_demo)
+
+    ex = sub.add_parser("experiment", help="the paper's experiment on a physics arm (MuJoCo)",
+                        description="Calibrate the camera and joint noise on a MuJoCo arm (rendered camera, "
+                                    "AprilTag detection), plan and predict with the calibrated model, execute the "
+                                    "chosen trajectory and plain PBVS N times each, and report predicted against "
+                                    "measured success with 95 % intervals (experiment.json, report.html, figures, "
+                                    "a GIF). Needs the optional extra: pip install 'vsplan[mujoco]'.")
+    _common(ex)
+    _runs(ex, "executions of each loop (default 100)", default=100)
+    ex.add_argument("--arm", default="mujoco", choices=["mujoco"], help="the arm to run on (default mujoco)")
+    ex.add_argument("--workers", type=int, default=None, help="worker processes (default: up to 2)")
+    ex.set_defaults(func=_cmd_experiment)
 
     pl = sub.add_parser("plan", help="plan, rank and write the chosen trajectory",
                         description="Plan candidate trajectories, rank them by predicted success probability and "
@@ -228,6 +240,28 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
         print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
         if "montecarlo" in d["pbvs"]:
             _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from vsplan.experiment import run_experiment
+
+    _check_count("runs", args.runs, 1)
+    if args.workers is not None:
+        _check_count("workers", args.workers, 1)
+    doc = run_experiment(args.scenario, runs=args.runs, arm=args.arm, seed=args.seed, output=args.output,
+                         workers=args.workers, force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        for name, key in (("planned trajectory", "planned"), ("plain PBVS", "pbvs")):
+            part = d[key]
+            m = part["measured"]
+            lo, hi = m["confidence_interval"]
+            print(f"{name:18s} predicted {100 * part['predicted']:5.1f} %   measured on the arm "
+                  f"{m['successes']}/{m['runs']} = {100 * m['success_rate']:5.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]   "
+                  f"gap {part['gap_points']:+.1f} points" + (f"   lost {m['lost']}" if m["lost"] else ""))
+        print(f"total {d['timing_s']['total']:.1f} s; open {d['output']}/report.html")
 
     return _emit(args, doc, human)
 

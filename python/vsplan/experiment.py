@@ -51,7 +51,7 @@ def wilson_interval(successes: int, runs: int, z: float = 1.959963984540054) -> 
     d = 1.0 + z * z / runs
     c = (p + z * z / (2 * runs)) / d
     h = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
+    return (0.0 if successes == 0 else max(0.0, c - h), 1.0 if successes == runs else min(1.0, c + h))
 
 
 class PbvsController:

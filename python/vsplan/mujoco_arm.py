@@ -38,11 +38,18 @@ class MujocoUnavailable(RuntimeError):
 
 
 def import_mujoco():
-    """The ``mujoco`` module, with an offscreen OpenGL backend chosen (``MUJOCO_GL``: egl, then
-    osmesa). Raises :class:`MujocoUnavailable` naming the extra or the packages to install."""
+    """The ``mujoco`` module, with an offscreen OpenGL backend chosen: ``MUJOCO_GL`` as set, else
+    egl (Debian libegl1, libgl1-mesa-dri) where its library loads, else osmesa (libosmesa6).
+    Raises :class:`MujocoUnavailable` naming the extra or the packages to install."""
     if "MUJOCO_GL" not in os.environ:
-        os.environ["MUJOCO_GL"] = "egl"
-        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+        import ctypes.util
+
+        gl = "egl" if ctypes.util.find_library("EGL") else "osmesa" if ctypes.util.find_library("OSMesa") else None
+        if gl is None:
+            raise MujocoUnavailable("no offscreen OpenGL for MuJoCo's renderer: install Debian libegl1 and "
+                                    "libgl1-mesa-dri (MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa)")
+        os.environ["MUJOCO_GL"] = gl
+        os.environ.setdefault("PYOPENGL_PLATFORM", gl)
     try:
         import mujoco
     except ImportError as e:
@@ -441,6 +448,7 @@ class MujocoArm(Arm):
         self._set_servo_gains(np.asarray(sc.q_start, dtype=float))
         self._cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye")
         self._site_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self._target_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "target")
         self._renderers: dict[tuple[int, int], Any] = {}
         self._outside = None
         self.last_origin = (0, 0)
@@ -593,10 +601,17 @@ class MujocoArm(Arm):
         self._require_placed()
         return self.data.qpos[: self._dof].copy()
 
+    def true_target_pose(self) -> np.ndarray:
+        """The target frame (4, 4) in the base frame, where the physics has the tag."""
+        T = np.eye(4)
+        T[:3, :3] = self.data.xmat[self._target_id].reshape(3, 3)
+        T[:3, 3] = self.data.xpos[self._target_id]
+        return T
+
     def true_measurement(self) -> np.ndarray:
-        """pose6 of the true cTo (camera from the physics state, target as placed)."""
+        """pose6 of the true cTo (camera and tag from the physics state), for scoring only."""
         bTc = self.true_tool_pose() @ self.hand_eye
-        return _pose6(np.linalg.solve(bTc, self.target))
+        return _pose6(np.linalg.solve(bTc, self.true_target_pose()))
 
     def camera_image(self, noise: bool = True, full: bool = True) -> np.ndarray:
         """The eye-in-hand camera's grey image (height, width) uint8, with sensor noise.
@@ -637,7 +652,7 @@ class MujocoArm(Arm):
         never looked at by the detector, so rendering only this window is exact."""
         w, h = self.settings.image_width, self.settings.image_height
         bTc = self.true_tool_pose() @ self.hand_eye
-        uv = tag_corners_px(np.linalg.solve(bTc, self.target), self.settings, 12.0 / 8.0)  # quiet zone + a cell
+        uv = tag_corners_px(np.linalg.solve(bTc, self.true_target_pose()), self.settings, 12.0 / 8.0)  # + a cell
         if uv is None:
             return None
         u, v = uv[:, 0], uv[:, 1]
@@ -695,7 +710,7 @@ class MujocoArm(Arm):
                 raise MujocoUnavailable(
                     f"MuJoCo cannot render offscreen (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {e}; install an "
                     "OpenGL backend: Debian libegl1 and libgl1-mesa-dri (MUJOCO_GL=egl) or libosmesa6 "
-                    "(MUJOCO_GL=osmesa)") from None
+                    "(MUJOCO_GL=osmesa), and set MUJOCO_GL before mujoco is first imported") from None
             self._renderers[key] = r
         return r
 
