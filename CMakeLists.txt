@@ -40,10 +40,17 @@ find_package(ompl REQUIRED)
 find_library(VSPLAN_OMPL_LIBRARY NAMES ompl HINTS ${OMPL_LIBRARY_DIRS} REQUIRED)
 find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features)
 find_package(Threads REQUIRED)
+find_package(tomlplusplus REQUIRED)
 
 # ---------------------------------------------------------------- the engine
 file(GLOB VSPLAN_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/*.cpp")
-add_library(vsplan SHARED ${VSPLAN_SOURCES})
+# The scenario schema is a data file shipped in the Python package; the reader in the library
+# embeds it at build time so that both read the same keys, types, ranges and defaults.
+set(VSPLAN_SCHEMA_FILE "${CMAKE_CURRENT_SOURCE_DIR}/python/vsplan/data/scenario_schema.toml")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${VSPLAN_SCHEMA_FILE}")
+file(READ "${VSPLAN_SCHEMA_FILE}" VSPLAN_SCHEMA_TEXT)
+configure_file(cmake/scenario_schema_text.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/scenario_schema_text.cpp" @ONLY)
+add_library(vsplan SHARED ${VSPLAN_SOURCES} "${CMAKE_CURRENT_BINARY_DIR}/scenario_schema_text.cpp")
 add_library(vsplan::vsplan ALIAS vsplan)
 generate_export_header(vsplan
   BASE_NAME VSPLAN
@@ -63,7 +70,7 @@ target_compile_options(vsplan PRIVATE -Wall -Wextra -Wno-deprecated-copy -Wno-un
 target_link_libraries(vsplan
   PUBLIC Eigen3::Eigen
   PRIVATE ${orocos_kdl_LIBRARIES} ${urdfdom_LIBRARIES} tinyxml console_bridge ${VSPLAN_OMPL_LIBRARY} ${VISP_LIBRARIES}
-          Threads::Threads)
+          Threads::Threads tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
 target_include_directories(vsplan SYSTEM PRIVATE
   ${orocos_kdl_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS} ${VISP_INCLUDE_DIRS})
 
@@ -85,6 +92,12 @@ install(TARGETS vsplan EXPORT vsplanTargets
   RUNTIME DESTINATION ${VSPLAN_LIBDIR}
   INCLUDES DESTINATION ${VSPLAN_INCDIR})
 install(DIRECTORY cpp/include/vsplan DESTINATION ${VSPLAN_INCDIR})
+if(NOT SKBUILD)
+  # The shipped data (in the wheel it is part of the Python package): the scenario schema and the
+  # URDF models, found by the library at <libdir>/../share/vsplan (scenario_file.hpp).
+  install(FILES "${VSPLAN_SCHEMA_FILE}" DESTINATION ${CMAKE_INSTALL_DATADIR}/vsplan)
+  install(DIRECTORY python/vsplan/data/models DESTINATION ${CMAKE_INSTALL_DATADIR}/vsplan)
+endif()
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/include/vsplan/export.hpp" DESTINATION ${VSPLAN_INCDIR}/vsplan)
 install(EXPORT vsplanTargets NAMESPACE vsplan:: DESTINATION ${VSPLAN_CMAKEDIR})
 configure_package_config_file(cmake/vsplanConfig.cmake.in

@@ -21,6 +21,7 @@ void bind_simulate(py::module_& m);
 void bind_pbvs(py::module_& m);
 void bind_planner(py::module_& m);
 void bind_controller(py::module_& m);
+void bind_scenario_file(py::module_& m);
 
 /// A NumPy view of a contiguous buffer of `count` column-major rows x cols matrices owned by
 /// `owner` (kept alive by the array): shape (count, rows, cols), no copy.

@@ -13,4 +13,5 @@ PYBIND11_MODULE(_core, m) {
   bind_pbvs(m);
   bind_controller(m);
   bind_planner(m);
+  bind_scenario_file(m);
 }

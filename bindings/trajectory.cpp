@@ -43,6 +43,15 @@ MotionLimits motion_limits_from_python(py::handle max_velocity, py::handle max_a
 
 void bind_trajectory(py::module_& m) {
   m.def(
+      "default_motion_limits",
+      [](int dof) {
+        if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
+        const MotionLimits d = MotionLimits::defaults(dof);
+        return py::make_tuple(d.max_velocity, d.max_acceleration);
+      },
+      py::arg("dof"),
+      "The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).");
+  m.def(
       "time_parameterize",
       [](py::object path, double tau, py::object max_velocity, py::object max_acceleration) {
         const RowMat w = to_mat(path, "path");

@@ -610,8 +610,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   const int dof = robot.dof();
   robot.check_q(q_start_in, "q_start");
   const Vec q_start = q_start_in;
-  if (o.limits.max_velocity.size() == 0) o.limits.max_velocity = Vec::Constant(dof, 20.0 * kPi / 180.0);
-  if (o.limits.max_acceleration.size() == 0) o.limits.max_acceleration = Vec::Constant(dof, 60.0 * kPi / 180.0);
+  o.limits = o.limits.or_defaults(dof);
   o.limits.validate(dof);
   if (o.P0) check::spd(*o.P0, dof, "P0");
   const int threads = resolve_threads(o.threads);

@@ -1,512 +1,878 @@
 #include "vsplan/scenario_file.hpp"
 
+#include <dlfcn.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <charconv>
 #include <cmath>
-#include <fstream>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <functional>
+#include <limits>
 #include <set>
 #include <sstream>
+#include <toml++/toml.h>
 
-#include "vsplan/robot.hpp"
 #include "vsplan/trajectory.hpp"
 
 namespace vsplan {
 
-// ---------------------------------------------------------------- the TOML subset
+// The schema file's text, generated at build time (scenario_schema_text.cpp).
+namespace detail {
+extern const char* const kScenarioSchemaText;
+}
 
 namespace {
 
-struct Cursor {
-  const std::string& text;
-  const std::string& source;
-  size_t pos = 0;
-  int line = 1;
+namespace fs = std::filesystem;
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr std::size_t kMaxScenarioBytes = 1u << 20;
+constexpr std::size_t kMaxTrajectoryBytes = 64u << 20;
 
-  [[noreturn]] void fail(const std::string& what) const {
-    throw std::invalid_argument(source + ":" + std::to_string(line) + ": " + what);
-  }
-  bool at_end() const { return pos >= text.size(); }
-  char peek() const { return at_end() ? '\0' : text[pos]; }
-  char get() {
-    const char c = text[pos++];
-    if (c == '\n') ++line;
-    return c;
-  }
-  // Spaces and tabs; with newlines also newlines and comments (inside arrays).
-  void skip_blank(bool newlines) {
-    while (!at_end()) {
-      const char c = peek();
-      if (c == ' ' || c == '\t' || c == '\r') {
-        get();
-      } else if (newlines && c == '\n') {
-        get();
-      } else if (newlines && c == '#') {
-        while (!at_end() && peek() != '\n') get();
-      } else {
-        break;
-      }
-    }
-  }
-  // After a value: only blanks and an optional comment until the end of the line.
-  void end_of_line() {
-    skip_blank(false);
-    if (peek() == '#')
-      while (!at_end() && peek() != '\n') get();
-    if (!at_end() && peek() != '\n') fail(std::string("unexpected '") + peek() + "' after the value");
-    if (!at_end()) get();
-  }
-  std::string bare_key() {
-    std::string k;
-    while (!at_end() && (std::isalnum(static_cast<unsigned char>(peek())) || peek() == '_' || peek() == '-')) k += get();
-    if (k.empty()) fail(std::string("expected a key (letters, digits, _ or -), got '") + (at_end() ? std::string("end of file") : std::string(1, peek())) + "'");
-    return k;
-  }
-  double number() {
-    const size_t start = pos;
-    while (!at_end() && (std::isalnum(static_cast<unsigned char>(peek())) || peek() == '+' || peek() == '-' ||
-                         peek() == '.' || peek() == '_'))
-      get();
-    std::string tok = text.substr(start, pos - start);
-    std::string digits;
-    for (size_t i = 0; i < tok.size(); ++i) {
-      if (tok[i] == '_') {
-        if (i == 0 || i + 1 == tok.size() || !std::isdigit(static_cast<unsigned char>(tok[i - 1])) ||
-            !std::isdigit(static_cast<unsigned char>(tok[i + 1])))
-          fail("bad number '" + tok + "'");
-        continue;
-      }
-      digits += tok[i];
-    }
-    if (digits.empty()) fail("expected a value (number, \"string\", true, false or [numbers])");
-    // Hex, octal, binary, inf and nan are TOML but not numbers a scenario needs.
-    for (char c : digits)
-      if (!(std::isdigit(static_cast<unsigned char>(c)) || c == '+' || c == '-' || c == '.' || c == 'e' || c == 'E'))
-        fail("expected a finite decimal number, got '" + tok + "'");
-    size_t used = 0;
-    double v = 0;
-    try {
-      v = std::stod(digits, &used);
-    } catch (const std::exception&) {
-      fail("expected a number, got '" + tok + "'");
-    }
-    if (used != digits.size() || !std::isfinite(v)) fail("expected a finite decimal number, got '" + tok + "'");
-    return v;
-  }
-  std::string basic_string() {
-    get();  // opening quote
-    std::string s;
-    while (true) {
-      if (at_end() || peek() == '\n') fail("unterminated string");
-      const char c = get();
-      if (c == '"') break;
-      if (c == '\\') {
-        if (at_end()) fail("unterminated string");
-        const char e = get();
-        switch (e) {
-          case '"': s += '"'; break;
-          case '\\': s += '\\'; break;
-          case 'n': s += '\n'; break;
-          case 't': s += '\t'; break;
-          case 'r': s += '\r'; break;
-          default: fail(std::string("unsupported escape \\") + e + " in a string");
-        }
-      } else {
-        s += c;
-      }
-    }
-    return s;
-  }
-  TomlValue value() {
-    const char c = peek();
-    if (c == '"') {
-      if (text.compare(pos, 3, "\"\"\"") == 0) fail("multi-line strings are not supported");
-      return basic_string();
-    }
-    if (c == '\'') fail("literal 'strings' are not supported; use \"double quotes\"");
-    if (c == '[') {
-      get();
-      std::vector<double> v;
-      while (true) {
-        skip_blank(true);
-        if (peek() == ']') {
-          get();
-          break;
-        }
-        if (at_end()) fail("unterminated array");
-        const char d = peek();
-        if (d == '"' || d == '[' || d == 't' || d == 'f' || d == '{') fail("expected an array of numbers only");
-        v.push_back(number());
-        skip_blank(true);
-        if (peek() == ',') {
-          get();
-        } else if (peek() != ']') {
-          fail(std::string("expected ',' or ']' in the array, got '") + (at_end() ? std::string("end of file") : std::string(1, peek())) + "'");
-        }
-      }
-      return v;
-    }
-    if (c == '{') fail("inline tables are not supported");
-    if (text.compare(pos, 4, "true") == 0 && !std::isalnum(static_cast<unsigned char>(pos + 4 < text.size() ? text[pos + 4] : ' '))) {
-      pos += 4;
-      return true;
-    }
-    if (text.compare(pos, 5, "false") == 0 && !std::isalnum(static_cast<unsigned char>(pos + 5 < text.size() ? text[pos + 5] : ' '))) {
-      pos += 5;
-      return false;
-    }
-    return number();
-  }
-};
+// ---------------------------------------------------------------- formatting
 
-}  // namespace
+// The shortest decimal that reads back as v (Python's repr of a float).
+std::string fmt_double(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  char buf[40];
+  for (int p = 1; p <= 17; ++p) {
+    std::snprintf(buf, sizeof buf, "%.*g", p, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  std::string s = buf;
+  if (s.find_first_of(".en") == std::string::npos) s += ".0";
+  return s;
+}
 
-TomlTables parse_toml_subset(const std::string& text, const std::string& source) {
-  TomlTables tables;
-  Cursor cur{text, source};
-  std::string section;
-  std::set<std::string> headers;
-  tables[section];
+std::string fmt_g(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// A string as a one-line quoted literal (control characters escaped).
+std::string quoted(const std::string& s) {
+  std::string out = "'";
+  for (unsigned char c : s) {
+    if (c == '\\' || c == '\'') {
+      out += '\\';
+      out += static_cast<char>(c);
+    } else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      out += buf;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out + "'";
+}
+
+std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
+  std::string out;
+  for (const auto& s : v) out += (out.empty() ? "" : sep) + s;
+  return out;
+}
+
+// Ratcliff-Obershelp similarity (difflib.SequenceMatcher.ratio without junk heuristics).
+std::size_t matched(const std::string& a, std::size_t a0, std::size_t a1, const std::string& b, std::size_t b0,
+                    std::size_t b1) {
+  std::size_t best = 0, ba = a0, bb = b0;
+  for (std::size_t i = a0; i < a1; ++i)
+    for (std::size_t j = b0; j < b1; ++j) {
+      std::size_t k = 0;
+      while (i + k < a1 && j + k < b1 && a[i + k] == b[j + k]) ++k;
+      if (k > best) best = k, ba = i, bb = j;
+    }
+  if (best == 0) return 0;
+  return best + matched(a, a0, ba, b, b0, bb) + matched(a, ba + best, a1, b, bb + best, b1);
+}
+
+double similarity(const std::string& a, const std::string& b) {
+  if (a.empty() && b.empty()) return 1.0;
+  return 2.0 * static_cast<double>(matched(a, 0, a.size(), b, 0, b.size())) / static_cast<double>(a.size() + b.size());
+}
+
+// " (did you mean 'x'?)" for the closest option with similarity >= 0.5, else "".
+std::string suggest(const std::string& name, const std::vector<std::string>& options) {
+  double best = 0.5;
+  std::string pick;
+  for (const auto& o : options) {
+    const double r = similarity(name, o);
+    if (r > best || (r == best && !pick.empty() && o > pick) || (r == best && pick.empty())) best = r, pick = o;
+  }
+  return pick.empty() ? std::string() : " (did you mean '" + pick + "'?)";
+}
+
+// ---------------------------------------------------------------- reading files
+
+std::string read_regular_file(const std::string& path, const std::string& what, std::size_t max_bytes) {
+  // O_NONBLOCK: opening a FIFO must not wait for a writer; it is refused below.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    const int e = errno;
+    if (e == ENOENT || e == ENOTDIR) throw std::invalid_argument(path + ": no such " + what + " file");
+    throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(e));
+  }
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(errno));
+  if (S_ISDIR(st.st_mode)) throw std::invalid_argument(path + ": is a folder, not a " + what + " file");
+  if (!S_ISREG(st.st_mode))
+    throw std::invalid_argument(path + ": not a regular file (a device, pipe or socket); expected a " + what + " file");
+  const auto too_large = [&] {
+    return std::invalid_argument(path + ": " + what + " file too large: more than " + std::to_string(max_bytes >> 20) + " MiB");
+  };
+  if (static_cast<std::uint64_t>(st.st_size) > max_bytes) throw too_large();
+  std::string out;
+  char buf[65536];
   while (true) {
-    cur.skip_blank(false);
-    if (cur.at_end()) break;
-    const char c = cur.peek();
-    if (c == '\n') {
-      cur.get();
-      continue;
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(errno));
     }
-    if (c == '#') {
-      while (!cur.at_end() && cur.peek() != '\n') cur.get();
-      continue;
-    }
-    if (c == '[') {
-      cur.get();
-      if (cur.peek() == '[') cur.fail("arrays of tables [[...]] are not supported");
-      cur.skip_blank(false);
-      section = cur.bare_key();
-      cur.skip_blank(false);
-      if (cur.peek() == '.') cur.fail("dotted table names are not supported");
-      if (cur.peek() != ']') cur.fail("expected ']' after the table name");
-      cur.get();
-      if (!headers.insert(section).second) cur.fail("table [" + section + "] defined twice");
-      tables[section];
-      cur.end_of_line();
-      continue;
-    }
-    std::string key;
-    if (c == '"') key = cur.basic_string();
-    else key = cur.bare_key();
-    cur.skip_blank(false);
-    if (cur.peek() == '.') cur.fail("dotted keys are not supported");
-    if (cur.peek() != '=') cur.fail("expected '=' after the key '" + key + "'");
-    cur.get();
-    cur.skip_blank(false);
-    const int line = cur.line;
-    TomlValue v = cur.value();
-    auto& table = tables[section];
-    if (table.count(key)) {
-      cur.line = line;
-      cur.fail("key '" + (section.empty() ? key : section + "." + key) + "' defined twice");
-    }
-    table.emplace(key, std::move(v));
-    cur.end_of_line();
+    if (n == 0) break;
+    out.append(buf, static_cast<std::size_t>(n));
+    if (out.size() > max_bytes) throw too_large();
   }
-  return tables;
+  return out;
+}
+
+std::string parent_dir(const std::string& path) {
+  const fs::path p = fs::path(path).parent_path();
+  return p.empty() ? std::string(".") : p.string();
 }
 
 // ---------------------------------------------------------------- the schema
 
-namespace {
+enum class Kind { Str, Int, Float, Bool, Vec, Matrix, Table };
 
-enum class Kind { Str, Int, Float, Bool, Vec };
 struct KeySpec {
-  const char* name;
-  Kind kind;
-  int length;  // vectors: > 0 fixed, -1 = dof
-};
-struct SectionSpec {
-  const char* name;
-  std::vector<KeySpec> keys;
+  std::string key, section, name, doc;
+  Kind kind = Kind::Str;
+  std::optional<ScenarioValue> def;
+  bool required = false;
+  int length = 0;  // vec: > 0 fixed, -1 = dof, 0 = any
+  int columns = 0, min_rows = 0;
+  std::optional<double> min, max;
+  std::optional<std::int64_t> imin, imax;
+  bool positive = false, nonempty = false;
+  std::vector<std::string> choices;
 };
 
-// The sections and keys of python/vsplan/scenario.py's SCHEMA (names, types, lengths).
-const std::vector<SectionSpec>& schema() {
-  static const std::vector<SectionSpec> s = {
-      {"scenario", {{"name", Kind::Str, 0}, {"description", Kind::Str, 0}, {"seed", Kind::Int, 0}}},
-      {"robot",
-       {{"model", Kind::Str, 0}, {"urdf", Kind::Str, 0}, {"base_link", Kind::Str, 0}, {"tip_link", Kind::Str, 0},
-        {"tool_xyz_m", Kind::Vec, 3}, {"tool_rpy_deg", Kind::Vec, 3}}},
-      {"camera",
-       {{"hand_eye_xyz_m", Kind::Vec, 3}, {"hand_eye_rpy_deg", Kind::Vec, 3}, {"k_xy", Kind::Float, 0},
-        {"k_z", Kind::Float, 0}, {"k_rxy", Kind::Float, 0}, {"k_rz", Kind::Float, 0}, {"floor_t_m", Kind::Float, 0},
-        {"floor_r_rad", Kind::Float, 0}}},
-      {"target", {{"goal_deg", Kind::Vec, -1}, {"xyz_m", Kind::Vec, 3}, {"rpy_deg", Kind::Vec, 3}}},
-      {"start", {{"q_deg", Kind::Vec, -1}}},
-      {"motion", {{"tau_s", Kind::Float, 0}, {"joint_noise_std_deg", Kind::Vec, -1}, {"max_joint_speed_deg_s", Kind::Vec, -1},
-                  {"max_joint_accel_deg_s2", Kind::Vec, -1}}},
-      {"tolerance", {{"half_width_mm", Kind::Vec, 3}}},
-      {"lqg", {{"alpha", Kind::Float, 0}, {"beta", Kind::Float, 0}, {"p0_std_deg", Kind::Vec, -1}}},
-      {"planner", {{"planner", Kind::Str, 0}, {"candidates", Kind::Int, 0}, {"method", Kind::Str, 0}, {"goal", Kind::Str, 0}}},
-      {"pbvs", {{"gain", Kind::Float, 0}, {"steps", Kind::Int, 0}}},
-      {"montecarlo", {{"runs", Kind::Int, 0}, {"traces", Kind::Int, 0}, {"threads", Kind::Int, 0}}},
-      {"output", {{"folder", Kind::Str, 0}}},
-  };
+struct Schema {
+  std::vector<KeySpec> keys;
+  std::vector<std::string> sections;  // in order of first appearance
+  const KeySpec* find(const std::string& section, const std::string& name) const {
+    for (const auto& k : keys)
+      if (k.section == section && k.name == name) return &k;
+    return nullptr;
+  }
+  bool has_section(const std::string& s) const { return std::find(sections.begin(), sections.end(), s) != sections.end(); }
+  std::vector<std::string> names_in(const std::string& section) const {
+    std::vector<std::string> out;
+    for (const auto& k : keys)
+      if (k.section == section) out.push_back(k.name);
+    return out;
+  }
+  std::vector<std::string> dotted_in(const std::string& section) const {
+    std::vector<std::string> out;
+    for (const auto& k : keys)
+      if (k.section == section) out.push_back(k.key);
+    return out;
+  }
+  std::vector<std::string> all() const {
+    std::vector<std::string> out;
+    for (const auto& k : keys) out.push_back(k.key);
+    return out;
+  }
+};
+
+std::optional<double> as_double(const toml::node* n) {
+  if (!n) return std::nullopt;
+  if (auto v = n->as_integer()) return static_cast<double>(v->get());
+  if (auto v = n->as_floating_point()) return v->get();
+  return std::nullopt;
+}
+
+// A default value from the schema, converted as a file's value would be.
+ScenarioValue schema_value(const toml::node& n, const KeySpec& k) {
+  const auto bad = [&] { return std::logic_error("scenario schema: " + k.key + ": default of the wrong type"); };
+  switch (k.kind) {
+    case Kind::Str:
+      if (auto v = n.as_string()) return v->get();
+      throw bad();
+    case Kind::Bool:
+      if (auto v = n.as_boolean()) return v->get();
+      throw bad();
+    case Kind::Int:
+      if (auto v = n.as_integer()) return v->get();
+      throw bad();
+    case Kind::Float:
+      if (auto d = as_double(&n)) return *d;
+      throw bad();
+    case Kind::Vec: {
+      const toml::array* a = n.as_array();
+      if (!a) throw bad();
+      std::vector<double> out;
+      for (const auto& e : *a) {
+        auto d = as_double(&e);
+        if (!d) throw bad();
+        out.push_back(*d);
+      }
+      return out;
+    }
+    case Kind::Matrix: {
+      const toml::array* a = n.as_array();
+      if (!a) throw bad();
+      std::vector<std::vector<double>> out;
+      for (const auto& row : *a) {
+        const toml::array* r = row.as_array();
+        if (!r) throw bad();
+        out.emplace_back();
+        for (const auto& e : *r) {
+          auto d = as_double(&e);
+          if (!d) throw bad();
+          out.back().push_back(*d);
+        }
+      }
+      return out;
+    }
+    case Kind::Table: {
+      const toml::table* t = n.as_table();
+      if (!t) throw bad();
+      std::map<std::string, std::string> out;
+      for (const auto& [name, v] : *t) {
+        if (!v.as_string()) throw bad();
+        out[std::string(name.str())] = v.as_string()->get();
+      }
+      return out;
+    }
+  }
+  throw bad();
+}
+
+Schema parse_schema(const std::string& text) {
+  toml::table doc;
+  try {
+    doc = toml::parse(std::string_view(text), std::string_view("scenario_schema.toml"));
+  } catch (const toml::parse_error& e) {
+    throw std::logic_error("scenario schema: line " + std::to_string(e.source().begin.line) + ": " +
+                           std::string(e.description()));
+  }
+  Schema s;
+  const toml::array* entries = doc["key"].as_array();
+  if (!entries) throw std::logic_error("scenario schema: expected [[key]] entries");
+  static const std::set<std::string> fields = {"key", "type", "doc", "default", "required", "length", "columns",
+                                               "min_rows", "min", "max", "positive", "choices", "nonempty",
+                                               "engine_default"};
+  for (const auto& e : *entries) {
+    const toml::table* t = e.as_table();
+    if (!t) throw std::logic_error("scenario schema: each [[key]] is a table");
+    KeySpec k;
+    k.key = t->get_as<std::string>("key") ? t->get_as<std::string>("key")->get() : "";
+    const std::size_t dot = k.key.find('.');
+    if (dot == std::string::npos || dot == 0 || dot + 1 == k.key.size() || k.key.find('.', dot + 1) != std::string::npos)
+      throw std::logic_error("scenario schema: key '" + k.key + "': expected \"section.name\"");
+    k.section = k.key.substr(0, dot);
+    k.name = k.key.substr(dot + 1);
+    for (const auto& [f, v] : *t)
+      if (!fields.count(std::string(f.str())))
+        throw std::logic_error("scenario schema: " + k.key + ": unknown field '" + std::string(f.str()) + "'");
+    const std::string type = t->get_as<std::string>("type") ? t->get_as<std::string>("type")->get() : "";
+    static const std::map<std::string, Kind> kinds = {{"str", Kind::Str},       {"int", Kind::Int},
+                                                      {"float", Kind::Float},   {"bool", Kind::Bool},
+                                                      {"vec", Kind::Vec},       {"matrix", Kind::Matrix},
+                                                      {"table", Kind::Table}};
+    if (!kinds.count(type)) throw std::logic_error("scenario schema: " + k.key + ": unknown type '" + type + "'");
+    k.kind = kinds.at(type);
+    if (auto d = t->get_as<std::string>("doc")) k.doc = d->get();
+    if (auto r = t->get_as<bool>("required")) k.required = r->get();
+    if (auto p = t->get_as<bool>("positive")) k.positive = p->get();
+    if (auto p = t->get_as<bool>("nonempty")) k.nonempty = p->get();
+    if (const toml::node* l = t->get("length")) {
+      if (auto n = l->as_integer()) k.length = static_cast<int>(n->get());
+      else if (l->as_string() && l->as_string()->get() == "dof") k.length = -1;
+      else throw std::logic_error("scenario schema: " + k.key + ": length is a number or \"dof\"");
+    }
+    if (auto c = t->get_as<std::int64_t>("columns")) k.columns = static_cast<int>(c->get());
+    if (auto c = t->get_as<std::int64_t>("min_rows")) k.min_rows = static_cast<int>(c->get());
+    for (const char* bound : {"min", "max"}) {
+      const toml::node* b = t->get(bound);
+      if (!b) continue;
+      auto& dst = bound[1] == 'i' ? k.min : k.max;
+      auto& idst = bound[1] == 'i' ? k.imin : k.imax;
+      if (k.kind == Kind::Int) {
+        if (!b->as_integer()) throw std::logic_error("scenario schema: " + k.key + ": integer bounds for an int");
+        idst = b->as_integer()->get();
+      }
+      dst = as_double(b);
+      if (!dst) throw std::logic_error(std::string("scenario schema: ") + k.key + ": " + bound + " is a number");
+    }
+    if (const toml::array* c = t->get_as<toml::array>("choices"))
+      for (const auto& v : *c) k.choices.push_back(v.as_string() ? v.as_string()->get() : "");
+    if (const toml::node* d = t->get("default")) k.def = schema_value(*d, k);
+    if (s.find(k.section, k.name)) throw std::logic_error("scenario schema: " + k.key + " listed twice");
+    if (!s.has_section(k.section)) s.sections.push_back(k.section);
+    s.keys.push_back(std::move(k));
+  }
   return s;
 }
 
-const char* kind_name(Kind k) {
-  switch (k) {
-    case Kind::Str: return "a string";
-    case Kind::Int: return "an integer";
-    case Kind::Float: return "a number";
-    case Kind::Bool: return "true or false";
-    case Kind::Vec: return "an array of numbers";
+const Schema& schema() {
+  static const Schema s = parse_schema(detail::kScenarioSchemaText);
+  return s;
+}
+
+// ---------------------------------------------------------------- checking one value
+
+std::string expected(const KeySpec& k) {
+  std::string what;
+  switch (k.kind) {
+    case Kind::Str: what = "a string"; break;
+    case Kind::Int: what = "an integer"; break;
+    case Kind::Float: what = "a number"; break;
+    case Kind::Bool: what = "true or false"; break;
+    case Kind::Vec:
+      what = "a list of " + (k.length == -1 ? std::string("dof") : k.length > 0 ? std::to_string(k.length) : std::string("any")) +
+             " numbers";
+      break;
+    case Kind::Matrix: what = "a list of rows of " + std::to_string(k.columns) + " numbers"; break;
+    case Kind::Table: what = "a table of strings, {name = \"value\"}"; break;
+  }
+  if (!k.choices.empty()) {
+    std::vector<std::string> q;
+    for (const auto& c : k.choices) q.push_back(quoted(c));
+    what = "one of " + join(q);
+  }
+  if (k.nonempty) what = "a non-empty string";
+  std::vector<std::string> range;
+  if (k.positive) range.push_back("> 0");
+  if (k.imin) range.push_back(">= " + std::to_string(*k.imin));
+  else if (k.min) range.push_back(">= " + fmt_g(*k.min));
+  if (k.imax) range.push_back("<= " + std::to_string(*k.imax));
+  else if (k.max) range.push_back("<= " + fmt_g(*k.max));
+  if (!range.empty()) what += std::string(k.kind == Kind::Vec || k.kind == Kind::Matrix ? " each " : " ") + join(range, " and ");
+  return what;
+}
+
+// The range part alone, for one number: "a number > 0", "an integer >= 1".
+std::string expected_number(const KeySpec& k) {
+  KeySpec one = k;
+  one.kind = k.kind == Kind::Int ? Kind::Int : Kind::Float;
+  one.choices.clear();
+  return expected(one);
+}
+
+std::string describe(const toml::node& n) {
+  if (n.is_table()) return "a table";
+  if (auto a = n.as_array()) return "a list of " + std::to_string(a->size());
+  if (auto s = n.as_string()) return "str " + quoted(s->get());
+  if (auto i = n.as_integer()) return "int " + std::to_string(i->get());
+  if (auto f = n.as_floating_point()) return "float " + fmt_double(f->get());
+  if (auto b = n.as_boolean()) return std::string("bool ") + (b->get() ? "true" : "false");
+  return "a date or time";
+}
+
+std::string shown(const toml::node& n) {
+  if (auto i = n.as_integer()) return std::to_string(i->get());
+  if (auto f = n.as_floating_point()) return fmt_double(f->get());
+  return describe(n);
+}
+
+class Checker {
+ public:
+  Checker(const std::string& source, bool with_lines) : source_(source), with_lines_(with_lines) {}
+
+  [[noreturn]] void fail(const toml::node* at, const std::string& key, const std::string& what) const {
+    std::string where = source_;
+    if (with_lines_ && at && at->source().begin.line > 0) where += ":" + std::to_string(at->source().begin.line);
+    throw std::invalid_argument(where + ": " + key + ": " + what);
+  }
+
+  bool in_range(double x, const KeySpec& k) const {
+    return !((k.positive && !(x > 0)) || (k.min && x < *k.min) || (k.max && x > *k.max));
+  }
+
+  double element(const toml::node& e, const KeySpec& k, const std::string& dotted) const {
+    const auto d = as_double(&e);
+    if (!d) fail(&e, dotted, "expected a number, got " + describe(e));
+    if (!std::isfinite(*d)) fail(&e, dotted, "expected a finite number, got " + shown(e));
+    if (!in_range(*d, k)) fail(&e, dotted, "out of range: expected " + expected_number(k) + ", got " + shown(e));
+    return *d;
+  }
+
+  ScenarioValue value(const toml::node& n, const KeySpec& k) const {
+    const std::string& dotted = k.key;
+    const auto type_error = [&]() { fail(&n, dotted, "expected " + expected(k) + ", got " + describe(n)); };
+    switch (k.kind) {
+      case Kind::Str: {
+        if (!n.as_string()) type_error();
+        const std::string& v = n.as_string()->get();
+        if (!k.choices.empty() && std::find(k.choices.begin(), k.choices.end(), v) == k.choices.end())
+          fail(&n, dotted, "expected " + expected(k) + ", got " + quoted(v) + suggest(v, k.choices));
+        if (k.nonempty && v.find_first_not_of(" \t") == std::string::npos)
+          fail(&n, dotted, "expected a non-empty string, got " + quoted(v));
+        return v;
+      }
+      case Kind::Bool:
+        if (!n.as_boolean()) type_error();
+        return n.as_boolean()->get();
+      case Kind::Int: {
+        std::int64_t v = 0;
+        if (auto i = n.as_integer()) {
+          v = i->get();
+        } else if (auto f = n.as_floating_point()) {
+          const double x = f->get();
+          if (!std::isfinite(x) || x != std::floor(x)) type_error();
+          // An integral float beyond the int64 range is out of range, not a wrong type.
+          if (!(x >= -9.2233720368547758e18 && x < 9.2233720368547758e18))
+            fail(&n, dotted, "out of range: expected " + expected(k) + ", got " + shown(n));
+          v = static_cast<std::int64_t>(x);
+        } else {
+          type_error();
+        }
+        if ((k.positive && v <= 0) || (k.imin && v < *k.imin) || (k.imax && v > *k.imax))
+          fail(&n, dotted, "out of range: expected " + expected(k) + ", got " + shown(n));
+        return v;
+      }
+      case Kind::Float: {
+        const auto d = as_double(&n);
+        if (!d) type_error();
+        if (!std::isfinite(*d)) fail(&n, dotted, "expected " + expected(k) + ", got " + shown(n) + " (not finite)");
+        if (!in_range(*d, k)) fail(&n, dotted, "out of range: expected " + expected(k) + ", got " + shown(n));
+        return *d;
+      }
+      case Kind::Vec: {
+        const toml::array* a = n.as_array();
+        if (!a) type_error();
+        std::vector<double> out;
+        // Types first, then the length, then the ranges (a list of the wrong length is
+        // reported as such even when an element is also out of range).
+        for (std::size_t i = 0; i < a->size(); ++i) {
+          const toml::node& e = *a->get(i);
+          const auto d = as_double(&e);
+          const std::string at = dotted + "[" + std::to_string(i) + "]";
+          if (!d) fail(&e, at, "expected a number, got " + describe(e));
+          if (!std::isfinite(*d)) fail(&e, at, "expected a finite number, got " + shown(e));
+          out.push_back(*d);
+        }
+        if (k.length > 0 && static_cast<int>(a->size()) != k.length)
+          fail(&n, dotted, "expected " + expected(k) + ", got a list of " + std::to_string(a->size()));
+        for (std::size_t i = 0; i < a->size(); ++i) element(*a->get(i), k, dotted + "[" + std::to_string(i) + "]");
+        return out;
+      }
+      case Kind::Matrix: {
+        const toml::array* a = n.as_array();
+        if (!a) type_error();
+        if (static_cast<int>(a->size()) < k.min_rows)
+          fail(&n, dotted, "expected at least " + std::to_string(k.min_rows) + " rows of " + std::to_string(k.columns) +
+                               " numbers, got " + std::to_string(a->size()));
+        std::vector<std::vector<double>> out;
+        for (std::size_t i = 0; i < a->size(); ++i) {
+          const toml::node& row = *a->get(i);
+          const std::string at = dotted + "[" + std::to_string(i) + "]";
+          const toml::array* r = row.as_array();
+          if (!r || (k.columns > 0 && static_cast<int>(r->size()) != k.columns))
+            fail(&row, at, "expected a list of " + std::to_string(k.columns) + " numbers, got " + describe(row));
+          out.emplace_back();
+          for (std::size_t j = 0; j < r->size(); ++j)
+            out.back().push_back(element(*r->get(j), k, at + "[" + std::to_string(j) + "]"));
+        }
+        return out;
+      }
+      case Kind::Table: {
+        const toml::table* t = n.as_table();
+        if (!t) type_error();
+        std::map<std::string, std::string> out;
+        for (const auto& [name, v] : *t) {
+          const std::string at = dotted + "." + std::string(name.str());
+          if (!v.as_string()) fail(&v, at, "expected a string, got " + describe(v));
+          out[std::string(name.str())] = v.as_string()->get();
+        }
+        return out;
+      }
+    }
+    type_error();
+    return {};
+  }
+
+ private:
+  const std::string& source_;
+  bool with_lines_;
+};
+
+int line_of(const toml::node& n) { return static_cast<int>(n.source().begin.line); }
+
+// The earliest line of a node or of anything inside it (implicit tables have no line).
+int first_line(const toml::node& n) {
+  int best = line_of(n) > 0 ? line_of(n) : std::numeric_limits<int>::max();
+  if (auto t = n.as_table())
+    for (const auto& [k, v] : *t) best = std::min(best, first_line(v));
+  return best;
+}
+
+void check_unknown(const toml::table& doc, const Checker& c) {
+  const Schema& s = schema();
+  // Report the problem that comes first in the file.
+  int best_line = std::numeric_limits<int>::max();
+  std::function<void()> report;
+  const auto consider = [&](int line, std::function<void()> f) {
+    if (!report || line < best_line) best_line = line, report = std::move(f);
+  };
+  for (const auto& [sk, node] : doc) {
+    const std::string sec(sk.str());
+    const toml::node* np = &node;
+    if (!node.is_table()) {
+      if (s.has_section(sec)) {
+        consider(first_line(node), [&c, np, sec] {
+          c.fail(np, sec, "expected a table [" + sec + "], got " + describe(*np));
+        });
+        continue;
+      }
+      // A key at the top level: perhaps it belongs in a section.
+      std::vector<std::string> homes;
+      for (const auto& k : s.keys)
+        if (k.name == sec) homes.push_back(k.key);
+      const std::string hint = !homes.empty() ? " (did you mean '" + homes[0] + "'?)" : suggest(sec, s.all());
+      consider(first_line(node), [&c, np, sec, hint] { c.fail(np, sec, "unknown key at the top level" + hint); });
+      continue;
+    }
+    if (!s.has_section(sec)) {
+      const std::string msg = "unknown section" + suggest(sec, s.sections) + "; sections: " + join(s.sections);
+      consider(first_line(node), [&c, np, sec, msg] { c.fail(np, "[" + sec + "]", msg); });
+      continue;
+    }
+    for (const auto& [kk, value] : *node.as_table()) {
+      const std::string key(kk.str());
+      if (s.find(sec, key)) continue;
+      const std::string dotted = sec + "." + key;
+      // The same key in another section is the likeliest slip, then a near spelling.
+      std::string hint;
+      for (const auto& k : s.keys)
+        if (k.name == key && hint.empty()) hint = " (did you mean '" + k.key + "'?)";
+      if (hint.empty()) hint = suggest(dotted, s.dotted_in(sec));
+      if (hint.empty()) hint = suggest(dotted, s.all());
+      const std::string msg = "unknown key" + hint + "; keys of [" + sec + "]: " + join(s.names_in(sec));
+      const toml::node* vp = &value;
+      consider(first_line(value), [&c, vp, dotted, msg] { c.fail(vp, dotted, msg); });
+    }
+  }
+  if (report) report();
+}
+
+// ---------------------------------------------------------------- checks that need the arm
+
+void check_limits(const ScenarioTable& t, const Robot& robot, const Vec& q, const std::string& key) {
+  const Mat& lim = robot.joint_limits();
+  for (int i = 0; i < robot.dof(); ++i)
+    if (!(q[i] >= lim(i, 0) - 1e-9 && q[i] <= lim(i, 1) + 1e-9)) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "out of range: expected joint %d within its limits [%.2f, %.2f] deg, got %.2f deg", i + 1,
+                    lim(i, 0) / kDeg, lim(i, 1) / kDeg, q[i] / kDeg);
+      t.fail(key + "[" + std::to_string(i) + "]", buf);
+    }
+}
+
+Vec to_vec(const std::vector<double>& v, double scale = 1.0) {
+  Vec out(static_cast<Eigen::Index>(v.size()));
+  for (std::size_t i = 0; i < v.size(); ++i) out[static_cast<Eigen::Index>(i)] = v[i] * scale;
+  return out;
+}
+
+Vec3 to_vec3(const std::vector<double>& v, double scale = 1.0) { return Vec3(v.at(0), v.at(1), v.at(2)) * scale; }
+
+}  // namespace
+
+// ---------------------------------------------------------------- ScenarioTable
+
+namespace {
+template <class T>
+const T& typed(const ScenarioTable& t, const std::string& key, const char* what) {
+  auto it = t.values.find(key);
+  if (it == t.values.end()) t.fail(key, "missing");
+  const T* v = std::get_if<T>(&it->second);
+  if (!v) t.fail(key, std::string("expected ") + what);
+  return *v;
+}
+}  // namespace
+
+double ScenarioTable::number(const std::string& key) const {
+  auto it = values.find(key);
+  if (it != values.end())
+    if (const auto* i = std::get_if<std::int64_t>(&it->second)) return static_cast<double>(*i);
+  return typed<double>(*this, key, "a number");
+}
+std::int64_t ScenarioTable::integer(const std::string& key) const { return typed<std::int64_t>(*this, key, "an integer"); }
+const std::string& ScenarioTable::str(const std::string& key) const { return typed<std::string>(*this, key, "a string"); }
+const std::vector<double>& ScenarioTable::vec(const std::string& key) const {
+  return typed<std::vector<double>>(*this, key, "a list of numbers");
+}
+const std::vector<std::vector<double>>& ScenarioTable::matrix(const std::string& key) const {
+  return typed<std::vector<std::vector<double>>>(*this, key, "a list of rows of numbers");
+}
+
+void ScenarioTable::fail(const std::string& key, const std::string& what) const {
+  std::string where = source;
+  // "start.q_deg[4]" is on the line of start.q_deg; "robot" (a rule between keys) on none.
+  auto it = lines.find(key.substr(0, key.find('[')));
+  if (it != lines.end() && it->second > 0) where += ":" + std::to_string(it->second);
+  throw std::invalid_argument(where + ": " + key + ": " + what);
+}
+
+// ---------------------------------------------------------------- the schema and the table
+
+const std::string& scenario_schema() {
+  static const std::string text = detail::kScenarioSchemaText;
+  return text;
+}
+
+std::vector<std::string> scenario_keys() { return schema().all(); }
+
+ScenarioTable read_scenario_table(const std::string& text, const std::string& source, bool with_lines) {
+  const Checker c(source, with_lines);
+  toml::table doc;
+  try {
+    doc = toml::parse(std::string_view(text), std::string_view(source));
+  } catch (const toml::parse_error& e) {
+    std::string where = source;
+    if (with_lines && e.source().begin.line > 0) where += ":" + std::to_string(e.source().begin.line);
+    std::string desc(e.description());
+    for (char& ch : desc)
+      if (ch == '\n' || ch == '\r') ch = ' ';
+    throw std::invalid_argument(where + ": not valid TOML: " + desc);
+  }
+  check_unknown(doc, c);
+  ScenarioTable t;
+  t.source = source;
+  for (const auto& k : schema().keys) {
+    const toml::node* n = nullptr;
+    if (const toml::table* sec = doc.get_as<toml::table>(k.section)) n = sec->get(k.name);
+    if (n) {
+      t.values[k.key] = c.value(*n, k);
+      if (with_lines) t.lines[k.key] = line_of(*n);
+    } else if (k.required) {
+      t.fail(k.key, "missing; expected " + expected(k) + " (" + k.doc + ")");
+    } else if (k.def) {
+      t.values[k.key] = *k.def;
+    }
+  }
+  return t;
+}
+
+ScenarioTable load_scenario_table(const std::string& path) {
+  return read_scenario_table(read_regular_file(path, "scenario", kMaxScenarioBytes), path);
+}
+
+// ---------------------------------------------------------------- shipped models
+
+std::string default_data_dir() {
+  if (const char* env = std::getenv("VSPLAN_DATA_DIR"); env && *env) return env;
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&default_data_dir), &info) && info.dli_fname) {
+    std::error_code ec;
+    const fs::path lib = fs::weakly_canonical(fs::path(info.dli_fname), ec).parent_path();
+    for (const fs::path& d : {lib / ".." / "data", lib / ".." / "share" / "vsplan"})
+      if (fs::is_directory(d / "models", ec)) return fs::weakly_canonical(d, ec).string();
   }
   return "";
 }
 
-const char* value_name(const TomlValue& v) {
-  switch (v.index()) {
-    case 0: return "a number";
-    case 1: return "a string";
-    case 2: return "a boolean";
-    default: return "an array";
-  }
-}
-
-class Reader {
- public:
-  Reader(const TomlTables& t, const std::string& source) : t_(t), source_(source) { check(); }
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw std::invalid_argument(source_ + ": " + key + ": " + what);
-  }
-  bool has(const std::string& sec, const std::string& key) const {
-    auto s = t_.find(sec);
-    return s != t_.end() && s->second.count(key);
-  }
-  double number(const std::string& sec, const std::string& key, double def, bool positive, bool non_negative) const {
-    if (!has(sec, key)) return def;
-    const double v = std::get<double>(t_.at(sec).at(key));
-    if ((positive && !(v > 0)) || (non_negative && !(v >= 0)))
-      fail(sec + "." + key, std::string("out of range: expected a number ") + (positive ? "> 0" : ">= 0") + ", got " + fmt(v));
-    return v;
-  }
-  std::string str(const std::string& sec, const std::string& key) const {
-    return std::get<std::string>(t_.at(sec).at(key));
-  }
-  Vec vec(const std::string& sec, const std::string& key, int n, bool positive = false, bool non_negative = false) const {
-    if (!has(sec, key)) fail(sec + "." + key, "missing; expected a list of " + std::to_string(n) + " numbers");
-    const auto& a = std::get<std::vector<double>>(t_.at(sec).at(key));
-    if (static_cast<int>(a.size()) != n)
-      fail(sec + "." + key, "expected a list of " + std::to_string(n) + " numbers" +
-                                (n > 3 ? " (one per joint of the " + std::to_string(n) + "-DOF arm)" : std::string()) +
-                                ", got a list of " + std::to_string(a.size()));
-    Vec v(n);
-    for (int i = 0; i < n; ++i) {
-      v[i] = a[i];
-      if ((positive && !(a[i] > 0)) || (non_negative && !(a[i] >= 0)))
-        fail(sec + "." + key + "[" + std::to_string(i) + "]",
-             std::string("out of range: expected a number ") + (positive ? "> 0" : ">= 0") + ", got " + fmt(a[i]));
-    }
-    return v;
-  }
-  Vec vec_or(const std::string& sec, const std::string& key, int n, const Vec& def) const {
-    return has(sec, key) ? vec(sec, key, n) : def;
-  }
-
- private:
-  static std::string fmt(double v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-  }
-  void check() const {
-    for (const auto& [sec, keys] : t_) {
-      if (sec.empty()) {
-        if (!keys.empty()) fail(keys.begin()->first, "unknown key at the top level (keys belong in a [section])");
-        continue;
-      }
-      const SectionSpec* spec = nullptr;
-      for (const auto& s : schema())
-        if (sec == s.name) spec = &s;
-      if (!spec) {
-        std::string all;
-        for (const auto& s : schema()) all += (all.empty() ? "" : ", ") + std::string(s.name);
-        throw std::invalid_argument(source_ + ": [" + sec + "]: unknown section; sections: " + all);
-      }
-      for (const auto& [key, value] : keys) {
-        const KeySpec* k = nullptr;
-        for (const auto& ks : spec->keys)
-          if (key == ks.name) k = &ks;
-        if (!k) {
-          std::string all;
-          for (const auto& ks : spec->keys) all += (all.empty() ? "" : ", ") + std::string(ks.name);
-          fail(sec + "." + key, "unknown key; keys of [" + sec + "]: " + all);
-        }
-        bool ok = false;
-        switch (k->kind) {
-          case Kind::Str: ok = value.index() == 1; break;
-          case Kind::Bool: ok = value.index() == 2; break;
-          case Kind::Float: ok = value.index() == 0; break;
-          case Kind::Int: ok = value.index() == 0 && std::get<double>(value) == std::floor(std::get<double>(value)); break;
-          case Kind::Vec: ok = value.index() == 3; break;
-        }
-        if (!ok) fail(sec + "." + key, std::string("expected ") + kind_name(k->kind) + ", got " + value_name(value));
-        if (k->kind == Kind::Vec && k->length > 0 && static_cast<int>(std::get<3>(value).size()) != k->length)
-          fail(sec + "." + key, "expected a list of " + std::to_string(k->length) + " numbers, got a list of " +
-                                    std::to_string(std::get<3>(value).size()));
-      }
-    }
-  }
-  const TomlTables& t_;
-  const std::string& source_;
+namespace {
+struct UrdfModel {
+  std::string urdf, base_link, tip_link;
 };
 
-constexpr double kDeg = M_PI / 180.0;
+std::map<std::string, UrdfModel> urdf_models(const std::string& data_dir) {
+  std::map<std::string, UrdfModel> out;
+  if (data_dir.empty()) return out;
+  const fs::path dir = fs::path(data_dir) / "models";
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return out;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    if (entry.path().extension() != ".toml") continue;
+    const std::string path = entry.path().string();
+    toml::table t;
+    try {
+      t = toml::parse(std::string_view(read_regular_file(path, "model", kMaxScenarioBytes)), std::string_view(path));
+    } catch (const toml::parse_error& e) {
+      throw std::invalid_argument(path + ":" + std::to_string(e.source().begin.line) + ": not valid TOML: " +
+                                  std::string(e.description()));
+    }
+    UrdfModel m;
+    for (auto [field, dst] : {std::pair<const char*, std::string*>{"urdf", &m.urdf}, {"base_link", &m.base_link}, {"tip_link", &m.tip_link}}) {
+      auto v = t.get_as<std::string>(field);
+      if (!v) throw std::invalid_argument(path + ": " + field + ": missing; expected a string");
+      *dst = v->get();
+    }
+    m.urdf = (dir / m.urdf).string();
+    out[entry.path().stem().string()] = m;
+  }
+  return out;
+}
+}  // namespace
 
-/// R = Rz(yaw) Ry(pitch) Rx(roll), as vsplan.scenario.rpy_to_matrix.
-Mat4 xyz_rpy(const Vec& xyz, const Vec& rpy_rad) {
+std::vector<std::string> shipped_model_names(const std::string& data_dir) {
+  std::set<std::string> names;
+  for (const auto& n : model_names()) names.insert(n);
+  for (const auto& [n, m] : urdf_models(data_dir)) names.insert(n);
+  return {names.begin(), names.end()};
+}
+
+Robot load_shipped_model(const std::string& name, const std::string& data_dir) {
+  for (const auto& n : model_names())
+    if (n == name) return load_model(name);
+  const auto table = urdf_models(data_dir);
+  auto it = table.find(name);
+  if (it == table.end())
+    throw std::invalid_argument("name: no shipped robot model '" + name + "'; known: " + join(shipped_model_names(data_dir)));
+  return Robot::from_urdf(it->second.urdf, it->second.base_link, it->second.tip_link);
+}
+
+// ---------------------------------------------------------------- geometry
+
+Mat3 rpy_to_matrix(const Vec3& rpy) {
+  return (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
+          Eigen::AngleAxisd(rpy[0], Vec3::UnitX()))
+      .toRotationMatrix();
+}
+
+Mat4 xyz_rpy_transform(const Vec3& xyz, const Vec3& rpy) {
   Mat4 T = Mat4::Identity();
-  T.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(rpy_rad[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy_rad[1], Vec3::UnitY()) *
-                             Eigen::AngleAxisd(rpy_rad[0], Vec3::UnitX()))
-                                .toRotationMatrix();
-  T.topRightCorner<3, 1>() = xyz.head<3>();
+  T.topLeftCorner<3, 3>() = rpy_to_matrix(rpy);
+  T.topRightCorner<3, 1>() = xyz;
   return T;
 }
 
-std::string parent_dir(const std::string& path) {
-  const size_t slash = path.find_last_of('/');
-  return slash == std::string::npos ? std::string(".") : path.substr(0, slash == 0 ? 1 : slash);
-}
+// ---------------------------------------------------------------- the scenario
 
-void check_limits(const Robot& robot, const Vec& q, const std::string& source, const std::string& key) {
-  const Mat& lim = robot.joint_limits();
-  for (int i = 0; i < robot.dof(); ++i)
-    if (!(q[i] >= lim(i, 0) - 1e-9 && q[i] <= lim(i, 1) + 1e-9)) {
-      std::ostringstream s;
-      s << source << ": " << key << "[" << i << "]: out of range: expected joint " << i + 1 << " within its limits ["
-        << lim(i, 0) / kDeg << ", " << lim(i, 1) / kDeg << "] deg, got " << q[i] / kDeg << " deg";
-      throw std::invalid_argument(s.str());
-    }
-}
-
-}  // namespace
-
-std::vector<std::string> scenario_keys() {
-  std::vector<std::string> out;
-  for (const auto& sec : schema())
-    for (const auto& k : sec.keys) out.push_back(std::string(sec.name) + "." + k.name);
-  return out;
-}
-
-ScenarioSpec parse_scenario(const std::string& text, const std::string& source, const std::string& base_dir) {
-  const TomlTables tables = parse_toml_subset(text, source);
-  const Reader r(tables, source);
-  ScenarioSpec spec;
-  spec.source = source;
-  if (r.has("scenario", "seed")) spec.seed = static_cast<std::uint64_t>(r.number("scenario", "seed", 0, false, true));
-
-  // The arm, with its tool.
-  const bool has_model = r.has("robot", "model"), has_urdf = r.has("robot", "urdf");
+Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const std::string& data_dir) {
+  const bool has_model = t.has("robot.model"), has_urdf = t.has("robot.urdf");
+  const std::vector<std::string> names = shipped_model_names(data_dir);
   if (has_model == has_urdf)
-    r.fail("robot", std::string("expected exactly one of robot.model (a compiled-in model) or robot.urdf (a file), got ") +
-                        (has_model ? "both" : "neither"));
-  const Mat4 tool = xyz_rpy(r.vec_or("robot", "tool_xyz_m", 3, Vec::Zero(3)),
-                            r.vec_or("robot", "tool_rpy_deg", 3, Vec::Zero(3)) * kDeg);
-  std::optional<Robot> robot;
+    t.fail("robot", "expected exactly one of robot.model (a shipped model: " + join(names) +
+                        ") or robot.urdf (a file), got " + (has_model ? "both" : "neither"));
+  const Mat4 tool = xyz_rpy_transform(to_vec3(t.vec("robot.tool_xyz_m")), to_vec3(t.vec("robot.tool_rpy_deg"), kDeg));
   if (has_model) {
-    if (r.has("robot", "base_link") || r.has("robot", "tip_link"))
-      r.fail(r.has("robot", "base_link") ? "robot.base_link" : "robot.tip_link", "goes with robot.urdf, not with robot.model");
-    const std::string name = r.str("robot", "model");
+    for (const char* k : {"robot.base_link", "robot.tip_link"})
+      if (t.has(k)) t.fail(k, "goes with robot.urdf, not with robot.model");
+    const std::string& name = t.str("robot.model");
+    if (std::find(names.begin(), names.end(), name) == names.end())
+      t.fail("robot.model", "expected a shipped model (" + join(names) + "), got " + quoted(name) + suggest(name, names));
     try {
-      const Robot base = load_model(name);
-      robot = base.with_tool(base.tool() * tool);
+      const Robot base = load_shipped_model(name, data_dir);
+      return base.with_tool(base.tool() * tool);
     } catch (const std::invalid_argument& e) {
-      r.fail("robot.model", e.what());
-    }
-  } else {
-    for (const char* k : {"base_link", "tip_link"})
-      if (!r.has("robot", k)) r.fail(std::string("robot.") + k, "missing; expected a link name of the URDF (with robot.urdf)");
-    std::string path = r.str("robot", "urdf");
-    if (path.empty() || path[0] != '/') path = base_dir + "/" + path;
-    try {
-      robot = Robot::from_urdf(path, r.str("robot", "base_link"), r.str("robot", "tip_link"), tool);
-    } catch (const std::invalid_argument& e) {
-      r.fail("robot.urdf", e.what());
+      t.fail("robot.model", e.what());
     }
   }
-  const int dof = robot->dof();
-
-  // The camera.
-  if (!r.has("camera", "hand_eye_xyz_m")) r.fail("camera.hand_eye_xyz_m", "missing; expected a list of 3 numbers (m)");
-  const Mat4 eTc = xyz_rpy(r.vec("camera", "hand_eye_xyz_m", 3), r.vec_or("camera", "hand_eye_rpy_deg", 3, Vec::Zero(3)) * kDeg);
-  CameraNoise noise;
-  noise.k_xy = r.number("camera", "k_xy", noise.k_xy, false, true);
-  noise.k_z = r.number("camera", "k_z", noise.k_z, false, true);
-  noise.k_rxy = r.number("camera", "k_rxy", noise.k_rxy, false, true);
-  noise.k_rz = r.number("camera", "k_rz", noise.k_rz, false, true);
-  noise.floor_t = r.number("camera", "floor_t_m", noise.floor_t, true, false);
-  noise.floor_r = r.number("camera", "floor_r_rad", noise.floor_r, true, false);
-
-  // Start and target.
-  spec.q_start = r.vec("start", "q_deg", dof) * kDeg;
-  check_limits(*robot, spec.q_start, source, "start.q_deg");
-  const bool by_goal = r.has("target", "goal_deg"), by_pose = r.has("target", "xyz_m");
-  if (by_goal == by_pose)
-    r.fail("target", std::string("expected exactly one of target.goal_deg (a capture configuration) or target.xyz_m (a pose), got ") +
-                         (by_goal ? "both" : "neither"));
-  Mat4 target;
-  if (by_goal) {
-    if (r.has("target", "rpy_deg")) r.fail("target.rpy_deg", "goes with target.xyz_m, not with target.goal_deg");
-    spec.q_goal = r.vec("target", "goal_deg", dof) * kDeg;
-    check_limits(*robot, *spec.q_goal, source, "target.goal_deg");
-    target = robot->fk(*spec.q_goal);
-  } else {
-    target = xyz_rpy(r.vec("target", "xyz_m", 3), r.vec_or("target", "rpy_deg", 3, Vec::Zero(3)) * kDeg);
-  }
-
-  // Motion and the LQG weights.
-  const double tau = r.number("motion", "tau_s", 0.05, true, false);
-  if (tau > 10.0) r.fail("motion.tau_s", "out of range: expected a number <= 10, got " + std::to_string(tau));
-  const Vec sigma = r.vec("motion", "joint_noise_std_deg", dof, false, true) * kDeg;
-  if (r.has("motion", "max_joint_speed_deg_s")) spec.max_joint_speed = r.vec("motion", "max_joint_speed_deg_s", dof, true) * kDeg;
-  if (r.has("motion", "max_joint_accel_deg_s2")) spec.max_joint_accel = r.vec("motion", "max_joint_accel_deg_s2", dof, true) * kDeg;
-  if (r.has("tolerance", "half_width_mm")) spec.box_half_width = r.vec("tolerance", "half_width_mm", 3, true) * 1e-3;
-  spec.alpha = r.number("lqg", "alpha", 1.0, true, false);
-  spec.beta = r.number("lqg", "beta", 1.0, true, false);
-  if (r.has("lqg", "p0_std_deg")) {
-    const Vec s = r.vec("lqg", "p0_std_deg", dof, true) * kDeg;
-    spec.P0 = s.cwiseAbs2().asDiagonal();
-  } else {
-    if (!(sigma.array() > 0).all())
-      r.fail("lqg.p0_std_deg", "needed (all > 0) when some of motion.joint_noise_std_deg are 0, since P0 defaults to the joint noise");
-    spec.P0 = sigma.cwiseAbs2().asDiagonal();
-  }
-
+  for (const char* k : {"robot.base_link", "robot.tip_link"})
+    if (!t.has(k)) t.fail(k, "missing; expected a link name of the URDF (with robot.urdf)");
+  fs::path path(t.str("robot.urdf"));
+  if (path.is_relative()) path = fs::path(base_dir) / path;
+  std::error_code ec;
+  path = fs::absolute(path, ec).lexically_normal();
+  if (!fs::is_regular_file(path, ec)) t.fail("robot.urdf", "no such file " + quoted(path.string()));
   try {
-    noise.validate();
-    spec.model.emplace(*robot, EyeInHandCamera(eTc, noise), target, sigma, tau);
+    return Robot::from_urdf(path.string(), t.str("robot.base_link"), t.str("robot.tip_link"), tool);
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(source + ": " + e.what());
+    t.fail("robot.urdf", e.what());
   }
+}
+
+ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
+  const int dof = robot.dof();
+  for (const auto& k : schema().keys)
+    if (k.length == -1 && t.has(k.key) && static_cast<int>(t.vec(k.key).size()) != dof)
+      t.fail(k.key, "expected a list of " + std::to_string(dof) + " numbers (one per joint of the " + std::to_string(dof) +
+                        "-DOF arm), got a list of " + std::to_string(t.vec(k.key).size()));
+  ScenarioSpec spec;
+  spec.source = t.source;
+  spec.seed = static_cast<std::uint64_t>(t.integer("scenario.seed"));
+  spec.q_start = to_vec(t.vec("start.q_deg"), kDeg);
+  check_limits(t, robot, spec.q_start, "start.q_deg");
+
+  const bool by_goal = t.has("target.goal_deg"), by_pose = t.has("target.xyz_m");
+  if (by_goal == by_pose)
+    t.fail("target", std::string("expected exactly one of target.goal_deg (a capture configuration) or target.xyz_m (a pose), got ") +
+                         (by_goal ? "both" : "neither"));
+  if (by_goal) {
+    if (t.has("target.rpy_deg")) t.fail("target.rpy_deg", "goes with target.xyz_m, not with target.goal_deg");
+    spec.q_goal = to_vec(t.vec("target.goal_deg"), kDeg);
+    check_limits(t, robot, *spec.q_goal, "target.goal_deg");
+    spec.target = robot.fk(*spec.q_goal);
+  } else {
+    const Vec3 rpy = t.has("target.rpy_deg") ? to_vec3(t.vec("target.rpy_deg"), kDeg) : Vec3::Zero();
+    spec.target = xyz_rpy_transform(to_vec3(t.vec("target.xyz_m")), rpy);
+  }
+  if (t.str("planner.goal") == "goal_deg" && !spec.q_goal)
+    t.fail("planner.goal", "'goal_deg' needs target.goal_deg, which is not given");
+
+  spec.tool = xyz_rpy_transform(to_vec3(t.vec("robot.tool_xyz_m")), to_vec3(t.vec("robot.tool_rpy_deg"), kDeg));
+  spec.hand_eye = xyz_rpy_transform(to_vec3(t.vec("camera.hand_eye_xyz_m")), to_vec3(t.vec("camera.hand_eye_rpy_deg"), kDeg));
   // The target in front of the camera at the start and at the capture pose.
   for (int k = 0; k < 2; ++k) {
-    const Mat4 bTe = k == 0 ? robot->fk(spec.q_start) : target;
-    const Mat4 cTo = spec.model->camera().camera_to_target(bTe, target);
-    if (!(cTo(2, 3) > 0))
-      r.fail(k == 0 ? "start.q_deg" : "target",
+    const Mat4 bTe = k == 0 ? robot.fk(spec.q_start) : spec.target;
+    const Mat4 cTo = (bTe * spec.hand_eye).inverse() * spec.target;
+    if (!(cTo(2, 3) > 0)) {
+      char z[32];
+      std::snprintf(z, sizeof z, "%.4g", cTo(2, 3));
+      t.fail(k == 0 ? "start.q_deg" : "target",
              std::string("the target must be in front of the camera ") + (k == 0 ? "at the start configuration" : "at the capture pose") +
-                 " (camera z of the target > 0), got z = " + std::to_string(cTo(2, 3)) + " m; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
+                 " (camera z of the target > 0), got z = " + z + " m; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
+    }
+  }
+
+  // The camera noise: the engine's coefficients where the file gives none.
+  for (auto [key, dst] : {std::pair<const char*, double*>{"camera.k_xy", &spec.noise.k_xy}, {"camera.k_z", &spec.noise.k_z},
+                          {"camera.k_rxy", &spec.noise.k_rxy}, {"camera.k_rz", &spec.noise.k_rz},
+                          {"camera.floor_t_m", &spec.noise.floor_t}, {"camera.floor_r_rad", &spec.noise.floor_r}})
+    if (t.has(key)) *dst = t.number(key);
+
+  spec.tau = t.number("motion.tau_s");
+  spec.joint_noise_std = to_vec(t.vec("motion.joint_noise_std_deg"), kDeg);
+  if (t.has("motion.max_joint_speed_deg_s")) spec.max_joint_speed = to_vec(t.vec("motion.max_joint_speed_deg_s"), kDeg);
+  if (t.has("motion.max_joint_accel_deg_s2")) spec.max_joint_accel = to_vec(t.vec("motion.max_joint_accel_deg_s2"), kDeg);
+  spec.box_half_width = to_vec3(t.vec("tolerance.half_width_mm"), 1e-3);
+  spec.alpha = t.number("lqg.alpha");
+  spec.beta = t.number("lqg.beta");
+  if (t.has("lqg.p0_std_deg")) {
+    spec.P0 = to_vec(t.vec("lqg.p0_std_deg"), kDeg).cwiseAbs2().asDiagonal();
+  } else {
+    if (!(spec.joint_noise_std.array() > 0).all())
+      t.fail("lqg.p0_std_deg", "needed (all > 0) when some of motion.joint_noise_std_deg are 0, since P0 defaults to the joint noise");
+    spec.P0 = spec.joint_noise_std.cwiseAbs2().asDiagonal();
+  }
+  try {
+    spec.noise.validate();
+    spec.model.emplace(robot, EyeInHandCamera(spec.hand_eye, spec.noise), spec.target, spec.joint_noise_std, spec.tau);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(t.source + ": " + e.what());
   }
   return spec;
 }
 
+ScenarioSpec parse_scenario(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const ScenarioTable t = read_scenario_table(text, source);
+  return scenario_spec(t, scenario_robot(t, base_dir));
+}
+
 ScenarioSpec load_scenario(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::invalid_argument(path + ": no such scenario file (or not readable)");
-  std::stringstream s;
-  s << f.rdbuf();
-  return parse_scenario(s.str(), path, parent_dir(path));
+  const ScenarioTable t = load_scenario_table(path);
+  return scenario_spec(t, scenario_robot(t, parent_dir(path)));
 }
 
 Vec scenario_goal(const ScenarioSpec& spec) {
@@ -521,63 +887,95 @@ Vec scenario_goal(const ScenarioSpec& spec) {
 
 RowMat straight_trajectory(const ScenarioSpec& spec) {
   const Model& m = spec.get_model();
-  const int dof = m.dof();
   MotionLimits limits;
-  limits.max_velocity = spec.max_joint_speed.size() == dof ? spec.max_joint_speed : Vec(Vec::Constant(dof, 20.0 * kDeg));
-  limits.max_acceleration = spec.max_joint_accel.size() == dof ? spec.max_joint_accel : Vec(Vec::Constant(dof, 60.0 * kDeg));
-  return time_parameterize(straight_path(spec.q_start, scenario_goal(spec)), m.tau(), limits);
+  limits.max_velocity = spec.max_joint_speed;
+  limits.max_acceleration = spec.max_joint_accel;
+  return time_parameterize(straight_path(spec.q_start, scenario_goal(spec)), m.tau(), limits.or_defaults(m.dof()));
 }
 
+// ---------------------------------------------------------------- trajectory CSV
+
+namespace {
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t");
+  return s.substr(a, b - a + 1);
+}
+
+// A cell as a number (decimal, with nan and inf), independent of the C locale.
+bool parse_number(const std::string& cell, double& v) {
+  std::string c = trim(cell);
+  if (!c.empty() && c[0] == '+') c.erase(0, 1);
+  if (c.empty() || c[0] == '+') return false;
+  const auto r = std::from_chars(c.data(), c.data() + c.size(), v);
+  return r.ec == std::errc() && r.ptr == c.data() + c.size();
+}
+
+std::vector<std::string> split_cells(const std::string& line) {
+  std::vector<std::string> cells;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    cells.push_back(line.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return cells;
+}
+}  // namespace
+
 RowMat read_trajectory_csv(const std::string& path, int dof, double tau) {
-  std::ifstream f(path);
-  if (!f) throw std::invalid_argument(path + ": no such trajectory file (or not readable)");
+  if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
+  if (!(tau > 0) || !std::isfinite(tau)) throw std::invalid_argument("tau: expected a period > 0 s, got " + fmt_double(tau));
+  std::string text = read_regular_file(path, "trajectory", kMaxTrajectoryBytes);
+  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
+  if (text.find('\0') != std::string::npos) throw std::invalid_argument(path + ": not a text file (holds NUL bytes); expected a trajectory CSV");
   std::vector<std::vector<double>> rows;
   std::vector<int> row_lines;
-  bool has_time = false, header_seen = false;
-  std::string line;
+  bool header_seen = false, has_time = false;
   int lineno = 0;
-  while (std::getline(f, line)) {
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(pos, end - pos);
+    pos = end + 1;
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.find_first_not_of(" \t") == std::string::npos || line[0] == '#') continue;
-    std::vector<std::string> cells;
-    std::stringstream ls(line);
-    std::string cell;
-    while (std::getline(ls, cell, ',')) cells.push_back(cell);
-    if (!line.empty() && line.back() == ',') cells.push_back("");
+    if (trim(line).empty() || line[0] == '#') continue;
+    const std::vector<std::string> cells = split_cells(line);
+    const std::string where = path + ":" + std::to_string(lineno) + ": ";
     if (!header_seen && rows.empty()) {
-      bool alpha = false;
-      for (const auto& c : cells)
-        for (char ch : c)
-          if (std::isalpha(static_cast<unsigned char>(ch)) && ch != 'e' && ch != 'E') alpha = true;
-      if (alpha) {
+      // A header: a first row none of whose cells is a number (a NaN is a number, not a name).
+      bool any_number = false;
+      double v = 0;
+      for (const auto& c : cells) any_number = any_number || parse_number(c, v);
+      if (!any_number) {
         header_seen = true;
-        std::string first = cells.empty() ? "" : cells[0];
-        first.erase(0, first.find_first_not_of(" \t"));
+        const std::string first = trim(cells[0]);
         has_time = !first.empty() && (first[0] == 't' || first[0] == 'T');
         continue;
       }
     }
     std::vector<double> r;
-    for (const auto& c : cells) {
-      size_t used = 0;
+    for (std::size_t j = 0; j < cells.size(); ++j) {
       double v = 0;
-      try {
-        v = std::stod(c, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used == 0 || c.find_first_not_of(" \t", used) != std::string::npos || !std::isfinite(v))
-        throw std::invalid_argument(path + ":" + std::to_string(lineno) + ": expected comma-separated finite numbers, got '" + c + "'");
+      if (!parse_number(cells[j], v))
+        throw std::invalid_argument(where + "column " + std::to_string(j + 1) + ": expected a number, got " + quoted(trim(cells[j])));
+      if (!std::isfinite(v))
+        throw std::invalid_argument(where + "column " + std::to_string(j + 1) + ": expected a finite number, got " + quoted(trim(cells[j])));
       r.push_back(v);
     }
     if (!rows.empty() && r.size() != rows[0].size())
-      throw std::invalid_argument(path + ":" + std::to_string(lineno) + ": expected " + std::to_string(rows[0].size()) +
-                                  " columns like the rows before, got " + std::to_string(r.size()));
+      throw std::invalid_argument(where + "expected " + std::to_string(rows[0].size()) + " columns like the rows before, got " +
+                                  std::to_string(r.size()));
     rows.push_back(std::move(r));
     row_lines.push_back(lineno);
   }
-  if (rows.empty()) throw std::invalid_argument(path + ": empty trajectory file");
+  if (rows.empty())
+    throw std::invalid_argument(path + (header_seen ? ": holds only a header, no rows; expected at least 2 rows (control periods)"
+                                                    : ": empty trajectory file; expected at least 2 rows (control periods)"));
   const int width = static_cast<int>(rows[0].size());
   if (!header_seen) has_time = width == dof + 1;
   const int off = has_time ? 1 : 0;
@@ -586,13 +984,13 @@ RowMat read_trajectory_csv(const std::string& path, int dof, double tau) {
                                 "-DOF arm" + (has_time ? " after the time column" : "") + ", got " + std::to_string(width - off));
   if (rows.size() < 2) throw std::invalid_argument(path + ": expected at least 2 rows (control periods), got 1");
   RowMat q(static_cast<Eigen::Index>(rows.size()), dof);
-  for (size_t i = 0; i < rows.size(); ++i) {
-    for (int j = 0; j < dof; ++j) q(static_cast<Eigen::Index>(i), j) = rows[i][j + off];
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    for (int j = 0; j < dof; ++j) q(static_cast<Eigen::Index>(i), j) = rows[i][static_cast<std::size_t>(j + off)];
     if (has_time && i > 0) {
       const double dt = rows[i][0] - rows[i - 1][0];
       if (std::abs(dt - tau) > 1e-6 * tau + 1e-9)
         throw std::invalid_argument(path + ":" + std::to_string(row_lines[i]) + ": time column: expected steps of tau = " +
-                                    std::to_string(tau) + " s, got " + std::to_string(dt) + " s");
+                                    fmt_g(tau) + " s (the scenario's motion.tau_s), got " + fmt_g(dt) + " s");
     }
   }
   return q;

@@ -90,6 +90,19 @@ MotionLimits MotionLimits::uniform(int dof, double max_velocity, double max_acce
   return m;
 }
 
+MotionLimits MotionLimits::defaults(int dof) {
+  constexpr double deg = 3.14159265358979323846 / 180.0;
+  return uniform(dof, 20.0 * deg, 60.0 * deg);
+}
+
+MotionLimits MotionLimits::or_defaults(int dof) const {
+  const MotionLimits d = defaults(dof);
+  MotionLimits m = *this;
+  if (m.max_velocity.size() == 0) m.max_velocity = d.max_velocity;
+  if (m.max_acceleration.size() == 0) m.max_acceleration = d.max_acceleration;
+  return m;
+}
+
 void MotionLimits::validate(int dof) const {
   if (max_velocity.size() != dof)
     throw std::invalid_argument("max_velocity: expected a vector of length " + std::to_string(dof) + ", got length " +

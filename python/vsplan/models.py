@@ -1,13 +1,23 @@
-"""Shipped robot models: DH tables compiled into the engine and URDF files in the package."""
+"""Shipped robot models: DH tables compiled into the engine and URDF files in the package.
+
+The table of models is the engine's (``shipped_model_names`` / ``load_shipped_model``), which
+the C interface reads too: a URDF model is ``data/models/<name>.toml`` (urdf, base_link,
+tip_link) beside its URDF file."""
 
 from __future__ import annotations
 
 import tomllib
 from pathlib import Path
 
-from vsplan._core import Robot, load_model, model_names
+from vsplan._core import Robot, load_shipped_model, shipped_model_names
 
-_DATA = Path(__file__).resolve().parent / "data" / "models"
+_ROOT = Path(__file__).resolve().parent / "data"
+_DATA = _ROOT / "models"
+
+
+def data_dir() -> Path:
+    """The package's data folder (models/, scenarios/, scenario_schema.toml)."""
+    return _ROOT
 
 
 def _urdf_models() -> dict[str, dict]:
@@ -23,7 +33,7 @@ def _urdf_models() -> dict[str, dict]:
 
 def names() -> list[str]:
     """Names of every shipped model, sorted."""
-    return sorted(set(model_names()) | set(_urdf_models()))
+    return list(shipped_model_names(str(_ROOT)))
 
 
 def urdf_path(name: str) -> str:
@@ -38,10 +48,4 @@ def load(name: str) -> Robot:
     """A shipped model by name (see :func:`names`)."""
     if not isinstance(name, str):
         raise ValueError(f"name: expected a model name (str), got {type(name).__name__}")
-    if name in model_names():
-        return load_model(name)
-    table = _urdf_models()
-    if name in table:
-        e = table[name]
-        return Robot.from_urdf(e["urdf"], e["base_link"], e["tip_link"])
-    raise ValueError(f"name: no shipped robot model {name!r}; known: {', '.join(names())}")
+    return load_shipped_model(name, str(_ROOT))

@@ -94,38 +94,12 @@ def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float) -> Path:
 
 def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
     """A trajectory CSV (as written by :func:`write_trajectory`, or ``dof`` columns of joint
-    angles in rad without a time column) -> (l+1, dof). A time column must step by ``tau``."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such trajectory file")
-    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
-    if not lines:
-        raise ValueError(f"{path}: empty trajectory file")
-    header = None
-    if any(c.isalpha() for c in lines[0].replace("e-", "").replace("e+", "").replace("E", "")):
-        header = [h.strip() for h in lines[0].split(",")]
-        lines = lines[1:]
-    try:
-        rows = [[float(x) for x in ln.split(",")] for ln in lines]
-    except ValueError as e:
-        raise ValueError(f"{path}: expected comma-separated numbers: {e}") from None
-    widths = {len(r) for r in rows}
-    if len(widths) != 1:
-        raise ValueError(f"{path}: rows of different lengths {sorted(widths)}")
-    a = np.array(rows, dtype=float)
-    has_t = (header is not None and header[0].lower().startswith("t")) or (header is None and a.shape[1] == dof + 1)
-    if has_t:
-        t, a = a[:, 0], a[:, 1:]
-        if a.shape[0] > 1 and not np.allclose(np.diff(t), tau, rtol=1e-6, atol=1e-9):
-            raise ValueError(f"{path}: time column: expected steps of tau = {tau:g} s (the scenario's "
-                             f"motion.tau_s), got steps from {np.diff(t).min():g} to {np.diff(t).max():g} s")
-    if a.shape[1] != dof:
-        raise ValueError(f"{path}: expected {dof} joint columns (rad) for the {dof}-DOF arm, got {a.shape[1]}")
-    if a.shape[0] < 2:
-        raise ValueError(f"{path}: expected at least 2 rows (control periods), got {a.shape[0]}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{path}: non-finite joint values")
-    return a
+    angles in rad, with or without a time column) -> (l+1, dof). A time column must step by
+    ``tau``. The engine's reader, the one the C interface uses: a first row none of whose cells
+    is a number is the header; ValueError names the file and the line."""
+    from vsplan import _core
+
+    return np.asarray(_core.read_trajectory_csv(str(path), int(dof), float(tau)))
 
 
 def _pct(x: Any) -> str:

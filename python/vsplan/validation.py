@@ -36,15 +36,10 @@ _DEG = math.pi / 180.0
 
 
 def _transform(xyz: Sequence[float], rpy_deg: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
-    """4x4 from a translation (m) and roll-pitch-yaw (deg), R = Rz(y) Ry(p) Rx(r)."""
-    r, p, y = (a * _DEG for a in rpy_deg)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    T = np.eye(4)
-    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                 [-sp, cp * sr, cp * cr]]
-    T[:3, 3] = xyz
-    return T
+    """4x4 from a translation (m) and roll-pitch-yaw (deg), the scenario files' convention."""
+    from vsplan.scenario import transform
+
+    return transform(xyz, np.radians(np.asarray(rpy_deg, dtype=float)))
 
 
 @dataclass
@@ -164,7 +159,7 @@ class ValidationScenario:
 
 def build_scenario(sc: ValidationScenario) -> dict[str, Any]:
     """Model, box, start, goal and nominal trajectory of a suite scenario."""
-    robot = _core.load_model(sc.robot) if sc.robot in _core.model_names() else _load_shipped(sc.robot)
+    robot = _load_shipped(sc.robot)
     q_goal = np.asarray(sc.q_goal_deg, dtype=float) * _DEG
     bTo = robot.fk(q_goal)
     camera = _core.EyeInHandCamera(_transform(sc.hand_eye_xyz_m, sc.hand_eye_rpy_deg),

@@ -44,12 +44,12 @@ def test_trajectory_checks(tmp_path):
     with pytest.raises(ValueError, match="at least 2 rows"):
         report.read_trajectory(tmp_path / "one.csv", 1, 0.05)
     (tmp_path / "ragged.csv").write_text("1,2\n1,2,3\n")
-    with pytest.raises(ValueError, match="different lengths"):
+    with pytest.raises(ValueError, match=r"ragged\.csv:2: expected 2 columns like the rows before, got 3"):
         report.read_trajectory(tmp_path / "ragged.csv", 2, 0.05)
     (tmp_path / "text.csv").write_text("1,2\n1,x\n")
-    with pytest.raises(ValueError, match="comma-separated numbers"):
+    with pytest.raises(ValueError, match=r"text\.csv:2: column 2: expected a number, got 'x'"):
         report.read_trajectory(tmp_path / "text.csv", 2, 0.05)
-    with pytest.raises(FileNotFoundError, match="no such trajectory file"):
+    with pytest.raises(ValueError, match="no such trajectory file"):
         report.read_trajectory(tmp_path / "none.csv", 6, 0.05)
 
 

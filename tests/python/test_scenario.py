@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,8 @@ def _err(text: str, tmp_path: Path, name: str = "bad.toml") -> str:
     with pytest.raises(S.ScenarioError) as e:
         S.load(p)
     msg = str(e.value)
-    assert msg.startswith(str(p) + ": "), msg       # every message names the file first
+    # Every message names the file first, then the line where the key is (when it is in the file).
+    assert re.match(re.escape(str(p)) + r"(:\d+)?: ", msg), msg
     assert "\n" not in msg
     return msg
 
@@ -232,3 +234,18 @@ joint_noise_std_deg = [0.01, 0.01, 0.01]
 @pytest.mark.parametrize("path", sorted(DATA.glob("*.toml")), ids=lambda p: p.stem)
 def test_test_scenarios_load(path):
     assert S.load(path).dof == 6
+
+
+def test_readme_key_table_is_the_schema():
+    """The README's table of scenario keys is generated from the schema file."""
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    m = re.search(r"<!-- scenario-keys:[^\n]*-->\n(.*?)\n<!-- /scenario-keys -->", readme, re.S)
+    assert m, "README: no generated scenario key table"
+    assert m.group(1) == S.schema_markdown(), "regenerate the README table from vsplan.scenario.schema_markdown()"
+
+
+def test_schema_file_is_the_one_the_engine_reads():
+    from vsplan import _core
+
+    assert S.SCHEMA_PATH.read_text() == _core.scenario_schema()
+    assert _core.scenario_keys() == [f"{s}.{k}" for s, keys in S.SCHEMA.items() for k in keys]

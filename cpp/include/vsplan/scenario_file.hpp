@@ -1,13 +1,15 @@
-// Scenario files in C++: a small, strict reader of the TOML subset that vsplan's scenario
-// files use (python/vsplan/data/scenarios/paper.toml; the schema of python/vsplan/scenario.py),
-// for hosts that embed the engine without Python (the C interface, vsplan_c.h).
+// Scenario files: the one reader of vsplan's scenario TOML, used by the Python front end
+// (vsplan.scenario, through the bindings) and by the C interface (vsplan_c.h) alike, so both
+// give the same verdict on the same file.
 //
-// Subset: [table] headers, `key = value` with value a number, a "string", true/false or an
-// array of numbers (may span lines), and # comments. Anything else is an error that names
-// the file and the line. Keys are checked against the schema: an unknown section or key, a
-// wrong type or a bad length is an error naming the dotted key.
+// Keys, types, lengths, ranges and defaults come from the schema data file
+// (python/vsplan/data/scenario_schema.toml, embedded at build time; its header says how to add
+// a key). Every error is a std::invalid_argument whose message names the file, the line where
+// there is one, and the dotted key: "paper.toml:42: motion.tau: unknown key (did you mean
+// 'motion.tau_s'?)".
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
@@ -16,23 +18,72 @@
 
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
+#include "vsplan/robot.hpp"
 
 namespace vsplan {
 
-/// A parsed TOML value of the subset.
-using TomlValue = std::variant<double, std::string, bool, std::vector<double>>;
-/// section -> key -> value; keys before any [section] go under "".
-using TomlTables = std::map<std::string, std::map<std::string, TomlValue>>;
+/// One validated value, in file units: bool, int, float, str, vec (numbers), matrix (rows of
+/// numbers) or table (string values).
+using ScenarioValue = std::variant<bool, std::int64_t, double, std::string, std::vector<double>,
+                                   std::vector<std::vector<double>>, std::map<std::string, std::string>>;
 
-/// Parses the subset; throws std::invalid_argument("<source>:<line>: ...") on anything else.
-VSPLAN_EXPORT TomlTables parse_toml_subset(const std::string& text, const std::string& source = "<string>");
+/// A scenario file checked against the schema, with the defaults filled in.
+struct VSPLAN_EXPORT ScenarioTable {
+  std::string source;                           ///< the file (or name) it came from, for messages
+  std::map<std::string, ScenarioValue> values;  ///< "section.key" -> value (given or default)
+  std::map<std::string, int> lines;             ///< "section.key" -> line in the file, for given keys
 
-/// What a controller needs from a scenario, in SI units (m, rad, s).
+  bool has(const std::string& key) const { return values.count(key) > 0; }
+  /// Typed access; throws std::invalid_argument naming the key when absent or of another type.
+  double number(const std::string& key) const;  ///< an int or float key
+  std::int64_t integer(const std::string& key) const;
+  const std::string& str(const std::string& key) const;
+  const std::vector<double>& vec(const std::string& key) const;
+  const std::vector<std::vector<double>>& matrix(const std::string& key) const;
+  /// An error about `key`: "<source>:<line>: <key>: <what>" (no line for a key not in the file).
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const;
+};
+
+/// The schema file's text (embedded at build time).
+VSPLAN_EXPORT const std::string& scenario_schema();
+/// Every "section.key" of the schema, in the schema's order.
+VSPLAN_EXPORT std::vector<std::string> scenario_keys();
+
+/// Parses TOML text (toml++) and checks it against the schema: unknown sections and keys (with
+/// the closest known one suggested), types, fixed lengths, ranges, choices, required keys.
+/// `with_lines = false` leaves line numbers out of the messages (text that was generated).
+VSPLAN_EXPORT ScenarioTable read_scenario_table(const std::string& text, const std::string& source = "<string>",
+                                                bool with_lines = true);
+/// The same from a file: only a regular file of at most 1 MiB is read.
+VSPLAN_EXPORT ScenarioTable load_scenario_table(const std::string& path);
+
+/// The folder of vsplan's shipped data (models/, scenario_schema.toml): $VSPLAN_DATA_DIR, else
+/// beside libvsplan (../data in the Python package, ../share/vsplan in an SDK install); "" if
+/// none is found.
+VSPLAN_EXPORT std::string default_data_dir();
+/// Every shipped robot model: the DH models compiled in (model_names) and the URDF models
+/// described by <data_dir>/models/<name>.toml (urdf, base_link, tip_link), sorted.
+VSPLAN_EXPORT std::vector<std::string> shipped_model_names(const std::string& data_dir = default_data_dir());
+/// A shipped model by name; throws std::invalid_argument naming the known ones.
+VSPLAN_EXPORT Robot load_shipped_model(const std::string& name, const std::string& data_dir = default_data_dir());
+
+/// The arm of a scenario, its tool applied: robot.model (a shipped model) or robot.urdf with
+/// base_link and tip_link (a relative path is taken from base_dir).
+VSPLAN_EXPORT Robot scenario_robot(const ScenarioTable& table, const std::string& base_dir = ".",
+                                   const std::string& data_dir = default_data_dir());
+
+/// What a scenario says, in SI units (m, rad, s).
 struct VSPLAN_EXPORT ScenarioSpec {
   std::string source;                 ///< the file it came from
   std::optional<Model> model;         ///< robot (tool applied), camera, target, noise, tau
   Vec q_start;                        ///< (dof) rad
   std::optional<Vec> q_goal;          ///< (dof) rad, when the target came from target.goal_deg
+  Mat4 tool = Mat4::Identity();       ///< flange -> tool (robot.tool_*)
+  Mat4 hand_eye = Mat4::Identity();   ///< eTc, tool frame -> camera
+  Mat4 target = Mat4::Identity();     ///< bTo
+  CameraNoise noise;                  ///< the camera noise coefficients
+  Vec joint_noise_std;                ///< (dof) rad
+  double tau = 0.05;                  ///< control period, s
   Vec max_joint_speed;                ///< (dof) rad/s, or empty when not given
   Vec max_joint_accel;                ///< (dof) rad/s^2, or empty when not given
   double alpha = 1.0, beta = 1.0;     ///< LQR weights
@@ -43,12 +94,12 @@ struct VSPLAN_EXPORT ScenarioSpec {
   const Model& get_model() const { return *model; }
 };
 
-/// Reads a scenario file (as vsplan.scenario.load does, for the keys a controller uses):
-/// robot.model | robot.urdf (+ base_link, tip_link, relative to the file), robot.tool_*,
-/// camera.hand_eye_xyz_m / hand_eye_rpy_deg (R = Rz(yaw) Ry(pitch) Rx(roll)) and the noise
-/// coefficients, target.goal_deg (target = fk(goal)) | target.xyz_m (+ rpy_deg), start.q_deg,
-/// motion.tau_s, joint_noise_std_deg, max_joint_speed_deg_s, max_joint_accel_deg_s2, tolerance.half_width_mm,
-/// lqg.alpha / beta / p0_std_deg. Throws std::invalid_argument naming the file and the key.
+/// The checks that need the arm (lengths of dof vectors, joint limits, exactly one target, the
+/// target in front of the camera, P0) and the values in SI units.
+VSPLAN_EXPORT ScenarioSpec scenario_spec(const ScenarioTable& table, const Robot& robot);
+
+/// Reads a scenario file: load_scenario_table, scenario_robot (relative to the file),
+/// scenario_spec. Throws std::invalid_argument naming the file and the key.
 VSPLAN_EXPORT ScenarioSpec load_scenario(const std::string& path);
 /// The same from text; relative URDF paths are taken from base_dir.
 VSPLAN_EXPORT ScenarioSpec parse_scenario(const std::string& text, const std::string& source = "<string>",
@@ -58,16 +109,20 @@ VSPLAN_EXPORT ScenarioSpec parse_scenario(const std::string& text, const std::st
 /// capture pose from q_start. Throws std::invalid_argument if IK does not converge.
 VSPLAN_EXPORT Vec scenario_goal(const ScenarioSpec& spec);
 
-/// Every "section.key" the reader accepts (the schema of python/vsplan/scenario.py).
-VSPLAN_EXPORT std::vector<std::string> scenario_keys();
-
 /// The straight joint path q_start -> goal, time-parameterised at tau under the scenario's
-/// speed and acceleration limits (20 deg/s and 60 deg/s^2 when not given, the planner's defaults).
+/// speed and acceleration limits (MotionLimits::defaults where not given).
 VSPLAN_EXPORT RowMat straight_trajectory(const ScenarioSpec& spec);
 
-/// A trajectory CSV as vsplan writes it (header t_s,q1_rad,...; or dof columns of rad without
-/// a time column) -> (l+1) x dof. A time column must step by tau. Throws
-/// std::invalid_argument naming the file and the line.
+/// Rotation from roll, pitch, yaw (rad) about fixed x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll).
+VSPLAN_EXPORT Mat3 rpy_to_matrix(const Vec3& rpy);
+/// Homogeneous transform from a translation (m) and roll, pitch, yaw (rad).
+VSPLAN_EXPORT Mat4 xyz_rpy_transform(const Vec3& xyz, const Vec3& rpy);
+
+/// A trajectory CSV as vsplan writes it (a header t_s,q1_rad,...; or dof columns of rad, with
+/// or without a time column, no header) -> (l+1) x dof. A header is a first row none of whose
+/// cells is a number; a UTF-8 byte-order mark is skipped. A time column must step by tau.
+/// Only a regular file of at most 64 MiB is read. Throws std::invalid_argument naming the file
+/// and the line.
 VSPLAN_EXPORT RowMat read_trajectory_csv(const std::string& path, int dof, double tau);
 
 }  // namespace vsplan

@@ -14,6 +14,11 @@ struct VSPLAN_EXPORT MotionLimits {
 
   /// The same limits for every joint.
   static MotionLimits uniform(int dof, double max_velocity, double max_acceleration);
+  /// The engine's limits where none are given (planning, a scenario without
+  /// motion.max_joint_speed_deg_s / max_joint_accel_deg_s2): 20 deg/s and 60 deg/s^2 per joint.
+  static MotionLimits defaults(int dof);
+  /// These limits with every empty field replaced by the default.
+  MotionLimits or_defaults(int dof) const;
   /// Throws std::invalid_argument naming the field unless sizes are dof and values > 0.
   void validate(int dof) const;
 };
