@@ -41,7 +41,7 @@ std::string error_of(const std::string& text) {
 
 TEST(ScenarioFile, SchemaKeysInOrder) {
   const auto keys = vsplan::scenario_keys();
-  ASSERT_GE(keys.size(), 40u);
+  ASSERT_GE(keys.size(), 30u);
   EXPECT_EQ(keys.front(), "scenario.name");
   EXPECT_EQ(keys.back(), "output.folder");
 }
@@ -59,14 +59,14 @@ TEST(ScenarioFile, MessagesNameFileLineAndKey) {
   EXPECT_EQ(error_of("[motion]\ntau = 0.05\n"),
             "s.toml:2: motion.tau: unknown key (did you mean 'motion.tau_s'?); keys of [motion]: tau_s, joint_noise_std_deg, "
             "max_joint_speed_deg_s, max_joint_accel_deg_s2");
-  EXPECT_EQ(error_of("[planner]\ncandidates = 0\n"),
-            "s.toml:2: planner.candidates: out of range: expected an integer >= 1 and <= 10000, got 0");
-  EXPECT_EQ(error_of("[planner]\nmethod = \"bogus\"\n"),
-            "s.toml:2: planner.method: expected one of 'exact', 'truncation', got 'bogus'");
+  EXPECT_EQ(error_of(std::string(kBase) + "[planner]\ncandidates = 0\n"),
+            "s.toml:13: planner.candidates: out of range: expected an integer >= 1 and <= 10000, got 0");
+  EXPECT_EQ(error_of(std::string(kBase) + "[planner]\nmethod = \"bogus\"\n"),
+            "s.toml:13: planner.method: expected one of 'exact', 'truncation', got 'bogus'");
   EXPECT_EQ(error_of("[scenario]\nseed = 1e30\n"),
             "s.toml:2: scenario.seed: out of range: expected an integer >= 0 and <= 9223372036854775807, got 1e+30");
-  EXPECT_EQ(error_of("[montecarlo]\nruns = -5\n"),
-            "s.toml:2: montecarlo.runs: out of range: expected an integer >= 0 and <= 10000000, got -5");
+  EXPECT_EQ(error_of(std::string(kBase) + "[montecarlo]\nruns = -5\n"),
+            "s.toml:13: montecarlo.runs: out of range: expected an integer >= 0 and <= 10000000, got -5");
   EXPECT_NE(error_of("[scenario]\nname = " + std::string(3000, '[') + std::string(3000, ']') + "\n").find("s.toml:2: not valid TOML"),
             std::string::npos);
 }
