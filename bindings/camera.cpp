@@ -6,7 +6,7 @@ namespace vsplan::py_bindings {
 
 void bind_camera(py::module_& m) {
   py::class_<CameraNoise>(m, "CameraNoise",
-                          R"doc(Measurement noise of the camera (METHOD.md s.1), as stds.
+                          R"doc(Measurement noise of the camera (docs/method.md s.1), as stds.
 
 With d = |c_t_o| (m) and phi = angle between the camera's z axis and c_t_o (rad):
 [k_xy d + floor_t, k_xy d + floor_t, k_z d + floor_t,
@@ -52,51 +52,67 @@ CameraNoise.constant(stds) is a constant model.)doc")
                ", floor_r=" + std::to_string(n.floor_r) + ")";
       });
 
-  py::class_<EyeInHandCamera>(m, "EyeInHandCamera", "A camera rigidly mounted on the tool frame (eye-in-hand).")
-      .def(py::init([](py::object hand_eye, const CameraNoise& noise) {
-             return EyeInHandCamera(to_transform(hand_eye, "hand_eye"), noise);
-           }),
-           py::arg("hand_eye"), py::arg("noise") = CameraNoise(),
-           "hand_eye = eTc (4, 4): tool frame (the flange if no tool) -> camera.")
-      .def_property_readonly("hand_eye", &EyeInHandCamera::hand_eye, "eTc (4, 4).")
-      .def_property_readonly("noise", &EyeInHandCamera::noise, "The CameraNoise model.")
+  py::class_<Camera, std::shared_ptr<Camera>>(
+      m, "Camera",
+      R"doc(A camera on the tool frame: the measured pose6 of the target, its Jacobian, the noise
+covariance and visibility (docs/method.md s.1-2, s.9). Abstract: use EyeInHandCamera (or
+another subclass).)doc")
+      .def_property_readonly("hand_eye", &Camera::hand_eye, "eTc (4, 4): tool frame (the flange if no tool) -> camera.")
       .def(
           "camera_to_target",
-          [](const EyeInHandCamera& c, py::object bTe, py::object target) {
+          [](const Camera& c, py::object bTe, py::object target) {
             return c.camera_to_target(to_transform(bTe, "bTe"), to_transform(target, "target"));
           },
           py::arg("bTe"), py::arg("target"), "cTo = (bTe eTc)^-1 bTo (4, 4).")
       .def(
           "measure",
-          [](const EyeInHandCamera& c, const Robot& r, py::object q, py::object target) {
+          [](const Camera& c, const Robot& r, py::object q, py::object target) {
             return c.measure(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
           },
           py::arg("robot"), py::arg("q"), py::arg("target"),
-          "z (6,) = [c_t_o (m); theta-u of c_R_o (rad)] at q for the target bTo; ValueError if it is behind the camera.")
+          "z (6,) = [c_t_o (m); theta-u of c_R_o (rad)] at q for the target bTo; ValueError if it is not visible.")
       .def(
           "measurement_jacobian",
-          [](const EyeInHandCamera& c, const Robot& r, py::object q, py::object target) {
+          [](const Camera& c, const Robot& r, py::object q, py::object target) {
             return c.measurement_jacobian(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
           },
           py::arg("robot"), py::arg("q"), py::arg("target"), "H = dz/dq (6, dof), exact.")
       .def(
           "noise_cov",
-          [](const EyeInHandCamera& c, const Robot& r, py::object q, py::object target) {
+          [](const Camera& c, const Robot& r, py::object q, py::object target) {
             return c.noise_cov(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
           },
-          py::arg("robot"), py::arg("q"), py::arg("target"), "N(q) (6, 6), diagonal measurement noise covariance.")
+          py::arg("robot"), py::arg("q"), py::arg("target"), "N(q) (6, 6), the measurement noise covariance.")
+      .def(
+          "visible",
+          [](const Camera& c, const Robot& r, py::object q, py::object target) {
+            return c.visible(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
+          },
+          py::arg("robot"), py::arg("q"), py::arg("target"), "Whether the camera sees the target at q.")
+      .def_property_readonly("kind", &Camera::kind, "The class name.");
+
+  py::class_<EyeInHandCamera, Camera, std::shared_ptr<EyeInHandCamera>>(
+      m, "EyeInHandCamera", "The paper's camera rigidly mounted on the tool frame (eye-in-hand): pose noise N(x) diagonal.")
+      .def(py::init([](py::object hand_eye, const CameraNoise& noise) {
+             return std::make_shared<EyeInHandCamera>(to_transform(hand_eye, "hand_eye"), noise);
+           }),
+           py::arg("hand_eye"), py::arg("noise") = CameraNoise(),
+           "hand_eye = eTc (4, 4): tool frame (the flange if no tool) -> camera.")
+      .def_property_readonly("noise", &EyeInHandCamera::noise, "The CameraNoise model.")
       .def("__repr__", [](const EyeInHandCamera&) { return std::string("EyeInHandCamera(...)"); });
 
   py::class_<Model>(m, "Model", "Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).")
-      .def(py::init([](const Robot& robot, const EyeInHandCamera& camera, py::object target, py::object joint_noise_std,
+      .def(py::init([](const Robot& robot, std::shared_ptr<Camera> camera, py::object target, py::object joint_noise_std,
                        double tau) {
-             return Model(robot, camera, to_transform(target, "target"), to_vec(joint_noise_std, "joint_noise_std", robot.dof()),
-                          tau);
+             return Model(robot, std::shared_ptr<const Camera>(std::move(camera)), to_transform(target, "target"),
+                          to_vec(joint_noise_std, "joint_noise_std", robot.dof()), tau);
            }),
            py::arg("robot"), py::arg("camera"), py::arg("target"), py::arg("joint_noise_std"), py::arg("tau"),
            "target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s.")
       .def_property_readonly("robot", &Model::robot)
-      .def_property_readonly("camera", &Model::camera)
+      .def_property_readonly(
+          "camera", [](const Model& md) { return std::const_pointer_cast<Camera>(md.camera_ptr()); },
+          "The camera (shared with the model; cameras are immutable).")
       .def_property_readonly("target", &Model::target, "bTo (4, 4).")
       .def_property_readonly("joint_noise_std", &Model::joint_noise_std, "(dof,) rad.")
       .def_property_readonly("tau", &Model::tau, "Control period, s.")

@@ -47,7 +47,7 @@ RowMat to_trajectory(py::handle obj, int dof) {
 
 void bind_lqg(py::module_& m) {
   py::class_<Belief>(m, "Belief",
-                     R"doc(LQG-MP belief along a nominal trajectory (METHOD.md s.3-5).
+                     R"doc(LQG-MP belief along a nominal trajectory (docs/method.md s.3-5).
 
 The arrays are read-only views of the engine's buffers (no copy).)doc")
       .def_property_readonly("dof", &Belief::dof)
@@ -111,8 +111,29 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           "z_nominal", [](const Belief& b) { return stack_vec6(b.gains().z_nominal); },
           "Nominal measurements h(x*_t), (l+1, 6) (a copy).")
       .def_property_readonly(
-          "noise_var", [](const Belief& b) { return stack_vec6(b.gains().noise_var); },
+          "noise_cov", [](const Belief& b) { return stack(b.gains().noise_cov, 6, 6); },
+          "Measurement noise covariances N_t at x*_t, (l+1, 6, 6) (a copy; zero where not visible).")
+      .def_property_readonly(
+          "noise_var",
+          [](const Belief& b) {
+            std::vector<Vec6> d;
+            for (const Mat6& N : b.gains().noise_cov) d.push_back(N.diagonal());
+            return stack_vec6(d);
+          },
           "Diagonals of N_t, (l+1, 6) (a copy).")
+      .def_property_readonly(
+          "visible",
+          [](const Belief& b) {
+            py::array_t<bool> a(static_cast<py::ssize_t>(b.steps()) + 1);
+            auto r = a.mutable_unchecked<1>();
+            for (int t = 0; t <= b.steps(); ++t) r(t) = b.visible(t);
+            return a;
+          },
+          "(l+1,) bool: whether step t had a measurement update (the target visible at x*_t; docs/method.md s.10).")
+      .def_property_readonly("alpha", [](const Belief& b) { return b.gains().alpha; }, "LQR state weight of the gains.")
+      .def_property_readonly("beta", [](const Belief& b) { return b.gains().beta; }, "LQR input weight of the gains.")
+      .def_property_readonly("P0", [](const Belief& b) { return b.gains().P0; },
+                             "Initial estimate covariance (dof, dof), rad^2, of the gains.")
       .def(
           "ellipsoid",
           [](const Belief& b, int t, double k) {
@@ -134,7 +155,7 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
         return propagate(model, q, alpha, beta, p0);
       },
       py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
-      R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (METHOD.md s.3-5).
+      R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (docs/method.md s.3-5).
 
 u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
 default diag(joint_noise_std^2). Returns a Belief.)doc");

@@ -109,20 +109,85 @@ Vec6 CameraNoise::stds(double d, double phi) const {
   return s;
 }
 
-// ---------------------------------------------------------------- EyeInHandCamera
+// ---------------------------------------------------------------- Camera
 
-EyeInHandCamera::EyeInHandCamera(const Mat4& hand_eye, const CameraNoise& noise) : noise_(noise) {
+Camera::Camera(const Mat4& hand_eye) {
   check::transform(hand_eye, "hand_eye");
-  noise_.validate();
   eTc_ = hand_eye;
   cTe_ = to_eigen(to_visp(hand_eye).inverse());
 }
 
-Mat4 EyeInHandCamera::camera_to_target(const Mat4& bTe, const Mat4& bTo) const {
+Camera::~Camera() = default;
+
+Mat4 Camera::camera_to_target(const Mat4& bTe, const Mat4& bTo) const {
   check::transform(bTe, "bTe");
   check::transform(bTo, "target");
   const vpHomogeneousMatrix cTo = (to_visp(bTe) * to_visp(eTc_)).inverse() * to_visp(bTo);
   return to_eigen(cTo);
+}
+
+std::string Camera::not_visible_message(const Mat4&, const Mat4&) const {
+  return "target: expected visible to the " + kind() + ", got not visible";
+}
+
+Vec6 Camera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 z;
+  const Mat J(6, 0);
+  if (!evaluate(bTe, J, bTo, z, nullptr, nullptr)) throw std::invalid_argument(not_visible_message(bTe, bTo));
+  return z;
+}
+
+Mat Camera::measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Mat H(6, robot.dof());
+  Eigen::Ref<Mat> Href(H);
+  Vec6 z;
+  if (!evaluate(bTe, J, bTo, z, &Href, nullptr)) throw std::invalid_argument(not_visible_message(bTe, bTo));
+  return H;
+}
+
+Mat6 Camera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Vec6 z;
+  Mat6 N;
+  if (!evaluate(bTe, J, bTo, z, nullptr, &N)) throw std::invalid_argument(not_visible_message(bTe, bTo));
+  return N;
+}
+
+bool Camera::visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Vec6 z;
+  return evaluate(bTe, J, bTo, z, nullptr, nullptr);
+}
+
+// ---------------------------------------------------------------- EyeInHandCamera
+
+EyeInHandCamera::EyeInHandCamera(const Mat4& hand_eye, const CameraNoise& noise) : Camera(hand_eye), noise_(noise) {
+  noise_.validate();
+}
+
+std::shared_ptr<Camera> EyeInHandCamera::clone() const { return std::make_shared<EyeInHandCamera>(*this); }
+
+std::string EyeInHandCamera::not_visible_message(const Mat4& bTe, const Mat4& bTo) const {
+  const Vec3 t = (bTe.topLeftCorner<3, 3>() * eTc_.topLeftCorner<3, 3>()).transpose() *
+                 (bTo.topRightCorner<3, 1>() - bTe.topRightCorner<3, 1>() - bTe.topLeftCorner<3, 3>() * eTc_.topRightCorner<3, 1>());
+  return "target: expected in front of the camera (c_t_o z > 0), got z = " + num(t.z()) + " m";
 }
 
 Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
@@ -150,33 +215,17 @@ Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q
   return z;
 }
 
-Mat EyeInHandCamera::measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  Mat4 bTe;
-  Mat J(6, robot.dof());
-  robot.fk_jacobian(q, bTe, J);
-  Mat H(6, robot.dof());
-  Eigen::Ref<Mat> Href(H);
-  Vec6 z;
-  if (!evaluate(bTe, J, bTo, z, &Href, nullptr)) behind_camera(z[2]);
-  return H;
+namespace {
+// d = |c_t_o| and phi = the angle between the optical axis and c_t_o (docs/method.md s.1).
+inline void distance_angle(const Vec6& z, double& d, double& phi) {
+  d = z.head<3>().norm();
+  phi = std::atan2(std::hypot(z[0], z[1]), z[2]);
 }
-
-Mat6 EyeInHandCamera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  Mat4 bTe;
-  robot.fk_unchecked(q, bTe);
-  Vec6 z, var;
-  Mat J(6, 0);
-  if (!evaluate(bTe, J, bTo, z, nullptr, &var)) behind_camera(z[2]);
-  return var.asDiagonal();
-}
+}  // namespace
 
 bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
-                               Eigen::Ref<Mat>* H, Vec6* noise_var) const {
-  // bTc = bTe eTc, cTo = cTb bTo (METHOD.md s.1), in fixed-size Eigen: this runs once per
+                               Eigen::Ref<Mat>* H, Mat6* noise_cov) const {
+  // bTc = bTe eTc, cTo = cTb bTo (docs/method.md s.1), in fixed-size Eigen: this runs once per
   // control period inside the propagation and must not allocate.
   const Mat3 bRe = bTe.topLeftCorner<3, 3>();
   const Vec3 pe = bTe.topRightCorner<3, 1>();
@@ -192,7 +241,7 @@ bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, 
 
   if (H) {
     // A tool twist (v_e, w) (base frame, at the tool point) moves the camera with
-    // v_c = cRb (v_e + w x (p_c - p_e)), w_c = cRb w. Then (METHOD.md s.2)
+    // v_c = cRb (v_e + w x (p_c - p_e)), w_c = cRb w. Then (docs/method.md s.2)
     //   d t  = -v_c - w_c x t = -cRb v_e + [cRb (p_o - p_e)]x w_c,
     //   d tu = -Lw w_c, since d(cRo) = -[w_c]x cRo.
     const Mat3 Lw = theta_u_interaction(tu);
@@ -204,19 +253,34 @@ bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, 
       H->block<3, 1>(3, j) = -(Lw * w);
     }
   }
-  if (noise_var) {
-    const double d = t.norm();
-    const double phi = std::atan2(std::hypot(t.x(), t.y()), t.z());
-    *noise_var = noise_.stds(d, phi).array().square();
+  if (noise_cov) {
+    double d, phi;
+    distance_angle(z, d, phi);
+    noise_cov->setZero();
+    noise_cov->diagonal() = noise_.stds(d, phi).array().square();
   }
+  return true;
+}
+
+bool EyeInHandCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const {
+  static const Mat kNoJacobian(6, 0);
+  if (!evaluate(bTe, kNoJacobian, bTo, z, nullptr, nullptr)) return false;
+  double d, phi;
+  distance_angle(z, d, phi);
+  const Vec6 s = noise_.stds(d, phi);
+  for (int i = 0; i < 6; ++i) z[i] += s[i] * rng.normal();
   return true;
 }
 
 // ---------------------------------------------------------------- Model
 
-Model::Model(const Robot& robot, const EyeInHandCamera& camera, const Mat4& target, const Vec& joint_noise_std,
+Model::Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau)
+    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau) {}
+
+Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
              double tau)
-    : robot_(robot), camera_(camera) {
+    : robot_(robot), camera_(std::move(camera)) {
+  if (!camera_) throw std::invalid_argument("camera: expected a camera, got null");
   check::transform(target, "target");
   check::vector(joint_noise_std, robot.dof(), "joint_noise_std");
   for (Eigen::Index i = 0; i < joint_noise_std.size(); ++i)

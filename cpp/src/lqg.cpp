@@ -9,6 +9,13 @@ namespace vsplan {
 
 // ---------------------------------------------------------------- Belief
 
+namespace {
+void check_step(int t, int steps) {
+  if (t < 0 || t > steps)
+    throw std::invalid_argument("t: expected a step in [0, " + std::to_string(steps) + "], got " + std::to_string(t));
+}
+}  // namespace
+
 Belief::Belief(int dof, int steps) : dof_(dof), steps_(steps) {
   if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
   if (steps < 1) throw std::invalid_argument("steps: expected >= 1, got " + std::to_string(steps));
@@ -19,16 +26,12 @@ Belief::Belief(int dof, int steps) : dof_(dof), steps_(steps) {
   R_.assign(T * 4 * n * n, 0.0);
   ee_mean_.assign(T * 3, 0.0);
   ee_cov_.assign(T * 9, 0.0);
-  gains_.dof = dof;
-  gains_.steps = steps;
 }
 
-namespace {
-void check_step(int t, int steps) {
-  if (t < 0 || t > steps)
-    throw std::invalid_argument("t: expected a step in [0, " + std::to_string(steps) + "], got " + std::to_string(t));
+bool Belief::visible(int t) const {
+  check_step(t, steps_);
+  return gains_->visible.size() > static_cast<size_t>(t) && gains_->visible[t] != 0;
 }
-}  // namespace
 
 Eigen::Map<const Mat> Belief::state_cov(int t) const {
   check_step(t, steps_);
@@ -54,7 +57,7 @@ std::pair<Vec3, Mat3> Belief::ellipsoid(int t, double k) const {
   check::positive(k, "k");
   const Mat3 S = ee_cov(t);
   Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (S + S.transpose()));
-  // METHOD.md s.5: axes = V sqrt(D) k; an eigenvalue a rounding error below zero is a flat axis.
+  // docs/method.md s.5: axes = V sqrt(D) k; an eigenvalue a rounding error below zero is a flat axis.
   const Vec3 radii = k * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
   return {Vec3(ee_mean(t)), eig.eigenvectors() * radii.asDiagonal()};
 }
@@ -82,7 +85,7 @@ Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& 
 
 namespace {
 
-// LQR for A = I, B = tau I, C = alpha I, D = beta I (METHOD.md s.3): every S_t is a multiple
+// LQR for A = I, B = tau I, C = alpha I, D = beta I (docs/method.md s.3): every S_t is a multiple
 // s_t of the identity, so L_t = lambda_t I with lambda_t = -tau s_{t+1} / (tau^2 s_{t+1} + beta)
 // and s_t = alpha + s_{t+1} + tau s_{t+1} lambda_t.
 std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta) {
@@ -95,20 +98,13 @@ std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta
   return lambda;
 }
 
-[[noreturn]] void out_of_view(int t, double z) {
-  std::ostringstream s;
-  s.precision(6);
-  s << "q_traj: the target leaves the camera's view at step " << t << " (expected c_t_o z > 0, got " << z << " m)";
-  throw std::invalid_argument(s.str());
-}
-
 [[noreturn]] void not_finite(int t, const char* what) {
   throw std::runtime_error(std::string("propagate: ") + what + " became non-finite at step " + std::to_string(t) +
                            "; the trajectory's noise or gains are out of range");
 }
 
 // One pass forward along the trajectory: camera model, Kalman gains (Joseph form) and, when
-// `belief` is given, R_t and the tool statistics (METHOD.md s.3-5). N = 6 uses fixed-size
+// `belief` is given, R_t and the tool statistics (docs/method.md s.3-5). N = 6 uses fixed-size
 // types; N = Eigen::Dynamic handles any dof. The loop allocates nothing but the gain storage.
 template <int N>
 struct Propagator {
@@ -142,17 +138,24 @@ struct Propagator {
     m2 = model.joint_noise_std().array().square().matrix();
   }
 
-  // FK, Jacobian and camera at x*_t; fills H, N and the tool statistics inputs.
-  void observe(const Eigen::Ref<const RowMat>& q_traj, int t, LqgGains& g, Mat4& T) {
+  // FK, Jacobian and camera at x*_t; fills H, N, visibility and the tool statistics inputs.
+  bool observe(const Eigen::Ref<const RowMat>& q_traj, int t, LqgGains& g, Mat4& T) {
     Eigen::Map<const Vec> q(q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride(), n);
     model.robot().fk_jacobian(q, T, J);
     Eigen::Ref<Mat> Href(H);
-    Vec6 z, var;
-    if (!model.camera().evaluate(T, J, model.target(), z, &Href, &var)) out_of_view(t, z[2]);
+    Vec6 z;
+    Mat6 Nt;
+    const bool seen = model.camera().evaluate(T, J, model.target(), z, &Href, &Nt);
+    if (!seen) {
+      H.setZero();
+      Nt.setZero();
+    }
     g.H[t] = H;
     g.z_nominal[t] = z;
-    g.noise_var[t] = var;
+    g.noise_cov[t] = Nt;
+    g.visible[t] = seen ? 1 : 0;
     Jp = J.template topRows<3>();
+    return seen;
   }
 
   void tool_stats(Belief& b, int t, const Mat4& T, const MatN& X) {
@@ -161,13 +164,21 @@ struct Propagator {
     Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (E + E.transpose());
   }
 
-  // Kalman gain and Joseph-form update (METHOD.md s.3) from P_{t-1} to P_t.
-  void kalman(int t, const Vec6& var) {
+  // Kalman gain and Joseph-form update (docs/method.md s.3) from P_{t-1} to P_t; where the
+  // target is not visible no update (s.10): K = 0, P = P-.
+  void kalman(int t, const Mat6& Nt, bool seen) {
     Pm = P;
     Pm.diagonal() += m2;                       // P-_t = A P A' + V M V' with A = V = I
+    if (!seen) {
+      K.setZero();
+      Gam.setZero();
+      KN.setZero();
+      P = Pm;
+      return;
+    }
     HPm.noalias() = H * Pm;
     S.noalias() = HPm * H.transpose();
-    S.diagonal() += var;                       // + W N W', W = I
+    S += Nt;                                   // + W N W', W = I
     S = 0.5 * (S + S.transpose()).eval();
     llt.compute(S);
     if (llt.info() != Eigen::Success) {
@@ -184,7 +195,7 @@ struct Propagator {
     IKH.diagonal().array() += 1.0;
     Tmp.noalias() = IKH * Pm;
     P.noalias() = Tmp * IKH.transpose();
-    KN = K * var.asDiagonal();
+    KN.noalias() = K * Nt;
     P.noalias() += KN * K.transpose();
     Tmp = 0.5 * (P + P.transpose());
     P = Tmp;
@@ -202,7 +213,11 @@ struct Propagator {
     g.H.resize(steps + 1);
     g.P.resize(steps + 1);
     g.z_nominal.resize(steps + 1);
-    g.noise_var.resize(steps + 1);
+    g.noise_cov.resize(steps + 1);
+    g.visible.assign(steps + 1, 0);
+    g.alpha = alpha;
+    g.beta = beta;
+    g.P0 = P0;
     const std::vector<double> lambda = lqr_scalars(steps, tau, alpha, beta);
     for (int t = 0; t < steps; ++t) g.L[t] = lambda[t] * Mat::Identity(n, n);
 
@@ -220,13 +235,12 @@ struct Propagator {
       tool_stats(*b, 0, T, P);
     }
     for (int t = 1; t <= steps; ++t) {
-      observe(q_traj, t, g, T);
-      const Vec6& var = g.noise_var[t];
-      kalman(t, var);
+      const bool seen = observe(q_traj, t, g, T);
+      kalman(t, g.noise_cov[t], seen);
       g.K[t] = K;
       g.P[t] = P;
       if (!b) continue;
-      // METHOD.md s.4 with A = I, B L_{t-1} = c I, Gam = K_t H_t:
+      // docs/method.md s.4 with A = I, B L_{t-1} = c I, Gam = K_t H_t:
       //   F = [I, cI; Gam, (1+c) I - Gam],  G = [I, 0; Gam, K],
       //   R_t = F R F' + G blkdiag(M, N) G', done by blocks of R = [XX, XE; XE', EE].
       const double c = tau * lambda[t - 1];
@@ -307,7 +321,9 @@ Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, dou
   x = q_traj;
   u.topRows(steps) = (q_traj.bottomRows(steps) - q_traj.topRows(steps)) / model.tau();
   u.row(steps).setZero();
-  run_any(model, q_traj, alpha, beta, p0, b.gains_mut(), &b);
+  auto g = std::make_shared<LqgGains>();
+  run_any(model, q_traj, alpha, beta, p0, *g, &b);
+  b.set_gains(std::move(g));
   return b;
 }
 

@@ -199,7 +199,7 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
   const Mat X0 = check_pbvs_start(model, q_start, P0);
   PbvsLaw law(model, options);
   const Robot& robot = model.robot();
-  const EyeInHandCamera& camera = model.camera();
+  const Camera& camera = model.camera();
   const double tau = model.tau();
   const int steps = options.steps;
 
@@ -217,7 +217,8 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
   Mat X = X0, A(n, n), Fz(n, 6), Fx(n, n), J(6, n);
   Vec x = q_start, qd(n), qp(n), qm(n), xp(n);
   Mat4 T;
-  Vec6 z, nv;
+  Vec6 z;
+  Mat6 N;
   const double hz = 1e-7, hx = 1e-7;
   bool stopped = false;
   for (int t = 0; t <= steps; ++t) {
@@ -227,7 +228,7 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
     Eigen::Map<Mat>(p.state_cov.data() + static_cast<size_t>(t) * n * n, n, n) = X;
     Eigen::Map<Mat3>(p.ee_cov.data() + static_cast<size_t>(t) * 9) = J.topRows<3>() * X * J.topRows<3>().transpose();
     if (t == steps) break;
-    if (!camera.evaluate(T, J, model.target(), z, nullptr, &nv))
+    if (!camera.evaluate(T, J, model.target(), z, nullptr, &N))
       throw std::runtime_error("predict_pbvs: the noise-free PBVS run loses the target (behind the camera) at step " +
                                std::to_string(t));
     bool conv = false;
@@ -255,7 +256,7 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
     }
     const Mat H = camera.measurement_jacobian(robot, x, model.target());
     A = Mat::Identity(n, n) + tau * (Fx + Fz * H);
-    X = A * X * A.transpose() + tau * tau * Fz * nv.asDiagonal() * Fz.transpose() + M;
+    X = A * X * A.transpose() + tau * tau * Fz * N * Fz.transpose() + M;
     X = 0.5 * (X + X.transpose()).eval();
     if (!stopped) {
       p.qd.row(t) = qd.transpose();
@@ -287,11 +288,11 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
   out.allocate(runs, steps, keep_traces);
   parallel_chunks(runs, nthreads, [&](long begin, long end) {
     const Robot& robot = model.robot();
-    const EyeInHandCamera& camera = model.camera();
+    const Camera& camera = model.camera();
     Vec x(n), w(n), qd(n);
     Mat J(6, n);
     Mat4 T;
-    Vec6 z, nv;
+    Vec6 z;
     for (long r = begin; r < end; ++r) {
       PbvsLaw law(model, options);   // vpServo is stateful and not thread-safe: one per run
       Rng rng(seed, static_cast<std::uint64_t>(r));
@@ -307,12 +308,12 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
       bool diverged = false;
       int t = 0;
       for (; t < steps; ++t) {
-        if (!camera.evaluate(T, J, model.target(), z, nullptr, &nv)) {
+        const bool seen = options.noise ? camera.sample_measurement(T, model.target(), rng, z)
+                                        : camera.evaluate(T, J, model.target(), z, nullptr, nullptr);
+        if (!seen) {
           diverged = true;
           break;
         }
-        if (options.noise)
-          for (int i = 0; i < 6; ++i) z[i] += std::sqrt(nv[i]) * rng.normal();
         bool conv = false;
         law.command(x, z, qd, &conv);
         if (conv) break;

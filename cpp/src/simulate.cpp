@@ -156,12 +156,11 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
   using VecN = typename LqgPlan<N>::VecN;
   const int n = plan.dof;
   const Robot& robot = model.robot();
-  const EyeInHandCamera& camera = model.camera();
+  const Camera& camera = model.camera();
   const Mat4& bTo = model.target();
   VecN x(n), xt(n), u(n), w(n), xt_next(n);
-  Eigen::Matrix<double, 6, N> J(6, n);
   Mat4 T;
-  Vec6 z, nv, zb;
+  Vec6 z, zb;
   const bool traces = !out.traces.empty();
   for (long r = begin; r < end; ++r) {
     Rng rng(seed, static_cast<std::uint64_t>(r));
@@ -179,7 +178,7 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
       u.noalias() = plan.L[t - 1] * xt;
       u += plan.u_nom[t - 1];
       for (int j = 0; j < n; ++j) x[j] += plan.tau * u[j] + plan.sigma[j] * rng.normal();
-      robot.fk_jacobian(x, T, J);
+      robot.fk_unchecked(x, T);
       if (!T.allFinite()) {
         diverged = true;
         break;
@@ -187,12 +186,12 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
       last = T.topRightCorner<3, 1>();
       if (tr) for (int k = 0; k < 3; ++k) tr[3 * t + k] = last[k];
       // Measurement of the true cTo, noise drawn with N(x_t) at the true state.
-      if (!camera.evaluate(T, J, bTo, z, nullptr, &nv)) {
+      if (!camera.sample_measurement(T, bTo, rng, z)) {
         diverged = true;
         ++t;
         break;
       }
-      for (int i = 0; i < 6; ++i) zb[i] = z[i] + std::sqrt(nv[i]) * rng.normal() - plan.z_nom[t][i];
+      zb = z - plan.z_nom[t];
       xt_next.noalias() = plan.E[t - 1] * xt;
       xt_next.noalias() += plan.K[t - 1] * zb;
       xt.swap(xt_next);

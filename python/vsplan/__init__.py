@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
-from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
 from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probability_mc
@@ -30,6 +30,7 @@ __all__ = [
     "IKResult",
     "JointType",
     "Robot",
+    "Camera",
     "CameraNoise",
     "EyeInHandCamera",
     "Model",

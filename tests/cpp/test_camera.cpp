@@ -110,7 +110,8 @@ TEST(Camera, HotPathAgreesWithVispAndEigen) {
     Mat J(6, 6), H(6, 6);
     robot.fk_jacobian(s.q, bTe, J);
     Eigen::Ref<Mat> Href(H);
-    Vec6 z, var;
+    Vec6 z;
+    Mat6 var;
     ASSERT_TRUE(cam.evaluate(bTe, J, s.bTo, z, &Href, &var));
     const Vec6 zv = cam.measure(robot, s.q, s.bTo);
     EXPECT_LT((z - zv).cwiseAbs().maxCoeff(), 1e-12) << "theta = " << angle;
@@ -158,7 +159,8 @@ TEST(Camera, EvaluateAllocatesNothing) {
   Eigen::Matrix<double, 6, 6> J, H;
   Eigen::Ref<Mat> Href(H);
   Mat4 bTe;
-  Vec6 z, var;
+  Vec6 z;
+    Mat6 var;
   g_allocs = 0;
   g_count = true;
   robot.fk_jacobian(s.q, bTe, J);

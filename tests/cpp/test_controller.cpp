@@ -146,11 +146,11 @@ struct PlainFilter {
       if (z) {
         const Mat& H = g.H[t];
         Mat S = H * Pm * H.transpose();
-        S += Mat(g.noise_var[t].asDiagonal());
+        S += Mat(g.noise_cov[t]);
         Mat K = Pm * H.transpose() * S.inverse();
         xt = xt + K * (*z - g.z_nominal[t] - H * xt);
         Mat I = Mat::Identity(n, n);
-        P = (I - K * H) * Pm * (I - K * H).transpose() + K * Mat(g.noise_var[t].asDiagonal()) * K.transpose();
+        P = (I - K * H) * Pm * (I - K * H).transpose() + K * Mat(g.noise_cov[t]) * K.transpose();
       } else {
         P = Pm;
       }

@@ -77,7 +77,7 @@ void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0)
       const Vec ub = g.L[t - 1] * xt;
       for (int i = 0; i < n; ++i) xb[i] += tau * ub[i] + sigma[i] * gauss(rng);
       const Vec pred = xt + tau * ub;
-      for (int i = 0; i < 6; ++i) w[i] = std::sqrt(g.noise_var[t][i]) * gauss(rng);
+      for (int i = 0; i < 6; ++i) w[i] = std::sqrt(g.noise_cov[t](i, i)) * gauss(rng);
       const Vec zb = g.H[t] * xb + w;
       xt = pred + g.K[t] * (zb - g.H[t] * pred);
     }
@@ -190,8 +190,18 @@ TEST(Lqg, BadInputIsNamed) {
   RowMat away = s.q;
   away.bottomRows(4).col(0).array() += M_PI / 2;
   away.bottomRows(4).col(4).array() += M_PI / 2;
-  expect_invalid([&] { propagate(m, away); }, "step 7");
-  expect_invalid([&] { compute_gains(m, away); }, "step 7");
+  // docs/method.md s.10: where the target is out of view there is no update, K_t = 0.
+  const Belief blind = propagate(m, away);
+  for (int t = 0; t <= blind.steps(); ++t) {
+    const bool seen = m.camera().visible(m.robot(), away.row(t).transpose(), m.target());
+    EXPECT_EQ(blind.visible(t), seen) << t;
+    if (!seen) {
+      EXPECT_EQ(blind.gains().K[t].cwiseAbs().maxCoeff(), 0.0) << t;
+      if (t > 0) EXPECT_LT((blind.gains().P[t] - blind.gains().P[t - 1] - m.motion_cov()).cwiseAbs().maxCoeff(), 1e-18);
+    }
+  }
+  EXPECT_FALSE(blind.visible(7));
+  EXPECT_TRUE(blind.visible(5));
   const Belief b = propagate(m, s.q);
   expect_invalid([&] { b.state_cov(11); }, "t");
   expect_invalid([&] { b.ee_cov(-1); }, "t");

@@ -309,7 +309,7 @@ def test_bad_inputs_are_named():
         vsplan.propagate(model, q_traj, P0=asym)
 
 
-def test_target_leaving_the_view_names_the_step():
+def test_no_update_where_the_target_is_out_of_view():
     model, q_traj = puma_scene(steps=10)
     # Turn the arm about its base for the later rows so that the target ends behind the camera.
     far = q_traj.copy()
@@ -317,5 +317,13 @@ def test_target_leaving_the_view_names_the_step():
     far[7:, 4] += np.pi / 2
     with pytest.raises(ValueError, match="front of the camera"):
         model.camera.measure(model.robot, far[7], model.target)
-    with pytest.raises(ValueError, match="step 7"):
-        vsplan.propagate(model, far)
+    assert not model.camera.visible(model.robot, far[7], model.target)
+    b = vsplan.propagate(model, far)
+    # docs/method.md s.10: no update where not visible, K_t = 0 and P_t = P-_t.
+    seen = np.array([model.camera.visible(model.robot, q, model.target) for q in far])
+    np.testing.assert_array_equal(b.visible, seen)
+    assert not b.visible[7:].any() and b.visible[1:7].all()
+    assert np.all(b.K[7:] == 0)
+    M = np.diag(np.asarray(model.joint_noise_std) ** 2)
+    np.testing.assert_allclose(b.P[8], b.P[7] + M, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(b.noise_var, np.diagonal(b.noise_cov, axis1=1, axis2=2))

@@ -1,14 +1,19 @@
-// The eye-in-hand camera (METHOD.md s.1-2): the measured target pose h(q), its exact
-// Jacobian H(q), and the distance- and angle-dependent measurement noise N(q); and the
-// Model that bundles robot, camera, target, motion noise and control period.
+// Cameras (docs/method.md s.1-2, s.9): the abstract Camera (measured target pose h(q), its
+// Jacobian H(q), noise covariance N(q), visibility, a simulated measurement) and the paper's
+// eye-in-hand camera; and the Model that bundles robot, camera, target, motion noise and
+// control period.
 #pragma once
 
+#include <memory>
+#include <string>
+
 #include "vsplan/common.hpp"
+#include "vsplan/rng.hpp"
 #include "vsplan/robot.hpp"
 
 namespace vsplan {
 
-/// Measurement noise stds (METHOD.md s.1), with d = |c_t_o| (m) and phi = angle between the
+/// Measurement noise stds (docs/method.md s.1), with d = |c_t_o| (m) and phi = angle between the
 /// camera's z axis and c_t_o (rad):
 ///   [k_xy d + floor_t, k_xy d + floor_t, k_z d + floor_t,
 ///    k_rxy phi^2 + floor_r, k_rxy phi^2 + floor_r, k_rz phi^2 + floor_r]
@@ -29,50 +34,100 @@ struct VSPLAN_EXPORT CameraNoise {
   Vec6 stds(double d, double phi) const;
 };
 
-/// A camera rigidly mounted on the tool frame (the flange when there is no tool).
-class VSPLAN_EXPORT EyeInHandCamera {
+/// A camera rigidly mounted on the tool frame (the flange when there is no tool), as the
+/// estimator and the simulated world see it: the measurement h(x) of the target pose, its
+/// Jacobian H(x), the noise covariance N(x) (docs/method.md s.1-2, s.9) and a simulated noisy
+/// measurement at a true pose. Immutable; shared between models and threads through
+/// std::shared_ptr<const Camera>. A new kind of camera is a new subclass in its own file.
+class VSPLAN_EXPORT Camera {
+ public:
+  virtual ~Camera();
+
+  /// eTc, tool frame -> camera frame (4x4 rigid).
+  const Mat4& hand_eye() const { return eTc_; }
+  /// cTo = (bTe eTc)^-1 bTo; checks both transforms.
+  Mat4 camera_to_target(const Mat4& bTe, const Mat4& bTo) const;
+
+  /// Hot path, no checks and no heap allocation: from the tool pose bTe and the tool
+  /// Jacobian J (6 x dof, base frame, at the tool point, rows [v; w]) fills z = pose6 of cTo
+  /// (c_t_o in m, theta-u in rad), H = dz/dq (6 x dof, may be null) and the full 6x6 noise
+  /// covariance N (may be null). Returns false when the target is not visible (behind the
+  /// camera, too close, or outside the image); the outputs are then unspecified.
+  virtual bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                        Eigen::Ref<Mat>* H, Mat6* noise_cov) const = 0;
+  /// A simulated noisy measurement z of the target taken at the TRUE tool pose bTe, drawing
+  /// from rng. Returns false (z unspecified) when there is no measurement (not visible).
+  /// Allocation-free for the shipped cameras.
+  virtual bool sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const = 0;
+  /// A copy of the same kind.
+  virtual std::shared_ptr<Camera> clone() const = 0;
+  /// The class name, for messages ("EyeInHandCamera").
+  virtual std::string kind() const = 0;
+
+  /// Checked conveniences at a joint configuration q; each throws std::invalid_argument
+  /// naming `target` when the target is not visible at q.
+  /// z = pose6 of cTo (m, rad).
+  virtual Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
+  /// H = dz/dq (6 x dof).
+  Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
+  /// N(q), 6x6.
+  Mat6 noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
+  /// Whether the target is visible at q (evaluate returns true).
+  bool visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
+
+ protected:
+  /// \param hand_eye eTc (4x4 rigid), checked.
+  explicit Camera(const Mat4& hand_eye);
+  Camera(const Camera&) = default;
+  Camera& operator=(const Camera&) = default;
+  /// Why the target is not visible from the tool pose bTe, for the exception of the checked
+  /// calls; starts with "target: ".
+  virtual std::string not_visible_message(const Mat4& bTe, const Mat4& bTo) const;
+
+  Mat4 eTc_;
+  Mat4 cTe_;
+};
+
+/// The paper's camera (docs/method.md s.1): the pose of the target measured directly, with
+/// distance- and angle-dependent noise (diagonal N). Visible = the target in front of the
+/// camera (c_t_o z > 0).
+class VSPLAN_EXPORT EyeInHandCamera : public Camera {
  public:
   /// \param hand_eye eTc, tool frame -> camera frame (4x4 rigid).
   EyeInHandCamera(const Mat4& hand_eye, const CameraNoise& noise = CameraNoise());
 
-  const Mat4& hand_eye() const { return eTc_; }
   const CameraNoise& noise() const { return noise_; }
 
-  /// cTo = (bTe eTc)^-1 bTo.
-  Mat4 camera_to_target(const Mat4& bTe, const Mat4& bTo) const;
+  bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z, Eigen::Ref<Mat>* H,
+                Mat6* noise_cov) const override;
+  /// z = h(x) + diag(stds) w, w ~ N(0, I_6) drawn in the order of z.
+  bool sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const override;
+  std::shared_ptr<Camera> clone() const override;
+  std::string kind() const override { return "EyeInHandCamera"; }
+  /// theta in [0, pi], through ViSP with full precision near theta = pi.
+  Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const override;
 
-  /// z = [c_t_o (m); theta-u of c_R_o (rad), theta in [0, pi]] at q. Throws
-  /// std::invalid_argument if the target is not in front of the camera (c_t_o z <= 0).
-  Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// H = dz/dq (6 x dof), exact (the theta-u interaction matrix, no small-angle shortcut).
-  Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// N(q): diagonal 6x6 covariance of the measurement noise.
-  Mat6 noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-
-  /// Hot path, no checks and no heap allocation: from the tool pose bTe and the tool
-  /// Jacobian J (6 x dof, base frame, at the tool point, rows [v; w]) fills
-  /// z (6), H (6 x dof, may be null) and the noise variances (6, may be null).
-  /// Returns false (and leaves the outputs unspecified) when the target is not in front
-  /// of the camera.
-  bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
-                Eigen::Ref<Mat>* H, Vec6* noise_var) const;
+ protected:
+  std::string not_visible_message(const Mat4& bTe, const Mat4& bTo) const override;
 
  private:
-  Mat4 eTc_;
-  Mat4 cTe_;
   CameraNoise noise_;
 };
 
 /// Everything fixed about one capture: the arm, its camera, the target bTo, the
-/// per-period joint noise stds sigma_j (rad, METHOD.md s.1: M = diag(sigma^2)) and the
+/// per-period joint noise stds sigma_j (rad, docs/method.md s.1: M = diag(sigma^2)) and the
 /// control period tau (s). Immutable; cheap to copy.
 class VSPLAN_EXPORT Model {
  public:
-  Model(const Robot& robot, const EyeInHandCamera& camera, const Mat4& target, const Vec& joint_noise_std,
+  /// The camera is copied (Camera::clone).
+  Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau);
+  /// The camera is shared (not null).
+  Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
         double tau);
 
   const Robot& robot() const { return robot_; }
-  const EyeInHandCamera& camera() const { return camera_; }
+  const Camera& camera() const { return *camera_; }
+  const std::shared_ptr<const Camera>& camera_ptr() const { return camera_; }
   /// bTo, the target in the base frame; also the capture pose of the tool frame.
   const Mat4& target() const { return target_; }
   const Vec& joint_noise_std() const { return sigma_; }
@@ -83,7 +138,7 @@ class VSPLAN_EXPORT Model {
 
  private:
   Robot robot_;
-  EyeInHandCamera camera_;
+  std::shared_ptr<const Camera> camera_;
   Mat4 target_;
   Vec sigma_;
   double tau_;

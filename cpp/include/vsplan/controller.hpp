@@ -61,6 +61,7 @@ enum StepFlag : std::uint32_t {
   kStepAborted = 1u << 6,              ///< the controller is aborted (now or before): zero command
   kStepAfterEnd = 1u << 7,             ///< step() after done() or aborted(): nothing changed, zero command
   kStepNoUpdate = 1u << 8,             ///< step 0: the measurement is not used (METHOD.md s.4: K_0 = 0)
+  kStepNotVisible = 1u << 9,           ///< the plan has no view of the target at this step: no update (s.10)
 };
 
 /// Tracks one nominal trajectory. Call step() once per control period, at t = 0, 1, ..., l-1,
@@ -211,14 +212,16 @@ inline const Vec& CaptureController::run(const double* z, bool have_z, bool vali
     P_minus_ = P_;
     P_minus_ += M_;
     bool accepted = false;
-    if (valid_z) {
+    const bool planned_update = gains_.visible[t] != 0;
+    if (!planned_update) flags |= kStepNotVisible;
+    if (valid_z && planned_update) {
       const Mat& H = gains_.H[t];
       const Vec6& zn = gains_.z_nominal[t];
       for (int i = 0; i < 6; ++i) y_[i] = z[i] - zn[i];
       y_.noalias() -= H.lazyProduct(xt_);
       HP_.noalias() = H.lazyProduct(P_minus_);
       S_.noalias() = HP_.lazyProduct(H.transpose());
-      S_.diagonal() += gains_.noise_var[t];
+      S_ += gains_.noise_cov[t];
       llt_.compute(S_);
       if (llt_.info() == Eigen::Success) {
         Sy_ = llt_.solve(y_);
@@ -248,7 +251,7 @@ inline const Vec& CaptureController::run(const double* z, bool have_z, bool vali
         IKH_.noalias() -= K_.lazyProduct(gains_.H[t]);
         tmp_.noalias() = IKH_.lazyProduct(P_minus_);
         P_.noalias() = tmp_.lazyProduct(IKH_.transpose());
-        KN_.noalias() = K_ * gains_.noise_var[t].asDiagonal();
+        KN_.noalias() = K_ * gains_.noise_cov[t];
         P_.noalias() += KN_.lazyProduct(K_.transpose());
         tmp_ = P_.transpose();
         P_ += tmp_;
@@ -256,7 +259,8 @@ inline const Vec& CaptureController::run(const double* z, bool have_z, bool vali
       }
     } else {
       P_ = P_minus_;
-      nominal_cov_ = false;
+      // Without a planned update P_t = P-_t is still the precomputed covariance.
+      if (planned_update) nominal_cov_ = false;
     }
   }
 

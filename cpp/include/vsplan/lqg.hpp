@@ -1,8 +1,10 @@
-// LQG-MP (METHOD.md s.3-5): LQR gains backward, Kalman gains forward (Joseph form), the
+// LQG-MP (docs/method.md s.3-5): LQR gains backward, Kalman gains forward (Joseph form), the
 // joint covariance R_t of the true deviation and its estimate forward, and the tool
 // position's mean and covariance per step.
 #pragma once
 
+#include <cstdint>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -11,16 +13,23 @@
 
 namespace vsplan {
 
-/// Gains of the LQG tracker along one nominal trajectory of l+1 rows (METHOD.md s.3).
-/// Neither depends on measurements, so both are computed once per trajectory.
+/// Gains of the LQG tracker along one nominal trajectory of l+1 rows (docs/method.md s.3,
+/// s.10). Neither set depends on measurements, so both are computed once per trajectory and
+/// shared (immutable) by the belief, the tracker and the Monte Carlo.
 struct VSPLAN_EXPORT LqgGains {
   int dof = 0;
   int steps = 0;                 ///< l
+  double alpha = 1.0;            ///< LQR state weight they were computed with, C = alpha I
+  double beta = 1.0;             ///< LQR input weight, D = beta I
+  Mat P0;                        ///< initial estimate covariance, dof x dof, rad^2
   std::vector<Mat> L;            ///< L_t, t = 0..l-1, each dof x dof: ub_t = L_t xt_t
-  std::vector<Mat> K;            ///< K_t, t = 0..l, each dof x 6; K_0 = 0 (no update at t = 0)
-  std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x dof
-  std::vector<Vec6> z_nominal;   ///< h(x*_t), t = 0..l
-  std::vector<Vec6> noise_var;   ///< diag N_t, t = 0..l
+  std::vector<Mat> K;            ///< K_t, t = 0..l, each dof x 6; K_0 = 0, and K_t = 0 where not visible
+  std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x dof (zero where not visible)
+  std::vector<Vec6> z_nominal;   ///< h(x*_t), t = 0..l (unspecified where not visible)
+  std::vector<Mat6> noise_cov;   ///< N_t, t = 0..l, full 6x6 (zero where not visible)
+  /// 1 where the camera sees the target at x*_t (a measurement update), t = 0..l
+  /// (docs/method.md s.10: no update, K_t = 0, where 0).
+  std::vector<std::uint8_t> visible;
   std::vector<Mat> P;            ///< filter covariance P_t, t = 0..l, dof x dof (P_0 = P0)
 };
 
@@ -41,7 +50,7 @@ class VSPLAN_EXPORT Belief {
 
   /// X_t = top-left block of R_t: joint-space covariance at step t, dof x dof, rad^2.
   Eigen::Map<const Mat> state_cov(int t) const;
-  /// R_t, 2dof x 2dof (METHOD.md s.4).
+  /// R_t, 2dof x 2dof (docs/method.md s.4).
   Eigen::Map<const Mat> R(int t) const;
   /// Tool position g(x*_t), m.
   Eigen::Map<const Vec3> ee_mean(int t) const;
@@ -54,7 +63,11 @@ class VSPLAN_EXPORT Belief {
   const std::vector<double>& R_buffer() const { return R_; }
   const std::vector<double>& ee_mean_buffer() const { return ee_mean_; }
   const std::vector<double>& ee_cov_buffer() const { return ee_cov_; }
-  const LqgGains& gains() const { return gains_; }
+  /// The gains the belief was computed with (shared, immutable).
+  const LqgGains& gains() const { return *gains_; }
+  const std::shared_ptr<const LqgGains>& gains_ptr() const { return gains_; }
+  /// Whether step t had a measurement update (the target visible at x*_t).
+  bool visible(int t) const;
 
   // Writable access for the propagation.
   double* state_cov_data(int t) { return state_cov_.data() + static_cast<size_t>(t) * dof_ * dof_; }
@@ -63,7 +76,7 @@ class VSPLAN_EXPORT Belief {
   double* ee_cov_data(int t) { return ee_cov_.data() + static_cast<size_t>(t) * 9; }
   RowMat& x_nominal_mut() { return x_nominal_; }
   RowMat& u_nominal_mut() { return u_nominal_; }
-  LqgGains& gains_mut() { return gains_; }
+  void set_gains(std::shared_ptr<const LqgGains> g) { gains_ = std::move(g); }
   void set_tau(double tau) { tau_ = tau; }
 
  private:
@@ -71,7 +84,7 @@ class VSPLAN_EXPORT Belief {
   double tau_ = 0;
   RowMat x_nominal_, u_nominal_;
   std::vector<double> state_cov_, R_, ee_mean_, ee_cov_;
-  LqgGains gains_;
+  std::shared_ptr<const LqgGains> gains_ = std::make_shared<LqgGains>();
 };
 
 /// Checks a nominal trajectory for `model` (at least 2 rows, dof columns, finite) and
@@ -80,9 +93,9 @@ VSPLAN_EXPORT Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<c
                                           const std::optional<Mat>& P0);
 
 /// The LQR and Kalman gains along q_traj ((l+1) x dof, one row per control period;
-/// u*_t = (q_{t+1} - q_t) / tau). C = alpha I, D = beta I. Throws std::invalid_argument on
-/// bad input (names the argument), also when the target leaves the view (the message names
-/// the step); std::runtime_error if a covariance turns non-finite.
+/// u*_t = (q_{t+1} - q_t) / tau). C = alpha I, D = beta I. Where the camera does not see the
+/// target at x*_t there is no update (visible[t] = 0, K_t = 0). Throws std::invalid_argument
+/// on bad input (names the argument); std::runtime_error if a covariance turns non-finite.
 VSPLAN_EXPORT LqgGains compute_gains(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha = 1.0,
                                      double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
 
