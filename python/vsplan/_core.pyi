@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'load_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'resample_path', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
 class JointType:
     """
     Members:
@@ -939,6 +939,26 @@ class Plan:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
         """
+class ScenarioTable:
+    """
+    A scenario file checked against the schema, defaults filled in (file units).
+    """
+    def __repr__(self) -> str:
+        ...
+    def to_dict(self) -> dict:
+        """
+        {section: {key: value}} in the schema's order, file units.
+        """
+    @property
+    def lines(self) -> dict[str, int]:
+        """
+        'section.key' -> line in the file, for the keys it gives.
+        """
+    @property
+    def source(self) -> str:
+        """
+        The file (or name) it came from.
+        """
 def chi_square6_cdf(x: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     P(X <= x) for X ~ chi-square(6).
@@ -947,9 +967,25 @@ def chi_square6_quantile(p: typing.SupportsFloat | typing.SupportsIndex) -> floa
     """
     The p-quantile of the chi-square distribution with 6 degrees of freedom (the gate).
     """
+def default_data_dir() -> str:
+    """
+    The folder of the shipped data the engine found ('' if none).
+    """
+def default_motion_limits(dof: typing.SupportsInt | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
+    """
+    The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).
+    """
 def load_model(name: str) -> Robot:
     """
     A compiled-in robot model by name.
+    """
+def load_scenario_table(path: str) -> ScenarioTable:
+    """
+    read_scenario_table of a file: only a regular file of at most 1 MiB is read.
+    """
+def load_shipped_model(name: str, data_dir: typing.Any = None) -> Robot:
+    """
+    A shipped robot model by name.
     """
 def model_names() -> list[str]:
     """
@@ -1014,9 +1050,45 @@ def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | ty
     u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
     default diag(joint_noise_std^2). Returns a Belief.
     """
+def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
+    """
+    Parse scenario TOML and check it against the schema (keys, types, lengths, ranges).
+    
+    Raises ValueError "<source>:<line>: <section.key>: <problem>" on the first problem in the file.
+    """
+def read_trajectory_csv(path: str, dof: typing.SupportsInt | typing.SupportsIndex, tau: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+    """
+    A trajectory CSV (t_s,q1_rad,... as vsplan writes it, or dof columns of rad) -> (l+1, dof).
+    
+    Raises ValueError naming the file and the line.
+    """
 def resample_path(path: typing.Any, count: typing.SupportsInt | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     The path at `count` points equally spaced in joint-space arc length.
+    """
+def rpy_to_matrix(rpy: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+    """
+    Rotation (3, 3) from roll, pitch, yaw (rad) about fixed x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll).
+    """
+def scenario_keys() -> list[str]:
+    """
+    Every 'section.key' of the scenario schema, in order.
+    """
+def scenario_robot(table: ScenarioTable, base_dir: str = '.', data_dir: typing.Any = None) -> Robot:
+    """
+    The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir).
+    """
+def scenario_schema() -> str:
+    """
+    The scenario schema (TOML text), as compiled into the engine.
+    """
+def scenario_spec(table: ScenarioTable, robot: Robot) -> dict:
+    """
+    The checks that need the arm and the scenario's values in SI units (m, rad, s), as a dict.
+    """
+def shipped_model_names(data_dir: typing.Any = None) -> list[str]:
+    """
+    Every shipped robot model: the compiled-in DH models and <data_dir>/models/*.toml.
     """
 def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False) -> Simulation:
     """
