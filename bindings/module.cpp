@@ -14,4 +14,5 @@ PYBIND11_MODULE(_core, m) {
   bind_controller(m);
   bind_planner(m);
   bind_detection(m);
+  bind_scenario_file(m);
 }
