@@ -267,16 +267,10 @@ def _fit_camera(measurements: list[np.ndarray]) -> dict:
     best = optimize.minimize(nll, start, method="Nelder-Mead", options={"maxiter": 20000, "xatol": 1e-7, "fatol": 1e-10})
     best = optimize.minimize(nll, best.x, method="BFGS")
     p = np.exp(best.x)
-    ci: dict[str, list[float]] = {}
-    try:
-        H = np.linalg.inv(best.hess_inv) if hasattr(best, "hess_inv") else None
-        cov = np.asarray(best.hess_inv)
-        se = np.sqrt(np.clip(np.diag(cov), 0, None))
-        for i, k in enumerate(_NOISE_KEYS):
-            ci[k] = [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
-        del H
-    except (np.linalg.LinAlgError, ValueError):
-        pass
+    # Wald intervals on the log parameters from BFGS's inverse Hessian.
+    se = np.sqrt(np.clip(np.diag(np.asarray(best.hess_inv)), 0, None))
+    ci = {k: [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
+          for i, k in enumerate(_NOISE_KEYS)}
     return {"noise": {k: float(v) for k, v in zip(_NOISE_KEYS, p)}, "ci": ci,
             "method": "maximum likelihood (log parameters), Wald intervals", "distance_m": d, "angle_rad": phi,
             "measured_std": np.sqrt(ss / dof_k[:, None])}
@@ -656,10 +650,6 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     fig.savefig(folder / "calibration_camera.png", dpi=90)
     plt.close(fig)
 
-    Q, U = cal["joint_log"]
-    tau = float(np.median(np.diff(Q, axis=0)[:, 0] / np.where(U[:, 0] == 0, np.nan, U[:, 0]))) if False else None
-    del tau
-    res = None
     j = cal["joints"]
     fig, ax = plt.subplots(figsize=(7, 4))
     std = np.degrees(np.asarray(j["std_rad"]))
@@ -671,7 +661,6 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     ax.set_ylabel("deg per period")
     ax.set_title(f"Joint motion noise from {j['periods']} periods of commanded motion")
     ax.legend()
-    del res
     fig.tight_layout()
     fig.savefig(folder / "calibration_joints.png", dpi=90)
     plt.close(fig)
@@ -718,9 +707,6 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
         controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta,
                                               P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2))
 
-        class Filmed(type(arm)):   # noqa: D401 - a thin recorder around the same arm
-            pass
-
         every = max(1, int(round(0.1 / sc.tau)))
         arm.prepare(job.q_traj[0])
         k = 0
@@ -733,7 +719,6 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
                 images.append(Image.fromarray(arm.outside_image(360, 270)))
         arm.stop()
         images.append(Image.fromarray(arm.outside_image(360, 270)))
-        del Filmed
     finally:
         arm.close()
     path = folder / "capture.gif"
