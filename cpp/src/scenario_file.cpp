@@ -59,22 +59,63 @@ std::string fmt_g(double v) {
   return buf;
 }
 
-// A string as a one-line quoted literal (control characters escaped).
-std::string quoted(const std::string& s) {
-  std::string out = "'";
-  for (unsigned char c : s) {
-    if (c == '\\' || c == '\'') {
+// The length of the valid UTF-8 sequence at s[i], or 0.
+std::size_t utf8_length(const std::string& s, std::size_t i) {
+  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = b(i);
+  std::size_t n = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+  if (n == 0 || i + n > s.size()) return 0;
+  for (std::size_t k = 1; k < n; ++k)
+    if ((b(i + k) & 0xC0) != 0x80) return 0;
+  if (n == 2 && c < 0xC2) return 0;                                   // overlong
+  if (n == 3 && c == 0xE0 && b(i + 1) < 0xA0) return 0;              // overlong
+  if (n == 3 && c == 0xED && b(i + 1) >= 0xA0) return 0;             // surrogate
+  if (n == 4 && ((c == 0xF0 && b(i + 1) < 0x90) || c > 0xF4 || (c == 0xF4 && b(i + 1) >= 0x90))) return 0;
+  return n;
+}
+
+// Text for a message: one line, valid UTF-8 (control characters and bad bytes as \xNN).
+std::string escaped(const std::string& s, bool quote_chars) {
+  std::string out;
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    const std::size_t n = utf8_length(s, i);
+    if (n == 1 && c >= 0x20 && c != 0x7f && !(quote_chars && (c == '\\' || c == '\''))) {
+      out += static_cast<char>(c);
+    } else if (n == 1 && quote_chars && (c == '\\' || c == '\'')) {
       out += '\\';
       out += static_cast<char>(c);
-    } else if (c < 0x20 || c == 0x7f) {
+    } else if (n > 1) {
+      // C1 controls (U+0080..U+009F) and the line and paragraph separators end lines too.
+      const unsigned char d = static_cast<unsigned char>(s[i + 1]);
+      const bool breaks = (n == 2 && c == 0xC2 && d < 0xA0) ||
+                          (n == 3 && c == 0xE2 && d == 0x80 && (static_cast<unsigned char>(s[i + 2]) & 0xFE) == 0xA8);
+      if (breaks) {
+        char buf[12];
+        std::snprintf(buf, sizeof buf, "\\u%04x", n == 2 ? d : 0x2000 + (static_cast<unsigned char>(s[i + 2]) - 0x80));
+        out += buf;
+      } else {
+        out.append(s, i, n);
+      }
+      i += n;
+      continue;
+    } else {
       char buf[8];
       std::snprintf(buf, sizeof buf, "\\x%02x", c);
       out += buf;
-    } else {
-      out += static_cast<char>(c);
     }
+    ++i;
   }
-  return out + "'";
+  return out;
+}
+
+// A string as a one-line quoted literal.
+std::string quoted(const std::string& s) { return "'" + escaped(s, true) + "'"; }
+
+// A name from a file, with control characters escaped so that a message stays one line.
+std::string printable(const std::string& s) {
+  const std::string q = quoted(s);
+  return q.find('\\') == std::string::npos ? s : q;
 }
 
 std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
@@ -499,7 +540,7 @@ class Checker {
         if (!t) type_error();
         std::map<std::string, std::string> out;
         for (const auto& [name, v] : *t) {
-          const std::string at = dotted + "." + std::string(name.str());
+          const std::string at = dotted + "." + printable(std::string(name.str()));
           if (!v.as_string()) fail(&v, at, "expected a string, got " + describe(v));
           out[std::string(name.str())] = v.as_string()->get();
         }
@@ -534,7 +575,7 @@ void check_unknown(const toml::table& doc, const Checker& c) {
     if (!report || line < best_line) best_line = line, report = std::move(f);
   };
   for (const auto& [sk, node] : doc) {
-    const std::string sec(sk.str());
+    const std::string sec = printable(std::string(sk.str()));
     const toml::node* np = &node;
     if (!node.is_table()) {
       if (s.has_section(sec)) {
@@ -557,7 +598,7 @@ void check_unknown(const toml::table& doc, const Checker& c) {
       continue;
     }
     for (const auto& [kk, value] : *node.as_table()) {
-      const std::string key(kk.str());
+      const std::string key = printable(std::string(kk.str()));
       if (s.find(sec, key)) continue;
       const std::string dotted = sec + "." + key;
       // The same key in another section is the likeliest slip, then a near spelling.
@@ -650,10 +691,7 @@ ScenarioTable read_scenario_table(const std::string& text, const std::string& so
   } catch (const toml::parse_error& e) {
     std::string where = source;
     if (with_lines && e.source().begin.line > 0) where += ":" + std::to_string(e.source().begin.line);
-    std::string desc(e.description());
-    for (char& ch : desc)
-      if (ch == '\n' || ch == '\r') ch = ' ';
-    throw std::invalid_argument(where + ": not valid TOML: " + desc);
+    throw std::invalid_argument(where + ": not valid TOML: " + escaped(std::string(e.description()), false));
   }
   check_unknown(doc, c);
   ScenarioTable t;

@@ -155,6 +155,9 @@ def _scenario(scenario: Scenario | str | Path | None, seed: int | None = None, r
 
 def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) -> Path:
     if output is not None:
+        if not str(output).strip():
+            # Path("") is the current folder: never write there by accident.
+            raise ValueError(f"--output: expected a folder name, got an empty string {str(output)!r}")
         folder = Path(output)
         report.check_writable(folder, OUTPUT_FILES[command], force)
     else:

@@ -4,10 +4,8 @@ loading the installed libvsplan.so), over a set of files generated from the sche
 
 from __future__ import annotations
 
-import ctypes
 import io
 import math
-import os
 import re
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
@@ -19,23 +17,12 @@ import vsplan
 from vsplan import cli
 from vsplan import scenario as S
 
-DEV_TREE = os.environ.get("VSPLAN_DEV_TREE") == "1"
+from conftest import c_create
 
 
 @pytest.fixture(scope="module")
-def lib():
-    path = Path(vsplan.__file__).resolve().parent / "lib" / "libvsplan.so"
-    if not path.is_file():
-        if DEV_TREE:
-            pytest.skip("VSPLAN_DEV_TREE=1: no installed libvsplan.so next to the package")
-        pytest.fail(f"the installed package has no C library at {path}")
-    L = ctypes.CDLL(str(path))
-    L.vsplan_last_error.restype = ctypes.c_char_p
-    L.vsplan_controller_create.restype = ctypes.c_void_p
-    L.vsplan_controller_create.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
-    L.vsplan_controller_destroy.argtypes = [ctypes.c_void_p]
-    L.vsplan_scenario_keys.restype = ctypes.c_char_p
-    return L
+def lib(c_lib):
+    return c_lib
 
 
 # A valid scenario as a table, in file units: the paper's capture, cut to one candidate.
@@ -184,11 +171,7 @@ def via_cli(path: Path, tmp: Path) -> tuple[int, str]:
 
 
 def via_c(lib, path: Path) -> tuple[bool, str]:
-    c = lib.vsplan_controller_create(str(path).encode(), None)
-    if c:
-        lib.vsplan_controller_destroy(c)
-        return True, ""
-    return False, lib.vsplan_last_error().decode()
+    return c_create(lib, path)
 
 
 def where(msg: str, path: Path) -> tuple[str, str] | None:
