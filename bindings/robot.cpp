@@ -86,7 +86,7 @@ joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).)
         std::string s;
         for (auto t : r.joint_types()) s += t == JointType::Revolute ? 'R' : 'P';
         return s;
-      }, "One letter a joint: 'R' revolute, 'P' prismatic.")
+      }, "One letter a joint, base to tip: 'R' revolute (URDF revolute or continuous), 'P' prismatic.")
       .def_property_readonly("tool", &Robot::tool, "Fixed 4x4 tool transform after the last joint.")
       .def("with_tool", [](const Robot& r, py::object tool) { return r.with_tool(to_transform(tool, "tool")); }, py::arg("tool"),
            "A copy of this robot with another tool transform.")
@@ -96,6 +96,25 @@ joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).)
            "Base -> tool transform (4, 4) at q (dof,).")
       .def("jacobian", [](const Robot& r, py::object q) { return r.jacobian(to_vec(q, "q", r.dof())); }, py::arg("q"),
            "Geometric Jacobian (6, dof) in the base frame at the tool point, rows [v; w].")
+      .def(
+          "joint_frames",
+          [](const Robot& r, py::object q) {
+            const std::vector<Mat4> frames = r.joint_frames(to_vec(q, "q", r.dof()));
+            py::array_t<double> out({static_cast<py::ssize_t>(frames.size()), py::ssize_t(4), py::ssize_t(4)});
+            auto v = out.mutable_unchecked<3>();
+            for (size_t k = 0; k < frames.size(); ++k)
+              for (int i = 0; i < 4; ++i)
+                for (int j = 0; j < 4; ++j) v(k, i, j) = frames[k](i, j);
+            return out;
+          },
+          py::arg("q"),
+          R"doc(Base-frame pose of each joint's frame at q: (dof, 4, 4).
+
+Frame i is placed by q_1..q_i (its own motion included). Its z axis is joint i's unit axis
+(positive q turns right-handed about it, or slides along it) and its origin lies on the axis.
+fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.)doc")
+      .def_property_readonly("flange_from_last_joint", &Robot::flange_from_last_joint,
+                             "Fixed (4, 4) transform from the last joint's frame (see joint_frames) to the flange.")
       .def(
           "ik",
           [](const Robot& r, py::object T, py::object q_seed, std::uint64_t seed, int max_restarts, double tolerance) {

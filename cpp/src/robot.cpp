@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <kdl/chain.hpp>
@@ -67,6 +68,23 @@ struct Robot::Impl {
     tail_tool = tail * Rigid{T.topLeftCorner<3, 3>(), T.block<3, 1>(0, 3)};
   }
 
+  // A rotation whose z column is the unit vector along a, built column by column so that it is
+  // orthonormal to rounding whatever a is. (Rotating z onto a by the shortest arc, as
+  // Quaternion::FromTwoVectors does, loses half the digits when a is nearly -z: 1 + cos of an
+  // angle near pi cancels, and a joint origin rolled by 3.14159 gave matrices 3e-5 off a
+  // rotation.) x is the parent frame's x axis made orthogonal to a (y's where x is nearly along
+  // a), so a = z gives the identity and a = -z gives diag(1, -1, -1).
+  static Mat3 frame_with_z(const Vec3& a) {
+    const Vec3 z = a.normalized();
+    const Vec3 ref = std::abs(z.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+    const Vec3 x = (ref - ref.dot(z) * z).normalized();
+    Mat3 R;
+    R.col(0) = x;
+    R.col(1) = z.cross(x);
+    R.col(2) = z;
+    return R;
+  }
+
   // Builds pre/tail from the KDL chain (without the tool segment).
   void compile(const KDL::Chain& c) {
     pre.clear();
@@ -88,7 +106,7 @@ struct Robot::Impl {
       const KDL::Vector a = j.JointAxis();
       Rigid at_joint;
       at_joint.p = Vec3(o.x(), o.y(), o.z());
-      at_joint.R = Eigen::Quaterniond::FromTwoVectors(Vec3::UnitZ(), Vec3(a.x(), a.y(), a.z()).normalized()).toRotationMatrix();
+      at_joint.R = frame_with_z(Vec3(a.x(), a.y(), a.z()));
       pre.push_back(acc * at_joint);
       const bool prismatic = j.getType() == KDL::Joint::TransAxis || j.getType() == KDL::Joint::TransX ||
                              j.getType() == KDL::Joint::TransY || j.getType() == KDL::Joint::TransZ;
@@ -135,9 +153,10 @@ struct Robot::Impl {
     return it;
   }
 
-  // T = base -> tool; J (6 x dof, rows [v; w]) when not null. No heap allocation.
+  // T = base -> tool; J (6 x dof, rows [v; w]) when not null; frames[i] = base -> joint i's
+  // frame after its motion, when not null (dof entries). No heap allocation.
   template <class Jac>
-  void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J) const {
+  void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J, Mat4* frames = nullptr) const {
     const int n = static_cast<int>(pre.size());
     Mat3 R = Mat3::Identity();
     Vec3 p = Vec3::Zero();
@@ -162,6 +181,11 @@ struct Robot::Impl {
         R.col(1) = c * R.col(1) - s * x;
       } else {
         p += q[i] * R.col(2);
+      }
+      if (frames) {
+        frames[i].topLeftCorner<3, 3>() = R;
+        frames[i].block<3, 1>(0, 3) = p;
+        frames[i].row(3) << 0, 0, 0, 1;
       }
     }
     p += R * tail_tool.p;
@@ -316,6 +340,34 @@ std::string link_list(const urdf::ModelInterface& model) {
   return s;
 }
 
+// Edit distance between a and b, ignoring case: how far a mistyped link name is from a real one.
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diag = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      const bool same = std::tolower(static_cast<unsigned char>(a[i - 1])) == std::tolower(static_cast<unsigned char>(b[j - 1]));
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (same ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// "no link named 'x'; closest: 'a', 'b', 'c'; links: ..." for a link name not in the model.
+std::string unknown_link(const std::string& arg, const std::string& name, const std::string& source,
+                         const urdf::ModelInterface& model) {
+  std::vector<std::pair<size_t, std::string>> ranked;
+  for (const auto& kv : model.links_) ranked.emplace_back(edit_distance(name, kv.first), kv.first);
+  std::sort(ranked.begin(), ranked.end());
+  std::string closest;
+  for (size_t i = 0; i < ranked.size() && i < 3; ++i) closest += (i ? ", '" : "'") + ranked[i].second + "'";
+  return arg + ": no link named '" + name + "' in " + source + "; closest: " + closest + "; links: " + link_list(model);
+}
+
 KDL::Frame to_kdl(const urdf::Pose& p) {
   double x, y, z, w;
   p.rotation.getQuaternion(x, y, z, w);
@@ -356,17 +408,20 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   if (!model)
     throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description at " + lines.locate(messages) +
                                 (messages.empty() ? std::string() : ": " + messages));
-  if (!model->getLink(base_link))
-    throw std::invalid_argument("base_link: no link named '" + base_link + "' in " + source + "; links: " + link_list(*model));
-  if (!model->getLink(tip_link))
-    throw std::invalid_argument("tip_link: no link named '" + tip_link + "' in " + source + "; links: " + link_list(*model));
+  if (!model->getLink(base_link)) throw std::invalid_argument(unknown_link("base_link", base_link, source, *model));
+  if (!model->getLink(tip_link)) throw std::invalid_argument(unknown_link("tip_link", tip_link, source, *model));
 
   // Walk from the tip up to the base, then build the chain base -> tip.
   std::vector<urdf::JointConstSharedPtr> joints;
   urdf::LinkConstSharedPtr link = model->getLink(tip_link);
   while (link->name != base_link) {
-    if (!link->parent_joint)
-      throw std::invalid_argument("tip_link: '" + tip_link + "' is not below base_link '" + base_link + "' in " + source);
+    if (!link->parent_joint) {
+      std::string above;
+      for (auto l = model->getLink(tip_link); l->parent_joint; l = model->getLink(l->parent_joint->parent_link_name))
+        above = "'" + l->parent_joint->parent_link_name + "'" + (above.empty() ? "" : ", ") + above;
+      throw std::invalid_argument("tip_link: '" + tip_link + "' is not below base_link '" + base_link + "' in " + source +
+                                  "; links above '" + tip_link + "': " + (above.empty() ? "none (it is the root)" : above));
+    }
     joints.push_back(link->parent_joint);
     link = model->getLink(link->parent_joint->parent_link_name);
     if (!link) throw std::invalid_argument("urdf " + source + ": broken parent link chain");
@@ -482,6 +537,21 @@ void Robot::fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat>
 
 void Robot::fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const {
   impl_->evaluate<Mat>(q, T, nullptr);
+}
+
+std::vector<Mat4> Robot::joint_frames(const Eigen::Ref<const Vec>& q) const {
+  check_q(q);
+  std::vector<Mat4> frames(dof());
+  Mat4 T;
+  impl_->evaluate<Mat>(q, T, nullptr, frames.data());
+  return frames;
+}
+
+Mat4 Robot::flange_from_last_joint() const {
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = impl_->tail.R;
+  T.block<3, 1>(0, 3) = impl_->tail.p;
+  return T;
 }
 
 bool Robot::within_limits(const Eigen::Ref<const Vec>& q, double tol) const {

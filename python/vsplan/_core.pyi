@@ -125,6 +125,14 @@ class Robot:
         """
         Geometric Jacobian (6, dof) in the base frame at the tool point, rows [v; w].
         """
+    def joint_frames(self, q: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Base-frame pose of each joint's frame at q: (dof, 4, 4).
+        
+        Frame i is placed by q_1..q_i (its own motion included). Its z axis is joint i's unit axis
+        (positive q turns right-handed about it, or slides along it) and its origin lies on the axis.
+        fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.
+        """
     def with_joint_limits(self, joint_limits: typing.Any) -> Robot:
         """
         A copy with other joint limits (dof, 2).
@@ -141,6 +149,11 @@ class Robot:
         Number of movable joints.
         """
     @property
+    def flange_from_last_joint(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        Fixed (4, 4) transform from the last joint's frame (see joint_frames) to the flange.
+        """
+    @property
     def joint_limits(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         (dof, 2) lower and upper limits, rad or m.
@@ -151,7 +164,7 @@ class Robot:
     @property
     def joint_types(self) -> str:
         """
-        One letter a joint: 'R' revolute, 'P' prismatic.
+        One letter a joint, base to tip: 'R' revolute (URDF revolute or continuous), 'P' prismatic.
         """
     @property
     def name(self) -> str:
@@ -917,8 +930,9 @@ def mvn_box_probability(mean: typing.Any, cov: typing.Any, lower: typing.Any, up
     """
     P(lower <= y <= upper) for y ~ N(mean, cov) in any dimension n.
     
-    Genz's separation of variables (with Genz-Bretz variable ordering) integrated by a randomly
-    shifted Richtmyer rule, the points doubled until 3 standard errors <= abs_tol or
+    Genz's separation of variables (with Genz-Bretz variable ordering) integrated by 8 random
+    shifts of a Fibonacci lattice (3-D) or a Richtmyer rule (other dimensions), the points
+    increased until 3 standard errors <= abs_tol or
     max_evaluations are spent. Bounds may be +-inf; cov may be semi-definite. Seeded.
     Returns BoxProbability (.value, .error, .evaluations).
     """

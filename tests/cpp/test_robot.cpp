@@ -209,6 +209,29 @@ TEST(Robot, UrdfWithBranchesAndNonZAxes) {
   EXPECT_LT((arm7.jacobian(q) - fd_jacobian(arm7, q)).cwiseAbs().maxCoeff(), 1e-7);
 }
 
+// A joint origin rolled by the rounded pi of CAD exports turns the joint axis onto nearly -z;
+// every built rotation stays orthonormal, and the joint frames carry the axes.
+TEST(Robot, JointRolledByRoundedPiStaysARotation) {
+  const std::string xml = R"(<robot name="r"><link name="a"/><link name="b"/>
+    <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+      <origin xyz="0 0 0.1" rpy="3.14159 4.18253e-17 -3.14159"/><axis xyz="0 0 1"/>
+      <limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>)";
+  const Robot robot = Robot::from_urdf_string(xml, "a", "b");
+  const Eigen::Matrix3d expected = (Eigen::AngleAxisd(-3.14159, Eigen::Vector3d::UnitZ()) *
+                                    Eigen::AngleAxisd(4.18253e-17, Eigen::Vector3d::UnitY()) *
+                                    Eigen::AngleAxisd(3.14159, Eigen::Vector3d::UnitX())).toRotationMatrix();
+  for (double q : {0.0, 0.7, -2.9}) {
+    const Mat4 T = robot.fk(Vec::Constant(1, q));
+    const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+    EXPECT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-15);
+    EXPECT_LT((R - expected * Eigen::AngleAxisd(q, Eigen::Vector3d::UnitZ()).toRotationMatrix()).cwiseAbs().maxCoeff(), 1e-15);
+    const std::vector<Mat4> frames = robot.joint_frames(Vec::Constant(1, q));
+    ASSERT_EQ(frames.size(), 1u);
+    EXPECT_LT((frames[0] * robot.flange_from_last_joint() - T).cwiseAbs().maxCoeff(), 1e-15);
+    EXPECT_LT((frames[0].block<3, 1>(0, 2) - expected.col(2)).norm(), 1e-15);
+  }
+}
+
 TEST(Robot, IkRoundTrips) {
   for (const std::string name : {"ur5", "puma560"}) {
     const Robot robot = vsplan::load_model(name);
@@ -329,6 +352,8 @@ TEST(Robot, BadUrdfNamesFileLineAndLinks) {
   const std::string xml = read(path);
   const std::string unknown = message_of([&] { Robot::from_urdf(path, "world", "gripper"); });
   EXPECT_NE(unknown.find("tip_link: no link named 'gripper' in '" + path + "'"), std::string::npos) << unknown;
+  const std::string typo = message_of([&] { Robot::from_urdf(path, "world", "tool_0"); });
+  EXPECT_NE(typo.find("closest: 'tool0'"), std::string::npos) << typo;
   for (const char* link : {"base_link", "link_4", "tool0", "valve_block"}) EXPECT_NE(unknown.find(link), std::string::npos);
   // Cut the document inside the joint_3 element: an XML error with a line.
   const std::string cut = xml.substr(0, xml.find("<joint name=\"joint_3\""));

@@ -1,42 +1,21 @@
 """Robot kinematics against plain NumPy kinematics written apart from the engine.
 
-DH chains are products of elementary 4x4 matrices; URDF chains are parsed with
-xml.etree and multiplied joint by joint as origin(xyz, rpy) @ motion(axis, q).
+DH chains are products of elementary 4x4 matrices; URDF chains are evaluated by the
+xml.etree/NumPy reference in urdf_reference.py.
 """
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import vsplan
+from urdf_reference import UrdfChain, rot_x, rot_z, trans
 from vsplan import Robot
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-
-
-def rot_x(t: float) -> np.ndarray:
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def rot_y(t: float) -> np.ndarray:
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
-
-
-def rot_z(t: float) -> np.ndarray:
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-
-def trans(x: float, y: float, z: float) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = (x, y, z)
-    return T
 
 
 def dh_fk(a, alpha, d, offset, q, joint_types=None, modified=False, tool=None) -> np.ndarray:
@@ -60,66 +39,6 @@ def dh_fk(a, alpha, d, offset, q, joint_types=None, modified=False, tool=None) -
     if tool is not None:
         T = T @ tool
     return T
-
-
-def _floats(text: str | None, default) -> np.ndarray:
-    return np.array([float(v) for v in text.split()]) if text is not None else np.array(default, dtype=float)
-
-
-def _rodrigues(axis: np.ndarray, t: float) -> np.ndarray:
-    k = axis / np.linalg.norm(axis)
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    T = np.eye(4)
-    T[:3, :3] = np.eye(3) + np.sin(t) * K + (1 - np.cos(t)) * K @ K
-    return T
-
-
-class UrdfChain:
-    """The chain base_link -> tip_link of a URDF file, evaluated by NumPy matrix products."""
-
-    def __init__(self, path, base_link: str, tip_link: str):
-        root = ET.parse(path).getroot()
-        by_child = {j.find("child").get("link"): j for j in root.findall("joint")}
-        chain = []
-        link = tip_link
-        while link != base_link:
-            joint = by_child[link]
-            chain.append(joint)
-            link = joint.find("parent").get("link")
-        chain.reverse()
-        self.steps = []  # (origin 4x4, type, unit axis)
-        self.limits = []
-        for j in chain:
-            o = j.find("origin")
-            xyz = _floats(o.get("xyz") if o is not None else None, [0, 0, 0])
-            rpy = _floats(o.get("rpy") if o is not None else None, [0, 0, 0])
-            # URDF: fixed-axis roll, pitch, yaw = Rz(yaw) Ry(pitch) Rx(roll).
-            origin = trans(*xyz) @ rot_z(rpy[2]) @ rot_y(rpy[1]) @ rot_x(rpy[0])
-            ax = j.find("axis")
-            axis = _floats(ax.get("xyz") if ax is not None else None, [1, 0, 0])
-            kind = j.get("type")
-            self.steps.append((origin, kind, axis / np.linalg.norm(axis)))
-            if kind in ("revolute", "prismatic"):
-                lim = j.find("limit")
-                self.limits.append((float(lim.get("lower")), float(lim.get("upper"))))
-            elif kind == "continuous":
-                self.limits.append((-2 * np.pi, 2 * np.pi))
-        self.limits = np.array(self.limits)
-        self.dof = len(self.limits)
-
-    def fk(self, q) -> np.ndarray:
-        T = np.eye(4)
-        k = 0
-        for origin, kind, axis in self.steps:
-            T = T @ origin
-            if kind in ("revolute", "continuous"):
-                T = T @ _rodrigues(axis, q[k])
-                k += 1
-            elif kind == "prismatic":
-                T = T @ trans(*(axis * q[k]))
-                k += 1
-        assert k == len(q)
-        return T
 
 
 def fd_jacobian(fk, q, h: float = 1e-6) -> np.ndarray:

@@ -75,6 +75,13 @@ class VSPLAN_EXPORT Robot {
   /// Hot path: both at once, no checks, no heap allocation up to 16 joints (thread-safe).
   /// \warning q must have length dof and J must be 6 x dof; neither is checked.
   void fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat> J) const;
+  /// Base-frame pose of each joint's frame at q: dof transforms, joint i's frame placed by
+  /// q_1..q_i (its own motion included). Its z axis is the joint's axis (unit, in the URDF's
+  /// sense: positive q turns right-handed about it or slides along it) and its origin lies on
+  /// the axis. fk(q) = joint_frames(q).back() * flange_from_last_joint() * tool().
+  std::vector<Mat4> joint_frames(const Eigen::Ref<const Vec>& q) const;
+  /// The fixed transform from the last joint's frame (see joint_frames) to the flange.
+  Mat4 flange_from_last_joint() const;
   /// Hot path: the tool pose only, no checks, no heap allocation.
   void fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const;
 
