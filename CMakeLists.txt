@@ -38,7 +38,7 @@ find_package(ompl REQUIRED)
 # OMPL's config lists Boost libraries whose -dev packages Debian does not pull in; the
 # shared libompl carries its own dependencies, so link it alone.
 find_library(VSPLAN_OMPL_LIBRARY NAMES ompl HINTS ${OMPL_LIBRARY_DIRS} REQUIRED)
-find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features)
+find_package(VISP REQUIRED COMPONENTS visp_core visp_vs visp_visual_features visp_vision)
 find_package(Threads REQUIRED)
 
 # ---------------------------------------------------------------- the engine
@@ -133,6 +133,11 @@ if(VSPLAN_BUILD_TESTS)
     target_compile_definitions(${test_name} PRIVATE
       VSPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tests/data"
       VSPLAN_MODEL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/vsplan/data/models")
+    if(test_name STREQUAL "test_point_camera")
+      # ViSP's own pose estimation is this test's reference.
+      target_link_libraries(${test_name} PRIVATE ${VISP_LIBRARIES})
+      target_include_directories(${test_name} SYSTEM PRIVATE ${VISP_INCLUDE_DIRS})
+    endif()
     gtest_discover_tests(${test_name} DISCOVERY_MODE PRE_TEST)
   endforeach()
   # C++ benchmark programs used by scripts/bench_*.py

@@ -14,6 +14,7 @@ namespace py = pybind11;
 
 void bind_robot(py::module_& m);
 void bind_camera(py::module_& m);
+void bind_point_camera(py::module_& m);
 void bind_trajectory(py::module_& m);
 void bind_lqg(py::module_& m);
 void bind_probability(py::module_& m);

@@ -6,6 +6,7 @@ PYBIND11_MODULE(_core, m) {
   m.attr("__version__") = vsplan::version();
   bind_robot(m);
   bind_camera(m);
+  bind_point_camera(m);
   bind_lqg(m);
   bind_trajectory(m);
   bind_probability(m);

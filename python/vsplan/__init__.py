@@ -10,6 +10,7 @@ from __future__ import annotations
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import CameraIntrinsics, PointCamera
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
 from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probability_mc
@@ -32,6 +33,8 @@ __all__ = [
     "Robot",
     "CameraNoise",
     "EyeInHandCamera",
+    "CameraIntrinsics",
+    "PointCamera",
     "Model",
     "Belief",
     "propagate",

@@ -1,0 +1,398 @@
+#include "vsplan/point_camera.hpp"
+
+#include "detail/pose6.hpp"
+#include "visp_convert.hpp"
+
+#include <visp3/core/vpHomogeneousMatrix.h>
+#include <visp3/core/vpMatrix.h>
+#include <visp3/core/vpPoint.h>
+#include <visp3/core/vpRotationMatrix.h>
+#include <visp3/core/vpThetaUVector.h>
+#include <visp3/core/vpTranslationVector.h>
+#include <visp3/vision/vpPose.h>
+#include <visp3/visual_features/vpFeaturePoint.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
+#include <cmath>
+#include <sstream>
+
+namespace vsplan {
+
+namespace {
+
+using detail::skew;
+
+// Closer than this to the camera plane a point counts as behind it (its pixels blow up).
+constexpr double kMinDepth = 1e-6;
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+Vec6 pose6(const vpHomogeneousMatrix& M) {
+  Mat3 R;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R(i, j) = M[i][j];
+  Vec6 z;
+  z << M[0][3], M[1][3], M[2][3], 0, 0, 0;
+  z.tail<3>() = detail::theta_u(R);
+  return z;
+}
+
+vpHomogeneousMatrix from_pose6(const Vec6& z) {
+  const Mat3 R = detail::rotation(z.tail<3>());
+  vpHomogeneousMatrix M;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) M[i][j] = R(i, j);
+    M[i][3] = z[i];
+  }
+  return M;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- CameraIntrinsics
+
+void CameraIntrinsics::validate() const {
+  check::positive(px, "intrinsics.px");
+  check::positive(py, "intrinsics.py");
+  check::positive(u0, "intrinsics.u0");
+  check::positive(v0, "intrinsics.v0");
+  if (width < 1) throw std::invalid_argument("intrinsics.width: expected >= 1 pixel, got " + std::to_string(width));
+  if (height < 1) throw std::invalid_argument("intrinsics.height: expected >= 1 pixel, got " + std::to_string(height));
+}
+
+// ---------------------------------------------------------------- PointCamera
+
+PointCamera::PointCamera(const Mat4& hand_eye, const CameraIntrinsics& intrinsics, const Eigen::Ref<const Mat>& points,
+                         double pixel_std, double margin_px)
+    : intrinsics_(intrinsics), pixel_std_(pixel_std), margin_px_(margin_px) {
+  check::transform(hand_eye, "hand_eye");
+  intrinsics.validate();
+  if (points.cols() != 3 || points.rows() < 4)
+    throw std::invalid_argument("points: expected shape (n, 3) with n >= 4 target points, got (" +
+                                std::to_string(points.rows()) + ", " + std::to_string(points.cols()) + ")");
+  check::finite(points, "points");
+  // Not collinear: the centred points must span at least a plane. The second singular value
+  // against the first (and against the points' size) is scale-free.
+  const Eigen::RowVector3d c = points.colwise().mean();
+  const Mat centred = points.rowwise() - c;
+  const Vec3 s = Eigen::JacobiSVD<Mat>(centred).singularValues();
+  if (!(s[0] > 0)) throw std::invalid_argument("points: expected distinct target points, got all at one place");
+  if (s[1] <= 1e-6 * s[0])
+    throw std::invalid_argument("points: expected target points that are not collinear, got points on one line");
+  check::positive(pixel_std, "pixel_std");
+  check::non_negative(margin_px, "margin_px");
+  if (2 * margin_px >= std::min(intrinsics.width, intrinsics.height) - 1)
+    throw std::invalid_argument("margin_px: expected less than half the image (" + std::to_string(intrinsics.width) + " x " +
+                                std::to_string(intrinsics.height) + " px), got " + num(margin_px));
+  eTc_ = hand_eye;
+  points_ = points;
+}
+
+Mat PointCamera::square_marker(double side) {
+  check::positive(side, "side");
+  const double h = 0.5 * side;
+  Mat P(4, 3);
+  P << -h, -h, 0, h, -h, 0, h, h, 0, -h, h, 0;
+  return P;
+}
+
+Mat4 PointCamera::camera_to_target(const Mat4& bTe, const Mat4& bTo) const {
+  check::transform(bTe, "bTe");
+  check::transform(bTo, "target");
+  return detail::to_eigen((detail::to_visp(bTe) * detail::to_visp(eTc_)).inverse() * detail::to_visp(bTo));
+}
+
+Mat PointCamera::project(const Vec6& z) const {
+  const Mat3 R = detail::rotation(z.tail<3>());
+  const Vec3 t = z.head<3>();
+  const auto& K = intrinsics_;
+  Mat uv(points_.rows(), 2);
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    const Vec3 p = R * points_.row(i).transpose() + t;
+    if (!(p.z() > kMinDepth)) {
+      uv.row(i).setConstant(std::numeric_limits<double>::quiet_NaN());
+      continue;
+    }
+    uv(i, 0) = K.u0 + K.px * p.x() / p.z();
+    uv(i, 1) = K.v0 + K.py * p.y() / p.z();
+  }
+  return uv;
+}
+
+std::string PointCamera::visibility_problem(const Vec6& z) const {
+  const Mat3 R = detail::rotation(z.tail<3>());
+  const Vec3 t = z.head<3>();
+  const auto& K = intrinsics_;
+  const double m = margin_px_;
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    const Vec3 p = R * points_.row(i).transpose() + t;
+    if (!(p.z() > kMinDepth))
+      return "target point " + std::to_string(i) + " is behind the camera (z = " + num(p.z()) + " m)";
+    const double u = K.u0 + K.px * p.x() / p.z(), v = K.v0 + K.py * p.y() / p.z();
+    if (!(u >= m && u <= K.width - 1 - m && v >= m && v <= K.height - 1 - m))
+      return "target point " + std::to_string(i) + " at (" + num(u) + ", " + num(v) + ") px is outside the image [" + num(m) +
+             ", " + num(K.width - 1 - m) + "] x [" + num(m) + ", " + num(K.height - 1 - m) + "] (margin_px = " + num(m) + ")";
+  }
+  return "";
+}
+
+bool PointCamera::visible_at(const Vec6& z) const {
+  return image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), true, nullptr);
+}
+
+Mat PointCamera::pixel_jacobian(const Vec6& z) const {
+  const vpHomogeneousMatrix cMo = from_pose6(z);
+  const Vec3 t = z.head<3>();
+  // A camera twist v_c = (v, w) changes pose6 by dz = Hc v_c, Hc = [-I, [t]x; 0, -Lw]
+  // (docs/method.md s.2), so d pixels / dz = diag(px, py) L Hc^-1 with
+  // Hc^-1 = [-I, -[t]x Jl; 0, -Jl], Jl = Lw^-1.
+  const Mat3 Jl = detail::theta_u_interaction_inverse(z.tail<3>());
+  Mat6 Hinv = Mat6::Zero();
+  Hinv.topLeftCorner<3, 3>() = -Mat3::Identity();
+  Hinv.topRightCorner<3, 3>() = -skew(t) * Jl;
+  Hinv.bottomRightCorner<3, 3>() = -Jl;
+  Mat G(2 * points_.rows(), 6);
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    vpPoint P(points_(i, 0), points_(i, 1), points_(i, 2));
+    P.track(cMo);
+    if (!(P.get_Z() > kMinDepth))
+      throw std::invalid_argument("z: target point " + std::to_string(i) + " is behind the camera (z = " + num(P.get_Z()) + " m)");
+    vpFeaturePoint s;
+    s.buildFrom(P.get_x(), P.get_y(), P.get_Z());
+    const vpMatrix L = s.interaction();  // 2 x 6, d(x, y) / d(v, w) of the camera
+    Eigen::Matrix<double, 2, 6> Le;
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 6; ++c) Le(r, c) = L[r][c];
+    Le.row(0) *= intrinsics_.px;
+    Le.row(1) *= intrinsics_.py;
+    G.block<2, 6>(2 * i, 0) = Le * Hinv;
+  }
+  return G;
+}
+
+Mat6 PointCamera::noise_cov_at(const Vec6& z) const {
+  Mat6 N;
+  if (!image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), false, &N))
+    throw std::invalid_argument("z: expected a pose at which the points pin down a pose, got " +
+                                (visibility_problem(z).empty() ? std::string("a degenerate view") : visibility_problem(z)));
+  return N;
+}
+
+bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov) const {
+  const auto& K = intrinsics_;
+  const double m = margin_px_;
+  const double umax = K.width - 1 - m, vmax = K.height - 1 - m;
+  // docs/method.md s.9: pixel i moves with dp_i = [I, -[R P_i]x Jl] dz, p_i = R P_i + t, and
+  // d(u, v)/dp_i = [px/z, 0, -px x/z^2; 0, py/z, -py y/z^2]; A = G'G accumulates per point.
+  Mat3 Jl;
+  Mat6 A;
+  if (noise_cov) {
+    Jl = detail::theta_u_interaction_inverse(tu);
+    A.setZero();
+  }
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    const Vec3 rp = cRo * points_.row(i).transpose();
+    const Vec3 p = rp + t;
+    if (!(p.z() > kMinDepth)) return false;
+    const double iz = 1.0 / p.z();
+    const double x = p.x() * iz, y = p.y() * iz;
+    if (check_image) {
+      const double u = K.u0 + K.px * x, v = K.v0 + K.py * y;
+      if (!(u >= m && u <= umax && v >= m && v <= vmax)) return false;
+    }
+    if (!noise_cov) continue;
+    Eigen::Matrix<double, 2, 3> D;
+    D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
+    Eigen::Matrix<double, 2, 6> Gi;
+    Gi.leftCols<3>() = D;
+    Gi.rightCols<3>().noalias() = -(D * skew(rp)) * Jl;
+    A.noalias() += Gi.transpose() * Gi;
+  }
+  if (noise_cov) {
+    Eigen::LLT<Mat6> llt(A);
+    if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
+    noise_cov->setIdentity();
+    llt.solveInPlace(*noise_cov);
+    *noise_cov *= pixel_std_ * pixel_std_;
+    *noise_cov = (0.5 * (*noise_cov + noise_cov->transpose())).eval();
+  }
+  return true;
+}
+
+bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                           Eigen::Ref<Mat>* H, Mat6* noise_cov) const {
+  Mat3 cRo;
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
+  if (!(z[2] > 0)) return false;
+  return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov);
+}
+
+Vec6 PointCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 z;
+  Mat3 cRo;
+  Mat J(6, 0);
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, nullptr, cRo);
+  if (!(z[2] > 0))
+    throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m");
+  return z;
+}
+
+Mat PointCamera::measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Mat H(6, robot.dof());
+  Eigen::Ref<Mat> Href(H);
+  Vec6 z;
+  Mat3 cRo;
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, &Href, cRo);
+  if (!(z[2] > 0))
+    throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m");
+  return H;
+}
+
+Mat6 PointCamera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  const Vec6 z = measure(robot, q, bTo);
+  const std::string why = visibility_problem(z);
+  if (!why.empty()) throw std::invalid_argument("target: expected visible from the camera at q, got " + why);
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 zz;
+  Mat6 N;
+  Mat J(6, 0);
+  if (!evaluate(bTe, J, bTo, zz, nullptr, &N))
+    throw std::invalid_argument("target: expected points that pin down a pose at q, got a degenerate view");
+  return N;
+}
+
+Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  const Vec6 z = measure(robot, q, bTo);
+  Mat uv = project(z);
+  for (Eigen::Index i = 0; i < uv.rows(); ++i)
+    if (!std::isfinite(uv(i, 0)))
+      throw std::invalid_argument("target: expected every target point in front of the camera, got " + visibility_problem(z));
+  return uv;
+}
+
+bool PointCamera::visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 z;
+  Mat J(6, 0);
+  return evaluate(bTe, J, bTo, z, nullptr, nullptr);
+}
+
+Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
+  if (pixels.rows() != points_.rows() || pixels.cols() != 2)
+    throw std::invalid_argument("pixels: expected shape (" + std::to_string(points_.rows()) + ", 2), one (u, v) per target point, got (" +
+                                std::to_string(pixels.rows()) + ", " + std::to_string(pixels.cols()) + ")");
+  check::finite(pixels, "pixels");
+  if (guess) check::vector(*guess, 6, "guess");
+  const auto& K = intrinsics_;
+  vpPose pose;
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    vpPoint P(points_(i, 0), points_(i, 1), points_(i, 2));
+    P.set_x((pixels(i, 0) - K.u0) / K.px);
+    P.set_y((pixels(i, 1) - K.v0) / K.py);
+    pose.addPoint(P);
+  }
+  // docs/method.md s.9: a linear initialisation (Lagrange; Dementhon where Lagrange fails),
+  // then virtual visual servoing; from the guess as well when there is one.
+  Vec6 linear;
+  double r_linear = std::numeric_limits<double>::infinity();
+  for (vpPose::vpPoseMethodType method : {vpPose::LAGRANGE, vpPose::DEMENTHON}) {
+    try {
+      vpHomogeneousMatrix M;
+      if (pose.computePose(method, M) && std::isfinite(M[2][3]) && M[2][3] > 0) {
+        linear = pose6(M);
+        r_linear = refine_pose(pixels, linear);
+      }
+    } catch (const vpException&) {
+      // a degenerate linear solution; try the other method
+    }
+    if (std::isfinite(r_linear)) break;
+  }
+  if (guess) {
+    Vec6 z = *guess;
+    const double r = refine_pose(pixels, z);
+    if (r < r_linear) return z;
+  }
+  if (!std::isfinite(r_linear))
+    throw std::runtime_error("estimate_pose: no pose found from the pixels (a degenerate image of the points)");
+  return linear;
+}
+
+double PointCamera::refine_pose(const Eigen::Ref<const Mat>& pixels, Vec6& z) const {
+  // Virtual visual servoing with unit gain, i.e. Gauss-Newton on the pixel residual: the camera
+  // moves by the twist that cancels the first-order reprojection error, as vpPose::poseVirtualVS
+  // does (ViSP's own loop allocates at every iteration; this one runs in fixed-size types and
+  // minimises the pixel error, which is the maximum-likelihood estimate for i.i.d. pixel noise
+  // and the one whose covariance is sigma^2 (G'G)^-1).
+  const auto& K = intrinsics_;
+  Mat3 R = detail::rotation(z.tail<3>());
+  Vec3 t = z.head<3>();
+  double r2 = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < 30; ++it) {
+    Mat6 A = Mat6::Zero();
+    Vec6 b = Vec6::Zero();
+    double e2 = 0;
+    for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+      const Vec3 rp = R * points_.row(i).transpose();
+      const Vec3 p = rp + t;
+      if (!(p.z() > kMinDepth)) return std::numeric_limits<double>::infinity();
+      const double iz = 1.0 / p.z(), x = p.x() * iz, y = p.y() * iz;
+      const Eigen::Vector2d e(pixels(i, 0) - (K.u0 + K.px * x), pixels(i, 1) - (K.v0 + K.py * y));
+      e2 += e.squaredNorm();
+      Eigen::Matrix<double, 2, 3> D;
+      D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
+      Eigen::Matrix<double, 2, 6> Gi;  // d pixels / d(dt, omega), R <- exp([omega]x) R, t <- t + dt
+      Gi.leftCols<3>() = D;
+      Gi.rightCols<3>().noalias() = -D * skew(rp);
+      A.noalias() += Gi.transpose() * Gi;
+      b.noalias() += Gi.transpose() * e;
+    }
+    r2 = e2;
+    Eigen::LLT<Mat6> llt(A);
+    if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    const Vec6 d = llt.solve(b);
+    t += d.head<3>();
+    R = detail::rotation(d.tail<3>()) * R;
+    if (d.head<3>().norm() < 1e-13 * (1 + t.norm()) && d.tail<3>().norm() < 1e-12) break;
+  }
+  z.head<3>() = t;
+  z.tail<3>() = detail::theta_u(R);
+  return std::isfinite(r2) ? r2 : std::numeric_limits<double>::infinity();
+}
+
+bool PointCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const {
+  Vec6 z_true;
+  Mat J(6, 0);
+  if (!evaluate(bTe, J, bTo, z_true, nullptr, nullptr)) return false;
+  Mat uv = project(z_true);
+  for (Eigen::Index i = 0; i < uv.rows(); ++i) {
+    uv(i, 0) += pixel_std_ * rng.normal();
+    uv(i, 1) += pixel_std_ * rng.normal();
+  }
+  try {
+    z = estimate_pose(uv);
+  } catch (const std::exception&) {
+    return false;
+  }
+  return true;
+}
+
+}  // namespace vsplan
