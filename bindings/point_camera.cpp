@@ -3,6 +3,7 @@
 #include "bindings.hpp"
 
 #include <cmath>
+#include <memory>
 
 namespace vsplan::py_bindings {
 
@@ -44,67 +45,35 @@ v in [0, height - 1].)doc")
                ", v0=" + std::to_string(k.v0) + ", width=" + std::to_string(k.width) + ", height=" + std::to_string(k.height) + ")";
       });
 
-  py::class_<PointCamera>(m, "PointCamera",
+  py::class_<PointCamera, Camera, std::shared_ptr<PointCamera>>(m, "PointCamera",
                           R"doc(A camera on the tool frame that sees n >= 4 known target points.
 
-It measures the same pose6 as EyeInHandCamera; its noise covariance is that of a pose
+It measures the same pose6 as EyeInHandCamera (measure, measurement_jacobian, noise_cov and
+visible are those of Camera; they raise ValueError saying which point is where when the target
+is not visible); its noise covariance is that of a pose
 estimated from pixels with independent N(0, pixel_std^2) noise, pixel_std^2 (G'G)^-1 with
 G = d pixels / d pose6 (a full 6x6); the target is visible when every point is in front of the
 camera and inside the image by margin_px.)doc")
       .def(py::init([](py::object hand_eye, const CameraIntrinsics& intrinsics, py::object points, double pixel_std,
                        double margin_px) {
-             return PointCamera(to_transform(hand_eye, "hand_eye"), intrinsics, to_mat(points, "points", -1, 3), pixel_std,
-                                margin_px);
+             return std::make_shared<PointCamera>(to_transform(hand_eye, "hand_eye"), intrinsics,
+                                                  to_mat(points, "points", -1, 3), pixel_std, margin_px);
            }),
            py::arg("hand_eye"), py::arg("intrinsics"), py::arg("points"), py::arg("pixel_std"), py::arg("margin_px") = 0.0,
            "hand_eye = eTc (4, 4); points (n, 3) in the target frame, m, n >= 4, not collinear; pixel_std > 0 and\n"
            "margin_px >= 0, pixels.")
       .def_static("square_marker", &PointCamera::square_marker, py::arg("side"),
                   "(4, 3) corners of a square of that side (m), centred on the target origin, z = 0.")
-      .def_property_readonly("hand_eye", &PointCamera::hand_eye, "eTc (4, 4).")
       .def_property_readonly("intrinsics", &PointCamera::intrinsics, "The CameraIntrinsics.")
       .def_property_readonly("points", &PointCamera::points, "(n, 3) target points in the target frame, m.")
       .def_property_readonly("pixel_std", &PointCamera::pixel_std, "Pixel noise std, pixels.")
       .def_property_readonly("margin_px", &PointCamera::margin_px, "Visibility margin inside the image, pixels.")
-      .def(
-          "camera_to_target",
-          [](const PointCamera& c, py::object bTe, py::object target) {
-            return c.camera_to_target(to_transform(bTe, "bTe"), to_transform(target, "target"));
-          },
-          py::arg("bTe"), py::arg("target"), "cTo = (bTe eTc)^-1 bTo (4, 4).")
-      .def(
-          "measure",
-          [](const PointCamera& c, const Robot& r, py::object q, py::object target) {
-            return c.measure(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
-          },
-          py::arg("robot"), py::arg("q"), py::arg("target"),
-          "z (6,) = [c_t_o (m); theta-u of c_R_o (rad)] at q, the same pose6 as EyeInHandCamera.")
-      .def(
-          "measurement_jacobian",
-          [](const PointCamera& c, const Robot& r, py::object q, py::object target) {
-            return c.measurement_jacobian(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
-          },
-          py::arg("robot"), py::arg("q"), py::arg("target"), "H = dz/dq (6, dof), exact.")
-      .def(
-          "noise_cov",
-          [](const PointCamera& c, const Robot& r, py::object q, py::object target) {
-            return c.noise_cov(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
-          },
-          py::arg("robot"), py::arg("q"), py::arg("target"),
-          "N(q) = pixel_std^2 (G'G)^-1 (6, 6), full; ValueError when the target is not visible at q.")
       .def(
           "pixels",
           [](const PointCamera& c, const Robot& r, py::object q, py::object target) {
             return c.pixels(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
           },
           py::arg("robot"), py::arg("q"), py::arg("target"), "(n, 2) pixels (u, v) of the target points at q.")
-      .def(
-          "visible",
-          [](const PointCamera& c, const Robot& r, py::object q, py::object target) {
-            return c.visible(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
-          },
-          py::arg("robot"), py::arg("q"), py::arg("target"),
-          "True when every target point is in front of the camera and inside the image by margin_px.")
       .def(
           "estimate_pose",
           [](const PointCamera& c, py::object pixels, py::object guess) {

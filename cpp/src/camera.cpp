@@ -1,5 +1,6 @@
 #include "vsplan/camera.hpp"
 
+#include "detail/pose6.hpp"
 #include "visp_convert.hpp"
 
 #include <visp3/core/vpHomogeneousMatrix.h>
@@ -18,41 +19,7 @@ namespace {
 using detail::to_eigen;
 using detail::to_visp;
 
-Mat3 skew(const Vec3& v) {
-  Mat3 S;
-  S << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return S;
-}
-
-// theta-u of R with theta in [0, pi], through the quaternion (Eigen uses Shepperd's
-// method), which stays accurate near theta = 0 and theta = pi where the usual
-// (R - R')/(2 sinc) extraction loses digits.
-Vec3 theta_u(const Mat3& R) {
-  Eigen::Quaterniond q(R);
-  if (q.w() < 0) q.coeffs() = -q.coeffs();
-  const double s = q.vec().norm();
-  if (s < 1e-10) return (2.0 / q.w()) * q.vec();  // theta/s = 2/w (1 + O(s^2))
-  const double theta = 2.0 * std::atan2(s, q.w());
-  return (theta / s) * q.vec();
-}
-
-// The exact theta-u interaction matrix: with R' = [omega]x R (angular velocity omega in the
-// frame R maps into), d(theta-u)/dt = Lw omega, Lw = I - [tu]x / 2 + c2 [tu]x^2, the inverse
-// left Jacobian of SO(3); c2 = 1/theta^2 - cot(theta/2) / (2 theta). This is ViSP's
-// I - theta/2 [u]x + (1 - sinc(theta)/sinc^2(theta/2)) [u]x^2 written in tu.
-Mat3 theta_u_interaction(const Vec3& tu) {
-  const double theta = tu.norm();
-  double c2;
-  if (theta < 1e-2) {
-    const double t2 = theta * theta;
-    c2 = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0;
-  } else {
-    const double h = 0.5 * theta;
-    c2 = 1.0 / (theta * theta) - std::cos(h) / (std::sin(h) * 2.0 * theta);
-  }
-  const Mat3 S = skew(tu);
-  return Mat3::Identity() - 0.5 * S + c2 * S * S;
-}
+using detail::theta_u;
 
 std::string num(double v) {
   std::ostringstream s;
@@ -225,34 +192,11 @@ inline void distance_angle(const Vec6& z, double& d, double& phi) {
 
 bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
                                Eigen::Ref<Mat>* H, Mat6* noise_cov) const {
-  // bTc = bTe eTc, cTo = cTb bTo (docs/method.md s.1), in fixed-size Eigen: this runs once per
-  // control period inside the propagation and must not allocate.
-  const Mat3 bRe = bTe.topLeftCorner<3, 3>();
-  const Vec3 pe = bTe.topRightCorner<3, 1>();
-  const Mat3 cRb = (bRe * eTc_.topLeftCorner<3, 3>()).transpose();
-  const Vec3 pc = pe + bRe * eTc_.topRightCorner<3, 1>();
-  const Vec3 po = bTo.topRightCorner<3, 1>();
-  const Vec3 t = cRb * (po - pc);
-  z.head<3>() = t;
-  if (!(t.z() > 0)) return false;
-  const Mat3 cRo = cRb * bTo.topLeftCorner<3, 3>();
-  const Vec3 tu = theta_u(cRo);
-  z.tail<3>() = tu;
-
-  if (H) {
-    // A tool twist (v_e, w) (base frame, at the tool point) moves the camera with
-    // v_c = cRb (v_e + w x (p_c - p_e)), w_c = cRb w. Then (docs/method.md s.2)
-    //   d t  = -v_c - w_c x t = -cRb v_e + [cRb (p_o - p_e)]x w_c,
-    //   d tu = -Lw w_c, since d(cRo) = -[w_c]x cRo.
-    const Mat3 Lw = theta_u_interaction(tu);
-    const Vec3 r = cRb * (po - pe);
-    for (Eigen::Index j = 0; j < J.cols(); ++j) {
-      const Vec3 v = cRb * J.block<3, 1>(0, j);
-      const Vec3 w = cRb * J.block<3, 1>(3, j);
-      H->block<3, 1>(0, j) = r.cross(w) - v;
-      H->block<3, 1>(3, j) = -(Lw * w);
-    }
-  }
+  // docs/method.md s.1-2, in fixed-size Eigen: this runs once per control period inside the
+  // propagation and must not allocate.
+  Mat3 cRo;
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
+  if (!(z[2] > 0)) return false;
   if (noise_cov) {
     double d, phi;
     distance_angle(z, d, phi);

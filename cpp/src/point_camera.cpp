@@ -1,5 +1,8 @@
 #include "vsplan/point_camera.hpp"
 
+#include <limits>
+#include <memory>
+
 #include "detail/pose6.hpp"
 #include "visp_convert.hpp"
 
@@ -70,8 +73,7 @@ void CameraIntrinsics::validate() const {
 
 PointCamera::PointCamera(const Mat4& hand_eye, const CameraIntrinsics& intrinsics, const Eigen::Ref<const Mat>& points,
                          double pixel_std, double margin_px)
-    : intrinsics_(intrinsics), pixel_std_(pixel_std), margin_px_(margin_px) {
-  check::transform(hand_eye, "hand_eye");
+    : Camera(hand_eye), intrinsics_(intrinsics), pixel_std_(pixel_std), margin_px_(margin_px) {
   intrinsics.validate();
   if (points.cols() != 3 || points.rows() < 4)
     throw std::invalid_argument("points: expected shape (n, 3) with n >= 4 target points, got (" +
@@ -90,8 +92,20 @@ PointCamera::PointCamera(const Mat4& hand_eye, const CameraIntrinsics& intrinsic
   if (2 * margin_px >= std::min(intrinsics.width, intrinsics.height) - 1)
     throw std::invalid_argument("margin_px: expected less than half the image (" + std::to_string(intrinsics.width) + " x " +
                                 std::to_string(intrinsics.height) + " px), got " + num(margin_px));
-  eTc_ = hand_eye;
   points_ = points;
+}
+
+std::shared_ptr<Camera> PointCamera::clone() const { return std::make_shared<PointCamera>(*this); }
+
+std::string PointCamera::not_visible_message(const Mat4& bTe, const Mat4& bTo) const {
+  Vec6 z;
+  Mat3 cRo;
+  const Mat J(6, 0);
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, nullptr, cRo);
+  if (!(z[2] > 0)) return "target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m";
+  const std::string why = visibility_problem(z);
+  if (why.empty()) return "target: expected target points that pin down a pose, got a degenerate view of them";
+  return "target: expected visible to the PointCamera, got " + why;
 }
 
 Mat PointCamera::square_marker(double side) {
@@ -100,12 +114,6 @@ Mat PointCamera::square_marker(double side) {
   Mat P(4, 3);
   P << -h, -h, 0, h, -h, 0, h, h, 0, -h, h, 0;
   return P;
-}
-
-Mat4 PointCamera::camera_to_target(const Mat4& bTe, const Mat4& bTo) const {
-  check::transform(bTe, "bTe");
-  check::transform(bTo, "target");
-  return detail::to_eigen((detail::to_visp(bTe) * detail::to_visp(eTc_)).inverse() * detail::to_visp(bTo));
 }
 
 Mat PointCamera::project(const Vec6& z) const {
@@ -233,67 +241,20 @@ bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, cons
   return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov);
 }
 
-Vec6 PointCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  Mat4 bTe;
-  robot.fk_unchecked(q, bTe);
-  Vec6 z;
-  Mat3 cRo;
-  Mat J(6, 0);
-  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, nullptr, cRo);
-  if (!(z[2] > 0))
-    throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m");
-  return z;
-}
-
-Mat PointCamera::measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  Mat4 bTe;
-  Mat J(6, robot.dof());
-  robot.fk_jacobian(q, bTe, J);
-  Mat H(6, robot.dof());
-  Eigen::Ref<Mat> Href(H);
-  Vec6 z;
-  Mat3 cRo;
-  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, &Href, cRo);
-  if (!(z[2] > 0))
-    throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m");
-  return H;
-}
-
-Mat6 PointCamera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  const Vec6 z = measure(robot, q, bTo);
-  const std::string why = visibility_problem(z);
-  if (!why.empty()) throw std::invalid_argument("target: expected visible from the camera at q, got " + why);
-  Mat4 bTe;
-  robot.fk_unchecked(q, bTe);
-  Vec6 zz;
-  Mat6 N;
-  Mat J(6, 0);
-  if (!evaluate(bTe, J, bTo, zz, nullptr, &N))
-    throw std::invalid_argument("target: expected points that pin down a pose at q, got a degenerate view");
-  return N;
-}
-
 Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  const Vec6 z = measure(robot, q, bTo);
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  robot.fk_unchecked(q, bTe);
+  Vec6 z;
+  Mat3 cRo;
+  const Mat J(6, 0);
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, nullptr, cRo);
   Mat uv = project(z);
   for (Eigen::Index i = 0; i < uv.rows(); ++i)
     if (!std::isfinite(uv(i, 0)))
       throw std::invalid_argument("target: expected every target point in front of the camera, got " + visibility_problem(z));
   return uv;
-}
-
-bool PointCamera::visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  Mat4 bTe;
-  robot.fk_unchecked(q, bTe);
-  Vec6 z;
-  Mat J(6, 0);
-  return evaluate(bTe, J, bTo, z, nullptr, nullptr);
 }
 
 Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
@@ -380,7 +341,7 @@ double PointCamera::refine_pose(const Eigen::Ref<const Mat>& pixels, Vec6& z) co
 
 bool PointCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const {
   Vec6 z_true;
-  Mat J(6, 0);
+  static const Mat J(6, 0);
   if (!evaluate(bTe, J, bTo, z_true, nullptr, nullptr)) return false;
   Mat uv = project(z_true);
   for (Eigen::Index i = 0; i < uv.rows(); ++i) {

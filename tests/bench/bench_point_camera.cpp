@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   Mat J(6, 6), H(6, 6);
   robot.fk_jacobian(q, bTe, J);
   Eigen::Ref<Mat> Href(H);
-  Vec6 z, var;
+  Vec6 z;
   Mat6 N;
   double sink = 0;
   const double eval_points = best_us_per_call(
@@ -55,8 +55,8 @@ int main(int argc, char** argv) {
       20000, repeats);
   const double eval_paper = best_us_per_call(
       [&](int) {
-        ec.evaluate(bTe, J, bTo, z, &Href, &var);
-        sink += var[0];
+        ec.evaluate(bTe, J, bTo, z, &Href, &N);
+        sink += N(0, 0);
       },
       20000, repeats);
   Rng rng(1, 2);

@@ -7,9 +7,10 @@
 
 #include <optional>
 
+#include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
+#include "vsplan/rng.hpp"
 #include "vsplan/robot.hpp"
-#include "vsplan/simulate.hpp"
 
 namespace vsplan {
 
@@ -28,8 +29,11 @@ struct VSPLAN_EXPORT CameraIntrinsics {
   void validate() const;
 };
 
-/// A camera rigidly mounted on the tool frame that sees n >= 4 known target points.
-class VSPLAN_EXPORT PointCamera {
+/// A camera rigidly mounted on the tool frame that sees n >= 4 known target points. Visible =
+/// every point in front of the camera and inside the image by margin_px; the checked calls of
+/// Camera (measure, measurement_jacobian, noise_cov) throw naming `target` and saying which
+/// point is where when it is not.
+class VSPLAN_EXPORT PointCamera : public Camera {
  public:
   /// \param hand_eye  eTc, tool frame -> camera frame (4x4 rigid).
   /// \param points    n x 3 target points in the target frame, m; n >= 4, not collinear.
@@ -42,7 +46,6 @@ class VSPLAN_EXPORT PointCamera {
   /// in its z = 0 plane: 4 x 3, counter-clockwise from (-s/2, -s/2).
   static Mat square_marker(double side);
 
-  const Mat4& hand_eye() const { return eTc_; }
   const CameraIntrinsics& intrinsics() const { return intrinsics_; }
   /// n x 3, m.
   const Mat& points() const { return points_; }
@@ -50,21 +53,9 @@ class VSPLAN_EXPORT PointCamera {
   double pixel_std() const { return pixel_std_; }
   double margin_px() const { return margin_px_; }
 
-  /// cTo = (bTe eTc)^-1 bTo.
-  Mat4 camera_to_target(const Mat4& bTe, const Mat4& bTo) const;
-
-  /// z = [c_t_o (m); theta-u of c_R_o (rad)] at q, as EyeInHandCamera::measure. Throws
-  /// std::invalid_argument if a target point is not in front of the camera.
-  Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// H = dz/dq (6 x dof), exact.
-  Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// N(q) = pixel_std^2 (G'G)^-1, 6x6, full (docs/method.md s.9). Throws std::invalid_argument
-  /// when the target is not visible at q (the message says which point and where).
-  Mat6 noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// Pixels of the target points at q, n x 2 (u, v); throws if a point is not in front.
+  /// Pixels of the target points at q, n x 2 (u, v), also where they are outside the image;
+  /// throws std::invalid_argument naming `target` if a point is behind the camera.
   Mat pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
-  /// Every point in front of the camera and inside the image by margin_px.
-  bool visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
 
   /// Pixels of the points for the pose z = pose6(cTo), n x 2. Points behind the camera get
   /// non-finite pixels.
@@ -87,18 +78,23 @@ class VSPLAN_EXPORT PointCamera {
   /// std::runtime_error if no pose is found.
   Vec6 estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess = std::nullopt) const;
 
-  /// Hot path, no checks and no heap allocation: from the tool pose bTe and the tool Jacobian
-  /// J (6 x dof, base frame, at the tool point) fills z, H (6 x dof, may be null) and N (may be
-  /// null). Returns false when the target is not visible; z and H are filled whenever the
-  /// target's origin is in front of the camera, N only when the target is visible.
+  /// Camera::evaluate with N = pixel_std^2 (G'G)^-1; allocation-free. Returns false when the
+  /// target is not visible or its points pin down no pose (a plane seen edge-on); z and H are
+  /// filled whenever the target's origin is in front of the camera, N only when visible.
   bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z, Eigen::Ref<Mat>* H,
-                Mat6* noise_cov) const;
+                Mat6* noise_cov) const override;
 
   /// The simulated measurement at the true tool pose bTe: project the points, add N(0,
   /// pixel_std^2) to each pixel coordinate, estimate the pose (estimate_pose without a guess,
   /// as a detector does frame by frame). Returns false (z unspecified) when the target is not
   /// visible or no pose is found.
-  bool sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const;
+  /// Allocates (ViSP's pose estimation does).
+  bool sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const override;
+  std::shared_ptr<Camera> clone() const override;
+  std::string kind() const override { return "PointCamera"; }
+
+ protected:
+  std::string not_visible_message(const Mat4& bTe, const Mat4& bTo) const override;
 
  private:
   // Visibility (every point in front; inside the image by the margin when check_image) and,
@@ -108,7 +104,6 @@ class VSPLAN_EXPORT PointCamera {
   // sum of squared pixel residuals before the last step (infinity when it fails).
   double refine_pose(const Eigen::Ref<const Mat>& pixels, Vec6& z) const;
 
-  Mat4 eTc_;
   CameraIntrinsics intrinsics_;
   Mat points_;        // n x 3
   double pixel_std_;
