@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'load_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'resample_path', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
 class JointType:
     """
     Members:
@@ -316,121 +316,6 @@ class Model:
     def tau(self) -> float:
         """
         Control period, s.
-        """
-class CameraIntrinsics:
-    """
-    Pinhole intrinsics of an undistorted image, in pixels.
-    
-    u = u0 + px x / z, v = v0 + py y / z; pixel centres run over u in [0, width - 1] and
-    v in [0, height - 1].
-    """
-    def __init__(self, px: typing.SupportsFloat | typing.SupportsIndex, py: typing.SupportsFloat | typing.SupportsIndex, u0: typing.SupportsFloat | typing.SupportsIndex, v0: typing.SupportsFloat | typing.SupportsIndex, width: typing.Any, height: typing.Any) -> None:
-        """
-        Focal lengths px, py and principal point u0, v0 (pixels, > 0); image width and height (pixels, >= 1).
-        """
-    def __repr__(self) -> str:
-        ...
-    @property
-    def height(self) -> int:
-        """
-        Image height, pixels.
-        """
-    @property
-    def px(self) -> float:
-        """
-        Focal length along u, pixels.
-        """
-    @property
-    def py(self) -> float:
-        """
-        Focal length along v, pixels.
-        """
-    @property
-    def u0(self) -> float:
-        """
-        Principal point u, pixels.
-        """
-    @property
-    def v0(self) -> float:
-        """
-        Principal point v, pixels.
-        """
-    @property
-    def width(self) -> int:
-        """
-        Image width, pixels.
-        """
-class PointCamera(Camera):
-    """
-    A camera on the tool frame that sees n >= 4 known target points.
-    
-    It measures the same pose6 as EyeInHandCamera (measure, measurement_jacobian, noise_cov and
-    visible are those of Camera; they raise ValueError saying which point is where when the target
-    is not visible); its noise covariance is that of a pose
-    estimated from pixels with independent N(0, pixel_std^2) noise, pixel_std^2 (G'G)^-1 with
-    G = d pixels / d pose6 (a full 6x6); the target is visible when every point is in front of the
-    camera and inside the image by margin_px.
-    """
-    @staticmethod
-    def square_marker(side: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (4, 3) corners of a square of that side (m), centred on the target origin, z = 0.
-        """
-    def __init__(self, hand_eye: typing.Any, intrinsics: CameraIntrinsics, points: typing.Any, pixel_std: typing.SupportsFloat | typing.SupportsIndex, margin_px: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
-        """
-        hand_eye = eTc (4, 4); points (n, 3) in the target frame, m, n >= 4, not collinear; pixel_std > 0 and
-        margin_px >= 0, pixels.
-        """
-    def __repr__(self) -> str:
-        ...
-    def estimate_pose(self, pixels: typing.Any, guess: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
-        """
-        pose6 (6,) of cTo from the points' pixels (n, 2), by ViSP vpPose: Lagrange or Dementhon, then
-        virtual visual servoing (also from guess, a pose6, when given; the smaller residual wins).
-        """
-    def noise_cov_at(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
-        """
-        pixel_std^2 (G'G)^-1 (6, 6) at the pose6 z of cTo (no image-bounds check).
-        """
-    def pixel_jacobian(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        G = d[u_1 v_1 ... u_n v_n] / d pose6 (2n, 6) at z, from ViSP's point interaction matrices.
-        """
-    def pixels(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (n, 2) pixels (u, v) of the target points at q.
-        """
-    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
-        """
-    def visibility_problem(self, z: typing.Any) -> str:
-        """
-        Why the target is not visible at the pose6 z of cTo, or '' when it is.
-        """
-    def visible_at(self, z: typing.Any) -> bool:
-        """
-        Whether the target is visible at the pose6 z of cTo.
-        """
-    @property
-    def intrinsics(self) -> CameraIntrinsics:
-        """
-        The CameraIntrinsics.
-        """
-    @property
-    def margin_px(self) -> float:
-        """
-        Visibility margin inside the image, pixels.
-        """
-    @property
-    def pixel_std(self) -> float:
-        """
-        Pixel noise std, pixels.
-        """
-    @property
-    def points(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (n, 3) target points in the target frame, m.
         """
 class Belief:
     """
@@ -1054,6 +939,26 @@ class Plan:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
         """
+class ScenarioTable:
+    """
+    A scenario file checked against the schema, defaults filled in (file units).
+    """
+    def __repr__(self) -> str:
+        ...
+    def to_dict(self) -> dict:
+        """
+        {section: {key: value}} in the schema's order, file units.
+        """
+    @property
+    def lines(self) -> dict[str, int]:
+        """
+        'section.key' -> line in the file, for the keys it gives.
+        """
+    @property
+    def source(self) -> str:
+        """
+        The file (or name) it came from.
+        """
 def chi_square6_cdf(x: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     P(X <= x) for X ~ chi-square(6).
@@ -1062,9 +967,25 @@ def chi_square6_quantile(p: typing.SupportsFloat | typing.SupportsIndex) -> floa
     """
     The p-quantile of the chi-square distribution with 6 degrees of freedom (the gate).
     """
+def default_data_dir() -> str:
+    """
+    The folder of the shipped data the engine found ('' if none).
+    """
+def default_motion_limits(dof: typing.SupportsInt | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
+    """
+    The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).
+    """
 def load_model(name: str) -> Robot:
     """
     A compiled-in robot model by name.
+    """
+def load_scenario_table(path: str) -> ScenarioTable:
+    """
+    read_scenario_table of a file: only a regular file of at most 1 MiB is read.
+    """
+def load_shipped_model(name: str, data_dir: typing.Any = None) -> Robot:
+    """
+    A shipped robot model by name.
     """
 def model_names() -> list[str]:
     """
@@ -1129,9 +1050,45 @@ def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | ty
     u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
     default diag(joint_noise_std^2). Returns a Belief.
     """
+def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
+    """
+    Parse scenario TOML and check it against the schema (keys, types, lengths, ranges).
+    
+    Raises ValueError "<source>:<line>: <section.key>: <problem>" on the first problem in the file.
+    """
+def read_trajectory_csv(path: str, dof: typing.SupportsInt | typing.SupportsIndex, tau: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+    """
+    A trajectory CSV (t_s,q1_rad,... as vsplan writes it, or dof columns of rad) -> (l+1, dof).
+    
+    Raises ValueError naming the file and the line.
+    """
 def resample_path(path: typing.Any, count: typing.SupportsInt | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     The path at `count` points equally spaced in joint-space arc length.
+    """
+def rpy_to_matrix(rpy: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+    """
+    Rotation (3, 3) from roll, pitch, yaw (rad) about fixed x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll).
+    """
+def scenario_keys() -> list[str]:
+    """
+    Every 'section.key' of the scenario schema, in order.
+    """
+def scenario_robot(table: ScenarioTable, base_dir: str = '.', data_dir: typing.Any = None) -> Robot:
+    """
+    The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir).
+    """
+def scenario_schema() -> str:
+    """
+    The scenario schema (TOML text), as compiled into the engine.
+    """
+def scenario_spec(table: ScenarioTable, robot: Robot) -> dict:
+    """
+    The checks that need the arm and the scenario's values in SI units (m, rad, s), as a dict.
+    """
+def shipped_model_names(data_dir: typing.Any = None) -> list[str]:
+    """
+    Every shipped robot model: the compiled-in DH models and <data_dir>/models/*.toml.
     """
 def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False) -> Simulation:
     """
