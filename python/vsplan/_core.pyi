@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
 class JointType:
     """
     Members:
@@ -316,6 +316,121 @@ class Model:
     def tau(self) -> float:
         """
         Control period, s.
+        """
+class CameraIntrinsics:
+    """
+    Pinhole intrinsics of an undistorted image, in pixels.
+    
+    u = u0 + px x / z, v = v0 + py y / z; pixel centres run over u in [0, width - 1] and
+    v in [0, height - 1].
+    """
+    def __init__(self, px: typing.SupportsFloat | typing.SupportsIndex, py: typing.SupportsFloat | typing.SupportsIndex, u0: typing.SupportsFloat | typing.SupportsIndex, v0: typing.SupportsFloat | typing.SupportsIndex, width: typing.Any, height: typing.Any) -> None:
+        """
+        Focal lengths px, py and principal point u0, v0 (pixels, > 0); image width and height (pixels, >= 1).
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def height(self) -> int:
+        """
+        Image height, pixels.
+        """
+    @property
+    def px(self) -> float:
+        """
+        Focal length along u, pixels.
+        """
+    @property
+    def py(self) -> float:
+        """
+        Focal length along v, pixels.
+        """
+    @property
+    def u0(self) -> float:
+        """
+        Principal point u, pixels.
+        """
+    @property
+    def v0(self) -> float:
+        """
+        Principal point v, pixels.
+        """
+    @property
+    def width(self) -> int:
+        """
+        Image width, pixels.
+        """
+class PointCamera(Camera):
+    """
+    A camera on the tool frame that sees n >= 4 known target points.
+    
+    It measures the same pose6 as EyeInHandCamera (measure, measurement_jacobian, noise_cov and
+    visible are those of Camera; they raise ValueError saying which point is where when the target
+    is not visible); its noise covariance is that of a pose
+    estimated from pixels with independent N(0, pixel_std^2) noise, pixel_std^2 (G'G)^-1 with
+    G = d pixels / d pose6 (a full 6x6); the target is visible when every point is in front of the
+    camera and inside the image by margin_px.
+    """
+    @staticmethod
+    def square_marker(side: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (4, 3) corners of a square of that side (m), centred on the target origin, z = 0.
+        """
+    def __init__(self, hand_eye: typing.Any, intrinsics: CameraIntrinsics, points: typing.Any, pixel_std: typing.SupportsFloat | typing.SupportsIndex, margin_px: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        """
+        hand_eye = eTc (4, 4); points (n, 3) in the target frame, m, n >= 4, not collinear; pixel_std > 0 and
+        margin_px >= 0, pixels.
+        """
+    def __repr__(self) -> str:
+        ...
+    def estimate_pose(self, pixels: typing.Any, guess: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        pose6 (6,) of cTo from the points' pixels (n, 2), by ViSP vpPose: Lagrange or Dementhon, then
+        virtual visual servoing (also from guess, a pose6, when given; the smaller residual wins).
+        """
+    def noise_cov_at(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
+        """
+        pixel_std^2 (G'G)^-1 (6, 6) at the pose6 z of cTo (no image-bounds check).
+        """
+    def pixel_jacobian(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        G = d[u_1 v_1 ... u_n v_n] / d pose6 (2n, 6) at z, from ViSP's point interaction matrices.
+        """
+    def pixels(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels (u, v) of the target points at q.
+        """
+    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
+        """
+    def visibility_problem(self, z: typing.Any) -> str:
+        """
+        Why the target is not visible at the pose6 z of cTo, or '' when it is.
+        """
+    def visible_at(self, z: typing.Any) -> bool:
+        """
+        Whether the target is visible at the pose6 z of cTo.
+        """
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        """
+        The CameraIntrinsics.
+        """
+    @property
+    def margin_px(self) -> float:
+        """
+        Visibility margin inside the image, pixels.
+        """
+    @property
+    def pixel_std(self) -> float:
+        """
+        Pixel noise std, pixels.
+        """
+    @property
+    def points(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 3) target points in the target frame, m.
         """
 class Belief:
     """
