@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
 class JointType:
     """
     Members:
@@ -125,6 +125,14 @@ class Robot:
         """
         Geometric Jacobian (6, dof) in the base frame at the tool point, rows [v; w].
         """
+    def joint_frames(self, q: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Base-frame pose of each joint's frame at q: (dof, 4, 4).
+        
+        Frame i is placed by q_1..q_i (its own motion included). Its z axis is joint i's unit axis
+        (positive q turns right-handed about it, or slides along it) and its origin lies on the axis.
+        fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.
+        """
     def with_joint_limits(self, joint_limits: typing.Any) -> Robot:
         """
         A copy with other joint limits (dof, 2).
@@ -141,6 +149,11 @@ class Robot:
         Number of movable joints.
         """
     @property
+    def flange_from_last_joint(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        Fixed (4, 4) transform from the last joint's frame (see joint_frames) to the flange.
+        """
+    @property
     def joint_limits(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         (dof, 2) lower and upper limits, rad or m.
@@ -151,7 +164,7 @@ class Robot:
     @property
     def joint_types(self) -> str:
         """
-        One letter a joint: 'R' revolute, 'P' prismatic.
+        One letter a joint, base to tip: 'R' revolute (URDF revolute or continuous), 'P' prismatic.
         """
     @property
     def name(self) -> str:
@@ -316,6 +329,121 @@ class Model:
     def tau(self) -> float:
         """
         Control period, s.
+        """
+class CameraIntrinsics:
+    """
+    Pinhole intrinsics of an undistorted image, in pixels.
+    
+    u = u0 + px x / z, v = v0 + py y / z; pixel centres run over u in [0, width - 1] and
+    v in [0, height - 1].
+    """
+    def __init__(self, px: typing.SupportsFloat | typing.SupportsIndex, py: typing.SupportsFloat | typing.SupportsIndex, u0: typing.SupportsFloat | typing.SupportsIndex, v0: typing.SupportsFloat | typing.SupportsIndex, width: typing.Any, height: typing.Any) -> None:
+        """
+        Focal lengths px, py and principal point u0, v0 (pixels, > 0); image width and height (pixels, >= 1).
+        """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def height(self) -> int:
+        """
+        Image height, pixels.
+        """
+    @property
+    def px(self) -> float:
+        """
+        Focal length along u, pixels.
+        """
+    @property
+    def py(self) -> float:
+        """
+        Focal length along v, pixels.
+        """
+    @property
+    def u0(self) -> float:
+        """
+        Principal point u, pixels.
+        """
+    @property
+    def v0(self) -> float:
+        """
+        Principal point v, pixels.
+        """
+    @property
+    def width(self) -> int:
+        """
+        Image width, pixels.
+        """
+class PointCamera(Camera):
+    """
+    A camera on the tool frame that sees n >= 4 known target points.
+    
+    It measures the same pose6 as EyeInHandCamera (measure, measurement_jacobian, noise_cov and
+    visible are those of Camera; they raise ValueError saying which point is where when the target
+    is not visible); its noise covariance is that of a pose
+    estimated from pixels with independent N(0, pixel_std^2) noise, pixel_std^2 (G'G)^-1 with
+    G = d pixels / d pose6 (a full 6x6); the target is visible when every point is in front of the
+    camera and inside the image by margin_px.
+    """
+    @staticmethod
+    def square_marker(side: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (4, 3) corners of a square of that side (m), centred on the target origin, z = 0.
+        """
+    def __init__(self, hand_eye: typing.Any, intrinsics: CameraIntrinsics, points: typing.Any, pixel_std: typing.SupportsFloat | typing.SupportsIndex, margin_px: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        """
+        hand_eye = eTc (4, 4); points (n, 3) in the target frame, m, n >= 4, not collinear; pixel_std > 0 and
+        margin_px >= 0, pixels.
+        """
+    def __repr__(self) -> str:
+        ...
+    def estimate_pose(self, pixels: typing.Any, guess: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        pose6 (6,) of cTo from the points' pixels (n, 2), by ViSP vpPose: Lagrange or Dementhon, then
+        virtual visual servoing (also from guess, a pose6, when given; the smaller residual wins).
+        """
+    def noise_cov_at(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
+        """
+        pixel_std^2 (G'G)^-1 (6, 6) at the pose6 z of cTo (no image-bounds check).
+        """
+    def pixel_jacobian(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        G = d[u_1 v_1 ... u_n v_n] / d pose6 (2n, 6) at z, from ViSP's point interaction matrices.
+        """
+    def pixels(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels (u, v) of the target points at q.
+        """
+    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
+        """
+    def visibility_problem(self, z: typing.Any) -> str:
+        """
+        Why the target is not visible at the pose6 z of cTo, or '' when it is.
+        """
+    def visible_at(self, z: typing.Any) -> bool:
+        """
+        Whether the target is visible at the pose6 z of cTo.
+        """
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        """
+        The CameraIntrinsics.
+        """
+    @property
+    def margin_px(self) -> float:
+        """
+        Visibility margin inside the image, pixels.
+        """
+    @property
+    def pixel_std(self) -> float:
+        """
+        Pixel noise std, pixels.
+        """
+    @property
+    def points(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 3) target points in the target frame, m.
         """
 class Belief:
     """
@@ -645,26 +773,6 @@ class PbvsPrediction:
         """
         Control period, s.
         """
-class PbvsLaw:
-    """
-    The plain PBVS law of predict_pbvs / simulate_pbvs, one command at a time (for an arm).
-    """
-    def __init__(self, model: Model, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None) -> None:
-        """
-        The law's settings as in predict_pbvs.
-        """
-    def command(self, q: typing.Any, z: typing.Any) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], bool]:
-        """
-        (qd (dof,) rad/s, converged bool): the command at encoder joints q (dof,) for the measured pose6 z (6,).
-        """
-    @property
-    def dof(self) -> int:
-        ...
-    @property
-    def z_desired(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
-        """
-        (6,) the pose6 the camera measures at the capture pose.
-        """
 class CaptureController:
     """
     The online capture controller: one step per control period.
@@ -959,58 +1067,6 @@ class Plan:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
         """
-class TagDetection:
-    """
-    One detected AprilTag (vsplan.TagDetector.detect).
-    """
-    def __repr__(self) -> str:
-        ...
-    @property
-    def cTo(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
-        """
-        (4, 4) pose of the tag frame as printed (x right, y down, z into the print) in the camera frame, m.
-        """
-    @property
-    def corners(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 2]"]:
-        """
-        (4, 2) corner pixels (u, v), in the detector's order.
-        """
-    @property
-    def id(self) -> int:
-        ...
-class TagDetector:
-    """
-    A tag36h11 detector (ViSP vpDetectorAprilTag) for one undistorted pinhole camera and one tag side.
-    """
-    def __init__(self, tag_size: typing.SupportsFloat | typing.SupportsIndex, px: typing.SupportsFloat | typing.SupportsIndex, py: typing.SupportsFloat | typing.SupportsIndex, u0: typing.SupportsFloat | typing.SupportsIndex, v0: typing.SupportsFloat | typing.SupportsIndex, decimate: typing.SupportsFloat | typing.SupportsIndex = 1.0, blur_sigma: typing.SupportsFloat | typing.SupportsIndex = 0.0, threads: typing.SupportsInt | typing.SupportsIndex = 1, refine_edges: bool = True) -> None:
-        """
-        Parameters
-        ----------
-        tag_size : float
-            Side of the black square, m.
-        px, py, u0, v0 : float
-            Focal lengths and principal point, pixels.
-        decimate : float
-            Quad detection on an image decimated by this factor (>= 1).
-        blur_sigma : float
-            Gaussian blur before quad detection, pixels (0: none).
-        threads : int
-            Detector threads.
-        refine_edges : bool
-            Refine the corners on the full image.
-        """
-    def detect(self, image: typing.Any, origin: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex] = (0, 0)) -> list[TagDetection]:
-        """
-        Every tag36h11 marker in a grey (height, width) uint8 image: a list of TagDetection.
-        
-        ``origin`` (u, v): where the image's top-left pixel lies in the camera's full image, when the image
-        is a window of it; corners and poses are then in the full image's terms.
-        """
-    @property
-    def tag_size(self) -> float:
-        """
-        Side of the black square, m.
-        """
 class ScenarioTable:
     """
     A scenario file checked against the schema, defaults filled in (file units).
@@ -1186,16 +1242,6 @@ def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, me
     mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (METHOD.md
     s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
-    """
-def tag36h11_count() -> int:
-    """
-    Number of markers in the tag36h11 family.
-    """
-def tag36h11_image(id: typing.SupportsInt | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.uint8]:
-    """
-    The tag36h11 marker ``id`` as (10, 10) uint8 cells, 255 white, 0 black, rows top to bottom as
-    printed; the outer ring is the white quiet zone and the black square is the inner 8 x 8 cells
-    (the detector's tag size is that square's side).
     """
 def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
