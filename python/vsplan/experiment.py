@@ -293,7 +293,8 @@ _WORKER: dict[str, Any] = {}
 
 @dataclass
 class _Job:
-    scenario: Scenario
+    scenario_toml: str          # the scenario as TOML (a Scenario holds engine objects that do not pickle)
+    source: str
     settings: Any
     noise: dict
     joint_std: np.ndarray
@@ -303,21 +304,27 @@ class _Job:
     traces: int
 
 
+def _job_scenario(job: _Job) -> Scenario:
+    from vsplan.scenario import loads
+
+    return loads(job.scenario_toml, source=job.source)
+
+
 def _worker_init(job: _Job) -> None:
     from vsplan.mujoco_arm import MujocoArm
     import vsplan
 
-    arm = MujocoArm(job.scenario, seed=0, settings=job.settings)
-    cam = vsplan.EyeInHandCamera(job.scenario.hand_eye, vsplan.CameraNoise(**job.noise))
-    model = vsplan.Model(arm.robot, cam, job.scenario.target, np.maximum(job.joint_std, 1e-7), job.scenario.tau)
-    _WORKER.update(arm=arm, model=model, job=job, box=job.scenario.box())
+    sc = _job_scenario(job)
+    arm = MujocoArm(sc, seed=0, settings=job.settings)
+    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
+    model = vsplan.Model(arm.robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau)
+    _WORKER.update(arm=arm, model=model, job=job, box=sc.box(), scenario=sc)
 
 
 def _one_run(kind: str, k: int) -> dict:
     import vsplan
 
-    arm, model, job, box = _WORKER["arm"], _WORKER["model"], _WORKER["job"], _WORKER["box"]
-    sc = job.scenario
+    arm, model, job, box, sc = (_WORKER[k] for k in ("arm", "model", "job", "box", "scenario"))
     entropy = [job.seed, 1 if kind == "planned" else 2, k]
     arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
     P0 = np.diag(np.maximum(job.joint_std, 1e-7) ** 2)
@@ -512,7 +519,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         the_arm.close()
 
     # 4. The executions.
-    job = _Job(scenario=sc, settings=settings, noise=cal["camera"]["noise"],
+    job = _Job(scenario_toml=sc.to_toml(), source=str(sc.source), settings=settings, noise=cal["camera"]["noise"],
                joint_std=np.asarray(cal["joints"]["std_rad"], dtype=float), q_traj=q_traj, seed=sc.seed,
                max_stale=max_stale, traces=max(sc.traces, 1))
     t0 = time.perf_counter()
