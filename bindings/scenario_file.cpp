@@ -86,6 +86,9 @@ Raises ValueError "<source>:<line>: <section.key>: <problem>" on the first probl
       "shipped_model_names", [](const py::object& d) { return shipped_model_names(data_dir_or_default(d)); },
       py::arg("data_dir") = py::none(), "Every shipped robot model: the compiled-in DH models and <data_dir>/models/*.toml.");
   m.def(
+      "shipped_model_urdf", [](const std::string& name, const py::object& d) { return shipped_model_urdf(name, data_dir_or_default(d)); },
+      py::arg("name"), py::arg("data_dir") = py::none(), "The URDF file behind a shipped URDF model.");
+  m.def(
       "load_shipped_model",
       [](const std::string& name, const py::object& d) { return load_shipped_model(name, data_dir_or_default(d)); },
       py::arg("name"), py::arg("data_dir") = py::none(), "A shipped robot model by name.");

@@ -770,6 +770,18 @@ std::vector<std::string> shipped_model_names(const std::string& data_dir) {
   return {names.begin(), names.end()};
 }
 
+std::string shipped_model_urdf(const std::string& name, const std::string& data_dir) {
+  const auto table = urdf_models(data_dir);
+  auto it = table.find(name);
+  if (it == table.end()) {
+    std::vector<std::string> urdf;
+    for (const auto& [n, m] : table) urdf.push_back(n);
+    throw std::invalid_argument("name: no shipped URDF model '" + name + "'; URDF models: " + (urdf.empty() ? "none" : join(urdf)));
+  }
+  std::error_code ec;
+  return fs::weakly_canonical(it->second.urdf, ec).string();
+}
+
 Robot load_shipped_model(const std::string& name, const std::string& data_dir) {
   for (const auto& n : model_names())
     if (n == name) return load_model(name);

@@ -6,10 +6,9 @@ tip_link) beside its URDF file."""
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
-from vsplan._core import Robot, load_shipped_model, shipped_model_names
+from vsplan._core import Robot, load_shipped_model, shipped_model_names, shipped_model_urdf
 
 _ROOT = Path(__file__).resolve().parent / "data"
 _DATA = _ROOT / "models"
@@ -20,17 +19,6 @@ def data_dir() -> Path:
     return _ROOT
 
 
-def _urdf_models() -> dict[str, dict]:
-    """URDF models: ``data/models/<name>.toml`` names the URDF file and its base and tip links."""
-    out: dict[str, dict] = {}
-    for spec in sorted(_DATA.glob("*.toml")):
-        with spec.open("rb") as f:
-            entry = tomllib.load(f)
-        entry["urdf"] = str((_DATA / entry["urdf"]).resolve())
-        out[spec.stem] = entry
-    return out
-
-
 def names() -> list[str]:
     """Names of every shipped model, sorted."""
     return list(shipped_model_names(str(_ROOT)))
@@ -38,10 +26,7 @@ def names() -> list[str]:
 
 def urdf_path(name: str) -> str:
     """Path of the URDF file behind a shipped URDF model."""
-    table = _urdf_models()
-    if name not in table:
-        raise ValueError(f"name: no shipped URDF model {name!r}; URDF models: {', '.join(sorted(table)) or 'none'}")
-    return table[name]["urdf"]
+    return shipped_model_urdf(name, str(_ROOT))
 
 
 def load(name: str) -> Robot:

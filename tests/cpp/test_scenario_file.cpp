@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include "expect_invalid.hpp"
@@ -15,18 +16,19 @@ namespace {
 
 const std::string kData = std::string(VSPLAN_MODEL_DIR) + "/..";
 
-const char* kBase = R"(
-[robot]
-model = "puma560"
-[camera]
-hand_eye_xyz_m = [0.0, 0.05, -0.15]
-[target]
-goal_deg = [86.0, 52.17, -158.17, -8.0, -82.0, 0.0]
-[start]
-q_deg = [85.4, 76.4, -156.0, -14.2, -80.8, -3.4]
-[motion]
-joint_noise_std_deg = [0.01, 0.05, 0.03, 0.02, 0.01, 0.02]
-)";
+// The small test scenario (tests/data/scenarios/small.toml) with `from` replaced by `to`.
+std::string small(const std::string& from = "", const std::string& to = "") {
+  std::ifstream f(std::string(VSPLAN_TEST_DATA_DIR) + "/scenarios/small.toml");
+  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (!from.empty()) text.replace(text.find(from), from.size(), to);
+  return text;
+}
+
+// The line of `what` in the small scenario.
+int line_of(const std::string& what) {
+  const std::string text = small();
+  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<long>(text.find(what)), '\n'));
+}
 
 std::string error_of(const std::string& text) {
   try {
@@ -47,26 +49,26 @@ TEST(ScenarioFile, SchemaKeysInOrder) {
 }
 
 TEST(ScenarioFile, DefaultsFilledAndIntegersExact) {
-  const auto t = vsplan::read_scenario_table(std::string(kBase) + "[scenario]\nseed = 9223372036854775807\n", "s.toml");
+  const auto t = vsplan::read_scenario_table(small("seed = 11", "seed = 9223372036854775807"), "s.toml");
   EXPECT_EQ(t.integer("scenario.seed"), 9223372036854775807LL);
-  EXPECT_EQ(t.integer("planner.candidates"), 32);
-  EXPECT_EQ(t.str("planner.method"), "exact");
+  EXPECT_EQ(t.integer("planner.candidates"), 3);
+  EXPECT_EQ(t.str("planner.planner"), "rrtconnect");
   EXPECT_FALSE(t.has("camera.k_xy"));  // the engine's CameraNoise default
-  EXPECT_EQ(t.lines.at("start.q_deg"), 9);
+  EXPECT_EQ(t.lines.at("start.q_deg"), line_of("q_deg = "));
 }
 
 TEST(ScenarioFile, MessagesNameFileLineAndKey) {
   EXPECT_EQ(error_of("[motion]\ntau = 0.05\n"),
             "s.toml:2: motion.tau: unknown key (did you mean 'motion.tau_s'?); keys of [motion]: tau_s, joint_noise_std_deg, "
             "max_joint_speed_deg_s, max_joint_accel_deg_s2");
-  EXPECT_EQ(error_of(std::string(kBase) + "[planner]\ncandidates = 0\n"),
-            "s.toml:13: planner.candidates: out of range: expected an integer >= 1 and <= 10000, got 0");
-  EXPECT_EQ(error_of(std::string(kBase) + "[planner]\nmethod = \"bogus\"\n"),
-            "s.toml:13: planner.method: expected one of 'exact', 'truncation', got 'bogus'");
+  EXPECT_EQ(error_of(small("candidates = 3", "candidates = 0")),
+            "s.toml:" + std::to_string(line_of("candidates = 3")) + ": planner.candidates: out of range: expected an integer >= 1 and <= 10000, got 0");
+  EXPECT_EQ(error_of(small("method = \"truncation\"", "method = \"bogus\"")),
+            "s.toml:" + std::to_string(line_of("method = ")) + ": planner.method: expected one of 'exact', 'truncation', got 'bogus'");
   EXPECT_EQ(error_of("[scenario]\nseed = 1e30\n"),
             "s.toml:2: scenario.seed: out of range: expected an integer >= 0 and <= 9223372036854775807, got 1e+30");
-  EXPECT_EQ(error_of(std::string(kBase) + "[montecarlo]\nruns = -5\n"),
-            "s.toml:13: montecarlo.runs: out of range: expected an integer >= 0 and <= 10000000, got -5");
+  EXPECT_EQ(error_of(small("runs = 40", "runs = -5")),
+            "s.toml:" + std::to_string(line_of("runs = 40")) + ": montecarlo.runs: out of range: expected an integer >= 0 and <= 10000000, got -5");
   EXPECT_NE(error_of("[scenario]\nname = " + std::string(3000, '[') + std::string(3000, ']') + "\n").find("s.toml:2: not valid TOML"),
             std::string::npos);
 }
@@ -76,7 +78,7 @@ TEST(ScenarioFile, ShippedModelsIncludeTheUrdfOnes) {
   EXPECT_NE(std::find(names.begin(), names.end(), "ur5_urdf"), names.end());
   EXPECT_NE(std::find(names.begin(), names.end(), "puma560"), names.end());
   EXPECT_EQ(vsplan::load_shipped_model("ur5_urdf", kData).dof(), 6);
-  const auto t = vsplan::read_scenario_table(std::string(kBase), "s.toml");
+  const auto t = vsplan::read_scenario_table(small(), "s.toml");
   EXPECT_EQ(vsplan::scenario_robot(t, ".", kData).dof(), 6);
 }
 

@@ -64,6 +64,8 @@ VSPLAN_EXPORT std::string default_data_dir();
 /// Every shipped robot model: the DH models compiled in (model_names) and the URDF models
 /// described by <data_dir>/models/<name>.toml (urdf, base_link, tip_link), sorted.
 VSPLAN_EXPORT std::vector<std::string> shipped_model_names(const std::string& data_dir = default_data_dir());
+/// The URDF file behind a shipped URDF model; throws std::invalid_argument naming the URDF models.
+VSPLAN_EXPORT std::string shipped_model_urdf(const std::string& name, const std::string& data_dir = default_data_dir());
 /// A shipped model by name; throws std::invalid_argument naming the known ones.
 VSPLAN_EXPORT Robot load_shipped_model(const std::string& name, const std::string& data_dir = default_data_dir());
 
