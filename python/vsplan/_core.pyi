@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps']
 class JointType:
     """
     Members:
@@ -773,6 +773,26 @@ class PbvsPrediction:
         """
         Control period, s.
         """
+class PbvsLaw:
+    """
+    The plain PBVS law of predict_pbvs / simulate_pbvs, one command at a time (for an arm).
+    """
+    def __init__(self, model: Model, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None) -> None:
+        """
+        The law's settings as in predict_pbvs.
+        """
+    def command(self, q: typing.Any, z: typing.Any) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], bool]:
+        """
+        (qd (dof,) rad/s, converged bool): the command at encoder joints q (dof,) for the measured pose6 z (6,).
+        """
+    @property
+    def dof(self) -> int:
+        ...
+    @property
+    def z_desired(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        (6,) the pose6 the camera measures at the capture pose.
+        """
 class CaptureController:
     """
     The online capture controller: one step per control period.
@@ -1067,6 +1087,58 @@ class Plan:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
         """
+class TagDetection:
+    """
+    One detected AprilTag (vsplan.TagDetector.detect).
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def cTo(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        (4, 4) pose of the tag frame as printed (x right, y down, z into the print) in the camera frame, m.
+        """
+    @property
+    def corners(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 2]"]:
+        """
+        (4, 2) corner pixels (u, v), in the detector's order.
+        """
+    @property
+    def id(self) -> int:
+        ...
+class TagDetector:
+    """
+    A tag36h11 detector (ViSP vpDetectorAprilTag) for one undistorted pinhole camera and one tag side.
+    """
+    def __init__(self, tag_size: typing.SupportsFloat | typing.SupportsIndex, px: typing.SupportsFloat | typing.SupportsIndex, py: typing.SupportsFloat | typing.SupportsIndex, u0: typing.SupportsFloat | typing.SupportsIndex, v0: typing.SupportsFloat | typing.SupportsIndex, decimate: typing.SupportsFloat | typing.SupportsIndex = 1.0, blur_sigma: typing.SupportsFloat | typing.SupportsIndex = 0.0, threads: typing.SupportsInt | typing.SupportsIndex = 1, refine_edges: bool = True) -> None:
+        """
+        Parameters
+        ----------
+        tag_size : float
+            Side of the black square, m.
+        px, py, u0, v0 : float
+            Focal lengths and principal point, pixels.
+        decimate : float
+            Quad detection on an image decimated by this factor (>= 1).
+        blur_sigma : float
+            Gaussian blur before quad detection, pixels (0: none).
+        threads : int
+            Detector threads.
+        refine_edges : bool
+            Refine the corners on the full image.
+        """
+    def detect(self, image: typing.Any, origin: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex] = (0, 0)) -> list[TagDetection]:
+        """
+        Every tag36h11 marker in a grey (height, width) uint8 image: a list of TagDetection.
+        
+        ``origin`` (u, v): where the image's top-left pixel lies in the camera's full image, when the image
+        is a window of it; corners and poses are then in the full image's terms.
+        """
+    @property
+    def tag_size(self) -> float:
+        """
+        Side of the black square, m.
+        """
 class ScenarioTable:
     """
     A scenario file checked against the schema, defaults filled in (file units).
@@ -1246,6 +1318,16 @@ def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, me
     mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (METHOD.md
     s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
+    """
+def tag36h11_count() -> int:
+    """
+    Number of markers in the tag36h11 family.
+    """
+def tag36h11_image(id: typing.SupportsInt | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    The tag36h11 marker ``id`` as (10, 10) uint8 cells, 255 white, 0 black, rows top to bottom as
+    printed; the outer ring is the white quiet zone and the black square is the inner 8 x 8 cells
+    (the detector's tag size is that square's side).
     """
 def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
