@@ -85,6 +85,7 @@ class MujocoSettings:
     detector_decimate: float = 1.0
     detector_blur: float = 0.0
     settle_periods: int = 1                 # periods the arm holds still at the start before a run
+    drive_feedforward: bool = False         # the drives reach each new command at once (acceleration feedforward)
 
     def per_joint(self, name: str, dof: int) -> np.ndarray:
         v = np.asarray(getattr(self, name), dtype=float)
@@ -159,6 +160,7 @@ _FILE_KEYS = {
     "image_width_px": "image_width", "image_height_px": "image_height", "focal_px": "focal",
     "principal_px": "principal", "image_noise": "image_noise", "tag_size_m": "tag_size", "tag_id": "tag_id",
     "detector_decimate": "detector_decimate", "detector_blur_px": "detector_blur", "settle_periods": "settle_periods",
+    "drive_feedforward": "drive_feedforward",
 }
 
 
@@ -733,6 +735,12 @@ class MujocoArm(Arm):
     def _advance(self, u: np.ndarray, disturb: bool = True) -> None:
         d = self.data
         d.ctrl[: self._dof] = u
+        if self.settings.drive_feedforward:
+            # A drive with acceleration feedforward reaches the new command within a physics step;
+            # the servo then holds it against the disturbances. Without it the joints lag the
+            # command by the servo time constant, which the kinematic model of docs/method.md
+            # s.1 (x_t = x_{t-1} + tau u_{t-1}) does not have.
+            d.qvel[: self._dof] = u
         if disturb and np.any(self._torque_std > 0):
             d.qfrc_applied[: self._dof] = self._rng_motion.standard_normal(self._dof) * self._torque_std
         else:

@@ -230,3 +230,23 @@ def test_tag_image_is_the_family_code():
     assert vsplan.tag36h11_count() == 587
     with pytest.raises(ValueError, match="id"):
         vsplan.tag36h11_image(587)
+
+
+def test_drives_with_feedforward_follow_the_kinematic_model(paper):
+    """x_{t+1} = x_t + tau u_t (docs/method.md s.1) holds for feedforward drives; a plain
+    velocity servo lags each new command by its time constant."""
+    u = np.radians([5.0, -8.0, 6.0, 10.0, -10.0, 12.0])
+    out = {}
+    for ff in (False, True):
+        s = MujocoSettings.from_scenario(paper)
+        s.torque_noise, s.drive_feedforward = 0.0, ff
+        a = MujocoArm(paper, settings=s)
+        try:
+            a.place(paper.q_start)
+            a.command_joint_velocities(u)
+            out[ff] = a.true_joint_positions() - paper.q_start - paper.tau * u
+        finally:
+            a.close()
+    lag = s.servo_time_constant * np.abs(u)
+    assert np.all(np.abs(out[False]) > 0.5 * lag)          # about u * T behind
+    assert np.all(np.abs(out[True]) < 0.1 * lag)
