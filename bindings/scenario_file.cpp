@@ -40,6 +40,8 @@ py::dict spec_to_dict(const ScenarioSpec& s) {
   noise["floor_t"] = s.noise.floor_t;
   noise["floor_r"] = s.noise.floor_r;
   d["camera_noise"] = noise;
+  // The scenario's camera (EyeInHandCamera or PointCamera), shared with its model.
+  d["camera"] = s.model ? py::cast(std::const_pointer_cast<Camera>(s.model->camera_ptr())) : py::none();
   d["joint_noise_std"] = s.joint_noise_std;
   d["tau"] = s.tau;
   d["max_joint_speed"] = s.max_joint_speed.size() ? py::cast(s.max_joint_speed) : py::none();

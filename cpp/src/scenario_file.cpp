@@ -1,5 +1,7 @@
 #include "vsplan/scenario_file.hpp"
 
+#include "vsplan/point_camera.hpp"
+
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -793,6 +795,66 @@ Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const 
   }
 }
 
+namespace {
+
+// camera.model = "points" (docs/method.md s.9): intrinsics, target points, pixel noise, margin;
+// the target must be visible at the capture pose.
+std::shared_ptr<const Camera> scenario_point_camera(const ScenarioTable& t, const Mat4& hand_eye, const Mat4& target) {
+  for (const char* k : {"camera.k_xy", "camera.k_z", "camera.k_rxy", "camera.k_rz", "camera.floor_t_m", "camera.floor_r_rad"})
+    if (t.has(k)) t.fail(k, "goes with camera.model = \"paper\"; the points camera's noise is camera.pixel_std_px");
+  for (const char* k : {"camera.focal_px", "camera.principal_point_px", "camera.image_size_px", "camera.pixel_std_px"})
+    if (!t.has(k)) t.fail(k, "missing; camera.model = \"points\" needs the intrinsics (focal_px, principal_point_px, "
+                             "image_size_px) and pixel_std_px");
+  const bool by_side = t.has("camera.marker_side_m"), by_points = t.has("camera.points_m");
+  if (by_side == by_points)
+    t.fail("camera.points_m", std::string("expected exactly one of camera.marker_side_m (a square marker) or camera.points_m, got ") +
+                                  (by_side ? "both" : "neither"));
+  const auto& size = t.vec("camera.image_size_px");
+  for (double v : size)
+    if (v != std::floor(v) || v > 1e8) t.fail("camera.image_size_px", "expected whole numbers of pixels, got " + std::to_string(v));
+  const auto& f = t.vec("camera.focal_px");
+  const auto& c = t.vec("camera.principal_point_px");
+  const CameraIntrinsics K(f[0], f[1], c[0], c[1], static_cast<int>(size[0]), static_cast<int>(size[1]));
+  Mat P;
+  if (by_side) {
+    P = PointCamera::square_marker(t.number("camera.marker_side_m"));
+    const auto& o = t.vec("camera.marker_xyz_m");
+    P.rowwise() += Eigen::RowVector3d(o[0], o[1], o[2]);
+  } else {
+    const auto& rows = t.matrix("camera.points_m");
+    P.resize(static_cast<Eigen::Index>(rows.size()), 3);
+    for (size_t i = 0; i < rows.size(); ++i)
+      for (int j = 0; j < 3; ++j) P(static_cast<Eigen::Index>(i), j) = rows[i][static_cast<size_t>(j)];
+  }
+  std::shared_ptr<PointCamera> cam;
+  try {
+    cam = std::make_shared<PointCamera>(hand_eye, K, P, t.number("camera.pixel_std_px"), t.number("camera.margin_px"));
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    const std::string key = what.rfind("points", 0) == 0     ? (by_side ? "camera.marker_side_m" : "camera.points_m")
+                            : what.rfind("margin_px", 0) == 0 ? "camera.margin_px"
+                            : what.rfind("pixel_std", 0) == 0 ? "camera.pixel_std_px"
+                                                              : "camera";
+    t.fail(key, what);
+  }
+  // At the capture pose the tool frame is on the target: cTo = eTc^-1.
+  Vec6 z;
+  Mat6 N;
+  const Mat J(6, 0);
+  if (!cam->evaluate(target, J, target, z, nullptr, &N)) {
+    const Mat4 cTo = hand_eye.inverse();
+    const Eigen::AngleAxisd aa(Mat3(cTo.topLeftCorner<3, 3>()));
+    z << cTo.topRightCorner<3, 1>(), aa.angle() * aa.axis();
+    const std::string why = cam->visibility_problem(z);
+    t.fail("target", "expected the target visible to the points camera at the capture pose, got " +
+                         (why.empty() ? std::string("a degenerate view of its points") : why) +
+                         "; check camera.hand_eye_*, the intrinsics and the target points");
+  }
+  return cam;
+}
+
+}  // namespace
+
 ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   const int dof = robot.dof();
   for (const auto& k : schema().keys)
@@ -823,8 +885,10 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
 
   spec.tool = xyz_rpy_transform(to_vec3(t.vec("robot.tool_xyz_m")), to_vec3(t.vec("robot.tool_rpy_deg"), kDeg));
   spec.hand_eye = xyz_rpy_transform(to_vec3(t.vec("camera.hand_eye_xyz_m")), to_vec3(t.vec("camera.hand_eye_rpy_deg"), kDeg));
-  // The target in front of the camera at the start and at the capture pose.
-  for (int k = 0; k < 2; ++k) {
+  const bool points_camera = t.str("camera.model") == "points";
+  // The target in front of the camera at the start and at the capture pose (a points camera
+  // may start with the target out of view: docs/method.md s.10).
+  for (int k = points_camera ? 1 : 0; k < 2; ++k) {
     const Mat4 bTe = k == 0 ? robot.fk(spec.q_start) : spec.target;
     const Mat4 cTo = (bTe * spec.hand_eye).inverse() * spec.target;
     if (!(cTo(2, 3) > 0)) {
@@ -856,9 +920,18 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
       t.fail("lqg.p0_std_deg", "needed (all > 0) when some of motion.joint_noise_std_deg are 0, since P0 defaults to the joint noise");
     spec.P0 = spec.joint_noise_std.cwiseAbs2().asDiagonal();
   }
+  std::shared_ptr<const Camera> camera;
+  if (points_camera) {
+    camera = scenario_point_camera(t, spec.hand_eye, spec.target);
+  } else {
+    for (const char* k : {"camera.focal_px", "camera.principal_point_px", "camera.image_size_px", "camera.marker_side_m",
+                          "camera.points_m", "camera.pixel_std_px"})
+      if (t.has(k)) t.fail(k, "goes with camera.model = \"points\", not with the paper model");
+  }
   try {
     spec.noise.validate();
-    spec.model.emplace(robot, EyeInHandCamera(spec.hand_eye, spec.noise), spec.target, spec.joint_noise_std, spec.tau);
+    if (!camera) camera = std::make_shared<EyeInHandCamera>(spec.hand_eye, spec.noise);
+    spec.model.emplace(robot, camera, spec.target, spec.joint_noise_std, spec.tau);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(t.source + ": " + e.what());
   }

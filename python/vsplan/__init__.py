@@ -21,6 +21,8 @@ from vsplan._core import CaptureController
 from vsplan import models
 from vsplan import arm
 from vsplan.execution import ExecutionLog, execute
+from vsplan import calibrate
+from vsplan.calibrate import CameraCalibration, JointCalibration, calibrate_camera, calibrate_joints
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
@@ -65,6 +67,11 @@ __all__ = [
     "CaptureController",
     "arm",
     "execute",
+    "calibrate",
+    "calibrate_joints",
+    "calibrate_camera",
+    "JointCalibration",
+    "CameraCalibration",
     "ExecutionLog",
     "scenario",
     "Scenario",

@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, calibrate, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -91,6 +91,28 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pb)
     _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     pb.set_defaults(func=_cmd_pbvs)
+
+    ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
+                        description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
+                                    "measurements at static configurations) or the arm's per-period joint noise "
+                                    "(joints LOG.csv: measured positions and commanded velocities) by maximum "
+                                    "likelihood, with 95 % intervals. Prints a scenario TOML fragment, or updates "
+                                    "the scenario given with --write (other keys and comments kept; a key already "
+                                    "set to another value is replaced only with --force). The CSV formats are in "
+                                    "the README.")
+    ca.add_argument("what", choices=["camera", "joints"], help="which noise to fit")
+    ca.add_argument("log", metavar="LOG.csv", help="the log file")
+    ca.add_argument("--model", choices=["paper", "points"], default=None,
+                    help="camera noise model (default: the scenario's camera.model, else paper)")
+    ca.add_argument("--scenario", default=None, metavar="SCENARIO.toml",
+                    help="the scenario whose camera the log is of (for --model points; default: --write's)")
+    ca.add_argument("--write", default=None, metavar="SCENARIO.toml", help="update this scenario file with the fit")
+    ca.add_argument("--force", action="store_true", help="replace keys the scenario already sets to other values")
+    ca.add_argument("--figure", default=None, metavar="FILE.png",
+                    help="camera: write the fitted noise against the measured spread")
+    ca.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    ca.add_argument("--quiet", "-q", action="store_true", help="no messages on stderr")
+    ca.set_defaults(func=_cmd_calibrate, seed=None)
 
     m = sub.add_parser("models", help="list the shipped robot models",
                        description="List the robot models shipped with vsplan (use one as robot.model).")
@@ -228,6 +250,54 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
         print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
         if "montecarlo" in d["pbvs"]:
             _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from vsplan import calibrate, scenario
+
+    source = args.scenario or args.write
+    sc = scenario.load(source) if source else None
+    if args.what == "joints":
+        if args.model or args.figure:
+            raise ValueError("--model and --figure go with 'calibrate camera'")
+        q, qd, tau = calibrate.read_joint_log(args.log)
+        if sc is not None and q.shape[1] != sc.dof:
+            raise ValueError(f"{args.log}: expected {sc.dof} joints (the arm of {source}), got {q.shape[1]}")
+        cal = calibrate.calibrate_joints(q, qd, tau)
+    else:
+        model = args.model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
+        camera = None
+        if model == "points":
+            if sc is None:
+                raise ValueError("--model points: give the scenario of the camera (--scenario or --write)")
+            camera = sc.camera()
+        cal = calibrate.calibrate_camera(calibrate.read_camera_log(args.log), model=model, camera=camera)
+    doc: dict = {"command": "calibrate", "what": args.what, "log": str(args.log), "fit": cal.to_dict(),
+                 "toml": cal.to_toml()}
+    if args.figure:
+        doc["figure"] = str(calibrate.figure(args.figure, cal))
+    if args.write:
+        path = Path(args.write)
+        text, changed = calibrate.update_scenario_text(path.read_text(encoding="utf-8"), cal.scenario_values(),
+                                                       force=args.force, source=str(path))
+        scenario.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
+        if changed:
+            path.write_text(text, encoding="utf-8")
+        doc["written"] = {"file": str(path), "changed": changed}
+
+    def human(d: dict) -> None:
+        if "written" in d:
+            ch = d["written"]["changed"]
+            print(f"{d['written']['file']}: " + (f"set {', '.join(ch)}" if ch else "already has these values"))
+            print(d["toml"], end="")
+        else:
+            print(d["toml"], end="")
+        if "figure" in d and not args.quiet:
+            print(f"wrote {d['figure']}", file=sys.stderr)
 
     return _emit(args, doc, human)
 

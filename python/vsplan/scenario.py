@@ -184,6 +184,8 @@ class Scenario:
     source: str = "<scenario>"         # the file it came from, for messages
     raw: dict = field(default_factory=dict, repr=False)   # the validated table, file units
     table: Any = field(default=None, repr=False)          # the engine's validated table (_core.ScenarioTable)
+    camera_model: str = "paper"                           # camera.model: "paper" or "points"
+    engine_camera: Any = field(default=None, repr=False)  # the engine's camera built from the file
 
     # -- builders -----------------------------------------------------------------------
 
@@ -196,9 +198,12 @@ class Scenario:
         return _build_robot(self.table, self._base_dir())
 
     def camera(self):
-        """The eye-in-hand camera (vsplan.EyeInHandCamera)."""
+        """The camera: vsplan.EyeInHandCamera (camera.model = "paper") or vsplan.PointCamera
+        (camera.model = "points")."""
         import vsplan
 
+        if self.camera_model == "points":
+            return self.engine_camera
         _require(vsplan, "CameraNoise", "EyeInHandCamera")
         return vsplan.EyeInHandCamera(self.hand_eye, vsplan.CameraNoise(**self.camera_noise))
 
@@ -373,6 +378,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         source=source,
         raw=raw,
         table=table,
+        camera_model=raw["camera"]["model"],
+        engine_camera=spec.get("camera"),
     )
 
 

@@ -1,0 +1,739 @@
+"""Noise parameters from logs: the camera's measurement noise and the arm's motion noise.
+
+Both fits are maximum likelihood under the models the prediction uses (docs/method.md s.1,
+s.9), with 95 % intervals:
+
+- :func:`calibrate_joints`: per-period joint residuals ``r_t = q_t - q_{t-1} - tau qd_{t-1}``,
+  ``r ~ N(0, sigma_j^2)``; ``sigma_j^2 = mean(r^2)`` and the exact chi-square interval
+  (``T sigma_hat^2 / sigma^2 ~ chi2(T)``).
+- :func:`calibrate_camera`, ``model="paper"``: repeated pose6 measurements at K static
+  configurations; each configuration's mean is a nuisance parameter, removed by taking the
+  likelihood of the deviations from it (each component's sum of squares is
+  ``sigma_ki^2 chi2(J_k - 1)``, sigma from the paper's formula at that configuration's distance
+  and viewing angle). The six coefficients maximise it; their intervals are Fisher intervals
+  (estimate +- 1.96 standard errors from the expected information, clipped at 0).
+- :func:`calibrate_camera`, ``model="points"``: the same deviations with the full covariance
+  ``pixel_std^2 N1_k``, ``N1_k = (G'G)^-1`` of the PointCamera at the configuration; the
+  whitened sum of squares is ``pixel_std^2 chi2(6 sum(J_k - 1))``, so the estimate and its
+  interval are exact chi-square ones.
+
+Logs are CSV files (documented in the README, written by :func:`write_joint_log` and
+:func:`write_camera_log`; :func:`record_joint_log` and :func:`record_camera_log` make them with a
+:class:`vsplan.arm.SimulatedArm`):
+
+- joint log: header ``t_s,q1_rad,...,qn_rad,qd1_rad_s,...,qdn_rad_s``; row t holds the joint
+  positions read at period t and the velocity command sent for period t (the last row's command
+  is not used); t_s steps by the control period.
+- camera log: header ``config,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad`` (optionally followed by
+  ``q1_rad,...``, the configuration, not used by the fit); one row per measurement, rows of one
+  static configuration sharing the integer ``config``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = [
+    "JointCalibration",
+    "CameraCalibration",
+    "calibrate_joints",
+    "calibrate_camera",
+    "read_joint_log",
+    "read_camera_log",
+    "write_joint_log",
+    "write_camera_log",
+    "record_joint_log",
+    "record_camera_log",
+    "calibration_configurations",
+    "update_scenario_text",
+    "figure",
+]
+
+POSE_COLUMNS = ["x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"]
+PAPER_PARAMETERS = ["k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r"]
+_LEVEL = 0.95
+
+
+# --------------------------------------------------------------------------------------
+# Results
+
+
+@dataclass
+class JointCalibration:
+    """Per-period joint motion noise: ``std`` (dof,) rad (the model's joint_noise_std) and
+    ``ci`` (dof, 2) its 95 % intervals, from ``periods`` residuals per joint."""
+
+    std: np.ndarray
+    ci: np.ndarray
+    periods: int
+    tau: float
+
+    def to_dict(self) -> dict:
+        return {"joint_noise_std_rad": self.std.tolist(), "ci_rad": self.ci.tolist(), "periods": self.periods,
+                "tau_s": self.tau, "level": _LEVEL}
+
+    def scenario_values(self) -> dict[str, dict[str, Any]]:
+        """The scenario keys it sets, in file units."""
+        return {"motion": {"joint_noise_std_deg": [float(v) for v in np.degrees(self.std)]}}
+
+    def to_toml(self) -> str:
+        """A scenario fragment (``[motion] joint_noise_std_deg``) with the intervals as comments."""
+        lo, hi = np.degrees(self.ci).T
+        lines = [f"# joint motion noise from {self.periods} periods (tau = {self.tau:g} s), maximum likelihood;",
+                 "# 95 % intervals, deg: " + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi))]
+        return "\n".join(lines) + "\n" + _fragment(self.scenario_values())
+
+    def __repr__(self) -> str:
+        return f"JointCalibration(std_deg={np.round(np.degrees(self.std), 5).tolist()}, periods={self.periods})"
+
+
+@dataclass
+class CameraCalibration:
+    """Camera noise: ``noise`` (a CameraNoise, model "paper") or ``pixel_std`` (pixels, model
+    "points"), and ``ci``: parameter name -> (lo, hi) at 95 %.
+
+    ``distance`` (K,) m, ``angle`` (K,) rad, ``measured_std`` (K, 6) and ``fitted_std`` (K, 6) are
+    per configuration (the sample stds of the pose6 components and the fitted model's), for
+    :func:`figure`; ``counts`` (K,) the measurements per configuration."""
+
+    model: str
+    noise: Any = None
+    pixel_std: float | None = None
+    ci: dict[str, tuple[float, float]] = field(default_factory=dict)
+    estimates: dict[str, float] = field(default_factory=dict)
+    distance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    measured_std: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    fitted_std: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def configurations(self) -> int:
+        return int(len(self.counts))
+
+    @property
+    def measurements(self) -> int:
+        return int(np.sum(self.counts))
+
+    def to_dict(self) -> dict:
+        return {"model": self.model, "estimates": dict(self.estimates),
+                "ci": {k: list(v) for k, v in self.ci.items()}, "level": _LEVEL,
+                "configurations": self.configurations, "measurements": self.measurements}
+
+    def scenario_values(self) -> dict[str, dict[str, Any]]:
+        """The scenario keys it sets, in file units."""
+        if self.model == "points":
+            return {"camera": {"pixel_std_px": float(self.pixel_std)}}
+        e = self.estimates
+        return {"camera": {"k_xy": e["k_xy"], "k_z": e["k_z"], "k_rxy": e["k_rxy"], "k_rz": e["k_rz"],
+                           "floor_t_m": e["floor_t"], "floor_r_rad": e["floor_r"]}}
+
+    def to_toml(self) -> str:
+        """A scenario fragment (``[camera]`` keys) with the intervals as comments."""
+        lines = [f"# camera noise ({self.model} model) from {self.measurements} measurements at "
+                 f"{self.configurations} configurations, maximum likelihood; 95 % intervals:"]
+        lines += [f"#   {k}: [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in self.ci.items()]
+        return "\n".join(lines) + "\n" + _fragment(self.scenario_values())
+
+    def __repr__(self) -> str:
+        est = ", ".join(f"{k}={v:.4g}" for k, v in self.estimates.items())
+        return f"CameraCalibration(model={self.model!r}, {est}, configurations={self.configurations})"
+
+
+# --------------------------------------------------------------------------------------
+# Joints
+
+
+def calibrate_joints(q_measured, qd_commanded, tau: float) -> JointCalibration:
+    """Per-period joint noise std (maximum likelihood) with exact chi-square 95 % intervals.
+
+    Parameters
+    ----------
+    q_measured : (T+1, dof) array
+        Joint positions read once per control period, rad; T >= 1.
+    qd_commanded : (T, dof) array
+        The velocity command held over each period, rad/s (T+1 rows are accepted; the last is
+        not used).
+    tau : float
+        Control period, s.
+    """
+    from scipy.stats import chi2
+
+    q = _finite_2d(q_measured, "q_measured")
+    qd = _finite_2d(qd_commanded, "qd_commanded")
+    if q.shape[0] < 2:
+        raise ValueError(f"q_measured: expected at least 2 rows (one per control period), got {q.shape[0]}")
+    T, dof = q.shape[0] - 1, q.shape[1]
+    if qd.shape[0] == T + 1:
+        qd = qd[:T]
+    if qd.shape != (T, dof):
+        raise ValueError(f"qd_commanded: expected shape ({T}, {dof}) (one command per period between the "
+                         f"{T + 1} rows of q_measured), got {qd.shape}")
+    if not (np.isfinite(tau) and tau > 0):
+        raise ValueError(f"tau: expected a control period > 0 s, got {tau!r}")
+    r = q[1:] - q[:-1] - tau * qd
+    ss = np.sum(r**2, axis=0)
+    if np.any(ss <= 0):
+        j = int(np.argmin(ss))
+        raise ValueError(f"q_measured: joint {j + 1} follows its commands exactly (zero residual); "
+                         "no noise to estimate (are the positions the commanded ones?)")
+    std = np.sqrt(ss / T)
+    lo = np.sqrt(ss / chi2.ppf(0.5 + _LEVEL / 2, T))
+    hi = np.sqrt(ss / chi2.ppf(0.5 - _LEVEL / 2, T))
+    return JointCalibration(std=std, ci=np.column_stack([lo, hi]), periods=T, tau=float(tau))
+
+
+# --------------------------------------------------------------------------------------
+# Camera
+
+
+def _group_stats(measurements, name: str = "measurements"):
+    if isinstance(measurements, np.ndarray) and measurements.ndim == 2:
+        measurements = [measurements]
+    try:
+        groups = [np.asarray(m, dtype=float) for m in measurements]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a list of (J_k, 6) arrays of pose6 measurements") from None
+    if not groups:
+        raise ValueError(f"{name}: expected at least one configuration, got none")
+    for k, g in enumerate(groups):
+        if g.ndim != 2 or g.shape[1] != 6:
+            raise ValueError(f"{name}[{k}]: expected shape (J, 6) (pose6 rows), got {g.shape}")
+        if g.shape[0] < 2:
+            raise ValueError(f"{name}[{k}]: expected at least 2 repeated measurements at a configuration "
+                             f"(a spread needs two), got {g.shape[0]}")
+        if not np.all(np.isfinite(g)):
+            i, j = np.argwhere(~np.isfinite(g))[0]
+            raise ValueError(f"{name}[{k}]: expected finite values, got {g[i, j]} at row {i}, column {j}")
+        if not np.all(g[:, 2] > 0):
+            raise ValueError(f"{name}[{k}]: expected the target in front of the camera (z > 0)")
+    mean = np.array([g.mean(0) for g in groups])
+    dev = [g - g.mean(0) for g in groups]
+    nu = np.array([g.shape[0] - 1 for g in groups], dtype=float)
+    ss = np.array([np.sum(d**2, axis=0) for d in dev])
+    return groups, mean, dev, nu, ss
+
+
+def calibrate_camera(measurements: Sequence[np.ndarray], model: str = "paper", camera=None) -> CameraCalibration:
+    """Camera noise parameters from repeated measurements at static configurations.
+
+    Parameters
+    ----------
+    measurements : list of (J_k, 6) arrays
+        The pose6 measurements ``[c_t_o (m); theta-u (rad)]`` taken at each of K static
+        configurations, J_k >= 2 each.
+    model : "paper" or "points"
+        "paper": the six CameraNoise coefficients (distance- and angle-dependent diagonal noise;
+        needs configurations at several distances and angles). "points": the pixel std of
+        ``camera``.
+    camera : vsplan.PointCamera
+        For model="points": the camera whose intrinsics and target points give N1 = (G'G)^-1.
+    """
+    groups, mean, dev, nu, ss = _group_stats(measurements)
+    distance = np.linalg.norm(mean[:, :3], axis=1)
+    angle = np.arctan2(np.hypot(mean[:, 0], mean[:, 1]), mean[:, 2])
+    measured_std = np.sqrt(ss / nu[:, None])
+    counts = np.array([g.shape[0] for g in groups])
+    if model == "points":
+        return _calibrate_points(camera, mean, dev, nu, distance, angle, measured_std, counts)
+    if model != "paper":
+        raise ValueError(f"model: expected 'paper' or 'points', got {model!r}")
+    if camera is not None:
+        raise ValueError("camera: only used with model='points'")
+    return _calibrate_paper(nu, ss, distance, angle, measured_std, counts)
+
+
+def _calibrate_points(camera, mean, dev, nu, distance, angle, measured_std, counts) -> CameraCalibration:
+    from scipy.stats import chi2
+
+    from vsplan import _core
+
+    if not isinstance(camera, _core.PointCamera):
+        raise ValueError(f"camera: expected the vsplan.PointCamera of the log (model='points'), got "
+                         f"{type(camera).__name__}")
+    s0 = camera.pixel_std
+    S, dof = 0.0, 0.0
+    unit = []
+    for k, (z, d) in enumerate(zip(mean, dev)):
+        try:
+            N1 = np.asarray(camera.noise_cov_at(z)) / s0**2
+        except ValueError as e:
+            raise ValueError(f"measurements[{k}]: {e}") from None
+        unit.append(np.sqrt(np.diag(N1)))
+        W = np.linalg.inv(N1)
+        S += float(np.einsum("ji,ik,jk->", d, W, d))
+        dof += 6 * nu[k]
+    sigma = math.sqrt(S / dof)
+    lo = math.sqrt(S / chi2.ppf(0.5 + _LEVEL / 2, dof))
+    hi = math.sqrt(S / chi2.ppf(0.5 - _LEVEL / 2, dof))
+    return CameraCalibration(model="points", pixel_std=sigma, ci={"pixel_std": (lo, hi)},
+                             estimates={"pixel_std": sigma}, distance=distance, angle=angle,
+                             measured_std=measured_std, fitted_std=sigma * np.array(unit), counts=counts)
+
+
+class _Group:
+    """One independent half of the paper model: three coefficients (a, b, floor) with
+    std_xy = a * x + floor on two pooled components and std_z = b * x + floor on one, x being
+    the distance (translation) or the squared viewing angle (rotation)."""
+
+    def __init__(self, x, ss_ab, nu_ab, ss_c, nu_c, names):
+        self.x, self.ss_ab, self.nu_ab, self.ss_c, self.nu_c, self.names = x, ss_ab, nu_ab, ss_c, nu_c, names
+        # Scale: a typical std, so that the optimiser works with numbers near 1.
+        self.scale = float(np.sqrt(np.sum(ss_ab + ss_c) / np.sum(nu_ab + nu_c)))
+
+    def nll(self, p: np.ndarray) -> float:
+        """Negative log-likelihood (constants dropped) at p = (a, b, floor) in units of scale."""
+        a, b, f = p
+        s1 = (a * self.x + f) * self.scale
+        s2 = (b * self.x + f) * self.scale
+        if not (np.all(s1 > 0) and np.all(s2 > 0)):
+            return 1e300
+        v = float(np.sum(self.nu_ab * np.log(s1) + self.ss_ab / (2 * s1**2))
+                  + np.sum(self.nu_c * np.log(s2) + self.ss_c / (2 * s2**2)))
+        return v if math.isfinite(v) else 1e300
+
+    def fit(self, fixed: dict[int, float] | None = None, start=None, restarts: bool = True):
+        from scipy.optimize import minimize
+
+        fixed = fixed or {}
+        free = [i for i in range(3) if i not in fixed]
+        x0 = np.array(start if start is not None else self._start(), dtype=float)
+
+        def full(v):
+            p = np.empty(3)
+            for i, val in fixed.items():
+                p[i] = val
+            p[free] = v
+            return p
+
+        best = None
+        # Two starts: the given one and one with the floor carrying the noise, so that a
+        # boundary optimum (a coefficient at 0) is found as well as an interior one.
+        alt = x0.copy()
+        alt[:2] *= 0.5
+        alt[2] = max(alt[2], 0.5)
+        for s in ((x0, alt) if restarts else (x0,)):
+            r = minimize(lambda v: self.nll(full(v)), s[free], method="L-BFGS-B",
+                         bounds=[(0.0, None)] * len(free), options={"ftol": 1e-13, "gtol": 1e-9, "maxiter": 500})
+            if best is None or r.fun < best.fun:
+                best = r
+        return full(best.x), float(best.fun)
+
+    def _start(self):
+        # Least squares of the measured stds on (x, 1), clipped to be positive.
+        s1 = np.sqrt(self.ss_ab / self.nu_ab) / self.scale
+        s2 = np.sqrt(self.ss_c / self.nu_c) / self.scale
+        X = np.column_stack([self.x, np.ones_like(self.x)])
+        c1 = np.linalg.lstsq(X, s1, rcond=None)[0]
+        c2 = np.linalg.lstsq(X, s2, rcond=None)[0]
+        f = max(0.5 * (c1[1] + c2[1]), 0.05)
+        return [max(c1[0], 1e-3), max(c2[0], 1e-3), f]
+
+    def intervals(self, p_hat: np.ndarray, nll_hat: float) -> list[tuple[float, float]]:
+        """Fisher 95 % interval of each coefficient, in units of scale: p +- 1.96 sqrt(I^-1)_ii
+        with the expected information I = sum 2 nu / sigma^2 g g' (g = d sigma / d p), clipped
+        at 0 below (the coefficients are >= 0)."""
+        a, b, f = p_hat
+        s1 = a * self.x + f
+        s2 = b * self.x + f
+        one = np.ones_like(self.x)
+        g1 = np.column_stack([self.x, 0 * one, one])
+        g2 = np.column_stack([0 * one, self.x, one])
+        info = (np.einsum("k,ki,kj->ij", 2 * self.nu_ab / s1**2, g1, g1)
+                + np.einsum("k,ki,kj->ij", 2 * self.nu_c / s2**2, g2, g2))
+        se = np.sqrt(np.diag(np.linalg.inv(info)))
+        z = 1.959963984540054
+        return [(max(c - z * e, 0.0), c + z * e) for c, e in zip(p_hat, se)]
+
+
+def _calibrate_paper(nu, ss, distance, angle, measured_std, counts) -> CameraCalibration:
+    from vsplan import _core
+
+    K = len(nu)
+    if K < 3 or np.ptp(distance) <= 1e-3 * np.max(distance) or np.ptp(angle**2) <= 1e-6:
+        raise ValueError(f"measurements: the paper model needs configurations at several distances and viewing angles "
+                         f"(got {K} at distances {np.round(distance, 4).tolist()} m, angles "
+                         f"{np.round(angle, 4).tolist()} rad)")
+    groups = {
+        "t": _Group(distance, ss[:, 0] + ss[:, 1], 2 * nu, ss[:, 2], nu, ("k_xy", "k_z", "floor_t")),
+        "r": _Group(angle**2, ss[:, 3] + ss[:, 4], 2 * nu, ss[:, 5], nu, ("k_rxy", "k_rz", "floor_r")),
+    }
+    est, ci = {}, {}
+    for g in groups.values():
+        p, f = g.fit()
+        for name, v, (lo, hi) in zip(g.names, p, g.intervals(p, f)):
+            est[name] = float(v * g.scale)
+            ci[name] = (float(lo * g.scale), float(hi * g.scale))
+    # CameraNoise needs a positive rotation floor (and a translation floor or both slopes).
+    floor_r = max(est["floor_r"], 1e-12)
+    floor_t = est["floor_t"] if (est["floor_t"] > 0 or (est["k_xy"] > 0 and est["k_z"] > 0)) else 1e-12
+    noise = _core.CameraNoise(k_xy=est["k_xy"], k_z=est["k_z"], k_rxy=est["k_rxy"], k_rz=est["k_rz"],
+                              floor_t=floor_t, floor_r=floor_r)
+    fitted = np.array([noise.stds(d, a) for d, a in zip(distance, angle)])
+    order = {k: ci[k] for k in PAPER_PARAMETERS}
+    return CameraCalibration(model="paper", noise=noise, ci=order, estimates={k: est[k] for k in PAPER_PARAMETERS},
+                             distance=distance, angle=angle, measured_std=measured_std, fitted_std=fitted, counts=counts)
+
+
+# --------------------------------------------------------------------------------------
+# Logs: CSV in and out
+
+
+def _finite_2d(a, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a 2-D array of numbers") from None
+    if arr.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D array, got {arr.ndim}-D")
+    if not np.all(np.isfinite(arr)):
+        i, j = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{name}: expected finite values, got {arr[i, j]} at row {i}, column {j}")
+    return arr
+
+
+def _read_csv(path: str | Path) -> tuple[list[str], list[list[str]], Path]:
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{p}: no such log file")
+    with p.open(newline="", encoding="utf-8") as fh:
+        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise ValueError(f"{p}: empty log (expected a header line and data rows)")
+    return [h.strip() for h in rows[0]], rows[1:], p
+
+
+def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int = 2) -> np.ndarray:
+    out = np.empty((len(rows), len(header)))
+    for i, r in enumerate(rows):
+        if len(r) != len(header):
+            raise ValueError(f"{p}:{first_line + i}: expected {len(header)} columns ({','.join(header)}), got {len(r)}")
+        for j, v in enumerate(r):
+            try:
+                x = float(v)
+            except ValueError:
+                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a number, got {v!r}") from None
+            if not math.isfinite(x):
+                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a finite number, got {v!r}")
+            out[i, j] = x
+    return out
+
+
+def read_joint_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:
+    """(q_measured (T+1, dof), qd_commanded (T, dof), tau) from a joint log CSV (see the module doc)."""
+    header, rows, p = _read_csv(path)
+    n = (len(header) - 1) // 2
+    want = ["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)]
+    if n < 1 or header != want:
+        raise ValueError(f"{p}: expected the columns t_s,q1_rad,...,qn_rad,qd1_rad_s,...,qdn_rad_s"
+                         + (f" ({','.join(want)})" if n >= 1 else "") + f", got {','.join(header)}")
+    data = _numbers(rows, header, p)
+    if len(data) < 2:
+        raise ValueError(f"{p}: expected at least 2 rows (one per control period), got {len(data)}")
+    t = data[:, 0]
+    dt = np.diff(t)
+    tau = float(np.mean(dt))
+    if not (tau > 0) or np.max(np.abs(dt - tau)) > 1e-6 * max(tau, 1e-9) + 1e-9:
+        raise ValueError(f"{p}: t_s: expected times one control period apart, got steps from {dt.min():g} to {dt.max():g} s")
+    return data[:, 1:1 + n], data[:-1, 1 + n:], tau
+
+
+def read_camera_log(path: str | Path) -> list[np.ndarray]:
+    """The pose6 measurements (J_k, 6) of each configuration from a camera log CSV, in the
+    order the configurations first appear."""
+    header, rows, p = _read_csv(path)
+    extra = header[7:]
+    if header[:7] != ["config"] + POSE_COLUMNS or extra != [f"q{j}_rad" for j in range(1, len(extra) + 1)]:
+        raise ValueError(f"{p}: expected the columns config,{','.join(POSE_COLUMNS)} (optionally followed by "
+                         f"q1_rad,...), got {','.join(header)}")
+    data = _numbers(rows, header, p)
+    if len(data) < 2:
+        raise ValueError(f"{p}: expected at least 2 measurements (rows), got {len(data)}")
+    cfg = data[:, 0]
+    if np.any(cfg != np.round(cfg)):
+        i = int(np.argmax(cfg != np.round(cfg)))
+        raise ValueError(f"{p}:{i + 2}: config: expected an integer label, got {cfg[i]:g}")
+    out = []
+    for c in dict.fromkeys(cfg.tolist()):
+        g = data[cfg == c, 1:7]
+        if len(g) < 2:
+            raise ValueError(f"{p}: config {int(c)}: expected at least 2 measurements at a configuration, got 1")
+        out.append(g)
+    return out
+
+
+def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float) -> Path:
+    """Write a joint log CSV: q (T+1, dof) rad, qd (T, dof) rad/s (the last row's command is 0)."""
+    q = _finite_2d(q_measured, "q_measured")
+    qd = _finite_2d(qd_commanded, "qd_commanded")
+    if qd.shape[0] == q.shape[0] - 1:
+        qd = np.vstack([qd, np.zeros(q.shape[1])])
+    if qd.shape != q.shape:
+        raise ValueError(f"qd_commanded: expected shape ({q.shape[0] - 1}, {q.shape[1]}), got {np.shape(qd_commanded)}")
+    n = q.shape[1]
+    p = Path(path)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)])
+        for t in range(q.shape[0]):
+            w.writerow([repr(float(t * tau))] + [repr(float(v)) for v in q[t]] + [repr(float(v)) for v in qd[t]])
+    return p
+
+
+def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], configurations=None) -> Path:
+    """Write a camera log CSV: the measurements (J_k, 6) of each configuration k, with the
+    configuration's joint angles (K, dof) rad when given."""
+    groups = [np.asarray(m, dtype=float) for m in measurements]
+    qs = None if configurations is None else np.asarray(configurations, dtype=float)
+    if qs is not None and len(qs) != len(groups):
+        raise ValueError(f"configurations: expected {len(groups)} rows (one per configuration), got {len(qs)}")
+    n = 0 if qs is None else qs.shape[1]
+    p = Path(path)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["config"] + POSE_COLUMNS + [f"q{j}_rad" for j in range(1, n + 1)])
+        for k, g in enumerate(groups):
+            for z in g:
+                w.writerow([k] + [repr(float(v)) for v in z] + ([] if qs is None else [repr(float(v)) for v in qs[k]]))
+    return p
+
+
+# --------------------------------------------------------------------------------------
+# Recording logs with a simulated arm
+
+
+def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(0.6, 2.5), angle_max: float = 0.5):
+    """Joint configurations from which the camera sees the target at a spread of distances and
+    viewing angles (for a camera log): (count, dof) rad.
+
+    Each is inverse kinematics of a camera pose looking at the target from ``distance`` (a
+    multiple of the capture distance |c_t_o| at the target pose, drawn in the given range) with
+    the target ``angle`` (drawn in [0, angle_max] rad) off the optical axis; poses the arm cannot
+    reach or from which the camera does not see the target are skipped.
+    """
+    from scipy.spatial.transform import Rotation
+
+    robot, cam, bTo = model.robot, model.camera, np.asarray(model.target)
+    eTc = np.asarray(cam.hand_eye)
+    d0 = float(np.linalg.norm(np.linalg.inv(eTc)[:3, 3]))
+    cRo0 = np.linalg.inv(eTc)[:3, :3]
+    rng = np.random.default_rng(seed)
+    seed_q = None
+    out = []
+    for trial in range(50 * count):
+        if len(out) == count:
+            break
+        d = d0 * rng.uniform(*distance)
+        phi = angle_max * (trial % count) / max(count - 1, 1) if trial < count else rng.uniform(0, angle_max)
+        psi = rng.uniform(0, 2 * np.pi)
+        # Line of sight at angle phi off the optical axis; the target's orientation in the camera
+        # as at capture, turned a little.
+        los = np.array([np.sin(phi) * np.cos(psi), np.sin(phi) * np.sin(psi), np.cos(phi)])
+        cRo = Rotation.from_rotvec(rng.normal(0, 0.1, 3)).as_matrix() @ cRo0
+        cTo = np.eye(4)
+        cTo[:3, :3] = cRo
+        cTo[:3, 3] = d * los
+        bTe = bTo @ np.linalg.inv(cTo) @ np.linalg.inv(eTc)
+        q_seed = seed_q if seed_q is not None else (np.zeros(robot.dof) if model.dof else None)
+        ik = robot.ik(bTe, q_seed if q_seed is not None else np.zeros(robot.dof), seed=int(trial))
+        if not ik.success:
+            continue
+        q = np.asarray(ik.q)
+        lim = np.asarray(robot.joint_limits)
+        if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]) or not cam.visible(robot, q, bTo):
+            continue
+        out.append(q)
+        seed_q = q
+    if len(out) < count:
+        raise RuntimeError(f"calibration_configurations: found {len(out)} of {count} configurations that see the target")
+    return np.array(out)
+
+
+def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
+    """Hold a :class:`vsplan.arm.SimulatedArm` still at each configuration and take ``repeats``
+    measurements there: the list of (repeats, 6) arrays (and the CSV at ``path`` when given)."""
+    from vsplan.arm import SimulatedArm
+
+    qs = np.asarray(configurations, dtype=float)
+    if qs.ndim != 2 or qs.shape[1] != model.dof:
+        raise ValueError(f"configurations: expected shape (K, {model.dof}), got {qs.shape}")
+    if int(repeats) < 2:
+        raise ValueError(f"repeats: expected at least 2 measurements per configuration, got {repeats}")
+    groups = []
+    for k, q in enumerate(qs):
+        arm = SimulatedArm(model, seed=int(seed) * 100003 + k, q0=q)
+        zs = [arm.target_measurement() for _ in range(int(repeats))]
+        zs = [z for z in zs if z is not None]
+        if len(zs) < 2:
+            raise ValueError(f"configurations[{k}]: the camera does not see the target there")
+        groups.append(np.array(zs))
+    if path is not None:
+        write_camera_log(path, groups, qs)
+    return groups
+
+
+def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: float = 0.05,
+                     path: str | Path | None = None):
+    """Drive a :class:`vsplan.arm.SimulatedArm` with random smooth joint velocity commands
+    (about ``speed`` rad/s) for ``periods`` periods and read its joints each period:
+    (q_measured (T+1, dof), qd_commanded (T, dof)) (and the CSV at ``path`` when given)."""
+    from vsplan.arm import SimulatedArm
+
+    if int(periods) < 1:
+        raise ValueError(f"periods: expected at least 1, got {periods}")
+    arm = SimulatedArm(model, seed=int(seed), q0=np.asarray(q_start, dtype=float))
+    rng = np.random.default_rng(int(seed) + 7)
+    qs, qds = [arm.joint_positions()], []
+    u = np.zeros(model.dof)
+    for _ in range(int(periods)):
+        u = 0.9 * u + 0.1 * speed * rng.standard_normal(model.dof) * 3
+        arm.command_joint_velocities(u)
+        qds.append(u.copy())
+        qs.append(arm.joint_positions())
+    q, qd = np.array(qs), np.array(qds)
+    if path is not None:
+        write_joint_log(path, q, qd, model.tau)
+    return q, qd
+
+
+# --------------------------------------------------------------------------------------
+# Scenario fragments and updates
+
+
+def _fragment(values: dict[str, dict[str, Any]]) -> str:
+    from vsplan.scenario import _toml_value
+
+    out = []
+    for sec, kv in values.items():
+        out.append(f"[{sec}]")
+        out.extend(f"{k} = {_toml_value(v)}" for k, v in kv.items())
+    return "\n".join(out) + "\n"
+
+
+_SECTION = re.compile(r"^\s*\[\s*([A-Za-z0-9_-]+)\s*\]\s*(#.*)?$")
+
+
+def _key_re(key: str) -> re.Pattern:
+    return re.compile(r"^(\s*)" + re.escape(key) + r"(\s*=\s*)(.*)$")
+
+
+def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bool = False,
+                         source: str = "<scenario>") -> tuple[str, list[str]]:
+    """The scenario TOML ``text`` with the keys of ``values`` ({section: {key: value}}, file
+    units) set, everything else (other keys, comments, order) kept; returns (text, changed
+    keys). A key that is there with another value is replaced only with ``force``; otherwise
+    ValueError names it."""
+    from vsplan.scenario import _toml_value
+
+    lines = text.splitlines()
+    changed = []
+    for sec, kv in values.items():
+        # The section's span of lines.
+        start = end = None
+        for i, line in enumerate(lines):
+            m = _SECTION.match(line)
+            if m and start is None and m.group(1) == sec:
+                start = i
+            elif m and start is not None and end is None:
+                end = i
+        if start is None:
+            lines += ["", f"[{sec}]"] + [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
+            changed += [f"{sec}.{k}" for k in kv]
+            continue
+        end = len(lines) if end is None else end
+        for key, value in kv.items():
+            new = _toml_value(value)
+            pat = _key_re(key)
+            hit = next((i for i in range(start + 1, end) if pat.match(lines[i])), None)
+            if hit is None:
+                last = max([i for i in range(start + 1, end) if lines[i].strip() and not lines[i].lstrip().startswith("#")]
+                           or [start])
+                lines.insert(last + 1, f"{key} = {new}")
+                end += 1
+                changed.append(f"{sec}.{key}")
+                continue
+            m = pat.match(lines[hit])
+            old, stop = m.group(3), hit
+            # A multi-line array: up to the line that closes it.
+            while old.count("[") > old.count("]") and stop + 1 < end:
+                stop += 1
+                old += "\n" + lines[stop]
+            old_value = old.split("#", 1)[0].strip()
+            if _same_value(old_value, value):
+                continue
+            if not force:
+                raise ValueError(f"{source}: {sec}.{key}: already set to {old_value}; give --force (force=True) to "
+                                 f"replace it with {new}")
+            lines[hit:stop + 1] = [f"{m.group(1)}{key}{m.group(2)}{new}"]
+            end -= stop - hit
+            changed.append(f"{sec}.{key}")
+    return "\n".join(lines) + "\n", changed
+
+
+def _same_value(old_text: str, value: Any) -> bool:
+    import tomllib
+
+    try:
+        old = tomllib.loads(f"v = {old_text}")["v"]
+    except Exception:
+        return False
+    try:
+        return bool(np.allclose(np.asarray(old, dtype=float), np.asarray(value, dtype=float), rtol=1e-12, atol=0))
+    except (TypeError, ValueError):
+        return old == value
+
+
+# --------------------------------------------------------------------------------------
+# Figure
+
+
+def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
+    """The fitted noise against the measured spread, binned by distance (left: position
+    components) and by viewing angle (right: rotation components): per bin the mean of the
+    configurations' measured stds (points, with the bin's spread as bars) and of the fitted
+    model's (lines)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    panels = [(axes[0], cal.distance, "viewing distance |c_t_o| (m)", (0, 1, 2), 1e3, "position noise std (mm)",
+               ("x", "y", "z")),
+              (axes[1], np.degrees(cal.angle), "viewing angle (deg)", (3, 4, 5), np.degrees(1.0),
+               "rotation noise std (deg)", ("rx", "ry", "rz"))]
+    colors = ("#1f77b4", "#ff7f0e", "#2ca02c")
+    for ax, x, xlabel, comps, scale, ylabel, names in panels:
+        edges = np.unique(np.quantile(x, np.linspace(0, 1, min(bins, len(x)) + 1)))
+        idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+        for c, name, col in zip(comps, names, colors):
+            xm, meas, err, fit = [], [], [], []
+            for b in range(len(edges) - 1):
+                sel = idx == b
+                if not np.any(sel):
+                    continue
+                xm.append(x[sel].mean())
+                meas.append(cal.measured_std[sel, c].mean() * scale)
+                err.append(cal.measured_std[sel, c].std() * scale if sel.sum() > 1 else 0.0)
+                fit.append(cal.fitted_std[sel, c].mean() * scale)
+            ax.errorbar(xm, meas, yerr=err, fmt="o", color=col, capsize=3, label=f"{name} measured")
+            ax.plot(xm, fit, "-", color=col, label=f"{name} fitted")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+    what = (f"pixel std {cal.pixel_std:.3g} px" if cal.model == "points"
+            else ", ".join(f"{k} {v:.3g}" for k, v in cal.estimates.items()))
+    fig.suptitle(f"camera noise ({cal.model} model, {cal.configurations} configurations): {what}", fontsize=10)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return p
