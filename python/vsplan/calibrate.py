@@ -131,9 +131,9 @@ class CameraCalibration:
         """The scenario keys it sets, in file units."""
         if self.model == "points":
             return {"camera": {"pixel_std_px": float(self.pixel_std)}}
-        e = self.estimates
-        return {"camera": {"k_xy": e["k_xy"], "k_z": e["k_z"], "k_rxy": e["k_rxy"], "k_rz": e["k_rz"],
-                           "floor_t_m": e["floor_t"], "floor_r_rad": e["floor_r"]}}
+        n = self.noise
+        return {"camera": {"k_xy": n.k_xy, "k_z": n.k_z, "k_rxy": n.k_rxy, "k_rz": n.k_rz,
+                           "floor_t_m": n.floor_t, "floor_r_rad": n.floor_r}}
 
     def to_toml(self) -> str:
         """A scenario fragment (``[camera]`` keys) with the intervals as comments."""
@@ -371,9 +371,9 @@ def _calibrate_paper(nu, ss, distance, angle, measured_std, counts) -> CameraCal
         for name, v, (lo, hi) in zip(g.names, p, g.intervals(p, f)):
             est[name] = float(v * g.scale)
             ci[name] = (float(lo * g.scale), float(hi * g.scale))
-    # CameraNoise needs a positive rotation floor (and a translation floor or both slopes).
+    # A scenario wants positive floors: an estimate on the boundary (0) becomes 1e-12.
     floor_r = max(est["floor_r"], 1e-12)
-    floor_t = est["floor_t"] if (est["floor_t"] > 0 or (est["k_xy"] > 0 and est["k_z"] > 0)) else 1e-12
+    floor_t = max(est["floor_t"], 1e-12)
     noise = _core.CameraNoise(k_xy=est["k_xy"], k_z=est["k_z"], k_rxy=est["k_rxy"], k_rz=est["k_rz"],
                               floor_t=floor_t, floor_r=floor_r)
     fitted = np.array([noise.stds(d, a) for d, a in zip(distance, angle)])
