@@ -117,14 +117,16 @@ def test_execute_reaches_the_goal_and_logs(scene, tmp_path):
     assert log.periods == l and log.q.shape == (l, 6) and log.u.shape == (l, 6) and log.z.shape == (l, 6)
     assert log.states.shape == (l + 1, 6)
     assert np.all(np.isnan(log.z[3])) and log.stale[3] and log.stale[4]
-    assert log.rejected == 1 and any(e[:2] == (7, "rejected") for e in log.events)
+    # The outlier was rejected by the gate: that period had no usable measurement either.
+    assert log.rejected == 1 and any(e[:2] == (7, "rejected") for e in log.events) and log.stale[7]
+    assert log.valid_measurements == l - 3
     assert repr(log) == (f"ExecutionLog(periods={l}, stop_reason='done', done=True, aborted=False, "
-                         f"rejected=1, events={len(log.events)}, error=None)")
+                         f"rejected=1, events={len(log.events)}, valid_measurements={l - 3}, error=None)")
     assert np.linalg.norm(arm.tool_position() - sc.box_center) < 0.01
     cols = vsplan.ExecutionLog.read_csv(tmp_path / "run.csv")
     np.testing.assert_array_equal(cols["u3_rad_s"], log.u[:, 2])
     np.testing.assert_array_equal(cols["q6_rad"], log.q[:, 5])
-    assert cols["stale"].sum() == 2
+    assert cols["stale"].sum() == 3
     with pytest.raises(FileExistsError):
         log.to_csv(tmp_path / "run.csv")
     log.to_csv(tmp_path / "run.csv", overwrite=True)
