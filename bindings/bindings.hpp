@@ -19,6 +19,7 @@ void bind_lqg(py::module_& m);
 void bind_probability(py::module_& m);
 void bind_simulate(py::module_& m);
 void bind_pbvs(py::module_& m);
+void bind_montecarlo(py::module_& m);
 void bind_planner(py::module_& m);
 void bind_controller(py::module_& m);
 

@@ -9,6 +9,7 @@ PYBIND11_MODULE(_core, m) {
   bind_lqg(m);
   bind_trajectory(m);
   bind_probability(m);
+  bind_montecarlo(m);
   bind_simulate(m);
   bind_pbvs(m);
   bind_controller(m);

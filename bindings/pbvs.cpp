@@ -2,6 +2,7 @@
 
 #include "bindings.hpp"
 #include "simulate_common.hpp"
+#include "stoppable.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -92,23 +93,41 @@ the loop linearised about the nominal run. Returns a PbvsPrediction.)doc");
   m.def(
       "simulate_pbvs",
       [](const Model& model, py::object q_start, py::object box, long runs, py::object seed, double gain, int steps,
-         int threads, bool keep_traces, py::object P0, double adaptive_ratio, py::object max_joint_speed, bool noise) {
+         int threads, py::object keep_traces, py::object P0, double adaptive_ratio, py::object max_joint_speed, bool noise,
+         py::object keep_runs, py::object stop) {
         const Vec q = to_vec(q_start, "q_start", model.dof());
         const ToleranceBox b = to_box(box);
         const std::uint64_t s = to_seed(seed);
         const PbvsOptions o = make_options(model, gain, steps, adaptive_ratio, max_joint_speed, noise);
         const std::optional<Mat> p0 = optional_p0(model, P0);
-        py::gil_scoped_release release;
-        return simulate_pbvs(model, q, b, runs, s, o, p0, threads, keep_traces);
+        MonteCarloOptions out;
+        out.traced_runs = to_run_count(keep_traces, "keep_traces");
+        out.kept_runs = to_run_count(keep_runs, "keep_runs");
+        const StopToken* outer = to_stop_token(stop);
+        return call_stoppable(
+            [&](const StopToken* token) {
+              MonteCarloOptions oo = out;
+              oo.stop = token;
+              return simulate_pbvs(model, q, b, runs, s, o, p0, threads, oo);
+            },
+            outer);
       },
       py::arg("model"), py::arg("q_start"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("gain") = 0.5,
       py::arg("steps") = 200, py::arg("threads") = 0, py::arg("keep_traces") = false, py::arg("P0") = py::none(),
       py::arg("adaptive_ratio") = 4.0, py::arg("max_joint_speed") = py::none(), py::arg("noise") = true,
+      py::arg("keep_runs") = true, py::arg("stop") = py::none(),
       R"doc(Monte Carlo of the plain PBVS loop from q_start (the law of predict_pbvs).
 
 Each run: x_0 = q_start + N(0, P0), camera noise N(x) at the true state and motion noise M, stop at
 convergence or after `steps`; a run that loses the target counts as diverged (a failure).
-noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.)doc");
+noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.
+
+keep_traces, keep_runs: True = every run, False = none, n = the first n runs: the runs whose
+trace ((steps+1, 3) each) and whose final position, success, divergence and length are kept.
+The summary (success rate, interval, final mean and covariance) is over all runs in any case,
+so memory stays bounded by what is kept, whatever `runs` (at most MAX_MONTE_CARLO_RUNS).
+Ctrl-C (or stop.request() on a StopToken passed as `stop`) stops it within about a second
+with KeyboardInterrupt.)doc");
 }
 
 }  // namespace vsplan::py_bindings

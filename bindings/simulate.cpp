@@ -15,33 +15,38 @@ void bind_simulate(py::module_& m) {
           "final_positions",
           [](py::object self) {
             const Simulation& s = self.cast<const Simulation&>();
-            return readonly_view(s.final_positions.data(), {static_cast<py::ssize_t>(s.runs), 3}, self);
+            return readonly_view(s.final_positions.data(), {static_cast<py::ssize_t>(s.kept_runs), 3}, self);
           },
-          "(runs, 3) final true tool position of each run, m (a diverged run: the last position reached).")
+          "(kept_runs, 3) final true tool position of each run, m (a diverged run: the last position reached); "
+          "kept_runs = runs unless fewer were asked for (keep_runs).")
       .def_property_readonly(
           "traces",
           [](py::object self) -> py::object {
             const Simulation& s = self.cast<const Simulation&>();
             if (s.traces.empty()) return py::none();
             return readonly_view(s.traces.data(),
-                                 {static_cast<py::ssize_t>(s.runs), static_cast<py::ssize_t>(s.steps) + 1, 3}, self);
+                                 {static_cast<py::ssize_t>(s.traced_runs), static_cast<py::ssize_t>(s.steps) + 1, 3}, self);
           },
-          "(runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces. After a divergence "
-          "(or a PBVS stop at convergence) the rows repeat the last position reached.")
+          "(traced_runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces (True: every "
+          "run; n: the first n). After a divergence (or a PBVS stop at convergence) the rows repeat the last "
+          "position reached.")
+      .def_readonly("kept_runs", &Simulation::kept_runs, "Runs whose final position, success, divergence and "
+                    "length are kept (the first ones); the summary is over all runs.")
+      .def_readonly("traced_runs", &Simulation::traced_runs, "Runs whose trace is kept (the first ones).")
       .def_property_readonly("success", [](const Simulation& s) {
-            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
             auto r = a.mutable_unchecked<1>();
-            for (long i = 0; i < s.runs; ++i) r(i) = s.success[i] != 0;
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.success[i] != 0;
             return a;
           }, "(runs,) bool: the run ended inside the box (and did not diverge).")
       .def_property_readonly("diverged_runs", [](const Simulation& s) {
-            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
             auto r = a.mutable_unchecked<1>();
-            for (long i = 0; i < s.runs; ++i) r(i) = s.diverged[i] != 0;
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.diverged[i] != 0;
             return a;
           }, "(runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.")
       .def_property_readonly("steps_run", [](const Simulation& s) {
-            return py::array_t<int>(static_cast<py::ssize_t>(s.runs), s.steps_run.data());
+            return py::array_t<int>(static_cast<py::ssize_t>(s.kept_runs), s.steps_run.data());
           }, "(runs,) control periods each run actually ran.")
       .def_readonly("successes", &Simulation::successes)
       .def_readonly("diverged", &Simulation::diverged_count, "Number of runs that diverged (counted as failures).")

@@ -1,5 +1,7 @@
 #include "vsplan/pbvs.hpp"
 
+#include "vsplan/montecarlo.hpp"
+
 #include "visp_convert.hpp"
 
 #include <visp3/core/vpColVector.h>
@@ -270,9 +272,20 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
 Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start, const ToleranceBox& box, long runs,
                          std::uint64_t seed, const PbvsOptions& options, const std::optional<Mat>& P0, int threads,
                          bool keep_traces) {
-  if (runs < 1) throw std::invalid_argument("runs: expected >= 1, got " + std::to_string(runs));
+  MonteCarloOptions outputs;
+  outputs.traced_runs = keep_traces ? -1 : 0;
+  return simulate_pbvs(model, q_start, box, runs, seed, options, P0, threads, outputs);
+}
+
+Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start, const ToleranceBox& box, long runs,
+                         std::uint64_t seed, const PbvsOptions& options, const std::optional<Mat>& P0, int threads,
+                         const MonteCarloOptions& outputs) {
+  if (runs < 1 || runs > kMaxMonteCarloRuns)
+    throw std::invalid_argument("runs: expected 1 to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
+                                std::to_string(runs));
   const int n = model.dof();
   options.validate(n);
+  outputs.validate();
   const Mat X0 = check_pbvs_start(model, q_start, P0);
   const int nthreads = resolve_threads(threads, runs);
   const Mat X0_sqrt = symmetric_sqrt(X0);
@@ -284,8 +297,8 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
   Simulation out;
   out.seed = seed;
   out.threads = nthreads;
-  out.allocate(runs, steps, keep_traces);
-  parallel_chunks(runs, nthreads, [&](long begin, long end) {
+  allocate_outputs(out, runs, steps, outputs);
+  const RunTally tally = run_in_blocks(runs, nthreads, outputs.stop, [&](long begin, long end, RunTally& tally) {
     const Robot& robot = model.robot();
     const EyeInHandCamera& camera = model.camera();
     Vec x(n), w(n), qd(n);
@@ -293,6 +306,7 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
     Mat4 T;
     Vec6 z, nv;
     for (long r = begin; r < end; ++r) {
+      check_stop(outputs.stop);
       PbvsLaw law(model, options);   // vpServo is stateful and not thread-safe: one per run
       Rng rng(seed, static_cast<std::uint64_t>(r));
       x = q0;
@@ -302,7 +316,7 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
       }
       robot.fk_jacobian(x, T, J);
       Vec3 last = T.topRightCorner<3, 1>();
-      double* tr = keep_traces ? out.trace(r) : nullptr;
+      double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
       if (tr) for (int k = 0; k < 3; ++k) tr[k] = last[k];
       bool diverged = false;
       int t = 0;
@@ -329,12 +343,17 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
       if (tr)
         for (int s = t + 1; s <= steps; ++s)
           for (int k = 0; k < 3; ++k) tr[3 * s + k] = last[k];
-      for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
-      out.steps_run[r] = t;
-      out.diverged[r] = diverged ? 1 : 0;
+      const bool success = !diverged && box.contains(last);
+      tally.add(last, diverged, success);
+      if (r < out.kept_runs) {
+        for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
+        out.steps_run[r] = t;
+        out.diverged[r] = diverged ? 1 : 0;
+        out.success[r] = success ? 1 : 0;
+      }
     }
   });
-  out.summarise(box);
+  set_summary(out, tally);
   return out;
 }
 

@@ -52,6 +52,8 @@ void parallel_chunks(long runs, int threads, const std::function<void(long, long
 void Simulation::allocate(long n, int l, bool keep_traces) {
   runs = n;
   steps = l;
+  kept_runs = n;
+  traced_runs = keep_traces ? n : 0;
   final_positions = RowMat::Zero(n, 3);
   traces.assign(keep_traces ? static_cast<size_t>(n) * (l + 1) * 3 : 0, 0.0);
   success.assign(n, 0);

@@ -12,6 +12,7 @@
 
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
+#include "vsplan/montecarlo.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/simulate.hpp"
 
@@ -111,5 +112,13 @@ VSPLAN_EXPORT Simulation simulate_pbvs(const Model& model, const Eigen::Ref<cons
                                        const PbvsOptions& options = PbvsOptions(),
                                        const std::optional<Mat>& P0 = std::nullopt, int threads = 0,
                                        bool keep_traces = false);
+
+/// The same Monte Carlo keeping only the per-run outputs `outputs` asks for: memory is
+/// O(kept_runs + traced_runs x steps), whatever `runs` (up to kMaxMonteCarloRuns); stops
+/// with Stopped when outputs.stop is requested.
+VSPLAN_EXPORT Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start,
+                                       const ToleranceBox& box, long runs, std::uint64_t seed,
+                                       const PbvsOptions& options, const std::optional<Mat>& P0, int threads,
+                                       const MonteCarloOptions& outputs);
 
 }  // namespace vsplan

@@ -101,6 +101,9 @@ struct VSPLAN_EXPORT Simulation {
   std::vector<std::uint8_t> success;    ///< per run: ended inside the box and did not diverge
   std::vector<std::uint8_t> diverged;   ///< per run: target left the view or the state became non-finite
   std::vector<int> steps_run;           ///< per run: control periods actually run
+  /// Runs whose per-run outputs above are kept (the first ones) and runs with a trace;
+  /// the summary below is over all `runs` (montecarlo.hpp).
+  long kept_runs = 0, traced_runs = 0;
   long successes = 0;
   long diverged_count = 0;
   double success_rate = 0;

@@ -1,0 +1,122 @@
+#include "vsplan/montecarlo.hpp"
+
+#include "vsplan/simulate.hpp"
+
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace vsplan {
+
+void MonteCarloOptions::validate() const {
+  if (kept_runs < -1)
+    throw std::invalid_argument("kept_runs: expected a count >= 0 (or -1 = every run), got " + std::to_string(kept_runs));
+  if (traced_runs < -1)
+    throw std::invalid_argument("traced_runs: expected a count >= 0 (or -1 = every run), got " +
+                                std::to_string(traced_runs));
+}
+
+void RunTally::add(const Vec3& p, bool div, bool success) {
+  ++runs;
+  if (div) {
+    ++diverged;
+    return;
+  }
+  if (success) ++successes;
+  ++n;
+  const Vec3 d = p - mean;
+  mean += d / static_cast<double>(n);
+  m2.noalias() += d * (p - mean).transpose();
+}
+
+void RunTally::merge(const RunTally& o) {
+  runs += o.runs;
+  successes += o.successes;
+  diverged += o.diverged;
+  if (o.n == 0) return;
+  if (n == 0) {
+    n = o.n;
+    mean = o.mean;
+    m2 = o.m2;
+    return;
+  }
+  const double na = static_cast<double>(n), nb = static_cast<double>(o.n), nt = na + nb;
+  const Vec3 d = o.mean - mean;
+  mean += d * (nb / nt);
+  m2 += o.m2 + (na * nb / nt) * d * d.transpose();
+  n += o.n;
+}
+
+Mat3 RunTally::covariance() const {
+  if (n < 2) return Mat3::Constant(std::numeric_limits<double>::quiet_NaN());
+  Mat3 c = m2 / static_cast<double>(n - 1);
+  return 0.5 * (c + c.transpose());
+}
+
+RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
+                       const std::function<void(long, long, RunTally&)>& body) {
+  if (runs <= 0) return RunTally();
+  // The block size depends on `runs` only: the merge order, hence every bit of the
+  // result, is the same for any thread count.
+  const long block = std::max(256L, (runs + 4095) / 4096);
+  const long blocks = (runs + block - 1) / block;
+  std::vector<RunTally> tallies(static_cast<size_t>(blocks));
+  std::atomic<long> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto work = [&]() {
+    for (;;) {
+      if (failed.load(std::memory_order_relaxed) || (stop && stop->requested())) return;
+      const long b = next.fetch_add(1);
+      if (b >= blocks) return;
+      try {
+        body(b * block, std::min(runs, (b + 1) * block), tallies[static_cast<size_t>(b)]);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+        failed = true;
+        return;
+      }
+    }
+  };
+  const int n = static_cast<int>(std::max(1L, std::min<long>(std::max(threads, 1), blocks)));
+  std::vector<std::thread> pool;
+  pool.reserve(static_cast<size_t>(n - 1));
+  for (int i = 1; i < n; ++i) pool.emplace_back(work);
+  work();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  check_stop(stop);
+  RunTally total;
+  for (const RunTally& t : tallies) total.merge(t);
+  return total;
+}
+
+void allocate_outputs(Simulation& sim, long runs, int steps, const MonteCarloOptions& options) {
+  options.validate();
+  sim.runs = runs;
+  sim.steps = steps;
+  sim.kept_runs = options.kept(runs);
+  sim.traced_runs = options.traced(runs);
+  sim.final_positions = RowMat::Zero(sim.kept_runs, 3);
+  sim.traces.assign(static_cast<size_t>(sim.traced_runs) * (steps + 1) * 3, 0.0);
+  sim.success.assign(static_cast<size_t>(sim.kept_runs), 0);
+  sim.diverged.assign(static_cast<size_t>(sim.kept_runs), 0);
+  sim.steps_run.assign(static_cast<size_t>(sim.kept_runs), 0);
+}
+
+void set_summary(Simulation& sim, const RunTally& tally) {
+  sim.successes = tally.successes;
+  sim.diverged_count = tally.diverged;
+  sim.success_rate = tally.runs > 0 ? static_cast<double>(tally.successes) / static_cast<double>(tally.runs) : 0.0;
+  sim.confidence_interval = wilson_interval(tally.successes, tally.runs);
+  sim.final_mean = tally.n > 0 ? tally.mean : Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  sim.final_cov = tally.covariance();
+}
+
+}  // namespace vsplan
