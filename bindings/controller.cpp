@@ -45,7 +45,7 @@ against the previous command). When the estimated deviation exceeds abort_deviat
 controller aborts. After done or abort, step returns zeros and changes nothing.)doc")
       .def(py::init([](const Model& model, py::object q_traj, double alpha, double beta, py::object P0,
                        py::object max_speed, py::object max_accel, double gate_probability, py::object gate_threshold,
-                       double abort_deviation, py::object initial_command) {
+                       double abort_deviation, py::object initial_command, bool check_limits) {
              const int dof = model.dof();
              ControllerOptions o;
              o.alpha = alpha;
@@ -64,6 +64,7 @@ controller aborts. After done or abort, step returns zeros and changes nothing.)
              }
              o.abort_deviation = abort_deviation;
              if (!initial_command.is_none()) o.initial_command = to_vec(initial_command, "initial_command", dof);
+             o.check_limits = check_limits;
              const RowMat q = to_mat(q_traj, "q_traj", -1, dof);
              py::gil_scoped_release release;
              return new CaptureController(model, q, o);
@@ -71,7 +72,7 @@ controller aborts. After done or abort, step returns zeros and changes nothing.)
            py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
            py::arg("max_speed") = py::none(), py::arg("max_accel") = py::none(), py::arg("gate_probability") = 0.999,
            py::arg("gate_threshold") = py::none(), py::arg("abort_deviation") = 0.1,
-           py::arg("initial_command") = py::none(),
+           py::arg("initial_command") = py::none(), py::arg("check_limits") = true,
            R"doc(Build the controller; gains are computed here.
 
 Parameters
@@ -85,7 +86,9 @@ max_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
 gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate)
 gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
 abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
-initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest))doc")
+initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest)
+check_limits : refuse (ValueError naming the row, the joint and the limit) a q_traj outside the
+    joint limits or faster than max_speed / max_accel; False only to analyse such a trajectory)doc")
       .def(
           "step",
           [](CaptureController& c, py::object z) {

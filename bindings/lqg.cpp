@@ -1,6 +1,7 @@
 #include "vsplan/lqg.hpp"
 
 #include "bindings.hpp"
+#include "trajectory_limits.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -127,17 +128,21 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
 
   m.def(
       "propagate",
-      [](const Model& model, py::object q_traj, double alpha, double beta, py::object P0) {
+      [](const Model& model, py::object q_traj, double alpha, double beta, py::object P0, py::object max_joint_speed,
+         py::object max_joint_accel, bool check_limits) {
         const RowMat q = to_trajectory(q_traj, model.dof());
         const std::optional<Mat> p0 = optional_p0(P0, model.dof());
+        check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
         py::gil_scoped_release release;
         return propagate(model, q, alpha, beta, p0);
       },
       py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
-      R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (METHOD.md s.3-5).
+      py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
+      (std::string(R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (METHOD.md s.3-5).
 
 u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
-default diag(joint_noise_std^2). Returns a Belief.)doc");
+default diag(joint_noise_std^2). Returns a Belief.
+)doc") + kLimitsDoc).c_str());
 }
 
 }  // namespace vsplan::py_bindings

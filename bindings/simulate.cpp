@@ -2,6 +2,7 @@
 
 #include "bindings.hpp"
 #include "simulate_common.hpp"
+#include "trajectory_limits.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -64,23 +65,27 @@ void bind_simulate(py::module_& m) {
   m.def(
       "simulate",
       [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, double alpha, double beta,
-         py::object P0, int threads, bool keep_traces) {
+         py::object P0, int threads, bool keep_traces, py::object max_joint_speed, py::object max_joint_accel,
+         bool check_limits) {
         const RowMat q = to_mat(q_traj, "q_traj", -1, -1);
         const ToleranceBox b = to_box(box);
         const std::uint64_t s = to_seed(seed);
         std::optional<Mat> p0;
         if (!P0.is_none()) p0 = to_mat(P0, "P0", model.dof(), model.dof());
+        check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
         py::gil_scoped_release release;
         return simulate(model, q, b, runs, s, alpha, beta, p0, threads, keep_traces);
       },
       py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("alpha") = 1.0,
       py::arg("beta") = 1.0, py::arg("P0") = py::none(), py::arg("threads") = 0, py::arg("keep_traces") = false,
-      R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+      py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
+      (std::string(R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
 
 Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
 M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
 (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
-Returns a Simulation.)doc");
+Returns a Simulation.
+)doc") + kLimitsDoc).c_str());
 }
 
 }  // namespace vsplan::py_bindings

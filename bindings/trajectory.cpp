@@ -1,5 +1,7 @@
 #include "vsplan/trajectory.hpp"
 
+#include "vsplan/robot.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -69,6 +71,21 @@ stretched to whole periods. Returns (l+1, dof): row 0 = path[0], row l = path[-1
       },
       py::arg("path"), py::arg("max_velocity"), py::arg("max_acceleration") = py::none(),
       "Duration (s) of time_parameterize's profile before rounding up to whole periods.");
+  m.def(
+      "check_trajectory_limits",
+      [](const Robot& robot, py::object q_traj, double tau, py::object max_joint_speed, py::object max_joint_accel) {
+        const RowMat q = to_mat(q_traj, "q_traj");
+        const MotionLimits lim = motion_limits_from_python(max_joint_speed, max_joint_accel, robot.dof());
+        check_trajectory_limits(robot, q, tau, &lim);
+      },
+      py::arg("robot"), py::arg("q_traj"), py::arg("tau"), py::arg("max_joint_speed") = py::none(),
+      py::arg("max_joint_accel") = py::none(),
+      R"doc(Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj.
+
+q_traj (l+1, dof), rad, one row per control period tau (s): every row within robot.joint_limits,
+every step's speed |q[t+1] - q[t]| / tau within max_joint_speed (rad/s, a number or (dof,)) and
+every second difference / tau^2 within max_joint_accel (rad/s^2); None = that limit unchecked.
+The check propagate, simulate, CaptureController and the command line make (check_limits=True).)doc");
   m.def(
       "nominal_controls", [](py::object q_traj, double tau) { return nominal_controls(to_mat(q_traj, "q_traj"), tau); },
       py::arg("q_traj"), py::arg("tau"), "u*_t = (q[t+1] - q[t]) / tau, (l+1, dof), rad/s, with u*_l = 0.");

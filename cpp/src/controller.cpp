@@ -1,5 +1,7 @@
 #include "vsplan/controller.hpp"
 
+#include "vsplan/trajectory.hpp"
+
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -89,6 +91,12 @@ CaptureController::CaptureController(const Model& model, const Eigen::Ref<const 
     : dof_(model.dof()), tau_(model.tau()), options_(options) {
   options_.validate(dof_);
   P0_ = check_trajectory_and_p0(model, q_traj, options_.P0);
+  if (options_.check_limits) {
+    MotionLimits limits;
+    limits.max_velocity = options_.max_speed;
+    limits.max_acceleration = options_.max_accel;
+    check_trajectory_limits(model.robot(), q_traj, tau_, &limits);
+  }
   options_.P0 = P0_;
   gains_ = compute_gains(model, q_traj, options_.alpha, options_.beta, P0_);
   steps_ = static_cast<int>(q_traj.rows()) - 1;

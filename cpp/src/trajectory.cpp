@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <vector>
 
 namespace vsplan {
@@ -82,6 +83,78 @@ Segments build_segments(const Eigen::Ref<const RowMat>& w, const MotionLimits& l
 }
 
 }  // namespace
+
+void check_trajectory_limits(const Robot& robot, const Eigen::Ref<const RowMat>& q, double tau,
+                             const MotionLimits* limits, const std::string& name) {
+  const int dof = robot.dof();
+  if (q.rows() < 1 || q.cols() != dof) {
+    std::ostringstream s;
+    s << name << ": expected an array of shape (l+1, " << dof << "), got (" << q.rows() << ", " << q.cols() << ")";
+    throw std::invalid_argument(s.str());
+  }
+  check::finite(q, name);
+  check::positive(tau, "tau");
+  const double deg = 180.0 / M_PI;
+  const auto& types = robot.joint_types();
+  auto unit = [&](Eigen::Index j, const char* per) {
+    const bool prismatic = types[static_cast<size_t>(j)] == JointType::Prismatic;
+    return std::string(prismatic ? "m" : "rad") + per;
+  };
+  auto fail = [&](Eigen::Index t, Eigen::Index j, const std::string& what) {
+    std::ostringstream s;
+    s.precision(6);
+    s << name << ": row " << t << ", joint " << (j + 1) << ": " << what;
+    throw std::invalid_argument(s.str());
+  };
+  const Mat& lim = robot.joint_limits();
+  for (Eigen::Index t = 0; t < q.rows(); ++t)
+    for (Eigen::Index j = 0; j < dof; ++j) {
+      const double v = q(t, j), lo = lim(j, 0), hi = lim(j, 1);
+      const double slack = 1e-9 * std::max(1.0, std::max(std::abs(lo), std::abs(hi)));
+      if (v < lo - slack || v > hi + slack) {
+        std::ostringstream s;
+        s.precision(6);
+        s << "position " << v << " " << unit(j, "");
+        if (types[static_cast<size_t>(j)] != JointType::Prismatic) s << " (" << v * deg << " deg)";
+        s << " outside the joint limits [" << lo << ", " << hi << "] " << unit(j, "");
+        fail(t, j, s.str());
+      }
+    }
+  if (!limits) return;
+  if (limits->max_velocity.size() > 0) {
+    check::vector(limits->max_velocity, dof, "max_joint_speed");
+    for (Eigen::Index t = 0; t + 1 < q.rows(); ++t)
+      for (Eigen::Index j = 0; j < dof; ++j) {
+        const double speed = std::abs(q(t + 1, j) - q(t, j)) / tau, vmax = limits->max_velocity[j];
+        if (speed > vmax * (1 + 1e-6)) {
+          std::ostringstream s;
+          s.precision(6);
+          s << "speed " << speed << " " << unit(j, "/s") << " from row " << t << " exceeds the limit max_joint_speed = "
+            << vmax << " " << unit(j, "/s");
+          if (types[static_cast<size_t>(j)] != JointType::Prismatic)
+            s << " (" << speed * deg << " deg/s against " << vmax * deg << " deg/s)";
+          fail(t + 1, j, s.str());
+        }
+      }
+  }
+  if (limits->max_acceleration.size() > 0) {
+    check::vector(limits->max_acceleration, dof, "max_joint_accel");
+    for (Eigen::Index t = 1; t + 1 < q.rows(); ++t)
+      for (Eigen::Index j = 0; j < dof; ++j) {
+        const double acc = std::abs(q(t + 1, j) - 2 * q(t, j) + q(t - 1, j)) / (tau * tau);
+        const double amax = limits->max_acceleration[j];
+        if (acc > amax * (1 + 1e-6) + 1e-12) {
+          std::ostringstream s;
+          s.precision(6);
+          s << "acceleration " << acc << " " << unit(j, "/s^2") << " exceeds the limit max_joint_accel = " << amax << " "
+            << unit(j, "/s^2");
+          if (types[static_cast<size_t>(j)] != JointType::Prismatic)
+            s << " (" << acc * deg << " deg/s^2 against " << amax * deg << " deg/s^2)";
+          fail(t, j, s.str());
+        }
+      }
+  }
+}
 
 MotionLimits MotionLimits::uniform(int dof, double max_velocity, double max_acceleration) {
   MotionLimits m;

@@ -9,6 +9,7 @@
 
 #include "vsplan/controller.hpp"
 #include "vsplan/scenario_file.hpp"
+#include "vsplan/trajectory.hpp"
 
 struct vsplan_controller {
   vsplan::ScenarioSpec spec;
@@ -62,6 +63,7 @@ vsplan_controller_options vsplan_controller_options_default(void) {
   o.abort_deviation_rad = 0.1;
   o.max_speed = nullptr;
   o.max_accel = nullptr;
+  o.check_limits = 1;
   return o;
 }
 
@@ -86,8 +88,17 @@ vsplan_controller* vsplan_controller_create_ex(const char* scenario_path, const 
     co.gate_threshold = o.gate_probability == 1.0 ? std::numeric_limits<double>::infinity()
                                                   : vsplan::chi_square6_quantile(o.gate_probability);
     co.abort_deviation = o.abort_deviation_rad > 0 ? o.abort_deviation_rad : std::numeric_limits<double>::infinity();
-    if (o.max_speed) co.max_speed = Eigen::Map<const vsplan::Vec>(o.max_speed, dof);
-    if (o.max_accel) co.max_accel = Eigen::Map<const vsplan::Vec>(o.max_accel, dof);
+    // The scenario's limits, or the planner's defaults where it gives none (20 deg/s,
+    // 60 deg/s^2, as straight_trajectory): a controller on an arm always has limits.
+    const vsplan::MotionLimits defaults = vsplan::MotionLimits::uniform(dof, 20.0 * M_PI / 180.0, 60.0 * M_PI / 180.0);
+    const vsplan::Vec& speed = c->spec.max_joint_speed.size() ? c->spec.max_joint_speed : defaults.max_velocity;
+    const vsplan::Vec& accel = c->spec.max_joint_accel.size() ? c->spec.max_joint_accel : defaults.max_acceleration;
+    co.max_speed = o.max_speed ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_speed, dof)) : speed;
+    co.max_accel = o.max_accel ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_accel, dof)) : accel;
+    if (o.check_limits != 0 && o.check_limits != 1)
+      throw std::invalid_argument("options.check_limits: expected 1 (refuse, the default) or 0 (analysis), got " +
+                                  std::to_string(o.check_limits));
+    co.check_limits = o.check_limits == 1;
     c->controller = std::make_unique<vsplan::CaptureController>(model, q, co);
     return c.release();
   });

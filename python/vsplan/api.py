@@ -14,6 +14,7 @@ the planned trajectory ``s + 1``; the Monte Carlo of the PBVS loop ``s + 2``.
 
 from __future__ import annotations
 
+import functools
 import sys
 import threading
 import time
@@ -41,6 +42,9 @@ class _Figures:
 
 
 figures = _Figures()
+
+#: End points of a Monte Carlo kept for the figures (the first runs; the statistics use all).
+FIGURE_POINTS = 20000
 
 #: Files each command writes into its output folder.
 OUTPUT_FILES: dict[str, list[str]] = {
@@ -86,13 +90,21 @@ class Progress:
         self.stream.write(f"\r{label[:40]:40s} [{'#' * self.width}] done {elapsed:6.1f} s\n")
         self.stream.flush()
 
-    def task(self, label: str, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-        """Run fn(*args, **kwargs); while it runs (the engine releases the GIL), animate a bar."""
+    def task(self, label: str, fn: Callable[..., T], *args: Any, stoppable: bool = False, **kwargs: Any) -> T:
+        """Run fn(*args, **kwargs); while it runs (the engine releases the GIL), animate a bar.
+        ``stoppable``: fn takes ``stop=`` (a vsplan.StopToken), requested on Ctrl-C so that
+        the engine returns within about a second."""
         self.log(f"{label} ...") if not self.bars else None
         t0 = time.perf_counter()
         if not self.bars:
+            # In the calling thread the engine call itself turns Ctrl-C into a stop.
             out = fn(*args, **kwargs)
             return out
+        stop = None
+        if stoppable:
+            from vsplan import _core
+
+            stop = kwargs["stop"] = _core.StopToken()
         box: dict[str, Any] = {}
 
         def work() -> None:
@@ -104,10 +116,17 @@ class Progress:
         th = threading.Thread(target=work, daemon=True)
         th.start()
         tick = 0
-        while th.is_alive():
-            self._draw(label, None, time.perf_counter() - t0, tick)
-            tick += 1
-            th.join(0.1)
+        try:
+            while th.is_alive():
+                self._draw(label, None, time.perf_counter() - t0, tick)
+                tick += 1
+                th.join(0.1)
+        except KeyboardInterrupt:
+            if stop is not None:
+                stop.request()
+                th.join()
+            self.stream.write("\n")
+            raise
         if "err" in box:
             self.stream.write("\n")
             raise box["err"]
@@ -153,6 +172,39 @@ def _scenario(scenario: Scenario | str | Path | None, seed: int | None = None, r
     return sc.replace(**changes) if changes else sc
 
 
+_outputs = threading.local()
+
+
+def _cleans_up(fn: Callable[..., T]) -> Callable[..., T]:
+    """A command that fails or is interrupted removes the files it had started writing and
+    the output folder if it made it, so that running it again is not blocked."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> T:
+        made: list[tuple[Path, bool, list[Path]]] = []
+        stack = _outputs.__dict__.setdefault("stack", [])
+        stack.append(made)
+        try:
+            return fn(*args, **kwargs)
+        except BaseException:
+            for folder, created, fresh in made:
+                for path in fresh:
+                    try:
+                        path.unlink(missing_ok=True)
+                    except OSError:
+                        pass
+                if created:
+                    try:
+                        folder.rmdir()   # only when empty: never someone else's files
+                    except OSError:
+                        pass
+            raise
+        finally:
+            stack.pop()
+
+    return wrapper
+
+
 def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) -> Path:
     if output is not None:
         folder = Path(output)
@@ -172,7 +224,12 @@ def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) 
                 folder = sc.output.with_name(f"{sc.output.name}-{k}")
         else:
             raise report.OutputExists(f"{sc.output}: no free output folder beside it; give --output")
+    created = not folder.exists()
+    fresh = [folder / n for n in OUTPUT_FILES[command] if not (folder / n).exists()]
     folder.mkdir(parents=True, exist_ok=True)
+    stack = getattr(_outputs, "stack", None)
+    if stack:
+        stack[-1].append((folder, created, fresh))
     return folder
 
 
@@ -207,11 +264,39 @@ def _sim_summary(sim: Any, seed: int) -> dict:
     }
 
 
-def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray) -> tuple[Any, dict, list]:
+#: The planner's time-parameterisation limits, used where a scenario gives none, rad/s and rad/s^2.
+DEFAULT_MAX_JOINT_SPEED = np.radians(20.0)
+DEFAULT_MAX_JOINT_ACCEL = np.radians(60.0)
+
+
+def _limits(sc: Scenario, check_limits: bool = True) -> dict:
+    """The arm's limits that every given trajectory is checked against (the scenario's, or
+    the planner's defaults), as propagate / simulate keywords."""
+    speed = sc.max_joint_speed if sc.max_joint_speed is not None else np.full(sc.dof, DEFAULT_MAX_JOINT_SPEED)
+    accel = sc.max_joint_accel if sc.max_joint_accel is not None else np.full(sc.dof, DEFAULT_MAX_JOINT_ACCEL)
+    return {"max_joint_speed": speed, "max_joint_accel": accel, "check_limits": bool(check_limits)}
+
+
+def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:
+    """A given trajectory the arm cannot follow is refused before any work (ValueError
+    naming the file, the row, the joint and the limit)."""
+    import vsplan
+
+    if not check_limits:
+        return
+    kw = _limits(sc)
+    try:
+        vsplan._core.check_trajectory_limits(model.robot, q, sc.tau, kw["max_joint_speed"], kw["max_joint_accel"])
+    except ValueError as e:
+        raise ValueError(f"{source}: {e} (check_limits=False / --no-limit-check to analyse it anyway)") from None
+
+
+def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
+             check_limits: bool = True) -> tuple[Any, dict, list]:
     """LQG-MP along q_traj (METHOD.md s.3-5) and the final success probability both ways."""
     import vsplan
 
-    belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
     steps = vsplan.truncation_steps(mean, cov, box)
@@ -227,11 +312,12 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray) -> tuple[An
     return belief, pred, steps
 
 
-def _simulate(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray, runs: int, seed: int, traces: bool):
+def _simulate(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray, runs: int, seed: int, traces: bool,
+              check_limits: bool = True):
     import vsplan
 
     return vsplan.simulate(model, q_traj, box, runs, seed=seed, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
-                           threads=sc.threads, keep_traces=traces)
+                           threads=sc.threads, keep_traces=traces, **_limits(sc, check_limits))
 
 
 def _plan_kwargs(sc: Scenario) -> dict:
@@ -309,6 +395,7 @@ def list_models() -> dict:
     return report.jsonable({"command": "models", "models": out})
 
 
+@_cleans_up
 def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, candidates: int | None = None, force: bool = False,
              progress: Progress | None = None) -> dict:
@@ -331,11 +418,16 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
     return report.jsonable(doc)
 
 
+@_cleans_up
 def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str | Path | None = None,
                  output: str | Path | None = None, runs: int = 0, seed: int | None = None,
-                 force: bool = False, progress: Progress | None = None) -> dict:
+                 force: bool = False, progress: Progress | None = None, check_limits: bool = True) -> dict:
     """Predict the success probability of a given trajectory (a CSV file or an (l+1, dof)
-    array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo."""
+    array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo.
+
+    The trajectory must stay within the arm's joint limits and the scenario's joint speed
+    and acceleration limits (the planner's defaults where it gives none), else ValueError
+    names the row, the joint and the limit; ``check_limits=False`` evaluates it anyway."""
     progress = progress or _SILENT
     sc = _scenario(scenario, seed=seed)
     if runs < 0:
@@ -345,15 +437,18 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
         source = str(trajectory)
     else:
         q = np.asarray(trajectory, dtype=float)
-        source = "<array>"
-    folder = _output(sc, output, "evaluate", force)
+        source = "trajectory"
     model, box = sc.model(), sc.box()
+    _check_trajectory(sc, model, q, source, check_limits)
+    folder = _output(sc, output, "evaluate", force)
     t0 = time.perf_counter()
-    belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q)
-    doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred}
+    belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q, check_limits)
+    doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred,
+                                             "limits_checked": bool(check_limits)}
     points, rate = None, None
     if runs > 0:
-        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, q, runs, sc.seed + 1, False)
+        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, q, runs, sc.seed + 1, False,
+                            check_limits)
         doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
         points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
     mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
@@ -368,18 +463,22 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     return report.jsonable(doc)
 
 
+@_cleans_up
 def run_validate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
                  runs: int | None = None, seed: int | None = None, trajectory: str | Path | None = None,
-                 force: bool = False, progress: Progress | None = None) -> dict:
+                 force: bool = False, progress: Progress | None = None, check_limits: bool = True) -> dict:
     """Predicted against simulated: plan (or read ``trajectory``), predict, then the
-    closed-loop Monte Carlo on the full nonlinear system."""
+    closed-loop Monte Carlo on the full nonlinear system. A given trajectory is checked
+    against the limits as in :func:`run_evaluate` (``check_limits=False`` to skip)."""
     progress = progress or _SILENT
     sc = _scenario(scenario, seed=seed, runs=runs)
     if sc.runs < 1:
         raise ValueError("runs: expected at least 1 Monte Carlo run to validate against, got 0")
     given = None if trajectory is None else report.read_trajectory(trajectory, sc.dof, sc.tau)
-    folder = _output(sc, output, "validate", force)
     model, box = sc.model(), sc.box()
+    if given is not None:
+        _check_trajectory(sc, model, given, str(trajectory), check_limits)
+    folder = _output(sc, output, "validate", force)
     t0 = time.perf_counter()
     doc = _header("validate", sc, folder)
     if given is None:
@@ -389,8 +488,10 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     else:
         q = given
         doc["trajectory"] = str(trajectory)
-    belief, pred, _ = _predict(sc, model, box, q)
-    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True)
+    belief, pred, _ = _predict(sc, model, box, q, check_limits)
+    doc["limits_checked"] = bool(check_limits)
+    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True,
+                        check_limits)
     mc = _sim_summary(sim, sc.seed + 1)
     doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
     _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
@@ -440,13 +541,17 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
     out: dict[str, Any] = {"prediction": p}
     sim = None
     if sc.runs > 0:
+        # Only what is reported is kept: the traces drawn and a bounded sample of end points
+        # for the figures; the rate and the moments are over every run (README: memory).
         sim = progress.task(f"Monte Carlo of PBVS ({sc.runs} runs)", vsplan.simulate_pbvs, model, sc.q_start, box,
                             sc.runs, seed=sc.seed + 2, gain=sc.pbvs_gain, steps=sc.pbvs_steps, threads=sc.threads,
-                            keep_traces=traces, P0=sc.P0, **kw)
+                            keep_traces=sc.traces if traces else False, keep_runs=FIGURE_POINTS, P0=sc.P0,
+                            stoppable=True, **kw)
         out["montecarlo"] = _sim_summary(sim, sc.seed + 2)
     return pred, sim, out
 
 
+@_cleans_up
 def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              runs: int | None = None, seed: int | None = None, force: bool = False,
              progress: Progress | None = None) -> dict:
@@ -471,6 +576,7 @@ def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path |
     return report.jsonable(doc)
 
 
+@_cleans_up
 def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, runs: int | None = None, candidates: int | None = None,
              force: bool = False, progress: Progress | None = None) -> dict:

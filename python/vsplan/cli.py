@@ -75,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(ev)
     ev.add_argument("--trajectory", "-t", required=True, metavar="FILE", help="trajectory CSV (as `vsplan plan` writes)")
     _runs(ev, "Monte Carlo runs (default 0: prediction only)", default=0)
+    ev.add_argument("--no-limit-check", action="store_true",
+                    help="evaluate a trajectory outside the joint, speed or acceleration limits (analysis only)")
     ev.set_defaults(func=_cmd_evaluate)
 
     va = sub.add_parser("validate", help="predicted against simulated success",
@@ -83,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(va)
     _runs(va, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     va.add_argument("--trajectory", "-t", default=None, metavar="FILE", help="validate this trajectory instead of planning")
+    va.add_argument("--no-limit-check", action="store_true",
+                    help="validate a trajectory outside the joint, speed or acceleration limits (analysis only)")
     va.set_defaults(func=_cmd_validate)
 
     pb = sub.add_parser("pbvs", help="the plain PBVS baseline: predicted spread and Monte Carlo",
@@ -186,10 +190,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return _emit(args, doc, human)
 
 
+def _warn_unchecked(args: argparse.Namespace) -> None:
+    if getattr(args, "no_limit_check", False) and not args.quiet:
+        print(f"vsplan {args.command}: warning: --no-limit-check: the trajectory is not checked against the "
+              "joint, speed and acceleration limits; do not run it on an arm", file=sys.stderr)
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
+    _warn_unchecked(args)
     doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
-                           force=args.force, progress=_progress(args))
+                           force=args.force, progress=_progress(args), check_limits=not args.no_limit_check)
 
     def human(d: dict) -> None:
         _print_prediction(f"trajectory {d['trajectory']}", d["prediction"])
@@ -203,8 +214,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 1)
+    _warn_unchecked(args)
     doc = api.run_validate(args.scenario, output=args.output, runs=args.runs, seed=args.seed,
-                           trajectory=args.trajectory, force=args.force, progress=_progress(args))
+                           trajectory=args.trajectory, force=args.force, progress=_progress(args),
+                           check_limits=not args.no_limit_check)
 
     def human(d: dict) -> None:
         _print_prediction("predicted", d["prediction"])

@@ -8,6 +8,10 @@
 
 #include "vsplan/trajectory.hpp"
 
+#include "vsplan/controller.hpp"
+#include "expect_invalid.hpp"
+#include "paper_scene.hpp"
+
 using namespace vsplan;
 
 namespace {
@@ -150,4 +154,77 @@ TEST(Trajectory, BadInputNamesTheArgument) {
   RowMat bad = w;
   bad(1, 0) = std::nan("");
   EXPECT_NE(message([&] { time_parameterize(bad, 0.05, lim); }).find("waypoints"), std::string::npos);
+}
+
+// ---------------------------------------------------------------- check_trajectory_limits
+
+namespace {
+
+std::string limit_error(const Robot& robot, const RowMat& q, double tau, const MotionLimits* lim) {
+  try {
+    check_trajectory_limits(robot, q, tau, lim);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(TrajectoryLimits, NamesTheRowTheJointAndTheLimit) {
+  const test_support::PaperScene s;
+  const double tau = 0.05, deg = M_PI / 180;
+  MotionLimits lim = MotionLimits::uniform(6, 30 * deg, 90 * deg);
+  const RowMat q = time_parameterize(straight_path(s.start, s.goal), tau, lim);
+  EXPECT_EQ(limit_error(s.robot, q, tau, &lim), "");
+  EXPECT_EQ(limit_error(s.robot, q, tau, nullptr), "");
+
+  // A wrist joint 2 pi beyond its limit.
+  RowMat beyond = q;
+  beyond(4, 3) = s.robot.joint_limits()(3, 1) + 2 * M_PI;
+  const std::string e1 = limit_error(s.robot, beyond, tau, nullptr);
+  EXPECT_NE(e1.find("q_traj: row 4, joint 4: position"), std::string::npos) << e1;
+  EXPECT_NE(e1.find("outside the joint limits"), std::string::npos) << e1;
+
+  // A last row at 6600 deg/s against 30 deg/s.
+  RowMat jump(q.rows() + 1, 6);
+  jump.topRows(q.rows()) = q;
+  jump.row(q.rows()) = q.row(q.rows() - 1);
+  jump(q.rows(), 5) -= 6600 * deg * tau;
+  const std::string e2 = limit_error(s.robot, jump, tau, &lim);
+  EXPECT_NE(e2.find("row " + std::to_string(q.rows()) + ", joint 6: speed"), std::string::npos) << e2;
+  EXPECT_NE(e2.find("6600 deg/s against 30 deg/s"), std::string::npos) << e2;
+  EXPECT_NE(e2.find("max_joint_speed"), std::string::npos) << e2;
+  EXPECT_EQ(limit_error(s.robot, jump, tau, nullptr), "");   // no speed limit given: joint limits only
+
+  // An abrupt reversal: the acceleration limit.
+  RowMat rev = q;
+  const Eigen::Index k = q.rows() / 2;
+  for (Eigen::Index t = k; t < q.rows(); ++t) rev(t, 1) = 2 * q(k - 1, 1) - q(t, 1);
+  const std::string e3 = limit_error(s.robot, rev, tau, &lim);
+  EXPECT_NE(e3.find("row " + std::to_string(k - 1) + ", joint 2: acceleration"), std::string::npos) << e3;
+
+  test_support::expect_invalid([&] { check_trajectory_limits(s.robot, q.leftCols(5), tau); }, "q_traj");
+  test_support::expect_invalid([&] { check_trajectory_limits(s.robot, q, -1.0); }, "tau");
+}
+
+TEST(TrajectoryLimits, ACaptureControllerIsNeverBuiltOnSuchATrajectory) {
+  const test_support::PaperScene s;
+  const double tau = s.model->tau(), deg = M_PI / 180;
+  MotionLimits lim = MotionLimits::uniform(6, 30 * deg, 90 * deg);
+  const RowMat q = time_parameterize(straight_path(s.start, s.goal), tau, lim);
+  RowMat jump(q.rows() + 1, 6);
+  jump.topRows(q.rows()) = q;
+  jump.row(q.rows()) = q.row(q.rows() - 1);
+  jump(q.rows(), 5) += 100 * deg;
+  ControllerOptions o;
+  o.max_speed = lim.max_velocity;
+  o.max_accel = lim.max_acceleration;
+  EXPECT_NO_THROW(CaptureController(*s.model, q, o));
+  test_support::expect_invalid([&] { CaptureController(*s.model, jump, o); }, "max_joint_speed");
+  RowMat beyond = q;
+  beyond(2, 4) += 4 * M_PI;
+  test_support::expect_invalid([&] { CaptureController(*s.model, beyond); }, "joint limits");
+  o.check_limits = false;   // analysis only
+  EXPECT_NO_THROW(CaptureController(*s.model, jump, o));
 }

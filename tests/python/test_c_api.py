@@ -126,7 +126,9 @@ def test_steps_match_the_python_controller(lib, controller, tmp_path):
         lib.vsplan_controller_nominal(controller, t, ptr(q))
         nominal.append(list(q))
     q_traj = np.array(nominal)
-    py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    # The C controller takes the scenario's speed and acceleration limits.
+    py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, max_speed=sc.max_joint_speed,
+                                  max_accel=sc.max_joint_accel)
     arm = vsplan.arm.SimulatedArm(model, seed=11, q0=q_traj[0] + np.radians(0.02), outlier_steps=[9],
                                   dropout_steps=[4])
     u = arr(6)
@@ -193,3 +195,53 @@ def test_errors_come_back_as_codes_and_messages(lib, tmp_path):
     assert lib.vsplan_controller_done(None) == -1
     assert not lib.vsplan_controller_create(None, None)
     lib.vsplan_controller_destroy(None)
+
+
+def test_a_trajectory_outside_the_limits_is_refused(lib, tmp_path):
+    """The C interface refuses what Python refuses: a row beyond a joint limit, a last row
+    faster than the scenario's speed limit; options.check_limits = 0 is the opt-out."""
+    sc = vsplan.scenario.load_default()
+    model = sc.model()
+    q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
+                                 sc.max_joint_accel)
+    lim = np.asarray(model.robot.joint_limits)
+    beyond = q.copy()
+    beyond[3, 3] += 2 * np.pi              # the same pose, beyond what the joint can reach
+    assert beyond[3, 3] > lim[3, 1]
+    jump = np.vstack([q, q[-1]])
+    jump[-1, 5] += np.radians(100.0)          # 2000 deg/s against 30 deg/s
+    cases = [(beyond, "row 3, joint 4: position"), (jump, f"row {q.shape[0]}, joint 6: speed")]
+
+    class Options(ctypes.Structure):
+        _fields_ = [("gate_probability", ctypes.c_double), ("abort_deviation_rad", ctypes.c_double),
+                    ("max_speed", c_double_p), ("max_accel", c_double_p), ("check_limits", ctypes.c_int)]
+
+    lib.vsplan_controller_options_default.restype = Options
+    lib.vsplan_controller_create_ex.restype = ctypes.c_void_p
+    lib.vsplan_controller_create_ex.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.POINTER(Options)]
+    for i, (bad, msg) in enumerate(cases):
+        path = tmp_path / f"bad{i}.csv"
+        vsplan.report.write_trajectory(path, bad, sc.tau)
+        assert not lib.vsplan_controller_create(PAPER.encode(), str(path).encode())
+        err = lib.vsplan_last_error().decode()
+        assert msg in err and ("joint limits" in err or "max_joint_speed" in err), err
+        opts = lib.vsplan_controller_options_default()
+        assert opts.check_limits == 1
+        opts.check_limits = 0
+        c = lib.vsplan_controller_create_ex(PAPER.encode(), str(path).encode(), ctypes.byref(opts))
+        assert c, lib.vsplan_last_error().decode()
+        lib.vsplan_controller_destroy(c)
+    # The commands of a C controller stay within the scenario's limits whatever it is fed.
+    c = lib.vsplan_controller_create(PAPER.encode(), None)
+    u, prev = arr(6), np.zeros(6)
+    rng = np.random.default_rng(3)
+    try:
+        while not lib.vsplan_controller_done(c):
+            z = rng.normal(0, 1.0, 6) if rng.random() < 0.5 else None
+            assert lib.vsplan_controller_step(c, None if z is None else ptr(from_np(z)), ptr(u)) >= 0
+            now = np.array(list(u))
+            assert np.all(np.abs(now) <= sc.max_joint_speed * (1 + 1e-12))
+            assert np.all(np.abs(now - prev) <= sc.max_joint_accel * sc.tau * (1 + 1e-9) + 1e-15)
+            prev = now
+    finally:
+        lib.vsplan_controller_destroy(c)

@@ -145,7 +145,12 @@ def test_speed_and_acceleration_limits(scene):
     u_nom = np.diff(q, axis=0) / model.tau
     vmax = 0.6 * np.abs(u_nom).max()
     amax = 0.5
-    c = vsplan.CaptureController(model, q, max_speed=vmax, max_accel=np.full(6, amax), abort_deviation=np.inf)
+    # The nominal trajectory is faster than these limits: refused, unless the check is waived
+    # to see the clipping at work.
+    with pytest.raises(ValueError, match="max_joint_speed"):
+        vsplan.CaptureController(model, q, max_speed=vmax, max_accel=np.full(6, amax))
+    c = vsplan.CaptureController(model, q, max_speed=vmax, max_accel=np.full(6, amax), abort_deviation=np.inf,
+                                 check_limits=False)
     prev = np.zeros(6)
     for t in range(q.shape[0] - 1):
         u = c.step(None)

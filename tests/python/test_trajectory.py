@@ -93,3 +93,79 @@ def test_resample_path_equal_arc_length():
 def test_bad_input(kwargs, word):
     with pytest.raises(ValueError, match=word):
         vsplan.time_parameterize(**kwargs)
+
+
+# ---------------------------------------------------------------- the limit check of given trajectories
+
+
+def bad_trajectories(sc, model, q):
+    """The two faults of a given trajectory: a wrist row beyond its joint limit (+2 pi), and a
+    last row that jumps far faster than the speed limit; with the row and joint each names."""
+    lim = np.asarray(model.robot.joint_limits)
+    beyond = q.copy()
+    beyond[5, 4] += 2 * np.pi              # the same pose, but the joint cannot go there
+    assert beyond[5, 4] > lim[4, 1]
+    jump = np.vstack([q, q[-1]])
+    jump[-1, 5] += np.radians(6600.0) * sc.tau
+    jump[-1, 5] = min(jump[-1, 5], lim[5, 1] - 1e-3)   # fast, yet inside the joint limit
+    return [(beyond, r"row 5, joint 5: position .* outside the joint limits"),
+            (jump, rf"row {q.shape[0]}, joint 6: speed .* exceeds the limit max_joint_speed")]
+
+
+def test_given_trajectories_outside_the_limits_are_refused_everywhere(scene):
+    sc, model, q = scene
+    box = vsplan.ToleranceBox(sc.box_center, sc.box_half_width)
+    lim = dict(max_joint_speed=sc.max_joint_speed, max_joint_accel=sc.max_joint_accel)
+    vsplan._core.check_trajectory_limits(model.robot, q, sc.tau, **lim)   # the planned kind passes
+    for bad, msg in bad_trajectories(sc, model, q):
+        with pytest.raises(ValueError, match=msg):
+            vsplan._core.check_trajectory_limits(model.robot, bad, sc.tau, **lim)
+        with pytest.raises(ValueError, match="q_traj: " + msg):
+            vsplan.propagate(model, bad, **lim)
+        with pytest.raises(ValueError, match="q_traj: " + msg):
+            vsplan.simulate(model, bad, box, 3, **lim)
+        with pytest.raises(ValueError, match="q_traj: " + msg):
+            vsplan.CaptureController(model, bad, max_speed=sc.max_joint_speed, max_accel=sc.max_joint_accel)
+        # The explicit opt-out, for analysis.
+        vsplan.propagate(model, bad, check_limits=False, **lim)
+        vsplan.CaptureController(model, bad, max_speed=sc.max_joint_speed, check_limits=False)
+    # Without a speed limit only the joint limits are known, and still checked.
+    beyond = bad_trajectories(sc, model, q)[0][0]
+    for call in (lambda: vsplan.propagate(model, beyond), lambda: vsplan.CaptureController(model, beyond),
+                 lambda: vsplan.simulate(model, beyond, box, 2)):
+        with pytest.raises(ValueError, match="outside the joint limits"):
+            call()
+    # Acceleration: a sudden reversal of joint 2 (the one that moves most) in the middle.
+    rev = q.copy()
+    k = q.shape[0] // 2
+    rev[k:, 1] = 2 * rev[k - 1, 1] - rev[k:, 1]
+    with pytest.raises(ValueError, match=rf"row {k - 1}, joint 2: acceleration .* max_joint_accel"):
+        vsplan.propagate(model, rev, **lim)
+
+
+def test_the_limit_check_from_the_command_line(scene, tmp_path):
+    from vsplan import cli, report
+
+    sc, model, q = scene
+    for i, (bad, msg) in enumerate(bad_trajectories(sc, model, q)):
+        path = report.write_trajectory(tmp_path / f"bad{i}.csv", bad, sc.tau)
+        for cmd in (["evaluate", "--trajectory", str(path)], ["validate", "--trajectory", str(path), "--runs", "2"]):
+            out = tmp_path / f"out{i}{cmd[0]}"
+            assert cli.main([*cmd, "-q", "--output", str(out)]) == 2
+            assert not out.exists()    # refused before any work
+        assert cli.main(["evaluate", "--trajectory", str(path), "-q", "--output", str(tmp_path / f"ok{i}"),
+                         "--no-limit-check"]) == 0
+
+
+def test_bad_limits_of_the_check(scene):
+    sc, model, q = scene
+    with pytest.raises(ValueError, match="max_velocity"):
+        vsplan._core.check_trajectory_limits(model.robot, q, sc.tau, max_joint_speed=-1.0)
+    with pytest.raises(ValueError, match="tau"):
+        vsplan._core.check_trajectory_limits(model.robot, q, 0.0)
+    with pytest.raises(ValueError, match=r"q_traj: expected an array of shape \(l\+1, 6\)"):
+        vsplan._core.check_trajectory_limits(model.robot, q[:, :5], sc.tau)
+    nan = q.copy()
+    nan[2, 1] = np.nan
+    with pytest.raises(ValueError, match="q_traj"):
+        vsplan._core.check_trajectory_limits(model.robot, nan, sc.tau)

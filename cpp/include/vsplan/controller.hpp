@@ -45,6 +45,9 @@ struct VSPLAN_EXPORT ControllerOptions {
   /// The command before the first step, for the acceleration limit, (dof) rad/s; empty = zero
   /// (the arm at rest).
   Vec initial_command;
+  /// Refuse a trajectory outside the joint limits or faster than max_speed / max_accel
+  /// (check_trajectory_limits). false only to analyse such a trajectory, never on an arm.
+  bool check_limits = true;
 
   /// Throws std::invalid_argument naming the field unless consistent with dof.
   void validate(int dof) const;

@@ -3,7 +3,10 @@
 // nominal controls u*_t = (x*_{t+1} - x*_t) / tau that LQG-MP linearises about.
 #pragma once
 
+#include <string>
+
 #include "vsplan/common.hpp"
+#include "vsplan/robot.hpp"
 
 namespace vsplan {
 
@@ -17,6 +20,21 @@ struct VSPLAN_EXPORT MotionLimits {
   /// Throws std::invalid_argument naming the field unless sizes are dof and values > 0.
   void validate(int dof) const;
 };
+
+/// The one check that a nominal trajectory is one the arm can follow; every consumer of a
+/// given trajectory (propagate, simulate, the controllers, the C interface, the command
+/// line) calls it, with an explicit opt-out only for analysis. Throws std::invalid_argument
+/// naming `name`, the row, the joint and the limit unless
+///  - every row q_t (rad or m) is within robot.joint_limits() (inclusive, 1e-9 slack), and,
+///    where `limits` is given (nullptr or empty vectors: not checked),
+///  - every step |q_{t+1,j} - q_{t,j}| / tau <= max_velocity_j, the speed it commands, and
+///  - every interior second difference |q_{t+1,j} - 2 q_{t,j} + q_{t-1,j}| / tau^2 <=
+///    max_acceleration_j,
+/// both with a relative slack of 1e-6 for the rounding of time_parameterize. The shape and
+/// finiteness of q_traj are checked too (at least one row, robot.dof() columns).
+VSPLAN_EXPORT void check_trajectory_limits(const Robot& robot, const Eigen::Ref<const RowMat>& q_traj, double tau,
+                                           const MotionLimits* limits = nullptr,
+                                           const std::string& name = "q_traj");
 
 /// Time-parameterises the piecewise-linear path through the waypoints (k x dof, k >= 1):
 /// each segment is traversed rest-to-rest on the time-optimal trapezoidal (or triangular)

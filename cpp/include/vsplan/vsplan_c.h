@@ -39,8 +39,13 @@ enum {
 typedef struct vsplan_controller_options {
   double gate_probability;     /**< gate = chi-square(6) quantile of this; 1.0 = no gate (default 0.999) */
   double abort_deviation_rad;  /**< abort beyond this estimated deviation, rad (default 0.1; <= 0 = never) */
-  const double* max_speed;     /**< dof joint speed limits of the command, rad/s, or NULL (default) */
-  const double* max_accel;     /**< dof joint acceleration limits, rad/s^2, or NULL (default) */
+  const double* max_speed;     /**< dof joint speed limits of the command, rad/s, or NULL (default:
+                                    the scenario's motion.max_joint_speed_deg_s, or 20 deg/s) */
+  const double* max_accel;     /**< dof joint acceleration limits, rad/s^2, or NULL (default: the
+                                    scenario's motion.max_joint_accel_deg_s2, or 60 deg/s^2) */
+  int check_limits;            /**< 1 (default): refuse a trajectory outside the joint limits or faster
+                                    than these limits (the message names the row, the joint and the
+                                    limit); 0: accept it, for analysis only */
 } vsplan_controller_options;
 
 /** The library version, e.g. "0.1.0". */
@@ -56,7 +61,10 @@ VSPLAN_EXPORT const char* vsplan_scenario_keys(void);
 VSPLAN_EXPORT vsplan_controller_options vsplan_controller_options_default(void);
 
 /** A controller from a scenario file and an optional trajectory CSV (NULL: the straight
- *  path). Returns NULL on failure (see vsplan_last_error). */
+ *  path), its commands limited to the scenario's joint speed and acceleration limits (20
+ *  deg/s and 60 deg/s^2 where it gives none, as the planner); a trajectory
+ *  outside the joint limits or faster than those is refused. Returns NULL on failure (see
+ *  vsplan_last_error). */
 VSPLAN_EXPORT vsplan_controller* vsplan_controller_create(const char* scenario_path, const char* trajectory_csv);
 /** The same with options (NULL: the defaults). */
 VSPLAN_EXPORT vsplan_controller* vsplan_controller_create_ex(const char* scenario_path, const char* trajectory_csv,
