@@ -87,6 +87,18 @@ CameraNoise.constant(stds) is a constant model.)doc")
           py::arg("robot"), py::arg("q"), py::arg("target"), "N(q) (6, 6), diagonal measurement noise covariance.")
       .def("__repr__", [](const EyeInHandCamera&) { return std::string("EyeInHandCamera(...)"); });
 
+  m.attr("MIN_TARGET_DEPTH") = kMinTargetDepth;
+  m.def(
+      "check_target_in_view",
+      [](py::object hand_eye, py::object bTe, py::object bTo, const std::string& what) {
+        const EyeInHandCamera camera(to_transform(hand_eye, "hand_eye"));
+        check_target_depth(camera.camera_to_target(to_transform(bTe, "bTe"), to_transform(bTo, "bTo")), what);
+      },
+      py::arg("hand_eye"), py::arg("bTe"), py::arg("bTo"), py::arg("what") = "",
+      R"doc(Raise ValueError unless the camera at hand_eye (eTc) on the tool pose bTe sees the target bTo
+at least MIN_TARGET_DEPTH m in front of it along its optical axis: the one check the scenario
+readers (Python and C) and the engine make. `what` names the configuration in the message.)doc");
+
   py::class_<Model>(m, "Model", "Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).")
       .def(py::init([](const Robot& robot, const EyeInHandCamera& camera, py::object target, py::object joint_noise_std,
                        double tau) {

@@ -62,10 +62,18 @@ std::string num(double v) {
 }
 
 [[noreturn]] void behind_camera(double z) {
-  throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z) + " m");
+  throw std::invalid_argument("target: expected in front of the camera (c_t_o z >= " + num(kMinTargetDepth) +
+                              " m), got z = " + num(z) + " m");
 }
 
 }  // namespace
+
+void check_target_depth(const Mat4& cTo, const std::string& what) {
+  const double z = cTo(2, 3);
+  if (!(z >= kMinTargetDepth))
+    throw std::invalid_argument("the target must be in front of the camera " + what + ", at least " +
+                                num(kMinTargetDepth) + " m along its optical axis (c_t_o z), got z = " + num(z) + " m");
+}
 
 // ---------------------------------------------------------------- CameraNoise
 
@@ -130,7 +138,7 @@ Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q
   check::transform(bTo, "target");
   const vpHomogeneousMatrix cTo = (to_visp(robot.fk(q)) * to_visp(eTc_)).inverse() * to_visp(bTo);
   const vpTranslationVector t = cTo.getTranslationVector();
-  if (!(t[2] > 0)) behind_camera(t[2]);
+  if (!(t[2] >= kMinTargetDepth)) behind_camera(t[2]);
   const vpRotationMatrix R = cTo.getRotationMatrix();
   Vec6 z;
   z << t[0], t[1], t[2], 0, 0, 0;
@@ -185,7 +193,7 @@ bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, 
   const Vec3 po = bTo.topRightCorner<3, 1>();
   const Vec3 t = cRb * (po - pc);
   z.head<3>() = t;
-  if (!(t.z() > 0)) return false;
+  if (!(t.z() >= kMinTargetDepth)) return false;
   const Mat3 cRo = cRb * bTo.topLeftCorner<3, 3>();
   const Vec3 tu = theta_u(cRo);
   z.tail<3>() = tu;

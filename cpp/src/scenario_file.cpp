@@ -493,10 +493,11 @@ ScenarioSpec parse_scenario(const std::string& text, const std::string& source, 
   for (int k = 0; k < 2; ++k) {
     const Mat4 bTe = k == 0 ? robot->fk(spec.q_start) : target;
     const Mat4 cTo = spec.model->camera().camera_to_target(bTe, target);
-    if (!(cTo(2, 3) > 0))
-      r.fail(k == 0 ? "start.q_deg" : "target",
-             std::string("the target must be in front of the camera ") + (k == 0 ? "at the start configuration" : "at the capture pose") +
-                 " (camera z of the target > 0), got z = " + std::to_string(cTo(2, 3)) + " m; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
+    try {
+      check_target_depth(cTo, k == 0 ? "at the start configuration" : "at the capture pose");
+    } catch (const std::invalid_argument& e) {
+      r.fail(k == 0 ? "start.q_deg" : "target", std::string(e.what()) + "; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
+    }
   }
   return spec;
 }

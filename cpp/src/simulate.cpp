@@ -99,11 +99,10 @@ void check_target_in_front(const Model& model, const Eigen::Ref<const Vec>& q, c
   Mat4 T;
   model.robot().fk_unchecked(q, T);
   const Mat4 cTo = model.camera().camera_to_target(T, model.target());
-  if (!(cTo(2, 3) > 0)) {
-    std::ostringstream s;
-    s << name << ": expected the target in front of the camera (c_t_o z > 0 m) at " << what << ", got c_t_o = ["
-      << cTo(0, 3) << ", " << cTo(1, 3) << ", " << cTo(2, 3) << "] m";
-    throw std::invalid_argument(s.str());
+  try {
+    check_target_depth(cTo, "at " + what);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(name + ": " + e.what());
   }
 }
 

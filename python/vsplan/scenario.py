@@ -405,15 +405,17 @@ def _from_table(table: dict, source: str, base_dir: Path) -> Scenario:
 
     cam = raw["camera"]
     hand_eye = transform(cam["hand_eye_xyz_m"], rad(cam["hand_eye_rpy_deg"]))
-    # The target must be in front of the camera at the start and at the capture pose.
+    # The target in front of the camera at the start and at the capture pose: the engine's
+    # check, the same verdict as the C reader's.
     for key, q in (("start.q_deg", q_start), ("target", None)):
         bTe = target if q is None else np.asarray(robot.fk(q))
-        cTo = np.linalg.solve(bTe @ hand_eye, target)
-        if cTo[2, 3] <= 0.0:
-            where = "at the start configuration" if q is not None else "at the capture pose"
-            raise ScenarioError(f"{source}: {key}: the target must be in front of the camera {where} "
-                                f"(camera z of the target > 0), got z = {cTo[2, 3]:.4g} m; "
-                                "check camera.hand_eye_xyz_m / hand_eye_rpy_deg")
+        where = "at the start configuration" if q is not None else "at the capture pose"
+        try:
+            from vsplan import _core
+
+            _core.check_target_in_view(hand_eye, bTe, target, where)
+        except ValueError as e:
+            raise ScenarioError(f"{source}: {key}: {e}; check camera.hand_eye_xyz_m / hand_eye_rpy_deg") from None
 
     mo = raw["motion"]
     noise = rad(np.asarray(mo["joint_noise_std_deg"], dtype=float))

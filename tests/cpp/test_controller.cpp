@@ -303,6 +303,7 @@ TEST_F(ControllerTest, SpeedAndAccelerationLimits) {
   o.max_speed = Vec::Constant(6, vmax);
   o.max_accel = Vec::Constant(6, amax);
   o.abort_deviation = std::numeric_limits<double>::infinity();   // an abort would drop to zero at once
+  o.check_limits = false;   // a nominal trajectory faster than the limits, to see the clipping
   CaptureController c(sc.model, q, o);
   Vec prev = Vec::Zero(6);
   bool any_limited = false;
@@ -445,6 +446,7 @@ TEST_F(ControllerTest, StepAllocatesNothingOnEveryPath) {
   const RowMat u_nom = nominal_controls(q, sc.model.tau());
   o.max_speed = Vec::Constant(6, 0.8 * u_nom.cwiseAbs().maxCoeff());
   o.max_accel = Vec::Constant(6, 1.0);
+  o.check_limits = false;   // the clipping path too
   CaptureController c(sc.model, q, o);
   // Measurements prepared beforehand (measure() itself is not the hot path).
   std::vector<Vec6> zs;

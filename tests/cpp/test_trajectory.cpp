@@ -173,7 +173,7 @@ std::string limit_error(const Robot& robot, const RowMat& q, double tau, const M
 
 TEST(TrajectoryLimits, NamesTheRowTheJointAndTheLimit) {
   const test_support::PaperScene s;
-  const double tau = 0.05, deg = M_PI / 180;
+  const double tau = 0.01, deg = M_PI / 180;
   MotionLimits lim = MotionLimits::uniform(6, 30 * deg, 90 * deg);
   const RowMat q = time_parameterize(straight_path(s.start, s.goal), tau, lim);
   EXPECT_EQ(limit_error(s.robot, q, tau, &lim), "");

@@ -245,3 +245,28 @@ def test_a_trajectory_outside_the_limits_is_refused(lib, tmp_path):
             prev = now
     finally:
         lib.vsplan_controller_destroy(c)
+
+
+@pytest.mark.parametrize("xyz, ok", [("[0.0, 0.0, 0.0]", False), ("[0.0, 0.0, -0.005]", False),
+                                     ("[0.0, 0.0, 0.02]", False), ("[0.0, 0.0, -0.02]", True),
+                                     ("[0.0, 0.05, -0.15]", True)])
+def test_one_verdict_on_the_camera_at_the_target(lib, tmp_path, xyz, ok):
+    """A camera on (or just off) the target at the capture pose: Python and C give the same
+    verdict with the same minimum distance, vsplan.MIN_TARGET_DEPTH."""
+    text = Path(PAPER).read_text().replace("hand_eye_xyz_m = [0.0, 0.05, -0.15]", f"hand_eye_xyz_m = {xyz}")
+    path = tmp_path / "camera.toml"
+    path.write_text(text)
+    c = lib.vsplan_controller_create(str(path).encode(), None)
+    c_error = lib.vsplan_last_error().decode()
+    try:
+        vsplan.scenario.load(path)
+        py_error = ""
+    except vsplan.ScenarioError as e:
+        py_error = str(e)
+    if c:
+        lib.vsplan_controller_destroy(c)
+    assert bool(c) == ok and (py_error == "") == ok, (c_error, py_error)
+    if not ok:
+        for msg in (c_error, py_error):
+            assert f"at least {vsplan._core.MIN_TARGET_DEPTH:g} m along its optical axis" in msg, msg
+            assert "target: the target must be in front of the camera at the capture pose" in msg, msg

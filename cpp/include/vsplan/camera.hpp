@@ -3,6 +3,8 @@
 // Model that bundles robot, camera, target, motion noise and control period.
 #pragma once
 
+#include <string>
+
 #include "vsplan/common.hpp"
 #include "vsplan/robot.hpp"
 
@@ -29,6 +31,17 @@ struct VSPLAN_EXPORT CameraNoise {
   Vec6 stds(double d, double phi) const;
 };
 
+/// The nearest the target may be to the camera along its optical axis (c_t_o z), m. Nearer
+/// (or behind), a pose measurement is not meaningful: the noise model of docs/method.md s.1
+/// assumes a target at a distance in front, and at the lens the pose degenerates. The camera
+/// counts such a target as not visible.
+inline constexpr double kMinTargetDepth = 0.01;
+
+/// The one check that the camera sees the target: throws std::invalid_argument, naming
+/// `what` (e.g. "at the capture pose"), unless cTo puts it at least kMinTargetDepth in
+/// front of the camera.
+VSPLAN_EXPORT void check_target_depth(const Mat4& cTo, const std::string& what);
+
 /// A camera rigidly mounted on the tool frame (the flange when there is no tool).
 class VSPLAN_EXPORT EyeInHandCamera {
  public:
@@ -42,7 +55,7 @@ class VSPLAN_EXPORT EyeInHandCamera {
   Mat4 camera_to_target(const Mat4& bTe, const Mat4& bTo) const;
 
   /// z = [c_t_o (m); theta-u of c_R_o (rad), theta in [0, pi]] at q. Throws
-  /// std::invalid_argument if the target is not in front of the camera (c_t_o z <= 0).
+  /// std::invalid_argument if the target is not in front of the camera (c_t_o z < kMinTargetDepth).
   Vec6 measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
   /// H = dz/dq (6 x dof), exact (the theta-u interaction matrix, no small-angle shortcut).
   Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
@@ -53,7 +66,7 @@ class VSPLAN_EXPORT EyeInHandCamera {
   /// Jacobian J (6 x dof, base frame, at the tool point, rows [v; w]) fills
   /// z (6), H (6 x dof, may be null) and the noise variances (6, may be null).
   /// Returns false (and leaves the outputs unspecified) when the target is not in front
-  /// of the camera.
+  /// of the camera (c_t_o z < kMinTargetDepth).
   bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
                 Eigen::Ref<Mat>* H, Vec6* noise_var) const;
 
