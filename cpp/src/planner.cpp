@@ -165,7 +165,7 @@ std::pair<double, bool> WorkspaceChecker::view_angle(const Eigen::Ref<const Vec>
   model_.robot().fk_unchecked(q, T);
   const Mat4 bTc = T * model_.camera().hand_eye();
   const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
-  return {std::atan2(c_t_o.head<2>().norm(), c_t_o.z()), c_t_o.z() > 0.0};
+  return {std::atan2(c_t_o.head<2>().norm(), c_t_o.z()), c_t_o.z() >= kMinTargetDepth};
 }
 
 namespace {
@@ -249,7 +249,8 @@ std::string WorkspaceChecker::check(const Eigen::Ref<const Vec>& q, bool want_re
     robot.fk_unchecked(q, T);
   const Mat4 bTc = T * model_.camera().hand_eye();
   const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
-  if (!(c_t_o.z() > 0.0)) return want_reason ? "target not in view: it is behind the camera" : "x";
+  if (!(c_t_o.z() >= kMinTargetDepth))
+    return want_reason ? "target not in view: behind the camera or nearer than " + num(kMinTargetDepth) + " m" : "x";
   const double angle = std::atan2(c_t_o.head<2>().norm(), c_t_o.z());
   if (angle > options_.fov_half_angle)
     return want_reason ? "target not in view: " + num(angle) + " rad off the optical axis (limit " +
@@ -610,8 +611,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   const int dof = robot.dof();
   robot.check_q(q_start_in, "q_start");
   const Vec q_start = q_start_in;
-  if (o.limits.max_velocity.size() == 0) o.limits.max_velocity = Vec::Constant(dof, 20.0 * kPi / 180.0);
-  if (o.limits.max_acceleration.size() == 0) o.limits.max_acceleration = Vec::Constant(dof, 60.0 * kPi / 180.0);
+  o.limits = o.limits.or_defaults(dof);
   o.limits.validate(dof);
   if (o.P0) check::spd(*o.P0, dof, "P0");
   const int threads = resolve_threads(o.threads);
