@@ -2,6 +2,7 @@
 
 #include "bindings.hpp"
 #include "simulate_common.hpp"
+#include "stoppable.hpp"
 #include "trajectory_limits.hpp"
 
 namespace vsplan::py_bindings {
@@ -65,26 +66,40 @@ void bind_simulate(py::module_& m) {
   m.def(
       "simulate",
       [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, double alpha, double beta,
-         py::object P0, int threads, bool keep_traces, py::object max_joint_speed, py::object max_joint_accel,
-         bool check_limits) {
+         py::object P0, int threads, py::object keep_traces, py::object max_joint_speed, py::object max_joint_accel,
+         bool check_limits, py::object keep_runs, py::object stop) {
         const RowMat q = to_mat(q_traj, "q_traj", -1, -1);
         const ToleranceBox b = to_box(box);
         const std::uint64_t s = to_seed(seed);
         std::optional<Mat> p0;
         if (!P0.is_none()) p0 = to_mat(P0, "P0", model.dof(), model.dof());
         check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
-        py::gil_scoped_release release;
-        return simulate(model, q, b, runs, s, alpha, beta, p0, threads, keep_traces);
+        MonteCarloOptions out;
+        out.traced_runs = to_run_count(keep_traces, "keep_traces");
+        out.kept_runs = to_run_count(keep_runs, "keep_runs");
+        const StopToken* outer = to_stop_token(stop);
+        return call_stoppable(
+            [&](const StopToken* token) {
+              MonteCarloOptions oo = out;
+              oo.stop = token;
+              return simulate(model, q, b, runs, s, alpha, beta, p0, threads, oo);
+            },
+            outer);
       },
       py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("alpha") = 1.0,
       py::arg("beta") = 1.0, py::arg("P0") = py::none(), py::arg("threads") = 0, py::arg("keep_traces") = false,
       py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
+      py::arg("keep_runs") = true, py::arg("stop") = py::none(),
       (std::string(R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
 
 Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
 M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
 (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
 Returns a Simulation.
+
+keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
+simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
+`stop`) stops it within about a second with KeyboardInterrupt.
 )doc") + kLimitsDoc).c_str());
 }
 

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "vsplan/lqg.hpp"
+#include "vsplan/montecarlo.hpp"
 
 namespace vsplan {
 
@@ -153,7 +154,7 @@ struct LqgPlan {
 // One chunk of runs. All buffers are set up before the loop: a control period allocates nothing.
 template <int N>
 void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t seed, long begin, long end,
-                   Simulation& out) {
+                   const ToleranceBox& box, const StopToken* stop, Simulation& out, RunTally& tally) {
   using VecN = typename LqgPlan<N>::VecN;
   const int n = plan.dof;
   const Robot& robot = model.robot();
@@ -162,8 +163,8 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
   VecN x(n), xt(n), u(n), w(n), xt_next(n);
   Mat4 T;
   Vec6 z, zb;
-  const bool traces = !out.traces.empty();
   for (long r = begin; r < end; ++r) {
+    check_stop(stop);
     Rng rng(seed, static_cast<std::uint64_t>(r));
     for (int j = 0; j < n; ++j) w[j] = rng.normal();
     x.noalias() = plan.P0_sqrt * w;
@@ -171,7 +172,7 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
     xt.setZero();
     robot.fk_unchecked(x, T);
     Vec3 last = T.topRightCorner<3, 1>();
-    double* tr = traces ? out.trace(r) : nullptr;
+    double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
     if (tr) for (int k = 0; k < 3; ++k) tr[k] = last[k];
     bool diverged = !last.allFinite();
     int t = 1;
@@ -202,18 +203,24 @@ void run_lqg_chunk(const Model& model, const LqgPlan<N>& plan, std::uint64_t see
     if (tr)
       for (int s = t; s <= plan.steps; ++s)
         for (int k = 0; k < 3; ++k) tr[3 * s + k] = last[k];
-    for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
-    out.steps_run[r] = t - 1;
-    out.diverged[r] = diverged ? 1 : 0;
+    const bool success = !diverged && box.contains(last);
+    tally.add(last, diverged, success);
+    if (r < out.kept_runs) {
+      for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
+      out.steps_run[r] = t - 1;
+      out.diverged[r] = diverged ? 1 : 0;
+      out.success[r] = success ? 1 : 0;
+    }
   }
 }
 
 template <int N>
-void simulate_lqg(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const LqgGains& g, const Mat& P0,
-                  std::uint64_t seed, int threads, Simulation& out) {
+RunTally simulate_lqg(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const LqgGains& g, const Mat& P0,
+                      std::uint64_t seed, int threads, const ToleranceBox& box, const StopToken* stop, Simulation& out) {
   const LqgPlan<N> plan(model, q_traj, g, P0);
-  parallel_chunks(out.runs, threads,
-                  [&](long begin, long end) { run_lqg_chunk<N>(model, plan, seed, begin, end, out); });
+  return run_in_blocks(out.runs, threads, stop, [&](long begin, long end, RunTally& tally) {
+    run_lqg_chunk<N>(model, plan, seed, begin, end, box, stop, out, tally);
+  });
 }
 
 }  // namespace
@@ -221,7 +228,18 @@ void simulate_lqg(const Model& model, const Eigen::Ref<const RowMat>& q_traj, co
 Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box, long runs,
                     std::uint64_t seed, double alpha, double beta, const std::optional<Mat>& P0, int threads,
                     bool keep_traces) {
-  if (runs < 1) throw std::invalid_argument("runs: expected >= 1, got " + std::to_string(runs));
+  MonteCarloOptions outputs;
+  outputs.traced_runs = keep_traces ? -1 : 0;
+  return simulate(model, q_traj, box, runs, seed, alpha, beta, P0, threads, outputs);
+}
+
+Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box, long runs,
+                    std::uint64_t seed, double alpha, double beta, const std::optional<Mat>& P0, int threads,
+                    const MonteCarloOptions& outputs) {
+  if (runs < 1 || runs > kMaxMonteCarloRuns)
+    throw std::invalid_argument("runs: expected 1 to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
+                                std::to_string(runs));
+  outputs.validate();
   const int nthreads = resolve_threads(threads, runs);
   const Mat p0 = check_trajectory_and_p0(model, q_traj, P0);
   for (Eigen::Index t = 0; t < q_traj.rows(); ++t)
@@ -231,12 +249,11 @@ Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, 
   Simulation out;
   out.seed = seed;
   out.threads = nthreads;
-  out.allocate(runs, static_cast<int>(q_traj.rows()) - 1, keep_traces);
-  if (model.dof() == 6)
-    simulate_lqg<6>(model, q_traj, gains, p0, seed, nthreads, out);
-  else
-    simulate_lqg<Eigen::Dynamic>(model, q_traj, gains, p0, seed, nthreads, out);
-  out.summarise(box);
+  allocate_outputs(out, runs, static_cast<int>(q_traj.rows()) - 1, outputs);
+  const RunTally tally =
+      model.dof() == 6 ? simulate_lqg<6>(model, q_traj, gains, p0, seed, nthreads, box, outputs.stop, out)
+                       : simulate_lqg<Eigen::Dynamic>(model, q_traj, gains, p0, seed, nthreads, box, outputs.stop, out);
+  set_summary(out, tally);
   return out;
 }
 

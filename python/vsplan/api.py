@@ -313,11 +313,13 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
 
 
 def _simulate(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray, runs: int, seed: int, traces: bool,
-              check_limits: bool = True):
+              check_limits: bool = True, stop: Any = None):
     import vsplan
 
+    # Only what is reported is kept: the traces drawn and a bounded sample of end points.
     return vsplan.simulate(model, q_traj, box, runs, seed=seed, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
-                           threads=sc.threads, keep_traces=traces, **_limits(sc, check_limits))
+                           threads=sc.threads, keep_traces=sc.traces if traces else False,
+                           keep_runs=FIGURE_POINTS, stop=stop, **_limits(sc, check_limits))
 
 
 def _plan_kwargs(sc: Scenario) -> dict:
@@ -448,7 +450,7 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     points, rate = None, None
     if runs > 0:
         sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, q, runs, sc.seed + 1, False,
-                            check_limits)
+                            check_limits, stoppable=True)
         doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
         points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
     mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
@@ -491,7 +493,7 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     belief, pred, _ = _predict(sc, model, box, q, check_limits)
     doc["limits_checked"] = bool(check_limits)
     sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True,
-                        check_limits)
+                        check_limits, stoppable=True)
     mc = _sim_summary(sim, sc.seed + 1)
     doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
     _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
@@ -599,7 +601,8 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     sim = None
     if sc.runs > 0:
         t1 = time.perf_counter()
-        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True)
+        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True,
+                            stoppable=True)
         doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
         doc["agreement"] = _agreement(pred, doc["montecarlo"])
         timing["montecarlo"] = time.perf_counter() - t1

@@ -47,6 +47,23 @@ def test_kept_runs_and_traces_do_not_change_the_summary(pbvs_scene):
     assert full.successes == int(full.success.sum())
 
 
+def test_the_lqg_monte_carlo_keeps_what_is_asked_too(scene):
+    sc, model, q = scene
+    box = vsplan.ToleranceBox(sc.box_center, sc.box_half_width)
+    full = vsplan.simulate(model, q, box, 500, seed=3, beta=sc.beta, keep_traces=True, threads=1)
+    part = vsplan.simulate(model, q, box, 500, seed=3, beta=sc.beta, keep_traces=4, keep_runs=9, threads=2)
+    assert part.final_positions.shape == (9, 3) and part.traces.shape == (4, q.shape[0], 3)
+    np.testing.assert_array_equal(part.final_positions, full.final_positions[:9])
+    np.testing.assert_array_equal(part.traces, full.traces[:4])
+    assert part.successes == full.successes == int(full.success.sum())
+    np.testing.assert_array_equal(part.final_mean, full.final_mean)
+    np.testing.assert_array_equal(part.final_cov, full.final_cov)
+    token = vsplan._core.StopToken()
+    token.request()
+    with pytest.raises(KeyboardInterrupt):
+        vsplan.simulate(model, q, box, 10**6, stop=token)
+
+
 def test_bad_output_counts(pbvs_scene):
     sc, model, box = pbvs_scene
     for bad in (-1, 1.5, "all", None):

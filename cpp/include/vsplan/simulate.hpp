@@ -13,6 +13,7 @@
 
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
+#include "vsplan/montecarlo.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/rng.hpp"
 
@@ -75,6 +76,13 @@ VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const Row
                                   long runs, std::uint64_t seed = 0, double alpha = 1.0, double beta = 1.0,
                                   const std::optional<Mat>& P0 = std::nullopt, int threads = 0,
                                   bool keep_traces = false);
+
+/// The same Monte Carlo keeping only the per-run outputs `outputs` asks for (memory
+/// O(kept_runs + traced_runs x steps) whatever `runs`, up to kMaxMonteCarloRuns); stops with
+/// Stopped when outputs.stop is requested (montecarlo.hpp).
+VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box,
+                                  long runs, std::uint64_t seed, double alpha, double beta,
+                                  const std::optional<Mat>& P0, int threads, const MonteCarloOptions& outputs);
 
 /// Throws std::invalid_argument naming `name` unless the camera sees the target in front of
 /// it at q (c_t_o z > 0); `what` describes q in the message ("row 3", "the start").
