@@ -21,6 +21,13 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 COEFFS = dict(k_xy=0.005, k_z=0.008, k_rxy=0.035, k_rz=0.042, floor_t=1e-4, floor_r=1e-4)
 
 
+def propagate(*args, **kwargs):
+    """vsplan.propagate on trajectories chosen for the maths, some beyond the PUMA 560's joint
+    limits: the limit check (tested in test_trajectory.py) is waived here."""
+    kwargs.setdefault("check_limits", False)
+    return vsplan.propagate(*args, **kwargs)
+
+
 def transform(R, p) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = R
@@ -164,7 +171,7 @@ def test_propagate_matches_numpy_reference(case, scene):
         P0 = random_spd(n, 1, 1e-3)
     elif case["P0"] == "wide":
         P0 = np.diag(np.full(n, np.deg2rad(0.5) ** 2))
-    b = vsplan.propagate(model, q_traj, alpha=case["alpha"], beta=case["beta"], P0=P0)
+    b = propagate(model, q_traj, alpha=case["alpha"], beta=case["beta"], P0=P0)
     ref = reference_for(model, q_traj, case["alpha"], case["beta"], P0)
     assert b.state_cov.shape == (len(q_traj), n, n)
     assert b.R.shape == (len(q_traj), 2 * n, 2 * n)
@@ -182,7 +189,7 @@ def test_propagate_matches_numpy_reference(case, scene):
 def test_propagate_with_constant_camera_noise():
     stds = [2e-3, 2e-3, 4e-3, 1e-2, 1e-2, 2e-2]
     model, q_traj = puma_scene(steps=20, noise=vsplan.CameraNoise.constant(stds))
-    b = vsplan.propagate(model, q_traj, alpha=2.0, beta=0.5)
+    b = propagate(model, q_traj, alpha=2.0, beta=0.5)
     ref = reference_for(model, q_traj, 2.0, 0.5, constant=stds)
     assert_rel(b.R, ref["R"], 1e-6, "R")
     assert_rel(b.ee_cov, ref["ee_cov"], 1e-6, "ee_cov")
@@ -190,7 +197,7 @@ def test_propagate_with_constant_camera_noise():
 
 def test_nominal_trajectory_and_structure():
     model, q_traj = puma_scene(steps=30)
-    b = vsplan.propagate(model, q_traj)
+    b = propagate(model, q_traj)
     np.testing.assert_array_equal(b.x_nominal, q_traj)
     np.testing.assert_allclose(b.u_nominal[:-1], np.diff(q_traj, axis=0) / model.tau, rtol=1e-12)
     np.testing.assert_array_equal(b.u_nominal[-1], 0.0)
@@ -212,7 +219,7 @@ def test_nominal_trajectory_and_structure():
 
 def test_arrays_are_views_of_the_belief():
     model, q_traj = puma_scene(steps=10)
-    b = vsplan.propagate(model, q_traj)
+    b = propagate(model, q_traj)
     for name in ["state_cov", "R", "ee_mean", "ee_cov", "x_nominal", "u_nominal"]:
         a1, a2 = getattr(b, name), getattr(b, name)
         assert np.shares_memory(a1, a2), name          # the engine's buffer, not a copy
@@ -224,7 +231,7 @@ def test_arrays_are_views_of_the_belief():
 
 def test_ellipsoid():
     model, q_traj = puma_scene(steps=10)
-    b = vsplan.propagate(model, q_traj)
+    b = propagate(model, q_traj)
     center, axes = b.ellipsoid(len(q_traj) - 1, k=3.0)
     np.testing.assert_allclose(center, b.ee_mean[-1])
     # axes A with columns k sqrt(lambda_i) v_i: A A' = k^2 Sigma; columns orthogonal.
@@ -244,7 +251,7 @@ def test_monte_carlo_of_the_linearised_closed_loop():
     predict/update) and sampled m_t, n_t, and compares the sample covariance of [xb; xt] at
     the end with R_l element by element within 5 standard errors."""
     model, q_traj = puma_scene(steps=25)
-    b = vsplan.propagate(model, q_traj, alpha=1.0, beta=1.0)
+    b = propagate(model, q_traj, alpha=1.0, beta=1.0)
     n, l, tau = model.dof, len(q_traj) - 1, model.tau
     L, K, H, nv = b.L, b.K, b.H, b.noise_var
     runs = 20000
@@ -274,7 +281,7 @@ def test_feedback_narrows_the_spread():
     model, q_traj = puma_scene(steps=40)
     l = len(q_traj) - 1
     open_loop = np.trace(model.motion_cov) * (l + 1)
-    spread = [np.trace(vsplan.propagate(model, q_traj, alpha=a).state_cov[-1]) for a in (1.0, 30.0, 1000.0)]
+    spread = [np.trace(propagate(model, q_traj, alpha=a).state_cov[-1]) for a in (1.0, 30.0, 1000.0)]
     assert spread[0] < open_loop
     assert spread[2] < spread[1] < spread[0]
 
@@ -282,31 +289,31 @@ def test_feedback_narrows_the_spread():
 def test_bad_inputs_are_named():
     model, q_traj = puma_scene(steps=10)
     with pytest.raises(ValueError, match="q_traj"):
-        vsplan.propagate(model, q_traj[:1])
+        propagate(model, q_traj[:1])
     with pytest.raises(ValueError, match="q_traj"):
-        vsplan.propagate(model, q_traj[:, :5])
+        propagate(model, q_traj[:, :5])
     with pytest.raises(ValueError, match="q_traj"):
-        vsplan.propagate(model, q_traj[0])
+        propagate(model, q_traj[0])
     bad = q_traj.copy()
     bad[3, 2] = np.nan
     with pytest.raises(ValueError, match="q_traj"):
-        vsplan.propagate(model, bad)
+        propagate(model, bad)
     bad[3, 2] = np.inf
     with pytest.raises(ValueError, match="q_traj"):
-        vsplan.propagate(model, bad)
+        propagate(model, bad)
     for kw in [dict(alpha=0.0), dict(alpha=-1.0), dict(beta=0.0), dict(beta=float("nan"))]:
         with pytest.raises(ValueError, match=next(iter(kw))):
-            vsplan.propagate(model, q_traj, **kw)
+            propagate(model, q_traj, **kw)
     with pytest.raises(ValueError, match="P0"):
-        vsplan.propagate(model, q_traj, P0=-np.eye(6))
+        propagate(model, q_traj, P0=-np.eye(6))
     with pytest.raises(ValueError, match="P0"):
-        vsplan.propagate(model, q_traj, P0=np.diag([1.0, 1, 1, 1, 1, 0]))
+        propagate(model, q_traj, P0=np.diag([1.0, 1, 1, 1, 1, 0]))
     with pytest.raises(ValueError, match="P0"):
-        vsplan.propagate(model, q_traj, P0=np.eye(5))
+        propagate(model, q_traj, P0=np.eye(5))
     asym = np.eye(6) * 1e-6
     asym[0, 1] = 1e-7
     with pytest.raises(ValueError, match="P0"):
-        vsplan.propagate(model, q_traj, P0=asym)
+        propagate(model, q_traj, P0=asym)
 
 
 def test_no_update_where_the_target_is_out_of_view():
@@ -318,7 +325,7 @@ def test_no_update_where_the_target_is_out_of_view():
     with pytest.raises(ValueError, match="front of the camera"):
         model.camera.measure(model.robot, far[7], model.target)
     assert not model.camera.visible(model.robot, far[7], model.target)
-    b = vsplan.propagate(model, far)
+    b = propagate(model, far)
     # docs/method.md s.10: no update where not visible, K_t = 0 and P_t = P-_t.
     seen = np.array([model.camera.visible(model.robot, q, model.target) for q in far])
     np.testing.assert_array_equal(b.visible, seen)
