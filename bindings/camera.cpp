@@ -101,6 +101,8 @@ another subclass).)doc")
       .def_property_readonly("noise", &EyeInHandCamera::noise, "The CameraNoise model.")
       .def("__repr__", [](const EyeInHandCamera&) { return std::string("EyeInHandCamera(...)"); });
 
+  m.attr("MIN_TARGET_DEPTH") = kMinTargetDepth;
+
   py::class_<Model>(m, "Model", "Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).")
       .def(py::init([](const Robot& robot, std::shared_ptr<Camera> camera, py::object target, py::object joint_noise_std,
                        double tau) {

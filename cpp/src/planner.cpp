@@ -165,7 +165,7 @@ std::pair<double, bool> WorkspaceChecker::view_angle(const Eigen::Ref<const Vec>
   model_.robot().fk_unchecked(q, T);
   const Mat4 bTc = T * model_.camera().hand_eye();
   const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
-  return {std::atan2(c_t_o.head<2>().norm(), c_t_o.z()), c_t_o.z() > 0.0};
+  return {std::atan2(c_t_o.head<2>().norm(), c_t_o.z()), c_t_o.z() >= kMinTargetDepth};
 }
 
 namespace {
@@ -249,7 +249,8 @@ std::string WorkspaceChecker::check(const Eigen::Ref<const Vec>& q, bool want_re
     robot.fk_unchecked(q, T);
   const Mat4 bTc = T * model_.camera().hand_eye();
   const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
-  if (!(c_t_o.z() > 0.0)) return want_reason ? "target not in view: it is behind the camera" : "x";
+  if (!(c_t_o.z() >= kMinTargetDepth))
+    return want_reason ? "target not in view: behind the camera or nearer than " + num(kMinTargetDepth) + " m" : "x";
   const double angle = std::atan2(c_t_o.head<2>().norm(), c_t_o.z());
   if (angle > options_.fov_half_angle)
     return want_reason ? "target not in view: " + num(angle) + " rad off the optical axis (limit " +

@@ -941,12 +941,10 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   for (int k = points_camera ? 1 : 0; k < 2; ++k) {
     const Mat4 bTe = k == 0 ? robot.fk(spec.q_start) : spec.target;
     const Mat4 cTo = (bTe * spec.hand_eye).inverse() * spec.target;
-    if (!(cTo(2, 3) > 0)) {
-      char z[32];
-      std::snprintf(z, sizeof z, "%.4g", cTo(2, 3));
-      t.fail(k == 0 ? "start.q_deg" : "target",
-             std::string("the target must be in front of the camera ") + (k == 0 ? "at the start configuration" : "at the capture pose") +
-                 " (camera z of the target > 0), got z = " + z + " m; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
+    try {
+      check_target_depth(cTo, k == 0 ? "at the start configuration" : "at the capture pose");
+    } catch (const std::invalid_argument& e) {
+      t.fail(k == 0 ? "start.q_deg" : "target", std::string(e.what()) + "; check camera.hand_eye_xyz_m / hand_eye_rpy_deg");
     }
   }
 

@@ -1354,3 +1354,14 @@ STEP_MEASUREMENT_MISSING: int = 2
 STEP_MEASUREMENT_REJECTED: int = 4
 STEP_MEASUREMENT_USED: int = 1
 __version__: str = '0.1.0'
+class StopToken:
+    """A request to stop a long Monte Carlo early (pass as stop=; request() from another thread)."""
+    def __init__(self) -> None: ...
+    def clear(self) -> None: ...
+    def request(self) -> None: ...
+    @property
+    def requested(self) -> bool: ...
+def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
+    """Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj."""
+MAX_MONTE_CARLO_RUNS: int = 1000000000
+MIN_TARGET_DEPTH: float = 0.01

@@ -34,6 +34,17 @@ struct VSPLAN_EXPORT CameraNoise {
   Vec6 stds(double d, double phi) const;
 };
 
+/// The nearest the target may be to the camera along its optical axis (c_t_o z), m. Nearer
+/// (or behind), a pose measurement is not meaningful: the noise model of docs/method.md s.1
+/// assumes a target at a distance in front, and at the lens the pose degenerates. Every
+/// camera counts such a target as not visible.
+inline constexpr double kMinTargetDepth = 0.01;
+
+/// The one check that the camera sees the target: throws std::invalid_argument, naming
+/// `what` (e.g. "at the capture pose"), unless cTo puts it at least kMinTargetDepth in
+/// front of the camera. The scenario readers and the Monte Carlo's start checks call it.
+VSPLAN_EXPORT void check_target_depth(const Mat4& cTo, const std::string& what);
+
 /// A camera rigidly mounted on the tool frame (the flange when there is no tool), as the
 /// estimator and the simulated world see it: the measurement h(x) of the target pose, its
 /// Jacobian H(x), the noise covariance N(x) (docs/method.md s.1-2, s.9) and a simulated noisy
@@ -90,7 +101,7 @@ class VSPLAN_EXPORT Camera {
 
 /// The paper's camera (docs/method.md s.1): the pose of the target measured directly, with
 /// distance- and angle-dependent noise (diagonal N). Visible = the target in front of the
-/// camera (c_t_o z > 0).
+/// camera (c_t_o z >= kMinTargetDepth).
 class VSPLAN_EXPORT EyeInHandCamera : public Camera {
  public:
   /// \param hand_eye eTc, tool frame -> camera frame (4x4 rigid).
