@@ -120,6 +120,9 @@ void bind_planner(py::module_& m) {
           "Every candidate's Belief (keep_beliefs=True), else None.")
       .def_property_readonly("ranking", [](const PlanResult& p) { return p.ranking; }, "Candidate indices, most likely first.")
       .def_readonly("goals", &PlanResult::goals, "(goals, dof) goal configurations, nearest to q_start first.")
+      .def_readonly("goal_orientation_error", &PlanResult::goal_orientation_error,
+                    "rad: how far the goals' tool orientation is from the target's (0 for arms with 6+ joints;\n"
+                    "an arm with fewer reaches the position and turns as close as it can).")
       .def_property_readonly("goal_index", [](const PlanResult& p) { return p.goal_index; },
                              "Goal row each candidate ends at.")
       .def_property_readonly("paths", [](const PlanResult& p) { return matrices(p.paths); },

@@ -9,14 +9,21 @@ void bind_robot(py::module_& m) {
 
   py::class_<IKResult>(m, "IKResult", "Result of Robot.ik.")
       .def_readonly("q", &IKResult::q, "Joint configuration (dof,), rad or m.")
-      .def_readonly("success", &IKResult::success)
+      .def_readonly("success", &IKResult::success, "The whole pose reached within tolerance, inside the joint limits.")
+      .def_readonly("position_reached", &IKResult::position_reached,
+                    "The position reached within tolerance inside the limits (the orientation as close as found).")
+      .def_readonly("orientation_residual", &IKResult::orientation_residual,
+                    "Rotation vector (3,) of R_target R(q)^T in the base frame, rad: the rotation not reached.")
+      .def_readonly("message", &IKResult::message, "What was not reached, in words; '' on success.")
       .def_readonly("position_error", &IKResult::position_error, "Tool position error, m.")
       .def_readonly("orientation_error", &IKResult::orientation_error, "Tool orientation error, rad.")
       .def_readonly("iterations", &IKResult::iterations, "LMA iterations over all restarts.")
       .def_readonly("restarts", &IKResult::restarts)
       .def("__repr__", [](const IKResult& r) {
         return "IKResult(success=" + std::string(r.success ? "True" : "False") +
-               ", position_error=" + std::to_string(r.position_error) + ", iterations=" + std::to_string(r.iterations) + ")";
+               ", position_reached=" + std::string(r.position_reached ? "True" : "False") +
+               ", position_error=" + std::to_string(r.position_error) + ", orientation_error=" +
+               std::to_string(r.orientation_error) + ", iterations=" + std::to_string(r.iterations) + ")";
       });
 
   py::class_<Robot>(m, "Robot", "A serial chain (KDL) from a DH table or a URDF file.")
@@ -66,11 +73,26 @@ moves along z: Rz(offset_i) Tz(q_i + d_i) ... . tool: fixed 4x4 after the last j
 joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).)doc")
       .def_static(
           "from_urdf",
-          [](const std::string& path, const std::string& base_link, const std::string& tip_link, py::object tool) {
-            return Robot::from_urdf(path, base_link, tip_link, optional_transform(tool, "tool"));
+          [](py::object path_obj, const std::string& base_link, const std::string& tip_link, py::object tool,
+             py::object xacro_args, py::object package_path) {
+            const std::string path = py::str(py::module_::import("os").attr("fspath")(path_obj));
+            const auto tool_m = optional_transform(tool, "tool");
+            const bool xacro = path.size() >= 6 && path.compare(path.size() - 6, 6, ".xacro") == 0;
+            if (!xacro && xacro_args.is_none()) return Robot::from_urdf(path, base_link, tip_link, tool_m);
+            // xacro runs in Python (the xacro package from PyPI): vsplan.urdf.read expands it.
+            const py::object desc = py::module_::import("vsplan.urdf").attr("read")(path, xacro_args, package_path);
+            return Robot::from_urdf_string(desc.attr("xml").cast<std::string>(), base_link, tip_link, tool_m,
+                                           desc.attr("source").cast<std::string>());
           },
           py::arg("path"), py::arg("base_link"), py::arg("tip_link"), py::arg("tool") = py::none(),
-          "Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.")
+          py::arg("xacro_args") = py::none(), py::arg("package_path") = py::none(),
+          R"doc(Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
+
+A path ending in .xacro is expanded first with the xacro package (pip install 'vsplan[xacro]'):
+xacro_args {name: value} sets its <xacro:arg> values; $(find pkg) and package://pkg/ resolve
+through package_path (a path, a list, or an os.pathsep-separated string), else the environment's
+VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. Mesh files are not needed (missing ones are noted in
+the 'vsplan.urdf' log). A link name not in the file is answered with the closest names.)doc")
       .def_static(
           "from_urdf_string",
           [](const std::string& xml, const std::string& base_link, const std::string& tip_link, py::object tool) {
@@ -128,6 +150,16 @@ fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.)doc")
       .def("within_limits", [](const Robot& r, py::object q) { return r.within_limits(to_vec(q, "q", r.dof())); }, py::arg("q"))
       .def("__repr__", [](const Robot& r) { return "Robot('" + r.name() + "', dof=" + std::to_string(r.dof()) + ")"; });
 
+  m.def(
+      "urdf_links",
+      [](const std::string& xml, const std::string& source) {
+        py::list out;
+        for (const auto& l : urdf_links(xml, source)) out.append(py::make_tuple(l.name, l.parent, l.joint, l.joint_type));
+        return out;
+      },
+      py::arg("xml"), py::arg("source") = "<string>",
+      "The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),\n"
+      "parent, joint and joint_type '' for the root. Errors name `source` and the line.");
   m.def("model_names", &model_names, "Names of the robot models compiled into the engine.");
   m.def("load_model", &load_model, py::arg("name"), "A compiled-in robot model by name.");
 }

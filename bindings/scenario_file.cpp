@@ -72,11 +72,12 @@ Raises ValueError "<source>:<line>: <section.key>: <problem>" on the first probl
         "read_scenario_table of a file: only a regular file of at most 1 MiB is read.");
   m.def(
       "scenario_robot",
-      [](const ScenarioTable& t, const std::string& base_dir, const py::object& data_dir) {
-        return scenario_robot(t, base_dir, data_dir_or_default(data_dir));
+      [](const ScenarioTable& t, const std::string& base_dir, const py::object& data_dir, std::optional<std::string> urdf_xml) {
+        return scenario_robot(t, base_dir, data_dir_or_default(data_dir), urdf_xml);
       },
-      py::arg("table"), py::arg("base_dir") = ".", py::arg("data_dir") = py::none(),
-      "The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir).");
+      py::arg("table"), py::arg("base_dir") = ".", py::arg("data_dir") = py::none(), py::arg("urdf_xml") = py::none(),
+      "The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir);\n"
+      "urdf_xml: the expanded text of a .xacro robot.urdf.");
   m.def(
       "scenario_spec", [](const ScenarioTable& t, const Robot& robot) { return spec_to_dict(scenario_spec(t, robot)); },
       py::arg("table"), py::arg("robot"),

@@ -556,6 +556,13 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
   parallel_for(n, resolve_threads(o.threads),
                [&](int k) { results[k] = robot.ik(T, seeds[k], derive_seed(o.seed, 11, k), 0, o.ik_tolerance); });
 
+  // Arms with 6 joints or more reach the whole pose; fewer reach the position and as much of
+  // the orientation as they can (Robot::ik).
+  const bool full_pose = dof >= 6;
+  constexpr double kOrientationSlack = 1e-3;  // rad
+  double best_reached = std::numeric_limits<double>::infinity();
+  for (const IKResult& r : results)
+    if (r.position_reached && robot.within_limits(r.q, 1e-9)) best_reached = std::min(best_reached, r.orientation_error);
   GoalSet out;
   out.attempts = n;
   out.best_position_error = std::numeric_limits<double>::infinity();
@@ -567,8 +574,12 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
       out.best_position_error = r.position_error;
       out.best_orientation_error = r.orientation_error;
     }
-    if (!r.success || !robot.within_limits(r.q, 1e-9)) continue;
+    if (!(full_pose ? r.success : r.position_reached) || !robot.within_limits(r.q, 1e-9)) continue;
+    // An arm with fewer than 6 joints: only the goals that turn the tool as close to the
+    // target's orientation as the best one does (other local optima of the orientation).
+    if (!full_pose && r.orientation_error > best_reached + kOrientationSlack) continue;
     ++out.successes;
+    out.orientation_error = std::max(out.orientation_error, r.orientation_error);
     bool dup = false;
     for (const auto& q : kept) dup = dup || (q - r.q).norm() < std::max(o.goal_distinct, 1e-12);
     if (dup) continue;
@@ -584,8 +595,8 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
   for (const auto& q : kept)
     if (checker.valid(q)) good.push_back(q);
   if (out.successes == 0)
-    throw std::invalid_argument("model.target: the capture pose (tool frame on the target) is unreachable: inverse "
-                                "kinematics failed in " + std::to_string(n) + " seeded attempts inside the joint "
+    throw std::invalid_argument(std::string("model.target: the capture ") + (full_pose ? "pose (tool frame on the target)" : "position (tool origin on the target's)") +
+                                " is unreachable: inverse kinematics failed in " + std::to_string(n) + " seeded attempts inside the joint "
                                 "limits; best residual " + num(out.best_position_error) + " m, " +
                                 num(out.best_orientation_error) + " rad");
   if (good.empty())
@@ -630,6 +641,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   if (o.q_goals.empty()) {
     GoalSet gs = capture_goals(model, q_start, o, checker);
     res.goals = gs.q;
+    res.goal_orientation_error = gs.orientation_error;
     res.rejected = gs.rejected;
   } else {
     std::vector<Vec> good;

@@ -153,6 +153,105 @@ struct Robot::Impl {
     return it;
   }
 
+  // For arms that cannot set all six pose coordinates: the position as the first task and the
+  // orientation, as far as the arm allows, in the null space of the position (Gauss-Newton on
+  // the orientation error restricted to motions that keep the position). A step is accepted
+  // while it lowers the position error, or leaves it below 1e-12 m and lowers the orientation
+  // error. Returns the iterations used.
+  int polish_position_first(const Mat4& target, Vec& q) const {
+    const int n = static_cast<int>(pre.size());
+    const Vec3 p_t = target.block<3, 1>(0, 3);
+    const Mat3 R_t = target.topLeftCorner<3, 3>();
+    Mat4 T;
+    Mat J(6, n);
+    auto errors = [&](const Mat4& Tq, Vec3& ep, Vec3& eo) {
+      ep = p_t - Tq.block<3, 1>(0, 3);
+      const Eigen::AngleAxisd aa(Mat3(R_t * Tq.topLeftCorner<3, 3>().transpose()));
+      eo = aa.angle() * aa.axis();
+    };
+    auto better = [](double ep_new, double eo_new, double ep, double eo) {
+      if (ep >= 1e-6) return ep_new < ep;                                     // still reaching
+      if (ep_new <= std::max(ep, 1e-10) && eo_new < eo - 1e-15) return true;  // turning
+      return ep_new < ep && eo_new <= eo + 1e-12;                             // settling
+    };
+    // The orientation's optimum may lie outside the joint limits: joints are kept inside them,
+    // and a joint at a limit that a step would push further out is held for that step.
+    for (int i = 0; i < n; ++i) {
+      if (types[i] == JointType::Revolute && (q[i] < limits(i, 0) || q[i] > limits(i, 1))) {
+        const double r = limits(i, 0) + std::fmod(std::fmod(q[i] - limits(i, 0), 2 * M_PI) + 2 * M_PI, 2 * M_PI);
+        if (r <= limits(i, 1)) q[i] = r;
+      }
+      q[i] = std::clamp(q[i], limits(i, 0), limits(i, 1));
+    }
+    auto step_of = [&](const Mat& Jq, const Vec3& ep_, const Vec3& eo_) {
+      std::vector<char> held(n, 0);
+      Vec dq = Vec::Zero(n);
+      for (int pass = 0; pass <= n; ++pass) {
+        Mat Jm = Jq;
+        for (int i = 0; i < n; ++i)
+          if (held[i]) Jm.col(i).setZero();
+        const Mat Jp = Jm.topRows<3>(), Jo = Jm.bottomRows<3>();
+        const Eigen::CompleteOrthogonalDecomposition<Mat> cp(Jp);
+        const Vec dq1 = cp.solve(ep_);
+        const Mat Np = Mat::Identity(n, n) - cp.pseudoInverse() * Jp;
+        const Vec dq2 = (Jo * Np).completeOrthogonalDecomposition().solve(eo_ - Jo * dq1);
+        dq = dq1 + Np * dq2;
+        for (int i = 0; i < n; ++i)
+          if (held[i]) dq[i] = 0;
+        bool changed = false;
+        for (int i = 0; i < n; ++i) {
+          const double span = 1e-12 * (1 + std::abs(q[i]));
+          if (!held[i] && ((q[i] <= limits(i, 0) + span && dq[i] < 0) || (q[i] >= limits(i, 1) - span && dq[i] > 0))) {
+            held[i] = 1;
+            changed = true;
+          }
+        }
+        if (!changed) break;
+      }
+      return dq;
+    };
+    auto inside = [&](Vec x) {
+      for (int i = 0; i < n; ++i) x[i] = std::clamp(x[i], limits(i, 0), limits(i, 1));
+      return x;
+    };
+    Vec3 ep, eo;
+    evaluate<Mat>(q, T, &J);
+    errors(T, ep, eo);
+    int it = 0;
+    for (; it < 100; ++it) {
+      const Vec dq = step_of(J, ep, eo);
+      bool moved = false;
+      for (double step = 1.0; step > 1e-3 && !moved; step *= 0.5) {
+        const Vec q_new = inside(q + step * dq);
+        Mat4 T_new;
+        evaluate<Mat>(q_new, T_new, nullptr);
+        Vec3 ep_new, eo_new;
+        errors(T_new, ep_new, eo_new);
+        if (better(ep_new.norm(), eo_new.norm(), ep.norm(), eo.norm())) {
+          q = q_new;
+          ep = ep_new;
+          eo = eo_new;
+          moved = true;
+        }
+      }
+      if (!moved) break;
+      evaluate<Mat>(q, T, &J);
+    }
+    // The position to rounding; the orientation moves by the square of what is left.
+    for (int k = 0; k < 3 && ep.norm() > 1e-15; ++k, ++it) {
+      const Vec q_new = inside(q + J.topRows<3>().completeOrthogonalDecomposition().solve(ep));
+      Mat4 T_new;
+      evaluate<Mat>(q_new, T_new, &J);
+      Vec3 ep_new, eo_new;
+      errors(T_new, ep_new, eo_new);
+      if (!(ep_new.norm() < ep.norm())) break;
+      q = q_new;
+      ep = ep_new;
+      eo = eo_new;
+    }
+    return it;
+  }
+
   // T = base -> tool; J (6 x dof, rows [v; w]) when not null; frames[i] = base -> joint i's
   // frame after its motion, when not null (dof entries). No heap allocation.
   template <class Jac>
@@ -376,8 +475,15 @@ KDL::Frame to_kdl(const urdf::Pose& p) {
 
 }  // namespace
 
-Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
-                              const std::optional<Mat4>& tool, const std::string& source) {
+namespace {
+
+// The parsed model and the line numbers of its elements; errors name the source and the line.
+struct ParsedUrdf {
+  urdf::ModelInterfaceSharedPtr model;
+  std::unique_ptr<UrdfLines> lines;
+};
+
+ParsedUrdf parse_urdf(const std::string& xml, const std::string& source) {
   TiXmlDocument doc;
   doc.Parse(xml.c_str());
   if (doc.Error()) {
@@ -390,24 +496,70 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
       s << "urdf " << source << ": not an XML document (line 1): " << doc.ErrorDesc();
     throw std::invalid_argument(s.str());
   }
-  const UrdfLines lines(doc);
-  urdf::ModelInterfaceSharedPtr model;
+  ParsedUrdf parsed;
+  parsed.lines = std::make_unique<UrdfLines>(doc);
   std::string messages;
   {
     std::lock_guard<std::mutex> lock(urdf_mutex);
     CaptureHandler handler;
     console_bridge::useOutputHandler(&handler);
     try {
-      model = urdf::parseURDF(xml);
+      parsed.model = urdf::parseURDF(xml);
     } catch (const std::exception& e) {
       handler.text += e.what();
     }
     console_bridge::restorePreviousOutputHandler();
     messages = handler.text;
   }
-  if (!model)
-    throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description at " + lines.locate(messages) +
+  if (!parsed.model)
+    throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description at " + parsed.lines->locate(messages) +
                                 (messages.empty() ? std::string() : ": " + messages));
+  return parsed;
+}
+
+const char* joint_type_name(int type) {
+  switch (type) {
+    case urdf::Joint::REVOLUTE: return "revolute";
+    case urdf::Joint::CONTINUOUS: return "continuous";
+    case urdf::Joint::PRISMATIC: return "prismatic";
+    case urdf::Joint::FIXED: return "fixed";
+    case urdf::Joint::FLOATING: return "floating";
+    case urdf::Joint::PLANAR: return "planar";
+    default: return "unknown";
+  }
+}
+
+}  // namespace
+
+std::vector<UrdfLink> urdf_links(const std::string& xml, const std::string& source) {
+  const ParsedUrdf parsed = parse_urdf(xml, source);
+  std::vector<UrdfLink> out;
+  // Depth first from the root, children in the order of the file's joints.
+  std::vector<urdf::LinkConstSharedPtr> stack{parsed.model->getRoot()};
+  while (!stack.empty()) {
+    const urdf::LinkConstSharedPtr link = stack.back();
+    stack.pop_back();
+    UrdfLink l;
+    l.name = link->name;
+    if (link->parent_joint) {
+      l.parent = link->parent_joint->parent_link_name;
+      l.joint = link->parent_joint->name;
+      l.joint_type = joint_type_name(link->parent_joint->type);
+    }
+    out.push_back(l);
+    std::vector<std::pair<int, urdf::LinkConstSharedPtr>> children;
+    for (const auto& c : link->child_links) children.emplace_back(parsed.lines->of_joint(c->parent_joint->name), c);
+    std::sort(children.begin(), children.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (const auto& c : children) stack.push_back(c.second);
+  }
+  return out;
+}
+
+Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_link, const std::string& tip_link,
+                              const std::optional<Mat4>& tool, const std::string& source) {
+  const ParsedUrdf parsed = parse_urdf(xml, source);
+  const urdf::ModelInterfaceSharedPtr& model = parsed.model;
+  const UrdfLines& lines = *parsed.lines;
   if (!model->getLink(base_link)) throw std::invalid_argument(unknown_link("base_link", base_link, source, *model));
   if (!model->getLink(tip_link)) throw std::invalid_argument(unknown_link("tip_link", tip_link, source, *model));
 
@@ -561,6 +713,31 @@ bool Robot::within_limits(const Eigen::Ref<const Vec>& q, double tol) const {
   return true;
 }
 
+namespace {
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+
+// What an unsuccessful IK run could not do, in words.
+std::string ik_message(const IKResult& r, int dof, double tolerance, bool inside) {
+  if (!inside) return "no solution inside the joint limits was found (best " + fmt(r.position_error) + " m, " + fmt(r.orientation_error) + " rad off)";
+  if (!r.position_reached)
+    return "the position is not reached: " + fmt(r.position_error) + " m off at best (orientation " + fmt(r.orientation_error) + " rad off)";
+  const Vec3 axis = r.orientation_residual.normalized();
+  std::string s = "the position is reached (" + fmt(r.position_error) + " m) but not the orientation: " +
+                  fmt(r.orientation_error) + " rad off at best, about the base-frame axis [" + fmt(axis.x()) + ", " +
+                  fmt(axis.y()) + ", " + fmt(axis.z()) + "]";
+  if (dof < 6) s += " (a " + std::to_string(dof) + "-joint arm cannot set all three rotations at every position)";
+  else s += " (tolerance " + fmt(tolerance) + ")";
+  return s;
+}
+
+}  // namespace
+
 IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint64_t seed, int max_restarts,
                    double tolerance) const {
   check::transform(T, "T");
@@ -595,7 +772,7 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
     Vec q(n);
     for (int i = 0; i < n; ++i) q[i] = qout(i);
     if (!q.allFinite()) continue;
-    best.iterations += impl_->polish(T, q);
+    best.iterations += n >= 6 ? impl_->polish(T, q) : impl_->polish_position_first(T, q);
     // Wrap revolute joints by multiples of 2 pi into their limits where that fits, taking the
     // representative closest to the seed when several do.
     for (int i = 0; i < n; ++i) {
@@ -617,21 +794,31 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
     const Mat3 dR = Tq.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>();
     const double oe = Eigen::AngleAxisd(dR).angle();
     const bool inside = within_limits(q, 1e-9);
-    // A solution inside the limits beats any outside; among equals the smaller error wins.
-    const bool better = (inside && !best_inside) ||
-                        (inside == best_inside && pe + oe < best.position_error + best.orientation_error);
+    const bool reached = inside && pe <= tolerance;
+    // A solution inside the limits beats any outside; one that reaches the position beats any
+    // that does not (what an arm with fewer than 6 joints can promise); among equals the
+    // smaller error wins.
+    bool better;
+    if (inside != best_inside) better = inside;
+    else if (reached != best.position_reached) better = reached;
+    else if (reached) better = oe < best.orientation_error - 1e-12 || (oe <= best.orientation_error + 1e-12 && pe < best.position_error);
+    else better = pe + oe < best.position_error + best.orientation_error;
     if (better) {
       best.q = q;
       best.position_error = pe;
       best.orientation_error = oe;
+      const Eigen::AngleAxisd aa(Mat3(T.topLeftCorner<3, 3>() * Tq.topLeftCorner<3, 3>().transpose()));
+      best.orientation_residual = aa.angle() * aa.axis();
       best.restarts = attempt;
       best_inside = inside;
+      best.position_reached = reached;
     }
     if (best_inside && best.position_error <= tolerance && best.orientation_error <= tolerance) {
       best.success = true;
       break;
     }
   }
+  if (!best.success) best.message = ik_message(best, n, tolerance, best_inside);
   return best;
 }
 

@@ -759,7 +759,8 @@ Mat4 xyz_rpy_transform(const Vec3& xyz, const Vec3& rpy) {
 
 // ---------------------------------------------------------------- the scenario
 
-Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const std::string& data_dir) {
+Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const std::string& data_dir,
+                     const std::optional<std::string>& urdf_xml) {
   const bool has_model = t.has("robot.model"), has_urdf = t.has("robot.urdf");
   const std::vector<std::string> names = shipped_model_names(data_dir);
   if (has_model == has_urdf)
@@ -767,7 +768,7 @@ Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const 
                         ") or robot.urdf (a file), got " + (has_model ? "both" : "neither"));
   const Mat4 tool = xyz_rpy_transform(to_vec3(t.vec("robot.tool_xyz_m")), to_vec3(t.vec("robot.tool_rpy_deg"), kDeg));
   if (has_model) {
-    for (const char* k : {"robot.base_link", "robot.tip_link"})
+    for (const char* k : {"robot.base_link", "robot.tip_link", "robot.xacro_args", "robot.package_path"})
       if (t.has(k)) t.fail(k, "goes with robot.urdf, not with robot.model");
     const std::string& name = t.str("robot.model");
     if (std::find(names.begin(), names.end(), name) == names.end())
@@ -786,7 +787,16 @@ Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const 
   std::error_code ec;
   path = fs::absolute(path, ec).lexically_normal();
   if (!fs::is_regular_file(path, ec)) t.fail("robot.urdf", "no such file " + quoted(path.string()));
+  const bool xacro = path.extension() == ".xacro";
+  if (!xacro && t.has("robot.xacro_args"))
+    t.fail("robot.xacro_args", "goes with a .xacro robot.urdf, got " + quoted(path.string()));
+  if (xacro && !urdf_xml)
+    t.fail("robot.urdf", quoted(path.string()) + " is a xacro file: the Python front end expands it (the xacro "
+           "package from PyPI); elsewhere expand it to URDF first (xacro FILE.xacro > FILE.urdf)");
   try {
+    if (urdf_xml)
+      return Robot::from_urdf_string(*urdf_xml, t.str("robot.base_link"), t.str("robot.tip_link"), tool,
+                                     quoted(path.string()));
     return Robot::from_urdf(path.string(), t.str("robot.base_link"), t.str("robot.tip_link"), tool);
   } catch (const std::invalid_argument& e) {
     t.fail("robot.urdf", e.what());

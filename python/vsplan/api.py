@@ -296,9 +296,15 @@ def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: 
 # The commands
 
 
-def list_models() -> dict:
-    """The shipped robot models: name, dof, joint types and limits (rad or m)."""
+def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, package_path=None) -> dict:
+    """The shipped robot models: name, dof, joint types and limits (rad or m). With ``urdf``
+    (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf"."""
     from vsplan import models
+
+    if urdf is not None:
+        from vsplan import urdf as urdf_files
+
+        return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path)})
 
     out = []
     for name in models.names():

@@ -10,6 +10,7 @@ progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no pa
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Any, Callable
 
@@ -92,8 +93,16 @@ def build_parser() -> argparse.ArgumentParser:
     _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     pb.set_defaults(func=_cmd_pbvs)
 
-    m = sub.add_parser("models", help="list the shipped robot models",
-                       description="List the robot models shipped with vsplan (use one as robot.model).")
+    m = sub.add_parser("models", help="list the shipped robot models, or the chains of a URDF/xacro file",
+                       description="List the robot models shipped with vsplan (use one as robot.model); with "
+                                   "--urdf FILE, the base-to-tip chains FILE holds (their links, movable joints "
+                                   "and fixed tool frames), to choose robot.base_link and robot.tip_link.")
+    m.add_argument("--urdf", default=None, metavar="FILE", help="a .urdf or .xacro file: list its chains")
+    m.add_argument("--xacro-arg", action="append", default=[], metavar="NAME=VALUE",
+                   help="an argument of the .xacro file (repeatable)")
+    m.add_argument("--package-path", default=None, metavar="PATH",
+                   help=f"folders where package:// and $(find) look, '{os.pathsep}'-separated "
+                        "(default $VSPLAN_PACKAGE_PATH, else $ROS_PACKAGE_PATH)")
     m.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
     m.add_argument("--quiet", "-q", action="store_true", help=argparse.SUPPRESS)
     m.set_defaults(func=_cmd_models, seed=None)
@@ -233,6 +242,8 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
 
 
 def _cmd_models(args: argparse.Namespace) -> int:
+    if args.urdf is not None or args.xacro_arg or args.package_path is not None:
+        return _cmd_models_urdf(args)
     doc = api.list_models()
 
     def human(d: dict) -> None:
@@ -241,6 +252,36 @@ def _cmd_models(args: argparse.Namespace) -> int:
             print(f"{m['name']:10s} {m['dof']} DOF  joints {m['joint_types']}  "
                   f"|flange| at q = 0: {m['flange_distance_at_zero_m']:.3f} m  "
                   f"limits (deg): {' '.join(f'[{lo:.0f},{hi:.0f}]' for lo, hi in np.degrees(lim))}")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_models_urdf(args: argparse.Namespace) -> int:
+    if args.urdf is None:
+        raise ValueError("--xacro-arg and --package-path go with --urdf FILE")
+    xacro_args = {}
+    for item in args.xacro_arg:
+        name, eq, value = item.partition("=")
+        if not eq or not name:
+            raise ValueError(f"--xacro-arg: expected NAME=VALUE, got {item!r}")
+        xacro_args[name] = value
+    doc = api.list_models(urdf=args.urdf, xacro_args=xacro_args or None, package_path=args.package_path)
+
+    def human(d: dict) -> None:
+        u = d["urdf"]
+        print(f"{u['file']}: robot '{u['robot']}', {u['links']} links, {u['movable_joints']} movable joints")
+        if not u["chains"]:
+            print("  no chain with a movable joint")
+        for c in u["chains"]:
+            joints = ", ".join(f"{j['name']} ({j['type']})" for j in c["joints"])
+            print(f"  base_link = \"{c['base_link']}\"  tip_link = \"{c['tip_link']}\"  {c['dof']} joints: {joints}")
+            print(f"      links: {' -> '.join(c['links'])}")
+            if c["tool_frames"]:
+                print(f"      fixed to {c['tip_link']} (also a tip_link, a tool frame): {', '.join(c['tool_frames'])}")
+        if u["chains"] and len(u["chains"][0]["base_frames"]) > 1:
+            print(f"  fixed to the root (also a base_link): {', '.join(u['chains'][0]['base_frames'][1:])}")
+        for note in u["notes"]:
+            print(f"  note: {note}")
 
     return _emit(args, doc, human)
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -380,7 +381,38 @@ def _build_robot(table: Any, base_dir: Path):
     """The scenario's arm (robot.model or robot.urdf, with the tool), by the engine's reader."""
     from vsplan import models
 
-    return _engine(_core.scenario_robot, table, str(base_dir), str(models.data_dir()))
+    robot = table.to_dict().get("robot", {})
+    urdf_xml = None
+    if str(robot.get("urdf", "")).endswith(".xacro"):
+        urdf_xml = _expand_xacro(table, robot, base_dir)
+    return _engine(_core.scenario_robot, table, str(base_dir), str(models.data_dir()), urdf_xml)
+
+
+def _expand_xacro(table: Any, robot: dict, base_dir: Path) -> str | None:
+    """robot.urdf a .xacro file: its URDF text, expanded with robot.xacro_args and
+    robot.package_path (entries relative to the scenario file). None when the file is missing
+    (the engine's reader reports that)."""
+    from vsplan import urdf
+
+    path = Path(robot["urdf"])
+    path = path if path.is_absolute() else base_dir / path
+    if not path.is_file():
+        return None
+    where = lambda key: f"{table.source}" + (f":{table.lines[key]}" if key in table.lines else "")  # noqa: E731
+    search = None
+    if "package_path" in robot:
+        entries = [e for e in robot["package_path"].split(os.pathsep) if e]
+        search = [str(Path(e) if Path(e).is_absolute() else base_dir / e) for e in entries]
+        try:
+            urdf.search_path(search)
+        except ValueError as e:
+            raise ScenarioError(f"{where('robot.package_path')}: robot.package_path: {str(e).split(': ', 1)[1]}") from None
+    try:
+        return urdf.read(path, robot.get("xacro_args") or {}, search).xml
+    except ValueError as e:
+        msg = str(e)
+        key = "robot.xacro_args" if msg.startswith("xacro_args") else "robot.urdf"
+        raise ScenarioError(f"{where(key)}: {key}: {msg}") from None
 
 
 def _require(module: Any, *names: str) -> None:

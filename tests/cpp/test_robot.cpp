@@ -232,6 +232,43 @@ TEST(Robot, JointRolledByRoundedPiStaysARotation) {
   }
 }
 
+// A 5-joint arm asked for a pose it cannot take: the position is reached, the orientation
+// error is no worse than at the configuration the pose was tilted from, and the message says so.
+TEST(Robot, IkOfAFiveJointArmReachesThePositionFirst) {
+  const Robot arm = Robot::from_urdf(kData + "/so101_like.urdf", "base_link", "gripper_frame_link");
+  ASSERT_EQ(arm.dof(), 5);
+  Vec q0(5);
+  q0 << 0.3, 0.5, 0.6, 0.5, 0.2;
+  const Mat4 reachable = arm.fk(q0);
+  const vsplan::IKResult whole = arm.ik(reachable, Vec::Zero(5), 3);
+  EXPECT_TRUE(whole.success && whole.position_reached);
+  EXPECT_TRUE(whole.message.empty());
+  Mat4 tilt = Mat4::Identity();
+  tilt.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  const Mat4 T = reachable * tilt;
+  const vsplan::IKResult r = arm.ik(T, q0, 1);
+  EXPECT_FALSE(r.success);
+  EXPECT_TRUE(r.position_reached);
+  EXPECT_LT(r.position_error, 1e-9);
+  EXPECT_GT(r.orientation_error, 1e-4);
+  EXPECT_LE(r.orientation_error, 0.3 + 1e-9);
+  EXPECT_NE(r.message.find("a 5-joint arm cannot set all three rotations"), std::string::npos) << r.message;
+  EXPECT_LT((arm.fk(r.q).block<3, 1>(0, 3) - T.block<3, 1>(0, 3)).norm(), 1e-9);
+}
+
+TEST(Robot, UrdfLinksListTheTree) {
+  const auto links = vsplan::urdf_links(read(kData + "/so101_like.urdf"), "so101");
+  ASSERT_EQ(links.size(), 9u);
+  EXPECT_EQ(links[0].name, "base_link");
+  EXPECT_TRUE(links[0].parent.empty() && links[0].joint.empty());
+  int movable = 0;
+  for (const auto& l : links) movable += l.joint_type == "revolute";
+  EXPECT_EQ(movable, 6);
+  EXPECT_NE(message_of([] { vsplan::urdf_links("<robot name='x'><link name='a'></robot>", "bad.urdf"); })
+                .find("urdf bad.urdf: not well-formed XML at line 1"),
+            std::string::npos);
+}
+
 TEST(Robot, IkRoundTrips) {
   for (const std::string name : {"ur5", "puma560"}) {
     const Robot robot = vsplan::load_model(name);

@@ -125,6 +125,10 @@ struct VSPLAN_EXPORT GoalSet {
   int attempts = 0;            ///< IK runs
   int successes = 0;           ///< IK runs that converged inside the limits
   double best_position_error = 0, best_orientation_error = 0;  ///< of the best IK run, m and rad
+  /// Largest orientation error of the kept goals, rad: 0 (to tolerance) for arms with 6 or more
+  /// joints; for fewer, what the arm cannot turn (the position is reached, the orientation as
+  /// close as the best IK run gets, goals within 1e-3 rad of it kept).
+  double orientation_error = 0;
   std::vector<std::string> rejected;  ///< converged goals dropped by the workspace check, with the reason
 };
 
@@ -138,6 +142,7 @@ struct VSPLAN_EXPORT PlanResult {
   Belief best_belief;
   std::vector<Belief> beliefs;      ///< every candidate's, with keep_beliefs
   RowMat goals;                     ///< (goals x dof)
+  double goal_orientation_error = 0;///< rad, GoalSet::orientation_error of the IK goals (0 with q_goals)
   std::vector<int> goal_index;      ///< the goal row each candidate ends at
   std::vector<std::string> sources; ///< "straight", "<planner>", "<planner>+shortcut"
   std::vector<std::uint64_t> seeds; ///< seed of the OMPL run (0 for straight lines)

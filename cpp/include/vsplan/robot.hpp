@@ -17,9 +17,12 @@ enum class JointType { Revolute, Prismatic };
 /// Result of inverse kinematics.
 struct IKResult {
   Vec q;                       ///< joint configuration, (dof), rad or m
-  bool success = false;        ///< position_error <= tolerance and orientation_error <= tolerance
+  bool success = false;        ///< the whole pose: position_error and orientation_error <= tolerance, inside the limits
+  bool position_reached = false;  ///< position_error <= tolerance inside the limits (orientation as close as found)
   double position_error = 0;   ///< |p(q) - p_target|, m
   double orientation_error = 0;///< angle of R(q)^T R_target, rad
+  Vec3 orientation_residual = Vec3::Zero();  ///< rotation vector of R_target R(q)^T, base frame, rad
+  std::string message;         ///< what was not reached, in words; empty on success
   int iterations = 0;          ///< LMA iterations summed over all restarts
   int restarts = 0;            ///< random restarts used (0 = the seed converged)
 };
@@ -88,6 +91,9 @@ class VSPLAN_EXPORT Robot {
   /// Inverse kinematics of the full pose T (base -> tool) with KDL's Levenberg-Marquardt
   /// solver from q_seed, then from seeded random restarts inside the joint limits.
   /// A solution is wrapped by 2 pi into the limits where a revolute joint allows it.
+  /// An arm with fewer than 6 joints reaches the position first and the orientation as far as
+  /// it can (the least orientation error over the restarts; all restarts are run unless the
+  /// whole pose is reached): position_reached, orientation_error and message say what it got.
   IKResult ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint64_t seed = 0,
               int max_restarts = 50, double tolerance = 1e-7) const;
 
@@ -103,6 +109,17 @@ class VSPLAN_EXPORT Robot {
   explicit Robot(std::shared_ptr<const Impl> impl);
   std::shared_ptr<const Impl> impl_;
 };
+
+/// One link of a URDF file and the joint above it (empty for the root link).
+struct UrdfLink {
+  std::string name;        ///< the link
+  std::string parent;      ///< its parent link, "" for the root
+  std::string joint;       ///< the joint from parent to this link, "" for the root
+  std::string joint_type;  ///< "revolute", "continuous", "prismatic", "fixed", "floating", "planar"; "" for the root
+};
+/// The links of a URDF document, depth first from the root (children in file order). Errors
+/// as Robot::from_urdf_string's, naming `source`.
+VSPLAN_EXPORT std::vector<UrdfLink> urdf_links(const std::string& xml, const std::string& source = "<string>");
 
 /// Names of the robot models compiled into the library ("puma560", "ur10", "ur5", ...).
 VSPLAN_EXPORT std::vector<std::string> model_names();

@@ -68,9 +68,12 @@ VSPLAN_EXPORT std::vector<std::string> shipped_model_names(const std::string& da
 VSPLAN_EXPORT Robot load_shipped_model(const std::string& name, const std::string& data_dir = default_data_dir());
 
 /// The arm of a scenario, its tool applied: robot.model (a shipped model) or robot.urdf with
-/// base_link and tip_link (a relative path is taken from base_dir).
+/// base_link and tip_link (a relative path is taken from base_dir). `urdf_xml`: the URDF text
+/// of robot.urdf when that is a .xacro file the caller expanded (the Python front end does,
+/// with robot.xacro_args and robot.package_path); without it a .xacro file is an error.
 VSPLAN_EXPORT Robot scenario_robot(const ScenarioTable& table, const std::string& base_dir = ".",
-                                   const std::string& data_dir = default_data_dir());
+                                   const std::string& data_dir = default_data_dir(),
+                                   const std::optional<std::string>& urdf_xml = std::nullopt);
 
 /// What a scenario says, in SI units (m, rad, s).
 struct VSPLAN_EXPORT ScenarioSpec {
