@@ -939,9 +939,9 @@ Vec scenario_goal(const ScenarioSpec& spec) {
   if (spec.q_goal) return *spec.q_goal;
   const Model& m = spec.get_model();
   const IKResult ik = m.robot().ik(m.target(), spec.q_start, spec.seed);
-  if (!ik.success)
-    throw std::invalid_argument(spec.source + ": target: inverse kinematics of the capture pose did not converge (position error " +
-                                std::to_string(ik.position_error) + " m)");
+  // An arm with fewer than 6 joints reaches the position and turns as close as it can.
+  if (!(m.dof() >= 6 ? ik.success : ik.position_reached))
+    throw std::invalid_argument(spec.source + ": target: inverse kinematics of the capture pose did not converge: " + ik.message);
   return ik.q;
 }
 

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -67,14 +67,29 @@ class IKResult:
         LMA iterations over all restarts.
         """
     @property
+    def message(self) -> str:
+        """
+        What was not reached, in words; '' on success.
+        """
+    @property
     def orientation_error(self) -> float:
         """
         Tool orientation error, rad.
         """
     @property
+    def orientation_residual(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        Rotation vector (3,) of R_target R(q)^T in the base frame, rad: the rotation not reached.
+        """
+    @property
     def position_error(self) -> float:
         """
         Tool position error, m.
+        """
+    @property
+    def position_reached(self) -> bool:
+        """
+        The position reached within tolerance inside the limits (the orientation as close as found).
         """
     @property
     def q(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
@@ -86,7 +101,9 @@ class IKResult:
         ...
     @property
     def success(self) -> bool:
-        ...
+        """
+        The whole pose reached within tolerance, inside the joint limits.
+        """
 class Robot:
     """
     A serial chain (KDL) from a DH table or a URDF file.
@@ -102,9 +119,15 @@ class Robot:
         joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).
         """
     @staticmethod
-    def from_urdf(path: str, base_link: str, tip_link: str, tool: typing.Any = None) -> Robot:
+    def from_urdf(path: typing.Any, base_link: str, tip_link: str, tool: typing.Any = None, xacro_args: typing.Any = None, package_path: typing.Any = None) -> Robot:
         """
         Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
+        
+        A path ending in .xacro is expanded first with the xacro package (pip install 'vsplan[xacro]'):
+        xacro_args {name: value} sets its <xacro:arg> values; $(find pkg) and package://pkg/ resolve
+        through package_path (a path, a list, or an os.pathsep-separated string), else the environment's
+        VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. Mesh files are not needed (missing ones are noted in
+        the 'vsplan.urdf' log). A link name not in the file is answered with the closest names.
         """
     @staticmethod
     def from_urdf_string(xml: str, base_link: str, tip_link: str, tool: typing.Any = None) -> Robot:
@@ -1020,6 +1043,12 @@ class Plan:
         Goal row each candidate ends at.
         """
     @property
+    def goal_orientation_error(self) -> float:
+        """
+        rad: how far the goals' tool orientation is from the target's (0 for arms with 6+ joints;
+        an arm with fewer reaches the position and turns as close as it can).
+        """
+    @property
     def goals(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         (goals, dof) goal configurations, nearest to q_start first.
@@ -1202,9 +1231,10 @@ def scenario_keys() -> list[str]:
     """
     Every 'section.key' of the scenario schema, in order.
     """
-def scenario_robot(table: ScenarioTable, base_dir: str = '.', data_dir: typing.Any = None) -> Robot:
+def scenario_robot(table: ScenarioTable, base_dir: str = '.', data_dir: typing.Any = None, urdf_xml: str | None = None) -> Robot:
     """
-    The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir).
+    The scenario's arm with its tool: robot.model (a shipped model) or robot.urdf (relative to base_dir);
+    urdf_xml: the expanded text of a .xacro robot.urdf.
     """
 def scenario_schema() -> str:
     """
@@ -1262,6 +1292,11 @@ def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> li
     The six planes of the sequential truncation (METHOD.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
     a list of TruncationStep (probability, mean (3,), cov (3, 3); axis, side). Their probabilities multiply
     to success_probability(..., method="truncation").
+    """
+def urdf_links(xml: str, source: str = '<string>') -> list:
+    """
+    The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),
+    parent, joint and joint_type '' for the root. Errors name `source` and the line.
     """
 STEP_ABORTED: int = 64
 STEP_AFTER_END: int = 128

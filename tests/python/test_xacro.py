@@ -211,3 +211,11 @@ def test_vsplan_models_urdf(capsys):
     assert "--xacro-arg: expected NAME=VALUE" in capsys.readouterr().err
     assert main(["models", "--urdf", str(XACRO / "broken.xacro")]) == 2
     assert "does not expand" in capsys.readouterr().err
+
+
+def test_the_c_interface_asks_for_expanded_urdf(tmp_path, c_lib):
+    from conftest import c_create
+
+    ok, err = c_create(c_lib, write_scenario(tmp_path, f'package_path = "{PACKAGES}"'))
+    assert not ok
+    assert "robot.urdf" in err and "is a xacro file: the Python front end expands it" in err
