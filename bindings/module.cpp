@@ -14,5 +14,6 @@ PYBIND11_MODULE(_core, m) {
   bind_pbvs(m);
   bind_controller(m);
   bind_planner(m);
+  bind_detection(m);
   bind_scenario_file(m);
 }
