@@ -2,6 +2,8 @@
 
 #include "bindings.hpp"
 #include "simulate_common.hpp"
+#include "stoppable.hpp"
+#include "trajectory_limits.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -15,33 +17,38 @@ void bind_simulate(py::module_& m) {
           "final_positions",
           [](py::object self) {
             const Simulation& s = self.cast<const Simulation&>();
-            return readonly_view(s.final_positions.data(), {static_cast<py::ssize_t>(s.runs), 3}, self);
+            return readonly_view(s.final_positions.data(), {static_cast<py::ssize_t>(s.kept_runs), 3}, self);
           },
-          "(runs, 3) final true tool position of each run, m (a diverged run: the last position reached).")
+          "(kept_runs, 3) final true tool position of each run, m (a diverged run: the last position reached); "
+          "kept_runs = runs unless fewer were asked for (keep_runs).")
       .def_property_readonly(
           "traces",
           [](py::object self) -> py::object {
             const Simulation& s = self.cast<const Simulation&>();
             if (s.traces.empty()) return py::none();
             return readonly_view(s.traces.data(),
-                                 {static_cast<py::ssize_t>(s.runs), static_cast<py::ssize_t>(s.steps) + 1, 3}, self);
+                                 {static_cast<py::ssize_t>(s.traced_runs), static_cast<py::ssize_t>(s.steps) + 1, 3}, self);
           },
-          "(runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces. After a divergence "
-          "(or a PBVS stop at convergence) the rows repeat the last position reached.")
+          "(traced_runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces (True: every "
+          "run; n: the first n). After a divergence (or a PBVS stop at convergence) the rows repeat the last "
+          "position reached.")
+      .def_readonly("kept_runs", &Simulation::kept_runs, "Runs whose final position, success, divergence and "
+                    "length are kept (the first ones); the summary is over all runs.")
+      .def_readonly("traced_runs", &Simulation::traced_runs, "Runs whose trace is kept (the first ones).")
       .def_property_readonly("success", [](const Simulation& s) {
-            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
             auto r = a.mutable_unchecked<1>();
-            for (long i = 0; i < s.runs; ++i) r(i) = s.success[i] != 0;
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.success[i] != 0;
             return a;
           }, "(runs,) bool: the run ended inside the box (and did not diverge).")
       .def_property_readonly("diverged_runs", [](const Simulation& s) {
-            py::array_t<bool> a(static_cast<py::ssize_t>(s.runs));
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
             auto r = a.mutable_unchecked<1>();
-            for (long i = 0; i < s.runs; ++i) r(i) = s.diverged[i] != 0;
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.diverged[i] != 0;
             return a;
           }, "(runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.")
       .def_property_readonly("steps_run", [](const Simulation& s) {
-            return py::array_t<int>(static_cast<py::ssize_t>(s.runs), s.steps_run.data());
+            return py::array_t<int>(static_cast<py::ssize_t>(s.kept_runs), s.steps_run.data());
           }, "(runs,) control periods each run actually ran.")
       .def_readonly("successes", &Simulation::successes)
       .def_readonly("diverged", &Simulation::diverged_count, "Number of runs that diverged (counted as failures).")
@@ -59,23 +66,41 @@ void bind_simulate(py::module_& m) {
   m.def(
       "simulate",
       [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, double alpha, double beta,
-         py::object P0, int threads, bool keep_traces) {
+         py::object P0, int threads, py::object keep_traces, py::object max_joint_speed, py::object max_joint_accel,
+         bool check_limits, py::object keep_runs, py::object stop) {
         const RowMat q = to_mat(q_traj, "q_traj", -1, -1);
         const ToleranceBox b = to_box(box);
         const std::uint64_t s = to_seed(seed);
         std::optional<Mat> p0;
         if (!P0.is_none()) p0 = to_mat(P0, "P0", model.dof(), model.dof());
-        py::gil_scoped_release release;
-        return simulate(model, q, b, runs, s, alpha, beta, p0, threads, keep_traces);
+        check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
+        MonteCarloOptions out;
+        out.traced_runs = to_run_count(keep_traces, "keep_traces");
+        out.kept_runs = to_run_count(keep_runs, "keep_runs");
+        const StopToken* outer = to_stop_token(stop);
+        return call_stoppable(
+            [&](const StopToken* token) {
+              MonteCarloOptions oo = out;
+              oo.stop = token;
+              return simulate(model, q, b, runs, s, alpha, beta, p0, threads, oo);
+            },
+            outer);
       },
       py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("alpha") = 1.0,
       py::arg("beta") = 1.0, py::arg("P0") = py::none(), py::arg("threads") = 0, py::arg("keep_traces") = false,
-      R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+      py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
+      py::arg("keep_runs") = true, py::arg("stop") = py::none(),
+      (std::string(R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
 
 Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
 M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
 (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
-Returns a Simulation.)doc");
+Returns a Simulation.
+
+keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
+simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
+`stop`) stops it within about a second with KeyboardInterrupt.
+)doc") + kLimitsDoc).c_str());
 }
 
 }  // namespace vsplan::py_bindings

@@ -29,10 +29,18 @@ std::string num(double v) {
 }
 
 [[noreturn]] void behind_camera(double z) {
-  throw std::invalid_argument("target: expected in front of the camera (c_t_o z > 0), got z = " + num(z) + " m");
+  throw std::invalid_argument("target: expected in front of the camera (c_t_o z >= " + num(kMinTargetDepth) +
+                              " m), got z = " + num(z) + " m");
 }
 
 }  // namespace
+
+void check_target_depth(const Mat4& cTo, const std::string& what) {
+  const double z = cTo(2, 3);
+  if (!(z >= kMinTargetDepth))
+    throw std::invalid_argument("the target must be in front of the camera " + what + ", at least " +
+                                num(kMinTargetDepth) + " m along its optical axis (c_t_o z), got z = " + num(z) + " m");
+}
 
 // ---------------------------------------------------------------- CameraNoise
 
@@ -154,7 +162,8 @@ std::shared_ptr<Camera> EyeInHandCamera::clone() const { return std::make_shared
 std::string EyeInHandCamera::not_visible_message(const Mat4& bTe, const Mat4& bTo) const {
   const Vec3 t = (bTe.topLeftCorner<3, 3>() * eTc_.topLeftCorner<3, 3>()).transpose() *
                  (bTo.topRightCorner<3, 1>() - bTe.topRightCorner<3, 1>() - bTe.topLeftCorner<3, 3>() * eTc_.topRightCorner<3, 1>());
-  return "target: expected in front of the camera (c_t_o z > 0), got z = " + num(t.z()) + " m";
+  return "target: expected in front of the camera (c_t_o z >= " + num(kMinTargetDepth) + " m), got z = " + num(t.z()) +
+         " m";
 }
 
 Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
@@ -162,7 +171,7 @@ Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q
   check::transform(bTo, "target");
   const vpHomogeneousMatrix cTo = (to_visp(robot.fk(q)) * to_visp(eTc_)).inverse() * to_visp(bTo);
   const vpTranslationVector t = cTo.getTranslationVector();
-  if (!(t[2] > 0)) behind_camera(t[2]);
+  if (!(t[2] >= kMinTargetDepth)) behind_camera(t[2]);
   const vpRotationMatrix R = cTo.getRotationMatrix();
   Vec6 z;
   z << t[0], t[1], t[2], 0, 0, 0;
@@ -196,7 +205,7 @@ bool EyeInHandCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, 
   // propagation and must not allocate.
   Mat3 cRo;
   detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
-  if (!(z[2] > 0)) return false;
+  if (!(z[2] >= kMinTargetDepth)) return false;
   if (noise_cov) {
     double d, phi;
     distance_angle(z, d, phi);

@@ -102,7 +102,8 @@ std::string PointCamera::not_visible_message(const Mat4& bTe, const Mat4& bTo) c
   Mat3 cRo;
   const Mat J(6, 0);
   detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, nullptr, cRo);
-  if (!(z[2] > 0)) return "target: expected in front of the camera (c_t_o z > 0), got z = " + num(z[2]) + " m";
+  if (!(z[2] >= kMinTargetDepth))
+    return "target: expected in front of the camera (c_t_o z >= " + num(kMinTargetDepth) + " m), got z = " + num(z[2]) + " m";
   const std::string why = visibility_problem(z);
   if (why.empty()) return "target: expected target points that pin down a pose, got a degenerate view of them";
   return "target: expected visible to the PointCamera, got " + why;
@@ -237,7 +238,7 @@ bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, cons
                            Eigen::Ref<Mat>* H, Mat6* noise_cov) const {
   Mat3 cRo;
   detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
-  if (!(z[2] > 0)) return false;
+  if (!(z[2] >= kMinTargetDepth)) return false;
   return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov);
 }
 

@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, experiment, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, calibrate, experiment, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(ev)
     ev.add_argument("--trajectory", "-t", required=True, metavar="FILE", help="trajectory CSV (as `vsplan plan` writes)")
     _runs(ev, "Monte Carlo runs (default 0: prediction only)", default=0)
+    ev.add_argument("--no-limit-check", action="store_true",
+                    help="evaluate a trajectory outside the joint, speed or acceleration limits (analysis only)")
     ev.set_defaults(func=_cmd_evaluate)
 
     va = sub.add_parser("validate", help="predicted against simulated success",
@@ -96,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(va)
     _runs(va, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     va.add_argument("--trajectory", "-t", default=None, metavar="FILE", help="validate this trajectory instead of planning")
+    va.add_argument("--no-limit-check", action="store_true",
+                    help="validate a trajectory outside the joint, speed or acceleration limits (analysis only)")
     va.set_defaults(func=_cmd_validate)
 
     pb = sub.add_parser("pbvs", help="the plain PBVS baseline: predicted spread and Monte Carlo",
@@ -104,6 +108,28 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pb)
     _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     pb.set_defaults(func=_cmd_pbvs)
+
+    ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
+                        description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
+                                    "measurements at static configurations) or the arm's per-period joint noise "
+                                    "(joints LOG.csv: measured positions and commanded velocities) by maximum "
+                                    "likelihood, with 95 % intervals. Prints a scenario TOML fragment, or updates "
+                                    "the scenario given with --write (other keys and comments kept; a key already "
+                                    "set to another value is replaced only with --force). The CSV formats are in "
+                                    "the README.")
+    ca.add_argument("what", choices=["camera", "joints"], help="which noise to fit")
+    ca.add_argument("log", metavar="LOG.csv", help="the log file")
+    ca.add_argument("--model", choices=["paper", "points"], default=None,
+                    help="camera noise model (default: the scenario's camera.model, else paper)")
+    ca.add_argument("--scenario", default=None, metavar="SCENARIO.toml",
+                    help="the scenario whose camera the log is of (for --model points; default: --write's)")
+    ca.add_argument("--write", default=None, metavar="SCENARIO.toml", help="update this scenario file with the fit")
+    ca.add_argument("--force", action="store_true", help="replace keys the scenario already sets to other values")
+    ca.add_argument("--figure", default=None, metavar="FILE.png",
+                    help="camera: write the fitted noise against the measured spread")
+    ca.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    ca.add_argument("--quiet", "-q", action="store_true", help="no messages on stderr")
+    ca.set_defaults(func=_cmd_calibrate, seed=None)
 
     m = sub.add_parser("models", help="list the shipped robot models, or the chains of a URDF/xacro file",
                        description="List the robot models shipped with vsplan (use one as robot.model); with "
@@ -207,10 +233,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return _emit(args, doc, human)
 
 
+def _warn_unchecked(args: argparse.Namespace) -> None:
+    if getattr(args, "no_limit_check", False) and not args.quiet:
+        print(f"vsplan {args.command}: warning: --no-limit-check: the trajectory is not checked against the "
+              "joint, speed and acceleration limits; do not run it on an arm", file=sys.stderr)
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
+    _warn_unchecked(args)
     doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
-                           force=args.force, progress=_progress(args))
+                           force=args.force, progress=_progress(args), check_limits=not args.no_limit_check)
 
     def human(d: dict) -> None:
         _print_prediction(f"trajectory {d['trajectory']}", d["prediction"])
@@ -224,8 +257,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 1)
+    _warn_unchecked(args)
     doc = api.run_validate(args.scenario, output=args.output, runs=args.runs, seed=args.seed,
-                           trajectory=args.trajectory, force=args.force, progress=_progress(args))
+                           trajectory=args.trajectory, force=args.force, progress=_progress(args),
+                           check_limits=not args.no_limit_check)
 
     def human(d: dict) -> None:
         _print_prediction("predicted", d["prediction"])
@@ -249,6 +284,54 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
         print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
         if "montecarlo" in d["pbvs"]:
             _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from vsplan import calibrate, scenario
+
+    source = args.scenario or args.write
+    sc = scenario.load(source) if source else None
+    if args.what == "joints":
+        if args.model or args.figure:
+            raise ValueError("--model and --figure go with 'calibrate camera'")
+        q, qd, tau = calibrate.read_joint_log(args.log)
+        if sc is not None and q.shape[1] != sc.dof:
+            raise ValueError(f"{args.log}: expected {sc.dof} joints (the arm of {source}), got {q.shape[1]}")
+        cal = calibrate.calibrate_joints(q, qd, tau)
+    else:
+        model = args.model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
+        camera = None
+        if model == "points":
+            if sc is None:
+                raise ValueError("--model points: give the scenario of the camera (--scenario or --write)")
+            camera = sc.camera()
+        cal = calibrate.calibrate_camera(calibrate.read_camera_log(args.log), model=model, camera=camera)
+    doc: dict = {"command": "calibrate", "what": args.what, "log": str(args.log), "fit": cal.to_dict(),
+                 "toml": cal.to_toml()}
+    if args.figure:
+        doc["figure"] = str(calibrate.figure(args.figure, cal))
+    if args.write:
+        path = Path(args.write)
+        text, changed = calibrate.update_scenario_text(path.read_text(encoding="utf-8"), cal.scenario_values(),
+                                                       force=args.force, source=str(path))
+        scenario.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
+        if changed:
+            path.write_text(text, encoding="utf-8")
+        doc["written"] = {"file": str(path), "changed": changed}
+
+    def human(d: dict) -> None:
+        if "written" in d:
+            ch = d["written"]["changed"]
+            print(f"{d['written']['file']}: " + (f"set {', '.join(ch)}" if ch else "already has these values"))
+            print(d["toml"], end="")
+        else:
+            print(d["toml"], end="")
+        if "figure" in d and not args.quiet:
+            print(f"wrote {d['figure']}", file=sys.stderr)
 
     return _emit(args, doc, human)
 
