@@ -23,6 +23,7 @@ void bind_pbvs(py::module_& m);
 void bind_montecarlo(py::module_& m);
 void bind_planner(py::module_& m);
 void bind_controller(py::module_& m);
+void bind_tracker(py::module_& m);
 void bind_detection(py::module_& m);
 void bind_scenario_file(py::module_& m);
 

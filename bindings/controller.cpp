@@ -3,17 +3,11 @@
 #include <cmath>
 
 #include "bindings.hpp"
+#include "tracker_settings.hpp"
 
 namespace vsplan::py_bindings {
 
 namespace {
-
-Vec optional_limit(py::handle obj, const std::string& name, int dof) {
-  if (obj.is_none()) return Vec();
-  // A scalar applies to every joint.
-  if (py::isinstance<py::float_>(obj) || py::isinstance<py::int_>(obj)) return Vec::Constant(dof, obj.cast<double>());
-  return to_vec(obj, name, dof);
-}
 
 py::array_t<double> copy_vec(const Vec& v) {
   py::array_t<double> a(v.size());
@@ -24,15 +18,12 @@ py::array_t<double> copy_vec(const Vec& v) {
 }  // namespace
 
 void bind_controller(py::module_& m) {
-  m.def("chi_square6_quantile", &chi_square6_quantile, py::arg("p"),
-        "The p-quantile of the chi-square distribution with 6 degrees of freedom (the gate).");
-  m.def("chi_square6_cdf", &chi_square6_cdf, py::arg("x"), "P(X <= x) for X ~ chi-square(6).");
 
   py::class_<CaptureController>(m, "CaptureController",
                                 R"doc(The online capture controller: one step per control period.
 
 Tracks the nominal trajectory q_traj ((l+1, dof), rad) with the LQR gains and a Kalman
-filter on the deviation (METHOD.md s.3), both computed at construction. step(z) takes the
+filter on the deviation (docs/method.md s.3, s.14), both computed at construction. step(z) takes the
 camera's measured pose6 of the target (6,) (c_t_o in m, theta-u in rad) at the arm's current
 state, or None when the camera lost it (predict only), and returns the joint velocity
 command (dof,) in rad/s to hold for one period. After l steps `done` is True.
@@ -40,55 +31,45 @@ command (dof,) in rad/s to hold for one period. After l steps `done` is True.
 A measurement whose squared Mahalanobis distance against the predicted innovation covariance
 exceeds the gate (default: chi-square(6) quantile 0.999) is rejected and treated as
 missing; so is one of the wrong size or with a non-finite entry (counted in `rejected` and
-`invalid`, no exception). Commands are clipped to max_speed (rad/s) and max_accel (rad/s^2,
+`invalid`, no exception). Commands are clipped to max_joint_speed (rad/s) and max_joint_accel (rad/s^2,
 against the previous command). When the estimated deviation exceeds abort_deviation (rad) the
-controller aborts. After done or abort, step returns zeros and changes nothing.)doc")
-      .def(py::init([](const Model& model, py::object q_traj, double alpha, double beta, py::object P0,
-                       py::object max_speed, py::object max_accel, double gate_probability, py::object gate_threshold,
-                       double abort_deviation, py::object initial_command, bool check_limits) {
-             const int dof = model.dof();
-             ControllerOptions o;
-             o.alpha = alpha;
-             o.beta = beta;
-             if (!P0.is_none()) o.P0 = to_mat(P0, "P0", dof, dof);
-             o.max_speed = optional_limit(max_speed, "max_speed", dof);
-             o.max_accel = optional_limit(max_accel, "max_accel", dof);
-             if (!gate_threshold.is_none()) {
-               o.gate_threshold = gate_threshold.cast<double>();
-             } else {
-               if (!(gate_probability > 0 && gate_probability <= 1))
-                 throw std::invalid_argument("gate_probability: expected a probability in (0, 1], got " +
-                                             std::to_string(gate_probability));
-               o.gate_threshold = gate_probability == 1.0 ? std::numeric_limits<double>::infinity()
-                                                          : chi_square6_quantile(gate_probability);
+controller aborts and ramps the command down to zero within max_joint_accel (`finished` once it
+is zero). After that, and after done, step returns zeros and changes nothing.)doc")
+      .def(py::init([](const Model& model, py::object q_traj, py::object alpha, py::object beta, py::object settings,
+                       py::kwargs kw) {
+             py::dict fields(kw);
+             if (!alpha.is_none()) fields["alpha"] = alpha;
+             if (!beta.is_none()) fields["beta"] = beta;
+             const TrackerSettings o = settings_from_python(settings, fields);
+             if (py::isinstance<Belief>(q_traj)) {
+               const Belief& belief = q_traj.cast<const Belief&>();
+               if (fields.contains("alpha") || fields.contains("beta") || fields.contains("P0"))
+                 throw std::invalid_argument("alpha: with a Belief the gains are the belief's; give alpha, beta and P0 "
+                                             "to vsplan.propagate instead");
+               py::gil_scoped_release release;
+               return new CaptureController(model, belief, o);
              }
-             o.abort_deviation = abort_deviation;
-             if (!initial_command.is_none()) o.initial_command = to_vec(initial_command, "initial_command", dof);
-             o.check_limits = check_limits;
-             const RowMat q = to_mat(q_traj, "q_traj", -1, dof);
+             const RowMat q = to_mat(q_traj, "q_traj", -1, model.dof());
              py::gil_scoped_release release;
              return new CaptureController(model, q, o);
            }),
-           py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
-           py::arg("max_speed") = py::none(), py::arg("max_accel") = py::none(), py::arg("gate_probability") = 0.999,
-           py::arg("gate_threshold") = py::none(), py::arg("abort_deviation") = 0.1,
-           py::arg("initial_command") = py::none(), py::arg("check_limits") = true,
-           R"doc(Build the controller; gains are computed here.
+           py::arg("model"), py::arg("q_traj"), py::arg("alpha") = py::none(), py::arg("beta") = py::none(),
+           py::arg("settings") = py::none(),
+           R"doc(Build the controller; gains are computed here (or taken from a Belief).
 
 Parameters
 ----------
 model : Model
-q_traj : (l+1, dof) nominal trajectory, rad, one row per control period
-alpha, beta : LQR weights, C = alpha I, D = beta I
-P0 : (dof, dof) initial estimate covariance, rad^2 (default diag(joint_noise_std^2))
-max_speed : (dof,) or scalar joint speed limits, rad/s (None: none)
-max_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
-gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate)
-gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
-abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
-initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest)
-check_limits : refuse (ValueError naming the row, the joint and the limit) a q_traj outside the
-    joint limits or faster than max_speed / max_accel; False only to analyse such a trajectory)doc")
+q_traj : (l+1, dof) nominal trajectory, rad, one row per control period; or a Belief from
+    vsplan.propagate, whose trajectory and gains are used as they are
+alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
+settings : vsplan.TrackerSettings (None: the defaults)
+**fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
+    gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
+
+With check_limits (the default) a q_traj outside the joint limits or faster than
+max_joint_speed / max_joint_accel is refused with a ValueError naming the row, the joint and the
+limit.)doc")
       .def(
           "step",
           [](CaptureController& c, py::object z) {
@@ -118,7 +99,11 @@ check_limits : refuse (ValueError naming the row, the joint and the limit) a q_t
       .def_property_readonly("steps", &CaptureController::steps, "l, the steps of the trajectory.")
       .def_property_readonly("dof", &CaptureController::dof)
       .def_property_readonly("tau", &CaptureController::tau, "Control period, s.")
-      .def_property_readonly("gate_threshold", [](const CaptureController& c) { return c.options().gate_threshold; },
+      .def_property_readonly("settings", [](const CaptureController& c) { return c.settings(); },
+                             "The TrackerSettings in force (a copy; limits given as a number repeated per joint).")
+      .def_property_readonly("finished", &CaptureController::finished,
+                             "done, or aborted with the command ramped down to zero: nothing more to send.")
+      .def_property_readonly("gate_threshold", [](const CaptureController& c) { return c.settings().gate_threshold; },
                              "The gate on the squared Mahalanobis distance.")
       .def_property_readonly("estimate", [](const CaptureController& c) { return copy_vec(c.estimate()); },
                              "Estimated deviation x_t - x*_t (dof,), rad, at t = estimate_t.")
@@ -144,6 +129,7 @@ check_limits : refuse (ValueError naming the row, the joint and the limit) a q_t
             d["aborted"] = bool(f & kStepAborted);
             d["after_end"] = bool(f & kStepAfterEnd);
             d["no_update"] = bool(f & kStepNoUpdate);
+            d["not_visible"] = bool(f & kStepNotVisible);
             return d;
           },
           "The last step's flags as a dict of bools.")
@@ -165,6 +151,8 @@ check_limits : refuse (ValueError naming the row, the joint and the limit) a q_t
   m.attr("STEP_DONE") = static_cast<int>(kStepDone);
   m.attr("STEP_ABORTED") = static_cast<int>(kStepAborted);
   m.attr("STEP_AFTER_END") = static_cast<int>(kStepAfterEnd);
+  m.attr("STEP_NO_UPDATE") = static_cast<int>(kStepNoUpdate);
+  m.attr("STEP_NOT_VISIBLE") = static_cast<int>(kStepNotVisible);
 }
 
 }  // namespace vsplan::py_bindings

@@ -13,6 +13,7 @@ PYBIND11_MODULE(_core, m) {
   bind_montecarlo(m);
   bind_simulate(m);
   bind_pbvs(m);
+  bind_tracker(m);
   bind_controller(m);
   bind_planner(m);
   bind_detection(m);

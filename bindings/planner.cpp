@@ -5,7 +5,7 @@
 namespace vsplan::py_bindings {
 
 // bindings/trajectory.cpp
-MotionLimits motion_limits_from_python(py::handle max_velocity, py::handle max_acceleration, Eigen::Index dof);
+MotionLimits motion_limits_from_python(py::handle max_joint_speed, py::handle max_joint_accel, Eigen::Index dof);
 
 namespace {
 
@@ -157,7 +157,7 @@ void bind_planner(py::module_& m) {
       "plan",
       [](const Model& model, py::object q_start, const ToleranceBox& box, int candidates, std::uint64_t seed,
          const std::string& planner, py::object q_goal, double alpha, double beta, const std::string& method, int threads,
-         py::object max_velocity, py::object max_acceleration, bool simplify, py::object obstacles, double link_radius,
+         py::object max_joint_speed, py::object max_joint_accel, bool simplify, py::object obstacles, double link_radius,
          py::object fov_half_angle, int max_iterations, int max_attempts, double range, double min_distinct,
          int ik_attempts, int max_goals, bool straight_lines, py::object P0, bool keep_beliefs,
          std::uint64_t probability_seed, bool verbose) {
@@ -184,7 +184,7 @@ void bind_planner(py::module_& m) {
         o.beta = beta;
         o.method = parse_probability_method(method);
         o.threads = threads;
-        o.limits = motion_limits_from_python(max_velocity, max_acceleration, dof);
+        o.limits = motion_limits_from_python(max_joint_speed, max_joint_accel, dof);
         o.simplify = simplify;
         o.workspace = workspace_options(obstacles, link_radius, fov_half_angle);
         o.max_iterations = max_iterations;
@@ -203,8 +203,8 @@ void bind_planner(py::module_& m) {
       },
       py::arg("model"), py::arg("q_start"), py::arg("box"), py::arg("candidates") = 32, py::arg("seed") = 0,
       py::arg("planner") = "rrtconnect", py::arg("q_goal") = py::none(), py::arg("alpha") = 1.0, py::arg("beta") = 1.0,
-      py::arg("method") = "exact", py::arg("threads") = 0, py::arg("max_velocity") = py::none(),
-      py::arg("max_acceleration") = py::none(), py::arg("simplify") = true, py::arg("obstacles") = py::none(),
+      py::arg("method") = "exact", py::arg("threads") = 0, py::arg("max_joint_speed") = py::none(),
+      py::arg("max_joint_accel") = py::none(), py::arg("simplify") = true, py::arg("obstacles") = py::none(),
       py::arg("link_radius") = 0.05, py::arg("fov_half_angle") = py::none(), py::arg("max_iterations") = 2000,
       py::arg("max_attempts") = 0, py::arg("range") = 0.5, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
       py::arg("max_goals") = 8, py::arg("straight_lines") = true, py::arg("P0") = py::none(),
@@ -216,7 +216,7 @@ Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the
 straight joint-space line to each goal, then seeded OMPL runs (planner: see planner_names())
 with max_iterations iterations each and step `range` rad (0: OMPL's default), exact solutions only, near-duplicates (closer than
 min_distinct rad) replaced; `candidates` in all. Each is time-parameterised at model.tau under
-max_velocity (rad/s, default 20 deg/s) and max_acceleration (rad/s^2, default 60 deg/s^2,
+max_joint_speed (rad/s, default 20 deg/s) and max_joint_accel (rad/s^2, default 60 deg/s^2,
 inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,
 seed=probability_seed) of the final tool position. obstacles: SphereObstacle / BoxObstacle list,
 links as capsules of link_radius m; fov_half_angle: rad, the target's largest angle off the

@@ -3,7 +3,7 @@
 #include "bindings.hpp"
 #include "simulate_common.hpp"
 #include "stoppable.hpp"
-#include "trajectory_limits.hpp"
+#include "tracker_settings.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -44,14 +44,21 @@ void bind_simulate(py::module_& m) {
       .def_property_readonly("diverged_runs", [](const Simulation& s) {
             py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
             auto r = a.mutable_unchecked<1>();
-            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.diverged[i] != 0;
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.diverged_runs[i] != 0;
             return a;
-          }, "(runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.")
+          }, "(kept_runs,) bool: the run's state became non-finite (PBVS: or it lost the target); a failure.")
+      .def_property_readonly("aborted_runs", [](const Simulation& s) {
+            py::array_t<bool> a(static_cast<py::ssize_t>(s.kept_runs));
+            auto r = a.mutable_unchecked<1>();
+            for (long i = 0; i < s.kept_runs; ++i) r(i) = s.aborted_runs[i] != 0;
+            return a;
+          }, "(kept_runs,) bool: the tracker aborted the run (estimated deviation beyond abort_deviation); a failure.")
       .def_property_readonly("steps_run", [](const Simulation& s) {
             return py::array_t<int>(static_cast<py::ssize_t>(s.kept_runs), s.steps_run.data());
           }, "(runs,) control periods each run actually ran.")
       .def_readonly("successes", &Simulation::successes)
-      .def_readonly("diverged", &Simulation::diverged_count, "Number of runs that diverged (counted as failures).")
+      .def_readonly("diverged", &Simulation::diverged, "Number of runs that diverged (counted as failures).")
+      .def_readonly("aborted", &Simulation::aborted, "Number of runs the tracker aborted (counted as failures).")
       .def_readonly("success_rate", &Simulation::success_rate, "successes / runs.")
       .def_readonly("confidence_interval", &Simulation::confidence_interval, "(lo, hi) Wilson 95 % interval of the rate.")
       .def_property_readonly("final_mean", [](const Simulation& s) { return Vec3(s.final_mean); },
@@ -60,47 +67,73 @@ void bind_simulate(py::module_& m) {
                              "(3, 3) sample covariance of those final positions, m^2.")
       .def("__repr__", [](const Simulation& s) {
         return "Simulation(runs=" + std::to_string(s.runs) + ", steps=" + std::to_string(s.steps) +
-               ", success_rate=" + std::to_string(s.success_rate) + ", diverged=" + std::to_string(s.diverged_count) + ")";
+               ", success_rate=" + std::to_string(s.success_rate) + ", diverged=" + std::to_string(s.diverged) + ", aborted=" + std::to_string(s.aborted) + ")";
       });
 
   m.def(
       "simulate",
-      [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, double alpha, double beta,
-         py::object P0, int threads, py::object keep_traces, py::object max_joint_speed, py::object max_joint_accel,
-         bool check_limits, py::object keep_runs, py::object stop) {
-        const RowMat q = to_mat(q_traj, "q_traj", -1, -1);
+      [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, py::object alpha,
+         py::object beta, py::object P0, int threads, py::object keep_traces, py::object max_joint_speed,
+         py::object max_joint_accel, py::object check_limits, py::object keep_runs, py::object stop,
+         py::object settings, py::kwargs kw) {
         const ToleranceBox b = to_box(box);
         const std::uint64_t s = to_seed(seed);
-        std::optional<Mat> p0;
-        if (!P0.is_none()) p0 = to_mat(P0, "P0", model.dof(), model.dof());
-        check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
+        py::dict fields(kw);
+        auto given = [&](const char* name, py::object v) {
+          if (!v.is_none()) fields[name] = v;
+        };
+        given("alpha", alpha);
+        given("beta", beta);
+        given("P0", P0);
+        given("max_joint_speed", max_joint_speed);
+        given("max_joint_accel", max_joint_accel);
+        given("check_limits", check_limits);
+        const TrackerSettings o = settings_from_python(settings, fields);
         MonteCarloOptions out;
         out.traced_runs = to_run_count(keep_traces, "keep_traces");
         out.kept_runs = to_run_count(keep_runs, "keep_runs");
         const StopToken* outer = to_stop_token(stop);
+        const bool from_belief = py::isinstance<Belief>(q_traj);
+        if (from_belief && (fields.contains("alpha") || fields.contains("beta") || fields.contains("P0")))
+          throw std::invalid_argument("alpha: with a Belief the gains are the belief's; give alpha, beta and P0 to "
+                                      "vsplan.propagate instead");
+        const Belief* belief = from_belief ? &q_traj.cast<const Belief&>() : nullptr;
+        const RowMat q = from_belief ? RowMat() : to_mat(q_traj, "q_traj", -1, -1);
         return call_stoppable(
             [&](const StopToken* token) {
               MonteCarloOptions oo = out;
               oo.stop = token;
-              return simulate(model, q, b, runs, s, alpha, beta, p0, threads, oo);
+              return belief ? simulate(model, *belief, b, runs, s, o, threads, oo)
+                            : simulate(model, q, b, runs, s, o, threads, oo);
             },
             outer);
       },
-      py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0, py::arg("alpha") = 1.0,
-      py::arg("beta") = 1.0, py::arg("P0") = py::none(), py::arg("threads") = 0, py::arg("keep_traces") = false,
-      py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
-      py::arg("keep_runs") = true, py::arg("stop") = py::none(),
-      (std::string(R"doc(Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+      py::arg("model"), py::arg("q_traj"), py::arg("box"), py::arg("runs"), py::arg("seed") = 0,
+      py::arg("alpha") = py::none(), py::arg("beta") = py::none(), py::arg("P0") = py::none(), py::arg("threads") = 0,
+      py::arg("keep_traces") = false, py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(),
+      py::arg("check_limits") = py::none(), py::arg("keep_runs") = true, py::arg("stop") = py::none(),
+      py::arg("settings") = py::none(),
+      R"doc(Monte Carlo of the tracker that ships (CaptureController's step) along q_traj on the model's world.
 
-Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
-M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
-(or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
-Returns a Simulation.
+q_traj: (l+1, dof) nominal trajectory, rad; or a Belief from vsplan.propagate, whose gains are
+reused (no second LQG pass). Each run r: the true start q_traj[0] + N(0, P0), then per period
+the camera's measurement at the TRUE state (none where the target is not visible), the
+tracker's step (Kalman estimate, LQR correction, the chi-square gate, the speed and
+acceleration limits, the abort), and the command applied with motion noise M; exactly as
+vsplan.execute(vsplan.arm.SimulatedArm(model, seed, run=r), controller) does it. A run is a
+success when it ends inside `box` (a ToleranceBox, or a (2, 3) array [center; half_width], m)
+without diverging or aborting. threads: 0 = all cores; results do not depend on it.
+
+The tracker: `settings` (a vsplan.TrackerSettings) with the keywords given here applied on
+top (alpha, beta, P0, max_joint_speed, max_joint_accel, check_limits, and any other field:
+gate_probability, gate_threshold, abort_deviation, initial_command). With check_limits (the
+default) q_traj must stay within the joint limits and the speed and acceleration limits given,
+or a ValueError names the row, the joint and the limit; the same limits clip the command online.
 
 keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
 simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
 `stop`) stops it within about a second with KeyboardInterrupt.
-)doc") + kLimitsDoc).c_str());
+)doc");
 }
 
 }  // namespace vsplan::py_bindings

@@ -36,10 +36,10 @@ Vec joint_vector(py::handle obj, Eigen::Index dof, const std::string& name, bool
 
 }  // namespace
 
-MotionLimits motion_limits_from_python(py::handle max_velocity, py::handle max_acceleration, Eigen::Index dof) {
+MotionLimits motion_limits_from_python(py::handle max_joint_speed, py::handle max_joint_accel, Eigen::Index dof) {
   MotionLimits m;
-  m.max_velocity = joint_vector(max_velocity, dof, "max_velocity", false);
-  m.max_acceleration = joint_vector(max_acceleration, dof, "max_acceleration", true);
+  m.max_joint_speed = joint_vector(max_joint_speed, dof, "max_joint_speed", false);
+  m.max_joint_accel = joint_vector(max_joint_accel, dof, "max_joint_accel", true);
   return m;
 }
 
@@ -49,36 +49,36 @@ void bind_trajectory(py::module_& m) {
       [](int dof) {
         if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
         const MotionLimits d = MotionLimits::defaults(dof);
-        return py::make_tuple(d.max_velocity, d.max_acceleration);
+        return py::make_tuple(d.max_joint_speed, d.max_joint_accel);
       },
       py::arg("dof"),
-      "The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).");
+      "The engine's joint limits where none are given: (max_joint_speed (dof,) rad/s, max_joint_accel (dof,) rad/s^2).");
   m.def(
       "time_parameterize",
-      [](py::object path, double tau, py::object max_velocity, py::object max_acceleration) {
+      [](py::object path, double tau, py::object max_joint_speed, py::object max_joint_accel) {
         const RowMat w = to_mat(path, "path");
-        MotionLimits lim = motion_limits_from_python(max_velocity, max_acceleration, w.cols());
-        if (lim.max_velocity.size() == 0) throw std::invalid_argument("max_velocity: expected a number or a vector, got None");
+        MotionLimits lim = motion_limits_from_python(max_joint_speed, max_joint_accel, w.cols());
+        if (lim.max_joint_speed.size() == 0) throw std::invalid_argument("max_joint_speed: expected a number or a vector, got None");
         py::gil_scoped_release release;
         return time_parameterize(w, tau, lim);
       },
-      py::arg("path"), py::arg("tau"), py::arg("max_velocity"), py::arg("max_acceleration") = py::none(),
+      py::arg("path"), py::arg("tau"), py::arg("max_joint_speed"), py::arg("max_joint_accel") = py::none(),
       R"doc(Time-parameterise a piecewise-linear joint path into a nominal trajectory.
 
-path: (k, dof) waypoints, rad. tau: control period, s. max_velocity: rad/s, a number or (dof,).
-max_acceleration: rad/s^2, a number or (dof,), None = velocity-limited only.
+path: (k, dof) waypoints, rad. tau: control period, s. max_joint_speed: rad/s, a number or (dof,).
+max_joint_accel: rad/s^2, a number or (dof,), None = velocity-limited only.
 Each segment runs rest-to-rest on its time-optimal trapezoidal profile; the duration is
 stretched to whole periods. Returns (l+1, dof): row 0 = path[0], row l = path[-1] exactly,
-|q[t+1] - q[t]| <= max_velocity tau.)doc");
+|q[t+1] - q[t]| <= max_joint_speed tau.)doc");
   m.def(
       "path_duration",
-      [](py::object path, py::object max_velocity, py::object max_acceleration) {
+      [](py::object path, py::object max_joint_speed, py::object max_joint_accel) {
         const RowMat w = to_mat(path, "path");
-        MotionLimits lim = motion_limits_from_python(max_velocity, max_acceleration, w.cols());
-        if (lim.max_velocity.size() == 0) throw std::invalid_argument("max_velocity: expected a number or a vector, got None");
+        MotionLimits lim = motion_limits_from_python(max_joint_speed, max_joint_accel, w.cols());
+        if (lim.max_joint_speed.size() == 0) throw std::invalid_argument("max_joint_speed: expected a number or a vector, got None");
         return path_duration(w, lim);
       },
-      py::arg("path"), py::arg("max_velocity"), py::arg("max_acceleration") = py::none(),
+      py::arg("path"), py::arg("max_joint_speed"), py::arg("max_joint_accel") = py::none(),
       "Duration (s) of time_parameterize's profile before rounding up to whole periods.");
   m.def(
       "check_trajectory_limits",

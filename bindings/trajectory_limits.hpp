@@ -9,7 +9,7 @@
 
 namespace vsplan::py_bindings {
 
-MotionLimits motion_limits_from_python(py::handle max_velocity, py::handle max_acceleration, Eigen::Index dof);
+MotionLimits motion_limits_from_python(py::handle max_joint_speed, py::handle max_joint_accel, Eigen::Index dof);
 
 inline void check_limits_from_python(const Model& model, const RowMat& q, py::handle max_joint_speed,
                                      py::handle max_joint_accel, bool check_limits) {

@@ -2,6 +2,8 @@
 
 #include "vsplan/simulate.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -20,8 +22,9 @@ void MonteCarloOptions::validate() const {
                                 std::to_string(traced_runs));
 }
 
-void RunTally::add(const Vec3& p, bool div, bool success) {
+void RunTally::add(const Vec3& p, bool div, bool abort, bool success) {
   ++runs;
+  if (abort) ++aborted;
   if (div) {
     ++diverged;
     return;
@@ -37,6 +40,7 @@ void RunTally::merge(const RunTally& o) {
   runs += o.runs;
   successes += o.successes;
   diverged += o.diverged;
+  aborted += o.aborted;
   if (o.n == 0) return;
   if (n == 0) {
     n = o.n;
@@ -97,6 +101,27 @@ RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
   return total;
 }
 
+void check_runs(long runs) {
+  if (runs < 1 || runs > kMaxMonteCarloRuns)
+    throw std::invalid_argument("runs: expected 1 to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
+                                std::to_string(runs));
+}
+
+void record_run(Simulation& sim, long r, const CaptureOutcome& o, bool success, RunTally& tally) {
+  tally.add(o.final_position, o.diverged, o.aborted, success);
+  if (r >= sim.kept_runs) return;
+  for (int k = 0; k < 3; ++k) sim.final_positions(r, k) = o.final_position[k];
+  sim.steps_run[static_cast<size_t>(r)] = o.periods;
+  sim.diverged_runs[static_cast<size_t>(r)] = o.diverged ? 1 : 0;
+  sim.aborted_runs[static_cast<size_t>(r)] = o.aborted ? 1 : 0;
+  sim.success[static_cast<size_t>(r)] = success ? 1 : 0;
+}
+
+Mat symmetric_sqrt(const Mat& P) {
+  Eigen::SelfAdjointEigenSolver<Mat> es(P);
+  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
+}
+
 void allocate_outputs(Simulation& sim, long runs, int steps, const MonteCarloOptions& options) {
   options.validate();
   sim.runs = runs;
@@ -106,13 +131,15 @@ void allocate_outputs(Simulation& sim, long runs, int steps, const MonteCarloOpt
   sim.final_positions = RowMat::Zero(sim.kept_runs, 3);
   sim.traces.assign(static_cast<size_t>(sim.traced_runs) * (steps + 1) * 3, 0.0);
   sim.success.assign(static_cast<size_t>(sim.kept_runs), 0);
-  sim.diverged.assign(static_cast<size_t>(sim.kept_runs), 0);
+  sim.diverged_runs.assign(static_cast<size_t>(sim.kept_runs), 0);
+  sim.aborted_runs.assign(static_cast<size_t>(sim.kept_runs), 0);
   sim.steps_run.assign(static_cast<size_t>(sim.kept_runs), 0);
 }
 
 void set_summary(Simulation& sim, const RunTally& tally) {
   sim.successes = tally.successes;
-  sim.diverged_count = tally.diverged;
+  sim.diverged = tally.diverged;
+  sim.aborted = tally.aborted;
   sim.success_rate = tally.runs > 0 ? static_cast<double>(tally.successes) / static_cast<double>(tally.runs) : 0.0;
   sim.confidence_interval = wilson_interval(tally.successes, tally.runs);
   sim.final_mean = tally.n > 0 ? tally.mean : Vec3::Constant(std::numeric_limits<double>::quiet_NaN());

@@ -1,6 +1,8 @@
 #include "vsplan/pbvs.hpp"
 
 #include "vsplan/montecarlo.hpp"
+#include "vsplan/plant.hpp"
+#include "vsplan/simulate.hpp"
 
 #include "visp_convert.hpp"
 
@@ -52,11 +54,6 @@ Mat4 rigid_inverse(const Mat4& T) {
 }
 
 using detail::to_visp;
-
-Mat symmetric_sqrt(const Mat& P) {
-  Eigen::SelfAdjointEigenSolver<Mat> es(P);
-  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
-}
 
 }  // namespace
 
@@ -281,17 +278,13 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
 Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_start, const ToleranceBox& box, long runs,
                          std::uint64_t seed, const PbvsOptions& options, const std::optional<Mat>& P0, int threads,
                          const MonteCarloOptions& outputs) {
-  if (runs < 1 || runs > kMaxMonteCarloRuns)
-    throw std::invalid_argument("runs: expected 1 to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
-                                std::to_string(runs));
+  check_runs(runs);
   const int n = model.dof();
   options.validate(n);
   outputs.validate();
   const Mat X0 = check_pbvs_start(model, q_start, P0);
   const int nthreads = resolve_threads(threads, runs);
   const Mat X0_sqrt = symmetric_sqrt(X0);
-  const Vec sigma = model.joint_noise_std();
-  const double tau = model.tau();
   const int steps = options.steps;
   const Vec q0 = q_start;
 
@@ -299,59 +292,46 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
   out.seed = seed;
   out.threads = nthreads;
   allocate_outputs(out, runs, steps, outputs);
+  // The world is the model's own (docs/method.md s.1), the same plant the tracker's Monte Carlo runs on.
+  const GaussianPlant prototype(model, options.noise, options.noise);
+  const Mat start_sqrt = options.noise ? X0_sqrt : Mat();
   const RunTally tally = run_in_blocks(runs, nthreads, outputs.stop, [&](long begin, long end, RunTally& tally) {
-    const Robot& robot = model.robot();
-    const Camera& camera = model.camera();
-    Vec x(n), w(n), qd(n);
-    Mat J(6, n);
-    Mat4 T;
+    std::unique_ptr<Plant> world = prototype.clone();
+    Vec qd(n);
     Vec6 z;
     for (long r = begin; r < end; ++r) {
       check_stop(outputs.stop);
       PbvsLaw law(model, options);   // vpServo is stateful and not thread-safe: one per run
-      Rng rng(seed, static_cast<std::uint64_t>(r));
-      x = q0;
-      if (options.noise) {
-        for (int j = 0; j < n; ++j) w[j] = rng.normal();
-        x += X0_sqrt * w;
-      }
-      robot.fk_jacobian(x, T, J);
-      Vec3 last = T.topRightCorner<3, 1>();
+      world->start(q0, start_sqrt, seed, static_cast<std::uint64_t>(r));
+      CaptureOutcome o;
+      Vec3 last = world->tool_pose().topRightCorner<3, 1>();
       double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
       if (tr) for (int k = 0; k < 3; ++k) tr[k] = last[k];
-      bool diverged = false;
       int t = 0;
       for (; t < steps; ++t) {
-        const bool seen = options.noise ? camera.sample_measurement(T, model.target(), rng, z)
-                                        : camera.evaluate(T, J, model.target(), z, nullptr, nullptr);
-        if (!seen) {
-          diverged = true;
+        // Plain PBVS has no estimate to coast on: a lost target ends the run as diverged.
+        if (!world->measure(z)) {
+          o.diverged = true;
           break;
         }
         bool conv = false;
-        law.command(x, z, qd, &conv);
+        law.command(world->joints(), z, qd, &conv);
         if (conv) break;
-        for (int j = 0; j < n; ++j) x[j] += tau * qd[j] + (options.noise ? sigma[j] * rng.normal() : 0.0);
-        robot.fk_jacobian(x, T, J);
-        if (!T.allFinite()) {
-          diverged = true;
+        world->apply(qd);
+        if (!world->finite()) {
+          o.diverged = true;
           break;
         }
-        last = T.topRightCorner<3, 1>();
+        last = world->tool_pose().topRightCorner<3, 1>();
         if (tr) for (int k = 0; k < 3; ++k) tr[3 * (t + 1) + k] = last[k];
       }
       // t = the periods run; later trace rows hold the last position reached.
       if (tr)
         for (int s = t + 1; s <= steps; ++s)
           for (int k = 0; k < 3; ++k) tr[3 * s + k] = last[k];
-      const bool success = !diverged && box.contains(last);
-      tally.add(last, diverged, success);
-      if (r < out.kept_runs) {
-        for (int k = 0; k < 3; ++k) out.final_positions(r, k) = last[k];
-        out.steps_run[r] = t;
-        out.diverged[r] = diverged ? 1 : 0;
-        out.success[r] = success ? 1 : 0;
-      }
+      o.periods = t;
+      o.final_position = last;
+      record_run(out, r, o, !o.diverged && box.contains(last), tally);
     }
   });
   set_summary(out, tally);

@@ -1019,8 +1019,8 @@ Vec scenario_goal(const ScenarioSpec& spec) {
 RowMat straight_trajectory(const ScenarioSpec& spec) {
   const Model& m = spec.get_model();
   MotionLimits limits;
-  limits.max_velocity = spec.max_joint_speed;
-  limits.max_acceleration = spec.max_joint_accel;
+  limits.max_joint_speed = spec.max_joint_speed;
+  limits.max_joint_accel = spec.max_joint_accel;
   return time_parameterize(straight_path(spec.q_start, scenario_goal(spec)), m.tau(), limits.or_defaults(m.dof()));
 }
 

@@ -70,8 +70,8 @@ Segments build_segments(const Eigen::Ref<const RowMat>& w, const MotionLimits& l
     for (Eigen::Index j = 0; j < dof; ++j) {
       const double dj = std::abs(d[j]);
       if (dj == 0.0) continue;
-      v = std::min(v, limits.max_velocity[j] / dj);
-      if (limits.max_acceleration.size() > 0) a = std::min(a, limits.max_acceleration[j] / dj);
+      v = std::min(v, limits.max_joint_speed[j] / dj);
+      if (limits.max_joint_accel.size() > 0) a = std::min(a, limits.max_joint_accel[j] / dj);
     }
     seg.from.push_back(last);
     seg.to.push_back(i);
@@ -121,11 +121,11 @@ void check_trajectory_limits(const Robot& robot, const Eigen::Ref<const RowMat>&
       }
     }
   if (!limits) return;
-  if (limits->max_velocity.size() > 0) {
-    check::vector(limits->max_velocity, dof, "max_joint_speed");
+  if (limits->max_joint_speed.size() > 0) {
+    check::vector(limits->max_joint_speed, dof, "max_joint_speed");
     for (Eigen::Index t = 0; t + 1 < q.rows(); ++t)
       for (Eigen::Index j = 0; j < dof; ++j) {
-        const double speed = std::abs(q(t + 1, j) - q(t, j)) / tau, vmax = limits->max_velocity[j];
+        const double speed = std::abs(q(t + 1, j) - q(t, j)) / tau, vmax = limits->max_joint_speed[j];
         if (speed > vmax * (1 + 1e-6)) {
           std::ostringstream s;
           s.precision(6);
@@ -137,12 +137,12 @@ void check_trajectory_limits(const Robot& robot, const Eigen::Ref<const RowMat>&
         }
       }
   }
-  if (limits->max_acceleration.size() > 0) {
-    check::vector(limits->max_acceleration, dof, "max_joint_accel");
+  if (limits->max_joint_accel.size() > 0) {
+    check::vector(limits->max_joint_accel, dof, "max_joint_accel");
     for (Eigen::Index t = 1; t + 1 < q.rows(); ++t)
       for (Eigen::Index j = 0; j < dof; ++j) {
         const double acc = std::abs(q(t + 1, j) - 2 * q(t, j) + q(t - 1, j)) / (tau * tau);
-        const double amax = limits->max_acceleration[j];
+        const double amax = limits->max_joint_accel[j];
         if (acc > amax * (1 + 1e-6) + 1e-12) {
           std::ostringstream s;
           s.precision(6);
@@ -156,10 +156,10 @@ void check_trajectory_limits(const Robot& robot, const Eigen::Ref<const RowMat>&
   }
 }
 
-MotionLimits MotionLimits::uniform(int dof, double max_velocity, double max_acceleration) {
+MotionLimits MotionLimits::uniform(int dof, double max_joint_speed, double max_joint_accel) {
   MotionLimits m;
-  m.max_velocity = Vec::Constant(dof, max_velocity);
-  m.max_acceleration = Vec::Constant(dof, max_acceleration);
+  m.max_joint_speed = Vec::Constant(dof, max_joint_speed);
+  m.max_joint_accel = Vec::Constant(dof, max_joint_accel);
   return m;
 }
 
@@ -171,27 +171,27 @@ MotionLimits MotionLimits::defaults(int dof) {
 MotionLimits MotionLimits::or_defaults(int dof) const {
   const MotionLimits d = defaults(dof);
   MotionLimits m = *this;
-  if (m.max_velocity.size() == 0) m.max_velocity = d.max_velocity;
-  if (m.max_acceleration.size() == 0) m.max_acceleration = d.max_acceleration;
+  if (m.max_joint_speed.size() == 0) m.max_joint_speed = d.max_joint_speed;
+  if (m.max_joint_accel.size() == 0) m.max_joint_accel = d.max_joint_accel;
   return m;
 }
 
 void MotionLimits::validate(int dof) const {
-  if (max_velocity.size() != dof)
-    throw std::invalid_argument("max_velocity: expected a vector of length " + std::to_string(dof) + ", got length " +
-                                std::to_string(max_velocity.size()));
+  if (max_joint_speed.size() != dof)
+    throw std::invalid_argument("max_joint_speed: expected a vector of length " + std::to_string(dof) + ", got length " +
+                                std::to_string(max_joint_speed.size()));
   for (Eigen::Index j = 0; j < dof; ++j)
-    if (!(max_velocity[j] > 0.0) || !std::isfinite(max_velocity[j]))
-      throw std::invalid_argument("max_velocity: expected finite values > 0, got " + std::to_string(max_velocity[j]) +
+    if (!(max_joint_speed[j] > 0.0) || !std::isfinite(max_joint_speed[j]))
+      throw std::invalid_argument("max_joint_speed: expected finite values > 0, got " + std::to_string(max_joint_speed[j]) +
                                   " for joint " + std::to_string(j));
-  if (max_acceleration.size() == 0) return;
-  if (max_acceleration.size() != dof)
-    throw std::invalid_argument("max_acceleration: expected a vector of length " + std::to_string(dof) +
-                                " (or none), got length " + std::to_string(max_acceleration.size()));
+  if (max_joint_accel.size() == 0) return;
+  if (max_joint_accel.size() != dof)
+    throw std::invalid_argument("max_joint_accel: expected a vector of length " + std::to_string(dof) +
+                                " (or none), got length " + std::to_string(max_joint_accel.size()));
   for (Eigen::Index j = 0; j < dof; ++j)
-    if (!(max_acceleration[j] > 0.0) || std::isnan(max_acceleration[j]))
-      throw std::invalid_argument("max_acceleration: expected values > 0 (inf allowed), got " +
-                                  std::to_string(max_acceleration[j]) + " for joint " + std::to_string(j));
+    if (!(max_joint_accel[j] > 0.0) || std::isnan(max_joint_accel[j]))
+      throw std::invalid_argument("max_joint_accel: expected values > 0 (inf allowed), got " +
+                                  std::to_string(max_joint_accel[j]) + " for joint " + std::to_string(j));
 }
 
 double path_duration(const Eigen::Ref<const RowMat>& waypoints, const MotionLimits& limits) {

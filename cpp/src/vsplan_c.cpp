@@ -59,10 +59,10 @@ const char* vsplan_scenario_keys(void) {
 
 vsplan_controller_options vsplan_controller_options_default(void) {
   vsplan_controller_options o;
-  o.gate_probability = 0.999;
-  o.abort_deviation_rad = 0.1;
-  o.max_speed = nullptr;
-  o.max_accel = nullptr;
+  o.gate_probability = vsplan::kDefaultGateProbability;
+  o.abort_deviation_rad = vsplan::kDefaultAbortDeviation;
+  o.max_joint_speed = nullptr;
+  o.max_joint_accel = nullptr;
   o.check_limits = 1;
   return o;
 }
@@ -88,13 +88,16 @@ vsplan_controller* vsplan_controller_create_ex(const char* scenario_path, const 
     co.gate_threshold = o.gate_probability == 1.0 ? std::numeric_limits<double>::infinity()
                                                   : vsplan::chi_square6_quantile(o.gate_probability);
     co.abort_deviation = o.abort_deviation_rad > 0 ? o.abort_deviation_rad : std::numeric_limits<double>::infinity();
-    // The scenario's limits, or the planner's defaults where it gives none (20 deg/s,
-    // 60 deg/s^2, as straight_trajectory): a controller on an arm always has limits.
-    const vsplan::MotionLimits defaults = vsplan::MotionLimits::uniform(dof, 20.0 * M_PI / 180.0, 60.0 * M_PI / 180.0);
-    const vsplan::Vec& speed = c->spec.max_joint_speed.size() ? c->spec.max_joint_speed : defaults.max_velocity;
-    const vsplan::Vec& accel = c->spec.max_joint_accel.size() ? c->spec.max_joint_accel : defaults.max_acceleration;
-    co.max_speed = o.max_speed ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_speed, dof)) : speed;
-    co.max_accel = o.max_accel ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_accel, dof)) : accel;
+    // The scenario's limits, or the engine's defaults where it gives none (MotionLimits::defaults,
+    // as straight_trajectory): a controller on an arm always has limits.
+    vsplan::MotionLimits given;
+    given.max_joint_speed = c->spec.max_joint_speed;
+    given.max_joint_accel = c->spec.max_joint_accel;
+    const vsplan::MotionLimits limits = given.or_defaults(dof);
+    co.max_joint_speed = o.max_joint_speed ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_joint_speed, dof))
+                                           : limits.max_joint_speed;
+    co.max_joint_accel = o.max_joint_accel ? vsplan::Vec(Eigen::Map<const vsplan::Vec>(o.max_joint_accel, dof))
+                                           : limits.max_joint_accel;
     if (o.check_limits != 0 && o.check_limits != 1)
       throw std::invalid_argument("options.check_limits: expected 1 (refuse, the default) or 0 (analysis), got " +
                                   std::to_string(o.check_limits));
@@ -139,6 +142,13 @@ int vsplan_controller_aborted(const vsplan_controller* c) {
   return guarded("vsplan_controller_aborted", -1, [&]() {
     need(c, "controller");
     return c->controller->aborted() ? 1 : 0;
+  });
+}
+
+int vsplan_controller_finished(const vsplan_controller* c) {
+  return guarded("vsplan_controller_finished", -1, [&]() {
+    need(c, "controller");
+    return c->controller->finished() ? 1 : 0;
   });
 }
 

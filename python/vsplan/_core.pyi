@@ -829,11 +829,11 @@ class CaptureController:
     A measurement whose squared Mahalanobis distance against the predicted innovation covariance
     exceeds the gate (default: chi-square(6) quantile 0.999) is rejected and treated as
     missing; so is one of the wrong size or with a non-finite entry (counted in `rejected` and
-    `invalid`, no exception). Commands are clipped to max_speed (rad/s) and max_accel (rad/s^2,
+    `invalid`, no exception). Commands are clipped to max_joint_speed (rad/s) and max_joint_accel (rad/s^2,
     against the previous command). When the estimated deviation exceeds abort_deviation (rad) the
     controller aborts. After done or abort, step returns zeros and changes nothing.
     """
-    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_speed: typing.Any = None, max_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None) -> None:
+    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None) -> None:
         """
         Build the controller; gains are computed here.
         
@@ -843,8 +843,8 @@ class CaptureController:
         q_traj : (l+1, dof) nominal trajectory, rad, one row per control period
         alpha, beta : LQR weights, C = alpha I, D = beta I
         P0 : (dof, dof) initial estimate covariance, rad^2 (default diag(joint_noise_std^2))
-        max_speed : (dof,) or scalar joint speed limits, rad/s (None: none)
-        max_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
+        max_joint_speed : (dof,) or scalar joint speed limits, rad/s (None: none)
+        max_joint_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
         gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate)
         gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
         abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
@@ -1202,7 +1202,7 @@ def default_data_dir() -> str:
     """
 def default_motion_limits(dof: typing.SupportsInt | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
     """
-    The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).
+    The engine's joint limits where none are given: (max_joint_speed (dof,) rad/s, max_joint_accel (dof,) rad/s^2).
     """
 def load_model(name: str) -> Robot:
     """
@@ -1238,11 +1238,11 @@ def nominal_controls(q_traj: typing.Any, tau: typing.SupportsFloat | typing.Supp
     """
     u*_t = (q[t+1] - q[t]) / tau, (l+1, dof), rad/s, with u*_l = 0.
     """
-def path_duration(path: typing.Any, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> float:
+def path_duration(path: typing.Any, max_joint_speed: typing.Any, max_joint_accel: typing.Any = None) -> float:
     """
     Duration (s) of time_parameterize's profile before rounding up to whole periods.
     """
-def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_velocity: typing.Any = None, max_acceleration: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False) -> Plan:
+def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False) -> Plan:
     """
     Plan capture trajectories and rank them by success probability (METHOD.md s.7).
     
@@ -1251,7 +1251,7 @@ def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typin
     straight joint-space line to each goal, then seeded OMPL runs (planner: see planner_names())
     with max_iterations iterations each and step `range` rad (0: OMPL's default), exact solutions only, near-duplicates (closer than
     min_distinct rad) replaced; `candidates` in all. Each is time-parameterised at model.tau under
-    max_velocity (rad/s, default 20 deg/s) and max_acceleration (rad/s^2, default 60 deg/s^2,
+    max_joint_speed (rad/s, default 20 deg/s) and max_joint_accel (rad/s^2, default 60 deg/s^2,
     inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,
     seed=probability_seed) of the final tool position. obstacles: SphereObstacle / BoxObstacle list,
     links as capsules of link_radius m; fov_half_angle: rad, the target's largest angle off the
@@ -1359,15 +1359,15 @@ def tag36h11_image(id: typing.SupportsInt | typing.SupportsIndex) -> numpy.typin
     printed; the outer ring is the white quiet zone and the black square is the inner 8 x 8 cells
     (the detector's tag size is that square's side).
     """
-def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any, max_joint_accel: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     Time-parameterise a piecewise-linear joint path into a nominal trajectory.
     
-    path: (k, dof) waypoints, rad. tau: control period, s. max_velocity: rad/s, a number or (dof,).
-    max_acceleration: rad/s^2, a number or (dof,), None = velocity-limited only.
+    path: (k, dof) waypoints, rad. tau: control period, s. max_joint_speed: rad/s, a number or (dof,).
+    max_joint_accel: rad/s^2, a number or (dof,), None = velocity-limited only.
     Each segment runs rest-to-rest on its time-optimal trapezoidal profile; the duration is
     stretched to whole periods. Returns (l+1, dof): row 0 = path[0], row l = path[-1] exactly,
-    |q[t+1] - q[t]| <= max_velocity tau.
+    |q[t+1] - q[t]| <= max_joint_speed tau.
     """
 def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> list[TruncationStep]:
     """

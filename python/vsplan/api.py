@@ -261,23 +261,30 @@ def _sim_summary(sim: Any, seed: int) -> dict:
         "success_rate": float(sim.success_rate),
         "confidence_interval": list(sim.confidence_interval),
         "diverged": int(sim.diverged),
+        "aborted": int(sim.aborted),
         "final_mean_m": np.asarray(sim.final_mean),
         "final_cov_m2": np.asarray(sim.final_cov),
         "final_std_mm": np.sqrt(np.clip(np.diag(np.asarray(sim.final_cov)), 0, None)) * 1e3,
     }
 
 
-#: The planner's time-parameterisation limits, used where a scenario gives none, rad/s and rad/s^2.
-DEFAULT_MAX_JOINT_SPEED = np.radians(20.0)
-DEFAULT_MAX_JOINT_ACCEL = np.radians(60.0)
-
-
 def _limits(sc: Scenario, check_limits: bool = True) -> dict:
-    """The arm's limits that every given trajectory is checked against (the scenario's, or
-    the planner's defaults), as propagate / simulate keywords."""
-    speed = sc.max_joint_speed if sc.max_joint_speed is not None else np.full(sc.dof, DEFAULT_MAX_JOINT_SPEED)
-    accel = sc.max_joint_accel if sc.max_joint_accel is not None else np.full(sc.dof, DEFAULT_MAX_JOINT_ACCEL)
+    """The arm's limits that every given trajectory is checked against and the tracker
+    clips its command to (the scenario's, or the engine's defaults), as keywords."""
+    import vsplan
+
+    default_speed, default_accel = vsplan._core.default_motion_limits(sc.dof)
+    speed = sc.max_joint_speed if sc.max_joint_speed is not None else np.asarray(default_speed)
+    accel = sc.max_joint_accel if sc.max_joint_accel is not None else np.asarray(default_accel)
     return {"max_joint_speed": speed, "max_joint_accel": accel, "check_limits": bool(check_limits)}
+
+
+def tracker_settings(sc: Scenario, check_limits: bool = True) -> Any:
+    """The scenario's tracker (vsplan.TrackerSettings): its LQR weights and P0, and the arm's
+    limits; the controller, the Monte Carlo and the report all use this one."""
+    import vsplan
+
+    return vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
 
 
 def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:
@@ -295,11 +302,13 @@ def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, chec
 
 
 def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
-             check_limits: bool = True) -> tuple[Any, dict, list]:
-    """LQG-MP along q_traj (METHOD.md s.3-5) and the final success probability both ways."""
+             check_limits: bool = True, belief: Any = None) -> tuple[Any, dict, list]:
+    """LQG-MP along q_traj (docs/method.md s.3-5), or the belief already computed for it (the
+    plan's), and the final success probability both ways."""
     import vsplan
 
-    belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
+    if belief is None:
+        belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
     steps = vsplan.truncation_steps(mean, cov, box)
@@ -315,14 +324,15 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
     return belief, pred, steps
 
 
-def _simulate(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray, runs: int, seed: int, traces: bool,
+def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: int, traces: bool,
               check_limits: bool = True, stop: Any = None):
+    """The Monte Carlo of the scenario's tracker on the belief's trajectory, with its gains."""
     import vsplan
 
     # Only what is reported is kept: the traces drawn and a bounded sample of end points.
-    return vsplan.simulate(model, q_traj, box, runs, seed=seed, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
+    return vsplan.simulate(model, belief, box, runs, seed=seed, settings=tracker_settings(sc, check_limits),
                            threads=sc.threads, keep_traces=sc.traces if traces else False,
-                           keep_runs=FIGURE_POINTS, stop=stop, **_limits(sc, check_limits))
+                           keep_runs=FIGURE_POINTS, stop=stop)
 
 
 def _plan_kwargs(sc: Scenario) -> dict:
@@ -332,9 +342,9 @@ def _plan_kwargs(sc: Scenario) -> dict:
     if sc.goal == "goal_deg":
         kw["q_goal"] = sc.q_goal
     if sc.max_joint_speed is not None:
-        kw["max_velocity"] = sc.max_joint_speed
+        kw["max_joint_speed"] = sc.max_joint_speed
     if sc.max_joint_accel is not None:
-        kw["max_acceleration"] = sc.max_joint_accel
+        kw["max_joint_accel"] = sc.max_joint_accel
     return kw
 
 
@@ -418,7 +428,7 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
     plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
-    _, pred, _ = _predict(sc, model, box, cands[info["best"]])
+    _, pred, _ = _predict(sc, model, box, cands[info["best"]], belief=beliefs[info["best"]])
     report.write_trajectory(folder / "trajectory.csv", cands[info["best"]], sc.tau)
     sc.save(folder / "scenario.toml")
     figs = _plan_figures(folder, sc, info, cands, beliefs)
@@ -458,8 +468,8 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
                                              "limits_checked": bool(check_limits)}
     points, rate = None, None
     if runs > 0:
-        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, q, runs, sc.seed + 1, False,
-                            check_limits, stoppable=True)
+        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, belief, runs, sc.seed + 1,
+                            False, check_limits, stoppable=True)
         doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
         points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
     mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
@@ -492,17 +502,19 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     folder = _output(sc, output, "validate", force)
     t0 = time.perf_counter()
     doc = _header("validate", sc, folder)
+    planned = None
     if given is None:
-        _, info, cands, _ = _do_plan(sc, model, box, progress)
+        _, info, cands, beliefs = _do_plan(sc, model, box, progress)
         q = cands[info["best"]]
+        planned = beliefs[info["best"]]
         doc["plan"] = info
     else:
         q = given
         doc["trajectory"] = str(trajectory)
-    belief, pred, _ = _predict(sc, model, box, q, check_limits)
+    belief, pred, _ = _predict(sc, model, box, q, check_limits, belief=planned)
     doc["limits_checked"] = bool(check_limits)
-    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True,
-                        check_limits, stoppable=True)
+    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, belief, sc.runs, sc.seed + 1,
+                        True, check_limits, stoppable=True)
     mc = _sim_summary(sim, sc.seed + 1)
     doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
     _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
@@ -604,14 +616,15 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     timing["plan"] = time.perf_counter() - t0
     q = cands[info["best"]]
     t1 = time.perf_counter()
-    belief, pred, steps = _predict(sc, model, box, q)
+    # The plan's own belief of the chosen candidate: no second LQG pass.
+    belief, pred, steps = _predict(sc, model, box, q, belief=beliefs[info["best"]])
     timing["predict"] = time.perf_counter() - t1
     doc = _header("demo", sc, folder) | {"plan": info, "prediction": pred}
     sim = None
     if sc.runs > 0:
         t1 = time.perf_counter()
-        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, q, sc.runs, sc.seed + 1, True,
-                            stoppable=True)
+        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, belief, sc.runs, sc.seed + 1,
+                            True, stoppable=True)
         doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
         doc["agreement"] = _agreement(pred, doc["montecarlo"])
         timing["montecarlo"] = time.perf_counter() - t1

@@ -174,7 +174,7 @@ def _print_prediction(title: str, pred: dict) -> None:
 def _print_mc(title: str, mc: dict) -> None:
     lo, hi = mc["confidence_interval"]
     print(f"{title}: simulated {mc['successes']} of {mc['runs']} in the box = {_pct(mc['success_rate'])} "
-          f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %), diverged {mc['diverged']}")
+          f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %), diverged {mc['diverged']}, aborted {mc.get('aborted', 0)}")
     print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in mc['final_std_mm'])} mm")
 
 

@@ -295,7 +295,9 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
         prev_z: np.ndarray | None = None
         stale_run = missed_run = 0
         k = 0
-        while not controller.done and not controller.aborted:
+        # After an abort the controller ramps the command down to zero within its acceleration
+        # limit: those commands are sent too, until it is finished.
+        while not controller.finished:
             t0 = clock()
             q = _joints(arm.joint_positions(), dof, "arm.joint_positions()")
             z, unusable = _measurement(arm.target_measurement())
@@ -351,7 +353,7 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
             if missed_run >= max_missed:
                 stop_reason = f"watchdog: {missed_run} missed periods in a row"
                 break
-            if realtime and not controller.done:
+            if realtime and not controller.finished:
                 wait = deadline - clock()
                 if wait > 0:
                     sleep(wait)

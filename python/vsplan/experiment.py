@@ -93,6 +93,11 @@ class PbvsController:
     def done(self) -> bool:
         return self.converged or self.t >= self.steps
 
+    @property
+    def finished(self) -> bool:
+        """Nothing more to send (PBVS does not abort: the same as done)."""
+        return self.done
+
     def step(self, z: np.ndarray | None) -> np.ndarray:
         if self.done:
             return np.zeros(self.dof)
@@ -718,7 +723,7 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
         arm.prepare(job.q_traj[0])
         k = 0
         images.append(Image.fromarray(arm.outside_image(360, 270)))
-        while not controller.done and not controller.aborted and k < 10 * len(job.q_traj):
+        while not controller.finished and k < 10 * len(job.q_traj):
             z = arm.target_measurement()
             arm.command_joint_velocities(controller.step(z))
             k += 1

@@ -98,7 +98,7 @@ def _engine_default(where: str) -> str:
         return _toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
     if where.startswith("MotionLimits.defaults."):
         vel, acc = _core.default_motion_limits(1)
-        v = vel if where.endswith("max_velocity") else acc
+        v = vel if where.endswith("max_joint_speed") else acc
         return f"{_toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
     return f"engine: {where}"
 

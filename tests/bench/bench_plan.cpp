@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
   vsplan::PlanOptions o;
   o.candidates = candidates;
   o.method = vsplan::parse_probability_method(method);
-  o.limits.max_velocity = deg({20, 20, 20, 30, 30, 30});
+  o.limits.max_joint_speed = deg({20, 20, 20, 30, 30, 30});
   o.threads = 0;
   print("planner", o, run(model, q_start, box, o, repeats));
   o.threads = 1;

@@ -300,8 +300,8 @@ TEST_F(ControllerTest, SpeedAndAccelerationLimits) {
   ControllerOptions o;
   const double vmax = 0.5 * u_nom.cwiseAbs().maxCoeff();
   const double amax = 0.5 * ((u_nom.bottomRows(39) - u_nom.topRows(39)).cwiseAbs().maxCoeff() / sc.model.tau());
-  o.max_speed = Vec::Constant(6, vmax);
-  o.max_accel = Vec::Constant(6, amax);
+  o.max_joint_speed = Vec::Constant(6, vmax);
+  o.max_joint_accel = Vec::Constant(6, amax);
   o.abort_deviation = std::numeric_limits<double>::infinity();   // an abort would drop to zero at once
   o.check_limits = false;   // a nominal trajectory faster than the limits, to see the clipping
   CaptureController c(sc.model, q, o);
@@ -322,8 +322,8 @@ TEST_F(ControllerTest, SpeedAndAccelerationLimits) {
 
   // Limits that never bind change nothing.
   ControllerOptions wide;
-  wide.max_speed = Vec::Constant(6, 1e3);
-  wide.max_accel = Vec::Constant(6, 1e6);
+  wide.max_joint_speed = Vec::Constant(6, 1e3);
+  wide.max_joint_accel = Vec::Constant(6, 1e6);
   CaptureController a(sc.model, q, wide), b(sc.model, q);
   for (int t = 0; t < 40; ++t) {
     const Vec6 z = sc.measure(q.row(t).transpose());
@@ -412,11 +412,11 @@ TEST_F(ControllerTest, BadConstructionInputThrowsNamingTheArgument) {
   const RowMat one = q.topRows(1);
   EXPECT_NE(message([&] { CaptureController(sc.model, one); }).find("q_traj"), std::string::npos);
   ControllerOptions o;
-  o.max_speed = Vec::Constant(5, 1.0);
-  EXPECT_NE(message([&] { CaptureController(sc.model, q, o); }).find("max_speed"), std::string::npos);
+  o.max_joint_speed = Vec::Constant(5, 1.0);
+  EXPECT_NE(message([&] { CaptureController(sc.model, q, o); }).find("max_joint_speed"), std::string::npos);
   o = ControllerOptions();
-  o.max_accel = Vec::Constant(6, -1.0);
-  EXPECT_NE(message([&] { CaptureController(sc.model, q, o); }).find("max_accel"), std::string::npos);
+  o.max_joint_accel = Vec::Constant(6, -1.0);
+  EXPECT_NE(message([&] { CaptureController(sc.model, q, o); }).find("max_joint_accel"), std::string::npos);
   o = ControllerOptions();
   o.gate_threshold = -1;
   EXPECT_NE(message([&] { CaptureController(sc.model, q, o); }).find("gate_threshold"), std::string::npos);
@@ -444,8 +444,8 @@ TEST(NoHeapGuard, CatchesAnAllocation) {
 TEST_F(ControllerTest, StepAllocatesNothingOnEveryPath) {
   ControllerOptions o;
   const RowMat u_nom = nominal_controls(q, sc.model.tau());
-  o.max_speed = Vec::Constant(6, 0.8 * u_nom.cwiseAbs().maxCoeff());
-  o.max_accel = Vec::Constant(6, 1.0);
+  o.max_joint_speed = Vec::Constant(6, 0.8 * u_nom.cwiseAbs().maxCoeff());
+  o.max_joint_accel = Vec::Constant(6, 1.0);
   o.check_limits = false;   // the clipping path too
   CaptureController c(sc.model, q, o);
   // Measurements prepared beforehand (measure() itself is not the hot path).

@@ -75,7 +75,7 @@ TEST(Pbvs, NoiseFreeRunConvergesOnTheTarget) {
   for (long r = 0; r < 2; ++r) {
     EXPECT_LT((sim.final_positions.row(r).transpose() - s.target()).norm(), 1e-4);
     EXPECT_LT(sim.steps_run[r], o.steps);   // stopped at convergence
-    EXPECT_EQ(sim.diverged[r], 0);
+    EXPECT_EQ(sim.diverged_runs[r], 0);
   }
   const PbvsPrediction p = predict_pbvs(*s.model, s.start, o);
   EXPECT_GE(p.converged_step, 0);
@@ -90,7 +90,7 @@ TEST(Pbvs, MonteCarloMatchesTheLinearisedPrediction) {
   const PbvsPrediction p = predict_pbvs(*s.model, s.start, o);
   const long runs = 800;
   const Simulation sim = simulate_pbvs(*s.model, s.start, s.box, runs, 4, o, std::nullopt, 2);
-  ASSERT_EQ(sim.diverged_count, 0);
+  ASSERT_EQ(sim.diverged, 0);
   const Mat3 cov = p.ee_cov_at(p.steps);
   const Vec3 mean = p.ee_mean.row(p.steps).transpose();
   // On average within 2 mm of the target.

@@ -37,8 +37,8 @@ struct Scenario {
     o.candidates = 24;
     o.seed = 5;
     o.method = ProbabilityMethod::Truncation;
-    o.limits.max_velocity = deg({20, 20, 20, 30, 30, 30});
-    o.limits.max_acceleration = deg({60, 60, 60, 90, 90, 90});
+    o.limits.max_joint_speed = deg({20, 20, 20, 30, 30, 30});
+    o.limits.max_joint_accel = deg({60, 60, 60, 90, 90, 90});
     return o;
   }
 };
@@ -95,7 +95,7 @@ TEST(Planner, CandidatesRunFromStartToTheCaptureWithinTheLimits) {
     EXPECT_TRUE(q.row(q.rows() - 1) == p.goals.row(p.goal_index[i]));
     EXPECT_LT((s.robot.fk(q.row(q.rows() - 1).transpose()).block<3, 1>(0, 3) - s.target.block<3, 1>(0, 3)).norm(), 1e-4);
     for (Eigen::Index t = 0; t + 1 < q.rows(); ++t)
-      for (int j = 0; j < 6; ++j) ASSERT_LE(std::abs(q(t + 1, j) - q(t, j)), o.limits.max_velocity[j] * 0.05 + 1e-12);
+      for (int j = 0; j < 6; ++j) ASSERT_LE(std::abs(q(t + 1, j) - q(t, j)), o.limits.max_joint_speed[j] * 0.05 + 1e-12);
     bool unique = true;
     for (size_t k = 0; k < i; ++k)
       unique = unique && !(p.candidates[k].rows() == q.rows() && p.candidates[k].isApprox(q, 1e-9));

@@ -1,4 +1,4 @@
-// Closed-loop Monte Carlo of LQG tracking against LQG-MP's prediction (METHOD.md s.4-6),
+// Closed-loop Monte Carlo of LQG tracking against LQG-MP's prediction (docs/method.md s.4-6, s.15),
 // determinism across thread counts, the generator and the Wilson interval, bad input.
 #include <gtest/gtest.h>
 
@@ -70,7 +70,7 @@ TEST(Simulate, MatchesThePredictionWithinTheStandardError) {
   const double p = success_probability(mean, cov, s.box, ProbabilityMethod::Exact);
   const long runs = 6000;
   const Simulation sim = simulate(*s.model, s.traj, s.box, runs, 11, 1.0, 1.0, std::nullopt, 2);
-  ASSERT_EQ(sim.diverged_count, 0);
+  ASSERT_EQ(sim.diverged, 0);
   const double se = std::sqrt(p * (1 - p) / runs);
   EXPECT_GT(p, 0.2);
   EXPECT_LT(p, 0.95);
@@ -117,20 +117,21 @@ TEST(Simulate, TracesStartAtTheInitialStateAndEndAtTheFinalPosition) {
   }
 }
 
-TEST(Simulate, LosingTheTargetIsADivergenceNotACrash) {
-  // Noise so large that the camera turns away from the target in some runs.
+TEST(Simulate, WildRunsAbortAndAreFailuresNotCrashes) {
+  // Noise so large that the estimate leaves the abort bound (and the camera may lose the
+  // target: missing measurements) in many runs.
   Scene s(40);
   const Model noisy(s.robot, EyeInHandCamera(s.eTc), s.bTo, Vec::Constant(6, 8 * PaperScene::kDeg), 0.05);
   const Simulation sim = simulate(noisy, s.traj, s.box, 400, 3, 1.0, 1.0, std::nullopt, 2, true);
-  EXPECT_GT(sim.diverged_count, 0);
+  EXPECT_GT(sim.aborted, 0);
   long flagged = 0;
   for (long r = 0; r < sim.runs; ++r) {
-    flagged += sim.diverged[r];
-    if (sim.diverged[r]) EXPECT_EQ(sim.success[r], 0);
+    flagged += sim.aborted_runs[r];
+    if (sim.aborted_runs[r] || sim.diverged_runs[r]) EXPECT_EQ(sim.success[r], 0);
     EXPECT_TRUE(sim.final_positions.row(r).allFinite());
   }
-  EXPECT_EQ(flagged, sim.diverged_count);
-  EXPECT_LE(sim.successes, sim.runs - sim.diverged_count);
+  EXPECT_EQ(flagged, sim.aborted);
+  EXPECT_LE(sim.successes, sim.runs - sim.aborted - sim.diverged);
 }
 
 TEST(Simulate, BadInput) {
@@ -144,18 +145,6 @@ TEST(Simulate, BadInput) {
   EXPECT_THROW(simulate(*s.model, s.traj, s.box, 10, 0, 1.0, 1.0, std::nullopt, -1), std::invalid_argument);
   EXPECT_THROW(simulate(*s.model, s.traj.topRows(1), s.box, 10), std::invalid_argument);
   EXPECT_THROW(simulate(*s.model, s.traj, s.box, 10, 0, -1.0), std::invalid_argument);
-  // A camera that looks backwards (eTc turned by 180 degrees about x): the target is behind it.
-  Mat4 back = s.eTc;
-  back.topLeftCorner<3, 3>() = Eigen::AngleAxisd(M_PI, Vec3::UnitX()).toRotationMatrix();
-  const Model away(s.robot, EyeInHandCamera(back), s.bTo, s.sigma, 0.05);
-  try {
-    simulate(away, s.traj, s.box, 10);
-    FAIL() << "expected std::invalid_argument";
-  } catch (const std::invalid_argument& e) {
-    const std::string w = e.what();
-    EXPECT_NE(w.find("q_traj"), std::string::npos) << w;
-    EXPECT_NE(w.find("row 0"), std::string::npos) << w;
-  }
 }
 
 TEST(Simulate, SevenJointArmUsesTheDynamicPathAndMatchesThePrediction) {
@@ -181,7 +170,7 @@ TEST(Simulate, SevenJointArmUsesTheDynamicPathAndMatchesThePrediction) {
   const Mat3 cov = b.ee_cov(l);
   const long runs = 4000;
   const Simulation sim = simulate(model, traj, box, runs, 2);
-  ASSERT_EQ(sim.diverged_count, 0);
+  ASSERT_EQ(sim.diverged, 0);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(sim.final_cov(i, i), cov(i, i), 0.1 * cov(i, i)) << i;
   const double p = success_probability(b.ee_mean(l), cov, box, ProbabilityMethod::Exact);
   EXPECT_NEAR(sim.success_rate, p, 3.5 * std::sqrt(p * (1 - p) / runs) + 0.005);

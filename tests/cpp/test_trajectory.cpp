@@ -42,9 +42,9 @@ double distance_to_path(const RowMat& w, const Vec& q) {
 void expect_within_limits(const RowMat& q, double tau, const MotionLimits& lim) {
   for (Eigen::Index t = 0; t + 1 < q.rows(); ++t)
     for (Eigen::Index j = 0; j < q.cols(); ++j) {
-      EXPECT_LE(std::abs(q(t + 1, j) - q(t, j)), lim.max_velocity[j] * tau * (1 + 1e-12) + 1e-15) << t << " " << j;
-      if (t >= 1 && lim.max_acceleration.size())
-        EXPECT_LE(std::abs(q(t + 1, j) - 2 * q(t, j) + q(t - 1, j)), lim.max_acceleration[j] * tau * tau * (1 + 1e-9) + 1e-15)
+      EXPECT_LE(std::abs(q(t + 1, j) - q(t, j)), lim.max_joint_speed[j] * tau * (1 + 1e-12) + 1e-15) << t << " " << j;
+      if (t >= 1 && lim.max_joint_accel.size())
+        EXPECT_LE(std::abs(q(t + 1, j) - 2 * q(t, j) + q(t - 1, j)), lim.max_joint_accel[j] * tau * tau * (1 + 1e-9) + 1e-15)
             << t << " " << j;
     }
 }
@@ -59,14 +59,14 @@ TEST(Trajectory, TrapezoidDurationMatchesClosedForm) {
   EXPECT_NEAR(path_duration(rows({{0.0}, {0.1}}), lim), 2 * std::sqrt(0.1), 1e-12);
   // Velocity only: d / v.
   MotionLimits v_only = lim;
-  v_only.max_acceleration = Vec();
+  v_only.max_joint_accel = Vec();
   EXPECT_NEAR(path_duration(rows({{0.0}, {-1.0}}), v_only), 2.0, 1e-12);
 }
 
 TEST(Trajectory, SlowestJointSetsTheSegmentTime) {
   MotionLimits lim;
-  lim.max_velocity = (Vec(3) << 1.0, 0.2, 1.0).finished();
-  lim.max_acceleration = Vec::Constant(3, std::numeric_limits<double>::infinity());
+  lim.max_joint_speed = (Vec(3) << 1.0, 0.2, 1.0).finished();
+  lim.max_joint_accel = Vec::Constant(3, std::numeric_limits<double>::infinity());
   // Joint 1 moves 0.4 rad at 0.2 rad/s (2 s); joint 0 moves 1 rad at 1 rad/s (1 s).
   EXPECT_NEAR(path_duration(rows({{0, 0, 0}, {1.0, 0.4, 0.0}}), lim), 2.0, 1e-12);
   // Two segments add, a repeated waypoint adds nothing.
@@ -82,11 +82,11 @@ TEST(Trajectory, RowsArePeriodsApartOnThePathWithinTheLimits) {
     for (int i = 0; i < k; ++i)
       for (int j = 0; j < dof; ++j) w(i, j) = u(rng);
     MotionLimits lim;
-    lim.max_velocity = Vec(dof);
-    lim.max_acceleration = Vec(dof);
+    lim.max_joint_speed = Vec(dof);
+    lim.max_joint_accel = Vec(dof);
     for (int j = 0; j < dof; ++j) {
-      lim.max_velocity[j] = lim_u(rng);
-      lim.max_acceleration[j] = 2 * lim_u(rng);
+      lim.max_joint_speed[j] = lim_u(rng);
+      lim.max_joint_accel[j] = 2 * lim_u(rng);
     }
     const double tau = trial % 2 ? 0.05 : 0.013;
     const RowMat q = time_parameterize(w, tau, lim);
@@ -102,7 +102,7 @@ TEST(Trajectory, RowsArePeriodsApartOnThePathWithinTheLimits) {
     double lower = 0;
     for (int i = 1; i < k; ++i) {
       double s = 0;
-      for (int j = 0; j < dof; ++j) s = std::max(s, std::abs(w(i, j) - w(i - 1, j)) / lim.max_velocity[j]);
+      for (int j = 0; j < dof; ++j) s = std::max(s, std::abs(w(i, j) - w(i - 1, j)) / lim.max_joint_speed[j]);
       lower += s;
     }
     EXPECT_GE(T, lower - 1e-12);
@@ -145,11 +145,11 @@ TEST(Trajectory, BadInputNamesTheArgument) {
     return std::string("no exception");
   };
   EXPECT_NE(message([&] { time_parameterize(w, 0.0, lim); }).find("tau"), std::string::npos);
-  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(3, 1.0, 1.0)); }).find("max_velocity"),
+  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(3, 1.0, 1.0)); }).find("max_joint_speed"),
             std::string::npos);
-  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(2, 0.0, 1.0)); }).find("max_velocity"),
+  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(2, 0.0, 1.0)); }).find("max_joint_speed"),
             std::string::npos);
-  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(2, 1.0, -1.0)); }).find("max_acceleration"),
+  EXPECT_NE(message([&] { time_parameterize(w, 0.05, MotionLimits::uniform(2, 1.0, -1.0)); }).find("max_joint_accel"),
             std::string::npos);
   RowMat bad = w;
   bad(1, 0) = std::nan("");
@@ -218,8 +218,8 @@ TEST(TrajectoryLimits, ACaptureControllerIsNeverBuiltOnSuchATrajectory) {
   jump.row(q.rows()) = q.row(q.rows() - 1);
   jump(q.rows(), 5) += 100 * deg;
   ControllerOptions o;
-  o.max_speed = lim.max_velocity;
-  o.max_accel = lim.max_acceleration;
+  o.max_joint_speed = lim.max_joint_speed;
+  o.max_joint_accel = lim.max_joint_accel;
   EXPECT_NO_THROW(CaptureController(*s.model, q, o));
   test_support::expect_invalid([&] { CaptureController(*s.model, jump, o); }, "max_joint_speed");
   RowMat beyond = q;

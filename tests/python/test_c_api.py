@@ -127,8 +127,8 @@ def test_steps_match_the_python_controller(lib, controller, tmp_path):
         nominal.append(list(q))
     q_traj = np.array(nominal)
     # The C controller takes the scenario's speed and acceleration limits.
-    py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, max_speed=sc.max_joint_speed,
-                                  max_accel=sc.max_joint_accel)
+    py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, max_joint_speed=sc.max_joint_speed,
+                                  max_joint_accel=sc.max_joint_accel)
     arm = vsplan.arm.SimulatedArm(model, seed=11, q0=q_traj[0] + np.radians(0.02), outlier_steps=[9],
                                   dropout_steps=[4])
     u = arr(6)
@@ -214,7 +214,7 @@ def test_a_trajectory_outside_the_limits_is_refused(lib, tmp_path):
 
     class Options(ctypes.Structure):
         _fields_ = [("gate_probability", ctypes.c_double), ("abort_deviation_rad", ctypes.c_double),
-                    ("max_speed", c_double_p), ("max_accel", c_double_p), ("check_limits", ctypes.c_int)]
+                    ("max_joint_speed", c_double_p), ("max_joint_accel", c_double_p), ("check_limits", ctypes.c_int)]
 
     lib.vsplan_controller_options_default.restype = Options
     lib.vsplan_controller_create_ex.restype = ctypes.c_void_p

@@ -148,8 +148,8 @@ def test_speed_and_acceleration_limits(scene):
     # The nominal trajectory is faster than these limits: refused, unless the check is waived
     # to see the clipping at work.
     with pytest.raises(ValueError, match="max_joint_speed"):
-        vsplan.CaptureController(model, q, max_speed=vmax, max_accel=np.full(6, amax))
-    c = vsplan.CaptureController(model, q, max_speed=vmax, max_accel=np.full(6, amax), abort_deviation=np.inf,
+        vsplan.CaptureController(model, q, max_joint_speed=vmax, max_joint_accel=np.full(6, amax))
+    c = vsplan.CaptureController(model, q, max_joint_speed=vmax, max_joint_accel=np.full(6, amax), abort_deviation=np.inf,
                                  check_limits=False)
     prev = np.zeros(6)
     for t in range(q.shape[0] - 1):
@@ -179,8 +179,8 @@ def test_bad_construction(scene):
         vsplan.CaptureController(model, q[:, :5])
     with pytest.raises(ValueError, match="q_traj"):
         vsplan.CaptureController(model, q[:1])
-    with pytest.raises(ValueError, match="max_speed"):
-        vsplan.CaptureController(model, q, max_speed=np.ones(4))
+    with pytest.raises(ValueError, match="max_joint_speed"):
+        vsplan.CaptureController(model, q, max_joint_speed=np.ones(4))
     with pytest.raises(ValueError, match="gate_probability"):
         vsplan.CaptureController(model, q, gate_probability=0.0)
     with pytest.raises(ValueError, match="P0"):

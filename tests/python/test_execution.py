@@ -67,8 +67,8 @@ class FaultyCamera(Arm):
 
 
 def limited_controller(sc, model, q):
-    return vsplan.CaptureController(model, q, alpha=sc.alpha, beta=sc.beta, max_speed=sc.max_joint_speed,
-                                    max_accel=sc.max_joint_accel)
+    return vsplan.CaptureController(model, q, alpha=sc.alpha, beta=sc.beta, max_joint_speed=sc.max_joint_speed,
+                                    max_joint_accel=sc.max_joint_accel)
 
 
 def assert_within_limits(sc, model, sent):

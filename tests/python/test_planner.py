@@ -47,7 +47,7 @@ def check_plan(model, q_start, box, p, vmax, n):
 def test_paper_scenario_candidates(paper):
     sc, model, box = paper
     vmax = sc.max_joint_speed
-    p = vsplan.plan(model, sc.q_start, box, candidates=24, seed=3, max_velocity=vmax, method="exact")
+    p = vsplan.plan(model, sc.q_start, box, candidates=24, seed=3, max_joint_speed=vmax, method="exact")
     check_plan(model, sc.q_start, box, p, vmax, 24)
     # The probabilities are those of propagate + success_probability of the same candidate.
     for i in {0, 7, p.best}:
@@ -75,7 +75,7 @@ def test_ur5_capture_with_defaults():
 
 def test_same_seed_same_candidates_any_threads(paper):
     sc, model, box = paper
-    kw = dict(candidates=10, seed=11, max_velocity=sc.max_joint_speed, method="truncation")
+    kw = dict(candidates=10, seed=11, max_joint_speed=sc.max_joint_speed, method="truncation")
     a = vsplan.plan(model, sc.q_start, box, threads=1, **kw)
     b = vsplan.plan(model, sc.q_start, box, threads=2, **kw)
     c = vsplan.plan(model, sc.q_start, box, threads=0, **kw)

@@ -82,12 +82,12 @@ def test_resample_path_equal_arc_length():
 @pytest.mark.parametrize(
     "kwargs, word",
     [
-        (dict(path=np.zeros((2, 2)), tau=0.0, max_velocity=1.0), "tau"),
-        (dict(path=np.zeros((2, 2)), tau=0.1, max_velocity=[1.0, 1.0, 1.0]), "max_velocity"),
-        (dict(path=np.zeros((2, 2)), tau=0.1, max_velocity=-1.0), "max_velocity"),
-        (dict(path=np.zeros((2, 2)), tau=0.1, max_velocity=1.0, max_acceleration=0.0), "max_acceleration"),
-        (dict(path=np.array([[0.0, np.nan]]), tau=0.1, max_velocity=1.0), "path"),
-        (dict(path=np.zeros(3), tau=0.1, max_velocity=1.0), "path"),
+        (dict(path=np.zeros((2, 2)), tau=0.0, max_joint_speed=1.0), "tau"),
+        (dict(path=np.zeros((2, 2)), tau=0.1, max_joint_speed=[1.0, 1.0, 1.0]), "max_joint_speed"),
+        (dict(path=np.zeros((2, 2)), tau=0.1, max_joint_speed=-1.0), "max_joint_speed"),
+        (dict(path=np.zeros((2, 2)), tau=0.1, max_joint_speed=1.0, max_joint_accel=0.0), "max_joint_accel"),
+        (dict(path=np.array([[0.0, np.nan]]), tau=0.1, max_joint_speed=1.0), "path"),
+        (dict(path=np.zeros(3), tau=0.1, max_joint_speed=1.0), "path"),
     ],
 )
 def test_bad_input(kwargs, word):
@@ -125,10 +125,10 @@ def test_given_trajectories_outside_the_limits_are_refused_everywhere(scene):
         with pytest.raises(ValueError, match="q_traj: " + msg):
             vsplan.simulate(model, bad, box, 3, **lim)
         with pytest.raises(ValueError, match="q_traj: " + msg):
-            vsplan.CaptureController(model, bad, max_speed=sc.max_joint_speed, max_accel=sc.max_joint_accel)
+            vsplan.CaptureController(model, bad, max_joint_speed=sc.max_joint_speed, max_joint_accel=sc.max_joint_accel)
         # The explicit opt-out, for analysis.
         vsplan.propagate(model, bad, check_limits=False, **lim)
-        vsplan.CaptureController(model, bad, max_speed=sc.max_joint_speed, check_limits=False)
+        vsplan.CaptureController(model, bad, max_joint_speed=sc.max_joint_speed, check_limits=False)
     # Without a speed limit only the joint limits are known, and still checked.
     beyond = bad_trajectories(sc, model, q)[0][0]
     for call in (lambda: vsplan.propagate(model, beyond), lambda: vsplan.CaptureController(model, beyond),
@@ -159,7 +159,7 @@ def test_the_limit_check_from_the_command_line(scene, tmp_path):
 
 def test_bad_limits_of_the_check(scene):
     sc, model, q = scene
-    with pytest.raises(ValueError, match="max_velocity"):
+    with pytest.raises(ValueError, match="max_joint_speed"):
         vsplan._core.check_trajectory_limits(model.robot, q, sc.tau, max_joint_speed=-1.0)
     with pytest.raises(ValueError, match="tau"):
         vsplan._core.check_trajectory_limits(model.robot, q, 0.0)

@@ -98,8 +98,8 @@ int main(int argc, char** argv) {
 
     // The trajectory: planned (best of a few candidates) or the straight joint path.
     vsplan::MotionLimits limits;
-    limits.max_velocity = deg({20, 20, 20, 30, 30, 30});
-    limits.max_acceleration = vsplan::Vec::Constant(6, 60.0 * kDeg);
+    limits.max_joint_speed = deg({20, 20, 20, 30, 30, 30});
+    limits.max_joint_accel = vsplan::Vec::Constant(6, 60.0 * kDeg);
     vsplan::RowMat q_traj;
     const auto t0 = std::chrono::steady_clock::now();
     if (straight) {

@@ -14,6 +14,7 @@
 namespace vsplan {
 
 struct Simulation;
+struct CaptureOutcome;
 
 /// A request to stop a long computation early. Set it from any thread (a signal handler's,
 /// a GUI's); the computation checks it between runs and throws Stopped.
@@ -57,12 +58,12 @@ struct VSPLAN_EXPORT MonteCarloOptions {
 /// Counts and running moments (Welford) of the final positions of a set of runs; two
 /// tallies merge exactly as if their runs had been added in order (Chan, Golub, LeVeque).
 struct VSPLAN_EXPORT RunTally {
-  long runs = 0, successes = 0, diverged = 0;
+  long runs = 0, successes = 0, diverged = 0, aborted = 0;
   long n = 0;                    ///< runs that did not diverge: the moments are over these
   Vec3 mean = Vec3::Zero();      ///< m
   Mat3 m2 = Mat3::Zero();        ///< sum of outer products of deviations from the mean, m^2
 
-  void add(const Vec3& final_position, bool diverged, bool success);
+  void add(const Vec3& final_position, bool diverged, bool aborted, bool success);
   void merge(const RunTally& other);
   /// The sample covariance m2 / (n - 1) (NaN for n < 2), m^2.
   Mat3 covariance() const;
@@ -85,6 +86,16 @@ inline void check_stop(const StopToken* stop) {
 /// Sizes the per-run outputs of `sim` for `runs` runs of `steps` periods as `options` asks
 /// (final_positions kept_runs x 3, traces traced_runs x (steps+1) x 3, ...).
 VSPLAN_EXPORT void allocate_outputs(Simulation& sim, long runs, int steps, const MonteCarloOptions& options);
+
+/// Throws std::invalid_argument naming `runs` unless 1 <= runs <= kMaxMonteCarloRuns.
+VSPLAN_EXPORT void check_runs(long runs);
+
+/// Adds run r's outcome to `tally`, and to the per-run outputs of `sim` when r is a kept run.
+VSPLAN_EXPORT void record_run(Simulation& sim, long r, const CaptureOutcome& outcome, bool success, RunTally& tally);
+
+/// The symmetric square root of a symmetric positive semi-definite matrix (for drawing
+/// N(0, P) offsets: x = sqrt(P) w); negative rounding-error eigenvalues count as 0.
+VSPLAN_EXPORT Mat symmetric_sqrt(const Mat& P);
 
 /// Sets the summary of `sim` (successes, rate, Wilson interval, final mean and covariance)
 /// from the tally of all its runs.

@@ -1,6 +1,6 @@
-// Closed-loop Monte Carlo of the full nonlinear system (issue 4): the LQG tracker of
-// METHOD.md s.3 run against the true kinematics and camera, with motion noise M and
-// measurement noise N(x) drawn at the TRUE state. Runs are spread over threads; each run has
+// Closed-loop Monte Carlo of the full nonlinear system (docs/method.md s.14): the tracker that
+// ships (tracker.hpp) run against a plant (plant.hpp), by default the model's own world with
+// motion noise M and measurement noise drawn at the TRUE state. Runs are spread over threads; each run has
 // its own generator keyed by (seed, run index), so results do not depend on the thread count.
 #pragma once
 
@@ -14,6 +14,8 @@
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/montecarlo.hpp"
+#include "vsplan/plant.hpp"
+#include "vsplan/tracker.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/rng.hpp"
 
@@ -38,51 +40,64 @@ struct VSPLAN_EXPORT Simulation {
   int steps = 0;                 ///< control periods per run (the trajectory's l)
   std::uint64_t seed = 0;
   int threads = 0;               ///< threads actually used
-  /// Final true tool position of each run, runs x 3, m. A diverged run keeps the last
-  /// position it reached.
+  /// Final true tool position of each kept run, kept_runs x 3, m. A diverged run keeps the
+  /// last position it reached.
   RowMat final_positions;
-  /// Tool position per run and step, runs * (steps+1) * 3, row-major (run, step, xyz), m;
-  /// empty unless traces were kept. Steps after a divergence (or after a PBVS run stopped
-  /// at convergence) repeat the last position reached.
+  /// Tool position per run and step, traced_runs * (steps+1) * 3, row-major (run, step, xyz),
+  /// m; empty unless traces were kept. Steps after a run ended early (divergence, abort, a
+  /// PBVS stop at convergence) repeat the last position reached.
   std::vector<double> traces;
-  std::vector<std::uint8_t> success;    ///< per run: ended inside the box and did not diverge
-  std::vector<std::uint8_t> diverged;   ///< per run: target left the view or the state became non-finite
-  std::vector<int> steps_run;           ///< per run: control periods actually run
+  std::vector<std::uint8_t> success;         ///< per kept run: ended inside the box, not diverged or aborted
+  std::vector<std::uint8_t> diverged_runs;   ///< per kept run: the state became non-finite (PBVS: or it lost the target)
+  std::vector<std::uint8_t> aborted_runs;    ///< per kept run: the tracker aborted (brought the arm to rest)
+  std::vector<int> steps_run;                ///< per kept run: control periods actually run
   /// Runs whose per-run outputs above are kept (the first ones) and runs with a trace;
   /// the summary below is over all `runs` (montecarlo.hpp).
   long kept_runs = 0, traced_runs = 0;
   long successes = 0;
-  long diverged_count = 0;
+  long diverged = 0;             ///< runs that diverged (failures)
+  long aborted = 0;              ///< runs the tracker aborted (failures)
   double success_rate = 0;
   std::pair<double, double> confidence_interval{0.0, 1.0};   ///< Wilson 95 %
   Vec3 final_mean = Vec3::Zero();        ///< mean of final_positions over the runs that did not diverge, m
   Mat3 final_cov = Mat3::Zero();         ///< their sample covariance (n - 1), m^2
 
-  /// Allocates the per-run outputs.
-  void allocate(long runs, int steps, bool keep_traces);
-  /// Fills successes, the rate, the interval and the final moments from the per-run outputs.
-  void summarise(const ToleranceBox& box);
   double* trace(long run) { return traces.data() + static_cast<size_t>(run) * (steps + 1) * 3; }
 };
 
-/// Monte Carlo of LQG tracking along q_traj ((l+1) x dof), issue 4 item 1: per run
-/// x_0 = x*_0 + N(0, P0) and estimate deviation 0; each period
-///   u = u*_{t-1} + L_{t-1} xt,  x_t = x_{t-1} + tau u + m_t,  z_t = h(x_t) + n_t, n_t ~ N(0, N(x_t)),
-///   xt <- (A + B L_{t-1}) xt + K_t (zb_t - H_t (A + B L_{t-1}) xt),  zb_t = z_t - h(x*_t)
-/// with the gains of compute_gains. `runs` >= 1; threads as in resolve_threads.
-/// Throws std::invalid_argument naming the argument on bad input, in particular `q_traj`
-/// when the target is not in front of the camera at one of its rows.
+/// The one run loop of a capture, as vsplan.execute runs it on an arm: each period the plant's
+/// measurement (or none), the tracker's step, the command applied to the plant; until the
+/// tracker is finished (done, or aborted and at rest) or the state diverges. `state` is reset
+/// by the caller (Tracker::reset) and the plant started (Plant::start). trace: null or
+/// (steps+1) x 3 doubles, the tool position after each period (later rows repeat the last).
+VSPLAN_EXPORT CaptureOutcome run_capture(const Tracker& tracker, TrackerState& state, Plant& plant, double* trace);
+
+/// Monte Carlo of `tracker` on copies of `plant` (Plant::clone, one per thread): run r starts
+/// at the nominal start plus a draw from N(0, P0) (the tracker's P0) in the stream (seed, r),
+/// runs run_capture and is a success when it ends inside `box` without diverging or aborting.
+/// Memory O(kept_runs + traced_runs x steps) whatever `runs` (up to kMaxMonteCarloRuns); stops
+/// with Stopped when outputs.stop is requested (montecarlo.hpp). threads as in resolve_threads.
+VSPLAN_EXPORT Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceBox& box, long runs,
+                                  std::uint64_t seed = 0, int threads = 0,
+                                  const MonteCarloOptions& outputs = MonteCarloOptions());
+
+/// The same on the model's own world (GaussianPlant, docs/method.md s.1), with a tracker built
+/// from `settings` along q_traj ((l+1) x dof).
+VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box,
+                                  long runs, std::uint64_t seed, const TrackerSettings& settings, int threads = 0,
+                                  const MonteCarloOptions& outputs = MonteCarloOptions());
+
+/// The same with the gains of a Belief (propagate): no second LQG pass.
+VSPLAN_EXPORT Simulation simulate(const Model& model, const Belief& belief, const ToleranceBox& box, long runs,
+                                  std::uint64_t seed, const TrackerSettings& settings, int threads = 0,
+                                  const MonteCarloOptions& outputs = MonteCarloOptions());
+
+/// Shorthand: TrackerSettings with alpha, beta and P0, the rest default (gate, abort, no
+/// speed or acceleration limit).
 VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box,
                                   long runs, std::uint64_t seed = 0, double alpha = 1.0, double beta = 1.0,
                                   const std::optional<Mat>& P0 = std::nullopt, int threads = 0,
                                   bool keep_traces = false);
-
-/// The same Monte Carlo keeping only the per-run outputs `outputs` asks for (memory
-/// O(kept_runs + traced_runs x steps) whatever `runs`, up to kMaxMonteCarloRuns); stops with
-/// Stopped when outputs.stop is requested (montecarlo.hpp).
-VSPLAN_EXPORT Simulation simulate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const ToleranceBox& box,
-                                  long runs, std::uint64_t seed, double alpha, double beta,
-                                  const std::optional<Mat>& P0, int threads, const MonteCarloOptions& outputs);
 
 /// Throws std::invalid_argument naming `name` unless the camera sees the target in front of
 /// it at q (c_t_o z > 0); `what` describes q in the message ("row 3", "the start").

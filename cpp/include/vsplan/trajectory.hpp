@@ -12,11 +12,11 @@ namespace vsplan {
 
 /// Per-joint limits of the time parameterisation.
 struct VSPLAN_EXPORT MotionLimits {
-  Vec max_velocity;       ///< (dof), rad/s (m/s for prismatic joints), > 0
-  Vec max_acceleration;   ///< (dof), rad/s^2, > 0; +inf (or empty) = velocity-limited only
+  Vec max_joint_speed;       ///< (dof), rad/s (m/s for prismatic joints), > 0
+  Vec max_joint_accel;   ///< (dof), rad/s^2, > 0; +inf (or empty) = velocity-limited only
 
   /// The same limits for every joint.
-  static MotionLimits uniform(int dof, double max_velocity, double max_acceleration);
+  static MotionLimits uniform(int dof, double max_joint_speed, double max_joint_accel);
   /// The engine's limits where none are given (planning, a scenario without
   /// motion.max_joint_speed_deg_s / max_joint_accel_deg_s2): 20 deg/s and 60 deg/s^2 per joint.
   static MotionLimits defaults(int dof);

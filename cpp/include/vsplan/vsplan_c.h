@@ -32,16 +32,17 @@ enum {
   VSPLAN_STEP_DONE = 32,
   VSPLAN_STEP_ABORTED = 64,
   VSPLAN_STEP_AFTER_END = 128,
-  VSPLAN_STEP_NO_UPDATE = 256
+  VSPLAN_STEP_NO_UPDATE = 256,
+  VSPLAN_STEP_NOT_VISIBLE = 512
 };
 
 /** Settings beyond the scenario's; start from vsplan_controller_options_default(). */
 typedef struct vsplan_controller_options {
   double gate_probability;     /**< gate = chi-square(6) quantile of this; 1.0 = no gate (default 0.999) */
   double abort_deviation_rad;  /**< abort beyond this estimated deviation, rad (default 0.1; <= 0 = never) */
-  const double* max_speed;     /**< dof joint speed limits of the command, rad/s, or NULL (default:
+  const double* max_joint_speed;     /**< dof joint speed limits of the command, rad/s, or NULL (default:
                                     the scenario's motion.max_joint_speed_deg_s, or 20 deg/s) */
-  const double* max_accel;     /**< dof joint acceleration limits, rad/s^2, or NULL (default: the
+  const double* max_joint_accel;     /**< dof joint acceleration limits, rad/s^2, or NULL (default: the
                                     scenario's motion.max_joint_accel_deg_s2, or 60 deg/s^2) */
   int check_limits;            /**< 1 (default): refuse a trajectory outside the joint limits or faster
                                     than these limits (the message names the row, the joint and the
@@ -82,8 +83,13 @@ VSPLAN_EXPORT int vsplan_controller_reset(vsplan_controller* c);
 
 /** 1 when the trajectory has ended, 0 if not, -1 on error. */
 VSPLAN_EXPORT int vsplan_controller_done(const vsplan_controller* c);
-/** 1 when aborted (estimated deviation beyond the bound), 0 if not, -1 on error. */
+/** 1 when aborted (estimated deviation beyond the bound), 0 if not, -1 on error. After an
+    abort, keep stepping and sending the commands until vsplan_controller_finished: they bring
+    the arm to rest within the acceleration limit. */
 VSPLAN_EXPORT int vsplan_controller_aborted(const vsplan_controller* c);
+/** 1 when there is nothing more to send (done, or aborted and ramped down to zero), 0 if
+    not, -1 on error. */
+VSPLAN_EXPORT int vsplan_controller_finished(const vsplan_controller* c);
 /** Measurements rejected so far (gate or invalid), or -1 on error. */
 VSPLAN_EXPORT long vsplan_controller_rejected(const vsplan_controller* c);
 /** Joints, or -1. */

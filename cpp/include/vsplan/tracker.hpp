@@ -1,0 +1,365 @@
+// The one closed-loop step (docs/method.md s.3, s.10, s.14): the Kalman estimate of the
+// deviation from the nominal trajectory, the LQR correction, the chi-square gate on the
+// innovation, the arm's joint speed and acceleration limits, and the abort on a large
+// estimated deviation. Everything a capture runs, online or in the Monte Carlo, is this step.
+//
+// A Tracker is immutable (the gains, the nominal trajectory, the settings) and shared by any
+// number of runs and threads; a TrackerState is one run's mutable state (estimate, covariance,
+// counters, workspace), as Model and Data are kept apart in pinocchio. The step is defined in
+// this header so that it is compiled into the caller's unit; it allocates no heap memory (a
+// test compiled with EIGEN_RUNTIME_NO_MALLOC checks it).
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "vsplan/camera.hpp"
+#include "vsplan/common.hpp"
+#include "vsplan/lqg.hpp"
+
+namespace vsplan {
+
+/// P(X <= x) for X ~ chi-square with 6 degrees of freedom: 1 - e^{-x/2} (1 + x/2 + x^2/8).
+VSPLAN_EXPORT double chi_square6_cdf(double x);
+/// 1 - chi_square6_cdf(x), accurate in the upper tail.
+VSPLAN_EXPORT double chi_square6_sf(double x);
+/// The p-quantile of chi-square(6), p in (0, 1); throws std::invalid_argument naming `p` otherwise.
+VSPLAN_EXPORT double chi_square6_quantile(double p);
+
+/// The default gate probability: a measurement whose innovation lies beyond this quantile of
+/// chi-square(6) is rejected.
+inline constexpr double kDefaultGateProbability = 0.999;
+/// The default abort bound on the estimated deviation max_i |xt_i|, rad.
+inline constexpr double kDefaultAbortDeviation = 0.1;
+
+/// Everything that defines a tracker besides the model and the nominal trajectory.
+/// Limits of size 0 mean "no limit".
+struct VSPLAN_EXPORT TrackerSettings {
+  double alpha = 1.0;                  ///< LQR state weight, C = alpha I
+  double beta = 1.0;                   ///< LQR input weight, D = beta I
+  std::optional<Mat> P0;               ///< initial estimate covariance, dof x dof, rad^2 (default diag(sigma^2))
+  /// Gate on the squared Mahalanobis distance y' S^-1 y of the innovation y (S = H P- H' + N):
+  /// a measurement above it is rejected. Default: the kDefaultGateProbability quantile of
+  /// chi-square(6). +inf disables the gate.
+  double gate_threshold = chi_square6_quantile(kDefaultGateProbability);
+  /// |u_i| <= max_joint_speed_i, (dof) rad/s; one entry: the same for every joint; empty: no limit
+  Vec max_joint_speed;
+  /// |u_i - u_prev_i| <= max_joint_accel_i tau, (dof) rad/s^2; one entry: every joint; empty: no limit
+  Vec max_joint_accel;
+  /// Abort when the estimated deviation max_i |xt_i| exceeds this, rad (+inf: never). After an
+  /// abort the command is brought to zero within max_joint_accel.
+  double abort_deviation = kDefaultAbortDeviation;
+  /// The command before the first step, for the acceleration limit, (dof) rad/s; empty = zero
+  /// (the arm at rest).
+  Vec initial_command;
+  /// Refuse a trajectory outside the joint limits or faster than max_joint_speed /
+  /// max_joint_accel (check_trajectory_limits). false only to analyse such a trajectory,
+  /// never on an arm.
+  bool check_limits = true;
+
+  /// Throws std::invalid_argument naming the field unless consistent with dof.
+  void validate(int dof) const;
+  /// A copy with one-entry limits repeated for every joint and validated for dof.
+  TrackerSettings resolved(int dof) const;
+};
+
+/// What one step did; a bit set.
+enum StepFlag : std::uint32_t {
+  kStepMeasurementUsed = 1u << 0,      ///< the measurement updated the estimate
+  kStepMeasurementMissing = 1u << 1,   ///< no measurement (predict only)
+  kStepMeasurementRejected = 1u << 2,  ///< failed the gate (counted in rejected())
+  kStepMeasurementInvalid = 1u << 3,   ///< wrong size or not finite (counted in rejected() and invalid())
+  kStepLimited = 1u << 4,              ///< the command was clipped by a speed or acceleration limit
+  kStepDone = 1u << 5,                 ///< this step ended the trajectory (or it had ended before)
+  kStepAborted = 1u << 6,              ///< the tracker is aborted (now or before): the command ramps to zero
+  kStepAfterEnd = 1u << 7,             ///< step after the end (done, or aborted and at rest): zero command
+  kStepNoUpdate = 1u << 8,             ///< step 0: the measurement is not used (docs/method.md s.4: K_0 = 0)
+  kStepNotVisible = 1u << 9,           ///< the plan has no view of the target at this step: no update (s.10)
+};
+
+/// One run's mutable state of a Tracker; make it with Tracker::make_state (sized once, then
+/// reused run after run with Tracker::reset).
+struct VSPLAN_EXPORT TrackerState {
+  int t = 0;                  ///< steps taken, 0..l (the index of the next step)
+  int estimate_t = 0;         ///< the time index of xt (the last step's t)
+  bool aborted = false;
+  bool nominal_cov = true;    ///< P is still the precomputed P_t (every planned update accepted)
+  long rejected = 0, invalid = 0, missing = 0, limited = 0;
+  std::uint32_t last_flags = 0;
+  double last_d2 = std::numeric_limits<double>::quiet_NaN();
+  Vec xt;                     ///< estimate of x_t - x*_t, rad
+  Vec ub;                     ///< the deviation actually commanded, u_t - u*_t, rad/s
+  Vec u;                      ///< the command returned by the last step (zero before any), rad/s
+  Vec u_prev;                 ///< the last command issued (initial_command before any step), rad/s
+  Mat P;                      ///< the filter covariance when !nominal_cov, rad^2
+
+  // Workspace of the step.
+  Mat P_minus, HP, K, KN, IKH, tmp;
+  Vec6 y, Sy, col;
+  Mat6 S;
+  Eigen::LLT<Mat6> llt;
+};
+
+/// Tracks one nominal trajectory of l+1 rows. step() once per control period, at
+/// t = 0, 1, ..., l-1, with the camera's measurement z_t of the target (pose6: c_t_o in m,
+/// theta-u in rad) taken at the arm's state x_t; it returns the joint velocity command u_t
+/// (rad/s) to hold during [t tau, (t+1) tau). After l steps the run is done.
+///
+/// Per step (docs/method.md s.3, A = I, B = tau I, V = W = I):
+///   t > 0:  xt- = xt + tau ub_{t-1},  P- = P + M
+///           y = z_t - h(x*_t) - H_t xt-,  S = H_t P- H_t' + N_t,  d2 = y' S^-1 y
+///           accepted (d2 <= gate): xt = xt- + K y, P = (I - K H) P- (Joseph), K = P- H' S^-1
+///           missing, invalid or rejected: xt = xt-, P = P-
+///   u_t = clip(u*_t + L_t xt),  ub_t = u_t - u*_t
+/// While every planned update was accepted, P is the precomputed P_t, and the stored gain
+/// K_t and the stored S_t^-1 are used; after a missing or rejected one P is propagated online.
+/// When max |xt| exceeds abort_deviation the run aborts: from then on each step brings the
+/// command towards zero by at most max_joint_accel tau (at once without an acceleration limit);
+/// once it is zero the run is over (settled).
+///
+/// Bad input does not throw from step(): a measurement with a non-finite entry is rejected
+/// and counted (kStepMeasurementInvalid).
+class VSPLAN_EXPORT Tracker {
+ public:
+  /// Computes the gains for q_traj ((l+1) x dof, rad, l >= 1). Throws std::invalid_argument
+  /// naming the argument on bad input, or a trajectory outside the limits (check_limits).
+  Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const TrackerSettings& settings = {});
+  /// Reuses gains already computed for q_traj (LqgGains of compute_gains or a Belief's); the
+  /// settings' alpha, beta and P0 must be those of the gains (P0 unset = the gains' P0).
+  Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std::shared_ptr<const LqgGains> gains,
+          const TrackerSettings& settings = {});
+  /// The gains and the trajectory of a Belief (propagate), without a second LQG pass.
+  Tracker(const Model& model, const Belief& belief, const TrackerSettings& settings = {});
+
+  int dof() const { return dof_; }
+  int steps() const { return steps_; }   ///< l
+  double tau() const { return tau_; }
+  const RowMat& nominal() const { return q_nom_; }
+  const TrackerSettings& settings() const { return settings_; }
+  const LqgGains& gains() const { return *gains_; }
+  const std::shared_ptr<const LqgGains>& gains_ptr() const { return gains_; }
+
+  /// A state sized for this tracker, at t = 0.
+  TrackerState make_state() const;
+  /// Back to t = 0: zero estimate, P = P0, counters cleared. `s` must come from make_state
+  /// of a tracker of the same size.
+  void reset(TrackerState& s) const;
+
+  /// One control period: z = 6 doubles (the measurement) or nullptr (none: predict only).
+  /// Returns s.u, the command (dof), rad/s.
+  const Vec& step(TrackerState& s, const double* z) const;
+
+  /// The run ended: l steps taken.
+  bool done(const TrackerState& s) const { return s.t >= steps_; }
+  /// The run is over: done, or aborted with the command at zero.
+  bool finished(const TrackerState& s) const { return done(s) || (s.aborted && settled_(s)); }
+  /// The filter covariance of the estimate at s.estimate_t, rad^2.
+  const Mat& covariance(const TrackerState& s) const { return s.nominal_cov ? gains_->P[s.estimate_t] : s.P; }
+  /// The estimated joint state x*_t + xt, t = s.estimate_t, rad.
+  Vec estimated_state(const TrackerState& s) const;
+
+ private:
+  void init(const Model& model, const Eigen::Ref<const RowMat>& q_traj);
+  void prepare_gate();
+  template <int N>
+  const Vec& step_n(TrackerState& s, const double* z, bool have_z, bool valid_z) const;
+  template <int N>
+  void limit(TrackerState& s, std::uint32_t& flags) const;
+  // The last command issued is zero (the arm is commanded to rest).
+  bool settled_(const TrackerState& s) const { return s.u_prev.cwiseAbs().maxCoeff() == 0.0; }
+  const Vec& finish_zero(TrackerState& s, std::uint32_t flags) const;
+
+  int dof_ = 0, steps_ = 0;
+  double tau_ = 0;
+  TrackerSettings settings_;
+  std::shared_ptr<const LqgGains> gains_;
+  RowMat q_nom_;             // (l+1) x dof
+  RowMat u_nom_;             // l x dof
+  Mat M_;                    // diag(sigma^2)
+  Mat P0_;
+  std::vector<Mat6> S_inv_;  // (H_t P-_t H_t' + N_t)^-1 on the nominal covariance, t = 0..l (0 where no update)
+  bool has_speed_limit_ = false, has_accel_limit_ = false;
+};
+
+// ------------------------------------------------------------------ the hot step (inline)
+
+inline const Vec& Tracker::finish_zero(TrackerState& s, std::uint32_t flags) const {
+  s.u.setZero();
+  s.last_flags = flags;
+  return s.u;
+}
+
+inline const Vec& Tracker::step(TrackerState& s, const double* z) const {
+  bool valid = z != nullptr;
+  if (valid)
+    for (int i = 0; i < 6; ++i) valid = valid && std::isfinite(z[i]);
+  if (dof_ == 6) return step_n<6>(s, valid ? z : nullptr, z != nullptr, valid);
+  return step_n<Eigen::Dynamic>(s, valid ? z : nullptr, z != nullptr, valid);
+}
+
+template <int N>
+inline void Tracker::limit(TrackerState& s, std::uint32_t& flags) const {
+  const int n = dof_;
+  Eigen::Map<Eigen::Matrix<double, N, 1>> u(s.u.data(), n);
+  const Eigen::Map<const Eigen::Matrix<double, N, 1>> u_prev(s.u_prev.data(), n);
+  bool limited = false;
+  if (has_accel_limit_) {
+    for (int i = 0; i < n; ++i) {
+      const double du = settings_.max_joint_accel[i] * tau_;
+      const double lo = u_prev[i] - du, hi = u_prev[i] + du;
+      if (u[i] < lo) { u[i] = lo; limited = true; }
+      if (u[i] > hi) { u[i] = hi; limited = true; }
+    }
+  }
+  if (has_speed_limit_) {
+    for (int i = 0; i < n; ++i) {
+      const double v = settings_.max_joint_speed[i];
+      if (u[i] < -v) { u[i] = -v; limited = true; }
+      if (u[i] > v) { u[i] = v; limited = true; }
+    }
+  }
+  if (limited) {
+    ++s.limited;
+    flags |= kStepLimited;
+  }
+}
+
+template <int N>
+inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z, bool valid_z) const {
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
+  using Mat6N = Eigen::Matrix<double, 6, N>;
+  using MatN6 = Eigen::Matrix<double, N, 6>;
+  const int n = dof_;
+  const LqgGains& g = *gains_;
+
+  if (s.aborted) {
+    // Bring the command to rest within the acceleration limit, then stay there.
+    if (settled_(s)) return finish_zero(s, kStepAfterEnd | kStepAborted);
+    std::uint32_t flags = kStepAborted;
+    s.u.setZero();
+    limit<N>(s, flags);
+    s.u_prev = s.u;
+    s.last_flags = flags;
+    return s.u;
+  }
+  if (done(s)) return finish_zero(s, kStepAfterEnd | kStepDone);
+
+  Eigen::Map<VecN> xt(s.xt.data(), n), ub(s.ub.data(), n), u(s.u.data(), n);
+  std::uint32_t flags = 0;
+  const int t = s.t;
+  s.last_d2 = std::numeric_limits<double>::quiet_NaN();
+  if (have_z && !valid_z) {
+    ++s.invalid;
+    ++s.rejected;
+    flags |= kStepMeasurementInvalid;
+  } else if (!have_z) {
+    ++s.missing;
+    flags |= kStepMeasurementMissing;
+  }
+
+  if (t == 0) {
+    // docs/method.md s.4: R_0 = blkdiag(P0, 0); the first estimate is the nominal start.
+    if (valid_z) flags |= kStepNoUpdate;
+  } else {
+    // Predict (A = I, B = tau I, V = I).
+    xt.noalias() += tau_ * ub;
+    const bool planned_update = g.visible[t] != 0;
+    if (!planned_update) flags |= kStepNotVisible;
+    bool accepted = false;
+    if (valid_z && planned_update) {
+      const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, n);
+      for (int i = 0; i < 6; ++i) s.y[i] = z[i] - g.z_nominal[t][i];
+      s.y.noalias() -= H * xt;
+      if (s.nominal_cov) {
+        s.last_d2 = s.y.dot(S_inv_[t] * s.y);
+        accepted = s.last_d2 <= settings_.gate_threshold;
+      } else {
+        Eigen::Map<MatN> Pm(s.P_minus.data(), n, n);
+        Pm = Eigen::Map<const MatN>(s.P.data(), n, n);
+        Pm += Eigen::Map<const MatN>(M_.data(), n, n);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, n);
+        HP.noalias() = H * Pm;
+        s.S.noalias() = HP * H.transpose();
+        s.S += g.noise_cov[t];
+        s.llt.compute(s.S);
+        if (s.llt.info() == Eigen::Success) {
+          s.Sy = s.llt.solve(s.y);
+          s.last_d2 = s.y.dot(s.Sy);
+          accepted = s.last_d2 <= settings_.gate_threshold;
+        }
+      }
+      if (!accepted) {
+        ++s.rejected;
+        flags |= kStepMeasurementRejected;
+      }
+    }
+    if (accepted) {
+      flags |= kStepMeasurementUsed;
+      if (s.nominal_cov) {
+        xt.noalias() += Eigen::Map<const MatN6>(g.K[t].data(), n, 6) * s.y;
+      } else {
+        const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, n);
+        Eigen::Map<MatN> Pm(s.P_minus.data(), n, n), P(s.P.data(), n, n), IKH(s.IKH.data(), n, n),
+            tmp(s.tmp.data(), n, n);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, n);
+        Eigen::Map<MatN6> K(s.K.data(), n, 6), KN(s.KN.data(), n, 6);
+        // K = P- H' S^-1 = (S^-1 H P-)' as S is symmetric; column by column in fixed size.
+        for (int j = 0; j < n; ++j) {
+          s.col = HP.col(j);
+          s.llt.solveInPlace(s.col);
+          K.row(j) = s.col.transpose();
+        }
+        xt.noalias() += K * s.y;
+        // Joseph form: P = (I - K H) P- (I - K H)' + K N K'.
+        IKH.setIdentity();
+        IKH.noalias() -= K * H;
+        tmp.noalias() = IKH * Pm;
+        P.noalias() = tmp * IKH.transpose();
+        KN.noalias() = K * g.noise_cov[t];
+        P.noalias() += KN * K.transpose();
+        tmp = P.transpose();
+        P += tmp;
+        P *= 0.5;
+      }
+    } else if (planned_update || !s.nominal_cov) {
+      // No update: P_t = P-_t. Without a planned update that is what the precomputed P_t is.
+      if (s.nominal_cov) {
+        Eigen::Map<MatN>(s.P.data(), n, n) = Eigen::Map<const MatN>(g.P[t - 1].data(), n, n);
+        s.nominal_cov = false;
+      }
+      Eigen::Map<MatN>(s.P.data(), n, n) += Eigen::Map<const MatN>(M_.data(), n, n);
+    }
+  }
+
+  s.estimate_t = t;
+  if (!(xt.cwiseAbs().maxCoeff() <= settings_.abort_deviation)) {
+    s.aborted = true;
+    ub.setZero();
+    flags |= kStepAborted;
+    u.setZero();
+    limit<N>(s, flags);
+    s.u_prev = s.u;
+    s.last_flags = flags;
+    return s.u;
+  }
+
+  // u_t = u*_t + L_t xt_t, then the arm's limits.
+  u.noalias() = Eigen::Map<const MatN>(g.L[t].data(), n, n) * xt;
+  u += u_nom_.row(t).transpose();
+  limit<N>(s, flags);
+  ub = u;
+  ub -= u_nom_.row(t).transpose();
+  s.u_prev = s.u;
+  ++s.t;
+  if (done(s)) flags |= kStepDone;
+  s.last_flags = flags;
+  return s.u;
+}
+
+}  // namespace vsplan

@@ -1,0 +1,213 @@
+#include "vsplan/tracker.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <string>
+
+#include "vsplan/trajectory.hpp"
+
+namespace vsplan {
+
+namespace {
+// e^{-h} sum_{k>=3} h^k / k!: the cdf at x = 2h without the cancellation of 1 - e^{-h}(...).
+double chi6_lower_series(double h) {
+  double term = h * h * h / 6.0, sum = 0.0;
+  for (int k = 4; k < 200 && term > 1e-18 * sum; ++k) {
+    sum += term;
+    term *= h / k;
+  }
+  return std::exp(-h) * (sum + term);
+}
+}  // namespace
+
+double chi_square6_cdf(double x) {
+  if (std::isnan(x)) return x;
+  if (x <= 0) return 0.0;
+  const double h = 0.5 * x;
+  if (h < 3.0) return chi6_lower_series(h);
+  return 1.0 - chi_square6_sf(x);
+}
+
+double chi_square6_sf(double x) {
+  if (std::isnan(x)) return x;
+  if (x <= 0) return 1.0;
+  const double h = 0.5 * x;
+  if (h < 3.0) return 1.0 - chi6_lower_series(h);
+  return std::exp(-h) * (1.0 + h + 0.5 * h * h);
+}
+
+double chi_square6_quantile(double p) {
+  if (!(p > 0.0 && p < 1.0)) {
+    std::ostringstream s;
+    s << "p: expected a probability in (0, 1), got " << p;
+    throw std::invalid_argument(s.str());
+  }
+  // Solve on the tail that is small, so its relative accuracy carries over to x: bisection
+  // on a bracket, then Newton with the density x^2 e^{-x/2} / 16.
+  const bool upper = p > 0.5;
+  const double target = upper ? 1.0 - p : p;
+  auto tail = [upper](double x) { return upper ? chi_square6_sf(x) : chi_square6_cdf(x); };
+  auto below = [&](double x) { return upper ? tail(x) > target : tail(x) < target; };
+  double lo = 0.0, hi = 1.0;
+  while (below(hi)) hi *= 2.0;
+  for (int i = 0; i < 80; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (below(mid) ? lo : hi) = mid;
+  }
+  double x = 0.5 * (lo + hi);
+  for (int i = 0; i < 3; ++i) {
+    const double pdf = x * x * std::exp(-0.5 * x) / 16.0;
+    if (!(pdf > 0)) break;
+    const double dx = (tail(x) - target) / pdf;
+    x += upper ? dx : -dx;
+  }
+  return x;
+}
+
+void TrackerSettings::validate(int dof) const {
+  check::positive(alpha, "alpha");
+  check::positive(beta, "beta");
+  if (std::isnan(gate_threshold) || gate_threshold <= 0)
+    throw std::invalid_argument("gate_threshold: expected a squared Mahalanobis distance > 0 (or inf), got " +
+                                std::to_string(gate_threshold));
+  if (std::isnan(abort_deviation) || abort_deviation <= 0)
+    throw std::invalid_argument("abort_deviation: expected a bound > 0 rad (or inf), got " +
+                                std::to_string(abort_deviation));
+  auto limit = [dof](const Vec& v, const std::string& name) {
+    if (v.size() == 0) return;
+    if (v.size() != 1) check::vector(v, dof, name);
+    for (Eigen::Index i = 0; i < v.size(); ++i)
+      if (!(v[i] > 0))
+        throw std::invalid_argument(name + ": expected limits > 0, got " + std::to_string(v[i]) + " at index " +
+                                    std::to_string(i));
+  };
+  limit(max_joint_speed, "max_joint_speed");
+  limit(max_joint_accel, "max_joint_accel");
+  if (initial_command.size() != 0) check::vector(initial_command, dof, "initial_command");
+}
+
+TrackerSettings TrackerSettings::resolved(int dof) const {
+  validate(dof);
+  TrackerSettings s = *this;
+  if (s.max_joint_speed.size() == 1 && dof != 1) s.max_joint_speed = Vec::Constant(dof, max_joint_speed[0]);
+  if (s.max_joint_accel.size() == 1 && dof != 1) s.max_joint_accel = Vec::Constant(dof, max_joint_accel[0]);
+  return s;
+}
+
+namespace {
+Mat6 inverse_spd6(const Mat6& S) {
+  Eigen::LLT<Mat6> llt(S);
+  if (llt.info() != Eigen::Success) throw std::runtime_error("Tracker: an innovation covariance is not positive definite");
+  return llt.solve(Mat6::Identity());
+}
+}  // namespace
+
+Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const TrackerSettings& settings)
+    : dof_(model.dof()), tau_(model.tau()), settings_(settings.resolved(model.dof())) {
+  P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  init(model, q_traj);   // the limit check before the gains: a refused trajectory costs nothing
+  gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0_));
+  prepare_gate();
+}
+
+Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std::shared_ptr<const LqgGains> gains,
+                 const TrackerSettings& settings)
+    : dof_(model.dof()), tau_(model.tau()), settings_(settings.resolved(model.dof())), gains_(std::move(gains)) {
+  if (!gains_) throw std::invalid_argument("gains: expected gains, got none");
+  if (!settings_.P0) settings_.P0 = gains_->P0;
+  P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  const LqgGains& g = *gains_;
+  if (g.dof != dof_ || g.steps != static_cast<int>(q_traj.rows()) - 1)
+    throw std::invalid_argument("gains: expected gains for " + std::to_string(q_traj.rows() - 1) + " steps of " +
+                                std::to_string(dof_) + " joints, got " + std::to_string(g.steps) + " steps of " +
+                                std::to_string(g.dof));
+  if (g.alpha != settings_.alpha || g.beta != settings_.beta)
+    throw std::invalid_argument("settings: alpha and beta must be those of the gains (alpha = " +
+                                std::to_string(g.alpha) + ", beta = " + std::to_string(g.beta) + ")");
+  if (g.P0.rows() != dof_ || !(g.P0 - P0_).isZero(0.0))
+    throw std::invalid_argument("settings: P0 must be the gains' P0");
+  init(model, q_traj);
+  prepare_gate();
+}
+
+Tracker::Tracker(const Model& model, const Belief& belief, const TrackerSettings& settings)
+    : Tracker(model, belief.x_nominal(), belief.gains_ptr(), [&] {
+        TrackerSettings s = settings;
+        s.alpha = belief.gains().alpha;
+        s.beta = belief.gains().beta;
+        if (!s.P0) s.P0 = belief.gains().P0;
+        return s;
+      }()) {}
+
+void Tracker::init(const Model& model, const Eigen::Ref<const RowMat>& q_traj) {
+  if (settings_.check_limits) {
+    MotionLimits limits;
+    limits.max_joint_speed = settings_.max_joint_speed;
+    limits.max_joint_accel = settings_.max_joint_accel;
+    check_trajectory_limits(model.robot(), q_traj, tau_, &limits);
+  }
+  settings_.P0 = P0_;
+  steps_ = static_cast<int>(q_traj.rows()) - 1;
+  q_nom_ = q_traj;
+  u_nom_ = (q_traj.bottomRows(steps_) - q_traj.topRows(steps_)) / tau_;
+  M_ = model.motion_cov();
+  has_speed_limit_ = settings_.max_joint_speed.size() == dof_;
+  has_accel_limit_ = settings_.max_joint_accel.size() == dof_;
+  if (settings_.initial_command.size() == 0) settings_.initial_command = Vec::Zero(dof_);
+}
+
+void Tracker::prepare_gate() {
+  const LqgGains& g = *gains_;
+  if (g.steps != steps_ || static_cast<int>(g.L.size()) < steps_ || static_cast<int>(g.K.size()) < steps_ + 1 ||
+      static_cast<int>(g.P.size()) < steps_ + 1 || static_cast<int>(g.H.size()) < steps_ + 1 ||
+      static_cast<int>(g.visible.size()) < steps_ + 1 || static_cast<int>(g.noise_cov.size()) < steps_ + 1)
+    throw std::runtime_error("Tracker: gains for " + std::to_string(g.steps) + " steps, expected " +
+                             std::to_string(steps_));
+  // The innovation information S_t^-1 on the nominal covariance, for the gate (docs/method.md s.14).
+  S_inv_.assign(static_cast<size_t>(steps_) + 1, Mat6::Zero());
+  for (int t = 1; t <= steps_; ++t) {
+    if (!g.visible[t]) continue;
+    const Mat Pm = g.P[t - 1] + M_;
+    S_inv_[t] = inverse_spd6(g.H[t] * Pm * g.H[t].transpose() + g.noise_cov[t]);
+  }
+}
+
+TrackerState Tracker::make_state() const {
+  TrackerState s;
+  const int n = dof_;
+  s.xt.resize(n);
+  s.ub.resize(n);
+  s.u.resize(n);
+  s.u_prev.resize(n);
+  s.P.resize(n, n);
+  s.P_minus.resize(n, n);
+  s.HP.resize(6, n);
+  s.K.resize(n, 6);
+  s.KN.resize(n, 6);
+  s.IKH.resize(n, n);
+  s.tmp.resize(n, n);
+  reset(s);
+  return s;
+}
+
+void Tracker::reset(TrackerState& s) const {
+  if (s.xt.size() != dof_ || s.P.rows() != dof_ || s.HP.cols() != dof_)
+    throw std::invalid_argument("state: expected a state made by this tracker's make_state (dof " +
+                                std::to_string(dof_) + ")");
+  s.t = 0;
+  s.estimate_t = 0;
+  s.aborted = false;
+  s.nominal_cov = true;
+  s.rejected = s.invalid = s.missing = s.limited = 0;
+  s.last_flags = 0;
+  s.last_d2 = std::numeric_limits<double>::quiet_NaN();
+  s.xt.setZero();
+  s.ub.setZero();
+  s.u.setZero();
+  s.u_prev = settings_.initial_command;
+  s.P = P0_;
+}
+
+Vec Tracker::estimated_state(const TrackerState& s) const { return q_nom_.row(s.estimate_t).transpose() + s.xt; }
+
+}  // namespace vsplan
