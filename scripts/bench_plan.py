@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     model, box = sc.model(), sc.box()
     kw = dict(seed=sc.seed, planner="rrtconnect", method=args.method, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
     if sc.max_joint_speed is not None:
-        kw["max_velocity"] = sc.max_joint_speed
+        kw["max_joint_speed"] = sc.max_joint_speed
 
     def plan(**extra):
         return lambda: vsplan.plan(model, sc.q_start, box, **{**kw, **extra})

@@ -34,10 +34,10 @@ def main(argv: list[str] | None = None) -> int:
               planner=args.planner or (sc.planner if sc.planner in vsplan.planner_names() else "rrtconnect"),
               method=args.method or sc.method, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, threads=args.threads)
     if sc.max_joint_speed is not None:
-        kw["max_velocity"] = sc.max_joint_speed
+        kw["max_joint_speed"] = sc.max_joint_speed
     accel = getattr(sc, "max_joint_accel", None)
     if accel is not None:
-        kw["max_acceleration"] = accel
+        kw["max_joint_accel"] = accel
     p = vsplan.plan(model, sc.q_start, box, **kw)
 
     print(f"scenario {sc.name}: {sc.description}")
