@@ -104,37 +104,36 @@ std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta
 }
 
 // One pass forward along the trajectory: camera model, Kalman gains (Joseph form) and, when
-// `belief` is given, R_t and the tool statistics (docs/method.md s.3-5). N = 6 uses fixed-size
-// types; N = Eigen::Dynamic handles any dof. The loop allocates nothing but the gain storage.
+// `belief` is given, R_t and the tool statistics (docs/method.md s.3-5). N is the dof: 6 and 7
+// use fixed-size types, N = Eigen::Dynamic handles any dof. All storage, the gains' included,
+// is sized before the step loop, which allocates nothing.
 template <int N>
 struct Propagator {
-  static constexpr int N2 = N == Eigen::Dynamic ? Eigen::Dynamic : 2 * N;
   using VecN = Eigen::Matrix<double, N, 1>;
   using MatN = Eigen::Matrix<double, N, N>;
   using Mat6N = Eigen::Matrix<double, 6, N>;
   using MatN6 = Eigen::Matrix<double, N, 6>;
   using Mat3N = Eigen::Matrix<double, 3, N>;
+  static constexpr int N2 = N == Eigen::Dynamic ? Eigen::Dynamic : 2 * N;
   using MatR = Eigen::Matrix<double, N2, N2>;
 
   const Model& model;
   int n;
-  MatN P, Pm, IKH, Gam, Tmp, Tmp2, Ytl, Ytr, Ybl, Ybr, Dif, XX, XE, EE, MG;
-  Mat6N J, H, HPm, Kt;
-  MatN6 K, KN;
-  Mat3N Jp;
+  MatN P, Pm, GP, E, X;
+  Mat6N J, H;
+  MatN6 PHt, Wt, K, D;
+  Mat3N Jp, JX;
   Mat6 S;
   VecN m2;
   Eigen::LLT<Mat6> llt;
 
   explicit Propagator(const Model& m) : model(m), n(m.dof()) {
-    for (MatN* A : {&P, &Pm, &IKH, &Gam, &Tmp, &Tmp2, &Ytl, &Ytr, &Ybl, &Ybr, &Dif, &XX, &XE, &EE, &MG}) A->resize(n, n);
+    for (MatN* A : {&P, &Pm, &GP, &E, &X}) A->resize(n, n);
     J.resize(6, n);
     H.resize(6, n);
-    HPm.resize(6, n);
-    Kt.resize(6, n);
-    K.resize(n, 6);
-    KN.resize(n, 6);
+    for (MatN6* A : {&PHt, &Wt, &K, &D}) A->resize(n, 6);
     Jp.resize(3, n);
+    JX.resize(3, n);
     m2 = model.joint_noise_std().array().square().matrix();
   }
 
@@ -143,41 +142,40 @@ struct Propagator {
     Eigen::Map<const Vec> q(q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride(), n);
     model.robot().fk_jacobian(q, T, J);
     Eigen::Ref<Mat> Href(H);
-    Vec6 z;
-    Mat6 Nt;
+    Vec6& z = g.z_nominal[t];
+    Mat6& Nt = g.noise_cov[t];
     const bool seen = model.camera().evaluate(T, J, model.target(), z, &Href, &Nt);
     if (!seen) {
       H.setZero();
       Nt.setZero();
     }
     g.H[t] = H;
-    g.z_nominal[t] = z;
-    g.noise_cov[t] = Nt;
     g.visible[t] = seen ? 1 : 0;
     Jp = J.template topRows<3>();
     return seen;
   }
 
-  void tool_stats(Belief& b, int t, const Mat4& T, const MatN& X) {
+  void tool_stats(Belief& b, int t, const Mat4& T, const MatN& Xt) {
     Eigen::Map<Vec3>(b.ee_mean_data(t)) = T.topRightCorner<3, 1>();
-    Mat3 E = Jp * X * Jp.transpose();
-    Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (E + E.transpose());
+    JX.noalias() = Jp * Xt;
+    Mat3 Sig;
+    Sig.noalias() = JX * Jp.transpose();
+    Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (Sig + Sig.transpose());
   }
 
   // Kalman gain and Joseph-form update (docs/method.md s.3) from P_{t-1} to P_t; where the
-  // target is not visible no update (s.10): K = 0, P = P-.
+  // target is not visible no update (s.10): K = 0, P = P-. On an update GP = K_t H_t P-_t,
+  // which is K_t S_t K_t' for the optimal gain (used by s.4 below).
   void kalman(int t, const Mat6& Nt, bool seen) {
     Pm = P;
     Pm.diagonal() += m2;                       // P-_t = A P A' + V M V' with A = V = I
     if (!seen) {
       K.setZero();
-      Gam.setZero();
-      KN.setZero();
       P = Pm;
       return;
     }
-    HPm.noalias() = H * Pm;
-    S.noalias() = HPm * H.transpose();
+    PHt.noalias() = Pm * H.transpose();        // P- H'
+    S.noalias() = H * PHt;
     S += Nt;                                   // + W N W', W = I
     S = 0.5 * (S + S.transpose()).eval();
     llt.compute(S);
@@ -187,18 +185,28 @@ struct Propagator {
       llt.compute(S);
       if (llt.info() != Eigen::Success) not_finite(t, "the innovation covariance");
     }
-    Kt = HPm;
-    llt.solveInPlace(Kt);                      // K' = S^-1 H P-, i.e. K = P- H' S^-1
-    K = Kt.transpose();
-    Gam.noalias() = K * H;
-    IKH = -Gam;
-    IKH.diagonal().array() += 1.0;
-    Tmp.noalias() = IKH * Pm;
-    P.noalias() = Tmp * IKH.transpose();
-    KN.noalias() = K * Nt;
-    P.noalias() += KN * K.transpose();
-    Tmp = 0.5 * (P + P.transpose());
-    P = Tmp;
+    // K = P- H' S^-1 = P- H' L^-T L^-1 with S = L L', column by column (contiguous columns;
+    // Eigen's triangular solve takes a general blocked path for a 6 x n right-hand side):
+    // Wt L' = P- H' forward, then K L = Wt backward.
+    const Mat6& L = llt.matrixLLT();
+    for (int i = 0; i < 6; ++i) {
+      Wt.col(i) = PHt.col(i);
+      for (int k = 0; k < i; ++k) Wt.col(i) -= L(i, k) * Wt.col(k);
+      Wt.col(i) /= L(i, i);
+    }
+    for (int i = 5; i >= 0; --i) {
+      K.col(i) = Wt.col(i);
+      for (int k = i + 1; k < 6; ++k) K.col(i) -= L(k, i) * K.col(k);
+      K.col(i) /= L(i, i);
+    }
+    // Joseph form without forming I - K H: with Y = (I - K H) P- = P- - K H P-,
+    //   (I - K H) P- (I - K H)' + K N K' = Y - (Y H' - K N) K'.
+    GP.noalias() = K * PHt.transpose();        // K H P-
+    Pm -= GP;                                  // Y (P- is not needed any more)
+    D.noalias() = Pm * H.transpose();
+    D.noalias() -= K * Nt;
+    Pm.noalias() -= D * K.transpose();
+    P = 0.5 * (Pm + Pm.transpose());
     if (!P.allFinite()) not_finite(t, "the filter covariance");
   }
 
@@ -208,10 +216,10 @@ struct Propagator {
     const double tau = model.tau();
     g.dof = n;
     g.steps = steps;
-    g.L.resize(steps);
-    g.K.resize(steps + 1);
-    g.H.resize(steps + 1);
-    g.P.resize(steps + 1);
+    g.L.assign(steps, Mat(n, n));
+    g.K.assign(steps + 1, Mat(n, 6));
+    g.H.assign(steps + 1, Mat(6, n));
+    g.P.assign(steps + 1, Mat(n, n));
     g.z_nominal.resize(steps + 1);
     g.noise_cov.resize(steps + 1);
     g.visible.assign(steps + 1, 0);
@@ -219,18 +227,22 @@ struct Propagator {
     g.beta = beta;
     g.P0 = P0;
     const std::vector<double> lambda = lqr_scalars(steps, tau, alpha, beta);
-    for (int t = 0; t < steps; ++t) g.L[t] = lambda[t] * Mat::Identity(n, n);
+    for (int t = 0; t < steps; ++t) {
+      g.L[t].setZero();
+      g.L[t].diagonal().setConstant(lambda[t]);
+    }
 
     Mat4 T;
     observe(q_traj, 0, g, T);
     P = P0;
     g.P[0] = P;
-    g.K[0] = Mat::Zero(n, 6);
+    g.K[0].setZero();
+    E.setZero();
     if (b) {
       // R_0 = blkdiag(P0, 0): the estimate starts at the nominal state, the truth off it by P0.
       Eigen::Map<MatR> R0(b->R_data(0), 2 * n, 2 * n);
       R0.setZero();
-      R0.topLeftCorner(n, n) = P;
+      R0.template block<N, N>(0, 0, n, n) = P;
       Eigen::Map<MatN>(b->state_cov_data(0), n, n) = P;
       tool_stats(*b, 0, T, P);
     }
@@ -240,59 +252,39 @@ struct Propagator {
       g.K[t] = K;
       g.P[t] = P;
       if (!b) continue;
-      // docs/method.md s.4 with A = I, B L_{t-1} = c I, Gam = K_t H_t:
-      //   F = [I, cI; Gam, (1+c) I - Gam],  G = [I, 0; Gam, K],
-      //   R_t = F R F' + G blkdiag(M, N) G', done by blocks of R = [XX, XE; XE', EE].
-      const double c = tau * lambda[t - 1];
-      Eigen::Map<const MatR> Rp(b->R_data(t - 1), 2 * n, 2 * n);
-      const auto A = Rp.template block<N, N>(0, 0, n, n);
-      const auto Bm = Rp.template block<N, N>(0, n, n, n);
-      const auto C = Rp.template block<N, N>(n, 0, n, n);
-      const auto D = Rp.template block<N, N>(n, n, n, n);
-      // Y = F R
-      Ytl = A + c * C;
-      Ytr = Bm + c * D;
-      Dif = A - C;
-      Ybl.noalias() = Gam * Dif;
-      Ybl += (1.0 + c) * C;
-      Dif = Bm - D;
-      Ybr.noalias() = Gam * Dif;
-      Ybr += (1.0 + c) * D;
-      // F R F' = Y F', top-left, top-right and bottom-right blocks
-      XX = Ytl + c * Ytr;
-      Dif = Ytl - Ytr;
-      XE.noalias() = Dif * Gam.transpose();
-      XE += (1.0 + c) * Ytr;
-      Dif = Ybl - Ybr;
-      EE.noalias() = Dif * Gam.transpose();
-      EE += (1.0 + c) * Ybr;
-      // + G blkdiag(M, N) G' = [M, M Gam'; Gam M, Gam M Gam' + K N K']
-      XX.diagonal() += m2;
-      MG = m2.asDiagonal() * Gam.transpose();
-      XE += MG;
-      EE.noalias() += Gam * MG;
-      EE.noalias() += KN * K.transpose();
-
+      // docs/method.md s.4. R_t = F R_{t-1} F' + G blkdiag(M, N) G' written in the error
+      // e = xb - xt and the estimate xt: with the optimal K_t the error is uncorrelated with
+      // the estimate (s.4), cov(e_t) = P_t, and E_t = cov(xt_t) follows
+      //   xt_t = (1 + c) xt_{t-1} + K_t (H_t e-_t + n_t),   c = tau lambda_{t-1},
+      //   E_t = (1 + c)^2 E_{t-1} + K_t S_t K_t',           K_t S_t K_t' = K_t H_t P-_t,
+      // so R_t = [P_t + E_t, E_t; E_t, E_t] (K_t = 0 where not visible, s.10).
+      const double c1 = 1.0 + tau * lambda[t - 1];
+      E *= c1 * c1;
+      if (seen) E += 0.5 * (GP + GP.transpose());
+      X = E + P;
+      if (!E.allFinite()) not_finite(t, "R_t");
       Eigen::Map<MatR> Rt(b->R_data(t), 2 * n, 2 * n);
-      Tmp = 0.5 * (XX + XX.transpose());
-      Tmp2 = 0.5 * (EE + EE.transpose());
-      if (!Tmp.allFinite() || !Tmp2.allFinite() || !XE.allFinite()) not_finite(t, "R_t");
-      Rt.template block<N, N>(0, 0, n, n) = Tmp;
-      Rt.template block<N, N>(0, n, n, n) = XE;
-      Rt.template block<N, N>(n, 0, n, n) = XE.transpose();
-      Rt.template block<N, N>(n, n, n, n) = Tmp2;
-      Eigen::Map<MatN>(b->state_cov_data(t), n, n) = Tmp;
-      tool_stats(*b, t, T, Tmp);
+      Rt.template block<N, N>(0, 0, n, n) = X;
+      Rt.template block<N, N>(0, n, n, n) = E;
+      Rt.template block<N, N>(n, 0, n, n) = E;
+      Rt.template block<N, N>(n, n, n, n) = E;
+      Eigen::Map<MatN>(b->state_cov_data(t), n, n) = X;
+      tool_stats(*b, t, T, X);
     }
   }
 };
 
 void run_any(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha, double beta, const Mat& P0,
              LqgGains& g, Belief* b) {
-  if (model.dof() == 6) {
-    Propagator<6>(model).run(q_traj, alpha, beta, P0, g, b);
-  } else {
-    Propagator<Eigen::Dynamic>(model).run(q_traj, alpha, beta, P0, g, b);
+  switch (model.dof()) {
+    case 6:
+      Propagator<6>(model).run(q_traj, alpha, beta, P0, g, b);
+      break;
+    case 7:
+      Propagator<7>(model).run(q_traj, alpha, beta, P0, g, b);
+      break;
+    default:
+      Propagator<Eigen::Dynamic>(model).run(q_traj, alpha, beta, P0, g, b);
   }
 }
 

@@ -1,17 +1,20 @@
-// LQG-MP (METHOD.md s.3-5): the propagated R_t against a Monte Carlo of the linearised closed
-// loop (LQR on the estimate, Kalman filter in predict/update form), on the fixed-size 6-DOF
-// path and the dynamic 7-DOF path; the gains against the general matrix formulas; the
-// filter's consistency; the tool statistics; input checks.
+// LQG-MP (docs/method.md s.3-5): the propagated R_t against a Monte Carlo of the linearised
+// closed loop (LQR on the estimate, Kalman filter in predict/update form), on the fixed-size 6-
+// and 7-DOF paths; the fast path against a reference written with general matrices (6, 7 and
+// 5 DOF, the last on the dynamic-size path, with steps out of view); the gains against the
+// general matrix formulas; the filter's consistency; the tool statistics; input checks.
 #include <gtest/gtest.h>
 
 #include "expect_invalid.hpp"
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <Eigen/QR>
 #include <cmath>
 #include <random>
 #include <string>
 
+#include "paper_scene.hpp"
 #include "vsplan/lqg.hpp"
 
 namespace vsplan {
@@ -170,6 +173,163 @@ TEST(Lqg, BeliefIsConsistent) {
               1e-9 * Mat3(b.ee_cov(b.steps())).cwiseAbs().maxCoeff());
     EXPECT_EQ(center, Vec3(b.ee_mean(b.steps())));
   }
+}
+
+// ---------------------------------------------------------------- the fast path against a reference
+
+// LQG-MP written out as docs/method.md s.3-5 and s.10 state it, with general matrices: the
+// LQR recursion with A, B, C, D, the Kalman filter in Joseph form with S^-1 from a Cholesky
+// solve, F_t and G_t formed in full and R_t = F R F' + G blkdiag(M, N) G'. The camera is asked
+// through its public calls (visible, measurement_jacobian, noise_cov).
+struct Reference {
+  std::vector<Mat> L, K, H, P, R;
+  std::vector<Mat6> N;
+  std::vector<bool> visible;
+  std::vector<Vec3> ee_mean;
+  std::vector<Mat3> ee_cov;
+};
+
+Reference reference_lqgmp(const Model& m, const RowMat& q, double alpha, double beta, const Mat& P0) {
+  const int n = m.dof(), l = static_cast<int>(q.rows()) - 1;
+  const double tau = m.tau();
+  const Mat I = Mat::Identity(n, n), A = I, B = tau * I, C = alpha * I, D = beta * I, V = I;
+  const Mat W = Mat::Identity(6, 6), M = m.motion_cov(), Z = Mat::Zero(n, n);
+  Reference r;
+  r.L.resize(l);
+  Mat S = C;
+  for (int t = l - 1; t >= 0; --t) {
+    r.L[t] = -(B.transpose() * S * B + D).llt().solve(B.transpose() * S * A);
+    S = C + A.transpose() * S * A + A.transpose() * S * B * r.L[t];
+  }
+  Mat P = P0, R = Mat::Zero(2 * n, 2 * n);
+  R.topLeftCorner(n, n) = P0;
+  for (int t = 0; t <= l; ++t) {
+    const Vec qt = q.row(t).transpose();
+    const bool seen = m.camera().visible(m.robot(), qt, m.target());
+    const Mat H = seen ? m.camera().measurement_jacobian(m.robot(), qt, m.target()) : Mat(Mat::Zero(6, n));
+    const Mat6 N = seen ? m.camera().noise_cov(m.robot(), qt, m.target()) : Mat6(Mat6::Zero());
+    Mat K = Mat::Zero(n, 6);
+    if (t > 0) {
+      const Mat Pm = A * P * A.transpose() + V * M * V.transpose();
+      if (seen) {
+        const Mat Sk = H * Pm * H.transpose() + W * N * W.transpose();
+        K = Sk.llt().solve(H * Pm).transpose();
+      }
+      const Mat IKH = I - K * H;
+      P = IKH * Pm * IKH.transpose() + K * N * K.transpose();
+      P = 0.5 * (P + P.transpose()).eval();
+      const Mat BL = B * r.L[t - 1];
+      Mat F(2 * n, 2 * n), G(2 * n, n + 6), Q = Mat::Zero(n + 6, n + 6);
+      F << A, BL, K * H * A, A + BL - K * H * A;
+      G << V, Mat::Zero(n, 6), K * H * V, K * W;
+      Q.topLeftCorner(n, n) = M;
+      Q.bottomRightCorner(6, 6) = N;
+      R = F * R * F.transpose() + G * Q * G.transpose();
+      R = 0.5 * (R + R.transpose()).eval();
+    }
+    r.K.push_back(K);
+    r.H.push_back(H);
+    r.N.push_back(N);
+    r.P.push_back(P);
+    r.R.push_back(R);
+    r.visible.push_back(seen);
+    const Mat Jp = m.robot().jacobian(qt).topRows(3);
+    r.ee_mean.push_back(m.robot().fk(qt).topRightCorner<3, 1>());
+    r.ee_cov.push_back(Jp * R.topLeftCorner(n, n) * Jp.transpose());
+  }
+  return r;
+}
+
+// max |a - b| / max |b| (0 when both are zero).
+double rel_diff(const Mat& a, const Mat& b) {
+  const double scale = b.cwiseAbs().maxCoeff(), diff = (a - b).cwiseAbs().maxCoeff();
+  return scale == 0 ? diff : diff / scale;
+}
+
+// A random SPD P0 of the size of the joint noise: Q diag(d) Q' with eigenvalues from 0.1 to 2
+// times (0.1 deg)^2 and a random rotation Q.
+Mat random_p0(int n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss;
+  std::uniform_real_distribution<double> unif(0.1, 2.0);
+  Mat G(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) G(i, j) = gauss(rng);
+  const Mat Q = Eigen::HouseholderQR<Mat>(G).householderQ();
+  Vec d(n);
+  for (int i = 0; i < n; ++i) d[i] = unif(rng) * std::pow(0.1 * kDeg, 2);
+  Mat P0 = Q * d.asDiagonal() * Q.transpose();
+  return 0.5 * (P0 + P0.transpose());
+}
+
+// Compares propagate and compute_gains with the reference at every step, to 1e-12 of each
+// quantity's largest entry; returns the number of steps without a measurement.
+int expect_matches_reference(const Model& m, const RowMat& q, double alpha, double beta, const Mat& P0) {
+  const Belief b = propagate(m, q, alpha, beta, P0);
+  const LqgGains gains = compute_gains(m, q, alpha, beta, P0);
+  const Reference r = reference_lqgmp(m, q, alpha, beta, P0);
+  const LqgGains& g = b.gains();
+  const int n = m.dof(), l = b.steps();
+  const double tol = 1e-12;
+  EXPECT_EQ(l, q.rows() - 1);
+  EXPECT_EQ(g.dof, n);
+  EXPECT_EQ(g.steps, l);
+  EXPECT_EQ(g.P0, P0);
+  EXPECT_EQ(g.alpha, alpha);
+  EXPECT_EQ(g.beta, beta);
+  int blind = 0;
+  for (int t = 0; t <= l; ++t) {
+    if (t < l) EXPECT_LT(rel_diff(g.L[t], r.L[t]), tol) << "L, t = " << t;
+    EXPECT_EQ(b.visible(t), r.visible[t]) << "t = " << t;
+    blind += r.visible[t] ? 0 : 1;
+    EXPECT_LT(rel_diff(g.H[t], r.H[t]), tol) << "H, t = " << t;
+    EXPECT_LT(rel_diff(g.noise_cov[t], r.N[t]), tol) << "N, t = " << t;
+    EXPECT_LT(rel_diff(g.K[t], r.K[t]), tol) << "K, t = " << t;
+    EXPECT_LT(rel_diff(g.P[t], r.P[t]), tol) << "P, t = " << t;
+    EXPECT_LT(rel_diff(b.R(t), r.R[t]), tol) << "R, t = " << t;
+    EXPECT_LT(rel_diff(b.state_cov(t), r.R[t].topLeftCorner(n, n)), tol) << "X, t = " << t;
+    EXPECT_LT(rel_diff(b.ee_cov(t), r.ee_cov[t]), tol) << "ee_cov, t = " << t;
+    EXPECT_LT((Vec3(b.ee_mean(t)) - r.ee_mean[t]).norm(), 1e-14) << "t = " << t;
+    // The public accessors and the buffers are the same data, R exactly symmetric.
+    EXPECT_EQ(b.R(t), b.R(t).transpose()) << "t = " << t;
+    EXPECT_EQ(Mat(b.state_cov(t)), Mat(b.R(t).topLeftCorner(n, n))) << "t = " << t;
+    EXPECT_EQ(Mat(b.R(t)), Mat(Eigen::Map<const Mat>(b.R_buffer().data() + size_t(t) * 4 * n * n, 2 * n, 2 * n)));
+    // compute_gains is the same pass without R.
+    if (t < l) EXPECT_EQ(gains.L[t], g.L[t]);
+    EXPECT_EQ(gains.K[t], g.K[t]) << "t = " << t;
+    EXPECT_EQ(gains.P[t], g.P[t]) << "t = " << t;
+    EXPECT_EQ(gains.H[t], g.H[t]) << "t = " << t;
+    EXPECT_EQ(gains.visible[t], g.visible[t]) << "t = " << t;
+  }
+  return blind;
+}
+
+TEST(Lqg, FastPathMatchesTheReferenceSixDof) {
+  const test_support::PaperScene scene;
+  const Model& m = *scene.model;
+  const RowMat q = scene.straight(40);
+  EXPECT_EQ(expect_matches_reference(m, q, 1.0, 1.0, m.motion_cov()), 0);
+  EXPECT_EQ(expect_matches_reference(m, q, 4.0, 0.3, random_p0(6, 7)), 0);
+  // The target out of view from step 12 to 21 (docs/method.md s.10), then seen again.
+  RowMat away = q;
+  away.middleRows(12, 10).col(0).array() += M_PI / 2;
+  away.middleRows(12, 10).col(4).array() += M_PI / 2;
+  EXPECT_EQ(expect_matches_reference(m, away, 2.0, 0.5, random_p0(6, 8)), 10);
+}
+
+TEST(Lqg, FastPathMatchesTheReferenceSevenAndFiveDof) {
+  const Scene s7 = arm7(25);
+  EXPECT_EQ(expect_matches_reference(s7.model, s7.q, 1.5, 0.8, random_p0(7, 9)), 0);
+  const Robot so101 = Robot::from_urdf(std::string(VSPLAN_TEST_DATA_DIR) + "/so101_like.urdf", "base_link",
+                                       "gripper_frame_link");
+  ASSERT_EQ(so101.dof(), 5);
+  Vec g(5), d(5), sigma(5);
+  g << 0.3, 0.5, 0.6, 0.5, 0.2;
+  d << 0.05, -0.08, 0.06, 0.1, -0.05;
+  sigma << 0.03, 0.05, 0.04, 0.02, 0.03;
+  const Scene s5 = capture_scene(so101, g, g + d, sigma * kDeg, 25);
+  EXPECT_EQ(expect_matches_reference(s5.model, s5.q, 1.0, 1.0, s5.model.motion_cov()), 0);
+  EXPECT_EQ(expect_matches_reference(s5.model, s5.q, 3.0, 0.4, random_p0(5, 10)), 0);
 }
 
 using vsplan::test_support::expect_invalid;
