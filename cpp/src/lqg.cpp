@@ -1,6 +1,5 @@
 #include "vsplan/lqg.hpp"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <sstream>
@@ -123,9 +122,8 @@ struct Propagator {
   Mat6N J, H;
   MatN6 PHt, Wt, K, D;
   Mat3N Jp, JX;
-  Mat6 S;
+  Mat6 S, L;
   VecN m2;
-  Eigen::LLT<Mat6> llt;
 
   explicit Propagator(const Model& m) : model(m), n(m.dof()) {
     for (MatN* A : {&P, &Pm, &GP, &E, &X}) A->resize(n, n);
@@ -163,6 +161,24 @@ struct Propagator {
     Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (Sig + Sig.transpose());
   }
 
+  // S = L L' (lower triangle of S read); false unless S is positive definite. Unrolled for the
+  // 6 x 6 innovation covariance (Eigen's LLT also computes a norm and takes a generic loop).
+  static bool cholesky(const Mat6& S, Mat6& L) {
+    for (int j = 0; j < 6; ++j) {
+      double d = S(j, j);
+      for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+      if (!(d > 0)) return false;
+      const double ljj = std::sqrt(d);
+      L(j, j) = ljj;
+      for (int i = j + 1; i < 6; ++i) {
+        double v = S(i, j);
+        for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+        L(i, j) = v / ljj;
+      }
+    }
+    return true;
+  }
+
   // Kalman gain and Joseph-form update (docs/method.md s.3) from P_{t-1} to P_t; where the
   // target is not visible no update (s.10): K = 0, P = P-. On an update GP = K_t H_t P-_t,
   // which is K_t S_t K_t' for the optimal gain (used by s.4 below).
@@ -178,33 +194,33 @@ struct Propagator {
     S.noalias() = H * PHt;
     S += Nt;                                   // + W N W', W = I
     S = 0.5 * (S + S.transpose()).eval();
-    llt.compute(S);
-    if (llt.info() != Eigen::Success) {
+    if (!cholesky(S, L)) {
       // S = H P H' + N with N > 0 is SPD; only rounding can break the factorisation.
-      S.diagonal().array() += 1e-12 * S.diagonal().maxCoeff();
-      llt.compute(S);
-      if (llt.info() != Eigen::Success) not_finite(t, "the innovation covariance");
+      Mat6 Sr = S;
+      Sr.diagonal().array() += 1e-12 * S.diagonal().maxCoeff();
+      if (!cholesky(Sr, L)) not_finite(t, "the innovation covariance");
     }
-    // K = P- H' S^-1 = P- H' L^-T L^-1 with S = L L', column by column (contiguous columns;
-    // Eigen's triangular solve takes a general blocked path for a 6 x n right-hand side):
+    // K = P- H' S^-1 = P- H' L^-T L^-1 with S = L L', column by column (contiguous columns):
     // Wt L' = P- H' forward, then K L = Wt backward.
-    const Mat6& L = llt.matrixLLT();
+    Vec6 inv;
+    for (int i = 0; i < 6; ++i) inv[i] = 1.0 / L(i, i);
     for (int i = 0; i < 6; ++i) {
       Wt.col(i) = PHt.col(i);
       for (int k = 0; k < i; ++k) Wt.col(i) -= L(i, k) * Wt.col(k);
-      Wt.col(i) /= L(i, i);
+      Wt.col(i) *= inv[i];
     }
     for (int i = 5; i >= 0; --i) {
       K.col(i) = Wt.col(i);
       for (int k = i + 1; k < 6; ++k) K.col(i) -= L(k, i) * K.col(k);
-      K.col(i) /= L(i, i);
+      K.col(i) *= inv[i];
     }
-    // Joseph form without forming I - K H: with Y = (I - K H) P- = P- - K H P-,
-    //   (I - K H) P- (I - K H)' + K N K' = Y - (Y H' - K N) K'.
+    // Joseph form without forming I - K H: with Y = (I - K H) P- = P- - K H P- and
+    // Y H' - K N = P- H' - K (H P- H' + N) = P- H' - K S,
+    //   (I - K H) P- (I - K H)' + K N K' = Y - (P- H' - K S) K'.
     GP.noalias() = K * PHt.transpose();        // K H P-
     Pm -= GP;                                  // Y (P- is not needed any more)
-    D.noalias() = Pm * H.transpose();
-    D.noalias() -= K * Nt;
+    D = PHt;
+    D.noalias() -= K * S;
     Pm.noalias() -= D * K.transpose();
     P = 0.5 * (Pm + Pm.transpose());
     if (!P.allFinite()) not_finite(t, "the filter covariance");
@@ -252,12 +268,10 @@ struct Propagator {
       g.K[t] = K;
       g.P[t] = P;
       if (!b) continue;
-      // docs/method.md s.4. R_t = F R_{t-1} F' + G blkdiag(M, N) G' written in the error
-      // e = xb - xt and the estimate xt: with the optimal K_t the error is uncorrelated with
-      // the estimate (s.4), cov(e_t) = P_t, and E_t = cov(xt_t) follows
-      //   xt_t = (1 + c) xt_{t-1} + K_t (H_t e-_t + n_t),   c = tau lambda_{t-1},
-      //   E_t = (1 + c)^2 E_{t-1} + K_t S_t K_t',           K_t S_t K_t' = K_t H_t P-_t,
-      // so R_t = [P_t + E_t, E_t; E_t, E_t] (K_t = 0 where not visible, s.10).
+      // R_t = F R_{t-1} F' + G blkdiag(M, N) G' in the error e = xb - xt and the estimate xt
+      // (docs/method.md s.4): with the Kalman gain the two stay uncorrelated, cov(e_t) = P_t,
+      // and E_t = cov(xt_t) = (1 + c)^2 E_{t-1} + K_t H_t P-_t with c = tau lambda_{t-1}
+      // (K_t = 0 where not visible, s.10), so R_t = [P_t + E_t, E_t; E_t, E_t].
       const double c1 = 1.0 + tau * lambda[t - 1];
       E *= c1 * c1;
       if (seen) E += 0.5 * (GP + GP.transpose());
