@@ -209,7 +209,7 @@ void bind_planner(py::module_& m) {
       py::arg("max_attempts") = 0, py::arg("range") = 0.5, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
       py::arg("max_goals") = 8, py::arg("straight_lines") = true, py::arg("P0") = py::none(),
       py::arg("keep_beliefs") = false, py::arg("probability_seed") = 0, py::arg("verbose") = false,
-      R"doc(Plan capture trajectories and rank them by success probability (METHOD.md s.7).
+      R"doc(Plan capture trajectories and rank them by success probability (docs/method.md s.7).
 
 Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
 (tool frame on model.target), several branches, nearest to q_start first. Candidates: the

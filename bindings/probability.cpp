@@ -59,7 +59,7 @@ void bind_probability(py::module_& m) {
       });
 
   py::class_<TruncationStep>(m, "TruncationStep",
-                             "One plane of the sequential truncation (METHOD.md s.6). Unpacks as (probability, mean, cov).")
+                             "One plane of the sequential truncation (docs/method.md s.6). Unpacks as (probability, mean, cov).")
       .def_readonly("axis", &TruncationStep::axis, "0, 1, 2 = x, y, z.")
       .def_readonly("side", &TruncationStep::side, "+1: y[axis] <= upper; -1: y[axis] >= lower.")
       .def_readonly("probability", &TruncationStep::probability, "Probability of this plane given the earlier ones.")
@@ -92,11 +92,12 @@ void bind_probability(py::module_& m) {
         py::gil_scoped_release release;
         return success_probability(mu, P, box, mt, seed);
       },
-      py::arg("mean"), py::arg("cov"), py::arg("box"), py::arg("method") = "truncation", py::arg("seed") = 0,
+      py::arg("mean"), py::arg("cov"), py::arg("box"), py::arg("method") = "exact", py::arg("seed") = 0,
       R"doc(Probability that y ~ N(mean, cov) lies in the box.
 
-mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (METHOD.md
-s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
+mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "exact" (the default everywhere;
+Genz, abs. error 1e-4), "truncation" (docs/method.md
+s.6, planes x<=, x>=, y<=, y>=, z<=, z>=) or "montecarlo"
 (1e6 draws). seed: for the randomized methods.)doc");
 
   m.def(
@@ -105,7 +106,7 @@ s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "m
         return truncation_steps(to_vec(mean, "mean", 3), to_mat(cov, "cov", 3, 3), box);
       },
       py::arg("mean"), py::arg("cov"), py::arg("box"),
-      "The six planes of the sequential truncation (METHOD.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:\n"
+      "The six planes of the sequential truncation (docs/method.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:\n"
       "a list of TruncationStep (probability, mean (3,), cov (3, 3); axis, side). Their probabilities multiply\n"
       "to success_probability(..., method=\"truncation\").");
 

@@ -48,6 +48,8 @@ py::dict spec_to_dict(const ScenarioSpec& s) {
   d["max_joint_accel"] = s.max_joint_accel.size() ? py::cast(s.max_joint_accel) : py::none();
   d["alpha"] = s.alpha;
   d["beta"] = s.beta;
+  d["gate_probability"] = s.gate_probability;
+  d["abort_deviation"] = s.abort_deviation;
   d["P0"] = s.P0;
   d["box_half_width"] = Vec(s.box_half_width);
   d["seed"] = s.seed;

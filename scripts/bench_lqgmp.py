@@ -4,7 +4,7 @@
 The scene is the paper's (python/vsplan/data/scenarios/paper.toml): a PUMA 560, the camera
 15 cm behind and 5 cm beside the flange, the target the flange pose at the goal configuration,
 and a straight joint-space line of 100 control periods from the start configuration. The NumPy
-baseline computes the same equations of METHOD.md s.1-5 at every step (DH forward kinematics,
+baseline computes the same equations of docs/method.md s.1-5 at every step (DH forward kinematics,
 geometric Jacobian, h, the analytic H, N, LQR and Kalman gains, F_t, G_t, R_t, J X J') with
 plain NumPy arrays, as a Python user would write it. All timings are best of several runs in
 this same process, so the ratio is measured under the same machine load.
@@ -47,7 +47,7 @@ def scene(steps: int):
     return model, (1 - s) * q_start + s * q_goal
 
 
-# ---------------------------------------------------------------- plain NumPy, METHOD.md s.1-5
+# ---------------------------------------------------------------- plain NumPy, docs/method.md s.1-5
 
 def skew(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -6,7 +6,7 @@ the same plan on one thread, and the simplest plan (the straight line to the nea
 
     python scripts/bench_plan.py [--candidates 100] [--repeats 5] [--method exact] [--build-dir DIR]
 
-Target (issue 5): at most 1 s on a 2-core machine, aim 0.1 s (re-planning at 10 Hz).
+Target: at most 1 s on a 2-core machine, aim 0.1 s (re-planning at 10 Hz).
 The C++ program bench_plan is run too when found in build/wheel/ or --build-dir.
 """
 

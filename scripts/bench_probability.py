@@ -2,7 +2,7 @@
 """Success-probability speed: the engine's exact box probability and truncation (from C++ and
 from Python) against SciPy's multivariate_normal.cdf and a plain NumPy truncation.
 
-The case is the paper's final covariance (METHOD.md s.6) centred in a +-2.5 mm box. The exact
+The case is the paper's final covariance (docs/method.md s.6) centred in a +-2.5 mm box. The exact
 method runs at abs_tol 1e-4 with a new seed on every call; SciPy's cdf (also Genz's method) runs
 with its defaults and with abseps=1e-4, the same absolute tolerance. The values are checked to
 agree before anything is timed. All timings are best of several batches in this same process,
@@ -31,7 +31,7 @@ HALF = 0.0025
 
 
 def truncation_numpy(mean, cov, lower, upper):
-    """METHOD.md s.6 in plain NumPy/SciPy, planes x<=, x>=, y<=, y>=, z<=, z>=."""
+    """docs/method.md s.6 in plain NumPy/SciPy, planes x<=, x>=, y<=, y>=, z<=, z>=."""
     mu, P, prob = np.array(mean, float), np.array(cov, float), 1.0
     for axis in range(3):
         for side in (1.0, -1.0):
@@ -92,7 +92,7 @@ def main() -> int:
 
     seeds = iter(range(10**9))
     py_exact = best_us(lambda: vsplan.mvn_box_probability(mean, COV, lo, hi, abs_tol=1e-4, seed=next(seeds)), args.calls)
-    py_trunc = best_us(lambda: vsplan.success_probability(mean, COV, box), args.calls * 5)
+    py_trunc = best_us(lambda: vsplan.success_probability(mean, COV, box, method="truncation"), args.calls * 5)
     np_trunc = best_us(lambda: truncation_numpy(mean, COV, lo, hi), max(args.calls // 10, 5))
     sp_def_us = best_us(lambda: multivariate_normal.cdf(hi, mean, COV, lower_limit=lo), args.scipy_calls, 3)
     sp_1e4_us = best_us(lambda: multivariate_normal.cdf(hi, mean, COV, lower_limit=lo, abseps=1e-4), args.scipy_calls, 3)

@@ -4,7 +4,7 @@ simulation written in NumPy, measured in this run, in rollout-steps per second.
 
 The scene is the suite's "puma560-paper" capture (python/vsplan/validation.py): a PUMA 560, the
 camera 15 cm behind and 5 cm beside the flange, a straight joint line of 100 control periods to
-the capture pose, 10^4 runs. The NumPy baseline (validation.numpy_lqg_rollouts) is VECTORISED OVER
+the capture pose, 10^4 runs. The NumPy baseline (tests/python/reference.py, numpy_lqg_rollouts) is VECTORISED OVER
 THE RUNS: every period it does DH forward kinematics of all runs at once, the camera's cTo, theta-u,
 the noise model, the LQR correction and the Kalman update with the same gains, so it is the fast
 way to write this in NumPy, not a per-run Python loop. It runs on one core, so the per-core ratio
@@ -13,7 +13,7 @@ with one run at a time, so each period is a handful of small NumPy operations on
 a straightforward NumPy loop over runs and steps would be) is timed on --loop-runs runs. The C++ benchmark program tests/bench/bench_simulate.cpp (a similar
 PUMA scene) is run too when found in --build-dir (default build/wheel, the build of scripts/setup).
 
-Targets (issue 4): >= 5e5 rollout-steps/s with all cores of this 2-core machine, and >= 100x the
+Targets: >= 5e5 rollout-steps/s with all cores of this 2-core machine, and >= 100x the
 NumPy loop per core; the per-core ratio is printed against both NumPy baselines.
 
     .venv/bin/python scripts/bench_simulate.py [--runs 10000] [--steps 100] [--build-dir DIR]
@@ -31,6 +31,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests" / "python"))   # the NumPy reference model lives with the tests
+
+import reference  # noqa: E402
 
 
 def best_of(fn, repeat: int) -> float:
@@ -75,13 +78,13 @@ def main(argv=None) -> int:
     noise = dict(k_xy=0.005, k_z=0.008, k_rxy=0.035, k_rz=0.042, floor_t=1e-4, floor_r=1e-4)
     gains = dict(L=np.array(belief.L), K=np.array(belief.K), H=np.array(belief.H), z_nominal=np.array(belief.z_nominal))
     P0 = np.diag(m.joint_noise_std ** 2)
-    t_np = best_of(lambda: validation.numpy_lqg_rollouts(validation.PUMA560_DH, m.camera.hand_eye, m.target, noise,
+    t_np = best_of(lambda: reference.numpy_lqg_rollouts(reference.PUMA560_DH, m.camera.hand_eye, m.target, noise,
                                                          m.joint_noise_std, m.tau, q_traj, P0=P0, runs=np_runs,
                                                          seed=1, **gains), 1)
 
     def per_run_loop():
         for r in range(args.loop_runs):
-            validation.numpy_lqg_rollouts(validation.PUMA560_DH, m.camera.hand_eye, m.target, noise, m.joint_noise_std,
+            reference.numpy_lqg_rollouts(reference.PUMA560_DH, m.camera.hand_eye, m.target, noise, m.joint_noise_std,
                                           m.tau, q_traj, P0=P0, runs=1, seed=r, **gains)
 
     t_loop = best_of(per_run_loop, 1)

@@ -27,7 +27,7 @@ check = vsplan.run_validate(scenario, output=out / "validate", trajectory=out / 
 mc = check["montecarlo"]
 print(f"simulated: {mc['successes']} of {mc['runs']} runs in the box ({100 * mc['success_rate']:.1f} %)")
 
-# 4. The same prediction by hand with the engine (METHOD.md s.3-6).
+# 4. The same prediction by hand with the engine (docs/method.md s.3-6).
 model, box = scenario.model(), scenario.box()
 q_traj = np.loadtxt(out / "plan" / "trajectory.csv", delimiter=",", skiprows=1)[:, 1:]
 belief = vsplan.propagate(model, q_traj, alpha=scenario.alpha, beta=scenario.beta, P0=scenario.P0)

@@ -236,7 +236,7 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
     // A converged run stops (qd = 0) but the noisy runs do not, so the spread keeps being
     // propagated with the law linearised at the final point.
     if (conv) stopped = true;
-    // METHOD.md s.4 analogue: linearise f(x, z) at (x*_t, h(x*_t)) by central differences.
+    // docs/method.md s.4 analogue: linearise f(x, z) at (x*_t, h(x*_t)) by central differences.
     for (int i = 0; i < 6; ++i) {
       Vec6 zp = z, zm = z;
       zp[i] += hz;

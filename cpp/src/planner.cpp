@@ -406,8 +406,48 @@ RowMat shortcut_path(const RowMat& path, const WorkspaceChecker& checker, double
   return to_rows(pts);
 }
 
+// OMPL's messages. Its log level and output handler are process-wide, so vsplan never sets
+// the level, per call or at all (that would race with concurrent plans and silence the host's
+// own OMPL use): it puts a router in front of whatever handler is installed, and the router
+// drops the messages of threads that are running a quiet vsplan plan (thread_local), passing
+// everything else on unchanged. When the host installs a handler of its own later, the next
+// plan puts the router in front of that one.
+thread_local int ompl_messages = 0;   // 0: pass on (not planning for vsplan); 1: drop all; 2: warnings and errors only
+
+class OmplRouter : public ompl::msg::OutputHandler {
+ public:
+  void log(const std::string& text, ompl::msg::LogLevel level, const char* filename, int line) override {
+    if (ompl_messages == 1 || (ompl_messages == 2 && level < ompl::msg::LOG_WARN)) return;
+    if (ompl::msg::OutputHandler* next = next_.load()) next->log(text, level, filename, line);
+  }
+  std::atomic<ompl::msg::OutputHandler*> next_{nullptr};
+};
+
+void route_ompl_messages() {
+  static OmplRouter router;
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  ompl::msg::OutputHandler* current = ompl::msg::getOutputHandler();
+  if (current == &router) return;
+  router.next_ = current;
+  ompl::msg::useOutputHandler(&router);
+}
+
+// While alive, OMPL's messages from this thread are vsplan's: dropped, or warnings only.
+class OmplMessages {
+ public:
+  explicit OmplMessages(bool verbose) : saved_(ompl_messages) { ompl_messages = verbose ? 2 : 1; }
+  ~OmplMessages() { ompl_messages = saved_; }
+  OmplMessages(const OmplMessages&) = delete;
+  OmplMessages& operator=(const OmplMessages&) = delete;
+
+ private:
+  int saved_;
+};
+
 RunResult run_planner(const Model& model, const WorkspaceChecker& checker, const Vec& q_start, const RowMat& goals,
                       const PlanOptions& o, std::uint64_t seed) {
+  const OmplMessages messages(o.verbose);
   const int dof = model.dof();
   const Mat& L = model.robot().joint_limits();
   auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
@@ -514,8 +554,6 @@ void check_options(const PlanOptions& o) {
     throw std::invalid_argument("planner: expected one of " + all + ", got '" + o.planner + "'");
   }
 }
-
-std::mutex log_mutex;
 
 }  // namespace
 
@@ -631,10 +669,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     const std::string why = checker.why_invalid(q_start);
     if (!why.empty()) throw std::invalid_argument("q_start: " + why);
   }
-  {
-    std::lock_guard<std::mutex> lock(log_mutex);
-    ompl::msg::setLogLevel(o.verbose ? ompl::msg::LOG_WARN : ompl::msg::LOG_NONE);
-  }
+  route_ompl_messages();
 
   PlanResult res;
   // ---- goals

@@ -53,7 +53,7 @@ inline double quantile(double p) {
   return q < 0 ? -x : x;
 }
 
-// lambda = pdf(alpha) / cdf(alpha) and delta = alpha + lambda (the variance factor of METHOD.md
+// lambda = pdf(alpha) / cdf(alpha) and delta = alpha + lambda (the variance factor of docs/method.md
 // s.6 is lambda * delta). Below -5 both come from the continued fraction of the Mills ratio,
 // lambda = t + 1/(t + 2/(t + 3/(t + ...))) with t = -alpha, so delta is the tail itself and
 // neither cancels nor underflows.
@@ -461,7 +461,7 @@ std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, 
   steps.reserve(6);
   for (int axis = 0; axis < 3; ++axis) {
     for (int side : {+1, -1}) {
-      // METHOD.md s.6, plane a'y <= b with a = side * e_axis: b = upper (side +1), -lower (side -1).
+      // docs/method.md s.6, plane a'y <= b with a = side * e_axis: b = upper (side +1), -lower (side -1).
       const double b = side > 0 ? upper[axis] : -lower[axis];
       const double amu = side * mu[axis];
       const double s2 = P(axis, axis);  // a'Pa
@@ -476,7 +476,7 @@ std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, 
         const Mills ml = mills(alpha);
         const Vec3 Pa = side * P.col(axis);
         st.probability = cdf(alpha);
-        // METHOD.md s.6: mean shift -P a lambda / s; variance factor alpha*lambda + lambda^2 = lambda*delta.
+        // docs/method.md s.6: mean shift -P a lambda / s; variance factor alpha*lambda + lambda^2 = lambda*delta.
         mu -= Pa * (ml.lambda / s);
         const double factor = std::clamp(ml.lambda * ml.delta, 0.0, 1.0);
         P.noalias() -= (Pa * Pa.transpose()) * (factor / s2);

@@ -15,6 +15,7 @@
 #include <kdl/frames.hpp>
 #include <kdl/jntarray.hpp>
 #include <map>
+#include <atomic>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -385,15 +386,34 @@ Robot Robot::from_dh(const std::vector<DHRow>& rows, bool modified, const std::o
 
 namespace {
 
-// Collects what urdfdom reports through console_bridge while a parse runs.
-class CaptureHandler : public console_bridge::OutputHandler {
+// What urdfdom reports through console_bridge while this thread parses (null: not parsing).
+thread_local std::string* urdf_messages = nullptr;
+
+// console_bridge's handler is process-wide: rather than swapping it for each parse (which
+// would capture or silence the host's own messages from other threads), a router sits in
+// front of whatever handler is installed; it keeps the warnings and errors of threads that
+// are parsing for vsplan, and passes everything else on unchanged.
+class ConsoleRouter : public console_bridge::OutputHandler {
  public:
-  std::string text;
-  void log(const std::string& t, console_bridge::LogLevel level, const char*, int) override {
-    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) text += (text.empty() ? "" : "; ") + t;
+  void log(const std::string& t, console_bridge::LogLevel level, const char* file, int line) override {
+    if (std::string* sink = urdf_messages) {
+      if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) *sink += (sink->empty() ? "" : "; ") + t;
+      return;
+    }
+    if (console_bridge::OutputHandler* next = next_.load()) next->log(t, level, file, line);
   }
+  std::atomic<console_bridge::OutputHandler*> next_{nullptr};
 };
-std::mutex urdf_mutex;
+
+void route_console_messages() {
+  static ConsoleRouter router;
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  console_bridge::OutputHandler* current = console_bridge::getOutputHandler();
+  if (current == &router) return;
+  router.next_ = current;
+  console_bridge::useOutputHandler(&router);
+}
 
 // Line numbers of the <link> and <joint> elements of a URDF document, by kind and name, so
 // that errors urdfdom reports without a position ("Joint [j] ...") can point at the line.
@@ -499,18 +519,14 @@ ParsedUrdf parse_urdf(const std::string& xml, const std::string& source) {
   ParsedUrdf parsed;
   parsed.lines = std::make_unique<UrdfLines>(doc);
   std::string messages;
-  {
-    std::lock_guard<std::mutex> lock(urdf_mutex);
-    CaptureHandler handler;
-    console_bridge::useOutputHandler(&handler);
-    try {
-      parsed.model = urdf::parseURDF(xml);
-    } catch (const std::exception& e) {
-      handler.text += e.what();
-    }
-    console_bridge::restorePreviousOutputHandler();
-    messages = handler.text;
+  route_console_messages();
+  urdf_messages = &messages;
+  try {
+    parsed.model = urdf::parseURDF(xml);
+  } catch (const std::exception& e) {
+    messages += e.what();
   }
+  urdf_messages = nullptr;
   if (!parsed.model)
     throw std::invalid_argument("urdf " + source + ": not a valid URDF robot description at " + parsed.lines->locate(messages) +
                                 (messages.empty() ? std::string() : ": " + messages));

@@ -971,6 +971,8 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   spec.box_half_width = to_vec3(t.vec("tolerance.half_width_mm"), 1e-3);
   spec.alpha = t.number("lqg.alpha");
   spec.beta = t.number("lqg.beta");
+  if (t.has("lqg.gate_probability")) spec.gate_probability = t.number("lqg.gate_probability");
+  if (t.has("lqg.abort_deviation_deg")) spec.abort_deviation = t.number("lqg.abort_deviation_deg") * kDeg;
   if (t.has("lqg.p0_std_deg")) {
     spec.P0 = to_vec(t.vec("lqg.p0_std_deg"), kDeg).cwiseAbs2().asDiagonal();
   } else {

@@ -59,8 +59,8 @@ const char* vsplan_scenario_keys(void) {
 
 vsplan_controller_options vsplan_controller_options_default(void) {
   vsplan_controller_options o;
-  o.gate_probability = vsplan::kDefaultGateProbability;
-  o.abort_deviation_rad = vsplan::kDefaultAbortDeviation;
+  o.gate_probability = std::nan("");     // the scenario's lqg.gate_probability
+  o.abort_deviation_rad = std::nan("");  // the scenario's lqg.abort_deviation_deg
   o.max_joint_speed = nullptr;
   o.max_joint_accel = nullptr;
   o.check_limits = 1;
@@ -82,12 +82,14 @@ vsplan_controller* vsplan_controller_create_ex(const char* scenario_path, const 
     co.alpha = c->spec.alpha;
     co.beta = c->spec.beta;
     co.P0 = c->spec.P0;
-    if (!(o.gate_probability > 0 && o.gate_probability <= 1))
-      throw std::invalid_argument("options.gate_probability: expected a probability in (0, 1], got " +
-                                  std::to_string(o.gate_probability));
-    co.gate_threshold = o.gate_probability == 1.0 ? std::numeric_limits<double>::infinity()
-                                                  : vsplan::chi_square6_quantile(o.gate_probability);
-    co.abort_deviation = o.abort_deviation_rad > 0 ? o.abort_deviation_rad : std::numeric_limits<double>::infinity();
+    // NaN: the scenario's (its lqg section, or the engine's defaults).
+    const double gate = std::isnan(o.gate_probability) ? c->spec.gate_probability : o.gate_probability;
+    if (!(gate > 0 && gate <= 1))
+      throw std::invalid_argument("options.gate_probability: expected a probability in (0, 1] (or NaN: the "
+                                  "scenario's), got " + std::to_string(o.gate_probability));
+    co.gate_threshold = gate == 1.0 ? std::numeric_limits<double>::infinity() : vsplan::chi_square6_quantile(gate);
+    const double abort = std::isnan(o.abort_deviation_rad) ? c->spec.abort_deviation : o.abort_deviation_rad;
+    co.abort_deviation = abort > 0 ? abort : std::numeric_limits<double>::infinity();
     // The scenario's limits, or the engine's defaults where it gives none (MotionLimits::defaults,
     // as straight_trajectory): a controller on an arm always has limits.
     vsplan::MotionLimits given;

@@ -17,7 +17,12 @@ from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probabilit
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
                           planner_names)
-from vsplan._core import CaptureController
+from vsplan._core import CaptureController, GaussianPlant, TrackerSettings
+from vsplan._core import agreement_tolerance, chi_square6_cdf, chi_square6_quantile, prediction_agrees
+from vsplan._core import check_trajectory_limits, default_motion_limits
+from vsplan._core import (DEFAULT_ABORT_DEVIATION, DEFAULT_GATE_PROBABILITY, STEP_ABORTED, STEP_AFTER_END,
+                          STEP_DONE, STEP_LIMITED, STEP_MEASUREMENT_INVALID, STEP_MEASUREMENT_MISSING,
+                          STEP_MEASUREMENT_REJECTED, STEP_MEASUREMENT_USED, STEP_NO_UPDATE, STEP_NOT_VISIBLE)
 from vsplan._core import PbvsLaw, TagDetection, TagDetector, tag36h11_count, tag36h11_image
 from vsplan import models
 from vsplan import arm
@@ -67,6 +72,26 @@ __all__ = [
     "WorkspaceChecker",
     "models",
     "CaptureController",
+    "TrackerSettings",
+    "GaussianPlant",
+    "prediction_agrees",
+    "agreement_tolerance",
+    "chi_square6_cdf",
+    "chi_square6_quantile",
+    "check_trajectory_limits",
+    "default_motion_limits",
+    "DEFAULT_ABORT_DEVIATION",
+    "DEFAULT_GATE_PROBABILITY",
+    "STEP_ABORTED",
+    "STEP_AFTER_END",
+    "STEP_DONE",
+    "STEP_LIMITED",
+    "STEP_MEASUREMENT_INVALID",
+    "STEP_MEASUREMENT_MISSING",
+    "STEP_MEASUREMENT_REJECTED",
+    "STEP_MEASUREMENT_USED",
+    "STEP_NO_UPDATE",
+    "STEP_NOT_VISIBLE",
     "arm",
     "execute",
     "calibrate",

@@ -618,7 +618,7 @@ class ToleranceBox:
         """
 class TruncationStep:
     """
-    One plane of the sequential truncation (METHOD.md s.6). Unpacks as (probability, mean, cov).
+    One plane of the sequential truncation (docs/method.md s.6). Unpacks as (probability, mean, cov).
     """
     def __iter__(self) -> collections.abc.Iterator:
         ...
@@ -821,7 +821,7 @@ class CaptureController:
     The online capture controller: one step per control period.
     
     Tracks the nominal trajectory q_traj ((l+1, dof), rad) with the LQR gains and a Kalman
-    filter on the deviation (METHOD.md s.3), both computed at construction. step(z) takes the
+    filter on the deviation (docs/method.md s.3), both computed at construction. step(z) takes the
     camera's measured pose6 of the target (6,) (c_t_o in m, theta-u in rad) at the arm's current
     state, or None when the camera lost it (predict only), and returns the joint velocity
     command (dof,) in rad/s to hold for one period. After l steps `done` is True.
@@ -1244,7 +1244,7 @@ def path_duration(path: typing.Any, max_joint_speed: typing.Any, max_joint_accel
     """
 def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False) -> Plan:
     """
-    Plan capture trajectories and rank them by success probability (METHOD.md s.7).
+    Plan capture trajectories and rank them by success probability (docs/method.md s.7).
     
     Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
     (tool frame on model.target), several branches, nearest to q_start first. Candidates: the
@@ -1345,7 +1345,7 @@ def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, me
     """
     Probability that y ~ N(mean, cov) lies in the box.
     
-    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (METHOD.md
+    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (docs/method.md
     s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
     """
@@ -1371,7 +1371,7 @@ def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.Suppo
     """
 def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> list[TruncationStep]:
     """
-    The six planes of the sequential truncation (METHOD.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
+    The six planes of the sequential truncation (docs/method.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
     a list of TruncationStep (probability, mean (3,), cov (3, 3); axis, side). Their probabilities multiply
     to success_probability(..., method="truncation").
     """

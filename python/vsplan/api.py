@@ -284,7 +284,8 @@ def tracker_settings(sc: Scenario, check_limits: bool = True) -> Any:
     limits; the controller, the Monte Carlo and the report all use this one."""
     import vsplan
 
-    return vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
+    return vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0, gate_probability=sc.gate_probability,
+                                  abort_deviation=sc.abort_deviation, **_limits(sc, check_limits))
 
 
 def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:
@@ -530,9 +531,15 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
 
 
 def _agreement(pred: dict, mc: dict) -> dict:
-    """Is the predicted probability inside the simulated rate's 95 % interval?"""
+    """Does the prediction agree with the simulation (the one rule, docs/method.md s.15)? And is
+    it inside the simulated rate's 95 % interval?"""
+    import vsplan
+
     lo, hi = mc["confidence_interval"]
-    return {"exact_minus_simulated": pred["exact"] - mc["success_rate"],
+    rate, runs = float(mc["success_rate"]), int(mc["runs"])
+    return {"agrees": bool(vsplan._core.prediction_agrees(pred["exact"], rate, runs)),
+            "tolerance": float(vsplan._core.agreement_tolerance(rate, runs)),
+            "exact_minus_simulated": pred["exact"] - mc["success_rate"],
             "truncation_minus_simulated": pred["truncation"] - mc["success_rate"],
             "exact_inside_interval": bool(lo <= pred["exact"] <= hi),
             "predicted_over_simulated_std": np.asarray(pred["final_std_mm"]) / np.maximum(
@@ -603,7 +610,7 @@ def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path |
 def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, runs: int | None = None, candidates: int | None = None,
              force: bool = False, progress: Progress | None = None) -> dict:
-    """The paper's experiment end to end (METHOD.md s.8): plan candidates, rank them, pick
+    """The paper's experiment end to end (docs/method.md s.8): plan candidates, rank them, pick
     the best, predict its spread, compare the plain PBVS loop, validate both by Monte Carlo;
     writes report.json, report.html, trajectory.csv, scenario.toml and the figures."""
     progress = progress or _SILENT

@@ -47,7 +47,7 @@ def _save(fig, path: str | Path) -> Path:
 
 
 def _ellipsoid_mesh(center: np.ndarray, cov: np.ndarray, k: float, scale: float = 1.0, n: int = 18):
-    """Surface points of the k-sigma ellipsoid of cov (semi-axes V sqrt(D) k, METHOD.md s.5),
+    """Surface points of the k-sigma ellipsoid of cov (semi-axes V sqrt(D) k, docs/method.md s.5),
     magnified `scale` times about its centre."""
     w, V = np.linalg.eigh(0.5 * (cov + cov.T))
     A = V * np.sqrt(np.clip(w, 0.0, None)) * k * scale
@@ -289,7 +289,7 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
                box_half_width: np.ndarray, steps: Sequence[tuple], k: float = 3.0,
                planes: Sequence[tuple[int, int]] | None = None,
                title: str = "Success probability by sequential truncation") -> Path:
-    """Fig. 13: the six truncations (METHOD.md s.6). ``steps`` holds per plane
+    """Fig. 13: the six truncations (docs/method.md s.6). ``steps`` holds per plane
     (probability, mean (3,), cov (3, 3)) after the cut; ``planes`` the (axis, side) of each
     (default x<=, x>=, y<=, y>=, z<=, z>=). Each panel shows, in the plane of the cut axis and
     the next one, the Gaussian before (dashed) and after (solid) the cut."""

@@ -96,6 +96,10 @@ def _engine_default(where: str) -> str:
     """The engine's default named by a schema entry, in file units, for the README."""
     if where.startswith("CameraNoise."):
         return _toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
+    if where == "TrackerSettings.gate_probability":
+        return f"{_toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
+    if where == "TrackerSettings.abort_deviation":
+        return f"{_toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
     if where.startswith("MotionLimits.defaults."):
         vel, acc = _core.default_motion_limits(1)
         v = vel if where.endswith("max_joint_speed") else acc
@@ -171,6 +175,8 @@ class Scenario:
     box_half_width: np.ndarray         # (3,) m
     alpha: float
     beta: float
+    gate_probability: float        # the tracker's gate (lqg.gate_probability)
+    abort_deviation: float         # rad (lqg.abort_deviation_deg)
     P0: np.ndarray                     # (dof, dof) rad^2
     planner: str
     candidates: int
@@ -277,6 +283,8 @@ class Scenario:
             "box_half_width_m": self.box_half_width.tolist(),
             "alpha": self.alpha,
             "beta": self.beta,
+            "gate_probability": self.gate_probability,
+            "abort_deviation_rad": self.abort_deviation,
             "planner": self.planner,
             "candidates": self.candidates,
             "method": self.method,
@@ -306,7 +314,7 @@ def shipped() -> list[str]:
 
 
 def load_default() -> Scenario:
-    """The paper's capture experiment (METHOD.md s.8), shipped in the package."""
+    """The paper's capture experiment (docs/method.md s.8), shipped in the package."""
     return load(default_path())
 
 
@@ -365,6 +373,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         box_half_width=arr(spec["box_half_width"]),
         alpha=float(spec["alpha"]),
         beta=float(spec["beta"]),
+        gate_probability=float(spec["gate_probability"]),
+        abort_deviation=float(spec["abort_deviation"]),
         P0=arr(spec["P0"]),
         planner=raw["planner"]["planner"],
         candidates=int(raw["planner"]["candidates"]),

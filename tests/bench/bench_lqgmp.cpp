@@ -1,4 +1,4 @@
-// LQG-MP propagation time (METHOD.md s.3-5), all included: FK, Jacobian, H, N, Kalman and
+// LQG-MP propagation time (docs/method.md s.3-5), all included: FK, Jacobian, H, N, Kalman and
 // LQR gains, R_t, tool covariance. Used by scripts/bench_lqgmp.py; prints one JSON line.
 //   bench_lqgmp [steps] [repeats] [model]
 // The scene is the paper's (scenario paper.toml): the named arm (default puma560), the camera

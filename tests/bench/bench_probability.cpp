@@ -1,4 +1,4 @@
-// Times the success-probability methods (METHOD.md s.6) on the paper's final covariance in a
+// Times the success-probability methods (docs/method.md s.6) on the paper's final covariance in a
 // +-2.5 mm box: sequential truncation, the exact box probability at abs_tol 1e-4 (3-D) with a
 // new seed each call, Monte Carlo with 1e6 draws, and the normal cdf and quantile the exact
 // method is built on. Each figure is the best mean over several batches (robust to a loaded
@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
   const double trunc_us = best_us([&] {
     sink = sink + vsplan::success_probability(mean, S, box, vsplan::ProbabilityMethod::Truncation);
   }, calls * 20);
-  const double truncation = vsplan::success_probability(mean, S, box);
+  const double truncation = vsplan::success_probability(mean, S, box, vsplan::ProbabilityMethod::Truncation);
   double x = -3.0;
   const double cdf_ns = 1e3 * best_us([&] {
     sink = sink + vsplan::normal_cdf(x);

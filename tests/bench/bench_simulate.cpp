@@ -1,6 +1,8 @@
 // Rollout-steps per second of vsplan::simulate (LQG tracking) and vsplan::simulate_pbvs on the
 // PUMA 560 paper-like scenario, for scripts/bench_simulate.py.
-// Usage: bench_simulate [runs] [steps] [threads] [lqg|pbvs]; prints one JSON line.
+// Usage: bench_simulate [runs] [steps] [threads] [lqg|limits|pbvs]; prints one JSON line.
+// lqg: the tracker with its gate and abort (the defaults); limits: and speed and acceleration
+// limits on the command (the tracker as it runs on an arm).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -17,7 +19,9 @@ int main(int argc, char** argv) {
   const long runs = argc > 1 ? std::atol(argv[1]) : 10000;
   const int steps = argc > 2 ? std::atoi(argv[2]) : 100;
   const int threads = argc > 3 ? std::atoi(argv[3]) : 0;
-  const bool pbvs = argc > 4 && std::strcmp(argv[4], "pbvs") == 0;
+  const char* kind = argc > 4 ? argv[4] : "lqg";
+  const bool pbvs = std::strcmp(kind, "pbvs") == 0;
+  const bool limits = std::strcmp(kind, "limits") == 0;
   const vsplan::test_support::PaperScene scene;
   const Model& model = *scene.model;
   const ToleranceBox& box = scene.box;
@@ -31,13 +35,20 @@ int main(int argc, char** argv) {
     o.steps = steps;
     sim = simulate_pbvs(model, start, box, runs, 1, o, std::nullopt, threads);
   } else {
-    sim = simulate(model, traj, box, runs, 1, 1.0, 1.0, std::nullopt, threads);
+    TrackerSettings settings;
+    if (limits) {
+      settings.max_joint_speed = Vec::Constant(6, 20.0 * M_PI / 180.0);
+      settings.max_joint_accel = Vec::Constant(6, 60.0 * M_PI / 180.0);
+    }
+    MonteCarloOptions outputs;
+    outputs.kept_runs = -1;
+    sim = simulate(model, traj, box, runs, 1, settings, threads, outputs);
   }
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   long total = 0;
   for (long r = 0; r < runs; ++r) total += sim.steps_run[r];
   std::printf("{\"kind\": \"%s\", \"runs\": %ld, \"steps\": %d, \"threads\": %d, \"seconds\": %.6f, "
               "\"rollout_steps\": %ld, \"steps_per_second\": %.1f, \"success_rate\": %.6f}\n",
-              pbvs ? "pbvs" : "lqg", runs, steps, sim.threads, s, total, total / s, sim.success_rate);
+              kind, runs, steps, sim.threads, s, total, total / s, sim.success_rate);
   return 0;
 }

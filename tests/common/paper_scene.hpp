@@ -1,4 +1,4 @@
-// The paper's capture set-up (METHOD.md s.8) on the PUMA 560, shared by the C++ tests and
+// The paper's capture set-up (docs/method.md s.8) on the PUMA 560, shared by the C++ tests and
 // benchmark programs: goal configuration, joint noise, the hand-eye transform of the shipped
 // scenario, a +-half_width box at the target, and a straight joint trajectory to the goal.
 #pragma once

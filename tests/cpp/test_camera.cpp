@@ -1,4 +1,4 @@
-// The eye-in-hand camera (METHOD.md s.1-2): H against central finite differences of the
+// The eye-in-hand camera (docs/method.md s.1-2): H against central finite differences of the
 // measurement on several arms and random hand-eye transforms, the hot path against ViSP's
 // measure and an Eigen angle-axis, the noise formula, input checks, and no allocation in
 // the per-period evaluation.

@@ -1,4 +1,4 @@
-// CaptureController: the filter against a plain re-implementation of METHOD.md s.3, gating,
+// CaptureController: the filter against a plain re-implementation of docs/method.md s.3, gating,
 // predict-only steps, limits, done/abort, bad input, thread safety, and a step that
 // allocates nothing.
 //
@@ -127,7 +127,7 @@ struct Scenario {
   Vec6 measure(const Vec& q) const { return model.camera().measure(model.robot(), q, model.target()); }
 };
 
-/// METHOD.md s.3 written out plainly: K from a dense inverse, P by the Joseph form, every
+/// docs/method.md s.3 written out plainly: K from a dense inverse, P by the Joseph form, every
 /// step online (the controller uses the stored gains while it can).
 struct PlainFilter {
   const LqgGains& g;

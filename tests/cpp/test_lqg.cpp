@@ -119,7 +119,7 @@ TEST(Lqg, GainsMatchTheGeneralFormulas) {
   const int n = 6, l = b.steps();
   ASSERT_EQ(g.L.size(), static_cast<size_t>(l));
   ASSERT_EQ(g.K.size(), static_cast<size_t>(l + 1));
-  // LQR, METHOD.md s.3, with full matrices.
+  // LQR, docs/method.md s.3, with full matrices.
   const Mat I = Mat::Identity(n, n), A = I, B = tau * I, C = alpha * I, D = beta * I;
   Mat S = C;
   for (int t = l - 1; t >= 0; --t) {
@@ -127,7 +127,7 @@ TEST(Lqg, GainsMatchTheGeneralFormulas) {
     EXPECT_LT((L - g.L[t]).cwiseAbs().maxCoeff(), 1e-12 * L.cwiseAbs().maxCoeff()) << "t = " << t;
     S = C + A.transpose() * S * A + A.transpose() * S * B * L;
   }
-  // Kalman, METHOD.md s.3, in the textbook form (the Joseph form equals it for the optimal K).
+  // Kalman, docs/method.md s.3, in the textbook form (the Joseph form equals it for the optimal K).
   Mat P = s.model.motion_cov();
   EXPECT_EQ(g.K[0], Mat::Zero(n, 6));
   for (int t = 1; t <= l; ++t) {
@@ -158,7 +158,7 @@ TEST(Lqg, BeliefIsConsistent) {
       // cov(xb - xt) is the filter's P_t.
       const Mat P = b.gains().P[t];
       EXPECT_LT((E * R * E.transpose() - P).cwiseAbs().maxCoeff(), 1e-8 * P.cwiseAbs().maxCoeff()) << "t = " << t;
-      // Tool statistics at x*_t (METHOD.md s.5).
+      // Tool statistics at x*_t (docs/method.md s.5).
       const Vec q = s.q.row(t).transpose();
       EXPECT_LT((Vec3(b.ee_mean(t)) - s.model.robot().fk(q).topRightCorner<3, 1>()).norm(), 1e-14);
       const Mat Jp = s.model.robot().jacobian(q).topRows(3);

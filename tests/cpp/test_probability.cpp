@@ -1,4 +1,4 @@
-// Success probability (METHOD.md s.6): the normal cdf/quantile and the inverse Mills ratio
+// Success probability (docs/method.md s.6): the normal cdf/quantile and the inverse Mills ratio
 // against long-double references, the truncation against quadrature and its invariants, the
 // exact box probability against closed forms (orthant probabilities, independent axes, a
 // degenerate covariance) and Monte Carlo, and bad input.
@@ -159,7 +159,7 @@ TEST(Truncation, OrderProductAndInvariants) {
   // The upper face of x removes mass above: the mean moves down.
   EXPECT_LT(steps[0].mean[0], box.center[0]);
   EXPECT_GT(steps[1].mean[0], steps[0].mean[0]);
-  // The paper's worked check (METHOD.md s.6).
+  // The paper's worked check (docs/method.md s.6).
   EXPECT_NEAR(prod, 0.851, 1e-3);
   // A box many sigmas wide changes nothing.
   const ToleranceBox wide(box.center, Vec3::Constant(1.0));
@@ -262,7 +262,7 @@ TEST(ExactBoxProbability, PaperCaseAndMonteCarlo) {
   const ToleranceBox box(Vec3::Zero(), Vec3::Constant(0.0025));
   const auto r = mvn_box_probability(Vec3::Zero(), S, box.lower(), box.upper(), 1e-4, 7);
   EXPECT_LE(r.error, 1e-4);
-  EXPECT_NEAR(r.value, 0.840, 1e-3);  // METHOD.md s.6: about 0.840 (2e6 draws: 0.8399)
+  EXPECT_NEAR(r.value, 0.840, 1e-3);  // docs/method.md s.6: about 0.840 (2e6 draws: 0.8399)
   const long draws = 400000;
   const double mc = mvn_box_probability_mc(Vec3::Zero(), S, box.lower(), box.upper(), draws, 11);
   EXPECT_NEAR(mc, r.value, 4.5 * std::sqrt(r.value * (1 - r.value) / draws) + r.error);

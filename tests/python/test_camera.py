@@ -1,4 +1,4 @@
-"""The eye-in-hand camera against an independent NumPy/SciPy computation of METHOD.md s.1-2.
+"""The eye-in-hand camera against an independent NumPy/SciPy computation of docs/method.md s.1-2.
 
 measure: cTo = (bTe eTc)^-1 bTo with numpy.linalg.inv and SciPy's rotation vector;
 measurement_jacobian: central finite differences of that independent measure;

@@ -107,7 +107,7 @@ def test_demo_end_to_end(demo_run):
     for p in (doc["prediction"]["truncation"], doc["prediction"]["exact"], doc["montecarlo"]["success_rate"],
               doc["pbvs"]["prediction"]["exact"], doc["pbvs"]["montecarlo"]["success_rate"]):
         prob(p)
-    # The truncation's six probabilities multiply to the truncation estimate (METHOD.md s.6).
+    # The truncation's six probabilities multiply to the truncation estimate (docs/method.md s.6).
     steps = [s["probability"] for s in doc["prediction"]["truncation_steps"]]
     assert math.isclose(math.prod(steps), doc["prediction"]["truncation"], rel_tol=1e-9)
     # The chosen candidate is the most likely one.

@@ -1,4 +1,4 @@
-"""CaptureController from Python: against a plain NumPy re-implementation of METHOD.md s.3,
+"""CaptureController from Python: against a plain NumPy re-implementation of docs/method.md s.3,
 gating, predict-only steps, limits, done/abort and bad input."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ def measure(model, q):
 
 
 class NumpyLqg:
-    """METHOD.md s.3 from the engine's h, H and N only: LQR backward, Kalman forward, both online."""
+    """docs/method.md s.3 from the engine's h, H and N only: LQR backward, Kalman forward, both online."""
 
     def __init__(self, model, q, alpha=1.0, beta=1.0, gate=np.inf):
         self.model, self.q = model, np.asarray(q)

@@ -14,7 +14,7 @@ from vsplan import figures as F
 
 CENTER = np.array([0.2, 0.66, 0.2])
 HALF = np.full(3, 0.0025)
-# METHOD.md s.6's worked covariance, mm^2 -> m^2.
+# docs/method.md s.6's worked covariance, mm^2 -> m^2.
 SIGMA = np.array([[0.9198, 0.0921, 0.5957], [0.0921, 1.2549, 0.1591], [0.5957, 0.1591, 2.7584]]) * 1e-6
 
 
@@ -84,7 +84,7 @@ def test_final_spread_truncation_ranking_comparison(tmp_path):
     rng = np.random.default_rng(2)
     pts = rng.multivariate_normal(CENTER, SIGMA, 300)
     _png(F.final_spread(tmp_path / "f.png", CENTER, SIGMA, CENTER, HALF, pts, probability=0.84, simulated=0.83))
-    # Truncation steps computed here independently (METHOD.md s.6 with SciPy).
+    # Truncation steps computed here independently (docs/method.md s.6 with SciPy).
     m, P, steps = CENTER.copy(), SIGMA.copy(), []
     for axis in range(3):
         for side in (1, -1):
@@ -97,7 +97,7 @@ def test_final_spread_truncation_ranking_comparison(tmp_path):
             pa = P @ a
             m, P = m - pa * lam / s, P - np.outer(pa, pa) * (al * lam + lam**2) / s**2
             steps.append((norm.cdf(al), m, P))
-    assert abs(np.prod([s[0] for s in steps]) - 0.851) < 1e-3   # METHOD.md s.6's worked check
+    assert abs(np.prod([s[0] for s in steps]) - 0.851) < 1e-3   # docs/method.md s.6's worked check
     _png(F.truncation(tmp_path / "tr.png", CENTER, SIGMA, CENTER, HALF, steps), 1000)
     with pytest.raises(ValueError, match="6 truncation steps"):
         F.truncation(tmp_path / "x.png", CENTER, SIGMA, CENTER, HALF, steps[:5])

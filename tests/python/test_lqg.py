@@ -1,4 +1,4 @@
-"""LQG-MP propagation against a plain NumPy implementation of METHOD.md s.3-5.
+"""LQG-MP propagation against a plain NumPy implementation of docs/method.md s.3-5.
 
 The reference uses the general matrices (A, B, C, D, V, W, F_t, G_t) without exploiting their
 structure, computes h by numpy.linalg.inv and SciPy's rotation vector, H by central finite
@@ -63,7 +63,7 @@ def N_ref(robot, hand_eye, q, target, c=COEFFS, constant=None) -> np.ndarray:
 
 
 def lqg_mp_ref(robot, hand_eye, target, sigma, tau, q_traj, alpha, beta, P0, constant=None):
-    """METHOD.md s.3-5, literally."""
+    """docs/method.md s.3-5, literally."""
     n = robot.dof
     l = len(q_traj) - 1
     A, B, V, W = np.eye(n), tau * np.eye(n), np.eye(n), np.eye(6)

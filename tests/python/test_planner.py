@@ -1,4 +1,4 @@
-"""vsplan.plan: the checks of issue 5 on the paper's scenario and on a UR5 capture."""
+"""vsplan.plan: its checks on the paper's scenario and on a UR5 capture."""
 
 from __future__ import annotations
 

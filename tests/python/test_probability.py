@@ -1,4 +1,4 @@
-"""Success probability (METHOD.md s.6): the tolerance box, sequential truncation against a
+"""Success probability (docs/method.md s.6): the tolerance box, sequential truncation against a
 plain NumPy implementation and against sampling, the exact box probability against SciPy and
 Monte Carlo, and bad input."""
 
@@ -12,13 +12,13 @@ from scipy.stats import multivariate_normal, norm
 
 import vsplan
 
-# The paper's final covariance (METHOD.md s.6), mm^2 -> m^2, in a +-2.5 mm box.
+# The paper's final covariance (docs/method.md s.6), mm^2 -> m^2, in a +-2.5 mm box.
 PAPER_COV = np.array([[0.9198, 0.0921, 0.5957], [0.0921, 1.2549, 0.1591], [0.5957, 0.1591, 2.7584]]) * 1e-6
 HALF = 0.0025
 
 
 def reference_truncation(mean, cov, lower, upper):
-    """METHOD.md s.6 written out with SciPy's normal: planes x<=, x>=, y<=, y>=, z<=, z>=."""
+    """docs/method.md s.6 written out with SciPy's normal: planes x<=, x>=, y<=, y>=, z<=, z>=."""
     mu = np.array(mean, dtype=float)
     P = np.array(cov, dtype=float)
     out = []
@@ -74,7 +74,7 @@ def test_truncation_matches_numpy_reference():
             np.testing.assert_allclose(st.mean, mu, rtol=1e-9, atol=1e-9 * HALF)
             np.testing.assert_allclose(st.cov, P, rtol=1e-9, atol=1e-9 * np.abs(cov).max())
             prod *= p
-        assert vsplan.success_probability(mean, cov, box) == pytest.approx(prod, rel=1e-9)
+        assert vsplan.success_probability(mean, cov, box, method="truncation") == pytest.approx(prod, rel=1e-9)
         # Steps unpack as (probability, mean, cov).
         p0, mu0, P0 = steps[0]
         assert p0 == steps[0].probability and mu0.shape == (3,) and P0.shape == (3, 3)

@@ -52,7 +52,7 @@ def _err(text: str, tmp_path: Path, name: str = "bad.toml") -> str:
 def test_paper_scenario_in_si_units():
     s = S.load_default()
     assert s.name == "paper" and s.robot_model == "puma560" and s.dof == 6
-    # Joint noise: the paper's stds in degrees, stored in rad (METHOD.md s.1).
+    # Joint noise: the paper's stds in degrees, stored in rad (docs/method.md s.1).
     np.testing.assert_allclose(s.joint_noise_std, np.array([0.01, 0.05, 0.03, 0.02, 0.01, 0.02]) * math.pi / 180)
     np.testing.assert_allclose(s.box_half_width, [0.0025] * 3)
     np.testing.assert_allclose(s.q_goal, np.radians([86.0, 52.17, -158.17, -8.0, -82.0, 0.0]))

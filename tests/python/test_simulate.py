@@ -9,6 +9,8 @@ import pytest
 import vsplan
 from vsplan import _core, validation
 
+import reference
+
 
 @pytest.fixture(scope="module")
 def scene():
@@ -44,7 +46,7 @@ def test_agrees_with_a_numpy_closed_loop(scene):
     m, b = scene["model"], scene["belief"]
     runs = 4000
     noise = dict(k_xy=0.005, k_z=0.008, k_rxy=0.035, k_rz=0.042, floor_t=1e-4, floor_r=1e-4)
-    ref = validation.numpy_lqg_rollouts(validation.PUMA560_DH, m.camera.hand_eye, m.target, noise,
+    ref = reference.numpy_lqg_rollouts(reference.PUMA560_DH, m.camera.hand_eye, m.target, noise,
                                         m.joint_noise_std, m.tau, scene["q_traj"], np.array(b.L), np.array(b.K),
                                         np.array(b.H), np.array(b.z_nominal), np.diag(m.joint_noise_std ** 2),
                                         runs, seed=5)

@@ -23,6 +23,7 @@
 #include <vsplan/planner.hpp>
 #include <vsplan/probability.hpp>
 #include <vsplan/robot.hpp>
+#include <vsplan/simulate.hpp>
 #include <vsplan/trajectory.hpp>
 
 namespace {
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
       const vsplan::Vec x0 = q_traj.row(0).transpose() + P0_chol.matrixL() * w;
       SimulatedArm arm(model, x0, seed * 1000003ull + static_cast<std::uint64_t>(r));
       controller.reset();
-      while (!controller.done() && !controller.aborted()) {
+      while (!controller.finished()) {
         const vsplan::Vec6 z = arm.measure();
         const auto s0 = std::chrono::steady_clock::now();
         const vsplan::Vec& u = controller.step(z);
@@ -161,11 +162,11 @@ int main(int argc, char** argv) {
       successes += box.contains(arm.tool_position());
     }
     const double rate = static_cast<double>(successes) / runs;
-    const double se = std::sqrt(predicted * (1 - predicted) / runs);
-    const bool agrees = std::abs(rate - predicted) <= 4 * se + 0.02;
-    std::printf("executed %d captures: %ld completed, %ld inside the box (%.3f; predicted %.3f, 4 se = %.3f), "
+    // The one agreement rule (docs/method.md s.15).
+    const bool agrees = vsplan::prediction_agrees(predicted, rate, runs);
+    std::printf("executed %d captures: %ld completed, %ld inside the box (%.3f; predicted %.3f, tolerance %.3f), "
                 "%ld measurements rejected\n",
-                runs, completed, successes, rate, predicted, 4 * se, rejected);
+                runs, completed, successes, rate, predicted, vsplan::agreement_tolerance(rate, runs), rejected);
     std::printf("controller step: mean %.2f us, worst %.2f us over %ld steps\n", total_step_us / steps, worst_step_us,
                 steps);
     if (completed != runs || !agrees) {

@@ -1,4 +1,4 @@
-// The plain PBVS baseline (issue 4 item 3): ViSP's vpServo, eye-in-hand, features
+// The plain PBVS baseline (docs/method.md s.13): ViSP's vpServo, eye-in-hand, features
 // s = (cd_t_c, theta-u of cd_R_c) with s* = 0 where the desired camera frame cd is the camera
 // at the capture pose (tool frame on the target, so cd_T_o = eTc^-1), the CURRENT
 // interaction matrix, and the camera velocity mapped to joint velocities by a damped
@@ -72,7 +72,7 @@ class VSPLAN_EXPORT PbvsLaw {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The PBVS loop's nominal run and its predicted spread (the analogue of METHOD.md s.4):
+/// The PBVS loop's nominal run and its predicted spread (the analogue of docs/method.md s.4):
 /// x_{t+1} = x_t + tau f(x_t, z_t) + m,  z_t = h(x_t) + n_t, linearised about the noise-free run,
 ///   X_{t+1} = A_t X_t A_t' + tau^2 F_t N_t F_t' + M,  A_t = I + tau (df/dx + F_t H_t),  F_t = df/dz,
 /// X_0 = P0; df/dx and df/dz by central differences of the law.

@@ -1,4 +1,4 @@
-// Planning and selection (METHOD.md s.7): goal configurations from inverse kinematics of the
+// Planning and selection (docs/method.md s.7): goal configurations from inverse kinematics of the
 // capture pose, candidate joint paths from seeded OMPL runs (plus the straight joint-space
 // line to every goal), each time-parameterised at tau, evaluated by LQG-MP and the success
 // probability, ranked. OMPL stays inside planner.cpp: this header speaks Eigen only.
@@ -85,9 +85,9 @@ struct VSPLAN_EXPORT PlanOptions {
   std::string planner = "rrtconnect"; ///< one of planner_names()
   /// Goal configurations (each dof); empty: inverse kinematics of the capture pose.
   std::vector<Vec> q_goals;
-  double alpha = 1.0, beta = 1.0;     ///< LQR weights, METHOD.md s.3
+  double alpha = 1.0, beta = 1.0;     ///< LQR weights, docs/method.md s.3
   std::optional<Mat> P0;              ///< initial filter covariance; default diag(sigma^2)
-  ProbabilityMethod method = ProbabilityMethod::Exact;
+  ProbabilityMethod method = kDefaultProbabilityMethod;
   std::uint64_t probability_seed = 0; ///< seed of success_probability (exact / Monte Carlo)
   int threads = 0;                    ///< worker threads; 0 = all cores
   /// Time-parameterisation limits; empty vectors: 20 deg/s and 60 deg/s^2 for every joint.

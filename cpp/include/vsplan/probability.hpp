@@ -1,4 +1,4 @@
-// The probability of ending inside the tolerance box (METHOD.md s.6): sequential Gaussian
+// The probability of ending inside the tolerance box (docs/method.md s.6): sequential Gaussian
 // truncation (the paper's approximation), the exact box probability of a multivariate normal
 // (Genz's separation of variables with a randomized quasi-Monte Carlo rule), and plain
 // Monte Carlo of the Gaussian.
@@ -30,7 +30,7 @@ VSPLAN_EXPORT double normal_cdf(double x);
 /// Phi^-1(p), Wichura's AS241 (PPND16, about 1e-16 relative); -inf at p = 0, +inf at p = 1,
 /// NaN for p outside [0, 1] or NaN.
 VSPLAN_EXPORT double normal_quantile(double p);
-/// The inverse Mills ratio lambda = pdf(alpha) / cdf(alpha) of METHOD.md s.6, finite for every
+/// The inverse Mills ratio lambda = pdf(alpha) / cdf(alpha) of docs/method.md s.6, finite for every
 /// finite alpha (a continued fraction where cdf(alpha) would underflow); ~ -alpha as alpha -> -inf.
 VSPLAN_EXPORT double inverse_mills_ratio(double alpha);
 
@@ -38,6 +38,8 @@ VSPLAN_EXPORT double inverse_mills_ratio(double alpha);
 constexpr long kSuccessMonteCarloSamples = 1000000;
 
 enum class ProbabilityMethod { Truncation, Exact, MonteCarlo };
+/// The method every call uses unless told otherwise (the planner, the reports, Python).
+inline constexpr ProbabilityMethod kDefaultProbabilityMethod = ProbabilityMethod::Exact;
 /// "truncation", "exact" or "montecarlo"; throws std::invalid_argument otherwise.
 VSPLAN_EXPORT ProbabilityMethod parse_probability_method(const std::string& name);
 
@@ -51,7 +53,7 @@ struct TruncationStep {
   Mat3 cov = Mat3::Zero();
 };
 
-/// Sequential truncation (METHOD.md s.6) in the plane order x<=, x>=, y<=, y>=, z<=, z>=
+/// Sequential truncation (docs/method.md s.6) in the plane order x<=, x>=, y<=, y>=, z<=, z>=
 /// (upper then lower face of each axis). Returns the six steps; the success probability
 /// is the product of their probabilities.
 VSPLAN_EXPORT std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, const ToleranceBox& box);
@@ -84,7 +86,7 @@ VSPLAN_EXPORT double mvn_box_probability_mc(const Vec& mean, const Mat& cov, con
 /// cov must be symmetric (asymmetry below 1e-8 relative is averaged away) and positive
 /// semi-definite, m^2; otherwise std::invalid_argument naming `cov`.
 VSPLAN_EXPORT double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox& box,
-                                         ProbabilityMethod method = ProbabilityMethod::Truncation,
+                                         ProbabilityMethod method = kDefaultProbabilityMethod,
                                          std::uint64_t seed = 0);
 
 }  // namespace vsplan

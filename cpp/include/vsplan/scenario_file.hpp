@@ -19,6 +19,7 @@
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/robot.hpp"
+#include "vsplan/tracker.hpp"
 
 namespace vsplan {
 
@@ -92,6 +93,8 @@ struct VSPLAN_EXPORT ScenarioSpec {
   Vec max_joint_speed;                ///< (dof) rad/s, or empty when not given
   Vec max_joint_accel;                ///< (dof) rad/s^2, or empty when not given
   double alpha = 1.0, beta = 1.0;     ///< LQR weights
+  double gate_probability = kDefaultGateProbability;   ///< the tracker's gate (lqg.gate_probability)
+  double abort_deviation = kDefaultAbortDeviation;     ///< rad (lqg.abort_deviation_deg)
   Mat P0;                             ///< dof x dof, rad^2
   Vec3 box_half_width = Vec3::Constant(0.0025);  ///< m
   std::uint64_t seed = 0;

@@ -25,6 +25,12 @@ namespace vsplan {
 /// (1.959964 = 95 %). Returns (lo, hi) within [0, 1].
 VSPLAN_EXPORT std::pair<double, double> wilson_interval(long successes, long runs, double z = 1.959963984540054);
 
+/// The agreement rule of docs/method.md s.15: a predicted probability agrees with a simulated
+/// rate over `runs` runs when |predicted - rate| <= agreement_tolerance(rate, runs)
+/// = max(0.01, 3 sqrt(rate (1 - rate) / runs)).
+VSPLAN_EXPORT double agreement_tolerance(double rate, long runs);
+VSPLAN_EXPORT bool prediction_agrees(double predicted, double rate, long runs);
+
 /// Threads for `runs` runs: `threads` (0 = std::thread::hardware_concurrency()), at most runs.
 /// Throws std::invalid_argument naming `threads` when negative.
 VSPLAN_EXPORT int resolve_threads(int threads, long runs);

@@ -1,4 +1,4 @@
-// Nominal trajectories (METHOD.md s.2, s.7): a piecewise-linear joint path turned into
+// Nominal trajectories (docs/method.md s.2, s.7): a piecewise-linear joint path turned into
 // rows one control period apart under per-joint velocity and acceleration limits, and the
 // nominal controls u*_t = (x*_{t+1} - x*_t) / tau that LQG-MP linearises about.
 #pragma once

@@ -38,8 +38,10 @@ enum {
 
 /** Settings beyond the scenario's; start from vsplan_controller_options_default(). */
 typedef struct vsplan_controller_options {
-  double gate_probability;     /**< gate = chi-square(6) quantile of this; 1.0 = no gate (default 0.999) */
-  double abort_deviation_rad;  /**< abort beyond this estimated deviation, rad (default 0.1; <= 0 = never) */
+  double gate_probability;     /**< gate = chi-square(6) quantile of this; 1.0 = no gate; NaN (the default) =
+                                    the scenario's lqg.gate_probability (0.999 when it gives none) */
+  double abort_deviation_rad;  /**< abort beyond this estimated deviation, rad; <= 0 = never; NaN (the
+                                    default) = the scenario's lqg.abort_deviation_deg (0.1 rad when none) */
   const double* max_joint_speed;     /**< dof joint speed limits of the command, rad/s, or NULL (default:
                                     the scenario's motion.max_joint_speed_deg_s, or 20 deg/s) */
   const double* max_joint_accel;     /**< dof joint acceleration limits, rad/s^2, or NULL (default: the
