@@ -104,7 +104,7 @@ void bind_simulate(py::module_& m) {
           throw std::invalid_argument("alpha: with a Belief the gains are the belief's; give alpha, beta and P0 to "
                                       "vsplan.propagate instead");
         const Belief* belief = from_belief ? &q_traj.cast<const Belief&>() : nullptr;
-        const RowMat q = from_belief ? RowMat() : to_mat(q_traj, "q_traj", -1, -1);
+        const RowMat q = from_belief ? RowMat() : RowMat(to_mat(q_traj, "q_traj", -1, -1));
         return call_stoppable(
             [&](const StopToken* token) {
               MonteCarloOptions oo = out;

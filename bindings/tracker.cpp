@@ -5,6 +5,7 @@
 
 #include "bindings.hpp"
 #include "tracker_settings.hpp"
+#include "vsplan/montecarlo.hpp"
 #include "vsplan/plant.hpp"
 
 namespace vsplan::py_bindings {

@@ -163,6 +163,14 @@ void Tracker::prepare_gate() {
       static_cast<int>(g.visible.size()) < steps_ + 1 || static_cast<int>(g.noise_cov.size()) < steps_ + 1)
     throw std::runtime_error("Tracker: gains for " + std::to_string(g.steps) + " steps, expected " +
                              std::to_string(steps_));
+  // A camera that sees the target nowhere along the trajectory is a set-up error (a hand-eye
+  // transform the wrong way round, the wrong target), not a capture to run blind.
+  bool any = false;
+  for (int t = 0; t <= steps_; ++t) any = any || g.visible[t] != 0;
+  if (!any)
+    throw std::invalid_argument("q_traj: the camera sees the target at none of its " + std::to_string(steps_ + 1) +
+                                " rows (behind the camera, too close, or outside the image); check the hand-eye "
+                                "transform and the target");
   // The innovation information S_t^-1 on the nominal covariance, for the gate (docs/method.md s.14).
   S_inv_.assign(static_cast<size_t>(steps_) + 1, Mat6::Zero());
   for (int t = 1; t <= steps_; ++t) {

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -672,12 +672,45 @@ class BoxProbability:
         """
         The probability.
         """
+class StopToken:
+    """
+    A request to stop a long Monte Carlo early.
+    
+    Pass it as ``stop=`` and call ``request()`` from another thread: the engine checks it between
+    runs and the call raises KeyboardInterrupt. Ctrl-C in the main thread stops the call too,
+    without a token.
+    """
+    def __init__(self) -> None:
+        ...
+    def clear(self) -> None:
+        """
+        Withdraw the request (to reuse the token).
+        """
+    def request(self) -> None:
+        """
+        Ask the computation to stop.
+        """
+    @property
+    def requested(self) -> bool:
+        """
+        True once request() was called.
+        """
 class Simulation:
     """
     Result of a closed-loop Monte Carlo (vsplan.simulate or vsplan.simulate_pbvs).
     """
     def __repr__(self) -> str:
         ...
+    @property
+    def aborted(self) -> int:
+        """
+        Number of runs the tracker aborted (counted as failures).
+        """
+    @property
+    def aborted_runs(self) -> numpy.typing.NDArray[numpy.bool]:
+        """
+        (kept_runs,) bool: the tracker aborted the run (estimated deviation beyond abort_deviation); a failure.
+        """
     @property
     def confidence_interval(self) -> tuple[float, float]:
         """
@@ -691,7 +724,7 @@ class Simulation:
     @property
     def diverged_runs(self) -> numpy.typing.NDArray[numpy.bool]:
         """
-        (runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.
+        (kept_runs,) bool: the run's state became non-finite (PBVS: or it lost the target); a failure.
         """
     @property
     def final_cov(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
@@ -706,7 +739,12 @@ class Simulation:
     @property
     def final_positions(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        (runs, 3) final true tool position of each run, m (a diverged run: the last position reached).
+        (kept_runs, 3) final true tool position of each run, m (a diverged run: the last position reached); kept_runs = runs unless fewer were asked for (keep_runs).
+        """
+    @property
+    def kept_runs(self) -> int:
+        """
+        Runs whose final position, success, divergence and length are kept (the first ones); the summary is over all runs.
         """
     @property
     def runs(self) -> int:
@@ -743,9 +781,14 @@ class Simulation:
         Threads actually used.
         """
     @property
+    def traced_runs(self) -> int:
+        """
+        Runs whose trace is kept (the first ones).
+        """
+    @property
     def traces(self) -> typing.Any:
         """
-        (runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces. After a divergence (or a PBVS stop at convergence) the rows repeat the last position reached.
+        (traced_runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces (True: every run; n: the first n). After a divergence (or a PBVS stop at convergence) the rows repeat the last position reached.
         """
 class PbvsPrediction:
     """
@@ -816,12 +859,130 @@ class PbvsLaw:
         """
         (6,) the pose6 the camera measures at the capture pose.
         """
+class TrackerSettings:
+    """
+    Everything that defines the tracker (the closed loop of
+    CaptureController, vsplan.simulate and vsplan.execute) besides the model and the trajectory.
+    
+    alpha, beta : LQR weights, C = alpha I, D = beta I
+    P0 : (dof, dof) initial estimate covariance, rad^2 (None: diag(joint_noise_std^2))
+    max_joint_speed : joint speed limits of the command, rad/s, a number or (dof,) (None: none)
+    max_joint_accel : joint acceleration limits of the command, rad/s^2, a number or (dof,) (None: none)
+    gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate); sets gate_threshold
+    gate_threshold : the gate as a squared Mahalanobis distance of the innovation
+    abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never); the
+        command is then ramped to zero within max_joint_accel
+    initial_command : (dof,) the command before the first step, rad/s (None: zeros, at rest)
+    check_limits : refuse a trajectory outside the joint limits or faster than the speed and
+        acceleration limits (False only to analyse such a trajectory)
+    """
+    P0: typing.Any
+    check_limits: bool
+    initial_command: typing.Any
+    max_joint_accel: typing.Any
+    max_joint_speed: typing.Any
+    def __init__(self, **kwargs) -> None:
+        """
+        TrackerSettings(**fields): the defaults with the given fields.
+        """
+    def __repr__(self) -> str:
+        ...
+    def replace(self, **kwargs) -> TrackerSettings:
+        """
+        A copy with the given fields changed.
+        """
+    def validate(self, dof: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Raises ValueError naming the field unless consistent with dof joints.
+        """
+    @property
+    def abort_deviation(self) -> float:
+        ...
+    @abort_deviation.setter
+    def abort_deviation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def alpha(self) -> float:
+        ...
+    @alpha.setter
+    def alpha(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def beta(self) -> float:
+        ...
+    @beta.setter
+    def beta(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gate_probability(self) -> float:
+        ...
+    @gate_probability.setter
+    def gate_probability(self, arg1: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gate_threshold(self) -> float:
+        ...
+    @gate_threshold.setter
+    def gate_threshold(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class GaussianPlant:
+    """
+    The simulated world of docs/method.md s.1 (the engine behind
+    vsplan.arm.SimulatedArm and the Monte Carlo): true joints x_t = x_{t-1} + tau u + m_t, and the
+    camera's measurement at the true state (none where it does not see the target), with faults to
+    inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.simulate.
+    """
+    def __init__(self, model: Model, motion_noise: bool = True, measurement_noise: bool = True, dropout_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_size: typing.SupportsFloat | typing.SupportsIndex = 0.2, dropout_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], outlier_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], stale_from: typing.SupportsInt | typing.SupportsIndex = -1) -> None:
+        ...
+    def apply(self, qd: typing.Any) -> None:
+        """
+        Hold joint velocities qd (dof,) rad/s for one period.
+        """
+    def measure(self) -> typing.Any:
+        """
+        The camera's pose6 of the target at the true state (6,), or None when there is none.
+        """
+    def set_joints(self, q: typing.Any) -> None:
+        ...
+    def start(self, q_start: typing.Any, P0: typing.Any = None, seed: typing.SupportsInt | typing.SupportsIndex = 0, run: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
+        """
+        Start run `run` of `seed` at q_start + a draw from N(0, P0) (None: exactly q_start).
+        """
+    @property
+    def dof(self) -> int:
+        ...
+    @property
+    def events(self) -> list:
+        """
+        (frame, 'dropout' | 'outlier' | 'stale' | 'lost') since start.
+        """
+    @property
+    def finite(self) -> bool:
+        ...
+    @property
+    def frames(self) -> int:
+        """
+        Frames measured since start.
+        """
+    @property
+    def joints(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        True joints (dof,), rad.
+        """
+    @property
+    def tau(self) -> float:
+        ...
+    @property
+    def tool_pose(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        True tool pose bTe (4, 4).
+        """
 class CaptureController:
     """
     The online capture controller: one step per control period.
     
     Tracks the nominal trajectory q_traj ((l+1, dof), rad) with the LQR gains and a Kalman
-    filter on the deviation (docs/method.md s.3), both computed at construction. step(z) takes the
+    filter on the deviation (docs/method.md s.3, s.14), both computed at construction. step(z) takes the
     camera's measured pose6 of the target (6,) (c_t_o in m, theta-u in rad) at the arm's current
     state, or None when the camera lost it (predict only), and returns the joint velocity
     command (dof,) in rad/s to hold for one period. After l steps `done` is True.
@@ -831,24 +992,26 @@ class CaptureController:
     missing; so is one of the wrong size or with a non-finite entry (counted in `rejected` and
     `invalid`, no exception). Commands are clipped to max_joint_speed (rad/s) and max_joint_accel (rad/s^2,
     against the previous command). When the estimated deviation exceeds abort_deviation (rad) the
-    controller aborts. After done or abort, step returns zeros and changes nothing.
+    controller aborts and ramps the command down to zero within max_joint_accel (`finished` once it
+    is zero). After that, and after done, step returns zeros and changes nothing.
     """
-    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None) -> None:
+    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.Any = None, beta: typing.Any = None, settings: typing.Any = None, **kwargs) -> None:
         """
-        Build the controller; gains are computed here.
+        Build the controller; gains are computed here (or taken from a Belief).
         
         Parameters
         ----------
         model : Model
-        q_traj : (l+1, dof) nominal trajectory, rad, one row per control period
-        alpha, beta : LQR weights, C = alpha I, D = beta I
-        P0 : (dof, dof) initial estimate covariance, rad^2 (default diag(joint_noise_std^2))
-        max_joint_speed : (dof,) or scalar joint speed limits, rad/s (None: none)
-        max_joint_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
-        gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate)
-        gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
-        abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
-        initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest)
+        q_traj : (l+1, dof) nominal trajectory, rad, one row per control period; or a Belief from
+            vsplan.propagate, whose trajectory and gains are used as they are
+        alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
+        settings : vsplan.TrackerSettings (None: the defaults)
+        **fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
+            gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
+        
+        With check_limits (the default) a q_traj outside the joint limits or faster than
+        max_joint_speed / max_joint_accel is refused with a ValueError naming the row, the joint and the
+        limit.
         """
     def __repr__(self) -> str:
         ...
@@ -899,6 +1062,11 @@ class CaptureController:
         Estimated joint state x*_t + estimate (dof,), rad.
         """
     @property
+    def finished(self) -> bool:
+        """
+        done, or aborted with the command ramped down to zero: nothing more to send.
+        """
+    @property
     def gate_threshold(self) -> float:
         """
         The gate on the squared Mahalanobis distance.
@@ -942,6 +1110,11 @@ class CaptureController:
     def rejected(self) -> int:
         """
         Measurements rejected (by the gate or as invalid) since construction or reset().
+        """
+    @property
+    def settings(self) -> TrackerSettings:
+        """
+        The TrackerSettings in force (a copy; limits given as a number repeated per joint).
         """
     @property
     def steps(self) -> int:
@@ -1188,6 +1361,19 @@ class ScenarioTable:
         """
         The file (or name) it came from.
         """
+def agreement_tolerance(rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> float:
+    """
+    max(0.01, 3 sqrt(rate (1 - rate) / runs)): how far a prediction may be from a simulated rate (docs/method.md s.15).
+    """
+def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
+    """
+    Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj.
+    
+    q_traj (l+1, dof), rad, one row per control period tau (s): every row within robot.joint_limits,
+    every step's speed |q[t+1] - q[t]| / tau within max_joint_speed (rad/s, a number or (dof,)) and
+    every second difference / tau^2 within max_joint_accel (rad/s^2); None = that limit unchecked.
+    The check propagate, simulate, CaptureController and the command line make (check_limits=True).
+    """
 def chi_square6_cdf(x: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     P(X <= x) for X ~ chi-square(6).
@@ -1272,12 +1458,17 @@ def predict_pbvs(model: Model, q_start: typing.Any, gain: typing.SupportsFloat |
     constant gain); joint velocities by a damped pseudo-inverse of the camera Jacobian under max_joint_speed (rad/s, default pi/2). The covariance is propagated through
     the loop linearised about the nominal run. Returns a PbvsPrediction.
     """
-def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None) -> Belief:
+def prediction_agrees(predicted: typing.SupportsFloat | typing.SupportsIndex, rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> bool:
+    """
+    |predicted - rate| <= agreement_tolerance(rate, runs): the one rule for 'the prediction agrees with the simulation' (docs/method.md s.15).
+    """
+def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True) -> Belief:
     """
     LQG-MP along q_traj (l+1, dof), one row per control period (docs/method.md s.3-5).
     
     u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
     default diag(joint_noise_std^2). Returns a Belief.
+    max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
 def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
     """
@@ -1324,29 +1515,51 @@ def shipped_model_urdf(name: str, data_dir: typing.Any = None) -> str:
     """
     The URDF file behind a shipped URDF model.
     """
-def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False) -> Simulation:
+def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.Any = None, beta: typing.Any = None, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: typing.Any = None, keep_runs: typing.Any = True, stop: typing.Any = None, settings: typing.Any = None, **kwargs) -> Simulation:
     """
-    Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+    Monte Carlo of the tracker that ships (CaptureController's step) along q_traj on the model's world.
     
-    Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
-    M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
-    (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
-    Returns a Simulation.
+    q_traj: (l+1, dof) nominal trajectory, rad; or a Belief from vsplan.propagate, whose gains are
+    reused (no second LQG pass). Each run r: the true start q_traj[0] + N(0, P0), then per period
+    the camera's measurement at the TRUE state (none where the target is not visible), the
+    tracker's step (Kalman estimate, LQR correction, the chi-square gate, the speed and
+    acceleration limits, the abort), and the command applied with motion noise M; exactly as
+    vsplan.execute(vsplan.arm.SimulatedArm(model, seed, run=r), controller) does it. A run is a
+    success when it ends inside `box` (a ToleranceBox, or a (2, 3) array [center; half_width], m)
+    without diverging or aborting. threads: 0 = all cores; results do not depend on it.
+    
+    The tracker: `settings` (a vsplan.TrackerSettings) with the keywords given here applied on
+    top (alpha, beta, P0, max_joint_speed, max_joint_accel, check_limits, and any other field:
+    gate_probability, gate_threshold, abort_deviation, initial_command). With check_limits (the
+    default) q_traj must stay within the joint limits and the speed and acceleration limits given,
+    or a ValueError names the row, the joint and the limit; the same limits clip the command online.
+    
+    keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
+    simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
+    `stop`) stops it within about a second with KeyboardInterrupt.
     """
-def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None, noise: bool = True) -> Simulation:
+def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None, noise: bool = True, keep_runs: typing.Any = True, stop: typing.Any = None) -> Simulation:
     """
     Monte Carlo of the plain PBVS loop from q_start (the law of predict_pbvs).
     
     Each run: x_0 = q_start + N(0, P0), camera noise N(x) at the true state and motion noise M, stop at
     convergence or after `steps`; a run that loses the target counts as diverged (a failure).
     noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.
+    
+    keep_traces, keep_runs: True = every run, False = none, n = the first n runs: the runs whose
+    trace ((steps+1, 3) each) and whose final position, success, divergence and length are kept.
+    The summary (success rate, interval, final mean and covariance) is over all runs in any case,
+    so memory stays bounded by what is kept, whatever `runs` (at most MAX_MONTE_CARLO_RUNS).
+    Ctrl-C (or stop.request() on a StopToken passed as `stop`) stops it within about a second
+    with KeyboardInterrupt.
     """
-def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'truncation', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
+def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'exact', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
     """
     Probability that y ~ N(mean, cov) lies in the box.
     
-    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (docs/method.md
-    s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
+    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "exact" (the default everywhere;
+    Genz, abs. error 1e-4), "truncation" (docs/method.md
+    s.6, planes x<=, x>=, y<=, y>=, z<=, z>=) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
     """
 def tag36h11_count() -> int:
@@ -1380,6 +1593,10 @@ def urdf_links(xml: str, source: str = '<string>') -> list:
     The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),
     parent, joint and joint_type '' for the root. Errors name `source` and the line.
     """
+DEFAULT_ABORT_DEVIATION: float = 0.1
+DEFAULT_GATE_PROBABILITY: float = 0.999
+MAX_MONTE_CARLO_RUNS: int = 1000000000
+MIN_TARGET_DEPTH: float = 0.01
 STEP_ABORTED: int = 64
 STEP_AFTER_END: int = 128
 STEP_DONE: int = 32
@@ -1388,15 +1605,6 @@ STEP_MEASUREMENT_INVALID: int = 8
 STEP_MEASUREMENT_MISSING: int = 2
 STEP_MEASUREMENT_REJECTED: int = 4
 STEP_MEASUREMENT_USED: int = 1
+STEP_NOT_VISIBLE: int = 512
+STEP_NO_UPDATE: int = 256
 __version__: str = '0.1.0'
-class StopToken:
-    """A request to stop a long Monte Carlo early (pass as stop=; request() from another thread)."""
-    def __init__(self) -> None: ...
-    def clear(self) -> None: ...
-    def request(self) -> None: ...
-    @property
-    def requested(self) -> bool: ...
-def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
-    """Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj."""
-MAX_MONTE_CARLO_RUNS: int = 1000000000
-MIN_TARGET_DEPTH: float = 0.01

@@ -321,10 +321,25 @@ TEST(Plant, NoMeasurementWhereTheTargetIsNotVisible) {
   EXPECT_FALSE(plant.measure(z));
   ASSERT_EQ(plant.events().size(), 1u);
   EXPECT_EQ(plant.events()[0].second, FrameEvent::kLost);
+  // A trajectory along which it never sees the target is refused, naming q_traj.
   const RowMat q = s.straight(20);
-  const Tracker tracker(away, q);
-  for (int t = 0; t <= 20; ++t) EXPECT_EQ(tracker.gains().visible[t], 0);
-  const Simulation sim = simulate(tracker, plant, s.box, 50, 1, 1);
+  try {
+    Tracker tracker(away, q);
+    ADD_FAILURE() << "a tracker that never sees the target was built";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("q_traj"), std::string::npos) << e.what();
+  }
+  // One that sees it only from some row on runs: the updates where it is in view, predictions
+  // elsewhere, and no run ends early for the missing frames.
+  PaperScene near(0.0025);
+  const RowMat q2 = near.straight(30);
+  const Tracker tracker(*near.model, q2);
+  GaussianPlant blind(*near.model, true, true, [] {
+    PlantFaults f;
+    for (int k = 0; k < 12; ++k) f.dropout_steps.push_back(k);   // the first 12 frames missing
+    return f;
+  }());
+  const Simulation sim = simulate(tracker, blind, near.box, 50, 1, 1);
   EXPECT_EQ(sim.diverged, 0);
-  EXPECT_EQ(sim.runs, 50);
+  for (long r = 0; r < sim.runs; ++r) EXPECT_EQ(sim.steps_run[r], 30);
 }

@@ -64,8 +64,9 @@ def test_simulate_is_the_controller_on_the_simulated_arm_run_by_run(ur5):
 
 def test_the_limits_and_the_gate_are_active_in_the_monte_carlo(ur5):
     model, q, box, settings = ur5
-    # Tight acceleration limits clip the corrections, and that changes the outcome.
-    tight = settings.replace(max_joint_accel=np.radians(71.0), check_limits=False)
+    # An acceleration limit below what the trajectory itself needs clips the commands and changes
+    # the outcome (check_limits=False: such a trajectory is refused otherwise).
+    tight = settings.replace(max_joint_accel=np.radians(60.0), check_limits=False)
     free = settings.replace(max_joint_speed=None, max_joint_accel=None)
     a = vsplan.simulate(model, q, box, 200, seed=3, settings=tight, keep_runs=True)
     b = vsplan.simulate(model, q, box, 200, seed=3, settings=free, keep_runs=True)

@@ -113,5 +113,5 @@ def test_bad_input(scene):
     back = m.camera.hand_eye.copy()
     back[:3, :3] = np.diag([1.0, -1.0, -1.0])
     away = vsplan.Model(m.robot, vsplan.EyeInHandCamera(back), m.target, m.joint_noise_std, m.tau)
-    with pytest.raises(ValueError, match="q_traj.*in front of the camera.*row 0"):
+    with pytest.raises(ValueError, match="q_traj.*sees the target at none"):
         vsplan.simulate(away, q, box, 10)
