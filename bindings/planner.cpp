@@ -133,6 +133,8 @@ void bind_planner(py::module_& m) {
       .def_readonly("planner_runs", &PlanResult::planner_runs)
       .def_readonly("planner_failures", &PlanResult::planner_failures, "Runs with no exact solution in the budget.")
       .def_readonly("duplicates", &PlanResult::duplicates, "Near-duplicate paths dropped.")
+      .def_readonly("visibility_refused", &PlanResult::visibility_refused,
+                    "Candidates refused for losing the target in their last require_visible_s seconds.")
       .def_property_readonly(
           "timing",
           [](const PlanResult& p) {
@@ -160,7 +162,8 @@ void bind_planner(py::module_& m) {
          py::object max_velocity, py::object max_acceleration, bool simplify, py::object obstacles, double link_radius,
          py::object fov_half_angle, int max_iterations, int max_attempts, double range, double min_distinct,
          int ik_attempts, int max_goals, bool straight_lines, py::object P0, bool keep_beliefs,
-         std::uint64_t probability_seed, bool verbose) {
+         std::uint64_t probability_seed, bool verbose,
+         double require_visible_s) {
         const int dof = model.dof();
         PlanOptions o;
         const Vec qs = to_vec(q_start, "q_start", dof);
@@ -198,6 +201,7 @@ void bind_planner(py::module_& m) {
         o.keep_beliefs = keep_beliefs;
         o.probability_seed = probability_seed;
         o.verbose = verbose;
+        o.require_visible_s = require_visible_s;
         py::gil_scoped_release release;
         return plan(model, qs, box, o);
       },
@@ -209,6 +213,7 @@ void bind_planner(py::module_& m) {
       py::arg("max_attempts") = 0, py::arg("range") = 0.5, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
       py::arg("max_goals") = 8, py::arg("straight_lines") = true, py::arg("P0") = py::none(),
       py::arg("keep_beliefs") = false, py::arg("probability_seed") = 0, py::arg("verbose") = false,
+      py::arg("require_visible_s") = 0.0,
       R"doc(Plan capture trajectories and rank them by success probability (METHOD.md s.7).
 
 Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
@@ -220,7 +225,10 @@ max_velocity (rad/s, default 20 deg/s) and max_acceleration (rad/s^2, default 60
 inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,
 seed=probability_seed) of the final tool position. obstacles: SphereObstacle / BoxObstacle list,
 links as capsules of link_radius m; fov_half_angle: rad, the target's largest angle off the
-optical axis (None: in front only). threads=0: all cores; the result does not depend on it.
+optical axis (None: in front only). require_visible_s: s; the target must stay visible
+(camera.visible at the nominal) over the last require_visible_s of each candidate, the ones that
+lose it are refused (plan.visibility_refused, plan.rejected) and further planner runs replace
+them; 0 (the default): no requirement. threads=0: all cores; the result does not depend on it.
 Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
 pose) and RuntimeError when nothing is found within the iteration budget.)doc");
 }

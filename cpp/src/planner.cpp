@@ -490,6 +490,19 @@ RunResult run_planner(const Model& model, const WorkspaceChecker& checker, const
   return r;
 }
 
+// The first period of the last `seconds` of traj (all of it when shorter; period 0 has no
+// update in any case) at which the camera does not see the target at the nominal, or -1. The
+// same test as the filter's (docs/method.md s.10: no update where not visible).
+int first_unseen_in_tail(const Model& model, const RowMat& traj, double seconds) {
+  const int l = static_cast<int>(traj.rows()) - 1;
+  const int from = std::max(1, l - static_cast<int>(std::floor(seconds / model.tau() + 1e-9)));
+  for (int t = from; t <= l; ++t) {
+    const Vec q = traj.row(t).transpose();
+    if (!model.camera().visible(model.robot(), q, model.target())) return t;
+  }
+  return -1;
+}
+
 void check_options(const PlanOptions& o) {
   if (o.candidates < 1) throw std::invalid_argument("candidates: expected >= 1, got " + std::to_string(o.candidates));
   if (o.max_iterations < 1) throw std::invalid_argument("max_iterations: expected >= 1, got " + std::to_string(o.max_iterations));
@@ -506,6 +519,7 @@ void check_options(const PlanOptions& o) {
   check::non_negative(o.min_distinct, "min_distinct");
   check::non_negative(o.goal_distinct, "goal_distinct");
   check::non_negative(o.range, "range");
+  check::non_negative(o.require_visible_s, "require_visible_s");
   if (!(o.goal_bias >= 0.0 && o.goal_bias <= 1.0))
     throw std::invalid_argument("goal_bias: expected a value in [0, 1], got " + num(o.goal_bias));
   if (std::find(known_planners().begin(), known_planners().end(), o.planner) == known_planners().end()) {
@@ -667,12 +681,27 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     int goal;
     std::string source;
     std::uint64_t seed;
+    RowMat traj;  // time-parameterised already (require_visible_s), else empty
   };
   std::vector<Accepted> accepted;
   auto distinct = [&](const RowMat& sampled) {
     for (const auto& a : accepted)
       if (path_distance(a.sampled, sampled) < o.min_distinct) return false;
     return true;
+  };
+  // With require_visible_s a path is parameterised as it comes and refused when the target
+  // leaves the view in its last seconds; further planner runs then take its place.
+  auto sees_to_end = [&](Accepted& a) {
+    if (!(o.require_visible_s > 0.0)) return true;
+    a.traj = time_parameterize(a.path, model.tau(), o.limits);
+    const int t = first_unseen_in_tail(model, a.traj, o.require_visible_s);
+    if (t < 0) return true;
+    ++res.visibility_refused;
+    res.rejected.push_back("candidate from " + a.source + " to goal " + std::to_string(a.goal) +
+                           " refused: the target is not visible at t = " + num(t * model.tau()) + " s (step " +
+                           std::to_string(t) + " of " + std::to_string(a.traj.rows() - 1) + "), within the last " +
+                           num(o.require_visible_s) + " s (require_visible_s)");
+    return false;
   };
   const int want = o.candidates;
   if (o.straight_lines) {
@@ -688,7 +717,8 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
         res.rejected.push_back("straight line to goal " + std::to_string(g) + ": near-duplicate of another");
         continue;
       }
-      accepted.push_back({p, s, static_cast<int>(g), "straight", 0});
+      Accepted a{p, s, static_cast<int>(g), "straight", 0, RowMat()};
+      if (sees_to_end(a)) accepted.push_back(std::move(a));
     }
   }
   std::vector<Accepted> reserve;  // near-duplicates, used only when diversity runs out
@@ -713,22 +743,31 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
       if (o.simplify && r.shortcut.rows() > 0) {
         RowMat s = resample_path(r.shortcut, kResample);
         if (distinct(s)) {
-          accepted.push_back({r.shortcut, s, r.goal, o.planner + "+shortcut", run_seeds[b]});
-          continue;
+          Accepted a{r.shortcut, s, r.goal, o.planner + "+shortcut", run_seeds[b], RowMat()};
+          if (sees_to_end(a)) {
+            accepted.push_back(std::move(a));
+            continue;
+          }
         }
       }
       RowMat s = resample_path(r.path, kResample);
       if (distinct(s)) {
-        accepted.push_back({r.path, s, r.goal, o.planner, run_seeds[b]});
+        Accepted a{r.path, s, r.goal, o.planner, run_seeds[b], RowMat()};
+        if (sees_to_end(a)) accepted.push_back(std::move(a));
         continue;
       }
       ++res.duplicates;
       reserve.push_back({o.simplify && r.shortcut.rows() > 0 ? r.shortcut : r.path, s, r.goal,
-                         o.planner + (o.simplify ? "+shortcut" : ""), run_seeds[b]});
+                         o.planner + (o.simplify ? "+shortcut" : ""), run_seeds[b], RowMat()});
     }
     next += batch;
   }
-  for (size_t k = 0; k < reserve.size() && static_cast<int>(accepted.size()) < want; ++k) accepted.push_back(reserve[k]);
+  for (size_t k = 0; k < reserve.size() && static_cast<int>(accepted.size()) < want; ++k)
+    if (sees_to_end(reserve[k])) accepted.push_back(std::move(reserve[k]));
+  if (accepted.empty() && res.visibility_refused > 0)
+    throw std::runtime_error("planner: every one of the " + std::to_string(res.visibility_refused) +
+                             " candidates found loses the target within its last " + num(o.require_visible_s) +
+                             " s (require_visible_s; the last: " + res.rejected.back() + ")");
   if (accepted.empty())
     throw std::runtime_error("planner: no exact solution from " + o.planner + " within max_iterations=" +
                              std::to_string(o.max_iterations) + " in " + std::to_string(res.planner_runs) +
@@ -737,14 +776,21 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   if (static_cast<int>(accepted.size()) < want)
     res.rejected.push_back("only " + std::to_string(accepted.size()) + " of " + std::to_string(want) +
                            " candidates found: " + std::to_string(res.planner_failures) + " of " +
-                           std::to_string(res.planner_runs) + " planner runs had no exact solution");
+                           std::to_string(res.planner_runs) + " planner runs had no exact solution" +
+                           (res.visibility_refused > 0 ? ", " + std::to_string(res.visibility_refused) +
+                                                             " candidates lost the target in their last " +
+                                                             num(o.require_visible_s) + " s"
+                                                       : std::string()));
   res.timing.planning = seconds_since(t0);
 
   // ---- time parameterisation
   t0 = std::chrono::steady_clock::now();
   const int n = static_cast<int>(accepted.size());
   std::vector<RowMat> traj(n);
-  parallel_for(n, threads, [&](int i) { traj[i] = time_parameterize(accepted[i].path, model.tau(), o.limits); });
+  parallel_for(n, threads, [&](int i) {
+    traj[i] = accepted[i].traj.rows() > 0 ? std::move(accepted[i].traj)
+                                          : time_parameterize(accepted[i].path, model.tau(), o.limits);
+  });
   res.timing.parameterisation = seconds_since(t0);
 
   // ---- evaluation

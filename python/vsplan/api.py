@@ -329,6 +329,8 @@ def _plan_kwargs(sc: Scenario) -> dict:
     kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, planner=sc.planner, alpha=sc.alpha,
                               beta=sc.beta, method=sc.method, threads=sc.threads, P0=sc.P0,
                               probability_seed=sc.seed, keep_beliefs=True)
+    if sc.require_visible_s > 0:
+        kw["require_visible_s"] = sc.require_visible_s
     if sc.goal == "goal_deg":
         kw["q_goal"] = sc.q_goal
     if sc.max_joint_speed is not None:
@@ -367,6 +369,7 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[An
     info |= {"sources": list(plan.sources), "goal_index": [int(g) for g in plan.goal_index],
              "goals_rad": np.asarray(plan.goals), "planner_runs": int(plan.planner_runs),
              "planner_failures": int(plan.planner_failures), "duplicates": int(plan.duplicates),
+             "visibility_refused": int(plan.visibility_refused),
              "rejected": list(plan.rejected)}
     return plan, info, cands, beliefs
 

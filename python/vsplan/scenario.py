@@ -187,6 +187,7 @@ class Scenario:
     table: Any = field(default=None, repr=False)          # the engine's validated table (_core.ScenarioTable)
     camera_model: str = "paper"                           # camera.model: "paper" or "points"
     engine_camera: Any = field(default=None, repr=False)  # the engine's camera built from the file
+    require_visible_s: float = 0.0                        # s, planner.require_visible_s (0: off)
 
     # -- builders -----------------------------------------------------------------------
 
@@ -281,6 +282,7 @@ class Scenario:
             "candidates": self.candidates,
             "method": self.method,
             "goal": self.goal,
+            "require_visible_s": self.require_visible_s,
             "pbvs_gain": self.pbvs_gain,
             "pbvs_steps": self.pbvs_steps,
             "runs": self.runs,
@@ -381,6 +383,7 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         table=table,
         camera_model=raw["camera"]["model"],
         engine_camera=spec.get("camera"),
+        require_visible_s=float(raw["planner"]["require_visible_s"]),
     )
 
 

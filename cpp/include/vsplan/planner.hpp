@@ -111,6 +111,12 @@ struct VSPLAN_EXPORT PlanOptions {
   double goal_distinct = 1e-3;        ///< IK solutions closer than this (rad) are one goal
   bool straight_lines = true;         ///< the straight line to every goal as a candidate
   bool keep_beliefs = false;          ///< keep every candidate's Belief (memory ~ l dof^2 each)
+  /// The target must be visible (Camera::visible at the nominal configuration, docs/method.md
+  /// s.9-10) at every period of the last require_visible_s seconds of each candidate (all of
+  /// it when shorter), s, >= 0; 0 = no requirement. A candidate that loses the target there is
+  /// refused (PlanResult::visibility_refused) and further planner runs, within max_attempts,
+  /// replace it: the filter would make no update where the tracker corrects the final pose.
+  double require_visible_s = 0.0;
   bool verbose = false;               ///< let OMPL print warnings and errors
 };
 
@@ -148,6 +154,8 @@ struct VSPLAN_EXPORT PlanResult {
   std::vector<std::uint64_t> seeds; ///< seed of the OMPL run (0 for straight lines)
   std::vector<std::string> rejected;///< dropped goals, paths and trajectories, with the reason
   int planner_runs = 0, planner_failures = 0, duplicates = 0;
+  /// Candidate trajectories refused by PlanOptions::require_visible_s (each also in `rejected`).
+  int visibility_refused = 0;
   PlanTiming timing;
   const RowMat& best_trajectory() const;
 };
