@@ -512,9 +512,10 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     figures.final_spread(folder / "final_spread.png", belief.ee_mean[-1], belief.ee_cov[-1], sc.box_center,
                          sc.box_half_width, np.asarray(sim.final_positions), probability=pred["exact"],
                          simulated=mc["success_rate"])
+    point_figs = _point_figures(folder, sc, model, q, doc)
     report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
     sc.save(folder / "scenario.toml")
-    doc["files"] = OUTPUT_FILES["validate"]
+    doc["files"] = OUTPUT_FILES["validate"] + list(point_figs.values())
     doc["timing_s"] = {"total": time.perf_counter() - t0}
     report.write_json(folder / "validation.json", doc)
     return report.jsonable(doc)
@@ -537,6 +538,17 @@ def _tube(path: Path, pred: Any, sim: Any, sc: Scenario, title: str, color: str 
     traces = None if sim is None or sim.traces is None else np.asarray(sim.traces)[: sc.traces]
     figures.tube(path, t, mean, np.asarray(pred.ee_cov), traces, box_half_width=sc.box_half_width, color=color,
                  title=title, ylim_mm=ylim)
+
+
+def _point_figures(folder: Path, sc: Scenario, model: Any, q: np.ndarray, doc: dict) -> dict[str, str]:
+    """With a points camera (docs/method.md s.9-10): the image-plane view along q and the
+    predicted against sampled measurement spread, their numbers in doc["point_camera"];
+    {caption: file}, empty for the paper's camera."""
+    if sc.camera_model != "points":
+        return {}
+    figs, doc["point_camera"] = figures.point_camera_figures(folder, model.camera, model.robot, q, model.target,
+                                                             tau=sc.tau, seed=sc.seed + 3)
+    return figs
 
 
 def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: bool) -> tuple[Any, Any, dict]:
@@ -643,6 +655,7 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
              "Plain PBVS: simulated traces against its predicted tube, same scale (Fig. 11)": "pbvs_tube.png",
              "Final 3-sigma ellipsoid and simulated end points against the tolerance box (Fig. 12)": "final_spread.png",
              "The six truncation steps of the success probability (Fig. 13)": "truncation.png"}
+    figs |= _point_figures(folder, sc, model, q, doc)
     if sim is not None and pb_sim is not None:
         figures.comparison(folder / "comparison.png", np.asarray(sim.final_positions), np.asarray(pb_sim.final_positions),
                            sc.box_center, sc.box_half_width, (mean, cov),

@@ -10,6 +10,16 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+
+and, for a camera that sees points (docs/method.md s.9-10):
+
+- :func:`image_plane`        the marker's projected points along a trajectory, with the image
+                             border and margin, marking the steps without a measurement
+- :func:`measurement_spread` the predicted pose covariance N = sigma^2 (G'G)^-1 against the
+                             spread of estimate_pose over simulated noisy pixels
+
+with :func:`image_track` and :func:`pose_spread`, which compute their arrays from the engine's
+camera, and :func:`point_camera_figures`, which draws both for a report.
 """
 
 from __future__ import annotations
@@ -29,7 +39,8 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-__all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison"]
+__all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
+           "image_plane", "measurement_spread", "point_camera_figures"]
 
 MM = 1e3
 AXES = "xyz"
@@ -394,3 +405,252 @@ def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_cent
     fig.suptitle(title + (f" (ellipses: predicted {k:g}-sigma)" if planned_pred is not None else ""))
     fig.tight_layout()
     return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# A camera that sees points (docs/method.md s.9-10)
+
+POSE6 = ("t_x", "t_y", "t_z", "theta u_x", "theta u_y", "theta u_z")
+MRAD = 1e3
+
+
+def image_track(camera, robot, q_traj: np.ndarray, target: np.ndarray) -> dict:
+    """The marker's points in the image along ``q_traj`` ((l+1, dof), rad) for a
+    vsplan.PointCamera: ``pixels`` (l+1, n, 2) by the pinhole model of docs/method.md s.9 (NaN
+    where a point is behind the camera), ``visible`` (l+1,) bool (camera.visible: every point in
+    front and inside the image by the margin, the steps with a measurement update, s.10)."""
+    q_traj = np.atleast_2d(np.asarray(q_traj, dtype=float))
+    P = np.asarray(camera.points, dtype=float)
+    K = camera.intrinsics
+    pix = np.full((q_traj.shape[0], P.shape[0], 2), np.nan)
+    seen = np.zeros(q_traj.shape[0], dtype=bool)
+    for t, q in enumerate(q_traj):
+        cTo = np.asarray(camera.camera_to_target(robot.fk(q), target))
+        p = P @ cTo[:3, :3].T + cTo[:3, 3]
+        front = p[:, 2] > 0
+        z = np.where(front, p[:, 2], 1.0)
+        pix[t, :, 0] = np.where(front, K.u0 + K.px * p[:, 0] / z, np.nan)
+        pix[t, :, 1] = np.where(front, K.v0 + K.py * p[:, 1] / z, np.nan)
+        seen[t] = bool(camera.visible(robot, q, target))
+    return {"pixels": pix, "visible": seen}
+
+
+def _nearest_theta_u(tu: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """theta-u of the same rotation nearest ``ref``: (theta - 2 pi) u is the same rotation as
+    theta u, so estimates near theta = pi are compared on the same side as the truth."""
+    theta = float(np.linalg.norm(tu))
+    if theta < 1e-12:
+        return tu
+    alt = tu * (1.0 - 2.0 * np.pi / theta)
+    return alt if np.linalg.norm(alt - ref) < np.linalg.norm(tu - ref) else tu
+
+
+def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, steps: int | Sequence[int] = 4,
+                samples: int = 400, seed: int = 0) -> dict:
+    """The measurement spread of a vsplan.PointCamera along ``q_traj``, predicted against
+    sampled (docs/method.md s.9): at ``steps`` periods (a count, spread evenly over the steps
+    with a measurement from the first to the last, or the indices themselves) the points are
+    projected at the nominal, ``samples`` times perturbed by N(0, pixel_std^2) per coordinate
+    and turned into a pose by camera.estimate_pose (no guess, as the Monte Carlo does).
+
+    Returns ``steps`` (k,), ``time_steps`` (every visible step, for the predicted curve),
+    ``predicted_std_all`` (len(time_steps), 6), ``truth`` (k, 6) pose6 at the nominal,
+    ``predicted_cov`` (k, 6, 6) = N = sigma^2 (G'G)^-1, ``sampled_cov`` (k, 6, 6),
+    ``sampled_mean`` (k, 6), ``predicted_std`` and ``sampled_std`` (k, 6), ``std_se`` (k, 6)
+    the standard error of a sample std (s / sqrt(2 (m - 1))), ``robust_std`` (k, 6) 1.4826 x the
+    median absolute deviation (the std of the Gaussian core, blind to the few flipped poses a
+    planar marker can give), ``outliers`` (k,) estimates beyond the 0.9999 quantile of
+    chi-square(6) in N's metric, ``deviations`` (k, m, 6) estimate minus truth, ``samples``
+    (k,) poses found, ``failures`` (k,) estimates that raised. Units: m and rad."""
+    q_traj = np.atleast_2d(np.asarray(q_traj, dtype=float))
+    seen = np.array([bool(camera.visible(robot, q, target)) for q in q_traj])
+    seen[0] = seen[0] and q_traj.shape[0] == 1  # period 0 has no update (docs/method.md s.10)
+    vis = np.flatnonzero(seen)
+    if vis.size == 0:
+        raise ValueError("q_traj: the target is visible at no step, so there is no measurement spread to show")
+    if np.isscalar(steps):
+        k = max(1, min(int(steps), vis.size))
+        chosen = vis[np.unique(np.round(np.linspace(0, vis.size - 1, k)).astype(int))]
+    else:
+        chosen = np.asarray(steps, dtype=int)
+        bad = [int(t) for t in chosen if not (0 <= t < len(seen) and seen[t])]
+        if bad:
+            raise ValueError(f"steps: the target is not visible (no measurement) at step(s) {bad}")
+    rng = np.random.default_rng(seed)
+    sigma = float(camera.pixel_std)
+    out = {k_: [] for k_ in ("truth", "predicted_cov", "sampled_cov", "sampled_mean", "deviations", "samples",
+                             "failures")}
+    for t in chosen:
+        q = q_traj[t]
+        z = np.asarray(camera.measure(robot, q, target), dtype=float)
+        uv = np.asarray(camera.project(z), dtype=float)
+        N = np.asarray(camera.noise_cov(robot, q, target), dtype=float)
+        dev, fail = [], 0
+        for _ in range(int(samples)):
+            try:
+                zh = np.asarray(camera.estimate_pose(uv + rng.normal(0.0, sigma, uv.shape)), dtype=float)
+            except RuntimeError:
+                fail += 1
+                continue
+            zh[3:] = _nearest_theta_u(zh[3:], z[3:])
+            dev.append(zh - z)
+        dev = np.asarray(dev).reshape(-1, 6)
+        out["truth"].append(z)
+        out["predicted_cov"].append(N)
+        out["sampled_cov"].append(np.cov(dev.T) if len(dev) > 1 else np.full((6, 6), np.nan))
+        out["sampled_mean"].append(dev.mean(axis=0) if len(dev) else np.full(6, np.nan))
+        out["deviations"].append(dev)
+        out["samples"].append(len(dev))
+        out["failures"].append(fail)
+    res: dict = {"steps": chosen, "samples": np.asarray(out["samples"]), "failures": np.asarray(out["failures"])}
+    for k_ in ("truth", "predicted_cov", "sampled_cov", "sampled_mean"):
+        res[k_] = np.asarray(out[k_])
+    res["deviations"] = out["deviations"]
+    res["predicted_std"] = np.sqrt(np.einsum("kii->ki", res["predicted_cov"]))
+    res["sampled_std"] = np.sqrt(np.einsum("kii->ki", res["sampled_cov"]))
+    res["std_se"] = res["sampled_std"] / np.sqrt(2.0 * np.maximum(res["samples"][:, None] - 1, 1))
+    res["robust_std"] = np.array([1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0) if len(d)
+                                  else np.full(6, np.nan) for d in res["deviations"]])
+    chi2_6_9999 = 33.1075  # scipy.stats.chi2.ppf(0.9999, 6)
+    res["outliers"] = np.array([int((np.einsum("ni,ij,nj->n", d, np.linalg.pinv(N), d) > chi2_6_9999).sum())
+                                for d, N in zip(res["deviations"], res["predicted_cov"])])
+    res["time_steps"] = vis
+    res["predicted_std_all"] = np.array([np.sqrt(np.diag(np.asarray(camera.noise_cov(robot, q_traj[t], target))))
+                                         for t in vis])
+    return res
+
+
+def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, margin_px: float = 0.0,
+                visible: np.ndarray | None = None, tau: float | None = None,
+                title: str = "The marker in the image along the trajectory") -> Path:
+    """The target points' pixels ``pixels`` (l+1, n, 2) (NaN: behind the camera) along a
+    trajectory, coloured by time, with the image border (pixel centres 0..width-1,
+    0..height-1) and the margin inside it; the marker's outline at the first and last step;
+    the steps where ``visible`` (l+1,) is False (no measurement, docs/method.md s.10) in red.
+    ``tau`` (s) labels the colour scale in seconds, else in steps."""
+    pix = np.asarray(pixels, dtype=float)
+    L, n = pix.shape[0], pix.shape[1]
+    seen = np.ones(L, dtype=bool) if visible is None else np.asarray(visible, dtype=bool)
+    scale = 1.0 if tau is None else float(tau)
+    fig, ax = plt.subplots(figsize=(9, 7.2))
+    ax.add_patch(Rectangle((0, 0), width - 1, height - 1, fill=False, ec="k", lw=1.6, label="image border"))
+    if margin_px > 0:
+        ax.add_patch(Rectangle((margin_px, margin_px), width - 1 - 2 * margin_px, height - 1 - 2 * margin_px,
+                               fill=False, ec="k", ls="--", lw=1.0, label=f"margin ({margin_px:g} px)"))
+    cmap = matplotlib.colormaps["viridis"]
+    norm = matplotlib.colors.Normalize(0.0, max(L - 1, 1) * scale)
+    for i in range(n):
+        ax.plot(pix[:, i, 0], pix[:, i, 1], color="0.75", lw=0.8, zorder=1)
+    tt = np.repeat(np.arange(L) * scale, n)
+    flat = pix.reshape(-1, 2)
+    ok = np.repeat(seen, n) & np.isfinite(flat).all(axis=1)
+    sc = ax.scatter(flat[ok, 0], flat[ok, 1], c=tt[ok], cmap=cmap, norm=norm, s=9, zorder=2,
+                    label="visible (measurement update)")
+    bad = ~np.repeat(seen, n) & np.isfinite(flat).all(axis=1)
+    if bad.any():
+        ax.scatter(flat[bad, 0], flat[bad, 1], marker="x", color=PBVS_COLOR, s=14, lw=0.8, zorder=3,
+                   label=f"not visible: no update ({int((~seen).sum())} steps)")
+    for t, style, lab in ((0, dict(ls=":", color="0.35"), "marker at the start"),
+                          (L - 1, dict(ls="-", color="k"), "marker at the end")):
+        c = pix[t]
+        if np.isfinite(c).all():
+            ring = np.vstack([c, c[:1]])
+            ax.plot(ring[:, 0], ring[:, 1], lw=1.4, label=lab, zorder=4, **style)
+    fin = flat[np.isfinite(flat).all(axis=1)]
+    lo = np.array([0.0, 0.0]) if fin.size == 0 else np.maximum(fin.min(axis=0), [-width, -height])
+    hi = np.array([width - 1.0, height - 1.0]) if fin.size == 0 else np.minimum(fin.max(axis=0), [2 * width, 2 * height])
+    lo, hi = np.minimum(lo, [0.0, 0.0]), np.maximum(hi, [width - 1.0, height - 1.0])
+    pad = 0.04 * (hi - lo)
+    ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
+    ax.set_ylim(hi[1] + pad[1], lo[1] - pad[1])  # v grows downwards, as in the image
+    ax.set_aspect("equal")
+    ax.set_xlabel("u (px)")
+    ax.set_ylabel("v (px)")
+    ax.grid(alpha=0.25)
+    fig.colorbar(sc, ax=ax, shrink=0.8, label="time (s)" if tau is not None else "step")
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title(f"{title}\n({int(seen.sum())} of {L} steps with the target visible, {n} points)")
+    return _save(fig, path)
+
+
+def measurement_spread(path: str | Path, spread: dict, tau: float | None = None, k: float = 3.0,
+                       title: str = "Pose measurement spread: predicted N against estimate_pose") -> Path:
+    """The predicted std of each pose6 component (sqrt(diag N), a line over every visible step)
+    against the std of estimate_pose over simulated noisy pixels at the sampled steps (markers,
+    +-2 standard errors), and at the last sampled step the estimates' scatter in three planes
+    with N's k-sigma ellipse. ``spread``: as :func:`pose_spread` returns; t in mm, theta-u in
+    mrad."""
+    scale = 1.0 if tau is None else float(tau)
+    unit = np.array([MM] * 3 + [MRAD] * 3)
+    names = ["mm"] * 3 + ["mrad"] * 3
+    fig = plt.figure(figsize=(13, 11))
+    steps_all = np.asarray(spread["time_steps"])
+    pred_all = np.asarray(spread["predicted_std_all"], dtype=float)
+    # The curve breaks where the target is out of view (no N there).
+    cut = np.flatnonzero(np.diff(steps_all) > 1) + 1
+    ts = np.insert(steps_all * scale, cut, np.nan)
+    pred_all = np.insert(pred_all, cut, np.nan, axis=0)
+    tk = np.asarray(spread["steps"]) * scale
+    for c in range(6):
+        ax = fig.add_subplot(3, 3, c + 1)
+        ax.plot(ts, pred_all[:, c] * unit[c], color=PLAN_COLOR, lw=1.6, label="predicted sqrt(N_ii)")
+        ax.errorbar(tk, spread["sampled_std"][:, c] * unit[c], yerr=2 * spread["std_se"][:, c] * unit[c], fmt="o",
+                    color=PBVS_COLOR, ms=5, capsize=3, label=f"estimate_pose ({int(np.min(spread['samples']))}+ samples)")
+        ax.plot(tk, spread["robust_std"][:, c] * unit[c], "D", mfc="none", color="0.3", ms=6,
+                label="estimate_pose, 1.4826 MAD")
+        ax.set_title(f"std of {POSE6[c]} ({names[c]})", fontsize=9)
+        ax.set_xlabel("time (s)" if tau is not None else "step")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        if c == 0:
+            ax.legend(fontsize=7)
+    dev = np.asarray(spread["deviations"][-1])
+    N = np.asarray(spread["predicted_cov"][-1])
+    for pos, (a, b) in zip((7, 8, 9), ((0, 1), (0, 4), (1, 3))):
+        ax = fig.add_subplot(3, 3, pos)
+        if len(dev):
+            ax.scatter(dev[:, a] * unit[a], dev[:, b] * unit[b], s=4, color="0.35", alpha=0.5,
+                       label=f"estimate_pose - truth ({len(dev)})")
+        u2 = unit[[a, b]]
+        _ellipse2d(ax, np.zeros(2), N[np.ix_([a, b], [a, b])] * np.outer(u2, u2), k, ec=PLAN_COLOR, lw=2,
+                   label=f"predicted {k:g}-sigma of N")
+        ax.plot(0, 0, "+", color=PLAN_COLOR, ms=10)
+        ax.set_xlabel(f"{POSE6[a]} ({names[a]})")
+        ax.set_ylabel(f"{POSE6[b]} ({names[b]})")
+        ax.autoscale_view()
+        ax.grid(alpha=0.3)
+        if pos == 7:
+            ax.legend(fontsize=7)
+    last = int(spread["steps"][-1])
+    out = int(np.sum(spread["outliers"]))
+    fig.suptitle(f"{title}\n(scatter: step {last}" + (f", t = {last * scale:.2f} s" if tau is not None else "") +
+                 f"; {out} of {int(np.sum(spread['samples']))} estimates beyond chi-square(6) 0.9999 in N's metric)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, target: np.ndarray,
+                         tau: float | None = None, samples: int = 300, seed: int = 0) -> tuple[dict, dict]:
+    """Both figures of a points camera for a report in ``folder``: image_plane.png and
+    measurement_spread.png. Returns ({caption: file name}, numbers for the report: the sampled
+    steps, predicted and sampled stds (m, rad), samples and failures, the visible steps)."""
+    folder = Path(folder)
+    track = image_track(camera, robot, q_traj, target)
+    K = camera.intrinsics
+    image_plane(folder / "image_plane.png", track["pixels"], K.width, K.height, float(camera.margin_px),
+                track["visible"], tau=tau)
+    figs = {"The marker's points in the image along the chosen trajectory, with the border and margin":
+            "image_plane.png"}
+    numbers: dict = {"visible_steps": int(track["visible"][1:].sum()), "steps": int(len(track["visible"]) - 1)}
+    try:
+        spread = pose_spread(camera, robot, q_traj, target, samples=samples, seed=seed)
+    except ValueError as e:
+        numbers["spread"] = str(e)
+        return figs, numbers
+    measurement_spread(folder / "measurement_spread.png", spread, tau=tau)
+    figs["Pose measurement spread: predicted N against estimate_pose from noisy pixels"] = "measurement_spread.png"
+    numbers["spread"] = {"steps": spread["steps"], "predicted_std": spread["predicted_std"],
+                         "sampled_std": spread["sampled_std"], "std_standard_error": spread["std_se"],
+                         "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
+                         "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
+    return figs, numbers
