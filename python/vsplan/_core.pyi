@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -672,6 +672,29 @@ class BoxProbability:
         """
         The probability.
         """
+class StopToken:
+    """
+    A request to stop a long Monte Carlo early.
+    
+    Pass it as ``stop=`` and call ``request()`` from another thread: the engine checks it between
+    runs and the call raises KeyboardInterrupt. Ctrl-C in the main thread stops the call too,
+    without a token.
+    """
+    def __init__(self) -> None:
+        ...
+    def clear(self) -> None:
+        """
+        Withdraw the request (to reuse the token).
+        """
+    def request(self) -> None:
+        """
+        Ask the computation to stop.
+        """
+    @property
+    def requested(self) -> bool:
+        """
+        True once request() was called.
+        """
 class Simulation:
     """
     Result of a closed-loop Monte Carlo (vsplan.simulate or vsplan.simulate_pbvs).
@@ -706,7 +729,12 @@ class Simulation:
     @property
     def final_positions(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        (runs, 3) final true tool position of each run, m (a diverged run: the last position reached).
+        (kept_runs, 3) final true tool position of each run, m (a diverged run: the last position reached); kept_runs = runs unless fewer were asked for (keep_runs).
+        """
+    @property
+    def kept_runs(self) -> int:
+        """
+        Runs whose final position, success, divergence and length are kept (the first ones); the summary is over all runs.
         """
     @property
     def runs(self) -> int:
@@ -743,9 +771,14 @@ class Simulation:
         Threads actually used.
         """
     @property
+    def traced_runs(self) -> int:
+        """
+        Runs whose trace is kept (the first ones).
+        """
+    @property
     def traces(self) -> typing.Any:
         """
-        (runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces. After a divergence (or a PBVS stop at convergence) the rows repeat the last position reached.
+        (traced_runs, steps+1, 3) tool position per run and step, m, or None unless keep_traces (True: every run; n: the first n). After a divergence (or a PBVS stop at convergence) the rows repeat the last position reached.
         """
 class PbvsPrediction:
     """
@@ -833,7 +866,7 @@ class CaptureController:
     against the previous command). When the estimated deviation exceeds abort_deviation (rad) the
     controller aborts. After done or abort, step returns zeros and changes nothing.
     """
-    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_speed: typing.Any = None, max_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None) -> None:
+    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_speed: typing.Any = None, max_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None, check_limits: bool = True) -> None:
         """
         Build the controller; gains are computed here.
         
@@ -849,6 +882,8 @@ class CaptureController:
         gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
         abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
         initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest)
+        check_limits : refuse (ValueError naming the row, the joint and the limit) a q_traj outside the
+            joint limits or faster than max_speed / max_accel; False only to analyse such a trajectory
         """
     def __repr__(self) -> str:
         ...
@@ -1116,6 +1151,11 @@ class Plan:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
         """
+    @property
+    def visibility_refused(self) -> int:
+        """
+        Candidates refused for losing the target in their last require_visible_s seconds.
+        """
 class TagDetection:
     """
     One detected AprilTag (vsplan.TagDetector.detect).
@@ -1188,6 +1228,15 @@ class ScenarioTable:
         """
         The file (or name) it came from.
         """
+def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
+    """
+    Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj.
+    
+    q_traj (l+1, dof), rad, one row per control period tau (s): every row within robot.joint_limits,
+    every step's speed |q[t+1] - q[t]| / tau within max_joint_speed (rad/s, a number or (dof,)) and
+    every second difference / tau^2 within max_joint_accel (rad/s^2); None = that limit unchecked.
+    The check propagate, simulate, CaptureController and the command line make (check_limits=True).
+    """
 def chi_square6_cdf(x: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     P(X <= x) for X ~ chi-square(6).
@@ -1242,7 +1291,7 @@ def path_duration(path: typing.Any, max_velocity: typing.Any, max_acceleration: 
     """
     Duration (s) of time_parameterize's profile before rounding up to whole periods.
     """
-def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_velocity: typing.Any = None, max_acceleration: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False) -> Plan:
+def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_velocity: typing.Any = None, max_acceleration: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> Plan:
     """
     Plan capture trajectories and rank them by success probability (METHOD.md s.7).
     
@@ -1255,7 +1304,10 @@ def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typin
     inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,
     seed=probability_seed) of the final tool position. obstacles: SphereObstacle / BoxObstacle list,
     links as capsules of link_radius m; fov_half_angle: rad, the target's largest angle off the
-    optical axis (None: in front only). threads=0: all cores; the result does not depend on it.
+    optical axis (None: in front only). require_visible_s: s; the target must stay visible
+    (camera.visible at the nominal) over the last require_visible_s of each candidate, the ones that
+    lose it are refused (plan.visibility_refused, plan.rejected) and further planner runs replace
+    them; 0 (the default): no requirement. threads=0: all cores; the result does not depend on it.
     Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
     pose) and RuntimeError when nothing is found within the iteration budget.
     """
@@ -1272,12 +1324,13 @@ def predict_pbvs(model: Model, q_start: typing.Any, gain: typing.SupportsFloat |
     constant gain); joint velocities by a damped pseudo-inverse of the camera Jacobian under max_joint_speed (rad/s, default pi/2). The covariance is propagated through
     the loop linearised about the nominal run. Returns a PbvsPrediction.
     """
-def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None) -> Belief:
+def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True) -> Belief:
     """
     LQG-MP along q_traj (l+1, dof), one row per control period (docs/method.md s.3-5).
     
     u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
     default diag(joint_noise_std^2). Returns a Belief.
+    max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
 def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
     """
@@ -1324,7 +1377,7 @@ def shipped_model_urdf(name: str, data_dir: typing.Any = None) -> str:
     """
     The URDF file behind a shipped URDF model.
     """
-def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False) -> Simulation:
+def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True, keep_runs: typing.Any = True, stop: typing.Any = None) -> Simulation:
     """
     Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
     
@@ -1332,14 +1385,26 @@ def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.Sup
     M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
     (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
     Returns a Simulation.
+    
+    keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
+    simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
+    `stop`) stops it within about a second with KeyboardInterrupt.
+    max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
-def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: bool = False, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None, noise: bool = True) -> Simulation:
+def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None, noise: bool = True, keep_runs: typing.Any = True, stop: typing.Any = None) -> Simulation:
     """
     Monte Carlo of the plain PBVS loop from q_start (the law of predict_pbvs).
     
     Each run: x_0 = q_start + N(0, P0), camera noise N(x) at the true state and motion noise M, stop at
     convergence or after `steps`; a run that loses the target counts as diverged (a failure).
     noise=False gives the nominal run. Returns a Simulation; same seed, same numbers for any threads.
+    
+    keep_traces, keep_runs: True = every run, False = none, n = the first n runs: the runs whose
+    trace ((steps+1, 3) each) and whose final position, success, divergence and length are kept.
+    The summary (success rate, interval, final mean and covariance) is over all runs in any case,
+    so memory stays bounded by what is kept, whatever `runs` (at most MAX_MONTE_CARLO_RUNS).
+    Ctrl-C (or stop.request() on a StopToken passed as `stop`) stops it within about a second
+    with KeyboardInterrupt.
     """
 def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'truncation', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
     """
@@ -1380,6 +1445,8 @@ def urdf_links(xml: str, source: str = '<string>') -> list:
     The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),
     parent, joint and joint_type '' for the root. Errors name `source` and the line.
     """
+MAX_MONTE_CARLO_RUNS: int = 1000000000
+MIN_TARGET_DEPTH: float = 0.01
 STEP_ABORTED: int = 64
 STEP_AFTER_END: int = 128
 STEP_DONE: int = 32
@@ -1389,14 +1456,3 @@ STEP_MEASUREMENT_MISSING: int = 2
 STEP_MEASUREMENT_REJECTED: int = 4
 STEP_MEASUREMENT_USED: int = 1
 __version__: str = '0.1.0'
-class StopToken:
-    """A request to stop a long Monte Carlo early (pass as stop=; request() from another thread)."""
-    def __init__(self) -> None: ...
-    def clear(self) -> None: ...
-    def request(self) -> None: ...
-    @property
-    def requested(self) -> bool: ...
-def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
-    """Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj."""
-MAX_MONTE_CARLO_RUNS: int = 1000000000
-MIN_TARGET_DEPTH: float = 0.01

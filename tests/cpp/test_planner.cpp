@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "vsplan/planner.hpp"
+#include "vsplan/point_camera.hpp"
 
 using namespace vsplan;
 
@@ -286,5 +287,62 @@ TEST(Planner, BadInputNamesTheCause) {
   op = o;
   op.candidates = 0;
   EXPECT_NE(message_of<std::invalid_argument>([&] { plan(s.model, s.q_start, s.box, op); }).find("candidates"),
+            std::string::npos);
+}
+
+// require_visible_s (docs/method.md s.10): a points camera (the test scenario of
+// tests/python/test_point_scenario.py) and a start with joint 1 turned 12 deg, so that the
+// marker is outside the image for the first part of every candidate.
+TEST(Planner, CandidatesThatLoseTheTargetInTheirLastSecondsAreRefused) {
+  Scenario s;
+  Mat pts = PointCamera::square_marker(0.04);
+  pts.col(1).array() += 0.05;
+  const PointCamera cam(s.eTc, CameraIntrinsics(600, 600, 320, 240, 640, 480), pts, 0.5, 5.0);
+  const Model model(s.robot, cam, s.target, s.model.joint_noise_std(), s.model.tau());
+  Vec q_start = s.q_goal;
+  q_start[0] += 12.0 * kDeg;
+  PlanOptions o = s.options();
+  o.candidates = 6;
+  o.seed = 1;
+  o.q_goals = {s.q_goal};
+  const auto seen_in_tail = [&](const RowMat& traj, double seconds) {
+    const int l = static_cast<int>(traj.rows()) - 1;
+    for (int t = std::max(1, l - static_cast<int>(std::floor(seconds / model.tau() + 1e-9))); t <= l; ++t)
+      if (!cam.visible(s.robot, traj.row(t).transpose(), s.target)) return false;
+    return true;
+  };
+  const PlanResult off = plan(model, q_start, s.box, o);
+  EXPECT_EQ(off.visibility_refused, 0);
+  int losing = 0;
+  for (const RowMat& c : off.candidates) losing += seen_in_tail(c, 1.0) ? 0 : 1;
+  ASSERT_GE(losing, 1);
+
+  // A requirement every candidate meets (the straight line sees the marker over its last 7
+  // periods) changes nothing.
+  PlanOptions met = o;
+  met.require_visible_s = 6 * model.tau();
+  const PlanResult same = plan(model, q_start, s.box, met);
+  EXPECT_EQ(same.visibility_refused, 0);
+  ASSERT_EQ(same.candidates.size(), off.candidates.size());
+  for (size_t i = 0; i < off.candidates.size(); ++i) EXPECT_TRUE(same.candidates[i].isApprox(off.candidates[i], 0.0));
+  EXPECT_EQ(same.probabilities, off.probabilities);
+
+  PlanOptions on = o;
+  on.require_visible_s = 1.0;
+  const PlanResult p = plan(model, q_start, s.box, on);
+  EXPECT_EQ(static_cast<int>(p.candidates.size()), o.candidates);
+  EXPECT_GE(p.visibility_refused, losing);
+  for (const RowMat& c : p.candidates) EXPECT_TRUE(seen_in_tail(c, 1.0));
+  int listed = 0;
+  for (const std::string& r : p.rejected) listed += r.find("refused: the target is not visible") != std::string::npos;
+  EXPECT_EQ(listed, p.visibility_refused);
+
+  // Nothing left, and a bad value: named.
+  on.require_visible_s = 100.0;
+  on.max_attempts = 4;
+  EXPECT_NE(message_of<std::runtime_error>([&] { plan(model, q_start, s.box, on); }).find("require_visible_s"),
+            std::string::npos);
+  on.require_visible_s = -1.0;
+  EXPECT_NE(message_of<std::invalid_argument>([&] { plan(model, q_start, s.box, on); }).find("require_visible_s"),
             std::string::npos);
 }
