@@ -192,7 +192,7 @@ def main(argv=None) -> int:
         main = [r for r in rows if not r["stress"] and r["agrees"] is not None]
         stress = [r for r in rows if r["stress"] and r["agrees"] is not None]
         print(f"\n{len(rows)} captures in {elapsed:.1f} s; within max(1 point, 3 standard errors): "
-              f"{sum(r["agrees"] for r in main)} of {len(main)} main captures, "
+              f"{sum(r['agrees'] for r in main)} of {len(main)} main captures, "
               f"{sum(r['agrees'] for r in stress)} of {len(stress)} stress captures")
     return 0 if all(r["agrees"] for r in rows if not r["stress"] and r["agrees"] is not None) else 1
 
