@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'EyeInHandCamera', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TruncationStep', 'WorkspaceChecker', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -618,7 +618,7 @@ class ToleranceBox:
         """
 class TruncationStep:
     """
-    One plane of the sequential truncation (METHOD.md s.6). Unpacks as (probability, mean, cov).
+    One plane of the sequential truncation (docs/method.md s.6). Unpacks as (probability, mean, cov).
     """
     def __iter__(self) -> collections.abc.Iterator:
         ...
@@ -702,6 +702,16 @@ class Simulation:
     def __repr__(self) -> str:
         ...
     @property
+    def aborted(self) -> int:
+        """
+        Number of runs the tracker aborted (counted as failures).
+        """
+    @property
+    def aborted_runs(self) -> numpy.typing.NDArray[numpy.bool]:
+        """
+        (kept_runs,) bool: the tracker aborted the run (estimated deviation beyond abort_deviation); a failure.
+        """
+    @property
     def confidence_interval(self) -> tuple[float, float]:
         """
         (lo, hi) Wilson 95 % interval of the rate.
@@ -714,7 +724,7 @@ class Simulation:
     @property
     def diverged_runs(self) -> numpy.typing.NDArray[numpy.bool]:
         """
-        (runs,) bool: the run lost the target (or its state became non-finite); counted as a failure.
+        (kept_runs,) bool: the run's state became non-finite (PBVS: or it lost the target); a failure.
         """
     @property
     def final_cov(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
@@ -849,12 +859,130 @@ class PbvsLaw:
         """
         (6,) the pose6 the camera measures at the capture pose.
         """
+class TrackerSettings:
+    """
+    Everything that defines the tracker (the closed loop of
+    CaptureController, vsplan.simulate and vsplan.execute) besides the model and the trajectory.
+    
+    alpha, beta : LQR weights, C = alpha I, D = beta I
+    P0 : (dof, dof) initial estimate covariance, rad^2 (None: diag(joint_noise_std^2))
+    max_joint_speed : joint speed limits of the command, rad/s, a number or (dof,) (None: none)
+    max_joint_accel : joint acceleration limits of the command, rad/s^2, a number or (dof,) (None: none)
+    gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate); sets gate_threshold
+    gate_threshold : the gate as a squared Mahalanobis distance of the innovation
+    abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never); the
+        command is then ramped to zero within max_joint_accel
+    initial_command : (dof,) the command before the first step, rad/s (None: zeros, at rest)
+    check_limits : refuse a trajectory outside the joint limits or faster than the speed and
+        acceleration limits (False only to analyse such a trajectory)
+    """
+    P0: typing.Any
+    check_limits: bool
+    initial_command: typing.Any
+    max_joint_accel: typing.Any
+    max_joint_speed: typing.Any
+    def __init__(self, **kwargs) -> None:
+        """
+        TrackerSettings(**fields): the defaults with the given fields.
+        """
+    def __repr__(self) -> str:
+        ...
+    def replace(self, **kwargs) -> TrackerSettings:
+        """
+        A copy with the given fields changed.
+        """
+    def validate(self, dof: typing.SupportsInt | typing.SupportsIndex) -> None:
+        """
+        Raises ValueError naming the field unless consistent with dof joints.
+        """
+    @property
+    def abort_deviation(self) -> float:
+        ...
+    @abort_deviation.setter
+    def abort_deviation(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def alpha(self) -> float:
+        ...
+    @alpha.setter
+    def alpha(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def beta(self) -> float:
+        ...
+    @beta.setter
+    def beta(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gate_probability(self) -> float:
+        ...
+    @gate_probability.setter
+    def gate_probability(self, arg1: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gate_threshold(self) -> float:
+        ...
+    @gate_threshold.setter
+    def gate_threshold(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class GaussianPlant:
+    """
+    The simulated world of docs/method.md s.1 (the engine behind
+    vsplan.arm.SimulatedArm and the Monte Carlo): true joints x_t = x_{t-1} + tau u + m_t, and the
+    camera's measurement at the true state (none where it does not see the target), with faults to
+    inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.simulate.
+    """
+    def __init__(self, model: Model, motion_noise: bool = True, measurement_noise: bool = True, dropout_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_size: typing.SupportsFloat | typing.SupportsIndex = 0.2, dropout_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], outlier_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], stale_from: typing.SupportsInt | typing.SupportsIndex = -1) -> None:
+        ...
+    def apply(self, qd: typing.Any) -> None:
+        """
+        Hold joint velocities qd (dof,) rad/s for one period.
+        """
+    def measure(self) -> typing.Any:
+        """
+        The camera's pose6 of the target at the true state (6,), or None when there is none.
+        """
+    def set_joints(self, q: typing.Any) -> None:
+        ...
+    def start(self, q_start: typing.Any, P0: typing.Any = None, seed: typing.SupportsInt | typing.SupportsIndex = 0, run: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
+        """
+        Start run `run` of `seed` at q_start + a draw from N(0, P0) (None: exactly q_start).
+        """
+    @property
+    def dof(self) -> int:
+        ...
+    @property
+    def events(self) -> list:
+        """
+        (frame, 'dropout' | 'outlier' | 'stale' | 'lost') since start.
+        """
+    @property
+    def finite(self) -> bool:
+        ...
+    @property
+    def frames(self) -> int:
+        """
+        Frames measured since start.
+        """
+    @property
+    def joints(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        True joints (dof,), rad.
+        """
+    @property
+    def tau(self) -> float:
+        ...
+    @property
+    def tool_pose(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        True tool pose bTe (4, 4).
+        """
 class CaptureController:
     """
     The online capture controller: one step per control period.
     
     Tracks the nominal trajectory q_traj ((l+1, dof), rad) with the LQR gains and a Kalman
-    filter on the deviation (METHOD.md s.3), both computed at construction. step(z) takes the
+    filter on the deviation (docs/method.md s.3, s.14), both computed at construction. step(z) takes the
     camera's measured pose6 of the target (6,) (c_t_o in m, theta-u in rad) at the arm's current
     state, or None when the camera lost it (predict only), and returns the joint velocity
     command (dof,) in rad/s to hold for one period. After l steps `done` is True.
@@ -862,28 +990,28 @@ class CaptureController:
     A measurement whose squared Mahalanobis distance against the predicted innovation covariance
     exceeds the gate (default: chi-square(6) quantile 0.999) is rejected and treated as
     missing; so is one of the wrong size or with a non-finite entry (counted in `rejected` and
-    `invalid`, no exception). Commands are clipped to max_speed (rad/s) and max_accel (rad/s^2,
+    `invalid`, no exception). Commands are clipped to max_joint_speed (rad/s) and max_joint_accel (rad/s^2,
     against the previous command). When the estimated deviation exceeds abort_deviation (rad) the
-    controller aborts. After done or abort, step returns zeros and changes nothing.
+    controller aborts and ramps the command down to zero within max_joint_accel (`finished` once it
+    is zero). After that, and after done, step returns zeros and changes nothing.
     """
-    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_speed: typing.Any = None, max_accel: typing.Any = None, gate_probability: typing.SupportsFloat | typing.SupportsIndex = 0.999, gate_threshold: typing.Any = None, abort_deviation: typing.SupportsFloat | typing.SupportsIndex = 0.1, initial_command: typing.Any = None, check_limits: bool = True) -> None:
+    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.Any = None, beta: typing.Any = None, settings: typing.Any = None, **kwargs) -> None:
         """
-        Build the controller; gains are computed here.
+        Build the controller; gains are computed here (or taken from a Belief).
         
         Parameters
         ----------
         model : Model
-        q_traj : (l+1, dof) nominal trajectory, rad, one row per control period
-        alpha, beta : LQR weights, C = alpha I, D = beta I
-        P0 : (dof, dof) initial estimate covariance, rad^2 (default diag(joint_noise_std^2))
-        max_speed : (dof,) or scalar joint speed limits, rad/s (None: none)
-        max_accel : (dof,) or scalar joint acceleration limits, rad/s^2 (None: none)
-        gate_probability : the gate is the chi-square(6) quantile of this (1.0: no gate)
-        gate_threshold : the gate as a squared Mahalanobis distance (overrides gate_probability)
-        abort_deviation : abort when max |estimated deviation| exceeds this, rad (inf: never)
-        initial_command : (dof,) the command before the first step, rad/s (default zeros: at rest)
-        check_limits : refuse (ValueError naming the row, the joint and the limit) a q_traj outside the
-            joint limits or faster than max_speed / max_accel; False only to analyse such a trajectory
+        q_traj : (l+1, dof) nominal trajectory, rad, one row per control period; or a Belief from
+            vsplan.propagate, whose trajectory and gains are used as they are
+        alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
+        settings : vsplan.TrackerSettings (None: the defaults)
+        **fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
+            gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
+        
+        With check_limits (the default) a q_traj outside the joint limits or faster than
+        max_joint_speed / max_joint_accel is refused with a ValueError naming the row, the joint and the
+        limit.
         """
     def __repr__(self) -> str:
         ...
@@ -934,6 +1062,11 @@ class CaptureController:
         Estimated joint state x*_t + estimate (dof,), rad.
         """
     @property
+    def finished(self) -> bool:
+        """
+        done, or aborted with the command ramped down to zero: nothing more to send.
+        """
+    @property
     def gate_threshold(self) -> float:
         """
         The gate on the squared Mahalanobis distance.
@@ -977,6 +1110,11 @@ class CaptureController:
     def rejected(self) -> int:
         """
         Measurements rejected (by the gate or as invalid) since construction or reset().
+        """
+    @property
+    def settings(self) -> TrackerSettings:
+        """
+        The TrackerSettings in force (a copy; limits given as a number repeated per joint).
         """
     @property
     def steps(self) -> int:
@@ -1228,6 +1366,10 @@ class ScenarioTable:
         """
         The file (or name) it came from.
         """
+def agreement_tolerance(rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> float:
+    """
+    max(0.01, 3 sqrt(rate (1 - rate) / runs)): how far a prediction may be from a simulated rate (docs/method.md s.15).
+    """
 def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
     """
     Raise ValueError naming the row, the joint and the limit unless the arm can follow q_traj.
@@ -1251,7 +1393,7 @@ def default_data_dir() -> str:
     """
 def default_motion_limits(dof: typing.SupportsInt | typing.SupportsIndex) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]]:
     """
-    The engine's joint limits where none are given: (max_velocity (dof,) rad/s, max_acceleration (dof,) rad/s^2).
+    The engine's joint limits where none are given: (max_joint_speed (dof,) rad/s, max_joint_accel (dof,) rad/s^2).
     """
 def load_model(name: str) -> Robot:
     """
@@ -1287,20 +1429,20 @@ def nominal_controls(q_traj: typing.Any, tau: typing.SupportsFloat | typing.Supp
     """
     u*_t = (q[t+1] - q[t]) / tau, (l+1, dof), rad/s, with u*_l = 0.
     """
-def path_duration(path: typing.Any, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> float:
+def path_duration(path: typing.Any, max_joint_speed: typing.Any, max_joint_accel: typing.Any = None) -> float:
     """
     Duration (s) of time_parameterize's profile before rounding up to whole periods.
     """
-def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_velocity: typing.Any = None, max_acceleration: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> Plan:
+def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> Plan:
     """
-    Plan capture trajectories and rank them by success probability (METHOD.md s.7).
+    Plan capture trajectories and rank them by success probability (docs/method.md s.7).
     
     Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
     (tool frame on model.target), several branches, nearest to q_start first. Candidates: the
     straight joint-space line to each goal, then seeded OMPL runs (planner: see planner_names())
     with max_iterations iterations each and step `range` rad (0: OMPL's default), exact solutions only, near-duplicates (closer than
     min_distinct rad) replaced; `candidates` in all. Each is time-parameterised at model.tau under
-    max_velocity (rad/s, default 20 deg/s) and max_acceleration (rad/s^2, default 60 deg/s^2,
+    max_joint_speed (rad/s, default 20 deg/s) and max_joint_accel (rad/s^2, default 60 deg/s^2,
     inf = none), propagated by LQG-MP (alpha, beta, P0) and scored by success_probability(method,
     seed=probability_seed) of the final tool position. obstacles: SphereObstacle / BoxObstacle list,
     links as capsules of link_radius m; fov_half_angle: rad, the target's largest angle off the
@@ -1323,6 +1465,10 @@ def predict_pbvs(model: Model, q_start: typing.Any, gain: typing.SupportsFloat |
     vpAdaptiveGain: lambda(inf) = gain (1/s), lambda(0) = adaptive_ratio * gain (adaptive_ratio=1:
     constant gain); joint velocities by a damped pseudo-inverse of the camera Jacobian under max_joint_speed (rad/s, default pi/2). The covariance is propagated through
     the loop linearised about the nominal run. Returns a PbvsPrediction.
+    """
+def prediction_agrees(predicted: typing.SupportsFloat | typing.SupportsIndex, rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> bool:
+    """
+    |predicted - rate| <= agreement_tolerance(rate, runs): the one rule for 'the prediction agrees with the simulation' (docs/method.md s.15).
     """
 def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True) -> Belief:
     """
@@ -1377,19 +1523,28 @@ def shipped_model_urdf(name: str, data_dir: typing.Any = None) -> str:
     """
     The URDF file behind a shipped URDF model.
     """
-def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True, keep_runs: typing.Any = True, stop: typing.Any = None) -> Simulation:
+def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.Any = None, beta: typing.Any = None, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: typing.Any = None, keep_runs: typing.Any = True, stop: typing.Any = None, settings: typing.Any = None, **kwargs) -> Simulation:
     """
-    Monte Carlo of LQG tracking along q_traj (l+1, dof) on the full nonlinear system.
+    Monte Carlo of the tracker that ships (CaptureController's step) along q_traj on the model's world.
     
-    Each run: x_0 = q_traj[0] + N(0, P0), the LQR correction with the Kalman estimate, motion noise
-    M and camera noise N(x) at the TRUE state, and the final true tool position. box: ToleranceBox
-    (or a (2, 3) array [center; half_width], m). threads: 0 = all cores; results do not depend on it.
-    Returns a Simulation.
+    q_traj: (l+1, dof) nominal trajectory, rad; or a Belief from vsplan.propagate, whose gains are
+    reused (no second LQG pass). Each run r: the true start q_traj[0] + N(0, P0), then per period
+    the camera's measurement at the TRUE state (none where the target is not visible), the
+    tracker's step (Kalman estimate, LQR correction, the chi-square gate, the speed and
+    acceleration limits, the abort), and the command applied with motion noise M; exactly as
+    vsplan.execute(vsplan.arm.SimulatedArm(model, seed, run=r), controller) does it. A run is a
+    success when it ends inside `box` (a ToleranceBox, or a (2, 3) array [center; half_width], m)
+    without diverging or aborting. threads: 0 = all cores; results do not depend on it.
+    
+    The tracker: `settings` (a vsplan.TrackerSettings) with the keywords given here applied on
+    top (alpha, beta, P0, max_joint_speed, max_joint_accel, check_limits, and any other field:
+    gate_probability, gate_threshold, abort_deviation, initial_command). With check_limits (the
+    default) q_traj must stay within the joint limits and the speed and acceleration limits given,
+    or a ValueError names the row, the joint and the limit; the same limits clip the command online.
     
     keep_traces, keep_runs: True = every run, False = none, n = the first n runs, as in
     simulate_pbvs; the summary is over all runs. Ctrl-C (or stop.request() on a StopToken passed as
     `stop`) stops it within about a second with KeyboardInterrupt.
-    max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
 def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None, noise: bool = True, keep_runs: typing.Any = True, stop: typing.Any = None) -> Simulation:
     """
@@ -1406,12 +1561,13 @@ def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typi
     Ctrl-C (or stop.request() on a StopToken passed as `stop`) stops it within about a second
     with KeyboardInterrupt.
     """
-def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'truncation', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
+def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'exact', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
     """
     Probability that y ~ N(mean, cov) lies in the box.
     
-    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "truncation" (METHOD.md
-    s.6, planes x<=, x>=, y<=, y>=, z<=, z>=), "exact" (Genz, abs. error 1e-4) or "montecarlo"
+    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "exact" (the default everywhere;
+    Genz, abs. error 1e-4), "truncation" (docs/method.md
+    s.6, planes x<=, x>=, y<=, y>=, z<=, z>=) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
     """
 def tag36h11_count() -> int:
@@ -1424,19 +1580,19 @@ def tag36h11_image(id: typing.SupportsInt | typing.SupportsIndex) -> numpy.typin
     printed; the outer ring is the white quiet zone and the black square is the inner 8 x 8 cells
     (the detector's tag size is that square's side).
     """
-def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_velocity: typing.Any, max_acceleration: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any, max_joint_accel: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """
     Time-parameterise a piecewise-linear joint path into a nominal trajectory.
     
-    path: (k, dof) waypoints, rad. tau: control period, s. max_velocity: rad/s, a number or (dof,).
-    max_acceleration: rad/s^2, a number or (dof,), None = velocity-limited only.
+    path: (k, dof) waypoints, rad. tau: control period, s. max_joint_speed: rad/s, a number or (dof,).
+    max_joint_accel: rad/s^2, a number or (dof,), None = velocity-limited only.
     Each segment runs rest-to-rest on its time-optimal trapezoidal profile; the duration is
     stretched to whole periods. Returns (l+1, dof): row 0 = path[0], row l = path[-1] exactly,
-    |q[t+1] - q[t]| <= max_velocity tau.
+    |q[t+1] - q[t]| <= max_joint_speed tau.
     """
 def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> list[TruncationStep]:
     """
-    The six planes of the sequential truncation (METHOD.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
+    The six planes of the sequential truncation (docs/method.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
     a list of TruncationStep (probability, mean (3,), cov (3, 3); axis, side). Their probabilities multiply
     to success_probability(..., method="truncation").
     """
@@ -1445,6 +1601,8 @@ def urdf_links(xml: str, source: str = '<string>') -> list:
     The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),
     parent, joint and joint_type '' for the root. Errors name `source` and the line.
     """
+DEFAULT_ABORT_DEVIATION: float = 0.1
+DEFAULT_GATE_PROBABILITY: float = 0.999
 MAX_MONTE_CARLO_RUNS: int = 1000000000
 MIN_TARGET_DEPTH: float = 0.01
 STEP_ABORTED: int = 64
@@ -1455,4 +1613,6 @@ STEP_MEASUREMENT_INVALID: int = 8
 STEP_MEASUREMENT_MISSING: int = 2
 STEP_MEASUREMENT_REJECTED: int = 4
 STEP_MEASUREMENT_USED: int = 1
+STEP_NOT_VISIBLE: int = 512
+STEP_NO_UPDATE: int = 256
 __version__: str = '0.1.0'
