@@ -24,7 +24,7 @@ def vscene():
     sc = vsplan.scenario.loads(points_text(), source="points.toml")
     model = sc.model()
     box = vsplan.ToleranceBox(sc.box_center, np.full(3, 0.0015))
-    kw = dict(q_goal=sc.q_goal, candidates=6, seed=1, threads=2, max_velocity=sc.max_joint_speed, alpha=sc.alpha,
+    kw = dict(q_goal=sc.q_goal, candidates=6, seed=1, threads=2, max_joint_speed=sc.max_joint_speed, alpha=sc.alpha,
               beta=sc.beta)
     return sc, model, box, sc.q_goal + TURN, kw
 
