@@ -121,7 +121,6 @@ def test_target_out_of_view_first_then_seen(points_scene):
     np.testing.assert_array_equal(np.asarray(belief.visible)[1:], seen[1:])
     p = vsplan.success_probability(belief.ee_mean[-1], belief.ee_cov[-1], box, method="exact")
     sim = vsplan.simulate(model, q, box, runs=600, seed=5, threads=2, **w)
-    if np.all(np.asarray(sim.diverged)):
-        pytest.skip("this build's simulate ends a run when the camera has no measurement (before the tracker x plant "
-                    "Monte Carlo, which skips the update instead)")
+    # No measurement while out of view: the tracker predicts, the runs go on (docs/method.md s.10).
+    assert sim.diverged == 0 and np.all(np.asarray(sim.steps_run) == q.shape[0] - 1)
     _agree(p, sim)
