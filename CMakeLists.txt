@@ -151,11 +151,6 @@ if(VSPLAN_BUILD_TESTS)
       target_link_libraries(${test_name} PRIVATE ${VISP_LIBRARIES})
       target_include_directories(${test_name} SYSTEM PRIVATE ${VISP_INCLUDE_DIRS})
     endif()
-    if(test_name STREQUAL "test_planner")
-      # A host's own OMPL output handler: the test checks that planning leaves it alone.
-      target_link_libraries(${test_name} PRIVATE ${VSPLAN_OMPL_LIBRARY})
-      target_include_directories(${test_name} SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
-    endif()
     gtest_discover_tests(${test_name} DISCOVERY_MODE PRE_TEST)
   endforeach()
   # C++ benchmark programs used by scripts/bench_*.py

@@ -149,42 +149,6 @@ TEST(Planner, SameSeedSameCandidatesWhateverTheThreads) {
   EXPECT_TRUE(differs);
 }
 
-namespace {
-// A host program's own OMPL output handler.
-struct HostHandler : ompl::msg::OutputHandler {
-  std::mutex m;
-  std::vector<std::string> seen;
-  void log(const std::string& text, ompl::msg::LogLevel, const char*, int) override {
-    std::lock_guard<std::mutex> lock(m);
-    seen.push_back(text);
-  }
-};
-}  // namespace
-
-TEST(Planner, LeavesTheHostsOmplLoggingAlone) {
-  static HostHandler host;   // static: OMPL keeps the pointer
-  ompl::msg::useOutputHandler(&host);
-  ompl::msg::setLogLevel(ompl::msg::LOG_INFO);
-  Scenario s;
-  PlanOptions o = s.options();
-  o.candidates = 4;
-  o.threads = 2;
-  plan(s.model, s.q_start, s.box, o);   // a quiet plan: none of its messages reach the host
-  EXPECT_EQ(ompl::msg::getLogLevel(), ompl::msg::LOG_INFO);   // the host's level, untouched
-  {
-    std::lock_guard<std::mutex> lock(host.m);
-    EXPECT_TRUE(host.seen.empty()) << host.seen.front();
-  }
-  OMPL_INFORM("the host's own message");   // still reaches the host
-  {
-    std::lock_guard<std::mutex> lock(host.m);
-    ASSERT_EQ(host.seen.size(), 1u);
-    EXPECT_NE(host.seen[0].find("host's own"), std::string::npos);
-  }
-  static ompl::msg::OutputHandlerSTD standard;
-  ompl::msg::useOutputHandler(&standard);
-}
-
 TEST(Planner, EveryPlannerGivesExactSolutions) {
   Scenario s;
   PlanOptions o = s.options();

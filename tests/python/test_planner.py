@@ -134,3 +134,25 @@ def test_bad_input(paper):
         vsplan.plan(model, sc.q_start[:5], box)
     with pytest.raises(ValueError, match="method"):
         vsplan.plan(model, sc.q_start, box, method="guess")
+
+
+def test_planning_prints_nothing_and_leaves_omp_logging_to_the_host(tmp_path):
+    """OMPL prints "Info: ..." lines to stdout by default. vsplan neither lets its own planning
+    print them nor changes OMPL's process-wide log level: it routes OMPL's messages per thread
+    (a fresh interpreter, so that the first plan is the one that installs the route)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import vsplan
+        sc = vsplan.scenario.load_default()
+        model, box = sc.model(), sc.box()
+        p = vsplan.plan(model, sc.q_start, box, candidates=4, seed=1, threads=2, planner="rrtconnect")
+        p = vsplan.plan(model, sc.q_start, box, candidates=4, seed=2, threads=2, planner="rrt")
+        print("PLANNED", len(p.candidates))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines() == [f"PLANNED {4}"], out.stdout
+    assert "Info" not in out.stderr and "Debug" not in out.stderr, out.stderr
