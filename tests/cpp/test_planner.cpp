@@ -7,12 +7,6 @@
 #include "vsplan/planner.hpp"
 #include "vsplan/point_camera.hpp"
 
-#include <ompl/util/Console.h>
-
-#include <mutex>
-#include <string>
-#include <vector>
-
 using namespace vsplan;
 
 namespace {
