@@ -350,12 +350,12 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
   }
 
   // u_t = u*_t + L_t xt_t, then the arm's limits.
+  const Eigen::Map<const VecN> u_nom(u_nom_.data() + static_cast<std::ptrdiff_t>(t) * n, n);   // row t, contiguous
   u.noalias() = Eigen::Map<const MatN>(g.L[t].data(), n, n) * xt;
-  u += u_nom_.row(t).transpose();
+  u += u_nom;
   limit<N>(s, flags);
-  ub = u;
-  ub -= u_nom_.row(t).transpose();
-  s.u_prev = s.u;
+  ub = u - u_nom;
+  Eigen::Map<VecN>(s.u_prev.data(), n) = u;
   ++s.t;
   if (done(s)) flags |= kStepDone;
   s.last_flags = flags;
