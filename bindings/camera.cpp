@@ -84,6 +84,14 @@ another subclass).)doc")
           },
           py::arg("robot"), py::arg("q"), py::arg("target"), "N(q) (6, 6), the measurement noise covariance.")
       .def(
+          "measurement_bias",
+          [](const Camera& c, const Robot& r, py::object q, py::object target) {
+            return c.measurement_bias(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));
+          },
+          py::arg("robot"), py::arg("q"), py::arg("target"),
+          "b(q) (6,), the measurement's mean error (m, rad; docs/method.md s.9.1): zero for EyeInHandCamera, the\n"
+          "second-order bias of the estimated pose for PointCamera.")
+      .def(
           "visible",
           [](const Camera& c, const Robot& r, py::object q, py::object target) {
             return c.visible(r, to_vec(q, "q", r.dof()), to_transform(target, "target"));

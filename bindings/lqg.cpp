@@ -74,7 +74,23 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
             const Belief& b = self.cast<const Belief&>();
             return matrix_view(b.ee_mean_buffer().data(), b.steps() + 1, 3, self);
           },
-          "Tool position g(x*_t), (l+1, 3), m.")
+          "Predicted mean of the tool position g(x*_t) + J_t m_x,t, (l+1, 3), m (docs/method.md s.5, s.9.1);\n"
+          "ee_nominal for an unbiased camera.")
+      .def_property_readonly(
+          "ee_nominal",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.ee_nominal_buffer().data(), b.steps() + 1, 3, self);
+          },
+          "Tool position at the nominal state g(x*_t), (l+1, 3), m.")
+      .def_property_readonly(
+          "state_mean",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.state_mean_buffer().data(), b.steps() + 1, b.dof(), self);
+          },
+          "m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's\n"
+          "measurement bias (docs/method.md s.9.1), zero for an unbiased camera.")
       .def_property_readonly(
           "ee_cov",
           [](py::object self) {
@@ -114,6 +130,10 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
       .def_property_readonly(
           "noise_cov", [](const Belief& b) { return stack(b.gains().noise_cov, 6, 6); },
           "Measurement noise covariances N_t at x*_t, (l+1, 6, 6) (a copy; zero where not visible).")
+      .def_property_readonly(
+          "measurement_bias", [](const Belief& b) { return stack_vec6(b.gains().bias); },
+          "Measurement biases b_t at x*_t, (l+1, 6), m and rad (a copy; zero where not visible and for an unbiased\n"
+          "camera; docs/method.md s.9.1).")
       .def_property_readonly(
           "noise_var",
           [](const Belief& b) {

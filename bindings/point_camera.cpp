@@ -87,6 +87,18 @@ camera and inside the image by margin_px.)doc")
           "pose6 (6,) of cTo from the points' pixels (n, 2), by ViSP vpPose: Lagrange or Dementhon, then\n"
           "virtual visual servoing (also from guess, a pose6, when given; the smaller residual wins).")
       .def(
+          "track_pose",
+          [](const PointCamera& c, py::object pixels, py::object guess) {
+            const Mat uv = to_mat(pixels, "pixels", c.num_points(), 2);
+            const Vec6 g = to_pose6(guess, "guess");
+            py::gil_scoped_release release;
+            return c.track_pose(uv, g);
+          },
+          py::arg("pixels"), py::arg("guess"),
+          "pose6 (6,) of cTo from the points' pixels (n, 2) by virtual visual servoing from guess alone (a pose6),\n"
+          "as a tracker refines its last estimate: no linear initialisation, so no flip to a planar marker's\n"
+          "mirror pose. The simulated measurement uses it from the true pose. RuntimeError if it fails.")
+      .def(
           "project", [](const PointCamera& c, py::object z) { return c.project(to_pose6(z, "z")); }, py::arg("z"),
           "(n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.")
       .def(
@@ -101,6 +113,10 @@ camera and inside the image by margin_px.)doc")
       .def(
           "noise_cov_at", [](const PointCamera& c, py::object z) { return c.noise_cov_at(to_pose6(z, "z")); }, py::arg("z"),
           "pixel_std^2 (G'G)^-1 (6, 6) at the pose6 z of cTo (no image-bounds check).")
+      .def(
+          "bias_at", [](const PointCamera& c, py::object z) { return c.bias_at(to_pose6(z, "z")); }, py::arg("z"),
+          "(6,) second-order bias of the least-squares pose estimated from noisy pixels at the pose6 z of cTo\n"
+          "(m, rad; docs/method.md s.9.1): -(pixel_std^2 / 2) (G'G)^-1 G' v, v_i = tr((G'G)^-1 Hess_i).")
       .def("__repr__", [](const PointCamera& c) {
         return "PointCamera(points=" + std::to_string(c.num_points()) + ", pixel_std=" + std::to_string(c.pixel_std()) +
                ", margin_px=" + std::to_string(c.margin_px()) + ")";

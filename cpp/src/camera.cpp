@@ -141,6 +141,23 @@ Mat6 Camera::noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const
   return N;
 }
 
+Vec6 Camera::measurement_bias(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
+  robot.check_q(q);
+  check::transform(bTo, "target");
+  Mat4 bTe;
+  Mat J(6, robot.dof());
+  robot.fk_jacobian(q, bTe, J);
+  Vec6 z, b;
+  if (!evaluate_with_bias(bTe, J, bTo, z, nullptr, nullptr, &b)) throw std::invalid_argument(not_visible_message(bTe, bTo));
+  return b;
+}
+
+bool Camera::evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                                Eigen::Ref<Mat>* H, Mat6* noise_cov, Vec6* bias) const {
+  if (bias) bias->setZero();
+  return evaluate(bTe, J, bTo, z, H, noise_cov);
+}
+
 bool Camera::visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
   robot.check_q(q);
   check::transform(bTo, "target");

@@ -25,6 +25,8 @@ Belief::Belief(int dof, int steps) : dof_(dof), steps_(steps) {
   R_.assign(T * 4 * n * n, 0.0);
   ee_mean_.assign(T * 3, 0.0);
   ee_cov_.assign(T * 9, 0.0);
+  ee_nominal_.assign(T * 3, 0.0);
+  state_mean_.assign(T * n, 0.0);
 }
 
 bool Belief::visible(int t) const {
@@ -45,6 +47,16 @@ Eigen::Map<const Mat> Belief::R(int t) const {
 Eigen::Map<const Vec3> Belief::ee_mean(int t) const {
   check_step(t, steps_);
   return Eigen::Map<const Vec3>(ee_mean_.data() + static_cast<size_t>(t) * 3);
+}
+
+Eigen::Map<const Vec3> Belief::ee_nominal(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Vec3>(ee_nominal_.data() + static_cast<size_t>(t) * 3);
+}
+
+Eigen::Map<const Vec> Belief::state_mean(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Vec>(state_mean_.data() + static_cast<size_t>(t) * dof_, dof_);
 }
 
 Eigen::Map<const Mat3> Belief::ee_cov(int t) const {
@@ -103,7 +115,8 @@ std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta
 }
 
 // One pass forward along the trajectory: camera model, Kalman gains (Joseph form) and, when
-// `belief` is given, R_t and the tool statistics (docs/method.md s.3-5). N is the dof: 6 and 7
+// `belief` is given, R_t, the means of a biased camera (s.9.1) and the tool statistics
+// (docs/method.md s.3-5). N is the dof: 6 and 7
 // use fixed-size types, N = Eigen::Dynamic handles any dof. All storage, the gains' included,
 // is sized before the step loop, which allocates nothing.
 template <int N>
@@ -123,7 +136,7 @@ struct Propagator {
   MatN6 PHt, Wt, K, D;
   Mat3N Jp, JX;
   Mat6 S, L;
-  VecN m2;
+  VecN m2, mx, mxt, pred;
 
   explicit Propagator(const Model& m) : model(m), n(m.dof()) {
     for (MatN* A : {&P, &Pm, &GP, &E, &X}) A->resize(n, n);
@@ -132,6 +145,7 @@ struct Propagator {
     for (MatN6* A : {&PHt, &Wt, &K, &D}) A->resize(n, 6);
     Jp.resize(3, n);
     JX.resize(3, n);
+    for (VecN* v : {&mx, &mxt, &pred}) v->resize(n);
     m2 = model.joint_noise_std().array().square().matrix();
   }
 
@@ -142,10 +156,14 @@ struct Propagator {
     Eigen::Ref<Mat> Href(H);
     Vec6& z = g.z_nominal[t];
     Mat6& Nt = g.noise_cov[t];
-    const bool seen = model.camera().evaluate(T, J, model.target(), z, &Href, &Nt);
+    Vec6& bt = g.bias[t];
+    const bool seen = model.camera().evaluate_with_bias(T, J, model.target(), z, &Href, &Nt, &bt);
     if (!seen) {
       H.setZero();
       Nt.setZero();
+      bt.setZero();
+    } else if (!g.biased && (bt.array() != 0.0).any()) {
+      g.biased = true;
     }
     g.H[t] = H;
     g.visible[t] = seen ? 1 : 0;
@@ -153,8 +171,13 @@ struct Propagator {
     return seen;
   }
 
-  void tool_stats(Belief& b, int t, const Mat4& T, const MatN& Xt) {
-    Eigen::Map<Vec3>(b.ee_mean_data(t)) = T.topRightCorner<3, 1>();
+  // The tool's mean g(x*_t) + J_t m_x,t (docs/method.md s.5, s.9.1; m_x = 0 until a biased
+  // measurement) and covariance J_t X_t J_t'.
+  void tool_stats(Belief& b, int t, const Mat4& T, const MatN& Xt, bool biased) {
+    Eigen::Map<Vec3>(b.ee_nominal_data(t)) = T.topRightCorner<3, 1>();
+    Eigen::Map<Vec3> mean(b.ee_mean_data(t));
+    mean = T.topRightCorner<3, 1>();
+    if (biased) mean.noalias() += Jp * mx;
     JX.noalias() = Jp * Xt;
     Mat3 Sig;
     Sig.noalias() = JX * Jp.transpose();
@@ -238,6 +261,8 @@ struct Propagator {
     g.P.assign(steps + 1, Mat(n, n));
     g.z_nominal.resize(steps + 1);
     g.noise_cov.resize(steps + 1);
+    g.bias.resize(steps + 1);
+    g.biased = false;
     g.visible.assign(steps + 1, 0);
     g.alpha = alpha;
     g.beta = beta;
@@ -260,7 +285,10 @@ struct Propagator {
       R0.setZero();
       R0.template block<N, N>(0, 0, n, n) = P;
       Eigen::Map<MatN>(b->state_cov_data(0), n, n) = P;
-      tool_stats(*b, 0, T, P);
+      // m_x,0 = m_xt,0 = 0: no update at t = 0, whatever b_0.
+      mx.setZero();
+      mxt.setZero();
+      tool_stats(*b, 0, T, P, false);
     }
     for (int t = 1; t <= steps; ++t) {
       const bool seen = observe(q_traj, t, g, T);
@@ -283,7 +311,23 @@ struct Propagator {
       Rt.template block<N, N>(n, 0, n, n) = E;
       Rt.template block<N, N>(n, n, n, n) = E;
       Eigen::Map<MatN>(b->state_cov_data(t), n, n) = X;
-      tool_stats(*b, t, T, X);
+      // docs/method.md s.9.1: the means of xb and xt through the same loop, driven by the bias,
+      //   m_x,t  = m_x,t-1 + tau L_{t-1} m_xt,t-1
+      //   m_xt,t = (1 + c) m_xt,t-1 + K_t (H_t (m_x,t - (1 + c) m_xt,t-1) + b_t);
+      // both stay zero until the first biased measurement, and are skipped until then.
+      if (g.biased) {
+        mx.noalias() += (tau * lambda[t - 1]) * mxt;
+        mxt *= c1;  // the predicted estimate's mean
+        if (seen) {
+          pred = mx - mxt;
+          Vec6 y = g.bias[t];
+          y.noalias() += H * pred;
+          mxt.noalias() += K * y;
+        }
+        if (!mx.allFinite() || !mxt.allFinite()) not_finite(t, "the state mean");
+        Eigen::Map<VecN>(b->state_mean_data(t), n) = mx;
+      }
+      tool_stats(*b, t, T, X, g.biased);
     }
   }
 };

@@ -185,6 +185,14 @@ Mat PointCamera::pixel_jacobian(const Vec6& z) const {
   return G;
 }
 
+Vec6 PointCamera::bias_at(const Vec6& z) const {
+  Vec6 b;
+  if (!image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), false, nullptr, &b))
+    throw std::invalid_argument("z: expected a pose at which the points pin down a pose, got " +
+                                (visibility_problem(z).empty() ? std::string("a degenerate view") : visibility_problem(z)));
+  return b;
+}
+
 Mat6 PointCamera::noise_cov_at(const Vec6& z) const {
   Mat6 N;
   if (!image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), false, &N))
@@ -193,15 +201,17 @@ Mat6 PointCamera::noise_cov_at(const Vec6& z) const {
   return N;
 }
 
-bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov) const {
+bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov,
+                              Vec6* bias) const {
   const auto& K = intrinsics_;
   const double m = margin_px_;
   const double umax = K.width - 1 - m, vmax = K.height - 1 - m;
   // docs/method.md s.9: pixel i moves with dp_i = [I, -[R P_i]x Jl] dz, p_i = R P_i + t, and
   // d(u, v)/dp_i = [px/z, 0, -px x/z^2; 0, py/z, -py y/z^2]; A = G'G accumulates per point.
+  const bool fisher = noise_cov || bias;
   Mat3 Jl;
   Mat6 A;
-  if (noise_cov) {
+  if (fisher) {
     Jl = detail::theta_u_interaction_inverse(tu);
     A.setZero();
   }
@@ -215,7 +225,7 @@ bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bo
       const double u = K.u0 + K.px * x, v = K.v0 + K.py * y;
       if (!(u >= m && u <= umax && v >= m && v <= vmax)) return false;
     }
-    if (!noise_cov) continue;
+    if (!fisher) continue;
     Eigen::Matrix<double, 2, 3> D;
     D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
     Eigen::Matrix<double, 2, 6> Gi;
@@ -223,15 +233,81 @@ bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bo
     Gi.rightCols<3>().noalias() = -(D * skew(rp)) * Jl;
     A.noalias() += Gi.transpose() * Gi;
   }
+  if (!fisher) return true;
+  Eigen::LLT<Mat6> llt(A);
+  if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
   if (noise_cov) {
-    Eigen::LLT<Mat6> llt(A);
-    if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
     noise_cov->setIdentity();
     llt.solveInPlace(*noise_cov);
     *noise_cov *= pixel_std_ * pixel_std_;
     *noise_cov = (0.5 * (*noise_cov + noise_cov->transpose())).eval();
   }
+  if (bias) second_order_bias(cRo, t, tu, Jl, llt, *bias);
   return true;
+}
+
+void PointCamera::second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl,
+                                    const Eigen::LLT<Mat6>& llt, Vec6& b) const {
+  // docs/method.md s.9.1: b = -(sigma^2 / 2) A^-1 G' v, v_i = tr(A^-1 Hess_i), A = G'G. With
+  // A = U'U (U = L' of the Cholesky factor) the columns c_k of C = U^-1 satisfy C C' = A^-1, so
+  // v_i = sum_k c_k' Hess_i c_k: six second derivatives of pixel i along the lines z + s c_k,
+  // taken analytically. Along such a line (d = [dt; dr] = c_k) R(s) = exp([tu + s dr]x) has
+  // R' = [w]x R with w = Jl(tu + s dr) dr and R'' = [w']x R + [w]x^2 R, w' = (dJl[dr]) dr; so
+  // a point p = R P + t moves with p' = dt + w x rp and p'' = w' x rp + w x (w x rp), rp = R P,
+  // and its normalised coordinate x = X / Z with x'' = (X'' - 2 x' Z' - x Z'') / Z.
+  const auto& K = intrinsics_;
+  Mat6 C = Mat6::Identity();
+  llt.matrixU().solveInPlace(C);
+  // Jl = I + c1 S + c2 S^2, S = [tu]x, c1 = (1 - cos th) / th^2, c2 = (th - sin th) / th^3; along
+  // dr, dJl = e1 (tu.dr) S + c1 [dr]x + e2 (tu.dr) S^2 + c2 ([dr]x S + S [dr]x) with
+  // e_j = c_j'(th) / th (series below 0.1 rad, where the closed forms cancel).
+  const double th = tu.norm(), t2 = th * th;
+  double c2, e1, e2;
+  if (th < 0.1) {
+    c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0;
+    e1 = -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0 + t2 * t2 * t2 / 453600.0;
+    e2 = -1.0 / 60.0 + t2 / 1260.0 - t2 * t2 / 60480.0 + t2 * t2 * t2 / 4989600.0;
+  } else {
+    const double s = std::sin(th), h = std::sin(0.5 * th);
+    const double omc = 2.0 * h * h;  // 1 - cos th
+    c2 = (th - s) / (t2 * th);
+    e1 = (th * s - 2.0 * omc) / (t2 * t2);
+    e2 = (omc * th - 3.0 * (th - s)) / (t2 * t2 * th);
+  }
+  Vec3 w[6], wd[6], dt[6];
+  for (int k = 0; k < 6; ++k) {
+    const Vec3 dr = C.col(k).tail<3>();
+    dt[k] = C.col(k).head<3>();
+    w[k] = Jl * dr;
+    // dJl[dr] dr, with [dr]x dr = 0: e1 (tu.dr) tu x dr + e2 (tu.dr) tu x (tu x dr) + c2 dr x (tu x dr).
+    const double a = tu.dot(dr);
+    const Vec3 txd = tu.cross(dr);
+    wd[k] = e1 * a * txd + e2 * a * tu.cross(txd) + c2 * dr.cross(txd);
+  }
+  Vec6 g = Vec6::Zero();  // G' v
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    const Vec3 rp = cRo * points_.row(i).transpose();
+    const Vec3 p = rp + t;
+    const double iz = 1.0 / p.z();
+    const double x = p.x() * iz, y = p.y() * iz;
+    double sx = 0, sy = 0;
+    for (int k = 0; k < 6; ++k) {
+      const Vec3 wr = w[k].cross(rp);
+      const Vec3 p1 = dt[k] + wr;
+      const Vec3 p2 = wd[k].cross(rp) + w[k].cross(wr);
+      const double x1 = (p1.x() - x * p1.z()) * iz, y1 = (p1.y() - y * p1.z()) * iz;
+      sx += (p2.x() - 2.0 * x1 * p1.z() - x * p2.z()) * iz;
+      sy += (p2.y() - 2.0 * y1 * p1.z() - y * p2.z()) * iz;
+    }
+    Eigen::Matrix<double, 2, 3> D;
+    D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
+    Eigen::Matrix<double, 2, 6> Gi;
+    Gi.leftCols<3>() = D;
+    Gi.rightCols<3>().noalias() = -(D * skew(rp)) * Jl;
+    g.noalias() += Gi.row(0).transpose() * (K.px * sx) + Gi.row(1).transpose() * (K.py * sy);
+  }
+  b = llt.solve(g);
+  b *= -0.5 * pixel_std_ * pixel_std_;
 }
 
 bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
@@ -240,6 +316,14 @@ bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, cons
   detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
   if (!(z[2] >= kMinTargetDepth)) return false;
   return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov);
+}
+
+bool PointCamera::evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                                     Eigen::Ref<Mat>* H, Mat6* noise_cov, Vec6* bias) const {
+  Mat3 cRo;
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
+  if (!(z[2] >= kMinTargetDepth)) return false;
+  return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov, bias);
 }
 
 Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
@@ -258,11 +342,25 @@ Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, cons
   return uv;
 }
 
-Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
+void PointCamera::check_pixels(const Eigen::Ref<const Mat>& pixels) const {
   if (pixels.rows() != points_.rows() || pixels.cols() != 2)
     throw std::invalid_argument("pixels: expected shape (" + std::to_string(points_.rows()) + ", 2), one (u, v) per target point, got (" +
                                 std::to_string(pixels.rows()) + ", " + std::to_string(pixels.cols()) + ")");
   check::finite(pixels, "pixels");
+}
+
+Vec6 PointCamera::track_pose(const Eigen::Ref<const Mat>& pixels, const Vec6& guess) const {
+  check_pixels(pixels);
+  check::vector(guess, 6, "guess");
+  Vec6 z = guess;
+  if (!std::isfinite(refine_pose(pixels, z)))
+    throw std::runtime_error("track_pose: the refinement from the guess failed (a target point behind the camera or a "
+                             "degenerate view of the points)");
+  return z;
+}
+
+Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
+  check_pixels(pixels);
   if (guess) check::vector(*guess, 6, "guess");
   const auto& K = intrinsics_;
   vpPose pose;
@@ -349,6 +447,10 @@ bool PointCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng,
     uv(i, 0) += pixel_std_ * rng.normal();
     uv(i, 1) += pixel_std_ * rng.normal();
   }
+  // A tracker refines its last estimate, close to the truth: start there (docs/method.md s.9).
+  // Without a guess the linear initialisation can land on a planar marker's mirror pose.
+  z = z_true;
+  if (std::isfinite(refine_pose(uv, z))) return true;
   try {
     z = estimate_pose(uv);
   } catch (const std::exception&) {

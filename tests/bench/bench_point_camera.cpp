@@ -1,6 +1,7 @@
 // Per-call cost of the points camera (docs/method.md s.9), beside the pose-noise camera in the
-// same run: evaluate (z, H, N) and the simulated measurement (projection + pixel noise +
-// estimate_pose). Used by scripts/bench_points.py; prints one JSON line.
+// same run: evaluate (z, H, N), evaluate_with_bias (z, H, N and the estimate's second-order
+// bias, docs/method.md s.9.1) and the simulated measurement (projection + pixel noise + the pose
+// refined from the truth). Used by scripts/bench_points.py; prints one JSON line.
 //   bench_point_camera [repeats]
 #include <algorithm>
 #include <chrono>
@@ -53,6 +54,13 @@ int main(int argc, char** argv) {
         sink += N(0, 0);
       },
       20000, repeats);
+  Vec6 b;
+  const double eval_bias_points = best_us_per_call(
+      [&](int) {
+        pc.evaluate_with_bias(bTe, J, bTo, z, &Href, &N, &b);
+        sink += N(0, 0) + b[2];
+      },
+      20000, repeats);
   const double eval_paper = best_us_per_call(
       [&](int) {
         ec.evaluate(bTe, J, bTo, z, &Href, &N);
@@ -68,8 +76,8 @@ int main(int argc, char** argv) {
       },
       2000, repeats);
   std::printf(
-      "{\"evaluate_points_us\": %.4f, \"evaluate_paper_us\": %.4f, \"sample_measurement_points_us\": %.3f, "
-      "\"sample_failures\": %ld, \"sink\": %g}\n",
-      eval_points, eval_paper, sample_points, failures, sink);
+      "{\"evaluate_points_us\": %.4f, \"evaluate_with_bias_points_us\": %.4f, \"evaluate_paper_us\": %.4f, "
+      "\"sample_measurement_points_us\": %.3f, \"sample_failures\": %ld, \"sink\": %g}\n",
+      eval_points, eval_bias_points, eval_paper, sample_points, failures, sink);
   return 0;
 }

@@ -2,7 +2,9 @@
 // closed loop (LQR on the estimate, Kalman filter in predict/update form), on the fixed-size 6-
 // and 7-DOF paths; the fast path against a reference written with general matrices (6, 7 and
 // 5 DOF, the last on the dynamic-size path, with steps out of view); the gains against the
-// general matrix formulas; the filter's consistency; the tool statistics; input checks.
+// general matrix formulas; the filter's consistency; the tool statistics; the means driven by a
+// biased camera (docs/method.md s.9.1) against the reference's F_t recursion and a Monte Carlo,
+// and the belief unchanged by a zero bias; input checks.
 #include <gtest/gtest.h>
 
 #include "expect_invalid.hpp"
@@ -16,6 +18,7 @@
 
 #include "paper_scene.hpp"
 #include "vsplan/lqg.hpp"
+#include "vsplan/point_camera.hpp"
 
 namespace vsplan {
 namespace {
@@ -50,6 +53,28 @@ Scene puma(int steps, const CameraNoise& noise = CameraNoise()) {
   return capture_scene(load_model("puma560"), g * kDeg, s * kDeg, sigma * kDeg, steps, noise);
 }
 
+// The paper scene seen by a points camera: a 4 cm marker 5 cm beside the grasp point, as the
+// shipped points scenario (biased measurements, docs/method.md s.9.1).
+Scene points_scene(int steps, double pixel_std = 0.5) {
+  const test_support::PaperScene p;
+  const Mat pts = PointCamera::square_marker(0.04).rowwise() + Eigen::RowVector3d(0.0, 0.05, 0.0);
+  const PointCamera cam(p.eTc, CameraIntrinsics(600, 600, 320, 240, 640, 480), pts, pixel_std, 5.0);
+  return {Model(p.robot, cam, p.bTo, p.sigma, 0.05), p.straight(steps)};
+}
+
+// A points camera whose measurements are taken as unbiased (b = 0).
+class UnbiasedPointCamera : public PointCamera {
+ public:
+  using PointCamera::PointCamera;
+  explicit UnbiasedPointCamera(const PointCamera& c) : PointCamera(c) {}
+  bool evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z, Eigen::Ref<Mat>* H,
+                          Mat6* noise_cov, Vec6* bias) const override {
+    if (bias) bias->setZero();
+    return evaluate(bTe, J, bTo, z, H, noise_cov);
+  }
+  std::shared_ptr<Camera> clone() const override { return std::make_shared<UnbiasedPointCamera>(*this); }
+};
+
 Scene arm7(int steps) {
   const Robot r = Robot::from_urdf(std::string(VSPLAN_TEST_DATA_DIR) + "/arm7_redundant.urdf", "arm7_link0", "arm7_hand_tcp");
   Vec g(7), d(7), sigma(7);
@@ -59,9 +84,11 @@ Scene arm7(int steps) {
   return capture_scene(r, g, g + d, sigma * kDeg, steps);
 }
 
-// Samples the linearised closed loop with the engine's gains and compares the sample
-// covariance of [xb_l; xt_l] with R_l, element by element within 5 standard errors.
-void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0) {
+// Samples the linearised closed loop with the engine's gains, the measurement biased by b_t
+// (docs/method.md s.9.1; zero for the paper's camera), and compares the sample covariance of
+// [xb_l; xt_l] with R_l, element by element within 5 standard errors, and the sample mean of
+// xb_l with m_x,l within 5 standard errors. Returns the largest |m_x,l| in standard errors.
+double monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0) {
   const Belief b = propagate(s.model, s.q, alpha, beta, P0);
   const LqgGains& g = b.gains();
   const int n = s.model.dof(), l = b.steps(), runs = 20000;
@@ -71,7 +98,11 @@ void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0)
   std::normal_distribution<double> gauss;
   const Mat C0 = Eigen::LLT<Mat>(P0).matrixL();
   Mat sum = Mat::Zero(2 * n, 2 * n);
+  Vec ysum = Vec::Zero(2 * n);
   Vec xb(n), xt(n), e(n), w(6), y(2 * n);
+  std::vector<Mat6> Nl(l + 1, Mat6::Zero());
+  for (int t = 1; t <= l; ++t)
+    if (g.visible[t]) Nl[t] = Eigen::LLT<Mat6>(g.noise_cov[t]).matrixL();
   for (int r = 0; r < runs; ++r) {
     for (int i = 0; i < n; ++i) e[i] = gauss(rng);
     xb = C0 * e;
@@ -80,14 +111,20 @@ void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0)
       const Vec ub = g.L[t - 1] * xt;
       for (int i = 0; i < n; ++i) xb[i] += tau * ub[i] + sigma[i] * gauss(rng);
       const Vec pred = xt + tau * ub;
-      for (int i = 0; i < 6; ++i) w[i] = std::sqrt(g.noise_cov[t](i, i)) * gauss(rng);
-      const Vec zb = g.H[t] * xb + w;
+      if (!g.visible[t]) {
+        xt = pred;
+        continue;
+      }
+      for (int i = 0; i < 6; ++i) w[i] = gauss(rng);
+      const Vec zb = g.H[t] * xb + g.bias[t] + Nl[t] * w;
       xt = pred + g.K[t] * (zb - g.H[t] * pred);
     }
     y << xb, xt;
+    ysum += y;
     sum.noalias() += y * y.transpose();
   }
-  const Mat Rmc = sum / runs;
+  const Vec ymean = ysum / runs;
+  const Mat Rmc = sum / runs - ymean * ymean.transpose();
   const Mat R = b.R(l);
   double worst = 0;
   for (int i = 0; i < 2 * n; ++i)
@@ -96,6 +133,14 @@ void monte_carlo_check(const Scene& s, double alpha, double beta, const Mat& P0)
       worst = std::max(worst, std::abs(Rmc(i, j) - R(i, j)) / se);
     }
   EXPECT_LT(worst, 5.0) << "max |R_mc - R| / se";
+  double worst_mean = 0, largest = 0;
+  for (int i = 0; i < n; ++i) {
+    const double se = std::sqrt(R(i, i) / runs);
+    worst_mean = std::max(worst_mean, std::abs(ymean[i] - b.state_mean(l)[i]) / se);
+    largest = std::max(largest, std::abs(b.state_mean(l)[i]) / se);
+  }
+  EXPECT_LT(worst_mean, 5.0) << "max |mean_mc - m_x| / se";
+  return largest;
 }
 
 TEST(Lqg, MonteCarloOfTheLinearisedLoopSixDof) {
@@ -104,6 +149,15 @@ TEST(Lqg, MonteCarloOfTheLinearisedLoopSixDof) {
   Mat P0 = Mat::Identity(6, 6) * std::pow(0.3 * kDeg, 2);
   P0(0, 1) = P0(1, 0) = 0.5 * P0(0, 0);
   monte_carlo_check(s, 10.0, 0.2, P0);
+}
+
+TEST(Lqg, MonteCarloOfTheLinearisedLoopWithABiasedCamera) {
+  const Scene s = points_scene(20);
+  // The bias moves the final state by many standard errors of the Monte Carlo's mean with the
+  // shipped scenario's weights (the tracker corrects a third of the estimated deviation per
+  // period); with beta = 1 (5 %) the estimate's pull on the state is weaker.
+  EXPECT_GT(monte_carlo_check(s, 1.0, 0.01, s.model.motion_cov()), 10.0);
+  EXPECT_GT(monte_carlo_check(s, 1.0, 1.0, s.model.motion_cov()), 2.0);
 }
 
 TEST(Lqg, MonteCarloOfTheLinearisedLoopSevenDof) {
@@ -179,10 +233,14 @@ TEST(Lqg, BeliefIsConsistent) {
 
 // LQG-MP written out as docs/method.md s.3-5 and s.10 state it, with general matrices: the
 // LQR recursion with A, B, C, D, the Kalman filter in Joseph form with S^-1 from a Cholesky
-// solve, F_t and G_t formed in full and R_t = F R F' + G blkdiag(M, N) G'. The camera is asked
-// through its public calls (visible, measurement_jacobian, noise_cov).
+// solve, F_t and G_t formed in full and R_t = F R F' + G blkdiag(M, N) G'; the mean of
+// [xb; xt] by the same F_t, m_t = F_t m_{t-1} + [0; K_t b_t] (s.9.1). The camera is asked
+// through its public calls (visible, measurement_jacobian, noise_cov, measurement_bias).
 struct Reference {
   std::vector<Mat> L, K, H, P, R;
+  std::vector<Vec> mx;           // m_x,t, docs/method.md s.9.1
+  std::vector<Vec6> bias;
+  std::vector<Vec3> ee_nominal;
   std::vector<Mat6> N;
   std::vector<bool> visible;
   std::vector<Vec3> ee_mean;
@@ -203,11 +261,13 @@ Reference reference_lqgmp(const Model& m, const RowMat& q, double alpha, double 
   }
   Mat P = P0, R = Mat::Zero(2 * n, 2 * n);
   R.topLeftCorner(n, n) = P0;
+  Vec mean = Vec::Zero(2 * n);
   for (int t = 0; t <= l; ++t) {
     const Vec qt = q.row(t).transpose();
     const bool seen = m.camera().visible(m.robot(), qt, m.target());
     const Mat H = seen ? m.camera().measurement_jacobian(m.robot(), qt, m.target()) : Mat(Mat::Zero(6, n));
     const Mat6 N = seen ? m.camera().noise_cov(m.robot(), qt, m.target()) : Mat6(Mat6::Zero());
+    const Vec6 bt = seen ? m.camera().measurement_bias(m.robot(), qt, m.target()) : Vec6(Vec6::Zero());
     Mat K = Mat::Zero(n, 6);
     if (t > 0) {
       const Mat Pm = A * P * A.transpose() + V * M * V.transpose();
@@ -226,6 +286,9 @@ Reference reference_lqgmp(const Model& m, const RowMat& q, double alpha, double 
       Q.bottomRightCorner(6, 6) = N;
       R = F * R * F.transpose() + G * Q * G.transpose();
       R = 0.5 * (R + R.transpose()).eval();
+      Vec drive = Vec::Zero(2 * n);
+      drive.tail(n) = K * bt;
+      mean = F * mean + drive;
     }
     r.K.push_back(K);
     r.H.push_back(H);
@@ -233,8 +296,11 @@ Reference reference_lqgmp(const Model& m, const RowMat& q, double alpha, double 
     r.P.push_back(P);
     r.R.push_back(R);
     r.visible.push_back(seen);
+    r.bias.push_back(bt);
+    r.mx.push_back(mean.head(n));
     const Mat Jp = m.robot().jacobian(qt).topRows(3);
-    r.ee_mean.push_back(m.robot().fk(qt).topRightCorner<3, 1>());
+    r.ee_nominal.push_back(m.robot().fk(qt).topRightCorner<3, 1>());
+    r.ee_mean.push_back(r.ee_nominal.back() + Jp * mean.head(n));
     r.ee_cov.push_back(Jp * R.topLeftCorner(n, n) * Jp.transpose());
   }
   return r;
@@ -290,6 +356,14 @@ int expect_matches_reference(const Model& m, const RowMat& q, double alpha, doub
     EXPECT_LT(rel_diff(b.state_cov(t), r.R[t].topLeftCorner(n, n)), tol) << "X, t = " << t;
     EXPECT_LT(rel_diff(b.ee_cov(t), r.ee_cov[t]), tol) << "ee_cov, t = " << t;
     EXPECT_LT((Vec3(b.ee_mean(t)) - r.ee_mean[t]).norm(), 1e-14) << "t = " << t;
+    EXPECT_LT((Vec3(b.ee_nominal(t)) - r.ee_nominal[t]).norm(), 1e-14) << "t = " << t;
+    EXPECT_LT(rel_diff(g.bias[t], r.bias[t]), tol) << "bias, t = " << t;
+    EXPECT_LT(rel_diff(b.state_mean(t), r.mx[t]), 1e-11) << "m_x, t = " << t;
+    if (!g.biased) {
+      // An unbiased camera: no mean propagation, the tool mean is g(x*_t) exactly.
+      EXPECT_EQ(Vec(b.state_mean(t)), Vec::Zero(n)) << "t = " << t;
+      EXPECT_EQ(Vec3(b.ee_mean(t)), Vec3(b.ee_nominal(t))) << "t = " << t;
+    }
     // The public accessors and the buffers are the same data, R exactly symmetric.
     EXPECT_EQ(b.R(t), b.R(t).transpose()) << "t = " << t;
     EXPECT_EQ(Mat(b.state_cov(t)), Mat(b.R(t).topLeftCorner(n, n))) << "t = " << t;
@@ -315,6 +389,49 @@ TEST(Lqg, FastPathMatchesTheReferenceSixDof) {
   away.middleRows(12, 10).col(0).array() += M_PI / 2;
   away.middleRows(12, 10).col(4).array() += M_PI / 2;
   EXPECT_EQ(expect_matches_reference(m, away, 2.0, 0.5, random_p0(6, 8)), 10);
+}
+
+TEST(Lqg, FastPathMatchesTheReferenceWithABiasedCamera) {
+  const Scene s = points_scene(40);
+  const Model& m = s.model;
+  EXPECT_EQ(expect_matches_reference(m, s.q, 1.0, 0.01, m.motion_cov()), 0);
+  EXPECT_EQ(expect_matches_reference(m, s.q, 4.0, 0.3, random_p0(6, 11)), 0);
+  // Out of view from step 12 to 21 (no update, no bias there), then seen again.
+  RowMat away = s.q;
+  away.middleRows(12, 10).col(0).array() += M_PI / 2;
+  away.middleRows(12, 10).col(4).array() += M_PI / 2;
+  EXPECT_EQ(expect_matches_reference(m, away, 2.0, 0.5, random_p0(6, 12)), 10);
+  const Belief b = propagate(m, s.q, 1.0, 0.01);
+  EXPECT_TRUE(b.gains().biased);
+  const Vec3 shift = Vec3(b.ee_mean(40)) - Vec3(b.ee_nominal(40));
+  EXPECT_GT(shift.norm(), 1e-3 * std::sqrt(Mat3(b.ee_cov(40)).trace())) << "the bias moves the predicted mean";
+  for (int t = 0; t <= 40; ++t)
+    if (b.visible(t)) EXPECT_GT(b.gains().bias[t].norm(), 0.0) << t;
+}
+
+// A zero bias changes nothing: with the same points camera taken as unbiased, every covariance and
+// gain is bit-identical, the means are zero and the tool mean is g(x*_t); the biased belief's
+// ee_nominal is that mean.
+TEST(Lqg, ZeroBiasLeavesTheBeliefUnchanged) {
+  const Scene s = points_scene(30);
+  const auto& pc = dynamic_cast<const PointCamera&>(s.model.camera());
+  const Model plain(s.model.robot(), UnbiasedPointCamera(pc), s.model.target(), s.model.joint_noise_std(), s.model.tau());
+  const Belief b = propagate(s.model, s.q, 1.0, 0.01), u = propagate(plain, s.q, 1.0, 0.01);
+  EXPECT_TRUE(b.gains().biased);
+  EXPECT_FALSE(u.gains().biased);
+  EXPECT_EQ(b.R_buffer(), u.R_buffer());
+  EXPECT_EQ(b.state_cov_buffer(), u.state_cov_buffer());
+  EXPECT_EQ(b.ee_cov_buffer(), u.ee_cov_buffer());
+  EXPECT_EQ(b.ee_nominal_buffer(), u.ee_nominal_buffer());
+  EXPECT_EQ(u.ee_mean_buffer(), u.ee_nominal_buffer());
+  EXPECT_EQ(u.state_mean_buffer(), std::vector<double>(u.state_mean_buffer().size(), 0.0));
+  EXPECT_NE(b.ee_mean_buffer(), b.ee_nominal_buffer());
+  for (int t = 0; t <= b.steps(); ++t) {
+    EXPECT_EQ(b.gains().K[t], u.gains().K[t]) << t;
+    EXPECT_EQ(b.gains().P[t], u.gains().P[t]) << t;
+    EXPECT_EQ(u.gains().bias[t], Vec6::Zero()) << t;
+  }
+  EXPECT_EQ(Vec(b.state_mean(0)), Vec::Zero(6));
 }
 
 TEST(Lqg, FastPathMatchesTheReferenceSevenAndFiveDof) {

@@ -1,7 +1,10 @@
 // The points camera (docs/method.md s.9): G (through ViSP's interaction matrices) against
 // central finite differences of the projection, the hot path's covariance against
 // pixel_std^2 (G'G)^-1 with that G, the measurement and H against EyeInHandCamera, visibility at
-// the image border, pose estimation from exact pixels, no allocation in evaluate, bad input.
+// the image border, pose estimation from exact pixels, no allocation in evaluate, the
+// estimate's second-order bias (docs/method.md s.9.1) against Box's formula with Hessians from
+// finite differences of G and against a Monte Carlo of the estimator, tracking from a guess,
+// bad input.
 #include <gtest/gtest.h>
 
 #include "expect_invalid.hpp"
@@ -44,6 +47,11 @@ Mat4 pose(const Mat3& R, const Vec3& p) {
   T.topLeftCorner<3, 3>() = R;
   T.topRightCorner<3, 1>() = p;
   return T;
+}
+
+Mat3 detail_rotation(const Vec6& z) {
+  const double a = z.tail<3>().norm();
+  return a == 0 ? Mat3::Identity() : Mat3(Eigen::AngleAxisd(a, z.tail<3>() / a).toRotationMatrix());
 }
 
 Vec6 pose6_of(const Mat4& T) {
@@ -160,14 +168,28 @@ TEST(PointCamera, EvaluateAllocatesNothingAndAgreesWithTheChecked) {
   Vec6 z;
   Mat6 N;
   robot.fk_jacobian(q, bTe, J);
+  Vec6 b;
   g_allocs = 0;
   g_count = true;
   const bool ok = cam.evaluate(bTe, J, bTo, z, &Href, &N);
+  const bool ok_b = cam.evaluate_with_bias(bTe, J, bTo, z, &Href, &N, &b);
   g_count = false;
   ASSERT_TRUE(ok);
+  ASSERT_TRUE(ok_b);
   EXPECT_EQ(g_allocs.load(), 0);
   EXPECT_LT((N - cam.noise_cov(robot, q, bTo)).norm(), 1e-12 * N.norm());
   EXPECT_LT((H - cam.measurement_jacobian(robot, q, bTo)).norm(), 1e-12);
+  // The bias of the hot path is the checked one (the pose from bTe and from z differ by rounding).
+  EXPECT_GT(b.norm(), 0.0);
+  EXPECT_LT((b - cam.bias_at(z)).norm(), 1e-10 * b.norm());
+  EXPECT_LT((b - cam.measurement_bias(robot, q, bTo)).norm(), 1e-10 * b.norm());
+  // The paper's camera is unbiased.
+  const EyeInHandCamera ec(eTc);
+  Vec6 be = Vec6::Constant(1.0), ze;
+  Mat6 Ne;
+  ASSERT_TRUE(ec.evaluate_with_bias(bTe, J, bTo, ze, nullptr, &Ne, &be));
+  EXPECT_EQ(be, Vec6::Zero());
+  EXPECT_EQ(ec.measurement_bias(robot, q, bTo), Vec6::Zero());
 }
 
 // From noisy pixels, estimate_pose lands where ViSP's own Lagrange + virtual visual servoing
@@ -208,6 +230,153 @@ TEST(PointCamera, EstimatePoseAgreesWithVispVirtualVisualServoing) {
       EXPECT_LT(((mine - z).array() / sd.array()).abs().maxCoeff(), 10.0) << "pose " << k;
     }
   }
+}
+
+// Box's second-order bias written out with full Hessians: Hess_i from central differences of
+// the analytic G (pixel_jacobian, through ViSP), v_i = tr(A^-1 Hess_i), b = -(s^2/2) A^-1 G' v.
+Vec6 box_bias_reference(const PointCamera& cam, const Vec6& z) {
+  const Mat G = cam.pixel_jacobian(z);
+  const Mat6 A = G.transpose() * G;
+  const Mat6 Ainv = A.inverse();
+  const Eigen::Index m = G.rows();
+  std::vector<Mat6> hess(m, Mat6::Zero());
+  for (int j = 0; j < 6; ++j) {
+    const double h = 1e-6 * std::max(1.0, std::abs(z[j]));
+    Vec6 zp = z, zm = z;
+    zp[j] += h;
+    zm[j] -= h;
+    const Mat dG = (cam.pixel_jacobian(zp) - cam.pixel_jacobian(zm)) / (2 * h);
+    for (Eigen::Index i = 0; i < m; ++i) hess[i].row(j) = dG.row(i);
+  }
+  Vec v(m);
+  for (Eigen::Index i = 0; i < m; ++i) v[i] = (Ainv * 0.5 * (hess[i] + hess[i].transpose())).trace();
+  return -0.5 * cam.pixel_std() * cam.pixel_std() * Ainv * (G.transpose() * v);
+}
+
+TEST(PointCamera, BiasMatchesBoxFormulaWithFiniteDifferenceHessians) {
+  std::mt19937_64 rng(24);
+  for (const Mat& P : point_sets()) {
+    const PointCamera cam(Mat4::Identity(), kIntr, P, 0.8);
+    for (int k = 0; k < 8; ++k) {
+      std::uniform_real_distribution<double> u(-0.04, 0.04);
+      const Vec6 z = pose6_of(pose(random_rotation(rng, k < 2 ? 1e-3 : 1.2), Vec3(u(rng), u(rng), 0.25 + 0.05 * k)));
+      const Vec6 b = cam.bias_at(z), ref = box_bias_reference(cam, z);
+      // In the estimate's own stds, so that metres and radians weigh alike.
+      const Vec6 sd = cam.noise_cov_at(z).diagonal().cwiseSqrt();
+      EXPECT_LT(((b - ref).array() / sd.array()).abs().maxCoeff(), 1e-6 * (ref.array() / sd.array()).abs().maxCoeff())
+          << "pose " << k << "\nb   " << b.transpose() << "\nref " << ref.transpose();
+      // Second order in the pixel noise.
+      const PointCamera twice(Mat4::Identity(), kIntr, P, 1.6);
+      EXPECT_LT((twice.bias_at(z) - 4.0 * b).norm(), 1e-9 * b.norm()) << "pose " << k;
+    }
+  }
+}
+
+// The bias against the mean error of the estimator over noisy pixels. Antithetic pairs (e, -e)
+// cancel the first-order error exactly, so the pair means spread only by the second-order terms
+// and 2x10^4 pairs resolve the bias to about a per cent of itself. Box's formula is the leading
+// term of an expansion in the pixel noise; the residual tolerance (5 % of b) is for the next one.
+void expect_bias_matches_monte_carlo(const PointCamera& cam, const Vec6& z, std::uint64_t seed, bool compare_estimate_pose) {
+  ASSERT_TRUE(cam.visible_at(z));
+  const Vec6 b = cam.bias_at(z);
+  const Vec6 sd = cam.noise_cov_at(z).diagonal().cwiseSqrt();
+  const Mat uv0 = cam.project(z);
+  const Eigen::Index n = uv0.rows();
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss;
+  const int pairs = 20000;
+  Vec6 sum = Vec6::Zero(), sum2 = Vec6::Zero();
+  int far = 0, same = 0, mirror = 0;
+  for (int r = 0; r < pairs; ++r) {
+    Mat e(n, 2);
+    for (Eigen::Index i = 0; i < n; ++i) e.row(i) << gauss(rng), gauss(rng);
+    Vec6 pair = Vec6::Zero();
+    for (double sgn : {1.0, -1.0}) {
+      const Mat uv = uv0 + sgn * cam.pixel_std() * e;
+      const Vec6 zt = cam.track_pose(uv, z);
+      if (compare_estimate_pose && r < 250) {
+        // estimate_pose with the true pose as its guess lands on the same minimum, or on a
+        // planar marker's mirror pose where that fits the pixels better (the linear start; at 1 px
+        // on 40 px, tilted, a fifth of the time).
+        const Vec6 ze = cam.estimate_pose(uv, z);
+        auto residual = [&](const Vec6& zz) { return (cam.project(zz) - uv).squaredNorm(); };
+        if (((ze - zt).array() / sd.array()).abs().maxCoeff() < 1e-6)
+          ++same;
+        else if (residual(ze) < residual(zt))
+          ++mirror;
+      }
+      if (((zt - z).array() / sd.array()).abs().maxCoeff() > 8) ++far;
+      pair += 0.5 * (zt - z);
+    }
+    sum += pair;
+    sum2 += pair.cwiseProduct(pair);
+  }
+  // Tracking from the truth stays near it (at 1 px on 40 px, one estimate in ~10^4 lands past
+  // 8 stds, where the true pose's basin is barely a minimum any more).
+  EXPECT_LE(far, 2);
+  if (compare_estimate_pose) EXPECT_EQ(same + mirror, 500) << same << " the same, " << mirror << " mirror poses";
+  const Vec6 mean = sum / pairs;
+  const Vec6 se = ((sum2 / pairs - mean.cwiseProduct(mean)) / (pairs - 1)).cwiseSqrt();
+  for (int j = 0; j < 6; ++j)
+    EXPECT_LT(std::abs(mean[j] - b[j]), 4 * se[j] + 0.05 * std::abs(b[j]))
+        << "component " << j << ": Monte Carlo " << mean[j] << " +- " << se[j] << ", Box " << b[j];
+  // The bias is resolved: the depth's is many standard errors from zero, and a sizeable
+  // fraction of the estimate's std.
+  EXPECT_GT(std::abs(b[2]), 30 * se[2]);
+  EXPECT_GT(std::abs(b[2]), 0.05 * sd[2]);
+}
+
+TEST(PointCamera, BiasMatchesMonteCarloOfEstimatePose) {
+  const CameraIntrinsics K(600, 600, 320, 240, 640, 480);
+  // 1 px on a small far marker (3 cm at 0.45 m, 40 px), tilted by 25 and 15 degrees.
+  const PointCamera small(Mat4::Identity(), K, PointCamera::square_marker(0.03), 1.0);
+  const Mat3 tilt = (Eigen::AngleAxisd(-15 * M_PI / 180, Vec3::UnitY()) * Eigen::AngleAxisd(25 * M_PI / 180, Vec3::UnitX()))
+                        .toRotationMatrix();
+  expect_bias_matches_monte_carlo(small, pose6_of(pose(tilt, Vec3(0.03, -0.02, 0.45))), 25, true);
+  // The capture pose of the points scenario: 4 cm at 0.15 m seen square on, 0.5 px.
+  const PointCamera near(Mat4::Identity(), K, PointCamera::square_marker(0.04), 0.5);
+  expect_bias_matches_monte_carlo(near, pose6_of(pose(Mat3::Identity(), Vec3(0.0, 0.0, 0.15))), 26, false);
+}
+
+// Tracking from a guess stays in the guess's basin: a planar marker seen obliquely has a mirror
+// pose that the linear initialisation of estimate_pose without a guess sometimes picks; the
+// simulated measurement starts from the truth and never does.
+TEST(PointCamera, TrackingFromTheTruthDoesNotFlip) {
+  const CameraIntrinsics K(600, 600, 320, 240, 640, 480);
+  const PointCamera cam(Mat4::Identity(), K, PointCamera::square_marker(0.04), 0.5);
+  const Vec6 z = pose6_of(pose(Eigen::AngleAxisd(28 * M_PI / 180, Vec3(1, 0, 0)).toRotationMatrix(), Vec3(0.0, 0.0, 0.45)));
+  const Vec6 sd = cam.noise_cov_at(z).diagonal().cwiseSqrt();
+  std::mt19937_64 rng(26);
+  std::normal_distribution<double> gauss;
+  const Mat uv0 = cam.project(z);
+  int flips_tracked = 0;
+  for (int r = 0; r < 3000; ++r) {
+    Mat uv = uv0;
+    for (int i = 0; i < 4; ++i) uv.row(i) += cam.pixel_std() * Eigen::RowVector2d(gauss(rng), gauss(rng));
+    if (((cam.track_pose(uv, z) - z).array() / sd.array()).abs().maxCoeff() > 8) ++flips_tracked;
+  }
+  EXPECT_EQ(flips_tracked, 0);
+  // The simulated measurement: at the true pose, the same estimate as track_pose from the truth.
+  Rng r1(7, 8), r2(7, 8);
+  const Mat4 bTo = pose(detail_rotation(z), z.head<3>());
+  int far = 0;
+  for (int k = 0; k < 2000; ++k) {
+    Vec6 m;
+    ASSERT_TRUE(cam.sample_measurement(Mat4::Identity(), bTo, r1, m));
+    Mat uv = uv0;
+    for (int i = 0; i < 4; ++i) {
+      uv(i, 0) += cam.pixel_std() * r2.normal();
+      uv(i, 1) += cam.pixel_std() * r2.normal();
+    }
+    EXPECT_LT((m - cam.track_pose(uv, z)).cwiseAbs().maxCoeff(), 1e-9) << k;
+    if (((m - z).array() / sd.array()).abs().maxCoeff() > 8) ++far;
+  }
+  EXPECT_EQ(far, 0);
+  // Bad input is named.
+  expect_invalid([&] { cam.track_pose(Mat::Zero(3, 2), z); }, "pixels");
+  Vec6 bad = z;
+  bad[1] = NAN;
+  expect_invalid([&] { cam.track_pose(uv0, bad); }, "guess");
 }
 
 TEST(PointCamera, BadInputIsNamed) {

@@ -215,12 +215,17 @@ def test_nominal_trajectory_and_structure():
     np.testing.assert_allclose(b.z_nominal[5], cam.measure(model.robot, q_traj[5], model.target), atol=1e-14)
     np.testing.assert_allclose(b.noise_var[5], np.diag(cam.noise_cov(model.robot, q_traj[5], model.target)), rtol=1e-14)
     np.testing.assert_allclose(b.H[5], cam.measurement_jacobian(model.robot, q_traj[5], model.target), atol=1e-14)
+    # The paper's camera is unbiased: no mean offset, the tool mean is g(x*_t) (docs/method.md s.9.1).
+    np.testing.assert_array_equal(b.measurement_bias, 0.0)
+    np.testing.assert_array_equal(b.state_mean, 0.0)
+    np.testing.assert_array_equal(b.ee_mean, b.ee_nominal)
+    np.testing.assert_allclose(b.ee_nominal, [model.robot.fk(q)[:3, 3] for q in q_traj], atol=1e-15)
 
 
 def test_arrays_are_views_of_the_belief():
     model, q_traj = puma_scene(steps=10)
     b = propagate(model, q_traj)
-    for name in ["state_cov", "R", "ee_mean", "ee_cov", "x_nominal", "u_nominal"]:
+    for name in ["state_cov", "R", "ee_mean", "ee_cov", "x_nominal", "u_nominal", "ee_nominal", "state_mean"]:
         a1, a2 = getattr(b, name), getattr(b, name)
         assert np.shares_memory(a1, a2), name          # the engine's buffer, not a copy
         assert not a1.flags.writeable, name
@@ -334,3 +339,37 @@ def test_no_update_where_the_target_is_out_of_view():
     M = np.diag(np.asarray(model.joint_noise_std) ** 2)
     np.testing.assert_allclose(b.P[8], b.P[7] + M, rtol=0, atol=1e-18)
     np.testing.assert_allclose(b.noise_var, np.diagonal(b.noise_cov, axis1=1, axis2=2))
+
+
+def test_means_of_a_biased_camera():
+    """docs/method.md s.9.1: with a points camera the measurement bias b_t drives the means of
+    the true deviation and its estimate through the closed loop, m_t = F_t m_{t-1} + [0; K_t b_t];
+    the tool mean is g(x*_t) + J_t m_x,t. Written here with the full F_t."""
+    model, q_traj = puma_scene(steps=30)
+    pts = vsplan.PointCamera.square_marker(0.04) + np.array([0.0, 0.05, 0.0])
+    cam = vsplan.PointCamera(model.camera.hand_eye, vsplan.CameraIntrinsics(600.0, 600.0, 320.0, 240.0, 640, 480), pts,
+                             pixel_std=0.5, margin_px=5.0)
+    pm = vsplan.Model(model.robot, cam, model.target, model.joint_noise_std, model.tau)
+    b = propagate(pm, q_traj, alpha=1.0, beta=0.01)
+    n, tau = pm.dof, pm.tau
+    seen = np.asarray(b.visible)
+    assert seen[1:].sum() >= 10
+    for t in np.flatnonzero(seen):
+        np.testing.assert_allclose(b.measurement_bias[t], cam.measurement_bias(pm.robot, q_traj[t], pm.target),
+                                   rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(b.measurement_bias[~seen], 0.0)
+    m = np.zeros(2 * n)
+    I = np.eye(n)
+    for t in range(1, len(q_traj)):
+        BL = tau * b.L[t - 1]
+        KH = b.K[t] @ b.H[t]
+        F = np.block([[I, BL], [KH, I + BL - KH]])
+        m = F @ m + np.r_[np.zeros(n), b.K[t] @ b.measurement_bias[t]]
+        np.testing.assert_allclose(b.state_mean[t], m[:n], rtol=1e-10, atol=1e-13 * np.abs(m).max())
+        J = pm.robot.jacobian(q_traj[t])[:3]
+        np.testing.assert_allclose(b.ee_mean[t], b.ee_nominal[t] + J @ m[:n], rtol=0, atol=1e-15)
+    # The mean offset is a sizeable fraction of the final spread, and the covariances are those
+    # of the same camera without the bias (LQG-MP is linear: the bias moves only the mean).
+    shift = b.ee_mean[-1] - b.ee_nominal[-1]
+    assert np.abs(shift / np.sqrt(np.diag(b.ee_cov[-1]))).max() > 0.02
+    np.testing.assert_array_equal(b.state_mean[0], 0.0)

@@ -5,6 +5,10 @@
 - noise_cov: the covariance of poses estimated from noisy pixels, both by the engine's
   estimate_pose (ViSP) and by a separate batched Gauss-Newton PnP written here in NumPy, on
   set-ups chosen at random (seeded), within 10 %;
+- the second-order bias of the estimated pose (docs/method.md s.9.1) against Box's formula
+  with Hessians from finite differences of the NumPy projection, and against the mean error
+  of estimated poses (antithetic pairs);
+- tracking from a guess (track_pose);
 - visibility at the image border, and every bad input named in its error.
 """
 
@@ -112,6 +116,64 @@ def test_estimate_pose_uses_a_guess_and_recovers_exact_pixels():
         np.testing.assert_allclose(cam.estimate_pose(px, guess=z + 0.02), z, atol=1e-8)
 
 
+def box_bias_ref(z: np.ndarray, points: np.ndarray, pixel_std: float, k=K) -> np.ndarray:
+    """Box's (1971) second-order bias of the least-squares pose, -(s^2/2) (G'G)^-1 G' v with
+    v_i = tr((G'G)^-1 Hess_i), G and the Hessians by finite differences of project_ref."""
+    f = lambda zz: project_ref(zz, points, k).ravel()
+    h = 1e-4
+    E = np.eye(6) * h
+    G = np.stack([(f(z + E[j]) - f(z - E[j])) / (2 * h) for j in range(6)], axis=1)
+    Hs = np.empty((G.shape[0], 6, 6))
+    for a in range(6):
+        for b in range(6):
+            Hs[:, a, b] = (f(z + E[a] + E[b]) - f(z + E[a] - E[b]) - f(z - E[a] + E[b]) + f(z - E[a] - E[b])) / (4 * h * h)
+    Ainv = np.linalg.inv(G.T @ G)
+    v = np.einsum("ab,iba->i", Ainv, Hs)
+    return -0.5 * pixel_std**2 * Ainv @ G.T @ v
+
+
+def test_bias_matches_box_formula_with_numpy_hessians():
+    for cam, z in random_setups(4, 6):
+        b = cam.bias_at(z)
+        ref = box_bias_ref(z, cam.points, cam.pixel_std)
+        sd = np.sqrt(np.diag(cam.noise_cov_at(z)))
+        # In the estimate's own stds (metres and radians alike); the reference's differences
+        # are good to ~1e-5 of the bias.
+        assert np.abs((b - ref) / sd).max() < 1e-4 * np.abs(ref / sd).max(), (b, ref)
+
+
+def test_bias_matches_the_mean_error_of_estimated_poses():
+    # 1 px on a 3 cm marker at 0.45 m (40 px), tilted: the bias is a few per cent of the std.
+    # Antithetic pairs (e, -e) cancel the first-order error, so 4000 pairs resolve it.
+    cam = vsplan.PointCamera(np.eye(4), K, vsplan.PointCamera.square_marker(0.03), pixel_std=1.0)
+    z = np.r_[0.03, -0.02, 0.45, Rotation.from_euler("xy", [25, -15], degrees=True).as_rotvec()]
+    b = cam.bias_at(z)
+    sd = np.sqrt(np.diag(cam.noise_cov_at(z)))
+    rng = np.random.default_rng(11)
+    e = rng.standard_normal((4000, 4, 2))
+    clean = cam.project(z)
+    pairs = np.array([0.5 * (cam.track_pose(clean + ei, z) + cam.track_pose(clean - ei, z)) - z for ei in e])
+    mean, se = pairs.mean(0), pairs.std(0, ddof=1) / np.sqrt(len(pairs))
+    assert np.all(np.abs(mean - b) < 4 * se + 0.05 * np.abs(b)), (mean, se, b)
+    assert abs(b[2]) > 10 * se[2] and abs(b[2]) > 0.02 * sd[2]
+    # The batched NumPy PnP from the truth lands on the same estimates.
+    noisy = clean + e[:200]
+    mine = pnp_gauss_newton(noisy, cam.points, np.tile(z, (200, 1)))
+    tracked = np.array([cam.track_pose(px, z) for px in noisy])
+    assert np.abs(mine - tracked).max() < 1e-7
+
+
+def test_track_pose_refines_from_the_guess():
+    for cam, z in random_setups(5, 4):
+        px = cam.project(z)
+        np.testing.assert_allclose(cam.track_pose(px, z + 0.01), z, atol=1e-8)
+    cam, z = random_setups(5, 1)[0]
+    with pytest.raises(ValueError, match="guess"):
+        cam.track_pose(cam.project(z), np.r_[z[:5], np.nan])
+    with pytest.raises(ValueError, match="pixels"):
+        cam.track_pose(np.zeros((3, 2)), z)
+
+
 def arm_scene():
     robot = vsplan.models.load("ur5")
     q = np.array([0.3, -1.2, 1.5, -1.7, -1.5, 0.4])
@@ -134,6 +196,9 @@ def test_measure_jacobian_and_visibility_on_an_arm():
     np.testing.assert_allclose(cam.pixels(robot, q, target), project_ref(cam.measure(robot, q, target), cam.points),
                                atol=1e-9)
     assert cam.noise_cov(robot, q, target).shape == (6, 6)
+    np.testing.assert_allclose(cam.measurement_bias(robot, q, target), cam.bias_at(cam.measure(robot, q, target)),
+                               rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(eye.measurement_bias(robot, q, target), np.zeros(6))
     # Slide the marker so that its right edge sits just inside / just outside u = width - 1 - margin.
     for eps, inside in ((-1e-7, True), (1e-7, False)):
         x = (K.width - 1 - 10.0 - K.u0) * 0.3 / K.px - 0.025 + eps

@@ -1,5 +1,6 @@
 // Cameras (docs/method.md s.1-2, s.9): the abstract Camera (measured target pose h(q), its
-// Jacobian H(q), noise covariance N(q), visibility, a simulated measurement) and the paper's
+// Jacobian H(q), noise covariance N(q), measurement bias b(q), visibility, a simulated
+// measurement) and the paper's
 // eye-in-hand camera; and the Model that bundles robot, camera, target, motion noise and
 // control period.
 #pragma once
@@ -66,6 +67,12 @@ class VSPLAN_EXPORT Camera {
   /// camera, too close, or outside the image); the outputs are then unspecified.
   virtual bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
                         Eigen::Ref<Mat>* H, Mat6* noise_cov) const = 0;
+  /// evaluate, and also the measurement bias b (may be null): the mean of the measurement's
+  /// error, E[z_measured] - h(x), at the tool pose bTe, pose6 units (docs/method.md s.9.1). Hot
+  /// path, allocation-free. The default calls evaluate and sets b = 0 (an unbiased camera, as
+  /// EyeInHandCamera); b is unspecified when it returns false.
+  virtual bool evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                                  Eigen::Ref<Mat>* H, Mat6* noise_cov, Vec6* bias) const;
   /// A simulated noisy measurement z of the target taken at the TRUE tool pose bTe, drawing
   /// from rng. Returns false (z unspecified) when there is no measurement (not visible).
   /// Allocation-free for the shipped cameras.
@@ -83,6 +90,8 @@ class VSPLAN_EXPORT Camera {
   Mat measurement_jacobian(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
   /// N(q), 6x6.
   Mat6 noise_cov(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
+  /// b(q), the measurement's mean error (6, pose6 units: m, rad); zero for an unbiased camera.
+  Vec6 measurement_bias(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
   /// Whether the target is visible at q (evaluate returns true).
   bool visible(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const;
 

@@ -1,6 +1,6 @@
 // LQG-MP (docs/method.md s.3-5): LQR gains backward, Kalman gains forward (Joseph form), the
-// joint covariance R_t of the true deviation and its estimate forward, and the tool
-// position's mean and covariance per step.
+// joint covariance R_t of the true deviation and its estimate forward, their means where the
+// camera's measurements are biased (s.9.1), and the tool position's mean and covariance per step.
 #pragma once
 
 #include <cstdint>
@@ -27,6 +27,11 @@ struct VSPLAN_EXPORT LqgGains {
   std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x dof (zero where not visible)
   std::vector<Vec6> z_nominal;   ///< h(x*_t), t = 0..l (unspecified where not visible)
   std::vector<Mat6> noise_cov;   ///< N_t, t = 0..l, full 6x6 (zero where not visible)
+  /// b_t, the measurement bias at x*_t (Camera::evaluate_with_bias), t = 0..l, pose6 units
+  /// (zero where not visible, and everywhere for an unbiased camera; docs/method.md s.9.1).
+  std::vector<Vec6> bias;
+  /// Whether some b_t is nonzero (then the belief propagates the means of s.9.1).
+  bool biased = false;
   /// 1 where the camera sees the target at x*_t (a measurement update), t = 0..l
   /// (docs/method.md s.10: no update, K_t = 0, where 0).
   std::vector<std::uint8_t> visible;
@@ -34,7 +39,7 @@ struct VSPLAN_EXPORT LqgGains {
 };
 
 /// The belief along a nominal trajectory: LQG-MP's Gaussian of [true dev; estimate] and
-/// the tool position. Buffers are contiguous, one column-major matrix after another.
+/// the tool position. Buffers are contiguous, one column-major matrix (or vector) after another.
 class VSPLAN_EXPORT Belief {
  public:
   Belief() = default;
@@ -52,8 +57,14 @@ class VSPLAN_EXPORT Belief {
   Eigen::Map<const Mat> state_cov(int t) const;
   /// R_t, 2dof x 2dof (docs/method.md s.4).
   Eigen::Map<const Mat> R(int t) const;
-  /// Tool position g(x*_t), m.
+  /// m_x,t, the mean of the true deviation xb_t, dof, rad: zero unless the camera's
+  /// measurements are biased (docs/method.md s.9.1).
+  Eigen::Map<const Vec> state_mean(int t) const;
+  /// The predicted mean of the tool position, g(x*_t) + J_t m_x,t, m (docs/method.md s.5,
+  /// s.9.1); equal to ee_nominal(t) for an unbiased camera.
   Eigen::Map<const Vec3> ee_mean(int t) const;
+  /// The tool position at the nominal state, g(x*_t), m.
+  Eigen::Map<const Vec3> ee_nominal(int t) const;
   /// Sigma_t = J X_t J', 3x3, m^2.
   Eigen::Map<const Mat3> ee_cov(int t) const;
   /// k-sigma ellipsoid at step t: center and semi-axes (columns), m.
@@ -62,6 +73,8 @@ class VSPLAN_EXPORT Belief {
   const std::vector<double>& state_cov_buffer() const { return state_cov_; }
   const std::vector<double>& R_buffer() const { return R_; }
   const std::vector<double>& ee_mean_buffer() const { return ee_mean_; }
+  const std::vector<double>& ee_nominal_buffer() const { return ee_nominal_; }
+  const std::vector<double>& state_mean_buffer() const { return state_mean_; }
   const std::vector<double>& ee_cov_buffer() const { return ee_cov_; }
   /// The gains the belief was computed with (shared, immutable).
   const LqgGains& gains() const { return *gains_; }
@@ -73,6 +86,8 @@ class VSPLAN_EXPORT Belief {
   double* state_cov_data(int t) { return state_cov_.data() + static_cast<size_t>(t) * dof_ * dof_; }
   double* R_data(int t) { return R_.data() + static_cast<size_t>(t) * 4 * dof_ * dof_; }
   double* ee_mean_data(int t) { return ee_mean_.data() + static_cast<size_t>(t) * 3; }
+  double* ee_nominal_data(int t) { return ee_nominal_.data() + static_cast<size_t>(t) * 3; }
+  double* state_mean_data(int t) { return state_mean_.data() + static_cast<size_t>(t) * dof_; }
   double* ee_cov_data(int t) { return ee_cov_.data() + static_cast<size_t>(t) * 9; }
   RowMat& x_nominal_mut() { return x_nominal_; }
   RowMat& u_nominal_mut() { return u_nominal_; }
@@ -83,7 +98,7 @@ class VSPLAN_EXPORT Belief {
   int dof_ = 0, steps_ = 0;
   double tau_ = 0;
   RowMat x_nominal_, u_nominal_;
-  std::vector<double> state_cov_, R_, ee_mean_, ee_cov_;
+  std::vector<double> state_cov_, R_, ee_mean_, ee_cov_, ee_nominal_, state_mean_;
   std::shared_ptr<const LqgGains> gains_ = std::make_shared<LqgGains>();
 };
 

@@ -7,6 +7,8 @@
 
 #include <optional>
 
+#include <Eigen/Cholesky>
+
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/rng.hpp"
@@ -70,6 +72,11 @@ class VSPLAN_EXPORT PointCamera : public Camera {
   Mat pixel_jacobian(const Vec6& z) const;
   /// pixel_std^2 (G'G)^-1 at z, 6x6 (no visibility check).
   Mat6 noise_cov_at(const Vec6& z) const;
+  /// The bias of the least-squares pose estimated from noisy pixels at z, to second order in the
+  /// pixel noise (Box 1971; docs/method.md s.9.1): b = -(pixel_std^2 / 2) (G'G)^-1 G' v with
+  /// v_i = tr((G'G)^-1 Hess_i), Hess_i the Hessian of pixel coordinate i w.r.t. pose6; 6
+  /// (m, rad). No visibility check; throws as noise_cov_at.
+  Vec6 bias_at(const Vec6& z) const;
 
   /// The pose6 of cTo from the points' pixels (n x 2): ViSP vpPose's linear solution
   /// (Lagrange, or Dementhon where Lagrange fails) refined by virtual visual servoing to the
@@ -77,18 +84,28 @@ class VSPLAN_EXPORT PointCamera : public Camera {
   /// the smaller residual. Throws std::invalid_argument naming `pixels` on bad input and
   /// std::runtime_error if no pose is found.
   Vec6 estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess = std::nullopt) const;
+  /// The pose6 of cTo from the pixels by virtual visual servoing from `guess` alone, as a
+  /// tracker refines its last estimate frame by frame: no linear initialisation, so the result
+  /// stays in the guess's basin (a planar marker does not flip to its mirror pose). Throws
+  /// std::invalid_argument naming `pixels` or `guess` on bad input and std::runtime_error if the
+  /// refinement fails (a point behind the camera, a degenerate view).
+  Vec6 track_pose(const Eigen::Ref<const Mat>& pixels, const Vec6& guess) const;
 
   /// Camera::evaluate with N = pixel_std^2 (G'G)^-1; allocation-free. Returns false when the
   /// target is not visible or its points pin down no pose (a plane seen edge-on); z and H are
   /// filled whenever the target's origin is in front of the camera, N only when visible.
   bool evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z, Eigen::Ref<Mat>* H,
                 Mat6* noise_cov) const override;
+  /// evaluate with b = bias_at(z) (docs/method.md s.9.1) when visible; allocation-free.
+  bool evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                          Eigen::Ref<Mat>* H, Mat6* noise_cov, Vec6* bias) const override;
 
   /// The simulated measurement at the true tool pose bTe: project the points, add N(0,
-  /// pixel_std^2) to each pixel coordinate, estimate the pose (estimate_pose without a guess,
-  /// as a detector does frame by frame). Returns false (z unspecified) when the target is not
-  /// visible or no pose is found.
-  /// Allocates (ViSP's pose estimation does).
+  /// pixel_std^2) to each pixel coordinate, estimate the pose as a tracking system does, from a
+  /// guess near the truth (track_pose from the true pose; estimate_pose without a guess only
+  /// where that refinement fails), so that a planar marker's pose does not flip. Returns false
+  /// (z unspecified) when the target is not visible or no pose is found.
+  /// Allocates (the pixel buffer; ViSP's pose estimation in the fallback).
   bool sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng, Vec6& z) const override;
   std::shared_ptr<Camera> clone() const override;
   std::string kind() const override { return "PointCamera"; }
@@ -98,8 +115,16 @@ class VSPLAN_EXPORT PointCamera : public Camera {
 
  private:
   // Visibility (every point in front; inside the image by the margin when check_image) and,
-  // when noise_cov is given, pixel_std^2 (G'G)^-1 at cRo, t; false when not visible or degenerate.
-  bool image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov) const;
+  // when noise_cov is given, pixel_std^2 (G'G)^-1 at cRo, t; when bias is given, the estimate's
+  // second-order bias (docs/method.md s.9.1); false when not visible or degenerate.
+  bool image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov,
+                   Vec6* bias = nullptr) const;
+  // The second-order bias of the least-squares pose (docs/method.md s.9.1) at cRo, t (pose6 z =
+  // [t; tu]), from Jl = Lw^-1 at tu and the Cholesky factorisation of A = G'G.
+  void second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl, const Eigen::LLT<Mat6>& llt,
+                         Vec6& b) const;
+  // Throws naming `pixels` unless they are n x 2 and finite.
+  void check_pixels(const Eigen::Ref<const Mat>& pixels) const;
   // Virtual visual servoing (Gauss-Newton on the pixel residual) from z, in place; returns the
   // sum of squared pixel residuals before the last step (infinity when it fails).
   double refine_pose(const Eigen::Ref<const Mat>& pixels, Vec6& z) const;
