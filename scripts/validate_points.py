@@ -15,12 +15,11 @@ limits. The tolerance box is sized from the prediction (1.5 predicted stds of th
 position per axis), so that the probability sits mid-range where the comparison is sharpest;
 it is fixed before the Monte Carlo runs. A row agrees when |exact - simulated| <= max(1 point,
 3 standard errors of the simulated rate) (s.15). The stress captures (marked *, a quarter of the
-runs) go far beyond the first-order model on purpose. The column offset/std shows why a capture
-disagrees: the least-squares pose's bias, of second order in the pixel noise, does not average
-out over the trajectory as the noise does, so the simulated final position is off the target by
-a fraction of the predicted std that grows with the pixel noise (it vanishes at 0.05 px) and
-the Gaussian prediction is optimistic. Exit status 1 if a capture other than a stress one
-disagrees.
+runs) go far beyond the first-order model on purpose. The columns offset/std compare the final
+tool position's mean offset from the target, in predicted stds, predicted and simulated: the
+least-squares pose's bias, of second order in the pixel noise, does not average out over the
+trajectory as the noise does, and the prediction carries it (s.9.1) where the second-order
+expansion holds. Exit status 1 if a capture other than a stress one disagrees.
 """
 
 from __future__ import annotations
@@ -119,9 +118,11 @@ def run_capture(c: Capture, runs: int, seed: int, threads: int) -> dict:
         "marker_px": float(600.0 * c.marker_side_m / float(z_goal[2])),
         "box_half_width_mm": (half * 1e3).tolist(),
         "final_std_mm": (np.sqrt(np.diag(cov)) * 1e3).tolist(),
-        # The simulated final tool position's offset from the target, in predicted stds: the
-        # prediction's mean is the target; an estimator bias shows here first.
+        # The simulated final tool position's offset from the target, in predicted stds: an
+        # estimator bias shows here first.
         "simulated_offset_std": ((np.asarray(sim.final_mean) - sc.box_center) / np.sqrt(np.diag(cov))).tolist(),
+        # The prediction's: the mean the estimator's bias moves the tool by (docs/method.md s.9.1).
+        "predicted_offset_std": ((mean - sc.box_center) / np.sqrt(np.diag(cov))).tolist(),
         "exact": exact,
         "simulated": r,
         "runs": n,
@@ -145,7 +146,7 @@ def _verdict(r: dict) -> str:
 def format_table(rows: list[dict]) -> str:
     head = (f"{'capture':<12} {'dist m':>6} {'side mm':>7} {'px std':>6} {'marker px':>9} {'steps':>5} "
             f"{'seen':>4} {'box mm':>17} {'exact %':>8} {'MC %':>7} {'SE pt':>6} {'diff pt':>7} {'tol pt':>6} "
-            f"{'agree':>5} {'offset/std x,y,z':>17} {'MC s':>6}")
+            f"{'agree':>5} {'pred offset/std':>17} {'MC offset/std':>17} {'MC s':>6}")
     lines = [head, "-" * len(head)]
     notes = []
     for r in rows:
@@ -154,15 +155,16 @@ def format_table(rows: list[dict]) -> str:
                      f"{r['pixel_std_px']:>6.1f} {r['marker_px']:>9.0f} {r['steps']:>5d} {r['visible_steps']:>4d} "
                      f"{box:>17} {100 * r['exact']:>8.2f} {100 * r['simulated']:>7.2f} "
                      f"{100 * r['standard_error']:>6.2f} {100 * r['difference']:>+7.2f} {100 * r['tolerance']:>6.2f} "
-                     f"{_verdict(r):>5} {'/'.join(f'{v:+.2f}' for v in r['simulated_offset_std']):>17} "
+                     f"{_verdict(r):>5} {'/'.join(f'{v:+.2f}' for v in r['predicted_offset_std']):>17} "
+                     f"{'/'.join(f'{v:+.2f}' for v in r['simulated_offset_std']):>17} "
                      f"{r['seconds_montecarlo']:>6.1f}")
         if r["agrees"] is None:
             notes.append(f"{r['name']}: n/a, every run diverged: this build's simulate ends a run at the first step "
                          "without a measurement instead of skipping the update")
     notes.append("*: a stress capture, far beyond the first-order regime (a quarter of the runs; reported, not "
                  "counted in the exit status)")
-    notes.append("offset/std: the simulated mean final tool position minus the target, in predicted stds (the "
-                 "prediction's mean offset is 0)")
+    notes.append("offset/std: the mean final tool position minus the target (x/y/z), in predicted stds: predicted "
+                 "(the estimator's bias, docs/method.md s.9.1) and simulated")
     return "\n".join(lines + [""] + notes)
 
 

@@ -236,31 +236,35 @@ bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bo
   if (!fisher) return true;
   Eigen::LLT<Mat6> llt(A);
   if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
+  Mat6 Ai = Mat6::Identity();
+  llt.solveInPlace(Ai);
   if (noise_cov) {
-    noise_cov->setIdentity();
-    llt.solveInPlace(*noise_cov);
-    *noise_cov *= pixel_std_ * pixel_std_;
+    *noise_cov = Ai * (pixel_std_ * pixel_std_);
     *noise_cov = (0.5 * (*noise_cov + noise_cov->transpose())).eval();
   }
-  if (bias) second_order_bias(cRo, t, tu, Jl, llt, *bias);
+  if (bias) second_order_bias(cRo, t, tu, Jl, Ai, *bias);
   return true;
 }
 
-void PointCamera::second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl,
-                                    const Eigen::LLT<Mat6>& llt, Vec6& b) const {
-  // docs/method.md s.9.1: b = -(sigma^2 / 2) A^-1 G' v, v_i = tr(A^-1 Hess_i), A = G'G. With
-  // A = U'U (U = L' of the Cholesky factor) the columns c_k of C = U^-1 satisfy C C' = A^-1, so
-  // v_i = sum_k c_k' Hess_i c_k: six second derivatives of pixel i along the lines z + s c_k,
-  // taken analytically. Along such a line (d = [dt; dr] = c_k) R(s) = exp([tu + s dr]x) has
-  // R' = [w]x R with w = Jl(tu + s dr) dr and R'' = [w']x R + [w]x^2 R, w' = (dJl[dr]) dr; so
-  // a point p = R P + t moves with p' = dt + w x rp and p'' = w' x rp + w x (w x rp), rp = R P,
-  // and its normalised coordinate x = X / Z with x'' = (X'' - 2 x' Z' - x Z'') / Z.
+void PointCamera::second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl, const Mat6& Ai,
+                                    Vec6& b) const {
+  // docs/method.md s.9.1: b = -(sigma^2 / 2) A^-1 G' v, v_i = tr(A^-1 Hess_i), A = G'G, in closed
+  // form. For any c_k with sum_k c_k c_k' = A^-1, v_i = sum_k (d^2/ds^2) pixel_i(z + s c_k). Along
+  // d = [dt; dr], R(s) = exp([tu + s dr]x) has R' = [w]x R, w = Jl dr, and R'' = [w']x R + [w]x^2 R
+  // with w' = (dJl[dr]) dr, so p = R P + t moves with p' = dt + w x rp, p'' = w' x rp + w x (w x rp)
+  // (rp = R P), and x = X / Z with x'' = (X'' - 2 x' Z' - x Z'') / Z. Summed over k only moments
+  // remain: sum p' p'' = Q S Q' with Q = [I, -[rp]x] and S = M A^-1 M', M = blkdiag(I, Jl);
+  // sum p'' = w2 x rp + (S_rr - tr(S_rr) I) rp with w2 = sum w'.
   const auto& K = intrinsics_;
-  Mat6 C = Mat6::Identity();
-  llt.matrixU().solveInPlace(C);
+  const Mat3 Stt = Ai.topLeftCorner<3, 3>();
+  const Mat3 Str = Ai.topRightCorner<3, 3>() * Jl.transpose();
+  const Mat3 Crr = Ai.bottomRightCorner<3, 3>();
+  const Mat3 Srr = Jl * Crr * Jl.transpose();
   // Jl = I + c1 S + c2 S^2, S = [tu]x, c1 = (1 - cos th) / th^2, c2 = (th - sin th) / th^3; along
   // dr, dJl = e1 (tu.dr) S + c1 [dr]x + e2 (tu.dr) S^2 + c2 ([dr]x S + S [dr]x) with
-  // e_j = c_j'(th) / th (series below 0.1 rad, where the closed forms cancel).
+  // e_j = c_j'(th) / th (series below 0.1 rad, where the closed forms cancel). With [dr]x dr = 0
+  // and sum_k dr_k dr_k' = Crr:
+  //   w2 = e1 tu x (Crr tu) + e2 tu x (tu x (Crr tu)) + c2 (tr(Crr) tu - Crr tu).
   const double th = tu.norm(), t2 = th * th;
   double c2, e1, e2;
   if (th < 0.1) {
@@ -274,39 +278,31 @@ void PointCamera::second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& 
     e1 = (th * s - 2.0 * omc) / (t2 * t2);
     e2 = (omc * th - 3.0 * (th - s)) / (t2 * t2 * th);
   }
-  Vec3 w[6], wd[6], dt[6];
-  for (int k = 0; k < 6; ++k) {
-    const Vec3 dr = C.col(k).tail<3>();
-    dt[k] = C.col(k).head<3>();
-    w[k] = Jl * dr;
-    // dJl[dr] dr, with [dr]x dr = 0: e1 (tu.dr) tu x dr + e2 (tu.dr) tu x (tu x dr) + c2 dr x (tu x dr).
-    const double a = tu.dot(dr);
-    const Vec3 txd = tu.cross(dr);
-    wd[k] = e1 * a * txd + e2 * a * tu.cross(txd) + c2 * dr.cross(txd);
-  }
-  Vec6 g = Vec6::Zero();  // G' v
+  const Vec3 ct = Crr * tu;
+  const Vec3 tct = tu.cross(ct);
+  const Vec3 w2 = e1 * tct + e2 * tu.cross(tct) + c2 * (Crr.trace() * tu - ct);
+  const double trS = Srr.trace();
+  Vec3 gt = Vec3::Zero(), gr = Vec3::Zero();  // G' v = [gt; Jl' gr]
   for (Eigen::Index i = 0; i < points_.rows(); ++i) {
     const Vec3 rp = cRo * points_.row(i).transpose();
     const Vec3 p = rp + t;
     const double iz = 1.0 / p.z();
     const double x = p.x() * iz, y = p.y() * iz;
-    double sx = 0, sy = 0;
-    for (int k = 0; k < 6; ++k) {
-      const Vec3 wr = w[k].cross(rp);
-      const Vec3 p1 = dt[k] + wr;
-      const Vec3 p2 = wd[k].cross(rp) + w[k].cross(wr);
-      const double x1 = (p1.x() - x * p1.z()) * iz, y1 = (p1.y() - y * p1.z()) * iz;
-      sx += (p2.x() - 2.0 * x1 * p1.z() - x * p2.z()) * iz;
-      sy += (p2.y() - 2.0 * y1 * p1.z() - y * p2.z()) * iz;
-    }
-    Eigen::Matrix<double, 2, 3> D;
-    D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
-    Eigen::Matrix<double, 2, 6> Gi;
-    Gi.leftCols<3>() = D;
-    Gi.rightCols<3>().noalias() = -(D * skew(rp)) * Jl;
-    g.noalias() += Gi.row(0).transpose() * (K.px * sx) + Gi.row(1).transpose() * (K.py * sy);
+    // Third column of Q S Q' = Stt - [rp]x S_rt + S_tr [rp]x - [rp]x S_rr [rp]x.
+    const Vec3 sez(rp.y(), -rp.x(), 0.0);  // [rp]x e_z
+    const Vec3 pc = Stt.col(2) + Str * sez - rp.cross(Str.row(2).transpose()) - rp.cross(Srr * sez);
+    const Vec3 p2 = w2.cross(rp) + Srr * rp - trS * rp;
+    const double vx = (p2.x() - x * p2.z() - 2.0 * (pc.x() - x * pc.z()) * iz) * iz;
+    const double vy = (p2.y() - y * p2.z() - 2.0 * (pc.y() - y * pc.z()) * iz) * iz;
+    // G_i' [v_u; v_v] = [d; Jl' (rp x d)] with d = D' [px vx; py vy].
+    const double du = K.px * K.px * iz * vx, dv = K.py * K.py * iz * vy;
+    const Vec3 d(du, dv, -(x * du + y * dv));
+    gt += d;
+    gr += rp.cross(d);
   }
-  b = llt.solve(g);
+  Vec6 g;
+  g << gt, Jl.transpose() * gr;
+  b.noalias() = Ai * g;
   b *= -0.5 * pixel_std_ * pixel_std_;
 }
 

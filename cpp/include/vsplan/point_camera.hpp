@@ -7,8 +7,6 @@
 
 #include <optional>
 
-#include <Eigen/Cholesky>
-
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/rng.hpp"
@@ -120,9 +118,8 @@ class VSPLAN_EXPORT PointCamera : public Camera {
   bool image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov,
                    Vec6* bias = nullptr) const;
   // The second-order bias of the least-squares pose (docs/method.md s.9.1) at cRo, t (pose6 z =
-  // [t; tu]), from Jl = Lw^-1 at tu and the Cholesky factorisation of A = G'G.
-  void second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl, const Eigen::LLT<Mat6>& llt,
-                         Vec6& b) const;
+  // [t; tu]), from Jl = Lw^-1 at tu and Ai = (G'G)^-1.
+  void second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl, const Mat6& Ai, Vec6& b) const;
   // Throws naming `pixels` unless they are n x 2 and finite.
   void check_pixels(const Eigen::Ref<const Mat>& pixels) const;
   // Virtual visual servoing (Gauss-Newton on the pixel residual) from z, in place; returns the
