@@ -112,7 +112,9 @@ def validate_trajectory(model, q_traj, box, runs: int = 10000, seed: int = 0, th
     mean, cov = np.array(belief.ee_mean[-1]), np.array(belief.ee_cov[-1])
     p_trunc = _core.success_probability(mean, cov, box, method="truncation")
     p_exact = _core.success_probability(mean, cov, box, method="exact", seed=seed)
-    sim = _core.simulate(model, q_traj, box, runs, seed=seed, alpha=alpha, beta=beta, P0=P0, threads=threads)
+    # Only the summary is read: no per-run output is kept, so memory does not grow with runs.
+    sim = _core.simulate(model, q_traj, box, runs, seed=seed, alpha=alpha, beta=beta, P0=P0, threads=threads,
+                         keep_runs=False)
     lo, hi = sim.confidence_interval
     res = ValidationResult(
         name=name, runs=runs, steps=q_traj.shape[0] - 1, predicted_truncation=p_trunc, predicted_exact=p_exact,
@@ -122,7 +124,7 @@ def validate_trajectory(model, q_traj, box, runs: int = 10000, seed: int = 0, th
         q0 = q_traj[0] if q_start is None else np.asarray(q_start, dtype=float)
         pred = _core.predict_pbvs(model, q0, gain=pbvs_gain, steps=pbvs_steps, P0=P0)
         psim = _core.simulate_pbvs(model, q0, box, pbvs_runs, seed=seed + 1, gain=pbvs_gain, steps=pbvs_steps,
-                                   threads=threads, P0=P0)
+                                   threads=threads, P0=P0, keep_runs=False)
         res.pbvs_runs = pbvs_runs
         res.pbvs_predicted = pred.probability(box, method="exact", seed=seed)
         res.pbvs_simulated = psim.success_rate
