@@ -17,15 +17,23 @@
 
 // Counts heap allocations made by this thread while `g_count` is set (glibc: the real
 // allocator stays reachable as __libc_malloc), so that the hot path can be shown to allocate nothing.
-extern "C" void* __libc_malloc(size_t);
+// Not under AddressSanitizer (scripts/test-sanitizers): there malloc is ASan's, and blocks from
+// __libc_malloc freed through it abort the program at start-up; the count is then not checked.
 namespace {
 std::atomic<long> g_allocs{0};
 thread_local bool g_count = false;
 }  // namespace
+#include "sanitizers.hpp"
+#if VSPLAN_TEST_UNDER_ASAN
+constexpr bool kCountsMallocs = false;
+#else
+constexpr bool kCountsMallocs = true;
+extern "C" void* __libc_malloc(size_t);
 extern "C" void* malloc(size_t n) {
   if (g_count) ++g_allocs;
   return __libc_malloc(n);
 }
+#endif
 
 namespace vsplan {
 namespace {
@@ -167,12 +175,12 @@ TEST(Camera, EvaluateAllocatesNothing) {
   const bool ok = cam.evaluate(bTe, J, s.bTo, z, &Href, &var);
   g_count = false;
   EXPECT_TRUE(ok);
-  EXPECT_EQ(g_allocs.load(), 0);
+  if (kCountsMallocs) EXPECT_EQ(g_allocs.load(), 0);
   // The counter works: a dynamic matrix does allocate.
   g_count = true;
   Mat big(50, 50);
   g_count = false;
-  EXPECT_GT(g_allocs.load(), 0);
+  if (kCountsMallocs) EXPECT_GT(g_allocs.load(), 0);
   EXPECT_EQ(big.rows(), 50);
 }
 

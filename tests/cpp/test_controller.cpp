@@ -31,6 +31,17 @@ inline void vsplan_test_note_eigen_assert() { g_eigen_assert_failures.fetch_add(
 #include "vsplan/robot.hpp"
 
 // ---------------------------------------------------------------- counting malloc (glibc)
+// Not under AddressSanitizer (scripts/test-sanitizers): there malloc is ASan's, and blocks from
+// __libc_malloc freed through it abort the program at start-up. Only guard (1) is armed there.
+#include "sanitizers.hpp"
+namespace {
+std::atomic<bool> g_malloc_armed{false};
+std::atomic<long> g_mallocs{0};
+}  // namespace
+#if VSPLAN_TEST_UNDER_ASAN
+constexpr bool kCountsMallocs = false;
+#else
+constexpr bool kCountsMallocs = true;
 extern "C" {
 void* __libc_malloc(std::size_t);
 void* __libc_calloc(std::size_t, std::size_t);
@@ -38,8 +49,6 @@ void* __libc_realloc(void*, std::size_t);
 void* __libc_memalign(std::size_t, std::size_t);
 }
 namespace {
-std::atomic<bool> g_malloc_armed{false};
-std::atomic<long> g_mallocs{0};
 inline void note_malloc() {
   if (g_malloc_armed.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1, std::memory_order_relaxed);
 }
@@ -71,6 +80,7 @@ int posix_memalign(void** p, std::size_t a, std::size_t n) {
   return *p ? 0 : 12;
 }
 }
+#endif
 
 namespace {
 
@@ -438,7 +448,7 @@ TEST(NoHeapGuard, CatchesAnAllocation) {
   guard.release();
   EXPECT_EQ(s, 64.0);
   EXPECT_GE(guard.eigen_failures(), 1);
-  EXPECT_GE(guard.mallocs(), 1);
+  if (kCountsMallocs) EXPECT_GE(guard.mallocs(), 1);
 }
 
 TEST_F(ControllerTest, StepAllocatesNothingOnEveryPath) {

@@ -17,15 +17,23 @@
 #include <visp3/core/vpPoint.h>
 #include <visp3/vision/vpPose.h>
 
-extern "C" void* __libc_malloc(size_t);
+// Not under AddressSanitizer (scripts/test-sanitizers): there malloc is ASan's, and blocks from
+// __libc_malloc freed through it abort the program at start-up; the count is then not checked.
 namespace {
 std::atomic<long> g_allocs{0};
 thread_local bool g_count = false;
 }  // namespace
+#include "sanitizers.hpp"
+#if VSPLAN_TEST_UNDER_ASAN
+constexpr bool kCountsMallocs = false;
+#else
+constexpr bool kCountsMallocs = true;
+extern "C" void* __libc_malloc(size_t);
 extern "C" void* malloc(size_t n) {
   if (g_count) ++g_allocs;
   return __libc_malloc(n);
 }
+#endif
 
 namespace vsplan {
 namespace {
@@ -165,7 +173,7 @@ TEST(PointCamera, EvaluateAllocatesNothingAndAgreesWithTheChecked) {
   const bool ok = cam.evaluate(bTe, J, bTo, z, &Href, &N);
   g_count = false;
   ASSERT_TRUE(ok);
-  EXPECT_EQ(g_allocs.load(), 0);
+  if (kCountsMallocs) EXPECT_EQ(g_allocs.load(), 0);
   EXPECT_LT((N - cam.noise_cov(robot, q, bTo)).norm(), 1e-12 * N.norm());
   EXPECT_LT((H - cam.measurement_jacobian(robot, q, bTo)).norm(), 1e-12);
 }

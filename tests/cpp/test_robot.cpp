@@ -15,14 +15,22 @@
 
 // Counts every malloc of the process (the library's included: glibc resolves malloc to the
 // executable's definition), so that the hot path can be shown to allocate nothing.
-extern "C" void* __libc_malloc(size_t size);
+// Not under AddressSanitizer (scripts/test-sanitizers): there malloc is ASan's, and blocks from
+// __libc_malloc freed through it abort the program at start-up; the count is then not checked.
 namespace {
 std::atomic<long> malloc_count{0};
 }
+#include "sanitizers.hpp"
+#if VSPLAN_TEST_UNDER_ASAN
+constexpr bool kCountsMallocs = false;
+#else
+constexpr bool kCountsMallocs = true;
+extern "C" void* __libc_malloc(size_t size);
 extern "C" void* malloc(size_t size) {
   malloc_count.fetch_add(1, std::memory_order_relaxed);
   return __libc_malloc(size);
 }
+#endif
 
 namespace {
 
@@ -325,7 +333,7 @@ TEST(Robot, HotPathDoesNotAllocate) {
   const Vec q = Vec::Zero(6);
   const long before = malloc_count.load();
   const Mat J = ur5.jacobian(q);
-  EXPECT_GT(malloc_count.load() - before, 0);
+  if (kCountsMallocs) EXPECT_GT(malloc_count.load() - before, 0);
   EXPECT_EQ(J.cols(), 6);
 }
 
