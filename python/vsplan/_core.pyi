@@ -279,6 +279,11 @@ class Camera:
         """
         H = dz/dq (6, dof), exact.
         """
+    def measurement_bias(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        b(q) (6,), the measurement's mean error (m, rad; docs/method.md s.9.1): zero for EyeInHandCamera, the
+        second-order bias of the estimated pose for PointCamera.
+        """
     def noise_cov(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
         """
         N(q) (6, 6), the measurement noise covariance.
@@ -419,6 +424,11 @@ class PointCamera(Camera):
         """
     def __repr__(self) -> str:
         ...
+    def bias_at(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        (6,) second-order bias of the least-squares pose estimated from noisy pixels at the pose6 z of cTo
+        (m, rad; docs/method.md s.9.1): -(pixel_std^2 / 2) (G'G)^-1 G' v, v_i = tr((G'G)^-1 Hess_i).
+        """
     def estimate_pose(self, pixels: typing.Any, guess: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
         """
         pose6 (6,) of cTo from the points' pixels (n, 2), by ViSP vpPose: Lagrange or Dementhon, then
@@ -435,6 +445,12 @@ class PointCamera(Camera):
     def pixels(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         (n, 2) pixels (u, v) of the target points at q.
+        """
+    def track_pose(self, pixels: typing.Any, guess: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        pose6 (6,) of cTo from the points' pixels (n, 2) by virtual visual servoing from guess alone (a pose6),
+        as a tracker refines its last estimate: no linear initialisation, so no flip to a planar marker's
+        mirror pose. The simulated measurement uses it from the true pose. RuntimeError if it fails.
         """
     def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
@@ -531,7 +547,19 @@ class Belief:
     @property
     def ee_mean(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Tool position g(x*_t), (l+1, 3), m.
+        Predicted mean of the tool position g(x*_t) + J_t m_x,t, (l+1, 3), m (docs/method.md s.5, s.9.1);
+        ee_nominal for an unbiased camera.
+        """
+    @property
+    def ee_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Tool position at the nominal state g(x*_t), (l+1, 3), m.
+        """
+    @property
+    def measurement_bias(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Measurement biases b_t at x*_t, (l+1, 6), m and rad (a copy; zero where not visible and for an unbiased
+        camera; docs/method.md s.9.1).
         """
     @property
     def noise_cov(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -542,6 +570,12 @@ class Belief:
     def noise_var(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         Diagonals of N_t, (l+1, 6) (a copy).
+        """
+    @property
+    def state_mean(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's
+        measurement bias (docs/method.md s.9.1), zero for an unbiased camera.
         """
     @property
     def state_cov(self) -> numpy.typing.NDArray[numpy.float64]:
