@@ -185,6 +185,14 @@ Mat PointCamera::pixel_jacobian(const Vec6& z) const {
   return G;
 }
 
+Vec6 PointCamera::bias_at(const Vec6& z) const {
+  Vec6 b;
+  if (!image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), false, nullptr, &b))
+    throw std::invalid_argument("z: expected a pose at which the points pin down a pose, got " +
+                                (visibility_problem(z).empty() ? std::string("a degenerate view") : visibility_problem(z)));
+  return b;
+}
+
 Mat6 PointCamera::noise_cov_at(const Vec6& z) const {
   Mat6 N;
   if (!image_terms(detail::rotation(z.tail<3>()), z.head<3>(), z.tail<3>(), false, &N))
@@ -193,15 +201,17 @@ Mat6 PointCamera::noise_cov_at(const Vec6& z) const {
   return N;
 }
 
-bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov) const {
+bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bool check_image, Mat6* noise_cov,
+                              Vec6* bias) const {
   const auto& K = intrinsics_;
   const double m = margin_px_;
   const double umax = K.width - 1 - m, vmax = K.height - 1 - m;
   // docs/method.md s.9: pixel i moves with dp_i = [I, -[R P_i]x Jl] dz, p_i = R P_i + t, and
   // d(u, v)/dp_i = [px/z, 0, -px x/z^2; 0, py/z, -py y/z^2]; A = G'G accumulates per point.
+  const bool fisher = noise_cov || bias;
   Mat3 Jl;
   Mat6 A;
-  if (noise_cov) {
+  if (fisher) {
     Jl = detail::theta_u_interaction_inverse(tu);
     A.setZero();
   }
@@ -215,7 +225,7 @@ bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bo
       const double u = K.u0 + K.px * x, v = K.v0 + K.py * y;
       if (!(u >= m && u <= umax && v >= m && v <= vmax)) return false;
     }
-    if (!noise_cov) continue;
+    if (!fisher) continue;
     Eigen::Matrix<double, 2, 3> D;
     D << K.px * iz, 0, -K.px * x * iz, 0, K.py * iz, -K.py * y * iz;
     Eigen::Matrix<double, 2, 6> Gi;
@@ -223,15 +233,77 @@ bool PointCamera::image_terms(const Mat3& cRo, const Vec3& t, const Vec3& tu, bo
     Gi.rightCols<3>().noalias() = -(D * skew(rp)) * Jl;
     A.noalias() += Gi.transpose() * Gi;
   }
+  if (!fisher) return true;
+  Eigen::LLT<Mat6> llt(A);
+  if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
+  Mat6 Ai = Mat6::Identity();
+  llt.solveInPlace(Ai);
   if (noise_cov) {
-    Eigen::LLT<Mat6> llt(A);
-    if (llt.info() != Eigen::Success) return false;  // the points pin no pose (e.g. a plane seen edge-on)
-    noise_cov->setIdentity();
-    llt.solveInPlace(*noise_cov);
-    *noise_cov *= pixel_std_ * pixel_std_;
+    *noise_cov = Ai * (pixel_std_ * pixel_std_);
     *noise_cov = (0.5 * (*noise_cov + noise_cov->transpose())).eval();
   }
+  if (bias) second_order_bias(cRo, t, tu, Jl, Ai, *bias);
   return true;
+}
+
+void PointCamera::second_order_bias(const Mat3& cRo, const Vec3& t, const Vec3& tu, const Mat3& Jl, const Mat6& Ai,
+                                    Vec6& b) const {
+  // docs/method.md s.9.1: b = -(sigma^2 / 2) A^-1 G' v, v_i = tr(A^-1 Hess_i), A = G'G, in closed
+  // form. For any c_k with sum_k c_k c_k' = A^-1, v_i = sum_k (d^2/ds^2) pixel_i(z + s c_k). Along
+  // d = [dt; dr], R(s) = exp([tu + s dr]x) has R' = [w]x R, w = Jl dr, and R'' = [w']x R + [w]x^2 R
+  // with w' = (dJl[dr]) dr, so p = R P + t moves with p' = dt + w x rp, p'' = w' x rp + w x (w x rp)
+  // (rp = R P), and x = X / Z with x'' = (X'' - 2 x' Z' - x Z'') / Z. Summed over k only moments
+  // remain: sum p' p'' = Q S Q' with Q = [I, -[rp]x] and S = M A^-1 M', M = blkdiag(I, Jl);
+  // sum p'' = w2 x rp + (S_rr - tr(S_rr) I) rp with w2 = sum w'.
+  const auto& K = intrinsics_;
+  const Mat3 Stt = Ai.topLeftCorner<3, 3>();
+  const Mat3 Str = Ai.topRightCorner<3, 3>() * Jl.transpose();
+  const Mat3 Crr = Ai.bottomRightCorner<3, 3>();
+  const Mat3 Srr = Jl * Crr * Jl.transpose();
+  // Jl = I + c1 S + c2 S^2, S = [tu]x, c1 = (1 - cos th) / th^2, c2 = (th - sin th) / th^3; along
+  // dr, dJl = e1 (tu.dr) S + c1 [dr]x + e2 (tu.dr) S^2 + c2 ([dr]x S + S [dr]x) with
+  // e_j = c_j'(th) / th (series below 0.1 rad, where the closed forms cancel). With [dr]x dr = 0
+  // and sum_k dr_k dr_k' = Crr:
+  //   w2 = e1 tu x (Crr tu) + e2 tu x (tu x (Crr tu)) + c2 (tr(Crr) tu - Crr tu).
+  const double th = tu.norm(), t2 = th * th;
+  double c2, e1, e2;
+  if (th < 0.1) {
+    c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2 * t2 * t2 / 362880.0;
+    e1 = -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0 + t2 * t2 * t2 / 453600.0;
+    e2 = -1.0 / 60.0 + t2 / 1260.0 - t2 * t2 / 60480.0 + t2 * t2 * t2 / 4989600.0;
+  } else {
+    const double s = std::sin(th), h = std::sin(0.5 * th);
+    const double omc = 2.0 * h * h;  // 1 - cos th
+    c2 = (th - s) / (t2 * th);
+    e1 = (th * s - 2.0 * omc) / (t2 * t2);
+    e2 = (omc * th - 3.0 * (th - s)) / (t2 * t2 * th);
+  }
+  const Vec3 ct = Crr * tu;
+  const Vec3 tct = tu.cross(ct);
+  const Vec3 w2 = e1 * tct + e2 * tu.cross(tct) + c2 * (Crr.trace() * tu - ct);
+  const double trS = Srr.trace();
+  Vec3 gt = Vec3::Zero(), gr = Vec3::Zero();  // G' v = [gt; Jl' gr]
+  for (Eigen::Index i = 0; i < points_.rows(); ++i) {
+    const Vec3 rp = cRo * points_.row(i).transpose();
+    const Vec3 p = rp + t;
+    const double iz = 1.0 / p.z();
+    const double x = p.x() * iz, y = p.y() * iz;
+    // Third column of Q S Q' = Stt - [rp]x S_rt + S_tr [rp]x - [rp]x S_rr [rp]x.
+    const Vec3 sez(rp.y(), -rp.x(), 0.0);  // [rp]x e_z
+    const Vec3 pc = Stt.col(2) + Str * sez - rp.cross(Str.row(2).transpose()) - rp.cross(Srr * sez);
+    const Vec3 p2 = w2.cross(rp) + Srr * rp - trS * rp;
+    const double vx = (p2.x() - x * p2.z() - 2.0 * (pc.x() - x * pc.z()) * iz) * iz;
+    const double vy = (p2.y() - y * p2.z() - 2.0 * (pc.y() - y * pc.z()) * iz) * iz;
+    // G_i' [v_u; v_v] = [d; Jl' (rp x d)] with d = D' [px vx; py vy].
+    const double du = K.px * K.px * iz * vx, dv = K.py * K.py * iz * vy;
+    const Vec3 d(du, dv, -(x * du + y * dv));
+    gt += d;
+    gr += rp.cross(d);
+  }
+  Vec6 g;
+  g << gt, Jl.transpose() * gr;
+  b.noalias() = Ai * g;
+  b *= -0.5 * pixel_std_ * pixel_std_;
 }
 
 bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
@@ -240,6 +312,14 @@ bool PointCamera::evaluate(const Mat4& bTe, const Eigen::Ref<const Mat>& J, cons
   detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
   if (!(z[2] >= kMinTargetDepth)) return false;
   return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov);
+}
+
+bool PointCamera::evaluate_with_bias(const Mat4& bTe, const Eigen::Ref<const Mat>& J, const Mat4& bTo, Vec6& z,
+                                     Eigen::Ref<Mat>* H, Mat6* noise_cov, Vec6* bias) const {
+  Mat3 cRo;
+  detail::pose6_and_jacobian(eTc_, bTe, J, bTo, z, H, cRo);
+  if (!(z[2] >= kMinTargetDepth)) return false;
+  return image_terms(cRo, z.head<3>(), z.tail<3>(), true, noise_cov, bias);
 }
 
 Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
@@ -258,11 +338,25 @@ Mat PointCamera::pixels(const Robot& robot, const Eigen::Ref<const Vec>& q, cons
   return uv;
 }
 
-Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
+void PointCamera::check_pixels(const Eigen::Ref<const Mat>& pixels) const {
   if (pixels.rows() != points_.rows() || pixels.cols() != 2)
     throw std::invalid_argument("pixels: expected shape (" + std::to_string(points_.rows()) + ", 2), one (u, v) per target point, got (" +
                                 std::to_string(pixels.rows()) + ", " + std::to_string(pixels.cols()) + ")");
   check::finite(pixels, "pixels");
+}
+
+Vec6 PointCamera::track_pose(const Eigen::Ref<const Mat>& pixels, const Vec6& guess) const {
+  check_pixels(pixels);
+  check::vector(guess, 6, "guess");
+  Vec6 z = guess;
+  if (!std::isfinite(refine_pose(pixels, z)))
+    throw std::runtime_error("track_pose: the refinement from the guess failed (a target point behind the camera or a "
+                             "degenerate view of the points)");
+  return z;
+}
+
+Vec6 PointCamera::estimate_pose(const Eigen::Ref<const Mat>& pixels, const std::optional<Vec6>& guess) const {
+  check_pixels(pixels);
   if (guess) check::vector(*guess, 6, "guess");
   const auto& K = intrinsics_;
   vpPose pose;
@@ -349,6 +443,10 @@ bool PointCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& rng,
     uv(i, 0) += pixel_std_ * rng.normal();
     uv(i, 1) += pixel_std_ * rng.normal();
   }
+  // A tracker refines its last estimate, close to the truth: start there (docs/method.md s.9).
+  // Without a guess the linear initialisation can land on a planar marker's mirror pose.
+  z = z_true;
+  if (std::isfinite(refine_pose(uv, z))) return true;
   try {
     z = estimate_pose(uv);
   } catch (const std::exception&) {
