@@ -971,6 +971,8 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   spec.box_half_width = to_vec3(t.vec("tolerance.half_width_mm"), 1e-3);
   spec.alpha = t.number("lqg.alpha");
   spec.beta = t.number("lqg.beta");
+  if (t.has("lqg.gate_probability")) spec.gate_probability = t.number("lqg.gate_probability");
+  if (t.has("lqg.abort_deviation_deg")) spec.abort_deviation = t.number("lqg.abort_deviation_deg") * kDeg;
   if (t.has("lqg.p0_std_deg")) {
     spec.P0 = to_vec(t.vec("lqg.p0_std_deg"), kDeg).cwiseAbs2().asDiagonal();
   } else {
@@ -1019,8 +1021,8 @@ Vec scenario_goal(const ScenarioSpec& spec) {
 RowMat straight_trajectory(const ScenarioSpec& spec) {
   const Model& m = spec.get_model();
   MotionLimits limits;
-  limits.max_velocity = spec.max_joint_speed;
-  limits.max_acceleration = spec.max_joint_accel;
+  limits.max_joint_speed = spec.max_joint_speed;
+  limits.max_joint_accel = spec.max_joint_accel;
   return time_parameterize(straight_path(spec.q_start, scenario_goal(spec)), m.tau(), limits.or_defaults(m.dof()));
 }
 

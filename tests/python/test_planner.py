@@ -1,4 +1,4 @@
-"""vsplan.plan: the checks of issue 5 on the paper's scenario and on a UR5 capture."""
+"""vsplan.plan: its checks on the paper's scenario and on a UR5 capture."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def check_plan(model, q_start, box, p, vmax, n):
 def test_paper_scenario_candidates(paper):
     sc, model, box = paper
     vmax = sc.max_joint_speed
-    p = vsplan.plan(model, sc.q_start, box, candidates=24, seed=3, max_velocity=vmax, method="exact")
+    p = vsplan.plan(model, sc.q_start, box, candidates=24, seed=3, max_joint_speed=vmax, method="exact")
     check_plan(model, sc.q_start, box, p, vmax, 24)
     # The probabilities are those of propagate + success_probability of the same candidate.
     for i in {0, 7, p.best}:
@@ -75,7 +75,7 @@ def test_ur5_capture_with_defaults():
 
 def test_same_seed_same_candidates_any_threads(paper):
     sc, model, box = paper
-    kw = dict(candidates=10, seed=11, max_velocity=sc.max_joint_speed, method="truncation")
+    kw = dict(candidates=10, seed=11, max_joint_speed=sc.max_joint_speed, method="truncation")
     a = vsplan.plan(model, sc.q_start, box, threads=1, **kw)
     b = vsplan.plan(model, sc.q_start, box, threads=2, **kw)
     c = vsplan.plan(model, sc.q_start, box, threads=0, **kw)
@@ -134,3 +134,26 @@ def test_bad_input(paper):
         vsplan.plan(model, sc.q_start[:5], box)
     with pytest.raises(ValueError, match="method"):
         vsplan.plan(model, sc.q_start, box, method="guess")
+
+
+def test_planning_prints_nothing_and_leaves_ompl_logging_to_the_host(tmp_path):
+    """OMPL prints "Info: ..." lines to stdout by default. vsplan neither lets its own planning
+    print them nor changes OMPL's process-wide log level: it routes OMPL's messages per thread
+    (a fresh interpreter, so that the first plan is the one that installs the route)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import vsplan
+        sc = vsplan.scenario.load_default()
+        model, box = sc.model(), sc.box()
+        p = vsplan.plan(model, sc.q_start, box, candidates=4, seed=1, threads=2, planner="rrtconnect")
+        p = vsplan.plan(model, sc.q_start, box, candidates=4, seed=2, threads=2, planner="rrt")
+        print("PLANNED", len(p.candidates))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("PLANNED "), out.stdout
+    assert "Info" not in out.stderr and "Debug" not in out.stderr, out.stderr
