@@ -194,6 +194,9 @@ TrackerState Tracker::make_state() const {
   s.KN.resize(n, 6);
   s.IKH.resize(n, n);
   s.tmp.resize(n, n);
+  // A default-constructed Eigen::LLT leaves its status unset, and copying or moving the state
+  // would read it (undefined behaviour, which UBSan reports): give it one.
+  s.llt.compute(Mat6::Identity());
   reset(s);
   return s;
 }
