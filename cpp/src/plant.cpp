@@ -59,11 +59,6 @@ std::unique_ptr<Plant> GaussianPlant::clone() const {
   return p;
 }
 
-void GaussianPlant::update_pose() {
-  model_.robot().fk_unchecked(x_, T_);
-  finite_ = x_.allFinite() && T_.allFinite();
-}
-
 void GaussianPlant::set_joints(const Eigen::Ref<const Vec>& q) {
   check::vector(q, model_.dof(), "q");
   x_ = q;
@@ -88,7 +83,8 @@ void GaussianPlant::start(const Eigen::Ref<const Vec>& q_start, const Mat& start
   update_pose();
 }
 
-bool GaussianPlant::measure(Vec6& z) {
+// measure() with faults or recording; without, the inline measure() does the same draws.
+bool GaussianPlant::measure_with_faults(Vec6& z) {
   const int k = frame_++;
   bool drop = false, outlier = false;
   Vec6 signs = Vec6::Zero();
@@ -130,11 +126,5 @@ bool GaussianPlant::measure(Vec6& z) {
   return true;
 }
 
-void GaussianPlant::apply(const Eigen::Ref<const Vec>& u) {
-  const int n = model_.dof();
-  const double tau = model_.tau();
-  for (int j = 0; j < n; ++j) x_[j] += tau * u[j] + (motion_noise_ ? sigma_[j] * rng_.normal() : 0.0);
-  update_pose();
-}
 
 }  // namespace vsplan

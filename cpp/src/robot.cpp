@@ -50,6 +50,17 @@ struct Robot::Impl {
   std::vector<JointType> types;
   std::vector<std::string> joint_names;
   std::vector<Rigid> pre;           // dof entries: previous joint's moving frame -> joint i's frame
+  // pre[i].R's structure, for evaluate(): -1 = general, 0/1/2 = a rotation about that axis
+  // alone (DH chains and most URDF origins), 3 = the identity.
+  std::vector<int> pre_axis;
+  // The same chain packed for pose(): one record per joint, read in order.
+  struct Link {
+    Mat3 R;
+    Vec3 p;
+    int axis;        // as pre_axis
+    bool revolute;
+  };
+  std::vector<Link> links;
   Rigid tail;                       // last joint's moving frame -> flange
   Rigid tail_tool;                  // tail * tool, what evaluate() applies
   Mat4 tool = Mat4::Identity();
@@ -116,7 +127,27 @@ struct Robot::Impl {
       acc = at_joint.inverse() * tip;
     }
     tail = acc;
+    pre_axis.clear();
+    links.clear();
+    for (size_t i = 0; i < pre.size(); ++i) {
+      pre_axis.push_back(principal_axis(pre[i].R));
+      links.push_back(Link{pre[i].R, pre[i].p, pre_axis.back(), types[i] == JointType::Revolute});
+    }
     set_tool(tool);
+  }
+
+  // 3 when R is the identity, k when R is a rotation about axis k alone (row and column k are
+  // the unit vector e_k), -1 otherwise; exact comparisons, so evaluate() does the same
+  // arithmetic on the nonzero entries either way.
+  static int principal_axis(const Mat3& R) {
+    if (R == Mat3::Identity()) return 3;
+    for (int k = 0; k < 3; ++k) {
+      bool alone = R(k, k) == 1.0;
+      for (int j = 0; j < 3; ++j)
+        if (j != k) alone = alone && R(k, j) == 0.0 && R(j, k) == 0.0;
+      if (alone) return k;
+    }
+    return -1;
   }
 
   // Gauss-Newton refinement of an IK solution on the exact pose error. KDL's LMA measures the
@@ -253,6 +284,46 @@ struct Robot::Impl {
     return it;
   }
 
+  // R <- R pre.R for a joint's fixed rotation, by its structure (pre_axis).
+  static void turn_by(Mat3& R, const Mat3& pre_R, int axis) {
+    if (axis < 0) {
+      R = R * pre_R;
+    } else if (axis < 3) {
+      // R Rk: columns a and b turn in their plane, column k stays.
+      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+      const double c = pre_R(a, a), s = pre_R(b, a);
+      const Vec3 ca = R.col(a);
+      R.col(a) = c * ca + s * R.col(b);
+      R.col(b) = c * R.col(b) - s * ca;
+    }
+  }
+
+  // T = base -> tool only: evaluate() without the Jacobian and frames, on the packed links
+  // (the same arithmetic in the same order, so the same numbers).
+  void pose(const double* q, Mat4& T) const {
+    Mat3 R = Mat3::Identity();
+    Vec3 p = Vec3::Zero();
+    const Link* link = links.data();
+    const int n = static_cast<int>(links.size());
+    for (int i = 0; i < n; ++i, ++link) {
+      p += R * link->p;
+      turn_by(R, link->R, link->axis);
+      if (link->revolute) {
+        const double c = std::cos(q[i]), s = std::sin(q[i]);
+        const Vec3 x = R.col(0);
+        R.col(0) = c * x + s * R.col(1);
+        R.col(1) = c * R.col(1) - s * x;
+      } else {
+        p += q[i] * R.col(2);
+      }
+    }
+    p += R * tail_tool.p;
+    R = R * tail_tool.R;
+    T.topLeftCorner<3, 3>() = R;
+    T.block<3, 1>(0, 3) = p;
+    T.row(3) << 0, 0, 0, 1;
+  }
+
   // T = base -> tool; J (6 x dof, rows [v; w]) when not null; frames[i] = base -> joint i's
   // frame after its motion, when not null (dof entries). No heap allocation.
   template <class Jac>
@@ -269,7 +340,7 @@ struct Robot::Impl {
     Eigen::Map<Eigen::Matrix3Xd> zs(store, 3, n), os(store + 3 * n, 3, n);
     for (int i = 0; i < n; ++i) {
       p += R * pre[i].p;
-      R = R * pre[i].R;
+      turn_by(R, pre[i].R, pre_axis[i]);
       if (J) {
         zs.col(i) = R.col(2);
         os.col(i) = p;
@@ -704,7 +775,7 @@ void Robot::fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat>
 }
 
 void Robot::fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const {
-  impl_->evaluate<Mat>(q, T, nullptr);
+  impl_->pose(q.data(), T);
 }
 
 std::vector<Mat4> Robot::joint_frames(const Eigen::Ref<const Vec>& q) const {

@@ -74,14 +74,20 @@ void check_target_in_front(const Model& model, const Eigen::Ref<const Vec>& q, c
   }
 }
 
-CaptureOutcome run_capture(const Tracker& tracker, TrackerState& state, Plant& plant, double* trace) {
+namespace {
+
+// The one run loop, on any plant type: on Plant (virtual calls) for run_capture and any plant,
+// on the final GaussianPlant (its measure and apply inlined) for the Monte Carlo's fast path.
+// Both instantiations run the same statements, so they give the same numbers.
+template <class PlantT>
+CaptureOutcome run_capture_on(const Tracker& tracker, TrackerState& state, PlantT& plant, double* trace) {
   const int l = tracker.steps();
   // An abort ramps the command down within the acceleration limit: a bounded number of
   // periods more than the trajectory, which this cap only guards.
   const int max_periods = 2 * l + 10000;
   CaptureOutcome o;
   Vec6 z;
-  Vec3 last = plant.tool_pose().topRightCorner<3, 1>();
+  Vec3 last = plant.tool_pose().template topRightCorner<3, 1>();
   o.diverged = !plant.finite();
   if (trace)
     for (int k = 0; k < 3; ++k) trace[k] = last[k];
@@ -95,7 +101,7 @@ CaptureOutcome run_capture(const Tracker& tracker, TrackerState& state, Plant& p
       o.diverged = true;
       break;
     }
-    last = plant.tool_pose().topRightCorner<3, 1>();
+    last = plant.tool_pose().template topRightCorner<3, 1>();
     if (trace && k <= l)
       for (int c = 0; c < 3; ++c) trace[3 * k + c] = last[c];
   }
@@ -107,6 +113,12 @@ CaptureOutcome run_capture(const Tracker& tracker, TrackerState& state, Plant& p
   o.final_position = last;
   if (!o.diverged) o.final_pose = plant.tool_pose();
   return o;
+}
+
+}  // namespace
+
+CaptureOutcome run_capture(const Tracker& tracker, TrackerState& state, Plant& plant, double* trace) {
+  return run_capture_on<Plant>(tracker, state, plant, trace);
 }
 
 Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceBox& box, long runs, std::uint64_t seed,
@@ -127,17 +139,26 @@ Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceB
   out.seed = seed;
   out.threads = nthreads;
   allocate_outputs(out, runs, tracker.steps(), outputs);
-  const RunTally tally = run_in_blocks(runs, nthreads, outputs.stop, [&](long begin, long end, RunTally& t) {
-    // One plant and one tracker state per block, reused run after run: a period allocates nothing.
-    std::unique_ptr<Plant> world = plant.clone();
+  // One plant and one tracker state per block, reused run after run: a period allocates nothing.
+  auto block = [&](auto& world, long begin, long end, RunTally& t) {
     TrackerState state = tracker.make_state();
     for (long r = begin; r < end; ++r) {
       check_stop(outputs.stop);
       tracker.reset(state);
-      world->start(q0, P0_sqrt, seed, static_cast<std::uint64_t>(r));
+      world.start(q0, P0_sqrt, seed, static_cast<std::uint64_t>(r));
       double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
-      const CaptureOutcome o = run_capture(tracker, state, *world, tr);
+      const CaptureOutcome o = run_capture_on(tracker, state, world, tr);
       record_run(out, r, o, !o.diverged && !o.aborted && box.contains(o.final_position), t);
+    }
+  };
+  const auto* gaussian = dynamic_cast<const GaussianPlant*>(&plant);
+  const RunTally tally = run_in_blocks(runs, nthreads, outputs.stop, [&](long begin, long end, RunTally& t) {
+    if (gaussian) {
+      GaussianPlant world(*gaussian);   // the fast path: the same loop without virtual calls
+      block(world, begin, end, t);
+    } else {
+      std::unique_ptr<Plant> world = plant.clone();
+      block(*world, begin, end, t);
     }
   });
   set_summary(out, tally);

@@ -190,6 +190,7 @@ TrackerState Tracker::make_state() const {
   s.P.resize(n, n);
   s.P_minus.resize(n, n);
   s.HP.resize(6, n);
+  s.X.resize(6, n);
   s.K.resize(n, 6);
   s.KN.resize(n, 6);
   s.IKH.resize(n, n);

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "vsplan/lqg.hpp"
 #include "vsplan/probability.hpp"
@@ -43,6 +45,42 @@ TEST(Rng, NormalMomentsAndStreams) {
   EXPECT_NEAR(s2 / n, 1.0, 4 * std::sqrt(2.0 / n));
   EXPECT_NEAR(s4 / n, 3.0, 4 * std::sqrt(96.0 / n));
   EXPECT_NEAR(double(inside) / n, 0.95, 4 * std::sqrt(0.95 * 0.05 / n));
+}
+
+TEST(Rng, ZigguratLayersCloseAtTheTop) {
+  // With the right r, the 255 layers below the top one leave exactly v for the top layer.
+  const ZigguratTable& z = ziggurat_table();
+  const int n = ZigguratTable::kLayers;
+  EXPECT_NEAR(z.x[n - 1] * (1.0 - z.fx[n - 1]), z.v, 1e-9 * z.v);
+  for (int i = 0; i < n; ++i) EXPECT_GT(z.x[i], z.x[i + 1]);
+  // Every layer has the area v.
+  for (int i = 1; i < n - 1; ++i) EXPECT_NEAR(z.x[i] * (z.fx[i + 1] - z.fx[i]), z.v, 1e-12);
+}
+
+TEST(Rng, NormalMatchesTheNormalCdfInTheBodyAndTheTails) {
+  // Counts in 50 equiprobable bins (Phi^-1 of k/50) and beyond +-3.5, +-4.5 (the ziggurat's
+  // tail starts at 3.654) against their binomial expectations.
+  const long n = 4000000;
+  const int bins = 50;
+  std::vector<long> count(bins, 0);
+  long beyond35 = 0, beyond45 = 0, positive = 0;
+  Rng r(11, 5);
+  for (long k = 0; k < n; ++k) {
+    const double x = r.normal();
+    const double u = normal_cdf(x);
+    count[std::min(bins - 1, static_cast<int>(u * bins))]++;
+    beyond35 += std::abs(x) > 3.5;
+    beyond45 += std::abs(x) > 4.5;
+    positive += x > 0;
+  }
+  double chi2 = 0;
+  const double e = double(n) / bins;
+  for (long c : count) chi2 += (c - e) * (c - e) / e;
+  EXPECT_LT(chi2, 49 + 5 * std::sqrt(2.0 * 49));   // chi-square(49): mean 49, sd 9.9
+  auto near_binomial = [&](long c, double p) { EXPECT_NEAR(double(c), n * p, 5 * std::sqrt(n * p * (1 - p))); };
+  near_binomial(beyond35, 2 * normal_cdf(-3.5));
+  near_binomial(beyond45, 2 * normal_cdf(-4.5));
+  near_binomial(positive, 0.5);
 }
 
 TEST(Wilson, EndpointsSolveTheScoreEquation) {

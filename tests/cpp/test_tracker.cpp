@@ -308,6 +308,70 @@ TEST(Plant, RunCaptureIsTheControllerSteppedByHandAndARunOfSimulate) {
   }
 }
 
+namespace {
+
+// A plant of another type, for simulate's generic path: every call forwarded, virtually, to
+// a GaussianPlant.
+class ForwardingPlant : public Plant {
+ public:
+  explicit ForwardingPlant(const GaussianPlant& inner) : inner_(inner) {}
+  int dof() const override { return inner_.dof(); }
+  double tau() const override { return inner_.tau(); }
+  void start(const Eigen::Ref<const Vec>& q, const Mat& S, std::uint64_t seed, std::uint64_t run) override {
+    inner_.start(q, S, seed, run);
+  }
+  bool measure(Vec6& z) override { return static_cast<Plant&>(inner_).measure(z); }
+  void apply(const Eigen::Ref<const Vec>& u) override { static_cast<Plant&>(inner_).apply(u); }
+  const Vec& joints() const override { return inner_.joints(); }
+  const Mat4& tool_pose() const override { return inner_.tool_pose(); }
+  bool finite() const override { return inner_.finite(); }
+  std::unique_ptr<Plant> clone() const override { return std::make_unique<ForwardingPlant>(inner_); }
+
+ private:
+  GaussianPlant inner_;
+};
+
+}  // namespace
+
+TEST(Plant, SimulatesFastPathOnAGaussianPlantGivesTheGenericLoopsNumbers) {
+  // simulate runs a GaussianPlant without virtual calls; any other plant through Plant&. With
+  // the gate, both limits, the abort and faults active (so that every branch of the step is
+  // taken), the two must agree to the last bit, run by run.
+  PaperScene s;
+  const RowMat q = s.straight(60);
+  TrackerSettings settings;
+  settings.max_joint_speed = Vec::Constant(6, 0.4);
+  settings.max_joint_accel = Vec::Constant(6, 1.0);
+  // An abort bound of 8 joint noise stds: on this scene about a fifth of the runs abort.
+  settings.abort_deviation = 8 * s.model->joint_noise_std().maxCoeff();
+  const Tracker tracker(*s.model, q, settings);
+  for (bool faulty : {false, true}) {
+    PlantFaults f;
+    if (faulty) {
+      f.dropout_rate = 0.1;
+      f.outlier_rate = 0.05;
+      f.outlier_size = 0.05;
+    }
+    const GaussianPlant gaussian(*s.model, true, true, f);
+    MonteCarloOptions all;
+    all.kept_runs = -1;
+    all.traced_runs = 20;
+    const Simulation fast = simulate(tracker, gaussian, s.box, 400, 5, 2, all);
+    const Simulation generic = simulate(tracker, ForwardingPlant(gaussian), s.box, 400, 5, 2, all);
+    ASSERT_EQ(fast.kept_runs, 400);
+    EXPECT_EQ(fast.successes, generic.successes);
+    EXPECT_EQ(fast.aborted, generic.aborted);
+    EXPECT_EQ(fast.diverged, generic.diverged);
+    EXPECT_EQ(fast.steps_run, generic.steps_run);
+    EXPECT_EQ(fast.aborted_runs, generic.aborted_runs);
+    EXPECT_EQ(fast.traces, generic.traces);
+    EXPECT_EQ((fast.final_positions - generic.final_positions).cwiseAbs().maxCoeff(), 0.0);
+    // The branches were taken: some runs aborted, some succeeded.
+    EXPECT_GT(fast.aborted, 0) << faulty;
+    EXPECT_GT(fast.successes, 0) << faulty;
+  }
+}
+
 TEST(Plant, NoMeasurementWhereTheTargetIsNotVisible) {
   PaperScene s;
   // A camera looking backwards never sees the target: every period predicts only.

@@ -69,7 +69,7 @@ VSPLAN_EXPORT const char* frame_event_name(FrameEvent e);
 ///         n_t ~ N(0, N(x_t)); PointCamera: estimate_pose of the projected points plus pixel noise)
 /// with no measurement where the camera does not see the target. Draw order per run: the start
 /// offset (dof normals), then per period the measurement's draws, then the motion's dof normals.
-class VSPLAN_EXPORT GaussianPlant : public Plant {
+class VSPLAN_EXPORT GaussianPlant final : public Plant {
  public:
   /// motion_noise / measurement_noise off give the noise-free world.
   explicit GaussianPlant(const Model& model, bool motion_noise = true, bool measurement_noise = true,
@@ -79,8 +79,10 @@ class VSPLAN_EXPORT GaussianPlant : public Plant {
   double tau() const override { return model_.tau(); }
   void start(const Eigen::Ref<const Vec>& q_start, const Mat& start_cov_sqrt, std::uint64_t seed,
              std::uint64_t run) override;
-  bool measure(Vec6& z) override;
-  void apply(const Eigen::Ref<const Vec>& u) override;
+  // measure and apply are defined below, inline: the Monte Carlo runs them on a GaussianPlant
+  // without a virtual call (simulate.cpp).
+  inline bool measure(Vec6& z) override;
+  inline void apply(const Eigen::Ref<const Vec>& u) override;
   const Vec& joints() const override { return x_; }
   const Mat4& tool_pose() const override { return T_; }
   bool finite() const override { return finite_; }
@@ -97,7 +99,8 @@ class VSPLAN_EXPORT GaussianPlant : public Plant {
   const Model& model() const { return model_; }
 
  private:
-  void update_pose();
+  inline void update_pose();
+  bool measure_with_faults(Vec6& z);
   Model model_;
   bool motion_noise_, measurement_noise_;
   PlantFaults faults_;
@@ -113,6 +116,28 @@ class VSPLAN_EXPORT GaussianPlant : public Plant {
   bool record_ = false;
   std::vector<std::pair<int, FrameEvent>> events_;
 };
+
+// ------------------------------------------------------------------ the hot path (inline)
+
+inline void GaussianPlant::update_pose() {
+  model_.robot().fk_unchecked(x_, T_);
+  finite_ = x_.allFinite() && T_.allFinite();
+}
+
+inline bool GaussianPlant::measure(Vec6& z) {
+  if (has_faults_ || record_) return measure_with_faults(z);
+  ++frame_;
+  if (!finite_) return false;
+  return measurement_noise_ ? model_.camera().sample_measurement(T_, model_.target(), rng_, z)
+                            : model_.camera().evaluate(T_, J_empty_, model_.target(), z, nullptr, nullptr);
+}
+
+inline void GaussianPlant::apply(const Eigen::Ref<const Vec>& u) {
+  const int n = model_.dof();
+  const double tau = model_.tau();
+  for (int j = 0; j < n; ++j) x_[j] += tau * u[j] + (motion_noise_ ? sigma_[j] * rng_.normal() : 0.0);
+  update_pose();
+}
 
 /// Why a run ended, and where.
 struct VSPLAN_EXPORT CaptureOutcome {

@@ -99,8 +99,8 @@ struct VSPLAN_EXPORT TrackerState {
   Mat P;                      ///< the filter covariance when !nominal_cov, rad^2
 
   // Workspace of the step.
-  Mat P_minus, HP, K, KN, IKH, tmp;
-  Vec6 y, Sy, col;
+  Mat P_minus, HP, X, K, KN, IKH, tmp;
+  Vec6 y, Sy;
   Mat6 S;
   Eigen::LLT<Mat6> llt;
 };
@@ -309,12 +309,11 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
             tmp(s.tmp.data(), n, n);
         Eigen::Map<Mat6N> HP(s.HP.data(), 6, n);
         Eigen::Map<MatN6> K(s.K.data(), n, 6), KN(s.KN.data(), n, 6);
-        // K = P- H' S^-1 = (S^-1 H P-)' as S is symmetric; column by column in fixed size.
-        for (int j = 0; j < n; ++j) {
-          s.col = HP.col(j);
-          s.llt.solveInPlace(s.col);
-          K.row(j) = s.col.transpose();
-        }
+        // K = P- H' S^-1 = (S^-1 H P-)' as S is symmetric: one solve for all n columns.
+        Eigen::Map<Mat6N> X(s.X.data(), 6, n);
+        X = HP;
+        s.llt.solveInPlace(X);
+        K = X.transpose();
         xt.noalias() += K * s.y;
         // Joseph form: P = (I - K H) P- (I - K H)' + K N K'.
         IKH.setIdentity();
