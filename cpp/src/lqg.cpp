@@ -1,5 +1,7 @@
 #include "vsplan/lqg.hpp"
 
+#include "detail/pose6.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <sstream>
@@ -27,6 +29,11 @@ Belief::Belief(int dof, int steps) : dof_(dof), steps_(steps) {
   ee_cov_.assign(T * 9, 0.0);
   ee_nominal_.assign(T * 3, 0.0);
   state_mean_.assign(T * n, 0.0);
+  tool_rotation_.assign(T * 9, 0.0);
+  motion_cov_.assign(T * 36, 0.0);
+  motion_mean_.assign(T * 6, 0.0);
+  pose_mean_.assign(T * 6, 0.0);
+  pose_cov_.assign(T * 36, 0.0);
 }
 
 bool Belief::visible(int t) const {
@@ -71,6 +78,53 @@ std::pair<Vec3, Mat3> Belief::ellipsoid(int t, double k) const {
   // docs/method.md s.5: axes = V sqrt(D) k; an eigenvalue a rounding error below zero is a flat axis.
   const Vec3 radii = k * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt();
   return {Vec3(ee_mean(t)), eig.eigenvectors() * radii.asDiagonal()};
+}
+
+Eigen::Map<const Mat3> Belief::tool_rotation(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Mat3>(tool_rotation_.data() + static_cast<size_t>(t) * 9);
+}
+
+Eigen::Map<const Mat6> Belief::motion_cov(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Mat6>(motion_cov_.data() + static_cast<size_t>(t) * 36);
+}
+
+Eigen::Map<const Vec6> Belief::motion_mean(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Vec6>(motion_mean_.data() + static_cast<size_t>(t) * 6);
+}
+
+Eigen::Map<const Vec6> Belief::pose_mean(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Vec6>(pose_mean_.data() + static_cast<size_t>(t) * 6);
+}
+
+Eigen::Map<const Mat6> Belief::pose_cov(int t) const {
+  check_step(t, steps_);
+  return Eigen::Map<const Mat6>(pose_cov_.data() + static_cast<size_t>(t) * 36);
+}
+
+std::pair<Vec6, Mat6> Belief::pose_stats(int t, const Mat3& O) const {
+  check_step(t, steps_);
+  check::matrix(O, 3, 3, "orientation");
+  return pose_moments(tool_rotation(t), ee_mean(t), motion_mean(t), motion_cov(t), O);
+}
+
+std::pair<Vec6, Mat6> pose_moments(const Mat3& R, const Vec3& position_mean, const Vec6& motion_mean,
+                                   const Mat6& motion_cov, const Mat3& O) {
+  // docs/method.md s.11: e = log(O' R(x)); with R(x* + dx) = exp([J_w dx]x) R(x*),
+  // O' R = exp([O' J_w dx]x) O' R*, so de = Lw(e*) O' J_w dx (Lw: the inverse left Jacobian).
+  const Vec3 e_nom = detail::theta_u(O.transpose() * R);
+  const Mat3 G = detail::theta_u_interaction(e_nom) * O.transpose();
+  Vec6 mean;
+  mean.head<3>() = position_mean;
+  mean.tail<3>() = e_nom + G * motion_mean.tail<3>();
+  Mat6 B = Mat6::Identity();
+  B.bottomRightCorner<3, 3>() = G;
+  Mat6 S = B * motion_cov * B.transpose();
+  S = 0.5 * (S + S.transpose()).eval();
+  return {mean, S};
 }
 
 // ---------------------------------------------------------------- checks
@@ -134,7 +188,8 @@ struct Propagator {
   MatN P, Pm, GP, E, X;
   Mat6N J, H;
   MatN6 PHt, Wt, K, D;
-  Mat3N Jp, JX;
+  Mat3N Jp, JX, Jw, JwX;
+  Mat3 pose_frame = Mat3::Identity();
   Mat6 S, L;
   VecN m2, mx, mxt, pred;
 
@@ -145,6 +200,9 @@ struct Propagator {
     for (MatN6* A : {&PHt, &Wt, &K, &D}) A->resize(n, 6);
     Jp.resize(3, n);
     JX.resize(3, n);
+    Jw.resize(3, n);
+    JwX.resize(3, n);
+    pose_frame = model.target().topLeftCorner<3, 3>();
     for (VecN* v : {&mx, &mxt, &pred}) v->resize(n);
     m2 = model.joint_noise_std().array().square().matrix();
   }
@@ -168,6 +226,7 @@ struct Propagator {
     g.H[t] = H;
     g.visible[t] = seen ? 1 : 0;
     Jp = J.template topRows<3>();
+    Jw = J.template bottomRows<3>();
     return seen;
   }
 
@@ -182,6 +241,28 @@ struct Propagator {
     Mat3 Sig;
     Sig.noalias() = JX * Jp.transpose();
     Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (Sig + Sig.transpose());
+    // The pose (docs/method.md s.11): the motion J xb's moments, then about the target frame.
+    JwX.noalias() = Jw * Xt;
+    Mat6 S6;
+    S6.topLeftCorner<3, 3>() = Eigen::Map<const Mat3>(b.ee_cov_data(t));
+    Mat3 C;
+    C.noalias() = JX * Jw.transpose();
+    S6.topRightCorner<3, 3>() = C;
+    S6.bottomLeftCorner<3, 3>() = C.transpose();
+    C.noalias() = JwX * Jw.transpose();
+    S6.bottomRightCorner<3, 3>() = 0.5 * (C + C.transpose());
+    Eigen::Map<Mat6>(b.motion_cov_data(t)) = S6;
+    Vec6 w = Vec6::Zero();
+    if (biased) {
+      w.head<3>().noalias() = Jp * mx;
+      w.tail<3>().noalias() = Jw * mx;
+    }
+    Eigen::Map<Vec6>(b.motion_mean_data(t)) = w;
+    const Mat3 R = T.topLeftCorner<3, 3>();
+    Eigen::Map<Mat3>(b.tool_rotation_data(t)) = R;
+    const auto [pm, pc] = pose_moments(R, Vec3(mean), w, S6, pose_frame);
+    Eigen::Map<Vec6>(b.pose_mean_data(t)) = pm;
+    Eigen::Map<Mat6>(b.pose_cov_data(t)) = pc;
   }
 
   // S = L L' (lower triangle of S read); false unless S is positive definite. Unrolled for the
@@ -366,6 +447,7 @@ Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, dou
   const int steps = static_cast<int>(q_traj.rows()) - 1;
   Belief b(model.dof(), steps);
   b.set_tau(model.tau());
+  b.set_pose_frame(model.target().topLeftCorner<3, 3>());
   RowMat& x = b.x_nominal_mut();
   RowMat& u = b.u_nominal_mut();
   x = q_traj;

@@ -331,7 +331,8 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
           for (int k = 0; k < 3; ++k) tr[3 * s + k] = last[k];
       o.periods = t;
       o.final_position = last;
-      record_run(out, r, o, !o.diverged && box.contains(last), tally);
+      if (!o.diverged) o.final_pose = world->tool_pose();
+      record_run(out, r, o, !o.diverged && box.contains(o.final_pose), tally);  // the pose test, docs/method.md s.11
     }
   });
   set_summary(out, tally);

@@ -837,7 +837,8 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     try {
       Belief b = propagate(model, traj[i], o.alpha, o.beta, o.P0);
       const int l = b.steps();
-      prob[i] = success_probability(Vec3(b.ee_mean(l)), Mat3(b.ee_cov(l)), box, o.method, o.probability_seed);
+      // 3-D or 6-D as the box says (docs/method.md s.11).
+      prob[i] = success_probability(b, box, o.method, l, o.probability_seed);
       if (o.keep_beliefs) beliefs[i] = std::move(b);
     } catch (const std::exception& e) {
       failure[i] = e.what();

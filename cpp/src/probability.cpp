@@ -1,5 +1,8 @@
 #include "vsplan/probability.hpp"
 
+#include "detail/pose6.hpp"
+#include "vsplan/lqg.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
@@ -437,10 +440,52 @@ ToleranceBox::ToleranceBox(const Vec3& c, const Vec3& h) : center(c), half_width
     if (!(half_width[i] > 0.0)) fail("half_width", "values > 0 (m)", num(half_width[i]) + " at index " + std::to_string(i));
 }
 
+ToleranceBox::ToleranceBox(const Vec3& c, const Vec3& h, const std::optional<Vec3>& a, const Mat3& o)
+    : ToleranceBox(c, h) {
+  if (a) {
+    for (int i = 0; i < 3; ++i)
+      if (!(std::isfinite((*a)[i]) && (*a)[i] > 0.0))
+        fail("half_angle", "finite values > 0 (rad), or none for a position-only box",
+             num((*a)[i]) + " at index " + std::to_string(i));
+    half_angle = *a;
+  }
+  if (!o.allFinite()) fail("orientation", "a finite 3x3 rotation matrix", "a matrix with a non-finite entry");
+  const double orth = (o.transpose() * o - Mat3::Identity()).cwiseAbs().maxCoeff();
+  if (orth > 1e-6) fail("orientation", "an orthonormal 3x3 rotation matrix (R'R = I)", "|R'R - I| up to " + num(orth));
+  const double det = o.determinant();
+  if (!(det > 0.0)) fail("orientation", "a rotation matrix (det +1)", "det " + num(det) + " (a reflection)");
+  orientation = o;
+}
+
 bool ToleranceBox::contains(const Vec3& p) const {
   for (int i = 0; i < 3; ++i)
     if (!(std::abs(p[i] - center[i]) <= half_width[i])) return false;
   return true;
+}
+
+bool ToleranceBox::contains(const Mat4& T) const {
+  if (!contains(Vec3(T.topRightCorner<3, 1>()))) return false;
+  if (!half_angle) return true;
+  const Vec3 e = rotation_error(T.topLeftCorner<3, 3>());
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(e[i]) <= (*half_angle)[i])) return false;
+  return true;
+}
+
+Vec3 ToleranceBox::rotation_error(const Mat3& R) const { return detail::theta_u(orientation.transpose() * R); }
+
+Vec ToleranceBox::lower_bounds() const {
+  Vec v(dimension());
+  v.head<3>() = lower();
+  if (half_angle) v.tail<3>() = -*half_angle;
+  return v;
+}
+
+Vec ToleranceBox::upper_bounds() const {
+  Vec v(dimension());
+  v.head<3>() = upper();
+  if (half_angle) v.tail<3>() = *half_angle;
+  return v;
 }
 
 ProbabilityMethod parse_probability_method(const std::string& name) {
@@ -491,6 +536,49 @@ std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, 
   return steps;
 }
 
+std::vector<TruncationStepN> truncation_steps(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper) {
+  if (mean.size() < 1) fail("mean", "at least one dimension", "length 0");
+  check::vector(mean, mean.size(), "mean");
+  const Eigen::Index n = mean.size();
+  Mat P = checked_cov<Mat>(cov, n, "cov");
+  check_bounds(mean, lower, upper);
+  Vec mu = mean;
+  // The computation of the 3-D truncation_steps (docs/method.md s.6), plane by plane in n-D.
+  const double degenerate = 1e-14 * P.diagonal().maxCoeff();
+  std::vector<TruncationStepN> steps;
+  steps.reserve(2 * n);
+  for (Eigen::Index axis = 0; axis < n; ++axis) {
+    for (int side : {+1, -1}) {
+      const double b = side > 0 ? upper[axis] : -lower[axis];
+      const double amu = side * mu[axis];
+      const double s2 = P(axis, axis);
+      TruncationStepN st;
+      st.axis = static_cast<int>(axis);
+      st.side = side;
+      if (b == kInf) {
+        st.probability = 1.0;  // an open side keeps everything
+      } else if (!(s2 > degenerate)) {
+        st.probability = amu <= b ? 1.0 : 0.0;
+      } else {
+        const double s = std::sqrt(s2);
+        const double alpha = (b - amu) / s;
+        const Mills ml = mills(alpha);
+        const Vec Pa = side * P.col(axis);
+        st.probability = cdf(alpha);
+        mu -= Pa * (ml.lambda / s);
+        const double factor = std::clamp(ml.lambda * ml.delta, 0.0, 1.0);
+        P.noalias() -= (Pa * Pa.transpose()) * (factor / s2);
+        P = 0.5 * (P + P.transpose()).eval();
+        P.diagonal() = P.diagonal().cwiseMax(0.0);
+      }
+      st.mean = mu;
+      st.cov = P;
+      steps.push_back(std::move(st));
+    }
+  }
+  return steps;
+}
+
 BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper, double abs_tol,
                                    std::uint64_t seed, long max_evaluations) {
   if (mean.size() < 1) fail("mean", "at least one dimension", "length 0");
@@ -502,6 +590,7 @@ BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& l
   if (max_evaluations < 8) fail("max_evaluations", "a count >= 8 (one point for each of the 8 random shifts)", std::to_string(max_evaluations));
   const GenzIntegrand f(mean, S, lower, upper);
   if (f.rank() == 3) return integrate<3>(f, abs_tol, seed, max_evaluations);
+  if (f.rank() == 6) return integrate<6>(f, abs_tol, seed, max_evaluations);  // a pose box (s.11)
   return integrate<0>(f, abs_tol, seed, max_evaluations);
 }
 
@@ -547,6 +636,37 @@ double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox
       return mvn_box_probability_mc(mean, cov, box.lower(), box.upper(), kSuccessMonteCarloSamples, seed);
   }
   fail("method", "a ProbabilityMethod", "an unknown value");
+}
+
+double pose_success_probability(const Vec6& mean, const Mat6& cov, const ToleranceBox& box, ProbabilityMethod method,
+                                std::uint64_t seed) {
+  if (!box.has_angles())
+    fail("box", "a box with half_angle for a pose [position; rotation error]", "a position-only box");
+  const Vec mu = mean, lo = box.lower_bounds(), hi = box.upper_bounds();
+  const Mat S = cov;
+  switch (method) {
+    case ProbabilityMethod::Truncation: {
+      double p = 1.0;
+      for (const TruncationStepN& s : truncation_steps(mu, S, lo, hi)) p *= s.probability;
+      return p;
+    }
+    case ProbabilityMethod::Exact:
+      return mvn_box_probability(mu, S, lo, hi, 1e-4, seed).value;
+    case ProbabilityMethod::MonteCarlo:
+      return mvn_box_probability_mc(mu, S, lo, hi, kSuccessMonteCarloSamples, seed);
+  }
+  fail("method", "a ProbabilityMethod", "an unknown value");
+}
+
+double success_probability(const Belief& belief, const ToleranceBox& box, ProbabilityMethod method, int t,
+                           std::uint64_t seed) {
+  const int l = belief.steps();
+  const int step = t < 0 ? t + l + 1 : t;
+  if (step < 0 || step > l)
+    fail("t", "a step in [-" + std::to_string(l + 1) + ", " + std::to_string(l) + "]", std::to_string(t));
+  if (!box.has_angles()) return success_probability(Vec3(belief.ee_mean(step)), Mat3(belief.ee_cov(step)), box, method, seed);
+  const auto [mean, cov] = belief.pose_stats(step, box.orientation);
+  return pose_success_probability(mean, cov, box, method, seed);
 }
 
 }  // namespace vsplan

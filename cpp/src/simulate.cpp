@@ -137,7 +137,7 @@ Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceB
       world->start(q0, P0_sqrt, seed, static_cast<std::uint64_t>(r));
       double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
       const CaptureOutcome o = run_capture(tracker, state, *world, tr);
-      record_run(out, r, o, !o.diverged && !o.aborted && box.contains(o.final_position), t);
+      record_run(out, r, o, !o.diverged && !o.aborted && box.contains(o.final_pose), t);  // the pose test, docs/method.md s.11
     }
   });
   set_summary(out, tally);

@@ -70,12 +70,34 @@ class VSPLAN_EXPORT Belief {
   /// k-sigma ellipsoid at step t: center and semi-axes (columns), m.
   std::pair<Vec3, Mat3> ellipsoid(int t, double k = 3.0) const;
 
+  // The tool pose (docs/method.md s.11).
+  /// The tool rotation at the nominal state, R(x*_t), base frame.
+  Eigen::Map<const Mat3> tool_rotation(int t) const;
+  /// The covariance of the tool's small motion [dp; dphi] = J_t xb_t (base frame, rows [v; w]
+  /// of the tool Jacobian): J_t X_t J_t', 6x6; its top-left block is ee_cov(t).
+  Eigen::Map<const Mat6> motion_cov(int t) const;
+  /// The mean of that motion, J_t m_x,t (zero for an unbiased camera).
+  Eigen::Map<const Vec6> motion_mean(int t) const;
+  /// The rotation the pose statistics below are taken about: the model's target rotation.
+  const Mat3& pose_frame() const { return pose_frame_; }
+  /// The mean of [tool position (base frame); rotation error e = log(O' R_tool) (the axes of
+  /// O = pose_frame())] at step t: [ee_mean; log(O' R(x*_t)) + G_t J_w m_x,t], m and rad.
+  Eigen::Map<const Vec6> pose_mean(int t) const;
+  /// Its covariance B_t J_t X_t J_t' B_t', B_t = blkdiag(I, G_t), G_t = Lw(e*_t) O'
+  /// (docs/method.md s.11), 6x6.
+  Eigen::Map<const Mat6> pose_cov(int t) const;
+  /// pose_mean / pose_cov about another frame's rotation O (a tolerance box's orientation).
+  std::pair<Vec6, Mat6> pose_stats(int t, const Mat3& O) const;
+
   const std::vector<double>& state_cov_buffer() const { return state_cov_; }
   const std::vector<double>& R_buffer() const { return R_; }
   const std::vector<double>& ee_mean_buffer() const { return ee_mean_; }
   const std::vector<double>& ee_nominal_buffer() const { return ee_nominal_; }
   const std::vector<double>& state_mean_buffer() const { return state_mean_; }
   const std::vector<double>& ee_cov_buffer() const { return ee_cov_; }
+  const std::vector<double>& pose_mean_buffer() const { return pose_mean_; }
+  const std::vector<double>& pose_cov_buffer() const { return pose_cov_; }
+  const std::vector<double>& tool_rotation_buffer() const { return tool_rotation_; }
   /// The gains the belief was computed with (shared, immutable).
   const LqgGains& gains() const { return *gains_; }
   const std::shared_ptr<const LqgGains>& gains_ptr() const { return gains_; }
@@ -89,6 +111,12 @@ class VSPLAN_EXPORT Belief {
   double* ee_nominal_data(int t) { return ee_nominal_.data() + static_cast<size_t>(t) * 3; }
   double* state_mean_data(int t) { return state_mean_.data() + static_cast<size_t>(t) * dof_; }
   double* ee_cov_data(int t) { return ee_cov_.data() + static_cast<size_t>(t) * 9; }
+  double* tool_rotation_data(int t) { return tool_rotation_.data() + static_cast<size_t>(t) * 9; }
+  double* motion_cov_data(int t) { return motion_cov_.data() + static_cast<size_t>(t) * 36; }
+  double* motion_mean_data(int t) { return motion_mean_.data() + static_cast<size_t>(t) * 6; }
+  double* pose_mean_data(int t) { return pose_mean_.data() + static_cast<size_t>(t) * 6; }
+  double* pose_cov_data(int t) { return pose_cov_.data() + static_cast<size_t>(t) * 36; }
+  void set_pose_frame(const Mat3& O) { pose_frame_ = O; }
   RowMat& x_nominal_mut() { return x_nominal_; }
   RowMat& u_nominal_mut() { return u_nominal_; }
   void set_gains(std::shared_ptr<const LqgGains> g) { gains_ = std::move(g); }
@@ -99,6 +127,8 @@ class VSPLAN_EXPORT Belief {
   double tau_ = 0;
   RowMat x_nominal_, u_nominal_;
   std::vector<double> state_cov_, R_, ee_mean_, ee_cov_, ee_nominal_, state_mean_;
+  std::vector<double> tool_rotation_, motion_cov_, motion_mean_, pose_mean_, pose_cov_;
+  Mat3 pose_frame_ = Mat3::Identity();
   std::shared_ptr<const LqgGains> gains_ = std::make_shared<LqgGains>();
 };
 
@@ -115,6 +145,11 @@ VSPLAN_EXPORT LqgGains compute_gains(const Model& model, const Eigen::Ref<const 
                                      double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
 
 /// LQG-MP along q_traj: gains, R_t, X_t, tool mean and covariance per step.
+/// The pose statistics of docs/method.md s.11 about the rotation O from the nominal tool
+/// rotation R, the position mean, and the motion's mean w (6) and covariance S (6x6, [v; w]).
+VSPLAN_EXPORT std::pair<Vec6, Mat6> pose_moments(const Mat3& R, const Vec3& position_mean, const Vec6& motion_mean,
+                                                 const Mat6& motion_cov, const Mat3& O);
+
 VSPLAN_EXPORT Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha = 1.0,
                                double beta = 1.0, const std::optional<Mat>& P0 = std::nullopt);
 

@@ -4,6 +4,7 @@
 // Monte Carlo of the Gaussian.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,16 +12,40 @@
 
 namespace vsplan {
 
-/// Axis-aligned box center +- half_width in the base frame, m.
+class Belief;
+
+/// Axis-aligned box center +- half_width in the base frame, m; optionally also limits on the
+/// tool's rotation error e = log(orientation' R_tool) (its rotation vector, about the axes of
+/// `orientation`), |e_i| <= half_angle_i rad (docs/method.md s.11). Without half_angle the box
+/// is 3-D (position only).
 struct VSPLAN_EXPORT ToleranceBox {
   Vec3 center = Vec3::Zero();
   Vec3 half_width = Vec3::Constant(0.0025);
+  std::optional<Vec3> half_angle;       ///< rad, each > 0; none: position only
+  Mat3 orientation = Mat3::Identity();  ///< the frame of the rotation error (a rotation, base frame)
   ToleranceBox() = default;
   /// Throws std::invalid_argument unless finite and half_width > 0.
   ToleranceBox(const Vec3& center, const Vec3& half_width);
+  /// Also half_angle (rad, each > 0 and finite, or none) and orientation (orthonormal, det +1);
+  /// throws std::invalid_argument naming half_angle or orientation otherwise.
+  ToleranceBox(const Vec3& center, const Vec3& half_width, const std::optional<Vec3>& half_angle,
+               const Mat3& orientation = Mat3::Identity());
+  /// Whether the box limits the rotation error (6-D) or only the position (3-D).
+  bool has_angles() const { return half_angle.has_value(); }
+  /// 3 or 6: the dimension of the success test.
+  int dimension() const { return has_angles() ? 6 : 3; }
+  /// The position test (faces included).
   bool contains(const Vec3& p) const;
+  /// The pose test: the position of T (base -> tool) in the box and, when the box has angles,
+  /// |rotation_error(T)_i| <= half_angle_i for each axis.
+  bool contains(const Mat4& T) const;
+  /// e = rotation vector of orientation' R, rad, |e| <= pi (docs/method.md s.11).
+  Vec3 rotation_error(const Mat3& R) const;
   Vec3 lower() const { return center - half_width; }
   Vec3 upper() const { return center + half_width; }
+  /// The bounds of the success test in its dimension(): [center -+ half_width; -+ half_angle].
+  Vec lower_bounds() const;
+  Vec upper_bounds() const;
 };
 
 /// Standard normal density.
@@ -58,6 +83,22 @@ struct TruncationStep {
 /// is the product of their probabilities.
 VSPLAN_EXPORT std::vector<TruncationStep> truncation_steps(const Vec3& mean, const Mat3& cov, const ToleranceBox& box);
 
+/// One half-space of the truncation in n dimensions (docs/method.md s.6, s.11).
+struct TruncationStepN {
+  int axis = 0;         ///< 0..n-1 (for a pose: x, y, z, rx, ry, rz)
+  int side = 0;         ///< +1: y_axis <= upper; -1: y_axis >= lower
+  double probability = 1.0;
+  Vec mean;
+  Mat cov;
+};
+
+/// Sequential truncation of y ~ N(mean, cov) in any dimension n, planes in the order
+/// 0<=, 0>=, 1<=, 1>=, ... (2n of them); an infinite bound is a plane that keeps everything.
+/// For n = 3 it is the computation of truncation_steps above. Throws std::invalid_argument
+/// naming mean, cov, lower or upper.
+VSPLAN_EXPORT std::vector<TruncationStepN> truncation_steps(const Vec& mean, const Mat& cov, const Vec& lower,
+                                                            const Vec& upper);
+
 /// Exact box probability with an error estimate.
 struct BoxProbability {
   double value = 0;
@@ -87,6 +128,23 @@ VSPLAN_EXPORT double mvn_box_probability_mc(const Vec& mean, const Mat& cov, con
 /// semi-definite, m^2; otherwise std::invalid_argument naming `cov`.
 VSPLAN_EXPORT double success_probability(const Vec3& mean, const Mat3& cov, const ToleranceBox& box,
                                          ProbabilityMethod method = kDefaultProbabilityMethod,
+                                         std::uint64_t seed = 0);
+
+/// The success probability of a pose y = [position; rotation error] ~ N(mean, cov) for a box
+/// with angles (docs/method.md s.11), by method: Truncation over the 12 planes of
+/// truncation_steps(mean, cov, box.lower_bounds(), box.upper_bounds()), Exact at abs_tol 1e-4,
+/// MonteCarlo with kSuccessMonteCarloSamples draws. Throws std::invalid_argument naming box when
+/// it has no half_angle, cov when not a covariance.
+VSPLAN_EXPORT double pose_success_probability(const Vec6& mean, const Mat6& cov, const ToleranceBox& box,
+                                              ProbabilityMethod method = kDefaultProbabilityMethod,
+                                              std::uint64_t seed = 0);
+
+/// The success probability at step t (t < 0 counts from the end: -1 = the last) of a belief:
+/// its tool position (ee_mean, ee_cov) for a 3-D box, its pose statistics about the box's
+/// orientation (Belief::pose_stats) for a box with angles. Throws std::invalid_argument naming
+/// t out of range.
+VSPLAN_EXPORT double success_probability(const Belief& belief, const ToleranceBox& box,
+                                         ProbabilityMethod method = kDefaultProbabilityMethod, int t = -1,
                                          std::uint64_t seed = 0);
 
 }  // namespace vsplan
