@@ -99,6 +99,41 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           },
           "Tool position covariance J X_t J', (l+1, 3, 3), m^2.")
       .def_property_readonly(
+          "pose_mean",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.pose_mean_buffer().data(), b.steps() + 1, 6, self);
+          },
+          "Predicted mean of [tool position (base frame), m; rotation error e = log(O' R_tool) about the target\n"
+          "frame O, rad], (l+1, 6) (docs/method.md s.11); the first three columns are ee_mean.")
+      .def_property_readonly(
+          "pose_cov",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return stacked_view(b.pose_cov_buffer().data(), b.steps() + 1, 6, 6, self);
+          },
+          "Covariance of [tool position (base frame); rotation error (target frame)], (l+1, 6, 6), m and rad\n"
+          "(docs/method.md s.11); the top-left 3x3 blocks are ee_cov.")
+      .def_property_readonly(
+          "tool_rotation",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return stacked_view(b.tool_rotation_buffer().data(), b.steps() + 1, 3, 3, self);
+          },
+          "Tool rotation at the nominal state R(x*_t), (l+1, 3, 3), base frame.")
+      .def_property_readonly("pose_frame", [](const Belief& b) { return Mat3(b.pose_frame()); },
+                             "The rotation O of pose_mean / pose_cov's rotation error: the model's target rotation.")
+      .def(
+          "pose_stats",
+          [](const Belief& b, int t, py::object orientation) {
+            if (t < 0) t += b.steps() + 1;
+            const Mat3 O = orientation.is_none() ? b.pose_frame() : Mat3(to_mat(orientation, "orientation", 3, 3));
+            return b.pose_stats(t, O);
+          },
+          py::arg("t") = -1, py::arg("orientation") = py::none(),
+          "(mean (6,), cov (6, 6)) of [position; rotation error about orientation (3, 3)] at step t (default the end;\n"
+          "orientation default pose_frame): what success_probability uses for a box with that orientation.")
+      .def_property_readonly(
           "x_nominal",
           [](py::object self) {
             const Belief& b = self.cast<const Belief&>();
@@ -166,6 +201,22 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
       .def("__repr__", [](const Belief& b) {
         return "Belief(dof=" + std::to_string(b.dof()) + ", steps=" + std::to_string(b.steps()) + ")";
       });
+
+  m.def(
+      "pose_moments",
+      [](py::object R, py::object position_mean, py::object motion_mean, py::object motion_cov, py::object orientation) {
+        const Mat3 Rm = to_mat(R, "R", 3, 3);
+        const Vec3 p = to_vec(position_mean, "position_mean", 3);
+        const Vec6 w = to_vec(motion_mean, "motion_mean", 6);
+        const Mat6 S = to_mat(motion_cov, "motion_cov", 6, 6);
+        const Mat3 O = orientation.is_none() ? Mat3::Identity() : Mat3(to_mat(orientation, "orientation", 3, 3));
+        return pose_moments(Rm, p, w, S, O);
+      },
+      py::arg("R"), py::arg("position_mean"), py::arg("motion_mean"), py::arg("motion_cov"),
+      py::arg("orientation") = py::none(),
+      R"doc((mean (6,), cov (6, 6)) of [position; rotation error log(O' R_tool)] from the nominal tool rotation R (3, 3),
+the position mean (3,), and the mean (6,) and covariance (6, 6) of the tool's small motion J dx (rows [v; w],
+base frame), linearised about R (docs/method.md s.11). orientation: O (3, 3), default identity.)doc");
 
   m.def(
       "propagate",

@@ -13,6 +13,7 @@ from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, pr
 from vsplan._core import CameraIntrinsics, PointCamera
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
+from vsplan._core import TruncationStepN, pose_moments
 from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probability_mc
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
@@ -57,6 +58,8 @@ __all__ = [
     "TruncationStep",
     "success_probability",
     "truncation_steps",
+    "TruncationStepN",
+    "pose_moments",
     "BoxProbability",
     "mvn_box_probability",
     "mvn_box_probability_mc",

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -275,14 +275,14 @@ class Camera:
         """
         z (6,) = [c_t_o (m); theta-u of c_R_o (rad)] at q for the target bTo; ValueError if it is not visible.
         """
-    def measurement_jacobian(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        H = dz/dq (6, dof), exact.
-        """
     def measurement_bias(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
         """
         b(q) (6,), the measurement's mean error (m, rad; docs/method.md s.9.1): zero for EyeInHandCamera, the
         second-order bias of the estimated pose for PointCamera.
+        """
+    def measurement_jacobian(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        H = dz/dq (6, dof), exact.
         """
     def noise_cov(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
         """
@@ -446,15 +446,15 @@ class PointCamera(Camera):
         """
         (n, 2) pixels (u, v) of the target points at q.
         """
+    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
+        """
     def track_pose(self, pixels: typing.Any, guess: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
         """
         pose6 (6,) of cTo from the points' pixels (n, 2) by virtual visual servoing from guess alone (a pose6),
         as a tracker refines its last estimate: no linear initialisation, so no flip to a planar marker's
         mirror pose. The simulated measurement uses it from the true pose. RuntimeError if it fails.
-        """
-    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
         """
     def visibility_problem(self, z: typing.Any) -> str:
         """
@@ -495,6 +495,11 @@ class Belief:
     def ellipsoid(self, t: typing.SupportsInt | typing.SupportsIndex, k: typing.SupportsFloat | typing.SupportsIndex = 3.0) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]]:
         """
         k-sigma ellipsoid of the tool position at step t: (center (3,), axes (3, 3) with the semi-axes as columns), m.
+        """
+    def pose_stats(self, t: typing.SupportsInt | typing.SupportsIndex = -1, orientation: typing.Any = None) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]]:
+        """
+        (mean (6,), cov (6, 6)) of [position; rotation error about orientation (3, 3)] at step t (default the end;
+        orientation default pose_frame): what success_probability uses for a box with that orientation.
         """
     @property
     def H(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -572,15 +577,32 @@ class Belief:
         Diagonals of N_t, (l+1, 6) (a copy).
         """
     @property
-    def state_mean(self) -> numpy.typing.NDArray[numpy.float64]:
+    def pose_cov(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's
-        measurement bias (docs/method.md s.9.1), zero for an unbiased camera.
+        Covariance of [tool position (base frame); rotation error (target frame)], (l+1, 6, 6), m and rad
+        (docs/method.md s.11); the top-left 3x3 blocks are ee_cov.
+        """
+    @property
+    def pose_frame(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+        """
+        The rotation O of pose_mean / pose_cov's rotation error: the model's target rotation.
+        """
+    @property
+    def pose_mean(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Predicted mean of [tool position (base frame), m; rotation error e = log(O' R_tool) about the target
+        frame O, rad], (l+1, 6) (docs/method.md s.11); the first three columns are ee_mean.
         """
     @property
     def state_cov(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         X_t, (l+1, dof, dof), rad^2: the top-left block of R_t.
+        """
+    @property
+    def state_mean(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's
+        measurement bias (docs/method.md s.9.1), zero for an unbiased camera.
         """
     @property
     def steps(self) -> int:
@@ -591,6 +613,11 @@ class Belief:
     def tau(self) -> float:
         """
         Control period, s.
+        """
+    @property
+    def tool_rotation(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Tool rotation at the nominal state R(x*_t), (l+1, 3, 3), base frame.
         """
     @property
     def u_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -616,11 +643,15 @@ class ToleranceBox:
     """
     Axis-aligned tolerance box center +- half_width in the base frame, m.
     """
-    def __getstate__(self) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]]:
+    def __getstate__(self) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"], typing.Any, typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]]:
         ...
-    def __init__(self, center: typing.Any, half_width: typing.Any) -> None:
+    def __init__(self, center: typing.Any, half_width: typing.Any, half_angle: typing.Any = None, orientation: typing.Any = None) -> None:
         """
         center (3,) m; half_width (3,) m or one number for all axes, each > 0.
+        
+        half_angle: None (position only), or limits (3,) rad (or one number for all axes), each > 0, on
+        the rotation vector e of orientation' R_tool, |e_i| <= half_angle_i (docs/method.md s.11).
+        orientation (3, 3): the rotation whose axes e is taken about (the target frame's; default identity).
         """
     def __repr__(self) -> str:
         ...
@@ -628,7 +659,12 @@ class ToleranceBox:
         ...
     def contains(self, p: typing.Any) -> bool:
         """
-        True if the point p (3,) m lies inside the box (faces included).
+        True if p lies inside the box (faces included): a point (3,) m (the position test), or a tool pose
+        (4, 4) (the position and, when the box has angles, the rotation error within half_angle).
+        """
+    def rotation_error(self, R: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        The rotation vector of orientation' R (3,) rad, for a rotation (3, 3) or a pose (4, 4).
         """
     @property
     def center(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -636,9 +672,24 @@ class ToleranceBox:
         (3,) m.
         """
     @property
+    def dimension(self) -> int:
+        """
+        3 (position) or 6 (position and rotation error).
+        """
+    @property
+    def half_angle(self) -> typing.Any:
+        """
+        (3,) rad, or None for a position-only box.
+        """
+    @property
     def half_width(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
         (3,) m.
+        """
+    @property
+    def has_angles(self) -> bool:
+        """
+        Whether the box limits the rotation error.
         """
     @property
     def lower(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -646,9 +697,24 @@ class ToleranceBox:
         center - half_width, (3,) m.
         """
     @property
+    def lower_bounds(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        The test's lower bounds, (dimension,): [center - half_width; -half_angle].
+        """
+    @property
+    def orientation(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 3]"]:
+        """
+        (3, 3): the axes of the rotation error.
+        """
+    @property
     def upper(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
         center + half_width, (3,) m.
+        """
+    @property
+    def upper_bounds(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        The test's upper bounds, (dimension,): [center + half_width; half_angle].
         """
 class TruncationStep:
     """
@@ -705,6 +771,39 @@ class BoxProbability:
     def value(self) -> float:
         """
         The probability.
+        """
+class TruncationStepN:
+    """
+    One plane of the sequential truncation in n dimensions (docs/method.md s.6, s.11). Unpacks as (probability, mean, cov).
+    """
+    def __iter__(self) -> collections.abc.Iterator:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def axis(self) -> int:
+        """
+        0..n-1 (a pose box: x, y, z, rx, ry, rz).
+        """
+    @property
+    def cov(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        Truncated covariance after the plane, (n, n).
+        """
+    @property
+    def mean(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        Truncated mean after the plane, (n,).
+        """
+    @property
+    def probability(self) -> float:
+        """
+        Probability of this plane given the earlier ones.
+        """
+    @property
+    def side(self) -> int:
+        """
+        +1: y[axis] <= upper; -1: y[axis] >= lower.
         """
 class StopToken:
     """
@@ -1491,6 +1590,12 @@ def planner_names() -> list[str]:
     """
     Planner names vsplan.plan accepts.
     """
+def pose_moments(R: typing.Any, position_mean: typing.Any, motion_mean: typing.Any, motion_cov: typing.Any, orientation: typing.Any = None) -> tuple[typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"], typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]]:
+    """
+    (mean (6,), cov (6, 6)) of [position; rotation error log(O' R_tool)] from the nominal tool rotation R (3, 3),
+    the position mean (3,), and the mean (6,) and covariance (6, 6) of the tool's small motion J dx (rows [v; w],
+    base frame), linearised about R (docs/method.md s.11). orientation: O (3, 3), default identity.
+    """
 def predict_pbvs(model: Model, q_start: typing.Any, gain: typing.SupportsFloat | typing.SupportsIndex = 0.5, steps: typing.SupportsInt | typing.SupportsIndex = 200, P0: typing.Any = None, adaptive_ratio: typing.SupportsFloat | typing.SupportsIndex = 4.0, max_joint_speed: typing.Any = None) -> PbvsPrediction:
     """
     The plain PBVS loop's noise-free run from q_start and its predicted spread.
@@ -1595,13 +1700,24 @@ def simulate_pbvs(model: Model, q_start: typing.Any, box: typing.Any, runs: typi
     Ctrl-C (or stop.request() on a StopToken passed as `stop`) stops it within about a second
     with KeyboardInterrupt.
     """
+@typing.overload
+def success_probability(belief: Belief, box: ToleranceBox, method: str = 'exact', t: typing.SupportsInt | typing.SupportsIndex = -1, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
+    """
+    Probability that the tool ends in the box at step t (default -1: the end) of a Belief.
+    
+    3-D (the position, ee_mean and ee_cov) for a box without half_angle; 6-D ([position; rotation
+    error about box.orientation], the belief's pose statistics, docs/method.md s.11) for a box with
+    half_angle. method and seed as below.
+    """
+@typing.overload
 def success_probability(mean: typing.Any, cov: typing.Any, box: ToleranceBox, method: str = 'exact', seed: typing.SupportsInt | typing.SupportsIndex = 0) -> float:
     """
     Probability that y ~ N(mean, cov) lies in the box.
     
-    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite. method: "exact" (the default everywhere;
-    Genz, abs. error 1e-4), "truncation" (docs/method.md
-    s.6, planes x<=, x>=, y<=, y>=, z<=, z>=) or "montecarlo"
+    mean (3,) m, cov (3, 3) m^2 symmetric positive semi-definite for a position box; mean (6,) and
+    cov (6, 6) of [position; rotation error] for a box with half_angle (docs/method.md s.11).
+    method: "exact" (the default everywhere; Genz, abs. error 1e-4), "truncation" (docs/method.md
+    s.6, planes x<=, x>=, y<=, y>=, z<=, z>= (then rx, ry, rz)) or "montecarlo"
     (1e6 draws). seed: for the randomized methods.
     """
 def tag36h11_count() -> int:
@@ -1624,11 +1740,12 @@ def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.Suppo
     stretched to whole periods. Returns (l+1, dof): row 0 = path[0], row l = path[-1] exactly,
     |q[t+1] - q[t]| <= max_joint_speed tau.
     """
-def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> list[TruncationStep]:
+def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> typing.Any:
     """
     The six planes of the sequential truncation (docs/method.md s.6) in the order x<=, x>=, y<=, y>=, z<=, z>=:
     a list of TruncationStep (probability, mean (3,), cov (3, 3); axis, side). Their probabilities multiply
-    to success_probability(..., method="truncation").
+    to success_probability(..., method="truncation"). For a box with half_angle: mean (6,), cov (6, 6) and the
+    twelve planes (then rx, ry, rz), a list of TruncationStepN (docs/method.md s.11).
     """
 def urdf_links(xml: str, source: str = '<string>') -> list:
     """
