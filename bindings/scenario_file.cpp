@@ -52,6 +52,8 @@ py::dict spec_to_dict(const ScenarioSpec& s) {
   d["abort_deviation"] = s.abort_deviation;
   d["P0"] = s.P0;
   d["box_half_width"] = Vec(s.box_half_width);
+  d["box_half_angle"] = s.box_half_angle ? py::cast(Vec(*s.box_half_angle)) : py::none();
+  d["box_orientation"] = Mat(s.box_orientation);
   d["seed"] = s.seed;
   return d;
 }

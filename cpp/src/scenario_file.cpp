@@ -969,6 +969,18 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   if (t.has("motion.max_joint_speed_deg_s")) spec.max_joint_speed = to_vec(t.vec("motion.max_joint_speed_deg_s"), kDeg);
   if (t.has("motion.max_joint_accel_deg_s2")) spec.max_joint_accel = to_vec(t.vec("motion.max_joint_accel_deg_s2"), kDeg);
   spec.box_half_width = to_vec3(t.vec("tolerance.half_width_mm"), 1e-3);
+  if (t.has("tolerance.half_angle_deg")) {
+    const std::vector<double> a = t.vec("tolerance.half_angle_deg");
+    if (a.size() != 1 && a.size() != 3)
+      t.fail("tolerance.half_angle_deg", "expected 3 numbers (x, y, z) or 1 for all axes, each > 0 deg, got a list of " +
+                                             std::to_string(a.size()));
+    spec.box_half_angle = a.size() == 1 ? Vec3::Constant(a[0] * kDeg) : to_vec3(a, kDeg);
+  }
+  spec.box_orientation = spec.target.topLeftCorner<3, 3>();
+  if (t.has("tolerance.rpy_deg")) {
+    if (!spec.box_half_angle) t.fail("tolerance.rpy_deg", "goes with tolerance.half_angle_deg, which is not given");
+    spec.box_orientation = rpy_to_matrix(to_vec3(t.vec("tolerance.rpy_deg"), kDeg));
+  }
   spec.alpha = t.number("lqg.alpha");
   spec.beta = t.number("lqg.beta");
   if (t.has("lqg.gate_probability")) spec.gate_probability = t.number("lqg.gate_probability");

@@ -263,4 +263,31 @@ int vsplan_controller_box(const vsplan_controller* c, double* center_out, double
   });
 }
 
+int vsplan_controller_box_angles(const vsplan_controller* c, double* half_angle_out, double* orientation_out) {
+  return guarded("vsplan_controller_box_angles", -1, [&]() {
+    need(c, "controller");
+    need(half_angle_out, "half_angle_out");
+    need(orientation_out, "orientation_out");
+    const vsplan::Mat3& O = c->spec.box_orientation;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) orientation_out[3 * i + j] = O(i, j);
+    if (!c->spec.box_half_angle) {
+      for (int i = 0; i < 3; ++i) half_angle_out[i] = 0.0;
+      return 0;
+    }
+    for (int i = 0; i < 3; ++i) half_angle_out[i] = (*c->spec.box_half_angle)[i];
+    return 1;
+  });
+}
+
+int vsplan_controller_in_box(const vsplan_controller* c, const double* q) {
+  return guarded("vsplan_controller_in_box", -1, [&]() {
+    need(c, "controller");
+    need(q, "q");
+    const vsplan::Model& m = c->spec.get_model();
+    const vsplan::Mat4 T = m.robot().fk(Eigen::Map<const vsplan::Vec>(q, m.dof()));
+    return c->spec.box().contains(T) ? 1 : 0;
+  });
+}
+
 }  // extern "C"

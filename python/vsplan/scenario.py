@@ -112,7 +112,7 @@ def schema_markdown() -> str:
     lines = ["| key | type | default | meaning |", "| --- | --- | --- | --- |"]
     for sec, keys in SCHEMA.items():
         for name, k in keys.items():
-            kind = {"vec": f"{k.length} numbers", "matrix": f"rows of {k.columns} numbers",
+            kind = {"vec": f"{k.length} numbers" if k.length else "list of numbers", "matrix": f"rows of {k.columns} numbers",
                     "table": "table of strings"}.get(k.kind, k.kind)
             if k.choices:
                 kind = " \\| ".join(f'"{c}"' for c in k.choices)
@@ -194,6 +194,8 @@ class Scenario:
     camera_model: str = "paper"                           # camera.model: "paper" or "points"
     engine_camera: Any = field(default=None, repr=False)  # the engine's camera built from the file
     require_visible_s: float = 0.0                        # s, planner.require_visible_s (0: off)
+    box_half_angle: np.ndarray | None = None              # (3,) rad, tolerance.half_angle_deg (None: position only)
+    box_orientation: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) axes of the rotation error
 
     # -- builders -----------------------------------------------------------------------
 
@@ -224,11 +226,15 @@ class Scenario:
                             self.joint_noise_std, self.tau)
 
     def box(self):
-        """The tolerance box (vsplan.ToleranceBox) around the target position."""
+        """The tolerance box (vsplan.ToleranceBox) around the target position; with the rotation-error
+        limits tolerance.half_angle_deg about tolerance.angle_frame's axes when given (docs/method.md s.11)."""
         import vsplan
 
         _require(vsplan, "ToleranceBox")
-        return vsplan.ToleranceBox(self.box_center, self.box_half_width)
+        if self.box_half_angle is None:
+            return vsplan.ToleranceBox(self.box_center, self.box_half_width)
+        return vsplan.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
+                                   orientation=self.box_orientation)
 
     # -- changes and saving ---------------------------------------------------------------
 
@@ -282,6 +288,7 @@ class Scenario:
             "camera_noise": dict(self.camera_noise),
             "box_center_m": self.box_center.tolist(),
             "box_half_width_m": self.box_half_width.tolist(),
+            "box_half_angle_rad": None if self.box_half_angle is None else self.box_half_angle.tolist(),
             "alpha": self.alpha,
             "beta": self.beta,
             "gate_probability": self.gate_probability,
@@ -394,6 +401,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         camera_model=raw["camera"]["model"],
         engine_camera=spec.get("camera"),
         require_visible_s=float(raw["planner"]["require_visible_s"]),
+        box_half_angle=arr(spec.get("box_half_angle")),
+        box_orientation=np.asarray(spec.get("box_orientation", np.eye(3)), dtype=float),
     )
 
 

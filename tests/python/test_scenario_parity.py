@@ -114,7 +114,7 @@ def cases() -> list[tuple[str, str, str | None]]:
                 else:
                     out.append((f"{key}-fraction", dump(with_value(key, 2.5)), key))
             if k.kind == "vec":
-                n = 6 if k.length == "dof" else int(k.length)
+                n = 6 if k.length == "dof" else int(k.length or 3)   # any length: 3 as good
                 good = [0.01] * n
                 short = good[:-1]
                 out.append((f"{key}-length", dump(with_value(key, short)), key))

@@ -18,6 +18,7 @@
 
 #include "vsplan/camera.hpp"
 #include "vsplan/common.hpp"
+#include "vsplan/probability.hpp"
 #include "vsplan/robot.hpp"
 #include "vsplan/tracker.hpp"
 
@@ -97,9 +98,17 @@ struct VSPLAN_EXPORT ScenarioSpec {
   double abort_deviation = kDefaultAbortDeviation;     ///< rad (lqg.abort_deviation_deg)
   Mat P0;                             ///< dof x dof, rad^2
   Vec3 box_half_width = Vec3::Constant(0.0025);  ///< m
+  /// rad (tolerance.half_angle_deg); none: the box limits the position only.
+  std::optional<Vec3> box_half_angle;
+  /// The orientation the tool must reach, the axes of the rotation error: the target's rotation,
+  /// or tolerance.rpy_deg.
+  Mat3 box_orientation = Mat3::Identity();
   std::uint64_t seed = 0;
 
   const Model& get_model() const { return *model; }
+  /// The tolerance box: centred on the target position, half widths, and the angle limits
+  /// about box_orientation when given (docs/method.md s.11).
+  ToleranceBox box() const { return ToleranceBox(target.topRightCorner<3, 1>(), box_half_width, box_half_angle, box_orientation); }
 };
 
 /// The checks that need the arm (lengths of dof vectors, joint limits, exactly one target, the

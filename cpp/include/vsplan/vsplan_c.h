@@ -115,6 +115,13 @@ VSPLAN_EXPORT int vsplan_controller_noise_std(const vsplan_controller* c, const 
 /** The tool position at q (3 doubles, m) and the tolerance box: centre (3) and half widths (3). 0 or -1. */
 VSPLAN_EXPORT int vsplan_controller_tool_position(const vsplan_controller* c, const double* q, double* p_out);
 VSPLAN_EXPORT int vsplan_controller_box(const vsplan_controller* c, double* center_out, double* half_width_out);
+/** The box's rotation-error limits (tolerance.half_angle_deg, 3 doubles, rad) and the frame they are
+ *  about (9 doubles, row-major rotation). 1 when the box has angle limits, 0 when it limits the position
+ *  only (half_angle_out zeros), -1 on error. */
+VSPLAN_EXPORT int vsplan_controller_box_angles(const vsplan_controller* c, double* half_angle_out, double* orientation_out);
+/** The success test at joints q (dof doubles, rad): 1 when the tool pose is in the box (position and,
+ *  with angle limits, rotation error), 0 when not, -1 on error. */
+VSPLAN_EXPORT int vsplan_controller_in_box(const vsplan_controller* c, const double* q);
 
 #ifdef __cplusplus
 }
