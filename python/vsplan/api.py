@@ -312,17 +312,43 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
         belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
-    steps = vsplan.truncation_steps(mean, cov, box)
+    position_box = vsplan.ToleranceBox(box.center, box.half_width)
+    steps = vsplan.truncation_steps(mean, cov, position_box)
     pred = {
         "steps": int(q_traj.shape[0] - 1),
         "duration_s": float((q_traj.shape[0] - 1) * sc.tau),
-        "truncation": float(vsplan.success_probability(mean, cov, box, method="truncation")),
-        "exact": float(vsplan.success_probability(mean, cov, box, method="exact", seed=sc.seed)),
+        # 3-D or 6-D as the box says (docs/method.md s.11)
+        "truncation": float(vsplan.success_probability(belief, box, method="truncation")),
+        "exact": float(vsplan.success_probability(belief, box, method="exact", seed=sc.seed)),
         "truncation_steps": [{"axis": "xyz"[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
                               "probability": float(s.probability)} for s in steps],
         "final_state_std_rad": np.sqrt(np.clip(np.diag(np.asarray(belief.state_cov[-1])), 0, None)),
     } | _gaussian_summary(mean, cov)
+    if box.has_angles:
+        pred |= _orientation_summary(belief, box, sc.seed)
     return belief, pred, steps
+
+
+def _orientation_summary(belief: Any, box: Any, seed: int) -> dict:
+    """The 6-D numbers of a box with angle limits (docs/method.md s.11): the position-only
+    probabilities beside them, the final rotation error's mean and spread against the limits."""
+    import vsplan
+
+    position_box = vsplan.ToleranceBox(box.center, box.half_width)
+    m6, c6 = belief.pose_stats(-1, box.orientation)
+    m6, c6 = np.asarray(m6), np.asarray(c6)
+    steps6 = vsplan.truncation_steps(m6, c6, box)
+    axes = ["x", "y", "z", "rx", "ry", "rz"]
+    return {
+        "exact_position": float(vsplan.success_probability(belief, position_box, method="exact", seed=seed)),
+        "truncation_position": float(vsplan.success_probability(belief, position_box, method="truncation")),
+        "half_angle_rad": np.asarray(box.half_angle),
+        "final_rotation_error_mean_rad": m6[3:],
+        "final_rotation_error_std_rad": np.sqrt(np.clip(np.diag(c6)[3:], 0, None)),
+        "final_pose_cov": c6,
+        "truncation_steps_pose": [{"axis": axes[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
+                                   "probability": float(s.probability)} for s in steps6],
+    }
 
 
 def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: int, traces: bool,
@@ -361,8 +387,7 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[An
     probs = np.asarray(plan.probabilities, dtype=float)
     beliefs = list(plan.beliefs)
     other_method = "truncation" if sc.method == "exact" else "exact"
-    other = [float(vsplan.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), box,
-                                              method=other_method, seed=sc.seed)) for b in beliefs]
+    other = [float(vsplan.success_probability(b, box, method=other_method, seed=sc.seed)) for b in beliefs]
     best = int(plan.best)
     ranking = [int(i) for i in plan.ranking]
     info = {
@@ -481,8 +506,10 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
                          probability=pred["exact"], simulated=rate)
     figures.truncation(folder / "truncation.png", mean, cov, sc.box_center, sc.box_half_width,
                        [tuple(s) for s in steps], planes=[(s.axis, s.side) for s in steps])
+    orientation_figs = _orientation_figures(folder, box, belief, pred)
     sc.save(folder / "scenario.toml")
-    doc["files"] = ["evaluation.json", "scenario.toml", "final_spread.png", "truncation.png"]
+    doc["files"] = ["evaluation.json", "scenario.toml", "final_spread.png", "truncation.png",
+                    *orientation_figs.values()]
     doc["timing_s"] = {"total": time.perf_counter() - t0}
     report.write_json(folder / "evaluation.json", doc)
     return report.jsonable(doc)
@@ -526,6 +553,7 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
                          sc.box_half_width, np.asarray(sim.final_positions), probability=pred["exact"],
                          simulated=mc["success_rate"])
     point_figs = _point_figures(folder, sc, model, q, doc)
+    point_figs |= _orientation_figures(folder, box, belief, pred)
     report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
     sc.save(folder / "scenario.toml")
     doc["files"] = OUTPUT_FILES["validate"] + list(point_figs.values())
@@ -559,6 +587,26 @@ def _tube(path: Path, pred: Any, sim: Any, sc: Scenario, title: str, color: str 
                  title=title, ylim_mm=ylim)
 
 
+def _orientation_figures(folder: Path, box: Any, belief: Any, pred: dict) -> dict[str, str]:
+    """With angle limits in the box (docs/method.md s.11): the rotation error's 3-sigma band over
+    time and its final marginals against the limits. None without."""
+    if not box.has_angles:
+        return {}
+    n = int(belief.steps) + 1
+    if np.allclose(np.asarray(belief.pose_frame), np.asarray(box.orientation), rtol=0, atol=1e-12):
+        mean, cov = np.asarray(belief.pose_mean), np.asarray(belief.pose_cov)
+    else:
+        stats = [belief.pose_stats(t, box.orientation) for t in range(n)]
+        mean = np.stack([np.asarray(m) for m, _ in stats])
+        cov = np.stack([np.asarray(c) for _, c in stats])
+    t = np.arange(n) * float(belief.tau)
+    figures.orientation_bands(folder / "orientation_bands.png", t, mean, cov, np.asarray(box.half_angle))
+    figures.orientation_marginals(folder / "orientation_marginals.png", mean[-1], cov[-1], np.asarray(box.half_angle),
+                                  probability=pred.get("exact"), position_probability=pred.get("exact_position"))
+    return {"Rotation error: predicted 3-sigma band against the angle limits": "orientation_bands.png",
+            "Final rotation error: predicted marginals against the angle limits": "orientation_marginals.png"}
+
+
 def _point_figures(folder: Path, sc: Scenario, model: Any, q: np.ndarray, doc: dict) -> dict[str, str]:
     """With a points camera (docs/method.md s.9-10): the image-plane view along q and the
     predicted against sampled measurement spread, their numbers in doc["point_camera"];
@@ -568,6 +616,20 @@ def _point_figures(folder: Path, sc: Scenario, model: Any, q: np.ndarray, doc: d
     figs, doc["point_camera"] = figures.point_camera_figures(folder, model.camera, model.robot, q, model.target,
                                                              tau=sc.tau, seed=sc.seed + 3)
     return figs
+
+
+def pbvs_pose_stats(model: Any, pred: Any, orientation: np.ndarray, step: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """(mean (6,), cov (6, 6)) of [position; rotation error about ``orientation``] of a PBVS
+    prediction at ``step``: its joint covariance through the tool Jacobian (docs/method.md s.11)."""
+    import vsplan
+
+    q = np.asarray(pred.q[step])
+    X = np.asarray(pred.state_cov[step])
+    J = np.asarray(model.robot.jacobian(q))
+    T = np.asarray(model.robot.fk(q))
+    m6, c6 = vsplan._core.pose_moments(T[:3, :3], np.asarray(pred.ee_mean[step]), np.zeros(6), J @ X @ J.T,
+                                       orientation)
+    return np.asarray(m6), np.asarray(c6)
 
 
 def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: bool) -> tuple[Any, Any, dict]:
@@ -583,6 +645,14 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
          "truncation": float(pred.probability(box, method="truncation")),
          "exact": float(pred.probability(box, method="exact", seed=sc.seed)),
          "gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
+    if box.has_angles:
+        # The PBVS prediction's pose statistics at its end (docs/method.md s.11), scored in 6-D.
+        m6, c6 = pbvs_pose_stats(model, pred, box.orientation)
+        p |= {"exact_position": p["exact"], "truncation_position": p["truncation"],
+              "exact": float(vsplan.success_probability(m6, c6, box, method="exact", seed=sc.seed)),
+              "truncation": float(vsplan.success_probability(m6, c6, box, method="truncation")),
+              "final_rotation_error_mean_rad": m6[3:],
+              "final_rotation_error_std_rad": np.sqrt(np.clip(np.diag(c6)[3:], 0, None))}
     out: dict[str, Any] = {"prediction": p}
     sim = None
     if sc.runs > 0:
@@ -676,6 +746,7 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
              "Final 3-sigma ellipsoid and simulated end points against the tolerance box (Fig. 12)": "final_spread.png",
              "The six truncation steps of the success probability (Fig. 13)": "truncation.png"}
     figs |= _point_figures(folder, sc, model, q, doc)
+    figs |= _orientation_figures(folder, box, belief, pred)
     if sim is not None and pb_sim is not None:
         figures.comparison(folder / "comparison.png", np.asarray(sim.final_positions), np.asarray(pb_sim.final_positions),
                            sc.box_center, sc.box_half_width, (mean, cov),

@@ -10,6 +10,7 @@ progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no pa
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from typing import Any, Callable
@@ -169,6 +170,11 @@ def _pct(x: Any) -> str:
 def _print_prediction(title: str, pred: dict) -> None:
     print(f"{title}: predicted success {_pct(pred['truncation'])} (truncation), {_pct(pred['exact'])} (exact)")
     print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in pred['final_std_mm'])} mm")
+    if "final_rotation_error_std_rad" in pred:   # a box with angle limits: the numbers are 6-D
+        std = ", ".join(f"{math.degrees(s):.3f}" for s in pred["final_rotation_error_std_rad"])
+        lim = ", ".join(f"{math.degrees(s):.3g}" for s in pred.get("half_angle_rad", []))
+        print(f"    pose (position and rotation error) in 6-D; position only {_pct(pred['exact_position'])} (exact); "
+              f"final rotation error std {std} deg" + (f" against +-{lim} deg" if lim else ""))
 
 
 def _print_mc(title: str, mc: dict) -> None:

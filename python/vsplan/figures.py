@@ -10,6 +10,8 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+- :func:`orientation_bands`, :func:`orientation_marginals`  the rotation error's predicted
+                       spread over time and at the end against the angle limits (docs/method.md s.11)
 
 and, for a camera that sees points (docs/method.md s.9-10):
 
@@ -40,7 +42,7 @@ from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
-           "image_plane", "measurement_spread", "point_camera_figures"]
+           "image_plane", "measurement_spread", "point_camera_figures", "orientation_bands", "orientation_marginals"]
 
 MM = 1e3
 AXES = "xyz"
@@ -654,3 +656,84 @@ def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, 
                          "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
                          "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
     return figs, numbers
+
+
+# --------------------------------------------------------------------------------------
+# The orientation tolerance (docs/method.md s.11)
+
+DEG = 180.0 / np.pi
+ROT_AXES = ("rx", "ry", "rz")
+
+
+def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, pose_cov: np.ndarray,
+                      half_angle: np.ndarray, k: float = 3.0, color: str = PLAN_COLOR,
+                      title: str = "Rotation error: predicted 3-sigma band against the angle limits") -> Path:
+    """Per axis of the box's frame, the predicted rotation error (``pose_mean`` (n, 6), its last
+    three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s,
+    in degrees, with the limits +-``half_angle`` (3,) rad drawn over the last part of the run."""
+    t = np.asarray(t, dtype=float)
+    mean = np.asarray(pose_mean, dtype=float)
+    cov = np.asarray(pose_cov, dtype=float)
+    n = t.size
+    if mean.shape != (n, 6) or cov.shape != (n, 6, 6):
+        raise ValueError(f"pose_mean, pose_cov: expected ({n}, 6) and ({n}, 6, 6) for {n} times, got "
+                         f"{mean.shape} and {cov.shape}")
+    half = np.asarray(half_angle, dtype=float).reshape(3)
+    std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None))
+    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    # The end of the run, where the error decides the capture: the last fifth.
+    tail = t >= t[0] + 0.8 * (t[-1] - t[0])
+    for a, ax in enumerate(axs):
+        m = mean[:, 3 + a] * DEG
+        ax.fill_between(t[tail], (m - k * std[:, a] * DEG)[tail], (m + k * std[:, a] * DEG)[tail], color=color,
+                        alpha=0.25, label=f"predicted {k:g}-sigma band")
+        ax.plot(t[tail], m[tail], color=color, lw=1.5, label="predicted mean")
+        h = half[a] * DEG
+        for s in (-1, 1):
+            ax.axhline(s * h, color=BOX_COLOR, lw=1.8, ls="--", label="angle limit" if s > 0 else None)
+        lim = max(1.4 * h, float(np.max(np.abs(m[tail]) + k * std[tail, a] * DEG)) * 1.1)
+        ax.set_ylim(-lim, lim)
+        ax.set_ylabel(f"{ROT_AXES[a]} error (deg)")
+        ax.grid(alpha=0.3)
+    axs[-1].set_xlabel("time (s)")
+    axs[0].legend(loc="upper left", fontsize=8, ncol=3)
+    axs[0].set_title(title)
+    fig.align_ylabels(axs)
+    return _save(fig, path)
+
+
+def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray, half_angle: np.ndarray,
+                          probability: float | None = None, position_probability: float | None = None,
+                          title: str = "Final rotation error: predicted marginals against the angle limits") -> Path:
+    """The final rotation error's predicted Gaussian marginal per axis (from ``mean6`` (6,) and
+    ``cov6`` (6, 6) of [position; rotation error], rad), in degrees, with the limits shaded, the
+    probability inside each limit written beside it; ``probability`` (6-D) and
+    ``position_probability`` (3-D) in the title."""
+    from scipy.stats import norm
+
+    m = np.asarray(mean6, dtype=float).reshape(6)[3:] * DEG
+    s = np.sqrt(np.clip(np.diag(np.asarray(cov6, dtype=float).reshape(6, 6))[3:], 0.0, None)) * DEG
+    half = np.asarray(half_angle, dtype=float).reshape(3) * DEG
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6))
+    for a, ax in enumerate(axs):
+        sd = max(s[a], 1e-12)
+        ext = max(1.3 * half[a], abs(m[a]) + 4 * sd)
+        x = np.linspace(-ext, ext, 400)
+        ax.plot(x, norm.pdf(x, m[a], sd), color=PLAN_COLOR, lw=1.8, label="predicted")
+        ax.axvspan(-half[a], half[a], color=BOX_COLOR, alpha=0.12, label="within the limit")
+        for sgn in (-1, 1):
+            ax.axvline(sgn * half[a], color=BOX_COLOR, lw=1.5, ls="--")
+        inside = norm.cdf(half[a], m[a], sd) - norm.cdf(-half[a], m[a], sd)
+        ax.set_title(f"{ROT_AXES[a]}: {100 * inside:.1f} % within +-{half[a]:.3g} deg", fontsize=9)
+        ax.set_xlabel(f"{ROT_AXES[a]} error (deg)")
+        ax.set_yticks([])
+        ax.grid(alpha=0.3)
+    axs[0].legend(loc="upper left", fontsize=7)
+    sub = []
+    if probability is not None:
+        sub.append(f"predicted success in 6-D {100 * probability:.1f} %")
+    if position_probability is not None:
+        sub.append(f"position only {100 * position_probability:.1f} %")
+    fig.suptitle(title + (f"\n({', '.join(sub)})" if sub else ""), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

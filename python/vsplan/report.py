@@ -153,7 +153,7 @@ figcaption {{ color: #555; font-size: 0.95em; }}
 <h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
-chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm;
+chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{_angle_text(sc)};
 seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
 <table>
 <tr><th></th><th>predicted (truncation)</th><th>predicted (exact)</th><th>simulated (95 % interval)</th><th>final std x, y, z (mm)</th></tr>
@@ -167,6 +167,14 @@ Every number is in report.json next to this page.</p>
 """
     path.write_text(page, encoding="utf-8")
     return path
+
+
+def _angle_text(sc: dict) -> str:
+    """The box's rotation-error limits for the page (docs/method.md s.11), or nothing."""
+    a = sc.get("box_half_angle_rad")
+    if not a:
+        return ""
+    return " and &plusmn;" + ", ".join(f"{math.degrees(x):.3g}" for x in a) + " deg of rotation error (success in 6-D)"
 
 
 def eprint(*args: Any) -> None:
