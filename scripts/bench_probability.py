@@ -2,7 +2,9 @@
 """Success-probability speed: the engine's exact box probability and truncation (from C++ and
 from Python) against SciPy's multivariate_normal.cdf and a plain NumPy truncation.
 
-The case is the paper's final covariance (docs/method.md s.6) centred in a +-2.5 mm box. The exact
+The case is the paper's final covariance (docs/method.md s.6) centred in a +-2.5 mm box; and a 6-D
+pose box (docs/method.md s.11): the same position block with a correlated rotation error of
+0.2-0.35 deg std in a +-2.5 mm, +-0.5 deg box. The exact
 method runs at abs_tol 1e-4 with a new seed on every call; SciPy's cdf (also Genz's method) runs
 with its defaults and with abseps=1e-4, the same absolute tolerance. The values are checked to
 agree before anything is timed. All timings are best of several batches in this same process,
@@ -28,6 +30,21 @@ import vsplan
 ROOT = Path(__file__).resolve().parents[1]
 COV = np.array([[0.9198, 0.0921, 0.5957], [0.0921, 1.2549, 0.1591], [0.5957, 0.1591, 2.7584]]) * 1e-6
 HALF = 0.0025
+HALF_ANGLE = np.radians(0.5)
+
+
+def pose_cov6() -> np.ndarray:
+    """A 6-D [position; rotation error] covariance: the paper's position block, rotation stds
+    0.2-0.35 deg, correlations of 0.1-0.4 between and within the blocks."""
+    s = np.concatenate([np.sqrt(np.diag(COV)), np.radians([0.25, 0.35, 0.2])])
+    Cp = COV / np.outer(s[:3], s[:3])
+    C = np.eye(6)
+    C[:3, :3] = Cp
+    C[3:, 3:] = [[1.0, 0.3, -0.1], [0.3, 1.0, 0.2], [-0.1, 0.2, 1.0]]
+    C[:3, 3:] = [[0.4, -0.2, 0.1], [0.1, 0.3, -0.2], [-0.3, 0.1, 0.2]]
+    C[3:, :3] = C[:3, 3:].T
+    assert np.linalg.eigvalsh(C).min() > 0.05
+    return C * np.outer(s, s)
 
 
 def truncation_numpy(mean, cov, lower, upper):
@@ -108,6 +125,29 @@ def main() -> int:
         "ratio_scipy_1e-4_over_exact_python": sp_1e4_us / py_exact,
         "ratio_numpy_over_truncation_python": np_trunc / py_trunc,
     }
+    # The 6-D pose box (docs/method.md s.11).
+    cov6, mean6 = pose_cov6(), np.zeros(6)
+    box6 = vsplan.ToleranceBox(np.zeros(3), [HALF] * 3, half_angle=[HALF_ANGLE] * 3)
+    lo6, hi6 = box6.lower_bounds, box6.upper_bounds
+    exact6 = vsplan.mvn_box_probability(mean6, cov6, lo6, hi6, abs_tol=1e-4, seed=0)
+    sp6 = multivariate_normal.cdf(hi6, mean6, cov6, lower_limit=lo6, abseps=1e-6, releps=0, maxpts=4_000_000)
+    if abs(exact6.value - sp6) > 5e-4:
+        print(f"bench_probability: 6-D disagreement: exact {exact6.value} vs SciPy {sp6}", file=sys.stderr)
+        return 1
+    py_exact6 = best_us(lambda: vsplan.mvn_box_probability(mean6, cov6, lo6, hi6, abs_tol=1e-4, seed=next(seeds)),
+                        max(args.calls // 3, 5))
+    py_trunc6 = best_us(lambda: vsplan.success_probability(mean6, cov6, box6, method="truncation"), args.calls * 2)
+    sp6_def_us = best_us(lambda: multivariate_normal.cdf(hi6, mean6, cov6, lower_limit=lo6), args.scipy_calls, 3)
+    sp6_1e4_us = best_us(lambda: multivariate_normal.cdf(hi6, mean6, cov6, lower_limit=lo6, abseps=1e-4),
+                         args.scipy_calls, 3)
+    out |= {
+        "pose6_exact_value": exact6.value, "pose6_exact_error": exact6.error,
+        "pose6_exact_evaluations": exact6.evaluations, "pose6_scipy_value": float(sp6),
+        "pose6_truncation_value": vsplan.success_probability(mean6, cov6, box6, method="truncation"),
+        "pose6_exact_from_python_us": py_exact6, "pose6_truncation_from_python_us": py_trunc6,
+        "pose6_scipy_cdf_us": sp6_def_us, "pose6_scipy_cdf_abseps_1e-4_us": sp6_1e4_us,
+        "pose6_ratio_scipy_1e-4_over_exact_python": sp6_1e4_us / py_exact6,
+    }
     exe = find_bench(args.build_dir)
     if exe is not None:
         res = subprocess.run([str(exe), str(args.calls)], capture_output=True, text=True, check=True)
@@ -137,6 +177,13 @@ def main() -> int:
         line += f", {out['ratio_scipy_over_exact_cpp']:.0f}x from C++"
     print(line)
     print(f"  NumPy / truncation: {out['ratio_numpy_over_truncation_python']:.0f}x from Python")
+    print(f"6-D pose box (+-{HALF * 1e3:.1f} mm, +-{np.degrees(HALF_ANGLE):.2g} deg): exact {exact6.value:.5f} "
+          f"(+-{exact6.error:.1e}, {exact6.evaluations} evaluations), SciPy {sp6:.5f}, "
+          f"truncation {out['pose6_truncation_value']:.5f}")
+    print(f"  exact, Python       {py_exact6:9.1f} us  (target <= 2000 us)")
+    print(f"  truncation, Python  {py_trunc6:9.2f} us")
+    print(f"  SciPy mvn.cdf       {sp6_def_us:9.1f} us (defaults), {sp6_1e4_us:.1f} us (abseps=1e-4)")
+    print(f"  SciPy (abseps=1e-4) / exact: {out['pose6_ratio_scipy_1e-4_over_exact_python']:.1f}x from Python")
     return 0
 
 

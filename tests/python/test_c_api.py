@@ -270,3 +270,33 @@ def test_one_verdict_on_the_camera_at_the_target(lib, tmp_path, xyz, ok):
         for msg in (c_error, py_error):
             assert f"at least {vsplan._core.MIN_TARGET_DEPTH:g} m along its optical axis" in msg, msg
             assert "target: the target must be in front of the camera at the capture pose" in msg, msg
+
+
+def test_box_angles_and_the_pose_test(lib, controller, tmp_path):
+    """tolerance.half_angle_deg reaches the C interface: the limits, their frame (the target's), and
+    the pose test at the goal (inside) and with the wrist turned past the limit (outside)."""
+    lib.vsplan_controller_box_angles.argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
+    lib.vsplan_controller_in_box.argtypes = [ctypes.c_void_p, c_double_p]
+    a, o = arr(3), arr(9)
+    assert lib.vsplan_controller_box_angles(controller, ptr(a), ptr(o)) == 0   # the paper: position only
+    sc = vsplan.scenario.load_default().replace(tolerance__half_angle_deg=[1.0, 1.0, 2.0])
+    path = sc.save(tmp_path / "angles.toml")
+    c = lib.vsplan_controller_create(str(path).encode(), None)
+    assert c, lib.vsplan_last_error().decode()
+    try:
+        assert lib.vsplan_controller_box_angles(c, ptr(a), ptr(o)) == 1
+        np.testing.assert_allclose(list(a), np.radians([1.0, 1.0, 2.0]), rtol=1e-12)
+        np.testing.assert_allclose(np.reshape(list(o), (3, 3)), sc.target[:3, :3], atol=1e-12)
+        box = sc.box()
+        q_goal = sc.q_goal
+        for dq6 in (0.0, 0.01, 0.03, 0.05):   # the last joint turns the tool about its axis
+            q = q_goal.copy()
+            q[5] += dq6
+            want = box.contains(np.asarray(sc.model().robot.fk(q)))
+            assert lib.vsplan_controller_in_box(c, ptr(from_np(q))) == int(want)
+        q = q_goal.copy()
+        q[5] += 0.05                                  # 2.9 deg > 2 deg about z
+        assert lib.vsplan_controller_in_box(c, ptr(from_np(q))) == 0
+        assert lib.vsplan_controller_in_box(c, ptr(from_np(q_goal))) == 1
+    finally:
+        lib.vsplan_controller_destroy(c)
