@@ -148,6 +148,14 @@ fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.)doc")
           py::arg("T"), py::arg("q_seed"), py::arg("seed") = 0, py::arg("max_restarts") = 50, py::arg("tolerance") = 1e-7,
           "Inverse kinematics of the pose T (KDL LMA) from q_seed, then seeded random restarts inside the limits.")
       .def("within_limits", [](const Robot& r, py::object q) { return r.within_limits(to_vec(q, "q", r.dof())); }, py::arg("q"))
+      .def("recipe", &Robot::recipe,
+           "The robot as text Robot.from_recipe rebuilds bit for bit (how it was built, its tool and limits).")
+      .def_static("from_recipe", &Robot::from_recipe, py::arg("recipe"), "The robot Robot.recipe() described.")
+      .def(py::pickle([](const Robot& r) { return py::make_tuple(r.recipe()); },
+                      [](const py::tuple& t) {
+                        if (t.size() != 1) throw std::invalid_argument("Robot pickle: expected (recipe,)");
+                        return Robot::from_recipe(t[0].cast<std::string>());
+                      }))
       .def("__repr__", [](const Robot& r) { return "Robot('" + r.name() + "', dof=" + std::to_string(r.dof()) + ")"; });
 
   m.def(

@@ -8,6 +8,7 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
 #include <cmath>
 #include <fstream>
 #include <kdl/chain.hpp>
@@ -46,6 +47,7 @@ struct Robot::Impl {
   };
 
   std::string name;
+  std::string source;               // how it was built, for Robot::recipe (tool and limits apart)
   KDL::Chain chain;                 // includes the tool as a last fixed segment
   std::vector<JointType> types;
   std::vector<std::string> joint_names;
@@ -374,6 +376,15 @@ Robot Robot::from_dh(const std::vector<DHRow>& rows, bool modified, const std::o
   }
   auto impl = std::make_shared<Impl>();
   impl->name = name;
+  {
+    std::ostringstream src;
+    src << "dh " << (modified ? 1 : 0) << ' ' << rows.size() << '\n' << std::hexfloat;
+    for (const DHRow& r : rows)
+      src << r.a << ' ' << r.alpha << ' ' << r.d << ' ' << r.offset << ' ' << (r.type == JointType::Prismatic ? 'P' : 'R')
+          << '\n';
+    src << name.size() << '\n' << name << '\n';
+    impl->source = src.str();
+  }
   finish(impl, chain, tool);
   if (joint_limits) {
     check_limits(*joint_limits, static_cast<int>(rows.size()), "joint_limits");
@@ -640,6 +651,12 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   }
   auto impl = std::make_shared<Impl>();
   impl->name = model->getName();
+  {
+    std::ostringstream src;
+    src << "urdf\n";
+    for (const std::string* t : {&base_link, &tip_link, &source, &xml}) src << t->size() << '\n' << *t << '\n';
+    impl->source = src.str();
+  }
   finish(impl, chain, tool);
   impl->limits.resize(limits.size(), 2);
   for (size_t i = 0; i < limits.size(); ++i) impl->limits.row(i) << limits[i].first, limits[i].second;
@@ -678,6 +695,84 @@ Robot Robot::with_joint_limits(const Mat& limits) const {
   auto impl = std::make_shared<Impl>(*impl_);
   impl->limits = limits;
   return Robot(impl);
+}
+
+// ---------------------------------------------------------------- recipe (pickling)
+
+namespace {
+
+constexpr const char* kRecipeHeader = "vsplan-robot 1\n";
+
+// A length-prefixed string: "<n>\n<n bytes>\n".
+std::string read_counted(std::istream& in) {
+  std::size_t n = 0;
+  if (!(in >> n) || in.get() != '\n') throw std::invalid_argument("recipe: expected a length-prefixed string");
+  std::string s(n, '\0');
+  if (!in.read(s.data(), static_cast<std::streamsize>(n)) || in.get() != '\n')
+    throw std::invalid_argument("recipe: truncated string");
+  return s;
+}
+
+double read_double(std::istream& in) {
+  std::string tok;
+  if (!(in >> tok)) throw std::invalid_argument("recipe: expected a number");
+  char* end = nullptr;
+  const double v = std::strtod(tok.c_str(), &end);
+  if (end == tok.c_str() || *end != '\0') throw std::invalid_argument("recipe: expected a number, got '" + tok + "'");
+  return v;
+}
+
+}  // namespace
+
+std::string Robot::recipe() const {
+  if (impl_->source.empty()) throw std::runtime_error("robot: built without a recipe");
+  std::ostringstream out;
+  out << kRecipeHeader << impl_->source << std::hexfloat;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) out << impl_->tool(i, j) << ' ';
+  out << '\n' << impl_->limits.rows() << '\n';
+  for (Eigen::Index i = 0; i < impl_->limits.rows(); ++i) out << impl_->limits(i, 0) << ' ' << impl_->limits(i, 1) << '\n';
+  return out.str();
+}
+
+Robot Robot::from_recipe(const std::string& recipe) {
+  const std::string header(kRecipeHeader);
+  if (recipe.compare(0, header.size(), header) != 0)
+    throw std::invalid_argument("recipe: expected text from Robot.recipe() (starting '" + header.substr(0, header.size() - 1) + "')");
+  std::istringstream in(recipe.substr(header.size()));
+  std::string kind;
+  in >> kind;
+  auto read_rest = [&](auto build) {
+    Mat4 tool;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) tool(i, j) = read_double(in);
+    Eigen::Index n = 0;
+    if (!(in >> n) || n < 1) throw std::invalid_argument("recipe: expected the joint limits' row count");
+    Mat limits(n, 2);
+    for (Eigen::Index i = 0; i < n; ++i) limits(i, 0) = read_double(in), limits(i, 1) = read_double(in);
+    return build(tool).with_joint_limits(limits);
+  };
+  if (kind == "dh") {
+    int modified = 0;
+    std::size_t n = 0;
+    if (!(in >> modified >> n) || n < 1) throw std::invalid_argument("recipe: expected the DH flags");
+    std::vector<DHRow> rows(n);
+    for (auto& r : rows) {
+      r.a = read_double(in), r.alpha = read_double(in), r.d = read_double(in), r.offset = read_double(in);
+      std::string t;
+      in >> t;
+      r.type = t == "P" ? JointType::Prismatic : JointType::Revolute;
+    }
+    in >> std::ws;
+    const std::string name = read_counted(in);
+    return read_rest([&](const Mat4& tool) { return from_dh(rows, modified != 0, tool, std::nullopt, name); });
+  }
+  if (kind == "urdf") {
+    in.get();
+    const std::string base = read_counted(in), tip = read_counted(in), source = read_counted(in), xml = read_counted(in);
+    return read_rest([&](const Mat4& tool) { return from_urdf_string(xml, base, tip, tool, source); });
+  }
+  throw std::invalid_argument("recipe: unknown robot kind '" + kind + "'");
 }
 
 void Robot::check_q(const Eigen::Ref<const Vec>& q, const std::string& name) const {

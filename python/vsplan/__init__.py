@@ -32,6 +32,9 @@ from vsplan.calibrate import CameraCalibration, JointCalibration, calibrate_came
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
+from vsplan import mapping
+from vsplan.mapping import ProbabilityMap, probability_map
+from vsplan.api import run_map
 from vsplan.experiment import PbvsController, run_experiment
 
 __version__: str = _core.__version__
@@ -108,6 +111,10 @@ __all__ = [
     "run_evaluate",
     "run_validate",
     "run_pbvs",
+    "run_map",
+    "mapping",
+    "probability_map",
+    "ProbabilityMap",
     "list_models",
     "run_experiment",
     "PbvsController",

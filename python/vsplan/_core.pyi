@@ -119,6 +119,11 @@ class Robot:
         joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).
         """
     @staticmethod
+    def from_recipe(recipe: str) -> Robot:
+        """
+        The robot Robot.recipe() described.
+        """
+    @staticmethod
     def from_urdf(path: typing.Any, base_link: str, tip_link: str, tool: typing.Any = None, xacro_args: typing.Any = None, package_path: typing.Any = None) -> Robot:
         """
         Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
@@ -134,7 +139,11 @@ class Robot:
         """
         Robot from URDF text.
         """
+    def __getstate__(self) -> tuple[str]:
+        ...
     def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: tuple) -> None:
         ...
     def fk(self, q: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
         """
@@ -155,6 +164,10 @@ class Robot:
         Frame i is placed by q_1..q_i (its own motion included). Its z axis is joint i's unit axis
         (positive q turns right-handed about it, or slides along it) and its origin lies on the axis.
         fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.
+        """
+    def recipe(self) -> str:
+        """
+        The robot as text Robot.from_recipe rebuilds bit for bit (how it was built, its tool and limits).
         """
     def with_joint_limits(self, joint_limits: typing.Any) -> Robot:
         """
@@ -275,14 +288,14 @@ class Camera:
         """
         z (6,) = [c_t_o (m); theta-u of c_R_o (rad)] at q for the target bTo; ValueError if it is not visible.
         """
-    def measurement_jacobian(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        H = dz/dq (6, dof), exact.
-        """
     def measurement_bias(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
         """
         b(q) (6,), the measurement's mean error (m, rad; docs/method.md s.9.1): zero for EyeInHandCamera, the
         second-order bias of the estimated pose for PointCamera.
+        """
+    def measurement_jacobian(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        H = dz/dq (6, dof), exact.
         """
     def noise_cov(self, robot: Robot, q: typing.Any, target: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
         """
@@ -446,15 +459,15 @@ class PointCamera(Camera):
         """
         (n, 2) pixels (u, v) of the target points at q.
         """
+    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
+        """
     def track_pose(self, pixels: typing.Any, guess: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
         """
         pose6 (6,) of cTo from the points' pixels (n, 2) by virtual visual servoing from guess alone (a pose6),
         as a tracker refines its last estimate: no linear initialisation, so no flip to a planar marker's
         mirror pose. The simulated measurement uses it from the true pose. RuntimeError if it fails.
-        """
-    def project(self, z: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        """
-        (n, 2) pixels of the points at the pose6 z of cTo; NaN for a point behind the camera.
         """
     def visibility_problem(self, z: typing.Any) -> str:
         """
@@ -572,15 +585,15 @@ class Belief:
         Diagonals of N_t, (l+1, 6) (a copy).
         """
     @property
+    def state_cov(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        X_t, (l+1, dof, dof), rad^2: the top-left block of R_t.
+        """
+    @property
     def state_mean(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's
         measurement bias (docs/method.md s.9.1), zero for an unbiased camera.
-        """
-    @property
-    def state_cov(self) -> numpy.typing.NDArray[numpy.float64]:
-        """
-        X_t, (l+1, dof, dof), rad^2: the top-left block of R_t.
         """
     @property
     def steps(self) -> int:

@@ -26,7 +26,7 @@ import numpy as np
 from vsplan import report
 from vsplan.scenario import Scenario, load, load_default
 
-__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "list_models",
+__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "list_models",
            "OUTPUT_FILES"]
 
 T = TypeVar("T")
@@ -54,6 +54,7 @@ OUTPUT_FILES: dict[str, list[str]] = {
     "pbvs": ["pbvs.json", "scenario.toml", "pbvs_tube.png", "pbvs_final_spread.png"],
     "demo": ["report.json", "report.html", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png",
              "tube.png", "pbvs_tube.png", "final_spread.png", "truncation.png", "comparison.png"],
+    "map": ["map.json", "map.csv", "map.html", "trajectory.csv", "scenario.toml", "map_slices.png", "map_3d.png"],
 }
 
 
@@ -720,3 +721,85 @@ def _shared_ylim(pairs: list, sc: Scenario) -> tuple[float, float]:
             m = min(tr.shape[1], mean.shape[0])
             ext = max(ext, float(np.abs(tr[:, :m] - mean[None, :m]).max()) * 1e3 * 1.1)
     return (-ext, ext)
+
+
+# --------------------------------------------------------------------------------------
+# The probability map (docs/method.md s.16)
+
+
+def _map_plan_options(sc: Scenario) -> dict:
+    """The scenario's planner settings that vsplan.probability_map passes on to each target's plan."""
+    kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0)
+    if sc.require_visible_s > 0:
+        kw["require_visible_s"] = sc.require_visible_s
+    if sc.max_joint_speed is not None:
+        kw["max_joint_speed"] = sc.max_joint_speed
+    if sc.max_joint_accel is not None:
+        kw["max_joint_accel"] = sc.max_joint_accel
+    return kw
+
+
+def _write_map_csv(path: Path, pm: Any) -> Path:
+    """One row per target: index, position (mm), probability, reachable, the reason if not."""
+    import csv
+
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["target", "x_mm", "y_mm", "z_mm", "probability", "reachable", "reason"])
+        for k in range(len(pm)):
+            x, y, z = (1e3 * pm.targets[k, :3, 3]).tolist()
+            w.writerow([k, f"{x:.6g}", f"{y:.6g}", f"{z:.6g}", repr(float(pm.probabilities[k])),
+                        int(pm.trajectories[k] is not None), pm.reasons[k]])
+    return Path(path)
+
+
+@_cleans_up
+def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+            seed: int | None = None, scheduler: Any = None, force: bool = False,
+            progress: Progress | None = None) -> dict:
+    """The probability map of the scenario's [map] targets (vsplan.probability_map): map.json,
+    map.csv, the best target's trajectory (trajectory.csv), map.html with a heat map per slice of
+    the grid and a 3-D view. ``force``: overwrite files and allow more than map.max_targets."""
+    from vsplan import mapping
+
+    progress = progress or _SILENT
+    sc = _scenario(scenario, seed=seed)
+    grid = mapping.grid_targets(sc, force=force)
+    folder = _output(sc, output, "map", force)
+    model, box = sc.model(), sc.box()
+    m = sc.raw.get("map", {})
+    candidates = int(m.get("candidates", 8))
+    t0 = time.perf_counter()
+    pm = progress.task(f"mapping {grid.targets.shape[0]} targets x {candidates} candidates", mapping.probability_map,
+                       model, sc.q_start, box, grid.targets, candidates=candidates, seed=sc.seed, alpha=sc.alpha,
+                       beta=sc.beta, scheduler=scheduler, threads=sc.threads, **_map_plan_options(sc))
+    pm.grid, pm.axes = grid.shape, grid.axes
+    info = pm.to_dict() | {"orientation": grid.orientation, "best_rpy_deg": None}
+    files = ["map.json", "map.csv", "map.html", "scenario.toml"]
+    figs: dict[str, str] = {}
+    if pm.best >= 0:
+        R = pm.best_target[:3, :3]   # R = Rz(yaw) Ry(pitch) Rx(roll), the scenario's convention
+        info["best_rpy_deg"] = np.degrees([np.arctan2(R[2, 1], R[2, 2]), np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)),
+                                           np.arctan2(R[1, 0], R[0, 0])])
+        report.write_trajectory(folder / "trajectory.csv", pm.best_trajectory, sc.tau)
+        files.insert(3, "trajectory.csv")
+        info["best_trajectory"] = {"file": "trajectory.csv", "steps": int(pm.best_trajectory.shape[0] - 1),
+                                   "duration_s": float((pm.best_trajectory.shape[0] - 1) * sc.tau),
+                                   "q_goal_rad": pm.best_trajectory[-1]}
+    _write_map_csv(folder / "map.csv", pm)
+    sc.save(folder / "scenario.toml")
+    if grid.shape is not None:
+        figures.map_slices(folder / "map_slices.png", grid.axes, pm.probability_grid(), pm.best,
+                           reachable=pm.reachable.reshape(grid.shape))
+        figs["Predicted success probability of the best trajectory to each target, per slice of the region"] = \
+            "map_slices.png"
+    figures.map_3d(folder / "map_3d.png", pm.positions, pm.probabilities, pm.best, pm.reachable,
+                   start=np.asarray(model.robot.fk(sc.q_start))[:3, 3])
+    figs["The targets in 3-D, coloured by predicted success probability"] = "map_3d.png"
+    files += list(figs.values())
+    doc = _header("map", sc, folder) | {"map": info, "files": files,
+                                        "timing_s": {"total": time.perf_counter() - t0, "map": pm.timing_s["total"]}}
+    doc = report.jsonable(doc)
+    report.write_json(folder / "map.json", doc)
+    report.write_map_html(folder / "map.html", doc, figs)
+    return doc

@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, calibrate, experiment, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, map, calibrate, experiment, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -108,6 +108,21 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pb)
     _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     pb.set_defaults(func=_cmd_pbvs)
+
+    mp = sub.add_parser("map", help="the success probability over a region of target poses, and the best target",
+                        description="For each target of the scenario's [map] section (a grid over a region of the "
+                                    "workspace, or a list of positions; orientation 'fixed' or 'facing'), plan "
+                                    "map.candidates trajectories and keep the best predicted success probability. "
+                                    "Prints the best target; writes map.json, map.csv, map.html, the best target's "
+                                    "trajectory.csv, a heat map per slice and a 3-D view. Runs on the engine's "
+                                    "threads, or on a Dask cluster with --scheduler (the same numbers).")
+    _common(mp)
+    mp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a Dask distributed scheduler, e.g. tcp://host:8786 (pip install 'vsplan[dask]')")
+    mp.set_defaults(func=_cmd_map)
+    for action in mp._actions:
+        if action.dest == "force":
+            action.help = "overwrite existing output files, and map more than map.max_targets grid targets"
 
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
                         description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
@@ -284,6 +299,28 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
         print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
         if "montecarlo" in d["pbvs"]:
             _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_map(args: argparse.Namespace) -> int:
+    doc = api.run_map(args.scenario, output=args.output, seed=args.seed, scheduler=args.scheduler, force=args.force,
+                      progress=_progress(args))
+
+    def human(d: dict) -> None:
+        m = d["map"]
+        print(f"mapped {m['targets']} targets ({m['reachable']} reachable), {m['candidates']} candidates each, "
+              f"in {m['timing_s']['total']:.1f} s on {m['scheduler']}")
+        if m["best"] < 0:
+            print("no target is reachable from the start configuration (reasons in map.csv)")
+            return
+        p = ", ".join(f"{1e3 * x:.1f}" for x in m["best_position_m"])
+        print(f"best target {m['best']} at ({p}) mm: predicted success {_pct(m['best_probability'])}")
+        order = np.argsort(-np.asarray(m["probabilities"], dtype=float), kind="stable")
+        for rank, k in enumerate(order[:5]):
+            q = ", ".join(f"{1e3 * x:.1f}" for x in m["positions_m"][k])
+            print(f"  {rank + 1:2d}. target {int(k):5d} ({q}) mm: {_pct(m['probabilities'][k])}")
+        print(f"its trajectory: {d['output']}/trajectory.csv; open {d['output']}/map.html")
 
     return _emit(args, doc, human)
 

@@ -19,7 +19,11 @@ and, for a camera that sees points (docs/method.md s.9-10):
                              spread of estimate_pose over simulated noisy pixels
 
 with :func:`image_track` and :func:`pose_spread`, which compute their arrays from the engine's
-camera, and :func:`point_camera_figures`, which draws both for a report.
+camera, and :func:`point_camera_figures`, which draws both for a report; and, for the probability
+map over targets (docs/method.md s.16):
+
+- :func:`map_slices`   a heat map of the predicted success probability per slice of the region
+- :func:`map_3d`       the targets in 3-D, coloured by probability
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
-           "image_plane", "measurement_spread", "point_camera_figures"]
+           "image_plane", "measurement_spread", "point_camera_figures", "map_slices", "map_3d"]
 
 MM = 1e3
 AXES = "xyz"
@@ -654,3 +658,130 @@ def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, 
                          "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
                          "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
     return figs, numbers
+
+
+# --------------------------------------------------------------------------------------
+# The probability map over targets (docs/method.md s.16)
+
+MAP_CMAP = "viridis"
+MAX_MAP_SLICES = 12
+
+
+def _cell_edges(c: np.ndarray) -> np.ndarray:
+    """Edges of the cells centred on the sorted coordinates c (one point: a cell 1 mm wide)."""
+    c = np.asarray(c, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5e-3, c[0] + 0.5e-3])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def _map_norm(P: np.ndarray, reach: np.ndarray):
+    """The colour scale of a map: the reachable targets' range (a flat map would be one colour
+    on 0..1), at least 0.01 wide."""
+    vals = P[reach]
+    if vals.size == 0:
+        return matplotlib.colors.Normalize(0.0, 1.0)
+    lo, hi = float(vals.min()), float(vals.max())
+    if hi - lo < 0.01:
+        mid = 0.5 * (lo + hi)
+        lo, hi = max(0.0, mid - 0.005), min(1.0, mid + 0.005)
+        lo, hi = (hi - 0.01, hi) if hi - lo < 0.01 and hi == 1.0 else (lo, lo + 0.01) if hi - lo < 0.01 else (lo, hi)
+    return matplotlib.colors.Normalize(lo, hi)
+
+
+def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
+               reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
+    """Heat maps of the predicted success probability over a grid of targets, one panel per
+    slice. axes: the grid's x, y, z coordinates (m); probabilities (nx, ny, nz); best: the flat
+    (C-order) index of the best target, starred; reachable (nx, ny, nz) bool, unreachable cells
+    grey and crossed. slice_axis: the axis held fixed in each panel (default: z, or the axis
+    with one point when there is one). At most MAX_MAP_SLICES panels, evenly spaced."""
+    P = np.asarray(probabilities, dtype=float)
+    shape = P.shape
+    reach = np.ones(shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    if slice_axis is None:
+        ones = [i for i in range(3) if shape[i] == 1]
+        slice_axis = ones[-1] if ones else 2
+    a, b = [i for i in range(3) if i != slice_axis]
+    n = shape[slice_axis]
+    picks = np.unique(np.round(np.linspace(0, n - 1, min(n, MAX_MAP_SLICES))).astype(int))
+    best_idx = np.unravel_index(best, shape) if best >= 0 else None
+    cols = min(len(picks), 4)
+    rows = int(np.ceil(len(picks) / cols))
+    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
+    cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
+    norm = _map_norm(P, reach)
+    annotate = shape[a] * shape[b] <= 100
+    ea, eb = _cell_edges(axes[a]) * MM, _cell_edges(axes[b]) * MM
+    for p_i, s in enumerate(picks):
+        ax = axs[p_i // cols][p_i % cols]
+        sl = [slice(None)] * 3
+        sl[slice_axis] = s
+        Z = np.ma.masked_where(~reach[tuple(sl)], P[tuple(sl)])   # (n_a, n_b)
+        ax.pcolormesh(ea, eb, Z.T, cmap=cmap, norm=norm, shading="flat")
+        if annotate:
+            hidden = np.ma.getmaskarray(Z)
+            for i in range(shape[a]):
+                for j in range(shape[b]):
+                    if not hidden[i, j]:
+                        v = float(Z[i, j])
+                        ax.text(axes[a][i] * MM, axes[b][j] * MM, f"{100 * v:.1f}", ha="center", va="center",
+                                fontsize=6.5, color="white" if norm(v) < 0.55 else "black")
+        ua = np.argwhere(~reach[tuple(sl)])
+        if ua.size:
+            ax.plot(np.asarray(axes[a])[ua[:, 0]] * MM, np.asarray(axes[b])[ua[:, 1]] * MM, "x", color="#777777",
+                    ms=4, lw=0)
+        if best_idx is not None and best_idx[slice_axis] == s:
+            ax.plot(axes[a][best_idx[a]] * MM, axes[b][best_idx[b]] * MM, "*", color="#d62728", ms=14,
+                    markeredgecolor="white", label="best target")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_title(f"{AXES[slice_axis]} = {axes[slice_axis][s] * MM:.1f} mm", fontsize=10)
+        ax.set_xlabel(f"{AXES[a]} (mm)")
+        if p_i % cols == 0:
+            ax.set_ylabel(f"{AXES[b]} (mm)")
+        ax.set_aspect("equal", adjustable="box")
+    for p_i in range(len(picks), rows * cols):
+        axs[p_i // cols][p_i % cols].axis("off")
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.85,
+                 label="predicted success probability (cells: %; grey: unreachable)")
+    title = "Probability map: the best of the planned trajectories to each target"
+    if n > len(picks):
+        title += f" ({len(picks)} of {n} slices)"
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, best: int,
+           reachable: np.ndarray | None = None, start: np.ndarray | None = None) -> Path:
+    """The targets in 3-D (positions (K, 3), m), coloured by predicted success probability;
+    unreachable targets grey crosses, the best a red star, the tool's start position (3,) a
+    black square."""
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    fig = plt.figure(figsize=(7.5, 6.2))
+    ax = fig.add_subplot(projection="3d")
+    norm = _map_norm(P, reach)
+    sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=P[reach], cmap=MAP_CMAP, norm=norm, s=28,
+                    depthshade=False)
+    if (~reach).any():
+        ax.scatter(X[~reach, 0], X[~reach, 1], X[~reach, 2], marker="x", color="#999999", s=18,
+                   label=f"unreachable ({int((~reach).sum())})")
+    pts = [X]
+    if best >= 0:
+        ax.scatter(*X[best], marker="*", color="#d62728", s=260, edgecolor="white",
+                   label=f"best target, P = {P[best]:.3f}")
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        ax.scatter(*s0, marker="s", color="black", s=40, label="tool at the start")
+        pts.append(s0[None])
+    _set_equal_3d(ax, np.vstack(pts))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1, label="predicted success probability")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"Probability map: {P.size} targets, {int(reach.sum())} reachable")
+    return _save(fig, path)

@@ -15,7 +15,7 @@ from typing import Any, Iterable
 import numpy as np
 
 __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "read_trajectory",
-           "write_html", "OutputExists", "check_writable"]
+           "write_html", "write_map_html", "OutputExists", "check_writable"]
 
 
 class OutputExists(ValueError):
@@ -163,6 +163,77 @@ seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
 <p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
 Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
 Every number is in report.json next to this page.</p>
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10) -> Path:
+    """The probability map's page (``vsplan map``): the best target, its probability and its
+    trajectory file, the ``top`` most likely targets, the unreachable ones with their reasons,
+    and the figures (``figures``: caption -> file name next to the page)."""
+    path = Path(path)
+    sc = report.get("scenario", {})
+    m = report.get("map", {})
+    v = report.get("versions", {})
+    probs = [0.0 if p is None else float(p) for p in m.get("probabilities", [])]
+    pos = m.get("positions_m", [])
+    reasons = m.get("reasons", {})
+    order = sorted(range(len(probs)), key=lambda k: -probs[k])
+    rows = "\n".join(
+        f"<tr><td>{k}</td><td>{', '.join(f'{1e3 * x:.1f}' for x in pos[k])}</td><td>{_pct(probs[k])}</td></tr>"
+        for k in order[:top] if str(k) not in reasons)
+    best = m.get("best", -1)
+    traj = m.get("best_trajectory") or {}
+    if best is not None and best >= 0:
+        rpy = m.get("best_rpy_deg") or []
+        head = (f"<p>Best target: <b>{best}</b> at ({', '.join(f'{1e3 * x:.1f}' for x in m.get('best_position_m', []))}) mm"
+                + (f", roll-pitch-yaw ({', '.join(f'{x:.1f}' for x in rpy)}) deg" if rpy else "")
+                + f", predicted success <b>{_pct(m.get('best_probability'))}</b>; its trajectory "
+                f"(<a href=\"{html.escape(traj.get('file', ''))}\">{html.escape(traj.get('file', ''))}</a>, "
+                f"{traj.get('steps', '-')} steps, {traj.get('duration_s', 0.0):.2f} s) is written as "
+                "<code>vsplan plan</code> writes its chosen one.</p>")
+    else:
+        head = "<p><b>No target is reachable</b> from the start configuration; the reasons are listed below.</p>"
+    unreach = "\n".join(f"<tr><td>{html.escape(k)}</td><td style=\"text-align:left\">{html.escape(r)}</td></tr>"
+                        for k, r in list(reasons.items())[:top])
+    more = f"<p class=\"small\">... and {len(reasons) - top} more (map.csv).</p>" if len(reasons) > top else ""
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
+        for cap, f in figures.items())
+    grid = m.get("grid")
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
+td:first-child, th:first-child {{ text-align: left; }}
+th {{ background: #eef; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
+figcaption {{ color: #555; font-size: 0.95em; }}
+.small {{ color: #666; font-size: 0.85em; }}
+</style></head><body>
+<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
+<p>{html.escape(str(sc.get('description', '')))}</p>
+<p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>; {m.get('targets', 0)} targets
+({'a ' + ' x '.join(map(str, grid)) + ' grid' if grid else 'a list'}, orientation {html.escape(str(m.get('orientation', '')))}),
+{m.get('reachable', 0)} reachable; {m.get('candidates', '-')} candidate trajectories planned to each;
+tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm; seed {m.get('seed', '-')};
+{html.escape(str(m.get('scheduler', '')))}, {m.get('timing_s', {}).get('total', 0.0):.1f} s.</p>
+{head}
+<h2>The most likely targets</h2>
+<table>
+<tr><th>target</th><th>position x, y, z (mm)</th><th>predicted success</th></tr>
+{rows}
+</table>
+{'<h2>Unreachable targets</h2><table><tr><th>target</th><th>reason</th></tr>' + unreach + '</table>' + more if reasons else ''}
+{figs}
+<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
+Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
+Every number is in map.json next to this page, one row per target in map.csv.</p>
 </body></html>
 """
     path.write_text(page, encoding="utf-8")

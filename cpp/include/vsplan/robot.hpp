@@ -71,6 +71,13 @@ class VSPLAN_EXPORT Robot {
   /// A copy with other joint limits, (dof x 2).
   Robot with_joint_limits(const Mat& limits) const;
 
+  /// The robot as text from which from_recipe rebuilds it bit for bit: how it was built (the
+  /// DH rows, or the URDF text and its links, every number as a hexadecimal float), its tool
+  /// and its joint limits. For shipping a robot to another process (pickle).
+  std::string recipe() const;
+  /// The robot recipe() describes; throws std::invalid_argument("recipe: ...") on other text.
+  static Robot from_recipe(const std::string& recipe);
+
   /// Base -> tool transform. Checks q (length dof, finite).
   Mat4 fk(const Eigen::Ref<const Vec>& q) const;
   /// Geometric Jacobian (6 x dof) in the base frame at the tool point, rows [v; w].
