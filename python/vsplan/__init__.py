@@ -33,6 +33,7 @@ from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
 from vsplan.experiment import PbvsController, run_experiment
+from vsplan.optimize import Optimized, optimize
 
 __version__: str = _core.__version__
 
@@ -111,6 +112,8 @@ __all__ = [
     "list_models",
     "run_experiment",
     "PbvsController",
+    "optimize",
+    "Optimized",
     "PbvsLaw",
     "TagDetector",
     "TagDetection",

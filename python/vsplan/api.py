@@ -53,7 +53,11 @@ OUTPUT_FILES: dict[str, list[str]] = {
     "validate": ["validation.json", "trajectory.csv", "scenario.toml", "tube.png", "final_spread.png"],
     "pbvs": ["pbvs.json", "scenario.toml", "pbvs_tube.png", "pbvs_final_spread.png"],
     "demo": ["report.json", "report.html", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png",
-             "tube.png", "pbvs_tube.png", "final_spread.png", "truncation.png", "comparison.png"],
+             "tube.png", "pbvs_tube.png", "final_spread.png", "truncation.png", "comparison.png",
+             "trajectory_optimized.csv", "optimized.png", "gains.png", "plotly.min.js"],
+    # vsplan plan --optimize
+    "plan_optimize": ["plan.json", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png",
+                      "optimized.png", "gains.png"],
 }
 
 
@@ -398,6 +402,85 @@ def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: 
 
 
 # --------------------------------------------------------------------------------------
+# The optimisation (docs/method.md s.16)
+
+
+def _exact_probabilities(info: dict) -> np.ndarray:
+    """The candidates' exact probabilities (what optimize maximises), whatever the ranking method."""
+    return np.asarray(info["probabilities"] if info["method"] == "exact" else info["probabilities_exact"], float)
+
+
+def _optimize_budget(sc: Scenario) -> dict:
+    """The scenario's [optimize] section: candidates, max_evaluations, max_seconds (None: none)."""
+    o = sc.raw.get("optimize", {})
+    seconds = float(o.get("max_seconds", 0.0))
+    return {"candidates": int(o.get("candidates", 3)), "max_evaluations": int(o.get("max_evaluations", 2000)),
+            "max_seconds": seconds if seconds > 0 else None}
+
+
+def _with_tracker(sc: Scenario, alpha: float, beta: float) -> Scenario:
+    """The scenario with these LQR weights (what a trajectory was optimised for)."""
+    if alpha == sc.alpha and beta == sc.beta:
+        return sc
+    return sc.replace(lqg__alpha=float(alpha), lqg__beta=float(beta))
+
+
+def _do_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, cands: list,
+                 progress: Progress) -> tuple[int, Any, dict]:
+    """vsplan.optimize from each of the plan's most likely candidates ([optimize] candidates);
+    the best result: (candidate index, Optimized, its summary for the report)."""
+    from vsplan.optimize import optimize as run_optimize
+
+    budget = _optimize_budget(sc)
+    lim = _limits(sc)
+    paths = list(plan.paths)
+    results = []
+    for i in info["ranking"][: budget["candidates"]]:
+        o = progress.task(f"optimising candidate {i}", run_optimize, model, cands[i], box, alpha=sc.alpha,
+                          beta=sc.beta, seed=sc.seed, max_evaluations=budget["max_evaluations"],
+                          max_seconds=budget["max_seconds"], path=np.asarray(paths[i]), P0=sc.P0,
+                          max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+        results.append((int(i), o))
+    best_i, best = max(results, key=lambda r: r[1].probability)   # ties: the higher-ranked start
+    exact = _exact_probabilities(info)
+    summary = best.to_dict() | {
+        "candidate": best_i,
+        "best_candidate": int(info["best"]),
+        "best_candidate_probability": float(exact[info["best"]]),
+        "gain_over_best_candidate": float(best.probability - exact[info["best"]]),
+        "budget": budget,
+        "starts": [{"candidate": i, "initial_probability": o.initial_probability, "probability": o.probability,
+                    "alpha": o.alpha, "beta": o.beta, "duration_s": o.duration, "gains": dict(o.gains),
+                    "evaluations": o.evaluations, "seconds": o.seconds} for i, o in results],
+    }
+    return best_i, best, summary
+
+
+def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, start_belief: Any, start_prob: float,
+                          start_index: int, opt: Any) -> dict[str, str]:
+    """optimized.png (the optimised trajectory beside the best candidate) and gains.png (the
+    probability over alpha and beta for the optimised path)."""
+    from vsplan.optimize import probability_grid
+
+    runs = [{"label": f"best RRT candidate {start_index}", "ee_mean": np.asarray(start_belief.ee_mean),
+             "ee_cov": np.asarray(start_belief.ee_cov), "tau": sc.tau, "probability": start_prob},
+            {"label": "optimised", "ee_mean": np.asarray(opt.belief.ee_mean), "ee_cov": np.asarray(opt.belief.ee_cov),
+             "tau": sc.tau, "probability": opt.probability}]
+    figures.optimized(folder / "optimized.png", runs, sc.box_center, sc.box_half_width)
+    la = np.log10([sc.alpha, opt.alpha])
+    lb = np.log10([sc.beta, opt.beta])
+    alphas = 10.0 ** np.linspace(la.min() - 2.0, la.max() + 2.0, 19)
+    betas = 10.0 ** np.linspace(lb.min() - 2.0, lb.max() + 2.0, 17)
+    lim = _limits(sc)
+    grid = probability_grid(model, opt.trajectory, box, alphas, betas, seed=sc.seed, P0=sc.P0,
+                            max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+    figures.gains_contour(folder / "gains.png", alphas, betas, grid, chosen=(opt.alpha, opt.beta),
+                          start=(sc.alpha, sc.beta))
+    return {"The optimised trajectory beside the best RRT candidate: paths, spread, final ellipses": "optimized.png",
+            "Predicted success over the LQR weights alpha and beta, for the optimised path": "gains.png"}
+
+
+# --------------------------------------------------------------------------------------
 # The commands
 
 
@@ -423,22 +506,45 @@ def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, 
 @_cleans_up
 def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, candidates: int | None = None, force: bool = False,
-             progress: Progress | None = None) -> dict:
+             progress: Progress | None = None, optimize: bool = False) -> dict:
     """Plan candidates, rank them by success probability, write the chosen trajectory
-    (trajectory.csv), plan.json and the candidate and ranking figures."""
+    (trajectory.csv), plan.json and the candidate and ranking figures.
+
+    ``optimize``: then optimise the most likely candidates (the scenario's [optimize] section;
+    docs/method.md s.16) and write the best result instead: trajectory.csv carries the LQR
+    weights found (a ``# vsplan tracker:`` line that evaluate and validate read), scenario.toml
+    has them as lqg.alpha and lqg.beta, plan.json["optimization"] says what each part gained,
+    and optimized.png and gains.png show it."""
     progress = progress or _SILENT
     sc = _scenario(scenario, seed=seed, candidates=candidates)
-    folder = _output(sc, output, "plan", force)
+    folder = _output(sc, output, "plan_optimize" if optimize else "plan", force)
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
+    timing: dict[str, float] = {}
     plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    timing["plan"] = time.perf_counter() - t0
     _, pred, _ = _predict(sc, model, box, cands[info["best"]], belief=beliefs[info["best"]])
-    report.write_trajectory(folder / "trajectory.csv", cands[info["best"]], sc.tau)
-    sc.save(folder / "scenario.toml")
     figs = _plan_figures(folder, sc, info, cands, beliefs)
-    doc = _header("plan", sc, folder) | {"plan": info, "prediction": pred,
-                                         "files": ["plan.json", "trajectory.csv", "scenario.toml", *figs.values()],
-                                         "timing_s": {"total": time.perf_counter() - t0}}
+    doc = _header("plan", sc, folder) | {"plan": info}
+    out_sc, q = sc, cands[info["best"]]
+    if optimize:
+        t1 = time.perf_counter()
+        start_i, opt, summary = _do_optimize(sc, model, box, plan, info, cands, progress)
+        timing["optimize"] = time.perf_counter() - t1
+        out_sc, q = _with_tracker(sc, opt.alpha, opt.beta), opt.trajectory
+        _, opt_pred, _ = _predict(out_sc, model, box, q, belief=opt.belief)
+        doc["optimization"] = summary | {"start_prediction": pred, "truncation": opt_pred["truncation"],
+                                         "final_std_mm": opt_pred["final_std_mm"]}
+        pred = opt_pred
+        figs |= _optimization_figures(folder, sc, model, box, beliefs[start_i],
+                                      float(_exact_probabilities(info)[start_i]), start_i, opt)
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    if optimize:
+        report.append_tracker(folder / "trajectory.csv", out_sc.alpha, out_sc.beta)
+    out_sc.save(folder / "scenario.toml")
+    timing["total"] = time.perf_counter() - t0
+    doc |= {"prediction": pred, "files": ["plan.json", "trajectory.csv", "scenario.toml", *figs.values()],
+            "timing_s": timing}
     report.write_json(folder / "plan.json", doc)
     return report.jsonable(doc)
 
@@ -457,9 +563,13 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     sc = _scenario(scenario, seed=seed)
     if runs < 0:
         raise ValueError(f"runs: expected an integer >= 0, got {runs}")
+    tracker = None
     if isinstance(trajectory, (str, Path)):
         q = report.read_trajectory(trajectory, sc.dof, sc.tau)
         source = str(trajectory)
+        tracker = report.read_tracker(trajectory)
+        if tracker is not None:   # the weights it was optimised for (docs/method.md s.16)
+            sc = _with_tracker(sc, tracker["alpha"], tracker["beta"])
     else:
         q = np.asarray(trajectory, dtype=float)
         source = "trajectory"
@@ -470,6 +580,8 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q, check_limits)
     doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred,
                                              "limits_checked": bool(check_limits)}
+    if tracker is not None:
+        doc["tracker_from_trajectory"] = tracker
     points, rate = None, None
     if runs > 0:
         sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, belief, runs, sc.seed + 1,
@@ -500,6 +612,9 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     if sc.runs < 1:
         raise ValueError("runs: expected at least 1 Monte Carlo run to validate against, got 0")
     given = None if trajectory is None else report.read_trajectory(trajectory, sc.dof, sc.tau)
+    tracker = None if trajectory is None else report.read_tracker(trajectory)
+    if tracker is not None:   # the weights it was optimised for (docs/method.md s.16)
+        sc = _with_tracker(sc, tracker["alpha"], tracker["beta"])
     model, box = sc.model(), sc.box()
     if given is not None:
         _check_trajectory(sc, model, given, str(trajectory), check_limits)
@@ -515,6 +630,8 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     else:
         q = given
         doc["trajectory"] = str(trajectory)
+        if tracker is not None:
+            doc["tracker_from_trajectory"] = tracker
     belief, pred, _ = _predict(sc, model, box, q, check_limits, belief=planned)
     doc["limits_checked"] = bool(check_limits)
     sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, belief, sc.runs, sc.seed + 1,
@@ -634,7 +751,7 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     model, box = sc.model(), sc.box()
     timing: dict[str, float] = {}
     t0 = time.perf_counter()
-    _, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
     timing["plan"] = time.perf_counter() - t0
     q = cands[info["best"]]
     t1 = time.perf_counter()
@@ -655,6 +772,9 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     doc["pbvs"] = pb
     timing["pbvs"] = time.perf_counter() - t1
     doc["comparison"] = _comparison(doc)
+    t1 = time.perf_counter()
+    opt_start, opt, doc["optimization"] = _demo_optimize(sc, model, box, plan, info, cands, progress)
+    timing["optimize"] = time.perf_counter() - t1
 
     t1 = time.perf_counter()
     figs = _plan_figures(folder, sc, info, cands, beliefs,
@@ -682,17 +802,53 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
                            (np.asarray(pb_pred.ee_mean[-1]), np.asarray(pb_pred.ee_cov[-1])),
                            rates=(float(sim.success_rate), float(pb_sim.success_rate)))
         figs["Final positions: planned trajectory vs plain PBVS"] = "comparison.png"
+    figs |= _optimization_figures(folder, sc, model, box, beliefs[opt_start],
+                                  float(_exact_probabilities(info)[opt_start]), opt_start, opt)
+    view3d, scripts = _view3d(folder, sc, info, beliefs, belief, opt)
     timing["figures"] = time.perf_counter() - t1
     report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    report.write_trajectory(folder / "trajectory_optimized.csv", opt.trajectory, sc.tau)
+    report.append_tracker(folder / "trajectory_optimized.csv", opt.alpha, opt.beta)
     sc.save(folder / "scenario.toml")
     timing["total"] = time.perf_counter() - t0
     doc["figures"] = list(figs.values())
-    doc["files"] = ["report.json", "report.html", "trajectory.csv", "scenario.toml", *figs.values()]
+    doc["files"] = ["report.json", "report.html", "trajectory.csv", "trajectory_optimized.csv", "scenario.toml",
+                    *figs.values(), *scripts]
     doc["timing_s"] = timing
     doc = report.jsonable(doc)
     report.write_json(folder / "report.json", doc)
-    report.write_html(folder / "report.html", doc, figs)
+    report.write_html(folder / "report.html", doc, figs, view3d=view3d, scripts=scripts)
     return doc
+
+
+def _demo_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, cands: list,
+                   progress: Progress) -> tuple[int, Any, dict]:
+    """The demo's optimisation (docs/method.md s.16): the most likely candidates optimised, and
+    the result's own Monte Carlo (seed s + 4) with the tracker found, to confirm the gain."""
+    start, opt, summary = _do_optimize(sc, model, box, plan, info, cands, progress)
+    opt_sc = _with_tracker(sc, opt.alpha, opt.beta)
+    _, pred, _ = _predict(opt_sc, model, box, opt.trajectory, belief=opt.belief)
+    summary |= {"truncation": pred["truncation"], "final_std_mm": pred["final_std_mm"],
+                "trajectory": "trajectory_optimized.csv"}
+    if sc.runs > 0:
+        sim = progress.task(f"Monte Carlo of the optimised trajectory ({sc.runs} runs)", _simulate, opt_sc, model,
+                            box, opt.belief, sc.runs, sc.seed + 4, False, stoppable=True)
+        summary["montecarlo"] = _sim_summary(sim, sc.seed + 4)
+    return start, opt, summary
+
+
+def _view3d(folder: Path, sc: Scenario, info: dict, beliefs: list, chosen: Any, opt: Any) -> tuple[str | None, list]:
+    """The report's interactive 3-D view (plotly) and plotly.js written beside it, so that the
+    page works offline: (the view's HTML, [script file names]); (None, []) without plotly."""
+    try:
+        html_div = figures.view3d_html([np.asarray(b.ee_nominal) for b in beliefs], info["probabilities"],
+                                       info["best"], np.asarray(chosen.ee_mean), np.asarray(chosen.ee_cov),
+                                       sc.box_center, sc.box_half_width,
+                                       optimized_path=np.asarray(opt.belief.ee_nominal))
+    except ImportError:
+        return None, []
+    js = figures.write_plotlyjs(folder)
+    return html_div, [js.name]
 
 
 def _comparison(doc: dict) -> dict:

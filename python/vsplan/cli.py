@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "write the most likely one to trajectory.csv (plus plan.json and figures).")
     _common(pl)
     pl.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
+    pl.add_argument("--optimize", action="store_true",
+                    help="then optimise the most likely candidates (LQR weights, timing, shape; the scenario's "
+                         "[optimize] budget) and write the best result, with the LQR weights it found")
     pl.set_defaults(func=_cmd_plan)
 
     ev = sub.add_parser("evaluate", help="predict the success probability of a given trajectory",
@@ -188,6 +191,15 @@ def _print_plan(info: dict) -> None:
         print(f"  ... {info['count'] - 5} more")
 
 
+def _print_optimization(o: dict) -> None:
+    g = o["gains"]
+    print(f"optimised candidate {o['candidate']}: {_pct(o['initial_probability'])} -> {_pct(o['probability'])} "
+          f"(best candidate {_pct(o['best_candidate_probability'])}); alpha {o['alpha']:.4g}, beta {o['beta']:.4g}, "
+          f"{o['initial_duration_s']:.2f} s -> {o['duration_s']:.2f} s")
+    print(f"    gained: gains {100 * g['gains']:+.3f}, timing {100 * g['timing']:+.3f}, shape {100 * g['shape']:+.3f} "
+          f"points; {o['evaluations']} evaluations in {o['seconds']:.2f} s ({o['stopped']})")
+
+
 def _emit(args: argparse.Namespace, doc: dict, human: Callable[[dict], None]) -> int:
     if args.json:
         sys.stdout.write(report.dumps(doc))
@@ -216,6 +228,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         c = d["comparison"]
         if "pbvs_over_planned_spread" in c:
             print(f"PBVS ends {c['pbvs_over_planned_spread']:.2f} times as spread out as the planned trajectory")
+        if "optimization" in d:
+            _print_optimization(d["optimization"])
+            if "montecarlo" in d["optimization"]:
+                _print_mc("optimised trajectory", d["optimization"]["montecarlo"])
         print(f"total {d['timing_s']['total']:.1f} s; open {d['output']}/report.html")
 
     return _emit(args, doc, human)
@@ -224,10 +240,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     _check_count("candidates", args.candidates, 1)
     doc = api.run_plan(args.scenario, output=args.output, seed=args.seed, candidates=args.candidates,
-                       force=args.force, progress=_progress(args))
+                       force=args.force, progress=_progress(args), optimize=args.optimize)
 
     def human(d: dict) -> None:
         _print_plan(d["plan"])
+        if "optimization" in d:
+            _print_optimization(d["optimization"])
         _print_prediction("chosen trajectory", d["prediction"])
 
     return _emit(args, doc, human)

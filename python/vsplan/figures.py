@@ -10,6 +10,10 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+- :func:`optimized`    the optimised trajectory beside the best candidate (docs/method.md s.16)
+- :func:`gains_contour` the success probability over the LQR weights alpha and beta
+- :func:`view3d_html`  an interactive 3-D view (plotly) of the candidates, the chosen path's
+                       3-sigma tube and the box, with :func:`write_plotlyjs` for offline pages
 
 and, for a camera that sees points (docs/method.md s.9-10):
 
@@ -40,7 +44,8 @@ from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
-           "image_plane", "measurement_spread", "point_camera_figures"]
+           "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
+           "write_plotlyjs", "view3d_html", "ranking_limits"]
 
 MM = 1e3
 AXES = "xyz"
@@ -335,6 +340,23 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
     return _save(fig, path)
 
 
+def ranking_limits(probabilities: Sequence[float], other: Sequence[float] | None = None,
+                   simulated: dict[int, float] | None = None) -> tuple[float, float]:
+    """The ranking chart's axis, in %: the range the candidates span (with the other method's
+    and the simulated rates), padded, with room above for the legend; not 0-100 %, so that
+    candidates a fraction of a point apart are told apart."""
+    shown = [100 * np.asarray(probabilities, dtype=float)]
+    if other is not None:
+        shown.append(100 * np.asarray(other, dtype=float))
+    if simulated:
+        shown.append(100 * np.asarray(list(simulated.values()), dtype=float))
+    vals = np.concatenate([np.ravel(v) for v in shown])
+    vals = vals[np.isfinite(vals)]
+    lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 100.0)
+    pad = max(0.15 * (hi - lo), 0.05)
+    return max(0.0, lo - pad), hi + 2.5 * pad
+
+
 def ranking(path: str | Path, probabilities: Sequence[float], best: int,
             other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
             simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
@@ -362,7 +384,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     ax.set_xticklabels([str(i) for i in order], fontsize=8 if p.size > 20 else 10)
     ax.set_xlabel("candidate (sorted by predicted probability)")
     ax.set_ylabel("success probability (%)")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(*ranking_limits(p, other, simulated))
     ax.grid(axis="y", alpha=0.3)
     handles += ax.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
@@ -654,3 +676,154 @@ def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, 
                          "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
                          "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
     return figs, numbers
+
+
+# --------------------------------------------------------------------------------------
+# The optimisation (docs/method.md s.16)
+
+
+def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
+              k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
+    """The optimised trajectory beside the plan's best candidate: their tool paths (3-D), their
+    k-sigma spread along each axis over time, and their final k-sigma ellipses in the x-y and x-z
+    planes against the box. ``runs``: one dict per trajectory with "label", "ee_mean" (n, 3) m,
+    "ee_cov" (n, 3, 3) m^2, "tau" s and "probability"; drawn in order, the first in blue."""
+    if len(runs) == 0:
+        raise ValueError("runs: expected at least one trajectory, got none")
+    colors = [PLAN_COLOR, PBVS_COLOR, "#ff7f0e", "#9467bd"]
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig = plt.figure(figsize=(13, 9.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    axt = fig.add_subplot(2, 2, 2)
+    planes = [fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]
+    pts, ext = [], float(half.max()) * 1.2
+    for i, r in enumerate(runs):
+        c = colors[i % len(colors)]
+        mean, cov = np.asarray(r["ee_mean"], float), np.asarray(r["ee_cov"], float)
+        label = f"{r['label']}: P = {100 * r['probability']:.2f} %, {(mean.shape[0] - 1) * r['tau']:.2f} s"
+        ax3.plot(*(mean * MM).T, color=c, lw=2.0, label=label)
+        pts.append(mean * MM)
+        t = np.arange(mean.shape[0]) * r["tau"]
+        std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0, None)) * MM
+        for a, ls in zip(range(3), ("-", "--", ":")):
+            axt.plot(t, k * std[:, a], color=c, ls=ls, lw=1.5,
+                     label=f"{r['label']}, {AXES[a]}" if True else None)
+        fstd = k * std[-1]
+        for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+            m2 = (mean[-1, [a, b]] - center[[a, b]]) * MM
+            c2 = cov[-1][np.ix_([a, b], [a, b])] * MM * MM
+            _ellipse2d(ax, m2, c2, k, color=c, lw=2.0, label=f"{r['label']} (final {k:g}-sigma)")
+            ext = max(ext, float(np.abs(m2).max() + fstd[[a, b]].max()) * 1.15)
+    ax3.scatter(*(center * MM), color=BOX_COLOR, marker="*", s=140, label="target", depthshade=False)
+    _set_equal_3d(ax3, np.concatenate(pts))
+    for name, setl in (("x", ax3.set_xlabel), ("y", ax3.set_ylabel), ("z", ax3.set_zlabel)):
+        setl(f"{name} (mm)")
+    ax3.legend(loc="upper left", fontsize=7)
+    ax3.set_title("tool paths")
+    axt.set_xlabel("t (s)")
+    axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
+    axt.set_yscale("log")
+    axt.grid(alpha=0.3, which="both")
+    axt.legend(fontsize=7, ncol=2)
+    axt.set_title("predicted spread along the trajectory")
+    for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+        ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, color=BOX_COLOR, lw=1.5,
+                               label="tolerance box"))
+        _plane_axes(ax, a, b, ext)
+        ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
+                  chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
+                  title: str = "Predicted success over the LQR weights (the chosen path)") -> Path:
+    """The predicted success probability over a grid of LQR weights (``probabilities``
+    (len(betas), len(alphas))), as filled contours over log10 alpha and log10 beta, with the
+    start's and the chosen weights marked. The gains depend on alpha / beta only
+    (docs/method.md s.3), so the contours are diagonal lines."""
+    A, B = np.meshgrid(np.log10(np.asarray(alphas, float)), np.log10(np.asarray(betas, float)))
+    P = 100 * np.asarray(probabilities, float)
+    if P.shape != A.shape:
+        raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
+    fig, ax = plt.subplots(figsize=(7.5, 6))
+    lo, hi = float(np.nanmin(P)), float(np.nanmax(P))
+    levels = np.linspace(lo, hi if hi > lo else lo + 1e-6, 21)
+    cs = ax.contourf(A, B, P, levels=levels, cmap="viridis")
+    ax.contour(A, B, P, levels=levels[::4], colors="k", linewidths=0.5, alpha=0.6)
+    fig.colorbar(cs, ax=ax, label="predicted success (%)")
+    if start is not None:
+        ax.plot(np.log10(start[0]), np.log10(start[1]), "o", mfc="none", mec="w", mew=2, ms=10, label="start")
+    if chosen is not None:
+        ax.plot(np.log10(chosen[0]), np.log10(chosen[1]), "*", color=PBVS_COLOR, mec="w", ms=16, label="optimised")
+    ax.set_xlabel("log10 alpha (state weight)")
+    ax.set_ylabel("log10 beta (input weight)")
+    if start is not None or chosen is not None:
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
+    """plotly.js (from the plotly Python package) written into ``folder``, for pages that must
+    work offline; an existing file of the same size is kept."""
+    from plotly.offline import get_plotlyjs
+
+    js = get_plotlyjs()
+    path = Path(folder) / name
+    if not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
+        path.write_text(js, encoding="utf-8")
+    return path
+
+
+def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d") -> str:
+    """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
+    paths (each (n_i, 3), m), the chosen path's k-sigma tube (the ellipsoids of ``ee_cov``
+    (n, 3, 3) at ``count`` steps along ``ee_mean`` (n, 3), true scale) and the tolerance box;
+    ``optimized_path`` (n', 3), the optimised trajectory's tool path. Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    probabilities = np.asarray(probabilities, float)
+    traces = []
+    for i, p in enumerate(paths):
+        if i == best:
+            continue
+        p = np.asarray(p) * MM
+        traces.append(go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines",
+                                   line=dict(color="rgba(31,119,180,0.45)", width=2),
+                                   name=f"candidate {i}: {100 * probabilities[i]:.2f} %",
+                                   legendgroup="candidates", showlegend=i == (0 if best != 0 else 1)))
+    mean = np.asarray(ee_mean, float) * MM
+    traces.append(go.Scatter3d(x=mean[:, 0], y=mean[:, 1], z=mean[:, 2], mode="lines",
+                               line=dict(color=PBVS_COLOR, width=6),
+                               name=f"chosen: candidate {best}, {100 * probabilities[best]:.2f} %"))
+    if optimized_path is not None:
+        o = np.asarray(optimized_path, float) * MM
+        traces.append(go.Scatter3d(x=o[:, 0], y=o[:, 1], z=o[:, 2], mode="lines",
+                                   line=dict(color="#ff7f0e", width=5, dash="dash"), name="optimised"))
+    cov = np.asarray(ee_cov, float) * MM * MM
+    idx = np.unique(np.linspace(0, len(mean) - 1, max(2, count)).round().astype(int))
+    for n, j in enumerate(idx):
+        X, Y, Z = _ellipsoid_mesh(mean[j], cov[j], k, 1.0, n=14)
+        traces.append(go.Surface(x=X, y=Y, z=Z, opacity=0.35, showscale=False,
+                                 colorscale=[[0, PLAN_COLOR], [1, PLAN_COLOR]], name=f"{k:g}-sigma tube",
+                                 legendgroup="tube", showlegend=n == 0, hoverinfo="skip"))
+    lo = (np.asarray(box_center, float) - np.asarray(box_half_width, float)) * MM
+    hi = (np.asarray(box_center, float) + np.asarray(box_half_width, float)) * MM
+    xs, ys, zs = [], [], []
+    for a, b in _box_edges(lo, hi):
+        xs += [a[0], b[0], None]
+        ys += [a[1], b[1], None]
+        zs += [a[2], b[2], None]
+    traces.append(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines", line=dict(color=BOX_COLOR, width=4),
+                               name="tolerance box"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)",
+                                 aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
+                            "(drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)

@@ -15,7 +15,7 @@ from typing import Any, Iterable
 import numpy as np
 
 __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "read_trajectory",
-           "write_html", "OutputExists", "check_writable"]
+           "write_html", "OutputExists", "check_writable", "append_tracker", "read_tracker"]
 
 
 class OutputExists(ValueError):
@@ -102,6 +102,44 @@ def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
     return np.asarray(_core.read_trajectory_csv(str(path), int(dof), float(tau)))
 
 
+#: The comment line that carries a trajectory's tracker (the LQR weights it was optimised for).
+TRACKER_COMMENT = "# vsplan tracker:"
+
+
+def append_tracker(path: str | Path, alpha: float, beta: float) -> Path:
+    """Append the tracker a trajectory CSV was optimised for (docs/method.md s.16) as a comment
+    line ``# vsplan tracker: alpha = A, beta = B`` at its end: the trajectory readers skip it,
+    and :func:`read_tracker` (so ``vsplan evaluate`` and ``vsplan validate``) reads it back."""
+    path = Path(path)
+    with path.open("a", encoding="utf-8") as f:
+        f.write(f"{TRACKER_COMMENT} alpha = {float(alpha)!r}, beta = {float(beta)!r}\n")
+    return path
+
+
+def read_tracker(path: str | Path) -> dict[str, float] | None:
+    """The LQR weights a trajectory CSV carries ({"alpha", "beta"}), or None if it carries none.
+    ValueError names the file when the line is there but not two positive numbers."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        if not line.startswith(TRACKER_COMMENT):
+            continue
+        out: dict[str, float] = {}
+        for part in line[len(TRACKER_COMMENT):].split(","):
+            name, eq, value = part.partition("=")
+            try:
+                out[name.strip()] = float(value)
+            except ValueError:
+                pass
+        if set(out) != {"alpha", "beta"} or not all(math.isfinite(v) and v > 0 for v in out.values()):
+            raise ValueError(f"{path}: the tracker line {line.strip()!r}: expected alpha = A, beta = B with A, B > 0")
+        return out
+    return None
+
+
 def _pct(x: Any) -> str:
     return "-" if x is None else f"{100 * float(x):.1f} %"
 
@@ -110,9 +148,14 @@ def _ci(ci: Any) -> str:
     return "" if not ci else f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
-def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
+def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: str | None = None,
+               scripts: Iterable[str] = ()) -> Path:
     """One page: the headline numbers in a short table (predicted vs simulated, PBVS vs
-    planned) and the figures (``figures``: caption -> file name next to the page)."""
+    planned, and the optimised trajectory where report["optimization"] has one) and the figures
+    (``figures``: caption -> file name next to the page). ``view3d``: an interactive view's
+    HTML (figures.view3d_html), placed before the figures; ``scripts``: JavaScript files next
+    to the page that it needs (plotly.min.js), loaded by relative path so the page works
+    offline."""
     path = Path(path)
     sc = report.get("scenario", {})
     pred = report.get("prediction", {})
@@ -129,6 +172,13 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
         ("Plain PBVS loop", _pct(pbp.get("truncation")), _pct(pbp.get("exact")),
          _pct(pbm.get("success_rate")) + _ci(pbm.get("confidence_interval")), fmt_std(cmp_.get("pbvs_final_std_mm"))),
     ]
+    opt = report.get("optimization", {})
+    if opt:
+        om = opt.get("montecarlo", {})
+        rows.append((f"Optimised (alpha {opt.get('alpha', 0):.3g}, beta {opt.get('beta', 0):.3g}, "
+                     f"{opt.get('duration_s', 0):.2f} s)", _pct(opt.get("truncation")), _pct(opt.get("probability")),
+                     _pct(om.get("success_rate")) + _ci(om.get("confidence_interval")),
+                     fmt_std(om.get("final_std_mm") or opt.get("final_std_mm"))))
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
                       for a, b, c, d, e in rows)
     plan = report.get("plan", {})
@@ -137,8 +187,12 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
         f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
         for cap, f in figures.items())
     runs = mc.get("runs", 0)
+    head_scripts = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
+    if view3d:
+        figs = f'<section class="view3d">{view3d}</section>\n' + figs
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
+{head_scripts}
 <title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
