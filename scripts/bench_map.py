@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the probability map (vsplan.probability_map, docs/method.md s.16): a grid of
+"""Benchmark of the probability map (vsplan.probability_map, docs/method.md s.17): a grid of
 targets around the paper's target, `--candidates` trajectories planned to each, on the engine's
 threads, beside a baseline measured in the same run: one vsplan.plan of the same candidates to one
 target on one thread, times the number of targets over the threads (what a loop of plan calls

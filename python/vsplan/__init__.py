@@ -36,6 +36,7 @@ from vsplan import mapping
 from vsplan.mapping import ProbabilityMap, probability_map
 from vsplan.api import run_map
 from vsplan.experiment import PbvsController, run_experiment
+from vsplan.optimize import Optimized, optimize
 
 __version__: str = _core.__version__
 
@@ -118,6 +119,8 @@ __all__ = [
     "list_models",
     "run_experiment",
     "PbvsController",
+    "optimize",
+    "Optimized",
     "PbvsLaw",
     "TagDetector",
     "TagDetection",

@@ -1,4 +1,4 @@
-"""The probability map over target poses (docs/method.md s.16): where to capture.
+"""The probability map over target poses (docs/method.md s.17): where to capture.
 
 For each candidate target pose ``T_k`` (4, 4), the model's target is replaced by it, the tolerance
 box is re-centred on its position (half-widths kept; an orientation tolerance, where the box has
@@ -49,7 +49,7 @@ def _splitmix64(x: int) -> int:
 
 
 def target_seed(seed: int, k: int) -> int:
-    """The planner seed of target ``k`` of a map with seed ``seed`` (docs/method.md s.16): a
+    """The planner seed of target ``k`` of a map with seed ``seed`` (docs/method.md s.17): a
     splitmix64 hash of both, so that it depends on nothing else (not the order, the chunk or the
     worker that plans it). A 63-bit non-negative integer."""
     return _splitmix64(_splitmix64(int(seed) ^ 0x6D61705F73656564) + int(k)) >> 1
@@ -285,7 +285,7 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
                     alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, threads: int = 0,
                     chunk_size: int | None = None, connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
                     **plan_options: Any) -> ProbabilityMap:
-    """The success probability of the best trajectory to each of ``targets`` (docs/method.md s.16).
+    """The success probability of the best trajectory to each of ``targets`` (docs/method.md s.17).
 
     model: a vsplan.Model (its target is replaced by each of ``targets`` in turn); q_start (dof,);
     box: a vsplan.ToleranceBox whose half-widths (and angles) are re-centred on each target;
@@ -299,7 +299,7 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     plan_options: further keywords of vsplan.plan (planner, P0, max_joint_speed, method, ...);
     ``ik_attempts`` defaults to MAP_IK_ATTEMPTS (16, vsplan.plan's 32: the inverse kinematics is
     most of a target's cost, and 16 spread starts find the same reachable targets on the shipped
-    arms, docs/method.md s.16).
+    arms, docs/method.md s.17).
     """
     if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
         raise ValueError(f"candidates: expected an integer >= 1, got {candidates!r}")
@@ -402,7 +402,7 @@ def _facing_rotation(p: np.ndarray, point: np.ndarray, ref: np.ndarray) -> np.nd
 
 
 def grid_targets(sc: Any, force: bool = False) -> MapGrid:
-    """The targets of scenario ``sc``'s [map] section (docs/method.md s.16). A grid: lower_mm,
+    """The targets of scenario ``sc``'s [map] section (docs/method.md s.17). A grid: lower_mm,
     upper_mm and counts (points per axis, ends included; one point: the middle) or step_mm; or an
     explicit positions_mm list. Orientation "fixed": the scenario target's rotation; "facing":
     the target's z axis (the tool's, at capture) towards facing_point_mm. More than

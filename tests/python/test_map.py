@@ -1,4 +1,4 @@
-"""The probability map over targets (vsplan.probability_map, docs/method.md s.16): each target's
+"""The probability map over targets (vsplan.probability_map, docs/method.md s.17): each target's
 number against an independent vsplan.plan call, the engine's threads against a Dask LocalCluster
 of two worker processes, the best target against the Monte Carlo, and the bad inputs."""
 
