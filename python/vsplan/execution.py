@@ -238,9 +238,11 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
         raise ValueError(f"arm: expected a vsplan.arm.Arm, got {type(arm).__name__}")
     from vsplan.experiment import PbvsController
 
-    if not isinstance(controller, (_core.CaptureController, PbvsController)):
-        raise ValueError(f"controller: expected a vsplan.CaptureController or a vsplan.PbvsController, got "
-                         f"{type(controller).__name__}")
+    from vsplan.replanning import ReplanningController
+
+    if not isinstance(controller, (_core.CaptureController, PbvsController, ReplanningController)):
+        raise ValueError(f"controller: expected a vsplan.CaptureController, a vsplan.ReplanningController or a "
+                         f"vsplan.PbvsController, got {type(controller).__name__}")
     if controller.t != 0 or controller.aborted:
         raise ValueError(f"controller: expected a controller at t = 0 (call reset()), got t = {controller.t}"
                          f"{' (aborted)' if controller.aborted else ''}")

@@ -1,0 +1,261 @@
+"""Re-planning online (vsplan.ReplanningController, docs/method.md s.18).
+
+A capture controller that, every ``period`` seconds, plans ``candidates`` continuations of the
+capture from its current estimate and covariance in a worker thread, and switches to the best of
+them at the next period boundary when its predicted success beats that of the trajectory it is
+following by ``margin``. A step never plans; with ``wait=False`` (for an arm) it never waits either:
+a plan that is not ready at its boundary is dropped. ``wait=True`` (simulated arms, the tests)
+waits at the boundary, so the runs are reproducible.
+
+vsplan's trajectories move rest to rest between waypoints (vsplan.time_parameterize), so a new
+plan cannot take over in mid-motion without a jump in velocity. A re-plan therefore keeps the
+current trajectory up to its next point of (near) rest after the switching boundary and plans
+from there: the spliced trajectory has the current one's velocities up to that point and the new
+plan's after it.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vsplan import _core
+from vsplan.mapping import _splitmix64
+
+__all__ = ["ReplanningController", "Switch"]
+
+
+@dataclass(frozen=True)
+class Switch:
+    """One switch to a re-planned trajectory."""
+
+    step: int              # control period at which the new trajectory took over
+    time_s: float
+    probability_before: float   # predicted success of the rest of the old trajectory
+    probability_after: float    # predicted success of the new one (same start, same covariance)
+    splice_step: int       # the old trajectory's row (near rest) where the new plan starts, in periods from the switch
+
+
+@dataclass
+class _Proposal:
+    start: int                 # global step at which it may take over
+    q_traj: np.ndarray | None  # the spliced trajectory from that step, None: nothing better to offer
+    p_new: float
+    p_cur: float
+    splice: int
+    error: str = ""
+
+
+def _rest_rows(q: np.ndarray, tau: float, accel: np.ndarray) -> np.ndarray:
+    """Rows of q_traj where the nominal speed is at most one period of acceleration (the rest
+    points of a rest-to-rest profile, up to sampling), and the last row."""
+    v = np.zeros_like(q)
+    v[1:] = np.diff(q, axis=0) / tau
+    nxt = np.vstack([v[1:], np.zeros((1, q.shape[1]))])
+    slow = np.all(np.abs(v) <= accel * tau * 1.0001, axis=1) & np.all(np.abs(nxt) <= accel * tau * 1.0001, axis=1)
+    slow[-1] = True
+    return np.flatnonzero(slow)
+
+
+class ReplanningController:
+    """A CaptureController that re-plans every ``period`` s (docs/method.md s.18).
+
+    model, q_start, box: as vsplan.plan; period (s, at least model.tau; rounded to whole control
+    periods); candidates: trajectories planned at the start and at every re-plan; alpha, beta: the
+    LQR weights; seed: the first plan's, and each re-plan's is derived from it and the boundary.
+    margin: the predicted success a re-plan must add to be taken (negative: a re-plan is taken even
+    when it predicts up to -margin less, for tests); settings: a vsplan.TrackerSettings
+    (gate, limits, P0; its P0 is the first plan's); wait: see the module doc; plan_options: further
+    keywords of vsplan.plan (planner, max_joint_speed, ik_attempts, ...). The re-plans reuse the
+    first plan's goal configurations (plan.goals: the target does not move) and run on one thread.
+
+    .step(z), .done, .finished, .aborted, .t, .estimate, ... as CaptureController's (of the
+    trajectory being followed); .trajectory the current trajectory (from the step it took over,
+    .trajectory_start); .replans the number of switches, .switches their log, .plans the
+    re-plans computed.
+    """
+
+    def __init__(self, model: Any, q_start: Any, box: Any, period: float = 0.1, candidates: int = 16,
+                 alpha: float = 1.0, beta: float = 1.0, seed: int = 0, *, margin: float = 0.01,
+                 settings: Any = None, wait: bool = False, **plan_options: Any):
+        if not isinstance(model, _core.Model):
+            raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
+        tau = float(model.tau)
+        if not (isinstance(period, (int, float)) and math.isfinite(period)) or period < tau * (1 - 1e-9):
+            raise ValueError(f"period: expected a re-planning period of at least the control period tau = {tau:g} s, "
+                             f"got {period!r}")
+        if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
+            raise ValueError(f"candidates: expected an integer >= 1, got {candidates!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        if not (isinstance(margin, (int, float)) and not isinstance(margin, bool) and -1.0 <= margin <= 1.0):
+            raise ValueError(f"margin: expected a probability difference in [-1, 1], got {margin!r}")
+        if settings is not None and not isinstance(settings, _core.TrackerSettings):
+            raise ValueError(f"settings: expected None or a vsplan.TrackerSettings, got {type(settings).__name__}")
+        for name in ("threads", "seed", "candidates", "P0", "keep_beliefs"):
+            if name in plan_options:
+                raise ValueError(f"{name}: set by ReplanningController itself, not a plan option")
+        self.model, self.box = model, box
+        self.period_steps = max(1, int(round(period / tau)))
+        self.period = self.period_steps * tau
+        self.candidates, self.seed = int(candidates), int(seed)
+        self.alpha, self.beta, self.margin, self.wait = float(alpha), float(beta), float(margin), bool(wait)
+        self.settings = settings if settings is not None else _core.TrackerSettings(alpha=alpha, beta=beta)
+        self._plan_options = dict(plan_options)
+        limits = _core.default_motion_limits(model.dof)
+        speed = plan_options.get("max_joint_speed", self.settings.max_joint_speed)
+        accel = plan_options.get("max_joint_accel", self.settings.max_joint_accel)
+        if speed is not None and "max_joint_speed" not in self._plan_options:
+            self._plan_options["max_joint_speed"] = np.asarray(speed)
+        if accel is not None and "max_joint_accel" not in self._plan_options:
+            self._plan_options["max_joint_accel"] = np.asarray(accel)
+        self._accel = np.broadcast_to(np.asarray(accel if accel is not None else limits[1], dtype=float),
+                                      (model.dof,)).copy()
+        P0 = self.settings.P0
+        plan = _core.plan(model, q_start, box, candidates=self.candidates, seed=self.seed, alpha=self.alpha,
+                          beta=self.beta, P0=P0, **self._plan_options)
+        self.initial_probability = float(plan.best_probability)
+        # The capture's goal configurations do not change with a known target: the re-plans reuse
+        # the first plan's instead of solving the inverse kinematics again.
+        self._replan_options = dict(self._plan_options)
+        self._replan_options.setdefault("q_goal", np.asarray(plan.goals))
+        self._traj = np.asarray(plan.best_trajectory)
+        self._start = 0
+        self._ctrl = _core.CaptureController(model, self._traj, self.alpha, self.beta, settings=self.settings)
+        self.initial_trajectory = self._traj
+        self.switches: list[Switch] = []
+        self.plans = 0
+        self.plan_errors: list[str] = []
+        self._t = 0
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vsplan-replan")
+        self._pending: Future | None = None
+
+    # -- the CaptureController interface -------------------------------------------------
+
+    @property
+    def t(self) -> int:
+        """Steps taken so far."""
+        return self._t
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """The trajectory being followed, from step trajectory_start on, (l'+1, dof)."""
+        return self._traj
+
+    @property
+    def trajectory_start(self) -> int:
+        return self._start
+
+    @property
+    def replans(self) -> int:
+        """Times a re-planned trajectory took over."""
+        return len(self.switches)
+
+    @property
+    def q_nominal(self) -> np.ndarray:
+        """The first plan's trajectory (where the arm starts)."""
+        return self.initial_trajectory
+
+    @property
+    def steps(self) -> int:
+        return self._start + int(self._ctrl.steps)
+
+    def __getattr__(self, name: str) -> Any:
+        # done, finished, aborted, estimate, covariance, last_status, ... of the current controller.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._ctrl, name)
+
+    def reset(self) -> None:
+        raise ValueError("ReplanningController: make a new one rather than reset (the plans depend on the run)")
+
+    def step(self, z: Any) -> np.ndarray:
+        """One control period, as CaptureController.step; at each period boundary a pending
+        re-plan may take over and the next one is started."""
+        u = np.asarray(self._ctrl.step(z))
+        self._t += 1
+        if self._t % self.period_steps == 0 and not (self._ctrl.done or self._ctrl.aborted):
+            self._consider(u)
+            if not (self._ctrl.done or self._ctrl.aborted):
+                self._launch()
+        return u
+
+    def close(self) -> None:
+        """Stop the worker thread (also when garbage-collected)."""
+        if self._pending is not None:
+            self._pending.cancel()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def __del__(self) -> None:
+        try:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        except Exception:
+            pass
+
+    # -- re-planning ----------------------------------------------------------------------
+
+    def _launch(self) -> None:
+        c = self._ctrl
+        local = int(c.t)
+        snapshot = (self._t, local, self._traj, np.asarray(c.estimate).copy(), np.asarray(c.covariance).copy())
+        self._pending = self._pool.submit(self._propose, *snapshot)
+
+    def _consider(self, u: np.ndarray) -> None:
+        fut, self._pending = self._pending, None
+        if fut is None:
+            return
+        if not self.wait and not fut.done():
+            fut.cancel()
+            self.plan_errors.append(f"step {self._t}: the re-plan was not ready at its boundary; dropped")
+            return
+        prop: _Proposal = fut.result()
+        self.plans += 1
+        if prop.error:
+            self.plan_errors.append(f"step {prop.start}: {prop.error}")
+        if prop.q_traj is None or prop.start != self._t or not (prop.p_new > prop.p_cur + self.margin):
+            return
+        c = self._ctrl
+        e = np.asarray(c.estimate)
+        P = np.asarray(c.covariance) + np.outer(e, e)   # the known offset, as uncertainty (docs/method.md s.18)
+        P = 0.5 * (P + P.T)
+        self._ctrl = _core.CaptureController(self.model, prop.q_traj, self.alpha, self.beta, settings=self.settings, P0=P,
+                                             initial_command=u, check_limits=False)
+        self.switches.append(Switch(step=self._t, time_s=self._t * self.model.tau, probability_before=prop.p_cur,
+                                    probability_after=prop.p_new, splice_step=prop.splice))
+        self._traj, self._start = prop.q_traj, self._t
+
+    def _propose(self, t_global: int, local: int, traj: np.ndarray, est: np.ndarray, cov: np.ndarray) -> _Proposal:
+        s = local + self.period_steps          # the boundary where it may take over (local row)
+        start = t_global + self.period_steps
+        if s >= traj.shape[0] - 1:
+            return _Proposal(start, None, 0.0, 0.0, 0)
+        rest = _rest_rows(traj, self.model.tau, self._accel)
+        rest = rest[rest >= s]
+        r = int(rest[0])
+        if r >= traj.shape[0] - 1:
+            return _Proposal(start, None, 0.0, 0.0, r - s)   # no rest point before the goal: nothing to re-route
+        P0 = cov + np.outer(est, est)
+        P0 = 0.5 * (P0 + P0.T)
+        seed = _splitmix64(_splitmix64(self.seed ^ 0x7265706C616E) + start) >> 1
+        try:
+            plan = _core.plan(self.model, traj[r], self.box, candidates=self.candidates, seed=seed, alpha=self.alpha,
+                              beta=self.beta, P0=P0, threads=1, **self._replan_options)
+            new = np.vstack([traj[s:r], np.asarray(plan.best_trajectory)])
+            p_new = self._predict(new, P0)
+            p_cur = self._predict(traj[s:], P0)
+        except (ValueError, RuntimeError) as e:
+            return _Proposal(start, None, 0.0, 0.0, r - s, error=str(e).splitlines()[0])
+        return _Proposal(start, new, p_new, p_cur, r - s)
+
+    def _predict(self, q: np.ndarray, P0: np.ndarray) -> float:
+        b = _core.propagate(self.model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
+        return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), self.box,
+                                               method="exact"))
+
+    def __repr__(self) -> str:
+        return (f"ReplanningController(t={self._t}, period={self.period:g} s, candidates={self.candidates}, "
+                f"replans={self.replans})")

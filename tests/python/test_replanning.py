@@ -1,0 +1,99 @@
+"""Re-planning online (vsplan.ReplanningController, docs/method.md s.18): run by vsplan.execute on
+the simulated arm, reproducible with wait=True, a switch splices the new plan on at a point of
+rest with the old trajectory's rows before it, and over paired simulated runs it never lowers
+the success rate of the fixed plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import vsplan
+from vsplan.replanning import _rest_rows
+
+
+@pytest.fixture(scope="module")
+def scene():
+    sc = vsplan.scenario.load_default()
+    st = vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    return sc, sc.model(), sc.box(), st
+
+
+def _controller(scene, **kw):
+    sc, model, box, st = scene
+    args = dict(period=0.1, candidates=4, alpha=sc.alpha, beta=sc.beta, seed=3, settings=st, wait=True) | kw
+    return vsplan.ReplanningController(model, sc.q_start, box, **args)
+
+
+def _in_box(sc, model, q):
+    p = np.asarray(model.robot.fk(q))[:3, 3]
+    return bool(np.all(np.abs(p - sc.box_center) <= sc.box_half_width))
+
+
+def test_execute_runs_it_and_wait_makes_it_reproducible(scene):
+    sc, model, box, st = scene
+    logs = []
+    for _ in range(2):
+        rc = _controller(scene, margin=-1.0)     # take every re-plan: the splice is exercised
+        log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=5), rc)
+        assert log.stop_reason == "done" and rc.done and rc.plans > 0
+        logs.append((log, rc))
+    (a, ra), (b, rb) = logs
+    np.testing.assert_array_equal(a.final_q, b.final_q)
+    assert ra.replans == rb.replans >= 1
+    assert [s.step for s in ra.switches] == [s.step for s in rb.switches]
+
+
+def test_a_switch_keeps_the_old_rows_up_to_a_point_of_rest(scene):
+    sc, model, box, st = scene
+    rc = _controller(scene, margin=-1.0)
+    old = rc.trajectory.copy()
+    arm = vsplan.arm.SimulatedArm(model, seed=2)
+    arm.prepare(old[0].copy())
+    while not rc.switches and not rc.done:
+        rc.step(arm.target_measurement())
+        arm.command_joint_velocities(rc.command)
+    assert rc.switches, "no re-plan was taken"
+    sw = rc.switches[0]
+    new = rc.trajectory
+    assert rc.trajectory_start == sw.step
+    r = sw.splice_step
+    np.testing.assert_array_equal(new[:r + 1], old[sw.step:sw.step + r + 1])
+    # The splice row is a point of rest of the old trajectory, and the new trajectory ends at a
+    # capture configuration of the target.
+    assert sw.step + r in _rest_rows(old, model.tau, rc._accel)
+    np.testing.assert_allclose(np.asarray(model.robot.fk(new[-1]))[:3, 3], sc.box_center, atol=1e-6)
+    # Velocities stay within the limits but for the one-period slack at the splice.
+    v = np.abs(np.diff(new, axis=0)) / model.tau
+    assert np.all(v <= np.radians(20.0) * 1.001 + 1e-9)
+
+
+def test_replanning_never_lowers_the_simulated_success(scene):
+    """Paired runs (the same arm seeds): the re-planning controller against the fixed plan it
+    starts from, within 3 standard errors of the paired difference."""
+    sc, model, box, st = scene
+    runs = 40
+    fixed, replan = [], []
+    for r in range(runs):
+        rc = _controller(scene, period=0.5)
+        log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=9, run=r), rc)
+        replan.append(_in_box(sc, model, log.final_q))
+        cc = vsplan.CaptureController(model, rc.initial_trajectory, settings=st)
+        log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=9, run=r), cc)
+        fixed.append(_in_box(sc, model, log.final_q))
+    d = np.asarray(replan, dtype=float) - np.asarray(fixed, dtype=float)
+    se = max(d.std(ddof=1) / np.sqrt(runs), 1.0 / runs)
+    assert d.mean() >= -3 * se
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(period=0.01), r"period: expected a re-planning period of at least the control period tau = 0.05 s"),
+    (dict(candidates=0), r"candidates: expected an integer >= 1"),
+    (dict(seed=-2), r"seed: expected an integer >= 0"),
+    (dict(margin=2.0), r"margin: expected"),
+    (dict(settings="x"), r"settings: expected None or a vsplan.TrackerSettings"),
+    (dict(threads=2), r"threads: set by ReplanningController"),
+])
+def test_bad_input(scene, kw, match):
+    with pytest.raises(ValueError, match=match):
+        _controller(scene, **kw)
