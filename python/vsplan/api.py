@@ -439,7 +439,8 @@ def _do_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, cand
         o = progress.task(f"optimising candidate {i}", run_optimize, model, cands[i], box, alpha=sc.alpha,
                           beta=sc.beta, seed=sc.seed, max_evaluations=budget["max_evaluations"],
                           max_seconds=budget["max_seconds"], path=np.asarray(paths[i]), P0=sc.P0,
-                          max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+                          max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"],
+                          settings=tracker_settings(sc))
         results.append((int(i), o))
     best_i, best = max(results, key=lambda r: r[1].probability)   # ties: the higher-ranked start
     exact = _exact_probabilities(info)

@@ -34,7 +34,7 @@ import numpy as np
 
 from vsplan import _core
 
-__all__ = ["optimize", "Optimized", "PARTS", "probability_grid", "waypoints_of"]
+__all__ = ["optimize", "Optimized", "PARTS", "probability_grid", "waypoints_of", "command_jump"]
 
 #: The parts optimize can change, in the order it changes them.
 PARTS = ("gains", "timing", "shape")
@@ -47,6 +47,8 @@ _MIN_FRACTION = 0.25            # slowest speed / acceleration, a fraction of th
 _SHAPE_STEP = 0.2               # rad, the largest move of an interior waypoint
 _SHAPE_SIMPLEX = 0.05           # rad, the initial simplex's size
 _RESOLUTION = 0.02              # rad, the motion validity check's step (as the planner's)
+_BISECTIONS = 5                 # steps of the limit check's bisection
+_JUMP_PENALTY = 10.0            # objective penalty per unit of command_jump beyond its limit
 # Share of the evaluation budget each stage may use at most (unused evaluations pass on).
 _SHARE = {"gains": 0.1, "timing": 0.15, "shape": 0.65, "polish": 0.1}
 
@@ -63,8 +65,10 @@ class Optimized:
     probability its predicted success probability, initial_probability the start's (same
     method and seed); path the waypoints it was parameterised from; gains: what each part
     added, {"gains", "timing", "shape"} in probability (0 where it found nothing better);
-    duration / initial_duration s; evaluations used; history the best probability after each
-    evaluation; stopped: "converged", "max_evaluations" or "max_seconds".
+    duration / initial_duration s; evaluations used; history the best predicted probability
+    after each evaluation of the search (before the closed-loop check); checks: that check's
+    Monte Carlo runs (weights, predicted, simulated, agrees); command_jump: the result's
+    (:func:`command_jump`); stopped: "converged", "max_evaluations" or "max_seconds".
     """
 
     trajectory: np.ndarray
@@ -88,6 +92,10 @@ class Optimized:
     max_joint_speed: np.ndarray
     max_joint_accel: np.ndarray
     P0: np.ndarray | None = None
+    command_jump: float = 0.0
+    initial_command_jump: float = 0.0
+    max_jump: float | None = None
+    checks: list = field(default_factory=list)
     belief: Any = field(default=None, repr=False)
 
     @property
@@ -133,6 +141,8 @@ class Optimized:
             "steps": int(self.trajectory.shape[0] - 1), "waypoints": int(self.path.shape[0]),
             "timing": dict(self.timing), "evaluations": self.evaluations, "seconds": self.seconds,
             "stopped": self.stopped, "seed": self.seed, "method": self.method,
+            "command_jump": self.command_jump, "initial_command_jump": self.initial_command_jump,
+            "max_jump": self.max_jump, "checks": list(self.checks),
         }
 
     def __repr__(self) -> str:
@@ -294,8 +304,11 @@ class _Evaluator:
     """Counts evaluations against the budget and keeps the best trajectory seen."""
 
     def __init__(self, model: Any, P0: Any, probability: Callable[[Any], float], max_evaluations: int,
-                 max_seconds: float | None, speed: np.ndarray, accel: np.ndarray):
+                 max_seconds: float | None, speed: np.ndarray, accel: np.ndarray, max_jump: float | None,
+                 min_gain: float):
         self.model, self.P0, self.probability = model, P0, probability
+        self.max_jump, self.min_gain = max_jump, min_gain
+        self.M_diag = np.asarray(model.joint_noise_std, dtype=float) ** 2
         self.max_evaluations, self.max_seconds = max_evaluations, max_seconds
         self.speed, self.accel = speed, accel
         self.t0 = time.perf_counter()
@@ -322,26 +335,65 @@ class _Evaluator:
         self.count += 1
         self.history.append(self.best_p)
 
-    def __call__(self, q: np.ndarray, ratio_log10: float, beta: float, state: dict[str, Any]) -> float:
-        """The predicted success probability of q tracked with alpha = beta 10^ratio_log10;
-        raises _Budget when the budget (or the stage's share of it) is spent."""
+    def __call__(self, q: np.ndarray, ratio_log10: float, beta: float, state: dict[str, Any],
+                 start: bool = False) -> float:
+        """The objective of q tracked with alpha = beta 10^ratio_log10: its predicted success
+        probability, less a penalty where the predicted command jumps break the linear regime
+        (command_jump above max_jump); raises _Budget when the budget (or the stage's share of
+        it) is spent. The best feasible candidate seen is kept (the start always is)."""
         if self.spent() or self.count >= self.stage_cap:
             raise _Budget
         self.count += 1
         alpha = beta * 10.0 ** ratio_log10
+        jump = 0.0
         try:
             belief = _core.propagate(self.model, q, alpha=alpha, beta=beta, P0=self.P0,
                                      max_joint_speed=self.speed, max_joint_accel=self.accel, check_limits=True)
             p = self.probability(belief)
+            if self.max_jump is not None:
+                jump = command_jump(belief, self.accel, self.M_diag)
         except (ValueError, RuntimeError):
             p = 0.0   # outside the limits, or a covariance that is not finite: never chosen
         if not math.isfinite(p):
             p = 0.0
-        if p > self.best_p:
+        excess = 0.0 if self.max_jump is None else max(0.0, jump - self.max_jump)
+        if start or (excess == 0.0 and p > self.best_p):
             self.best_p = p
-            self.best = dict(state, trajectory=q, ratio=ratio_log10, alpha=alpha, beta=beta, probability=p)
+            self.best = dict(state, trajectory=q, ratio=ratio_log10, alpha=alpha, beta=beta, probability=p,
+                             command_jump=jump)
         self.history.append(self.best_p)
-        return p
+        return p - _JUMP_PENALTY * excess
+
+
+def command_jump(belief: Any, max_joint_accel: Any, joint_noise_var: Any = None) -> float:
+    """The largest predicted standard deviation of the tracker's command jump, per period, as a
+    fraction of the acceleration limit's step max_joint_accel tau (docs/method.md s.16).
+
+    The command's correction is ub_t = lambda_t xt_t (s.3) and the estimate moves by
+    xt_t = xt_{t-1} + tau ub_{t-1} + K_t y_t with the innovation y_t independent of xt_{t-1},
+    so ub_t - ub_{t-1} = c_t xt_{t-1} + lambda_t K_t y_t, c_t = lambda_t - lambda_{t-1} +
+    tau lambda_t lambda_{t-1}, whose covariance is c_t^2 Cov(xt_{t-1}) + lambda_t^2 K_t H_t P-_t
+    (K S K' = K H P-, P-_t = P_{t-1} + M). LQG-MP holds while the tracker's limits are inactive;
+    a jump of several standard deviations beyond max_joint_accel tau is clipped, and then the
+    closed loop ends less accurate than predicted. joint_noise_var: diag(M) (default from the
+    belief's model is not known here: pass it), rad^2."""
+    L = np.asarray(belief.L)
+    lam = L[:, 0, 0] if L.ndim == 3 and L.shape[0] else np.zeros(0)
+    steps = lam.size
+    if steps < 2:
+        return 0.0
+    dof = int(belief.dof)
+    tau = float(belief.tau)
+    K, H, P, R = (np.asarray(belief.K), np.asarray(belief.H), np.asarray(belief.P), np.asarray(belief.R))
+    M = np.zeros(dof) if joint_noise_var is None else np.asarray(joint_noise_var, dtype=float)
+    t = np.arange(1, steps)
+    Pm = P[t - 1] + np.eye(dof)[None] * M[None, None, :]
+    khp = np.einsum("tij,tjk,tki->ti", K[t], H[t], Pm)
+    sx = np.einsum("tii->ti", R[t - 1][:, dof:, dof:])
+    c = lam[t] - lam[t - 1] + tau * lam[t] * lam[t - 1]
+    var = (c * c)[:, None] * sx + (lam[t] ** 2)[:, None] * khp
+    step = np.asarray(max_joint_accel, dtype=float) * tau
+    return float(np.max(np.sqrt(np.clip(var, 0.0, None)) / step[None, :]))
 
 
 # --------------------------------------------------------------------------------------
@@ -435,7 +487,8 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
              max_evaluations: int = 2000, *, max_seconds: float | None = None, path: Any = None,
              max_joint_speed: Any = None, max_joint_accel: Any = None, P0: Any = None,
              obstacles: Sequence[Any] | None = None, link_radius: float = 0.05, fov_half_angle: float | None = None,
-             parts: Sequence[str] = PARTS, method: str = "exact") -> Optimized:
+             parts: Sequence[str] = PARTS, method: str = "exact", max_jump: float | None = None,
+             min_gain: float = 1e-4, check_runs: int = 1000, settings: Any = None) -> Optimized:
     """Maximise the predicted success probability of tracking ``q_traj`` into ``box`` over the
     LQR weights, the timing and the shape of the path (docs/method.md s.16).
 
@@ -448,8 +501,14 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     machine's speed). path: the waypoints q_traj was parameterised from (default: its corners);
     obstacles, link_radius, fov_half_angle: as vsplan.plan, for the shape's validity check; P0:
     as vsplan.propagate; parts: which of "gains", "timing", "shape" to change; method: "exact" or
-    "truncation". Returns an :class:`Optimized`; its probability is never below the start's.
-    Raises ValueError naming the argument for bad input.
+    "truncation". max_jump: the linear-regime constraint, the largest predicted standard
+    deviation of the command's jump per period as a fraction of max_joint_accel tau
+    (:func:`command_jump`; None: unconstrained); min_gain: a part's change is kept only when it
+    adds at least this much probability. check_runs: closed-loop Monte Carlo runs that check the
+    result where the tracker's limits may bind (0: no check), with the tracker ``settings`` (a
+    vsplan.TrackerSettings: its gate, abort and limits; default: max_joint_speed and
+    max_joint_accel; its alpha, beta and P0 are replaced). Returns an :class:`Optimized`; its
+    probability is never below the start's. Raises ValueError naming the argument for bad input.
     """
     if not isinstance(model, _core.Model):
         raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
@@ -461,6 +520,17 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     max_evaluations = _count(max_evaluations, "max_evaluations", 1)
     if max_seconds is not None:
         max_seconds = _positive(max_seconds, "max_seconds")
+    if max_jump is not None:
+        max_jump = _positive(max_jump, "max_jump")
+    check_runs = _count(check_runs, "check_runs", 0)
+    if settings is not None and not isinstance(settings, _core.TrackerSettings):
+        raise ValueError(f"settings: expected a vsplan.TrackerSettings or None, got {type(settings).__name__}")
+    try:
+        min_gain = float(min_gain)
+    except (TypeError, ValueError):
+        min_gain = float("nan")
+    if not (math.isfinite(min_gain) and min_gain >= 0):
+        raise ValueError(f"min_gain: expected a finite probability >= 0, got {min_gain!r}")
     if method not in ("exact", "truncation"):
         raise ValueError(f"method: expected 'exact' or 'truncation', got {method!r}")
     if isinstance(parts, str):
@@ -486,19 +556,24 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     limits = np.asarray(model.robot.joint_limits, dtype=float)
 
     probability = _probability_function(box, method, seed)
-    ev = _Evaluator(model, P0m, probability, max_evaluations, max_seconds, speed, accel)
+    ev = _Evaluator(model, P0m, probability, max_evaluations, max_seconds, speed, accel, max_jump, min_gain)
     nseg = wp.shape[0] - 1
     x0 = math.log10(alpha / beta)
     start = {"path": wp, "fractions": np.ones(nseg), "accel_fraction": 1.0, "hold": 0}
-    p_start = ev(q0, x0, beta, start)
+    ev(q0, x0, beta, start, start=True)
+    p_start = ev.best_p
+    jump_start = float(ev.best["command_jump"]) if max_jump is not None else None
     gains: dict[str, float] = {p: 0.0 for p in PARTS}
     max_hold = max(10, q0.shape[0] - 1)
 
     def staged(name: str, fn: Callable[[], None], share: float) -> None:
-        before = ev.best_p
+        before, incumbent, first = ev.best_p, ev.best, len(ev.history)
         ev.stage_cap = min(max_evaluations, ev.count + int(math.ceil(share * max_evaluations)))
         _run(fn)
         ev.stage_cap = max_evaluations
+        if ev.best_p - before < min_gain:   # too little to be worth the change: keep the incumbent
+            ev.best_p, ev.best = before, incumbent
+            ev.history[first:] = [before] * (len(ev.history) - first)
         gains[name if name != "polish" else "gains"] += max(0.0, ev.best_p - before)
 
     if "gains" in parts:
@@ -512,12 +587,20 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
         staged("polish", lambda: _gains_stage(ev, ev.best["ratio"], polish_only=True), 1.0)
     ev.spent()   # records why it stopped, if a budget ran out
 
+    checks: list[dict] = []
+    if check_runs > 0 and ev.best["probability"] > p_start:
+        _limit_check(ev, model, box, q0, x0, dict(start), p_start, gains, check_runs, seed,
+                     settings, speed, accel, checks)
     b = ev.best
     best_q = np.asarray(b["trajectory"], dtype=float)
     if b["probability"] <= p_start:   # nothing better: the start, exactly
         best_q, b = q0, dict(start, trajectory=q0, ratio=x0, alpha=alpha, beta=beta, probability=p_start)
+        ev.history = [p_start] * len(ev.history)
     belief = _core.propagate(model, best_q, alpha=b["alpha"], beta=b["beta"], P0=P0m,
                              max_joint_speed=speed, max_joint_accel=accel)
+    if jump_start is None:
+        jump_start = command_jump(_core.propagate(model, q0, alpha=alpha, beta=beta, P0=P0m, max_joint_speed=speed,
+                                                  max_joint_accel=accel), accel, ev.M_diag)
     fr = np.asarray(b["fractions"], dtype=float)
     timing = {"speed_fractions": fr.tolist(), "accel_fraction": float(b["accel_fraction"]),
               "hold_s": float(b["hold"] * tau)}
@@ -527,7 +610,76 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
                      path=np.asarray(b["path"], dtype=float), tau=tau, gains=gains, timing=timing,
                      evaluations=ev.count, seconds=time.perf_counter() - ev.t0,
                      history=np.asarray(ev.history, dtype=float), stopped=ev.stopped, seed=seed, method=method,
-                     max_joint_speed=speed, max_joint_accel=accel, P0=P0m, belief=belief)
+                     max_joint_speed=speed, max_joint_accel=accel, P0=P0m, belief=belief,
+                     command_jump=command_jump(belief, accel, ev.M_diag), initial_command_jump=jump_start,
+                     max_jump=max_jump, checks=checks)
+
+
+def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float, start: dict, p_start: float,
+                 gains: dict[str, float], runs: int, seed: int, settings: Any, speed: np.ndarray,
+                 accel: np.ndarray, checks: list[dict]) -> None:
+    """The prediction holds while the tracker's speed and acceleration limits stay inactive
+    (docs/method.md s.16). The result is run through the closed-loop Monte Carlo (``runs``
+    runs, the tracker with its limits and gate); if the simulated rate does not agree with the
+    prediction (docs/method.md s.15), log10(alpha / beta) is bisected back towards the start's
+    (five steps) for the largest that agrees, first on the result's trajectory, then on the
+    start's; if none is more likely than the start, the start stays."""
+    base = settings if settings is not None else _core.TrackerSettings(max_joint_speed=speed, max_joint_accel=accel)
+    best = dict(ev.best)
+
+    def check(q: np.ndarray, x: float) -> tuple[float, bool]:
+        alpha = best["beta"] * 10.0 ** x
+        belief = _core.propagate(model, q, alpha=alpha, beta=best["beta"], P0=ev.P0, max_joint_speed=speed,
+                                 max_joint_accel=accel)
+        p = float(ev.probability(belief))
+        sim = _core.simulate(model, q, box, runs, seed=seed,
+                             settings=base.replace(alpha=alpha, beta=best["beta"], P0=ev.P0))
+        ok = bool(_core.prediction_agrees(p, float(sim.success_rate), runs))
+        checks.append({"log10_ratio": x, "steps": int(q.shape[0] - 1), "predicted": p,
+                       "simulated": float(sim.success_rate), "agrees": ok})
+        return p, ok
+
+    p, ok = check(best["trajectory"], best["ratio"])
+    if ok:
+        return
+    found = None
+    for state, q in ((best, np.asarray(best["trajectory"])), (dict(start, trajectory=q0), q0)):
+        lo, hi = min(x0, best["ratio"]), max(x0, best["ratio"])
+        if state is best and lo == best["ratio"]:
+            continue   # the result's own weights are the lower end: nothing to bisect on it
+        p, ok = check(q, lo)
+        if not ok:
+            continue   # not even the lower end agrees on this trajectory
+        if p > p_start:
+            found = (state, q, lo, p)
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            p, ok = check(q, mid)
+            if ok:
+                lo = mid
+                if p > p_start and (found is None or p > found[3]):
+                    found = (state, q, mid, p)
+            else:
+                hi = mid
+        if found is not None:
+            break
+    before = ev.best_p
+    if found is None:
+        ev.best_p, ev.best = p_start, dict(start, trajectory=q0, ratio=x0, alpha=start.get("alpha"),
+                                           beta=best["beta"], probability=p_start)
+    else:
+        state, q, x, p = found
+        ev.best_p = p
+        ev.best = dict(state, trajectory=q, ratio=x, alpha=best["beta"] * 10.0 ** x, beta=best["beta"],
+                       probability=p)
+    if found is not None and found[0] is not best:   # the start's trajectory: all the gain is the weights'
+        gains.update({k: 0.0 for k in gains}, gains=ev.best_p - p_start)
+        return
+    loss = before - ev.best_p   # taken from the parts' gains, the gains' first
+    for k in ("gains", "timing", "shape"):
+        take = min(loss, gains[k])
+        gains[k] -= take
+        loss -= take
 
 
 def probability_grid(model: Any, q_traj: Any, box: Any, alphas: Sequence[float], betas: Sequence[float],

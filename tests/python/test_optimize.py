@@ -41,7 +41,8 @@ def test_gains_beat_a_brute_force_grid(paper):
     alphas = 10.0 ** np.arange(-2.0, 4.01, 0.5)
     betas = 10.0 ** np.arange(-3.0, 1.01, 0.5)
     grid = np.array([[exact(model, q, box, a, b, sc.P0) for a in alphas] for b in betas])
-    o = vsplan.optimize(model, q, box, alpha=1.0, beta=1.0, P0=sc.P0, parts=("gains",), **lim)
+    # The prediction's optimum (check_runs=0: no closed-loop check of the limits).
+    o = vsplan.optimize(model, q, box, alpha=1.0, beta=1.0, P0=sc.P0, parts=("gains",), check_runs=0, **lim)
     assert o.probability >= grid.max() - 1e-4
     # Its numbers are the ones computed independently for the weights it reports.
     assert math.isclose(o.probability, exact(model, o.trajectory, box, o.alpha, o.beta, sc.P0), abs_tol=1e-9)
@@ -65,7 +66,8 @@ def test_never_lowers_and_is_deterministic(paper):
     assert a.probability >= a.initial_probability and a.evaluations <= 300
     assert a.probability == b.probability and a.alpha == b.alpha
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
-    assert np.all(np.diff(a.history) >= 0) and a.history[-1] == a.probability
+    # The search's trace rises; the closed-loop check may then take some of it back.
+    assert np.all(np.diff(a.history) >= 0) and a.history[-1] >= a.probability
     assert math.isclose(sum(a.gains.values()), a.probability - a.initial_probability, abs_tol=1e-12)
     # From its own result there is nothing left to gain, and it says so.
     again = vsplan.optimize(model, a.trajectory, box, alpha=a.alpha, beta=a.beta, P0=sc.P0, path=a.path,
@@ -86,6 +88,7 @@ def test_gain_confirmed_by_monte_carlo(paper):
     sc, model, box, q, lim = paper
     o = vsplan.optimize(model, q, box, alpha=1.0, beta=1.0, P0=sc.P0, max_evaluations=400, **lim)
     assert o.probability > o.initial_probability + 0.2
+    assert any(c["agrees"] for c in o.checks)
     runs = 3000
     base = vsplan.TrackerSettings(alpha=1.0, beta=1.0, P0=sc.P0, **lim)
     start = vsplan.simulate(model, q, box, runs, seed=3, settings=base)
@@ -98,6 +101,30 @@ def test_gain_confirmed_by_monte_carlo(paper):
     assert o.settings.alpha == o.alpha and o.settings.beta == o.beta
     s = o.with_settings(vsplan.TrackerSettings(abort_deviation=0.2))
     assert s.abort_deviation == 0.2 and s.alpha == o.alpha
+
+
+def test_the_limit_check_keeps_the_prediction_honest():
+    """Where high gains make the tracker's acceleration limit bind (the nominal decelerates at
+    the limit into the goal), the prediction alone overrates them; the closed-loop check backs
+    the weights off until the Monte Carlo agrees, and the gain over the start is still real."""
+    sc = vsplan.scenario.load_default().replace(lqg__beta=0.1, start__q_deg=[80, 70, -150, -10, -75, 5])
+    model, box = sc.model(), sc.box()
+    lim = vsplan.api._limits(sc)
+    kw = dict(max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+    q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, **kw)
+    settings = vsplan.api.tracker_settings(sc)
+    runs = 2000
+    free = vsplan.optimize(model, q, box, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, parts=("gains",), check_runs=0,
+                           **kw)
+    free_sim = vsplan.simulate(model, q, box, runs, seed=9, settings=free.with_settings(settings))
+    assert not vsplan.prediction_agrees(free.probability, free_sim.success_rate, runs)   # the limits bind
+    o = vsplan.optimize(model, q, box, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, parts=("gains",), settings=settings,
+                        **kw)
+    assert o.alpha < free.alpha and o.checks and not o.checks[0]["agrees"]
+    sim = vsplan.simulate(model, q, box, runs, seed=9, settings=o.with_settings(settings))
+    start = vsplan.simulate(model, q, box, runs, seed=9, settings=settings)
+    assert vsplan.prediction_agrees(o.probability, sim.success_rate, runs)
+    assert sim.success_rate > start.success_rate + 0.05 and o.probability > o.initial_probability + 0.05
 
 
 def test_waypoints_of_a_parameterised_path(paper):
@@ -113,7 +140,8 @@ def test_waypoints_of_a_parameterised_path(paper):
     ({"alpha": 0.0}, "alpha"), ({"alpha": -1.0}, "alpha"), ({"alpha": float("nan")}, "alpha"),
     ({"alpha": float("inf")}, "alpha"), ({"beta": 0.0}, "beta"), ({"beta": float("nan")}, "beta"),
     ({"beta": "x"}, "beta"), ({"max_seconds": 0.0}, "max_seconds"), ({"parts": ("speed",)}, "parts"),
-    ({"seed": -1}, "seed"), ({"method": "mc"}, "method"),
+    ({"seed": -1}, "seed"), ({"method": "mc"}, "method"), ({"check_runs": -1}, "check_runs"),
+    ({"settings": 3}, "settings"), ({"min_gain": -0.1}, "min_gain"), ({"max_jump": 0.0}, "max_jump"),
 ])
 def test_bad_arguments(paper, kw, name):
     sc, model, box, q, lim = paper
@@ -149,9 +177,16 @@ def _cli(*args):
                           env=env, timeout=300)
 
 
+def _one_start(tmp_path):
+    """The small scenario, optimising only its best candidate (faster)."""
+    path = tmp_path / "one.toml"
+    path.write_text(SMALL.read_text() + "\n[optimize]\ncandidates = 1\nmax_evaluations = 600\n")
+    return path
+
+
 def test_plan_optimize_then_evaluate(tmp_path):
     out = tmp_path / "p"
-    r = _cli("plan", SMALL, "--optimize", "--output", out, "--json")
+    r = _cli("plan", _one_start(tmp_path), "--optimize", "--output", out, "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     o = doc["optimization"]
@@ -180,9 +215,11 @@ def test_plan_optimize_then_evaluate(tmp_path):
 
 
 def test_demo_report_has_the_optimisation_and_an_offline_3d_view(tmp_path):
-    doc = vsplan.run_demo(SMALL, output=tmp_path, runs=200)
+    sc = vsplan.scenario.load(_one_start(tmp_path))
+    tmp_path = tmp_path / "demo"
+    doc = vsplan.run_demo(sc, output=tmp_path, runs=100)
     o = doc["optimization"]
-    assert o["probability"] >= o["initial_probability"] and o["montecarlo"]["runs"] == 200
+    assert o["probability"] >= o["initial_probability"] and o["montecarlo"]["runs"] == 100
     js = tmp_path / "plotly.min.js"
     assert js.is_file() and js.stat().st_size > 100_000 and "plotly.min.js" in doc["files"]
     html = (tmp_path / "report.html").read_text()
