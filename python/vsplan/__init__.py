@@ -33,7 +33,12 @@ from vsplan.calibrate import CameraCalibration, JointCalibration, calibrate_came
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
+from vsplan import mapping
+from vsplan.mapping import ProbabilityMap, probability_map
+from vsplan.api import run_map
+from vsplan.replanning import ReplanningController
 from vsplan.experiment import PbvsController, run_experiment
+from vsplan.optimize import Optimized, optimize
 
 __version__: str = _core.__version__
 
@@ -111,9 +116,16 @@ __all__ = [
     "run_evaluate",
     "run_validate",
     "run_pbvs",
+    "run_map",
+    "mapping",
+    "probability_map",
+    "ProbabilityMap",
+    "ReplanningController",
     "list_models",
     "run_experiment",
     "PbvsController",
+    "optimize",
+    "Optimized",
     "PbvsLaw",
     "TagDetector",
     "TagDetection",

@@ -119,6 +119,11 @@ class Robot:
         joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).
         """
     @staticmethod
+    def from_recipe(recipe: str) -> Robot:
+        """
+        The robot Robot.recipe() described.
+        """
+    @staticmethod
     def from_urdf(path: typing.Any, base_link: str, tip_link: str, tool: typing.Any = None, xacro_args: typing.Any = None, package_path: typing.Any = None) -> Robot:
         """
         Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
@@ -134,7 +139,11 @@ class Robot:
         """
         Robot from URDF text.
         """
+    def __getstate__(self) -> tuple[str]:
+        ...
     def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: tuple) -> None:
         ...
     def fk(self, q: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
         """
@@ -155,6 +164,10 @@ class Robot:
         Frame i is placed by q_1..q_i (its own motion included). Its z axis is joint i's unit axis
         (positive q turns right-handed about it, or slides along it) and its origin lies on the axis.
         fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.
+        """
+    def recipe(self) -> str:
+        """
+        The robot as text Robot.from_recipe rebuilds bit for bit (how it was built, its tool and limits).
         """
     def with_joint_limits(self, joint_limits: typing.Any) -> Robot:
         """

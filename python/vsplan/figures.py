@@ -10,6 +10,10 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+- :func:`optimized`    the optimised trajectory beside the best candidate (docs/method.md s.16)
+- :func:`gains_contour` the success probability over the LQR weights alpha and beta
+- :func:`view3d_html`  an interactive 3-D view (plotly) of the candidates, the chosen path's
+                       3-sigma tube and the box, with :func:`write_plotlyjs` for offline pages
 - :func:`orientation_bands`, :func:`orientation_marginals`  the rotation error's predicted
                        spread over time and at the end against the angle limits (docs/method.md s.11)
 
@@ -21,7 +25,11 @@ and, for a camera that sees points (docs/method.md s.9-10):
                              spread of estimate_pose over simulated noisy pixels
 
 with :func:`image_track` and :func:`pose_spread`, which compute their arrays from the engine's
-camera, and :func:`point_camera_figures`, which draws both for a report.
+camera, and :func:`point_camera_figures`, which draws both for a report; and, for the probability
+map over targets (docs/method.md s.17):
+
+- :func:`map_slices`   a heat map of the predicted success probability per slice of the region
+- :func:`map_3d`       the targets in 3-D, coloured by probability
 """
 
 from __future__ import annotations
@@ -42,7 +50,9 @@ from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
-           "image_plane", "measurement_spread", "point_camera_figures", "orientation_bands", "orientation_marginals"]
+           "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
+           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d",
+           "orientation_bands", "orientation_marginals"]
 
 MM = 1e3
 AXES = "xyz"
@@ -337,6 +347,23 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
     return _save(fig, path)
 
 
+def ranking_limits(probabilities: Sequence[float], other: Sequence[float] | None = None,
+                   simulated: dict[int, float] | None = None) -> tuple[float, float]:
+    """The ranking chart's axis, in %: the range the candidates span (with the other method's
+    and the simulated rates), padded, with room above for the legend; not 0-100 %, so that
+    candidates a fraction of a point apart are told apart."""
+    shown = [100 * np.asarray(probabilities, dtype=float)]
+    if other is not None:
+        shown.append(100 * np.asarray(other, dtype=float))
+    if simulated:
+        shown.append(100 * np.asarray(list(simulated.values()), dtype=float))
+    vals = np.concatenate([np.ravel(v) for v in shown])
+    vals = vals[np.isfinite(vals)]
+    lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 100.0)
+    pad = max(0.15 * (hi - lo), 0.05)
+    return max(0.0, lo - pad), hi + 2.5 * pad
+
+
 def ranking(path: str | Path, probabilities: Sequence[float], best: int,
             other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
             simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
@@ -364,7 +391,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     ax.set_xticklabels([str(i) for i in order], fontsize=8 if p.size > 20 else 10)
     ax.set_xlabel("candidate (sorted by predicted probability)")
     ax.set_ylabel("success probability (%)")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(*ranking_limits(p, other, simulated))
     ax.grid(axis="y", alpha=0.3)
     handles += ax.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
@@ -656,6 +683,281 @@ def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, 
                          "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
                          "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
     return figs, numbers
+
+
+# --------------------------------------------------------------------------------------
+# The probability map over targets (docs/method.md s.17)
+
+MAP_CMAP = "viridis"
+MAX_MAP_SLICES = 12
+
+
+def _cell_edges(c: np.ndarray) -> np.ndarray:
+    """Edges of the cells centred on the sorted coordinates c (one point: a cell 1 mm wide)."""
+    c = np.asarray(c, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5e-3, c[0] + 0.5e-3])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def _map_norm(P: np.ndarray, reach: np.ndarray):
+    """The colour scale of a map: the reachable targets' range (a flat map would be one colour
+    on 0..1), at least 0.01 wide."""
+    vals = P[reach]
+    if vals.size == 0:
+        return matplotlib.colors.Normalize(0.0, 1.0)
+    lo, hi = float(vals.min()), float(vals.max())
+    if hi - lo < 0.01:
+        mid = 0.5 * (lo + hi)
+        lo, hi = max(0.0, mid - 0.005), min(1.0, mid + 0.005)
+        lo, hi = (hi - 0.01, hi) if hi - lo < 0.01 and hi == 1.0 else (lo, lo + 0.01) if hi - lo < 0.01 else (lo, hi)
+    return matplotlib.colors.Normalize(lo, hi)
+
+
+def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
+               reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
+    """Heat maps of the predicted success probability over a grid of targets, one panel per
+    slice. axes: the grid's x, y, z coordinates (m); probabilities (nx, ny, nz); best: the flat
+    (C-order) index of the best target, starred; reachable (nx, ny, nz) bool, unreachable cells
+    grey and crossed. slice_axis: the axis held fixed in each panel (default: z, or the axis
+    with one point when there is one). At most MAX_MAP_SLICES panels, evenly spaced."""
+    P = np.asarray(probabilities, dtype=float)
+    shape = P.shape
+    reach = np.ones(shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    if slice_axis is None:
+        ones = [i for i in range(3) if shape[i] == 1]
+        slice_axis = ones[-1] if ones else 2
+    a, b = [i for i in range(3) if i != slice_axis]
+    n = shape[slice_axis]
+    picks = np.unique(np.round(np.linspace(0, n - 1, min(n, MAX_MAP_SLICES))).astype(int))
+    best_idx = np.unravel_index(best, shape) if best >= 0 else None
+    cols = min(len(picks), 4)
+    rows = int(np.ceil(len(picks) / cols))
+    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
+    cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
+    norm = _map_norm(P, reach)
+    annotate = shape[a] * shape[b] <= 100
+    ea, eb = _cell_edges(axes[a]) * MM, _cell_edges(axes[b]) * MM
+    for p_i, s in enumerate(picks):
+        ax = axs[p_i // cols][p_i % cols]
+        sl = [slice(None)] * 3
+        sl[slice_axis] = s
+        Z = np.ma.masked_where(~reach[tuple(sl)], P[tuple(sl)])   # (n_a, n_b)
+        ax.pcolormesh(ea, eb, Z.T, cmap=cmap, norm=norm, shading="flat")
+        if annotate:
+            hidden = np.ma.getmaskarray(Z)
+            for i in range(shape[a]):
+                for j in range(shape[b]):
+                    if not hidden[i, j]:
+                        v = float(Z[i, j])
+                        ax.text(axes[a][i] * MM, axes[b][j] * MM, f"{100 * v:.1f}", ha="center", va="center",
+                                fontsize=6.5, color="white" if norm(v) < 0.55 else "black")
+        ua = np.argwhere(~reach[tuple(sl)])
+        if ua.size:
+            ax.plot(np.asarray(axes[a])[ua[:, 0]] * MM, np.asarray(axes[b])[ua[:, 1]] * MM, "x", color="#777777",
+                    ms=4, lw=0)
+        if best_idx is not None and best_idx[slice_axis] == s:
+            ax.plot(axes[a][best_idx[a]] * MM, axes[b][best_idx[b]] * MM, "*", color="#d62728", ms=14,
+                    markeredgecolor="white", label="best target")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_title(f"{AXES[slice_axis]} = {axes[slice_axis][s] * MM:.1f} mm", fontsize=10)
+        ax.set_xlabel(f"{AXES[a]} (mm)")
+        if p_i % cols == 0:
+            ax.set_ylabel(f"{AXES[b]} (mm)")
+        ax.set_aspect("equal", adjustable="box")
+    for p_i in range(len(picks), rows * cols):
+        axs[p_i // cols][p_i % cols].axis("off")
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.85,
+                 label="predicted success probability (cells: %; grey: unreachable)")
+    title = "Probability map: the best of the planned trajectories to each target"
+    if n > len(picks):
+        title += f" ({len(picks)} of {n} slices)"
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, best: int,
+           reachable: np.ndarray | None = None, start: np.ndarray | None = None) -> Path:
+    """The targets in 3-D (positions (K, 3), m), coloured by predicted success probability;
+    unreachable targets grey crosses, the best a red star, the tool's start position (3,) a
+    black square."""
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    fig = plt.figure(figsize=(7.5, 6.2))
+    ax = fig.add_subplot(projection="3d")
+    norm = _map_norm(P, reach)
+    sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=P[reach], cmap=MAP_CMAP, norm=norm, s=28,
+                    depthshade=False)
+    if (~reach).any():
+        ax.scatter(X[~reach, 0], X[~reach, 1], X[~reach, 2], marker="x", color="#999999", s=18,
+                   label=f"unreachable ({int((~reach).sum())})")
+    pts = [X]
+    if best >= 0:
+        ax.scatter(*X[best], marker="*", color="#d62728", s=260, edgecolor="white",
+                   label=f"best target, P = {P[best]:.3f}")
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        ax.scatter(*s0, marker="s", color="black", s=40, label="tool at the start")
+        pts.append(s0[None])
+    _set_equal_3d(ax, np.vstack(pts))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1, label="predicted success probability")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"Probability map: {P.size} targets, {int(reach.sum())} reachable")
+    return _save(fig, path)
+# The optimisation (docs/method.md s.16)
+
+
+def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
+              k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
+    """The optimised trajectory beside the plan's best candidate: their tool paths (3-D), their
+    k-sigma spread along each axis over time, and their final k-sigma ellipses in the x-y and x-z
+    planes against the box. ``runs``: one dict per trajectory with "label", "ee_mean" (n, 3) m,
+    "ee_cov" (n, 3, 3) m^2, "tau" s and "probability"; drawn in order, the first in blue."""
+    if len(runs) == 0:
+        raise ValueError("runs: expected at least one trajectory, got none")
+    colors = [PLAN_COLOR, PBVS_COLOR, "#ff7f0e", "#9467bd"]
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig = plt.figure(figsize=(13, 9.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    axt = fig.add_subplot(2, 2, 2)
+    planes = [fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]
+    pts, ext = [], float(half.max()) * 1.2
+    for i, r in enumerate(runs):
+        c = colors[i % len(colors)]
+        mean, cov = np.asarray(r["ee_mean"], float), np.asarray(r["ee_cov"], float)
+        label = f"{r['label']}: P = {100 * r['probability']:.2f} %, {(mean.shape[0] - 1) * r['tau']:.2f} s"
+        ax3.plot(*(mean * MM).T, color=c, lw=2.0, label=label)
+        pts.append(mean * MM)
+        t = np.arange(mean.shape[0]) * r["tau"]
+        std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0, None)) * MM
+        for a, ls in zip(range(3), ("-", "--", ":")):
+            axt.plot(t, k * std[:, a], color=c, ls=ls, lw=1.5,
+                     label=f"{r['label']}, {AXES[a]}" if True else None)
+        fstd = k * std[-1]
+        for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+            m2 = (mean[-1, [a, b]] - center[[a, b]]) * MM
+            c2 = cov[-1][np.ix_([a, b], [a, b])] * MM * MM
+            _ellipse2d(ax, m2, c2, k, color=c, lw=2.0, label=f"{r['label']} (final {k:g}-sigma)")
+            ext = max(ext, float(np.abs(m2).max() + fstd[[a, b]].max()) * 1.15)
+    ax3.scatter(*(center * MM), color=BOX_COLOR, marker="*", s=140, label="target", depthshade=False)
+    _set_equal_3d(ax3, np.concatenate(pts))
+    for name, setl in (("x", ax3.set_xlabel), ("y", ax3.set_ylabel), ("z", ax3.set_zlabel)):
+        setl(f"{name} (mm)")
+    ax3.legend(loc="upper left", fontsize=7)
+    ax3.set_title("tool paths")
+    axt.set_xlabel("t (s)")
+    axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
+    axt.set_yscale("log")
+    axt.grid(alpha=0.3, which="both")
+    axt.legend(fontsize=7, ncol=2)
+    axt.set_title("predicted spread along the trajectory")
+    for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+        ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, color=BOX_COLOR, lw=1.5,
+                               label="tolerance box"))
+        _plane_axes(ax, a, b, ext)
+        ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
+                  chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
+                  title: str = "Predicted success over the LQR weights (the chosen path)") -> Path:
+    """The predicted success probability over a grid of LQR weights (``probabilities``
+    (len(betas), len(alphas))), as filled contours over log10 alpha and log10 beta, with the
+    start's and the chosen weights marked. The gains depend on alpha / beta only
+    (docs/method.md s.3), so the contours are diagonal lines."""
+    A, B = np.meshgrid(np.log10(np.asarray(alphas, float)), np.log10(np.asarray(betas, float)))
+    P = 100 * np.asarray(probabilities, float)
+    if P.shape != A.shape:
+        raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
+    fig, ax = plt.subplots(figsize=(7.5, 6))
+    lo, hi = float(np.nanmin(P)), float(np.nanmax(P))
+    levels = np.linspace(lo, hi if hi > lo else lo + 1e-6, 21)
+    cs = ax.contourf(A, B, P, levels=levels, cmap="viridis")
+    ax.contour(A, B, P, levels=levels[::4], colors="k", linewidths=0.5, alpha=0.6)
+    fig.colorbar(cs, ax=ax, label="predicted success (%)")
+    if start is not None:
+        ax.plot(np.log10(start[0]), np.log10(start[1]), "o", mfc="none", mec="w", mew=2, ms=10, label="start")
+    if chosen is not None:
+        ax.plot(np.log10(chosen[0]), np.log10(chosen[1]), "*", color=PBVS_COLOR, mec="w", ms=16, label="optimised")
+    ax.set_xlabel("log10 alpha (state weight)")
+    ax.set_ylabel("log10 beta (input weight)")
+    if start is not None or chosen is not None:
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
+    """plotly.js (from the plotly Python package) written into ``folder``, for pages that must
+    work offline; an existing file of the same size is kept."""
+    from plotly.offline import get_plotlyjs
+
+    js = get_plotlyjs()
+    path = Path(folder) / name
+    if not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
+        path.write_text(js, encoding="utf-8")
+    return path
+
+
+def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d") -> str:
+    """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
+    paths (each (n_i, 3), m), the chosen path's k-sigma tube (the ellipsoids of ``ee_cov``
+    (n, 3, 3) at ``count`` steps along ``ee_mean`` (n, 3), true scale) and the tolerance box;
+    ``optimized_path`` (n', 3), the optimised trajectory's tool path. Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    probabilities = np.asarray(probabilities, float)
+    traces = []
+    for i, p in enumerate(paths):
+        if i == best:
+            continue
+        p = np.asarray(p) * MM
+        traces.append(go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines",
+                                   line=dict(color="rgba(31,119,180,0.45)", width=2),
+                                   name=f"candidate {i}: {100 * probabilities[i]:.2f} %",
+                                   legendgroup="candidates", showlegend=i == (0 if best != 0 else 1)))
+    mean = np.asarray(ee_mean, float) * MM
+    traces.append(go.Scatter3d(x=mean[:, 0], y=mean[:, 1], z=mean[:, 2], mode="lines",
+                               line=dict(color=PBVS_COLOR, width=6),
+                               name=f"chosen: candidate {best}, {100 * probabilities[best]:.2f} %"))
+    if optimized_path is not None:
+        o = np.asarray(optimized_path, float) * MM
+        traces.append(go.Scatter3d(x=o[:, 0], y=o[:, 1], z=o[:, 2], mode="lines",
+                                   line=dict(color="#ff7f0e", width=5, dash="dash"), name="optimised"))
+    cov = np.asarray(ee_cov, float) * MM * MM
+    idx = np.unique(np.linspace(0, len(mean) - 1, max(2, count)).round().astype(int))
+    for n, j in enumerate(idx):
+        X, Y, Z = _ellipsoid_mesh(mean[j], cov[j], k, 1.0, n=14)
+        traces.append(go.Surface(x=X, y=Y, z=Z, opacity=0.35, showscale=False,
+                                 colorscale=[[0, PLAN_COLOR], [1, PLAN_COLOR]], name=f"{k:g}-sigma tube",
+                                 legendgroup="tube", showlegend=n == 0, hoverinfo="skip"))
+    lo = (np.asarray(box_center, float) - np.asarray(box_half_width, float)) * MM
+    hi = (np.asarray(box_center, float) + np.asarray(box_half_width, float)) * MM
+    xs, ys, zs = [], [], []
+    for a, b in _box_edges(lo, hi):
+        xs += [a[0], b[0], None]
+        ys += [a[1], b[1], None]
+        zs += [a[2], b[2], None]
+    traces.append(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines", line=dict(color=BOX_COLOR, width=4),
+                               name="tolerance box"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)",
+                                 aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
+                            "(drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
 
 
 # --------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from typing import Any, Iterable
 import numpy as np
 
 __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "read_trajectory",
-           "write_html", "OutputExists", "check_writable"]
+           "write_html", "write_map_html", "OutputExists", "check_writable", "append_tracker", "read_tracker"]
 
 
 class OutputExists(ValueError):
@@ -102,6 +102,44 @@ def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
     return np.asarray(_core.read_trajectory_csv(str(path), int(dof), float(tau)))
 
 
+#: The comment line that carries a trajectory's tracker (the LQR weights it was optimised for).
+TRACKER_COMMENT = "# vsplan tracker:"
+
+
+def append_tracker(path: str | Path, alpha: float, beta: float) -> Path:
+    """Append the tracker a trajectory CSV was optimised for (docs/method.md s.16) as a comment
+    line ``# vsplan tracker: alpha = A, beta = B`` at its end: the trajectory readers skip it,
+    and :func:`read_tracker` (so ``vsplan evaluate`` and ``vsplan validate``) reads it back."""
+    path = Path(path)
+    with path.open("a", encoding="utf-8") as f:
+        f.write(f"{TRACKER_COMMENT} alpha = {float(alpha)!r}, beta = {float(beta)!r}\n")
+    return path
+
+
+def read_tracker(path: str | Path) -> dict[str, float] | None:
+    """The LQR weights a trajectory CSV carries ({"alpha", "beta"}), or None if it carries none.
+    ValueError names the file when the line is there but not two positive numbers."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        if not line.startswith(TRACKER_COMMENT):
+            continue
+        out: dict[str, float] = {}
+        for part in line[len(TRACKER_COMMENT):].split(","):
+            name, eq, value = part.partition("=")
+            try:
+                out[name.strip()] = float(value)
+            except ValueError:
+                pass
+        if set(out) != {"alpha", "beta"} or not all(math.isfinite(v) and v > 0 for v in out.values()):
+            raise ValueError(f"{path}: the tracker line {line.strip()!r}: expected alpha = A, beta = B with A, B > 0")
+        return out
+    return None
+
+
 def _pct(x: Any) -> str:
     return "-" if x is None else f"{100 * float(x):.1f} %"
 
@@ -110,9 +148,14 @@ def _ci(ci: Any) -> str:
     return "" if not ci else f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
-def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
+def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: str | None = None,
+               scripts: Iterable[str] = ()) -> Path:
     """One page: the headline numbers in a short table (predicted vs simulated, PBVS vs
-    planned) and the figures (``figures``: caption -> file name next to the page)."""
+    planned, and the optimised trajectory where report["optimization"] has one) and the figures
+    (``figures``: caption -> file name next to the page). ``view3d``: an interactive view's
+    HTML (figures.view3d_html), placed before the figures; ``scripts``: JavaScript files next
+    to the page that it needs (plotly.min.js), loaded by relative path so the page works
+    offline."""
     path = Path(path)
     sc = report.get("scenario", {})
     pred = report.get("prediction", {})
@@ -129,6 +172,13 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
         ("Plain PBVS loop", _pct(pbp.get("truncation")), _pct(pbp.get("exact")),
          _pct(pbm.get("success_rate")) + _ci(pbm.get("confidence_interval")), fmt_std(cmp_.get("pbvs_final_std_mm"))),
     ]
+    opt = report.get("optimization", {})
+    if opt:
+        om = opt.get("montecarlo", {})
+        rows.append((f"Optimised (alpha {opt.get('alpha', 0):.3g}, beta {opt.get('beta', 0):.3g}, "
+                     f"{opt.get('duration_s', 0):.2f} s)", _pct(opt.get("truncation")), _pct(opt.get("probability")),
+                     _pct(om.get("success_rate")) + _ci(om.get("confidence_interval")),
+                     fmt_std(om.get("final_std_mm") or opt.get("final_std_mm"))))
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
                       for a, b, c, d, e in rows)
     plan = report.get("plan", {})
@@ -137,8 +187,12 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str]) -> Path:
         f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
         for cap, f in figures.items())
     runs = mc.get("runs", 0)
+    head_scripts = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
+    if view3d:
+        figs = f'<section class="view3d">{view3d}</section>\n' + figs
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
+{head_scripts}
 <title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
@@ -163,6 +217,77 @@ seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
 <p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
 Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
 Every number is in report.json next to this page.</p>
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10) -> Path:
+    """The probability map's page (``vsplan map``): the best target, its probability and its
+    trajectory file, the ``top`` most likely targets, the unreachable ones with their reasons,
+    and the figures (``figures``: caption -> file name next to the page)."""
+    path = Path(path)
+    sc = report.get("scenario", {})
+    m = report.get("map", {})
+    v = report.get("versions", {})
+    probs = [0.0 if p is None else float(p) for p in m.get("probabilities", [])]
+    pos = m.get("positions_m", [])
+    reasons = m.get("reasons", {})
+    order = sorted(range(len(probs)), key=lambda k: -probs[k])
+    rows = "\n".join(
+        f"<tr><td>{k}</td><td>{', '.join(f'{1e3 * x:.1f}' for x in pos[k])}</td><td>{_pct(probs[k])}</td></tr>"
+        for k in order[:top] if str(k) not in reasons)
+    best = m.get("best", -1)
+    traj = m.get("best_trajectory") or {}
+    if best is not None and best >= 0:
+        rpy = m.get("best_rpy_deg") or []
+        head = (f"<p>Best target: <b>{best}</b> at ({', '.join(f'{1e3 * x:.1f}' for x in m.get('best_position_m', []))}) mm"
+                + (f", roll-pitch-yaw ({', '.join(f'{x:.1f}' for x in rpy)}) deg" if rpy else "")
+                + f", predicted success <b>{_pct(m.get('best_probability'))}</b>; its trajectory "
+                f"(<a href=\"{html.escape(traj.get('file', ''))}\">{html.escape(traj.get('file', ''))}</a>, "
+                f"{traj.get('steps', '-')} steps, {traj.get('duration_s', 0.0):.2f} s) is written as "
+                "<code>vsplan plan</code> writes its chosen one.</p>")
+    else:
+        head = "<p><b>No target is reachable</b> from the start configuration; the reasons are listed below.</p>"
+    unreach = "\n".join(f"<tr><td>{html.escape(k)}</td><td style=\"text-align:left\">{html.escape(r)}</td></tr>"
+                        for k, r in list(reasons.items())[:top])
+    more = f"<p class=\"small\">... and {len(reasons) - top} more (map.csv).</p>" if len(reasons) > top else ""
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
+        for cap, f in figures.items())
+    grid = m.get("grid")
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
+td:first-child, th:first-child {{ text-align: left; }}
+th {{ background: #eef; }}
+figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
+figcaption {{ color: #555; font-size: 0.95em; }}
+.small {{ color: #666; font-size: 0.85em; }}
+</style></head><body>
+<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
+<p>{html.escape(str(sc.get('description', '')))}</p>
+<p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>; {m.get('targets', 0)} targets
+({'a ' + ' x '.join(map(str, grid)) + ' grid' if grid else 'a list'}, orientation {html.escape(str(m.get('orientation', '')))}),
+{m.get('reachable', 0)} reachable; {m.get('candidates', '-')} candidate trajectories planned to each;
+tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm; seed {m.get('seed', '-')};
+{html.escape(str(m.get('scheduler', '')))}, {m.get('timing_s', {}).get('total', 0.0):.1f} s.</p>
+{head}
+<h2>The most likely targets</h2>
+<table>
+<tr><th>target</th><th>position x, y, z (mm)</th><th>predicted success</th></tr>
+{rows}
+</table>
+{'<h2>Unreachable targets</h2><table><tr><th>target</th><th>reason</th></tr>' + unreach + '</table>' + more if reasons else ''}
+{figs}
+<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
+Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
+Every number is in map.json next to this page, one row per target in map.csv.</p>
 </body></html>
 """
     path.write_text(page, encoding="utf-8")
