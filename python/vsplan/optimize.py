@@ -447,7 +447,7 @@ def _timing_stage(ev: _Evaluator, max_hold: int) -> None:
     minimize(f, x0, method="Powell", bounds=bounds, options={"xtol": 1e-2, "ftol": 1e-7, "maxfev": 10**9})
 
 
-def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray) -> None:
+def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray, rows_checked: bool) -> None:
     from scipy.optimize import minimize
 
     b = dict(ev.best)
@@ -469,6 +469,9 @@ def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray) -> None:
             ev.reject()   # an invalid path is never propagated, but counts against the budget
             return 1.0
         q = _parameterize(p, ev.model.tau, ev.speed, ev.accel, fractions, b["accel_fraction"], b["hold"])
+        if rows_checked and not all(checker.valid(row) for row in q):
+            ev.reject()   # a commanded row between the check's steps touches an obstacle
+            return 1.0
         return -ev(q, b["ratio"], b["beta"], {"path": p, "fractions": fractions.copy(),
                                                "accel_fraction": b["accel_fraction"], "hold": b["hold"]})
 
@@ -582,7 +585,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
         staged("timing", lambda: _timing_stage(ev, max_hold), _SHARE["timing"])
     if "shape" in parts:
         share = _SHARE["shape"] + (0.0 if "gains" in parts else _SHARE["polish"])
-        staged("shape", lambda: _shape_stage(ev, checker, limits), share)
+        staged("shape", lambda: _shape_stage(ev, checker, limits, bool(obstacles)), share)
     if "gains" in parts and ("timing" in parts or "shape" in parts):
         staged("polish", lambda: _gains_stage(ev, ev.best["ratio"], polish_only=True), 1.0)
     ev.spent()   # records why it stopped, if a budget ran out

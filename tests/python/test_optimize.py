@@ -127,6 +127,35 @@ def test_the_limit_check_keeps_the_prediction_honest():
     assert sim.success_rate > start.success_rate + 0.05 and o.probability > o.initial_probability + 0.05
 
 
+def test_shape_stays_clear_of_obstacles(paper):
+    """With obstacles, every segment of the optimised path passes the planner's own check with
+    them (joint limits, the target in view, no link touching an obstacle); the controller takes
+    the result's settings."""
+    sc, model, box, q, lim = paper
+    free = vsplan.WorkspaceChecker(model)
+    # A sphere next to the links at the path's middle, clear of the start's path.
+    mid = q[len(q) // 2]
+    seg = free.link_segments(mid)
+    a, b = (np.asarray(x) for x in seg[len(seg) // 2])
+
+    def clear(obs):
+        c = vsplan.WorkspaceChecker(model, obstacles=obs)
+        return all(c.motion_valid(q[i], q[i + 1]) for i in range(len(q) - 1))
+
+    # The nearest sphere (of 4 cm) beside the middle link that the start's path still clears.
+    obstacles = next([vsplan.SphereObstacle(0.5 * (a + b) + d * e, 0.04)]
+                     for d in np.arange(0.06, 0.5, 0.01) for e in np.vstack([np.eye(3), -np.eye(3)])
+                     if clear([vsplan.SphereObstacle(0.5 * (a + b) + d * e, 0.04)]))
+    checker = vsplan.WorkspaceChecker(model, obstacles=obstacles)
+    o = vsplan.optimize(model, q, box, alpha=1.0, beta=0.01, P0=sc.P0, obstacles=obstacles, max_evaluations=300,
+                        parts=("shape",), check_runs=0, **lim)
+    assert o.probability >= o.initial_probability
+    assert all(checker.motion_valid(o.path[i], o.path[i + 1]) for i in range(len(o.path) - 1))
+    assert all(checker.valid(row) for row in o.trajectory)
+    c = vsplan.CaptureController(model, o.trajectory, settings=o.settings)
+    assert not c.done
+
+
 def test_waypoints_of_a_parameterised_path(paper):
     sc, model, box, q, lim = paper
     path = np.vstack([sc.q_start, 0.5 * (sc.q_start + sc.q_goal) + 0.05, sc.q_goal])
