@@ -835,7 +835,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
         std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0, None)) * MM
         for a, ls in zip(range(3), ("-", "--", ":")):
             axt.plot(t, k * std[:, a], color=c, ls=ls, lw=1.5,
-                     label=f"{r['label']}, {AXES[a]}" if True else None)
+                     label=f"{r['label']}, {AXES[a]}")
         fstd = k * std[-1]
         for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
             m2 = (mean[-1, [a, b]] - center[[a, b]]) * MM
@@ -851,7 +851,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
     axt.set_xlabel("t (s)")
     axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
     axt.set_yscale("log")
-    axt.grid(alpha=0.3, which="both")
+    axt.grid(alpha=0.3)
     axt.legend(fontsize=7, ncol=2)
     axt.set_title("predicted spread along the trajectory")
     for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):

@@ -236,6 +236,12 @@ def test_plan_optimize_then_evaluate(tmp_path):
     ev = json.loads(r.stdout)
     assert ev["tracker_from_trajectory"] == {"alpha": o["alpha"], "beta": o["beta"]}
     assert ev["prediction"]["exact"] == pytest.approx(o["probability"], abs=1e-9)
+    r = _cli("validate", SMALL, "--trajectory", out / "trajectory.csv", "--runs", "50", "--output", tmp_path / "v",
+             "--json")
+    assert r.returncode == 0, r.stderr
+    va = json.loads(r.stdout)
+    assert va["tracker_from_trajectory"] == ev["tracker_from_trajectory"]
+    assert va["prediction"]["exact"] == pytest.approx(o["probability"], abs=1e-9)
     # A [optimize] budget of 0 is refused by the scenario reader (exit 2).
     bad = tmp_path / "bad.toml"
     bad.write_text(SMALL.read_text() + "\n[optimize]\nmax_evaluations = 0\n")
