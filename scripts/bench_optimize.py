@@ -2,7 +2,8 @@
 """Benchmark of vsplan.optimize (docs/method.md s.16) on the shipped paper scenario: its best
 candidate of 32 optimised over the LQR weights, the timing and the shape, with what each part
 gained, beside baselines measured in the same run: one evaluation (LQG-MP propagation + exact
-success probability of the final pose) and the plan itself.
+success probability of the final pose) and the plan itself. The time includes the closed-loop
+check (a few Monte Carlos of 1000 runs, docs/method.md s.16).
 
     python scripts/bench_optimize.py [--repeats 3] [--max-evaluations 2000] [--json]
 
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         "initial_probability": o.initial_probability, "probability": o.probability, "gains": o.gains,
         "alpha": o.alpha, "beta": o.beta, "duration_s": o.duration, "initial_duration_s": o.initial_duration,
         "stopped": o.stopped, "target_s": 2.0, "within_target": min(walls) <= 2.0,
+        "closed_loop_checks": len(o.checks), "checks": o.checks,
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -78,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"baseline: one evaluation (propagate + exact probability) {out['one_evaluation_ms']:.3f} ms")
     print(f"optimize: {out['optimize_best_s']:.3f} s best, {out['optimize_median_s']:.3f} s median of "
           f"{args.repeats}; {o.evaluations} evaluations ({o.stopped}) = {out['evaluations_x_one_evaluation_s']:.3f} s "
-          f"of evaluations, {out['overhead_per_evaluation_ms']:.3f} ms overhead each; target <= 2 s: "
-          f"{'met' if out['within_target'] else 'NOT met'}")
+          f"of evaluations, {out['overhead_per_evaluation_ms']:.3f} ms overhead each (with {len(o.checks)} closed-loop "
+          f"checks of 1000 runs); target <= 2 s: {'met' if out['within_target'] else 'NOT met'}")
     print(f"probability {100 * o.initial_probability:.3f} % -> {100 * o.probability:.3f} %: gains "
           f"{100 * o.gains['gains']:+.3f}, timing {100 * o.gains['timing']:+.3f}, shape {100 * o.gains['shape']:+.3f} "
           f"points")

@@ -497,7 +497,8 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
 
     model: vsplan.Model; q_traj (l+1, dof) rad, one row per control period, within the joint
     limits and max_joint_speed / max_joint_accel (rad/s, rad/s^2, a number or (dof,); default
-    the engine's, vsplan.default_motion_limits); box: vsplan.ToleranceBox (3-D, or 6-D where the
+    the engine's, vsplan.default_motion_limits, raised per joint to what q_traj itself
+    commands); box: vsplan.ToleranceBox (3-D, or 6-D where the
     engine has orientation limits); alpha, beta: the start's LQR weights (> 0); seed: of the
     exact probability; max_evaluations (>= 1): propagations + probabilities at most, the start's
     included; max_seconds: wall-clock limit (None: none; with it the result depends on the
@@ -546,6 +547,12 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     default_speed, default_accel = _core.default_motion_limits(dof)
     speed = _limit(max_joint_speed, default_speed, dof, "max_joint_speed")
     accel = _limit(max_joint_accel, default_accel, dof, "max_joint_accel")
+    # Limits not given: the engine's defaults, raised to what q_traj itself commands (a
+    # trajectory planned under faster limits is the arm's own evidence of them).
+    if max_joint_speed is None and q0.shape[0] > 1:
+        speed = np.maximum(speed, np.abs(np.diff(q0, axis=0)).max(axis=0) / tau)
+    if max_joint_accel is None and q0.shape[0] > 2:
+        accel = np.maximum(accel, np.abs(np.diff(q0, 2, axis=0)).max(axis=0) / tau ** 2)
     _core.check_trajectory_limits(model.robot, q0, tau, speed, accel)   # ValueError naming q_traj
     if path is None:
         wp = waypoints_of(q0)
@@ -625,16 +632,20 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
     (docs/method.md s.16). The result is run through the closed-loop Monte Carlo (``runs``
     runs, the tracker with its limits and gate); if the simulated rate does not agree with the
     prediction (docs/method.md s.15), log10(alpha / beta) is bisected back towards the start's
-    (five steps) for the largest that agrees, first on the result's trajectory, then on the
+    (five steps, fewer once within min_gain of the
+    trajectory's best) for the largest that agrees, first on the result's trajectory, then on the
     start's; if none is more likely than the start, the start stays."""
     base = settings if settings is not None else _core.TrackerSettings(max_joint_speed=speed, max_joint_accel=accel)
     best = dict(ev.best)
 
+    def predict(q: np.ndarray, x: float) -> float:
+        belief = _core.propagate(model, q, alpha=best["beta"] * 10.0 ** x, beta=best["beta"], P0=ev.P0,
+                                 max_joint_speed=speed, max_joint_accel=accel)
+        return float(ev.probability(belief))
+
     def check(q: np.ndarray, x: float) -> tuple[float, bool]:
         alpha = best["beta"] * 10.0 ** x
-        belief = _core.propagate(model, q, alpha=alpha, beta=best["beta"], P0=ev.P0, max_joint_speed=speed,
-                                 max_joint_accel=accel)
-        p = float(ev.probability(belief))
+        p = predict(q, x)
         sim = _core.simulate(model, q, box, runs, seed=seed,
                              settings=base.replace(alpha=alpha, beta=best["beta"], P0=ev.P0))
         ok = bool(_core.prediction_agrees(p, float(sim.success_rate), runs))
@@ -655,6 +666,7 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
             continue   # not even the lower end agrees on this trajectory
         if p > p_start:
             found = (state, q, lo, p)
+        top = predict(q, hi)   # the most this trajectory could give: stop once within min_gain of it
         for _ in range(_BISECTIONS):
             mid = 0.5 * (lo + hi)
             p, ok = check(q, mid)
@@ -662,6 +674,8 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
                 lo = mid
                 if p > p_start and (found is None or p > found[3]):
                     found = (state, q, mid, p)
+                if p >= top - ev.min_gain:
+                    break
             else:
                 hi = mid
         if found is not None:
