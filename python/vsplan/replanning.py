@@ -253,6 +253,8 @@ class ReplanningController:
 
     def _predict(self, q: np.ndarray, P0: np.ndarray) -> float:
         b = _core.propagate(self.model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
+        if getattr(self.box, "half_angle", None) is not None:   # an orientation tolerance: the 6-D test
+            return float(_core.success_probability(b, self.box, method="exact"))
         return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), self.box,
                                                method="exact"))
 

@@ -217,6 +217,32 @@ TEST(Robot, UrdfWithBranchesAndNonZAxes) {
   EXPECT_LT((arm7.jacobian(q) - fd_jacobian(arm7, q)).cwiseAbs().maxCoeff(), 1e-7);
 }
 
+// Robot::recipe / from_recipe (pickling for other processes): the rebuilt robot is the same to
+// the last bit, DH and URDF, with a tool and changed limits; other text is refused.
+TEST(Robot, RecipeRebuildsTheRobotBitForBit) {
+  Mat lim(6, 2);
+  for (int i = 0; i < 6; ++i) lim.row(i) << -2.0 + 0.1 * i, 2.5 - 0.05 * i;
+  const Robot dh = vsplan::load_model("puma560").with_tool(trans(0.01, -0.02, 0.13) * rot_z(0.3)).with_joint_limits(lim);
+  const Robot urdf = Robot::from_urdf(kData + "/arm6_industrial.urdf", "world", "flange", trans(0, 0, 0.05));
+  std::mt19937_64 rng(11);
+  for (const Robot* r : {&dh, &urdf}) {
+    const Robot back = Robot::from_recipe(r->recipe());
+    EXPECT_EQ(back.recipe(), r->recipe());
+    EXPECT_EQ(back.name(), r->name());
+    EXPECT_EQ(back.joint_names(), r->joint_names());
+    EXPECT_TRUE((back.joint_limits().array() == r->joint_limits().array()).all());
+    EXPECT_TRUE((back.tool().array() == r->tool().array()).all());
+    for (int k = 0; k < 10; ++k) {
+      const Vec q = random_q(rng, *r);
+      EXPECT_TRUE((back.fk(q).array() == r->fk(q).array()).all());
+      EXPECT_TRUE((back.jacobian(q).array() == r->jacobian(q).array()).all());
+    }
+  }
+  EXPECT_THROW(Robot::from_recipe("vsplan-robot 1\nhexapod\n"), std::invalid_argument);
+  EXPECT_THROW(Robot::from_recipe("not a recipe"), std::invalid_argument);
+  EXPECT_THROW(Robot::from_recipe(dh.recipe().substr(0, 40)), std::invalid_argument);
+}
+
 // A joint origin rolled by the rounded pi of CAD exports turns the joint axis onto nearly -z;
 // every built rotation stays orthonormal, and the joint frames carry the axes.
 TEST(Robot, JointRolledByRoundedPiStaysARotation) {
