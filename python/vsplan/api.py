@@ -58,7 +58,8 @@ OUTPUT_FILES: dict[str, list[str]] = {
     # vsplan plan --optimize
     "plan_optimize": ["plan.json", "trajectory.csv", "scenario.toml", "candidates.png", "ranking.png",
                       "optimized.png", "gains.png"],
-    "map": ["map.json", "map.csv", "map.html", "trajectory.csv", "scenario.toml", "map_slices.png", "map_3d.png"],
+    "map": ["map.json", "map.csv", "map.html", "trajectory.csv", "scenario.toml", "map_slices.png", "map_3d.png",
+            "plotly.min.js"],
 }
 
 
@@ -953,9 +954,21 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
                    start=np.asarray(model.robot.fk(sc.q_start))[:3, 3])
     figs["The targets in 3-D, coloured by predicted success probability"] = "map_3d.png"
     files += list(figs.values())
+    view3d, scripts = None, []
+    try:
+        path = None
+        if pm.best >= 0:
+            robot = model.robot
+            path = np.array([np.asarray(robot.fk(q))[:3, 3] for q in pm.best_trajectory])
+        view3d = figures.map_view3d_html(pm.positions, pm.probabilities, pm.best, pm.reachable, best_path=path,
+                                         start=np.asarray(model.robot.fk(sc.q_start))[:3, 3])
+        scripts = [figures.write_plotlyjs(folder).name]
+        files += scripts
+    except ImportError:   # plotly missing: the page has the static figures only
+        pass
     doc = _header("map", sc, folder) | {"map": info, "files": files,
                                         "timing_s": {"total": time.perf_counter() - t0, "map": pm.timing_s["total"]}}
     doc = report.jsonable(doc)
     report.write_json(folder / "map.json", doc)
-    report.write_map_html(folder / "map.html", doc, figs)
+    report.write_map_html(folder / "map.html", doc, figs, view3d=view3d, scripts=scripts)
     return doc

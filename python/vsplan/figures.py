@@ -28,6 +28,7 @@ map over targets (docs/method.md s.17):
 
 - :func:`map_slices`   a heat map of the predicted success probability per slice of the region
 - :func:`map_3d`       the targets in 3-D, coloured by probability
+- :func:`map_view3d_html` the same as an interactive plotly view, with the best target's tool path
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
-           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d"]
+           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html"]
 
 MM = 1e3
 AXES = "xyz"
@@ -954,4 +955,47 @@ def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], bes
                       height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
                       title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
                             "(drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int, reachable: np.ndarray,
+                    best_path: np.ndarray | None = None, start: np.ndarray | None = None,
+                    div_id: str = "mapview3d") -> str:
+    """The probability map as an interactive 3-D view (a plotly <div>, without plotly.js): the
+    targets (positions (K, 3), m) coloured by predicted success, the unreachable grey, the best
+    starred, and the tool path of its trajectory (best_path (n, 3), m). Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.asarray(reachable, dtype=bool)
+    norm = _map_norm(P, reach)
+    idx = np.flatnonzero(reach)
+    traces = [go.Scatter3d(x=X[reach, 0], y=X[reach, 1], z=X[reach, 2], mode="markers",
+                           marker=dict(size=5, color=P[reach], colorscale="Viridis", cmin=norm.vmin, cmax=norm.vmax,
+                                       colorbar=dict(title="P(success)")),
+                           text=[f"target {k}: {100 * P[k]:.2f} %" for k in idx], hoverinfo="text",
+                           name="reachable targets")]
+    if (~reach).any():
+        traces.append(go.Scatter3d(x=X[~reach, 0], y=X[~reach, 1], z=X[~reach, 2], mode="markers",
+                                   marker=dict(size=3, color="#999999", symbol="x"), name="unreachable",
+                                   text=[f"target {k}: unreachable" for k in np.flatnonzero(~reach)],
+                                   hoverinfo="text"))
+    if best >= 0:
+        traces.append(go.Scatter3d(x=[X[best, 0]], y=[X[best, 1]], z=[X[best, 2]], mode="markers",
+                                   marker=dict(size=10, color=PBVS_COLOR, symbol="diamond"),
+                                   name=f"best target {best}: {100 * P[best]:.2f} %"))
+    if best_path is not None:
+        b = np.asarray(best_path, dtype=float) * MM
+        traces.append(go.Scatter3d(x=b[:, 0], y=b[:, 1], z=b[:, 2], mode="lines", line=dict(color=PBVS_COLOR, width=5),
+                                   name="its tool path"))
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        traces.append(go.Scatter3d(x=[s0[0]], y=[s0[1]], z=[s0[2]], mode="markers",
+                                   marker=dict(size=6, color="black", symbol="square"), name="tool at the start"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)", aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title="Probability map: predicted success per target (drag to turn, scroll to zoom)")
     return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)

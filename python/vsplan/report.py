@@ -223,10 +223,12 @@ Every number is in report.json next to this page.</p>
     return path
 
 
-def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10) -> Path:
+def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10,
+                   view3d: str | None = None, scripts: Iterable[str] = ()) -> Path:
     """The probability map's page (``vsplan map``): the best target, its probability and its
     trajectory file, the ``top`` most likely targets, the unreachable ones with their reasons,
-    and the figures (``figures``: caption -> file name next to the page)."""
+    and the figures (``figures``: caption -> file name next to the page); ``view3d`` an
+    interactive view's HTML (figures.map_view3d_html) with ``scripts`` (plotly.min.js) beside it."""
     path = Path(path)
     sc = report.get("scenario", {})
     m = report.get("map", {})
@@ -256,10 +258,13 @@ def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top:
     figs = "\n".join(
         f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
         for cap, f in figures.items())
+    if view3d:
+        figs = f'<section class="view3d">{view3d}</section>\n' + figs
+    heads = "".join(f'<script src="{html.escape(s)}"></script>\n' for s in scripts)
     grid = m.get("grid")
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
-<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
+{heads}<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
 <style>
 body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
 table {{ border-collapse: collapse; margin: 1em 0; }}

@@ -283,7 +283,10 @@ def test_cli_map_writes_the_report(tmp_path, capsys):
     q = vsplan.report.read_trajectory(out / "trajectory.csv", sc.dof, sc.tau)
     np.testing.assert_allclose(q[-1], m["best_trajectory"]["q_goal_rad"])
     np.testing.assert_allclose(np.asarray(sc.robot().fk(q[-1]))[:3, 3], m["best_position_m"], atol=1e-6)
-    assert f"Best target: <b>{m['best']}</b>" in (out / "map.html").read_text()
+    page = (out / "map.html").read_text()
+    assert f"Best target: <b>{m['best']}</b>" in page
+    if (out / "plotly.min.js").is_file():     # plotly installed: the interactive view, offline
+        assert '<script src="plotly.min.js"></script>' in page and 'id="mapview3d"' in page
     # Human output names the best target.
     assert cli.main(["map", str(path), "--output", str(tmp_path / "out2"), "--quiet"]) == 0
     assert f"best target {m['best']} at" in capsys.readouterr().out
