@@ -35,7 +35,7 @@ from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, 
 from vsplan import mapping
 from vsplan.mapping import ProbabilityMap, probability_map
 from vsplan.api import run_map
-from vsplan.replanning import ReplanningController
+from vsplan.replanning import ReplanningController, simulate_replanning
 from vsplan.experiment import PbvsController, run_experiment
 from vsplan.optimize import Optimized, optimize
 
@@ -118,6 +118,7 @@ __all__ = [
     "probability_map",
     "ProbabilityMap",
     "ReplanningController",
+    "simulate_replanning",
     "list_models",
     "run_experiment",
     "PbvsController",

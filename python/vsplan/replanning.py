@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from vsplan import _core
 from vsplan.mapping import _splitmix64
 
-__all__ = ["ReplanningController", "Switch"]
+__all__ = ["ReplanningController", "Switch", "ReplanningSimulation", "simulate_replanning"]
 
 
 @dataclass(frozen=True)
@@ -261,3 +261,81 @@ class ReplanningController:
     def __repr__(self) -> str:
         return (f"ReplanningController(t={self._t}, period={self.period:g} s, candidates={self.candidates}, "
                 f"replans={self.replans})")
+
+
+@dataclass
+class ReplanningSimulation:
+    """A Python-level Monte Carlo of the re-planning controller beside the fixed plan it starts
+    from, on the same simulated arms (vsplan.simulate_replanning)."""
+
+    runs: int
+    successes: int
+    success_rate: float
+    confidence_interval: tuple
+    fixed_successes: int
+    fixed_success_rate: float
+    fixed_confidence_interval: tuple
+    replans: np.ndarray            # (runs,) switches in each run
+    switch_steps: list             # per run, the steps at which it switched
+    final_positions: np.ndarray    # (runs, 3) tool positions at the end, re-planning
+    fixed_final_positions: np.ndarray
+    initial_probability: float     # the first plan's prediction
+
+    @property
+    def paired_difference(self) -> tuple[float, float]:
+        """(mean, standard error) of re-planning's success minus the fixed plan's, run by run."""
+        d = self._diff
+        return float(d.mean()), float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0
+
+    _diff: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+
+
+def _success(box: Any, T: np.ndarray) -> bool:
+    if getattr(box, "half_angle", None) is not None:
+        return bool(box.contains(T))
+    return bool(box.contains(np.ascontiguousarray(T[:3, 3])))
+
+
+def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int = 0, plan_seed: int = 0,
+                        **controller: Any) -> ReplanningSimulation:
+    """Run ``runs`` captures with a ReplanningController (seed ``plan_seed``, keywords ``controller``; wait=True) on
+    vsplan.arm.SimulatedArm(model, seed, run=r) through vsplan.execute, and the same arms with a
+    CaptureController on the controller's first plan: the simulated success of both, paired
+    (docs/method.md s.18). Slow (a re-plan every period of every run): meant for hundreds of runs."""
+    from vsplan.arm import SimulatedArm
+    from vsplan.execution import execute
+    from vsplan.experiment import wilson_interval
+
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
+    if "seed" in controller:
+        raise ValueError("seed: the Monte Carlo's; give the controller's as plan_seed")
+    controller = {"wait": True} | controller | {"seed": plan_seed}
+    ok, fixed_ok, replans, steps, ends, fixed_ends = [], [], [], [], [], []
+    first = None
+    for r in range(int(runs)):
+        rc = ReplanningController(model, q_start, box, **controller)
+        first = rc if first is None else first
+        arm = SimulatedArm(model, seed=seed, run=r)
+        execute(arm, rc)
+        rc.close()
+        T = arm.tool_pose()   # the true pose, as the Monte Carlo scores it; an aborted run fails
+        ok.append(_success(box, T) and not rc.aborted)
+        ends.append(T[:3, 3].copy())
+        replans.append(rc.replans)
+        steps.append([s.step for s in rc.switches])
+        cc = _core.CaptureController(model, rc.initial_trajectory, rc.alpha, rc.beta, settings=rc.settings)
+        arm = SimulatedArm(model, seed=seed, run=r)
+        execute(arm, cc)
+        T = arm.tool_pose()
+        fixed_ok.append(_success(box, T) and not cc.aborted)
+        fixed_ends.append(T[:3, 3].copy())
+    n, k, kf = int(runs), int(sum(ok)), int(sum(fixed_ok))
+    out = ReplanningSimulation(runs=n, successes=k, success_rate=k / n, confidence_interval=wilson_interval(k, n),
+                               fixed_successes=kf, fixed_success_rate=kf / n,
+                               fixed_confidence_interval=wilson_interval(kf, n), replans=np.asarray(replans),
+                               switch_steps=steps, final_positions=np.asarray(ends),
+                               fixed_final_positions=np.asarray(fixed_ends),
+                               initial_probability=first.initial_probability)
+    out._diff = np.asarray(ok, dtype=float) - np.asarray(fixed_ok, dtype=float)
+    return out

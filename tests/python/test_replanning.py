@@ -69,21 +69,19 @@ def test_a_switch_keeps_the_old_rows_up_to_a_point_of_rest(scene):
 
 
 def test_replanning_never_lowers_the_simulated_success(scene):
-    """Paired runs (the same arm seeds): the re-planning controller against the fixed plan it
-    starts from, within 3 standard errors of the paired difference."""
+    """Paired runs (the same arm seeds, vsplan.simulate_replanning): the re-planning controller
+    against the fixed plan it starts from, within 3 standard errors of the paired difference;
+    the end positions of the fixed plan are those of vsplan.simulate's runs, which share the arm."""
     sc, model, box, st = scene
     runs = 40
-    fixed, replan = [], []
-    for r in range(runs):
-        rc = _controller(scene, period=0.5)
-        log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=9, run=r), rc)
-        replan.append(_in_box(sc, model, log.final_q))
-        cc = vsplan.CaptureController(model, rc.initial_trajectory, settings=st)
-        log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=9, run=r), cc)
-        fixed.append(_in_box(sc, model, log.final_q))
-    d = np.asarray(replan, dtype=float) - np.asarray(fixed, dtype=float)
-    se = max(d.std(ddof=1) / np.sqrt(runs), 1.0 / runs)
-    assert d.mean() >= -3 * se
+    res = vsplan.simulate_replanning(model, sc.q_start, box, runs, seed=9, plan_seed=3, period=0.5, candidates=4,
+                                     alpha=sc.alpha, beta=sc.beta, settings=st)
+    mean, se = res.paired_difference
+    assert mean >= -3 * max(se, 1.0 / runs)
+    assert res.runs == runs and res.replans.shape == (runs,)
+    sim = vsplan.simulate(model, _controller(scene, period=0.5).initial_trajectory, box, runs, seed=9, settings=st)
+    np.testing.assert_array_equal(res.fixed_final_positions, np.asarray(sim.final_positions))
+    assert res.fixed_successes == sim.successes
 
 
 @pytest.mark.parametrize("kw, match", [
