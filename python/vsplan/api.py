@@ -444,7 +444,10 @@ def _do_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, cand
                           max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"],
                           settings=tracker_settings(sc))
         results.append((int(i), o))
-    best_i, best = max(results, key=lambda r: r[1].probability)   # ties: the higher-ranked start
+    # The most likely result; within 1e-4 of it (no real difference), the shortest, then the
+    # higher-ranked start.
+    top = max(o.probability for _, o in results)
+    best_i, best = min((r for r in results if r[1].probability >= top - 1e-4), key=lambda r: r[1].duration)
     exact = _exact_probabilities(info)
     summary = best.to_dict() | {
         "candidate": best_i,

@@ -43,7 +43,7 @@ PARTS = ("gains", "timing", "shape")
 _RATIO_SPAN = (-3.0, 6.0)       # log10(alpha / beta) searched, absolute
 _RATIO_GRID_STEP = 0.5          # decades between grid points
 _RATIO_TOL = 0.01               # decades, Brent's tolerance
-_MIN_FRACTION = 0.25            # slowest speed / acceleration, a fraction of the arm's limit
+_MIN_FRACTION = 0.5             # slowest speed / acceleration, a fraction of the arm's limit
 _SHAPE_STEP = 0.2               # rad, the largest move of an interior waypoint
 _SHAPE_SIMPLEX = 0.05           # rad, the initial simplex's size
 _RESOLUTION = 0.02              # rad, the motion validity check's step (as the planner's)
@@ -574,7 +574,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     p_start = ev.best_p
     jump_start = float(ev.best["command_jump"]) if max_jump is not None else None
     gains: dict[str, float] = {p: 0.0 for p in PARTS}
-    max_hold = max(10, q0.shape[0] - 1)
+    max_hold = max(10, (q0.shape[0] - 1) // 2)   # the duration grows at most about 2.5 times
 
     def staged(name: str, fn: Callable[[], None], share: float) -> None:
         before, incumbent, first = ev.best_p, ev.best, len(ev.history)
