@@ -311,3 +311,21 @@ def test_cli_map_unreachable_scheduler_exits_2(tmp_path, capsys):
     assert cli.main(["map", str(path), "--output", str(tmp_path / "o"), "--quiet",
                      "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "scheduler: cannot connect" in capsys.readouterr().err
+
+
+def test_the_c_interface_accepts_a_map_section(tmp_path, c_lib):
+    """The C side reads the same schema: a scenario with [map] keys builds a controller (the
+    values unused there), and a misspelt map key is refused by both readers alike."""
+    from conftest import c_create
+
+    sc = vsplan.scenario.load("map_paper")
+    q = vsplan.plan(sc.model(), sc.q_start, sc.box(), candidates=1, seed=1).best_trajectory
+    traj = vsplan.report.write_trajectory(tmp_path / "t.csv", q, sc.tau)
+    ok, msg = c_create(c_lib, vsplan.scenario.default_path().with_name("map_paper.toml"), traj)
+    assert ok, msg
+    bad = tmp_path / "bad.toml"
+    bad.write_text(sc.to_toml().replace("counts = ", "count = "))
+    ok, msg = c_create(c_lib, bad, traj)
+    assert not ok and "map.count: unknown key" in msg and "map.counts" in msg
+    with pytest.raises(vsplan.ScenarioError, match=r"map.count: unknown key"):
+        vsplan.scenario.load(bad)
