@@ -632,9 +632,9 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
     (docs/method.md s.16). The result is run through the closed-loop Monte Carlo (``runs``
     runs, the tracker with its limits and gate); if the simulated rate does not agree with the
     prediction (docs/method.md s.15), log10(alpha / beta) is bisected back towards the start's
-    (five steps, fewer once within min_gain of the
-    trajectory's best) for the largest that agrees, first on the result's trajectory, then on the
-    start's; if none is more likely than the start, the start stays."""
+    (five steps, fewer once within min_gain of the trajectory's best) for weights that agree,
+    first on the result's trajectory, then on the start's; of those predicted more likely than the
+    start, the one with the highest simulated rate is kept; if none, the start stays."""
     base = settings if settings is not None else _core.TrackerSettings(max_joint_speed=speed, max_joint_accel=accel)
     best = dict(ev.best)
 
@@ -643,37 +643,41 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
                                  max_joint_speed=speed, max_joint_accel=accel)
         return float(ev.probability(belief))
 
-    def check(q: np.ndarray, x: float) -> tuple[float, bool]:
+    def check(q: np.ndarray, x: float) -> tuple[float, bool, float]:
         alpha = best["beta"] * 10.0 ** x
         p = predict(q, x)
         sim = _core.simulate(model, q, box, runs, seed=seed,
                              settings=base.replace(alpha=alpha, beta=best["beta"], P0=ev.P0))
-        ok = bool(_core.prediction_agrees(p, float(sim.success_rate), runs))
-        checks.append({"log10_ratio": x, "steps": int(q.shape[0] - 1), "predicted": p,
-                       "simulated": float(sim.success_rate), "agrees": ok})
-        return p, ok
+        rate = float(sim.success_rate)
+        ok = bool(_core.prediction_agrees(p, rate, runs))
+        checks.append({"log10_ratio": x, "steps": int(q.shape[0] - 1), "predicted": p, "simulated": rate,
+                       "agrees": ok})
+        return p, ok, rate
 
-    p, ok = check(best["trajectory"], best["ratio"])
+    p, ok, _ = check(best["trajectory"], best["ratio"])
     if ok:
         return
+    # Of the weights that agree and are predicted more likely than the start, the one the
+    # closed loop rates best (near the edge of agreement the clipping already costs; the lower
+    # weights on a tie).
     found = None
     for state, q in ((best, np.asarray(best["trajectory"])), (dict(start, trajectory=q0), q0)):
         lo, hi = min(x0, best["ratio"]), max(x0, best["ratio"])
         if state is best and lo == best["ratio"]:
             continue   # the result's own weights are the lower end: nothing to bisect on it
-        p, ok = check(q, lo)
+        p, ok, rate = check(q, lo)
         if not ok:
             continue   # not even the lower end agrees on this trajectory
         if p > p_start:
-            found = (state, q, lo, p)
+            found = (state, q, lo, p, rate)
         top = predict(q, hi)   # the most this trajectory could give: stop once within min_gain of it
         for _ in range(_BISECTIONS):
             mid = 0.5 * (lo + hi)
-            p, ok = check(q, mid)
+            p, ok, rate = check(q, mid)
             if ok:
                 lo = mid
-                if p > p_start and (found is None or p > found[3]):
-                    found = (state, q, mid, p)
+                if p > p_start and (found is None or rate > found[4]):
+                    found = (state, q, mid, p, rate)
                 if p >= top - ev.min_gain:
                     break
             else:
@@ -685,7 +689,7 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
         ev.best_p, ev.best = p_start, dict(start, trajectory=q0, ratio=x0, alpha=start.get("alpha"),
                                            beta=best["beta"], probability=p_start)
     else:
-        state, q, x, p = found
+        state, q, x, p, _ = found
         ev.best_p = p
         ev.best = dict(state, trajectory=q, ratio=x, alpha=best["beta"] * 10.0 ** x, beta=best["beta"],
                        probability=p)
