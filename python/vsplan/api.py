@@ -26,7 +26,8 @@ import numpy as np
 from vsplan import report
 from vsplan.scenario import Scenario, load, load_default
 
-__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "list_models",
+__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "run_replan",
+           "list_models",
            "OUTPUT_FILES"]
 
 T = TypeVar("T")
@@ -60,6 +61,7 @@ OUTPUT_FILES: dict[str, list[str]] = {
                       "optimized.png", "gains.png"],
     "map": ["map.json", "map.csv", "map.html", "trajectory.csv", "scenario.toml", "map_slices.png", "map_3d.png",
             "plotly.min.js"],
+    "replan": ["replan.json", "trajectory.csv", "scenario.toml", "replan.png"],
 }
 
 
@@ -972,4 +974,58 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     doc = report.jsonable(doc)
     report.write_json(folder / "map.json", doc)
     report.write_map_html(folder / "map.html", doc, figs, view3d=view3d, scripts=scripts)
+    return doc
+
+
+# --------------------------------------------------------------------------------------
+# Re-planning online (docs/method.md s.18)
+
+
+@_cleans_up
+def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+               seed: int | None = None, runs: int = 100, period: float = 0.1, candidates: int = 16,
+               margin: float = 0.01, force: bool = False, progress: Progress | None = None) -> dict:
+    """The re-planning controller (vsplan.ReplanningController) on the simulated arm, ``runs``
+    times, beside the fixed first plan on the same arms (vsplan.simulate_replanning): replan.json
+    (both success rates, every switch), the first plan's trajectory.csv and replan.png (when it
+    switched). Seeds: the plans ``s``, the arms ``s + 1``."""
+    from vsplan import replanning
+
+    progress = progress or _SILENT
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
+    sc = _scenario(scenario, seed=seed)
+    folder = _output(sc, output, "replan", force)
+    model, box = sc.model(), sc.box()
+    options = {k: v for k, v in _map_plan_options(sc).items() if k != "P0"}
+    t0 = time.perf_counter()
+    res = progress.task(f"re-planning Monte Carlo ({runs} runs)", replanning.simulate_replanning, model, sc.q_start,
+                        box, int(runs), seed=sc.seed + 1, plan_seed=sc.seed, period=period, candidates=candidates,
+                        alpha=sc.alpha, beta=sc.beta, margin=margin, settings=tracker_settings(sc), **options)
+    first = replanning.ReplanningController(model, sc.q_start, box, period=period, candidates=candidates,
+                                            alpha=sc.alpha, beta=sc.beta, seed=sc.seed, margin=margin,
+                                            settings=tracker_settings(sc), **options)
+    first.close()
+    q = first.initial_trajectory
+    mean, se = res.paired_difference
+    info = {"runs": res.runs, "period_s": first.period, "candidates": int(candidates), "margin": float(margin),
+            "first_plan_predicted": res.initial_probability,
+            "replanning": {"successes": res.successes, "success_rate": res.success_rate,
+                           "confidence_interval": list(res.confidence_interval)},
+            "fixed": {"successes": res.fixed_successes, "success_rate": res.fixed_success_rate,
+                      "confidence_interval": list(res.fixed_confidence_interval)},
+            "paired_difference": {"mean": mean, "standard_error": se},
+            "switches": {"runs_that_switched": int(np.count_nonzero(res.replans)), "total": int(res.replans.sum()),
+                         "steps": res.switch_steps, "times_s": [[t * sc.tau for t in run] for run in res.switch_steps]}}
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    sc.save(folder / "scenario.toml")
+    figures.replan_switches(folder / "replan.png", res.switch_steps, sc.tau, int(q.shape[0] - 1),
+                            {"re-planning": (res.success_rate, res.confidence_interval),
+                             "fixed plan": (res.fixed_success_rate, res.fixed_confidence_interval)},
+                            predicted=res.initial_probability)
+    doc = _header("replan", sc, folder) | {"replan": info, "files": OUTPUT_FILES["replan"],
+                                           "timing_s": {"total": time.perf_counter() - t0}}
+    doc["seeds"] = {"planner": sc.seed, "arms": sc.seed + 1}
+    doc = report.jsonable(doc)
+    report.write_json(folder / "replan.json", doc)
     return doc

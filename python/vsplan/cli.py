@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, map, calibrate, experiment, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, map, replan, calibrate, experiment, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -126,6 +126,20 @@ def build_parser() -> argparse.ArgumentParser:
     for action in mp._actions:
         if action.dest == "force":
             action.help = "overwrite existing output files, and map more than map.max_targets grid targets"
+
+    rp = sub.add_parser("replan", help="re-planning online on the simulated arm, against the fixed plan",
+                        description="Run the re-planning controller (a re-plan of --candidates every --period s "
+                                    "in a worker thread, taken when it predicts --margin more success) on the "
+                                    "simulated arm N times through vsplan.execute, and the fixed first plan on the "
+                                    "same arms; write replan.json, the first plan's trajectory.csv and replan.png "
+                                    "(when it switched).")
+    _common(rp)
+    _runs(rp, "simulated runs of each (default 100)", default=100)
+    rp.add_argument("--period", type=float, default=0.1, metavar="S", help="re-planning period, s (default 0.1)")
+    rp.add_argument("--candidates", type=int, default=16, help="candidates per re-plan (default 16)")
+    rp.add_argument("--margin", type=float, default=0.01,
+                    help="predicted success a re-plan must add to be taken (default 0.01)")
+    rp.set_defaults(func=_cmd_replan)
 
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
                         description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
@@ -339,6 +353,28 @@ def _cmd_map(args: argparse.Namespace) -> int:
             q = ", ".join(f"{1e3 * x:.1f}" for x in m["positions_m"][k])
             print(f"  {rank + 1:2d}. target {int(k):5d} ({q}) mm: {_pct(m['probabilities'][k])}")
         print(f"its trajectory: {d['output']}/trajectory.csv; open {d['output']}/map.html")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_replan(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 1)
+    _check_count("candidates", args.candidates, 1)
+    doc = api.run_replan(args.scenario, output=args.output, seed=args.seed, runs=args.runs, period=args.period,
+                         candidates=args.candidates, margin=args.margin, force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        r = d["replan"]
+        for name, key in (("re-planning", "replanning"), ("fixed plan", "fixed")):
+            m = r[key]
+            lo, hi = m["confidence_interval"]
+            print(f"{name:12s} simulated {m['successes']} of {r['runs']} = {_pct(m['success_rate'])} "
+                  f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %)")
+        sw = r["switches"]
+        pd = r["paired_difference"]
+        print(f"switched {sw['total']} times in {sw['runs_that_switched']} of {r['runs']} runs; paired difference "
+              f"{100 * pd['mean']:+.2f} +- {100 * pd['standard_error']:.2f} points; first plan predicted "
+              f"{_pct(r['first_plan_predicted'])}")
 
     return _emit(args, doc, human)
 

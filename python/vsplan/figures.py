@@ -29,6 +29,7 @@ map over targets (docs/method.md s.17):
 - :func:`map_slices`   a heat map of the predicted success probability per slice of the region
 - :func:`map_3d`       the targets in 3-D, coloured by probability
 - :func:`map_view3d_html` the same as an interactive plotly view, with the best target's tool path
+- :func:`replan_switches` when the re-planning controller switched, and its success against the fixed plan
 """
 
 from __future__ import annotations
@@ -50,7 +51,8 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
-           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html"]
+           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
+           "replan_switches"]
 
 MM = 1e3
 AXES = "xyz"
@@ -999,3 +1001,43 @@ def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int,
                       height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
                       title="Probability map: predicted success per target (drag to turn, scroll to zoom)")
     return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau: float, steps: int,
+                    rates: dict[str, tuple[float, tuple[float, float]]], predicted: float | None = None) -> Path:
+    """The re-planning controller's Monte Carlo (docs/method.md s.18): left, when the runs switched
+    to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
+    the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
+    (rate, (lo, hi))), and the first plan's prediction."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    times = np.array([t * tau for run in switch_steps for t in run], dtype=float)
+    runs = len(switch_steps)
+    switched = sum(1 for run in switch_steps if run)
+    edges = (np.arange(max(steps, 1) + 2) - 0.5) * tau    # one bin per control period
+    if times.size:
+        a.hist(times, bins=edges, color=PLAN_COLOR)
+    else:
+        a.text(0.5, 0.5, "no run switched", ha="center", va="center", transform=a.transAxes, color="#555555")
+    a.set_xlim(0.0, max(steps, 1) * tau)
+    a.set_xlabel("time of the switch (s)")
+    a.set_ylabel("switches")
+    a.set_title(f"{int(times.size)} switches in {switched} of {runs} runs")
+    a.yaxis.set_major_locator(MaxNLocator(integer=True))
+    labels = list(rates)
+    vals = np.array([100 * rates[k][0] for k in labels])
+    lo = np.array([100 * rates[k][1][0] for k in labels])
+    hi = np.array([100 * rates[k][1][1] for k in labels])
+    x = np.arange(len(labels))
+    b.bar(x, vals, color=[PLAN_COLOR, PBVS_COLOR][: len(labels)] if len(labels) <= 2 else PLAN_COLOR, width=0.6)
+    b.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="none", ecolor="k", capsize=6)
+    if predicted is not None:
+        b.axhline(100 * predicted, color="k", ls="--", lw=1, label=f"first plan, predicted {100 * predicted:.1f} %")
+        b.legend(loc="upper center", fontsize=8)
+    b.set_xticks(x, labels)
+    span = max(float(hi.max() - lo.min()), 1.0)
+    b.set_ylim(max(0.0, float(lo.min()) - 0.6 * span), float(hi.max()) + 0.6 * span)
+    b.set_ylabel("simulated success (%), 95 % interval")
+    b.set_title("the same simulated arms, run by run")
+    fig.suptitle("Re-planning online: when it switched, and what it gave", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -95,3 +95,22 @@ def test_replanning_never_lowers_the_simulated_success(scene):
 def test_bad_input(scene, kw, match):
     with pytest.raises(ValueError, match=match):
         _controller(scene, **kw)
+
+
+def test_cli_replan(tmp_path, capsys):
+    import json
+
+    from vsplan import cli
+
+    out = tmp_path / "rp"
+    assert cli.main(["replan", "--runs", "4", "--candidates", "3", "--period", "0.5", "--margin", "-1",
+                     "--output", str(out), "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)["replan"]
+    assert d["runs"] == 4 and d["switches"]["total"] >= 0 and d["period_s"] == pytest.approx(0.5)
+    assert len(d["switches"]["steps"]) == 4 and 0 <= d["replanning"]["success_rate"] <= 1
+    assert all(t >= 0 for run in d["switches"]["times_s"] for t in run)
+    for name in ("replan.json", "trajectory.csv", "scenario.toml", "replan.png"):
+        assert (out / name).is_file(), name
+    assert cli.main(["replan", "--runs", "0", "--output", str(tmp_path / "x"), "--quiet"]) == 2
+    assert cli.main(["replan", "--runs", "2", "--period", "0.01", "--output", str(tmp_path / "y"), "--quiet"]) == 2
+    assert "period: expected a re-planning period of at least" in capsys.readouterr().err
