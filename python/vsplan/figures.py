@@ -30,6 +30,8 @@ map over targets (docs/method.md s.17):
 
 - :func:`map_slices`   a heat map of the predicted success probability per slice of the region
 - :func:`map_3d`       the targets in 3-D, coloured by probability
+- :func:`map_view3d_html` the same as an interactive plotly view, with the best target's tool path
+- :func:`replan_switches` when the re-planning controller switched, and its success against the fixed plan
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
-           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d",
+           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
+           "replan_switches",
            "orientation_bands", "orientation_marginals"]
 
 MM = 1e3
@@ -838,7 +841,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
         std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0, None)) * MM
         for a, ls in zip(range(3), ("-", "--", ":")):
             axt.plot(t, k * std[:, a], color=c, ls=ls, lw=1.5,
-                     label=f"{r['label']}, {AXES[a]}" if True else None)
+                     label=f"{r['label']}, {AXES[a]}")
         fstd = k * std[-1]
         for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
             m2 = (mean[-1, [a, b]] - center[[a, b]]) * MM
@@ -854,7 +857,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
     axt.set_xlabel("t (s)")
     axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
     axt.set_yscale("log")
-    axt.grid(alpha=0.3, which="both")
+    axt.grid(alpha=0.3)
     axt.legend(fontsize=7, ncol=2)
     axt.set_title("predicted spread along the trajectory")
     for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
@@ -958,6 +961,87 @@ def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], bes
                       title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
                             "(drag to turn, scroll to zoom)")
     return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int, reachable: np.ndarray,
+                    best_path: np.ndarray | None = None, start: np.ndarray | None = None,
+                    div_id: str = "mapview3d") -> str:
+    """The probability map as an interactive 3-D view (a plotly <div>, without plotly.js): the
+    targets (positions (K, 3), m) coloured by predicted success, the unreachable grey, the best
+    starred, and the tool path of its trajectory (best_path (n, 3), m). Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.asarray(reachable, dtype=bool)
+    norm = _map_norm(P, reach)
+    idx = np.flatnonzero(reach)
+    traces = [go.Scatter3d(x=X[reach, 0], y=X[reach, 1], z=X[reach, 2], mode="markers",
+                           marker=dict(size=5, color=P[reach], colorscale="Viridis", cmin=norm.vmin, cmax=norm.vmax,
+                                       colorbar=dict(title="P(success)")),
+                           text=[f"target {k}: {100 * P[k]:.2f} %" for k in idx], hoverinfo="text",
+                           name="reachable targets")]
+    if (~reach).any():
+        traces.append(go.Scatter3d(x=X[~reach, 0], y=X[~reach, 1], z=X[~reach, 2], mode="markers",
+                                   marker=dict(size=3, color="#999999", symbol="x"), name="unreachable",
+                                   text=[f"target {k}: unreachable" for k in np.flatnonzero(~reach)],
+                                   hoverinfo="text"))
+    if best >= 0:
+        traces.append(go.Scatter3d(x=[X[best, 0]], y=[X[best, 1]], z=[X[best, 2]], mode="markers",
+                                   marker=dict(size=10, color=PBVS_COLOR, symbol="diamond"),
+                                   name=f"best target {best}: {100 * P[best]:.2f} %"))
+    if best_path is not None:
+        b = np.asarray(best_path, dtype=float) * MM
+        traces.append(go.Scatter3d(x=b[:, 0], y=b[:, 1], z=b[:, 2], mode="lines", line=dict(color=PBVS_COLOR, width=5),
+                                   name="its tool path"))
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        traces.append(go.Scatter3d(x=[s0[0]], y=[s0[1]], z=[s0[2]], mode="markers",
+                                   marker=dict(size=6, color="black", symbol="square"), name="tool at the start"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)", aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title="Probability map: predicted success per target (drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau: float, steps: int,
+                    rates: dict[str, tuple[float, tuple[float, float]]], predicted: float | None = None) -> Path:
+    """The re-planning controller's Monte Carlo (docs/method.md s.18): left, when the runs switched
+    to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
+    the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
+    (rate, (lo, hi))), and the first plan's prediction."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    times = np.array([t * tau for run in switch_steps for t in run], dtype=float)
+    runs = len(switch_steps)
+    switched = sum(1 for run in switch_steps if run)
+    edges = (np.arange(max(steps, 1) + 2) - 0.5) * tau    # one bin per control period
+    if times.size:
+        a.hist(times, bins=edges, color=PLAN_COLOR)
+    else:
+        a.text(0.5, 0.5, "no run switched", ha="center", va="center", transform=a.transAxes, color="#555555")
+    a.set_xlim(0.0, max(steps, 1) * tau)
+    a.set_xlabel("time of the switch (s)")
+    a.set_ylabel("switches")
+    a.set_title(f"{int(times.size)} switches in {switched} of {runs} runs")
+    a.yaxis.set_major_locator(MaxNLocator(integer=True))
+    labels = list(rates)
+    vals = np.array([100 * rates[k][0] for k in labels])
+    lo = np.array([100 * rates[k][1][0] for k in labels])
+    hi = np.array([100 * rates[k][1][1] for k in labels])
+    x = np.arange(len(labels))
+    b.bar(x, vals, color=[PLAN_COLOR, PBVS_COLOR][: len(labels)] if len(labels) <= 2 else PLAN_COLOR, width=0.6)
+    b.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="none", ecolor="k", capsize=6)
+    if predicted is not None:
+        b.axhline(100 * predicted, color="k", ls="--", lw=1, label=f"first plan, predicted {100 * predicted:.1f} %")
+        b.legend(loc="upper center", fontsize=8)
+    b.set_xticks(x, labels)
+    span = max(float(hi.max() - lo.min()), 1.0)
+    b.set_ylim(max(0.0, float(lo.min()) - 0.6 * span), float(hi.max()) + 0.6 * span)
+    b.set_ylabel("simulated success (%), 95 % interval")
+    b.set_title("the same simulated arms, run by run")
+    fig.suptitle("Re-planning online: when it switched, and what it gave", fontsize=11)
 
 
 # --------------------------------------------------------------------------------------

@@ -43,7 +43,7 @@ PARTS = ("gains", "timing", "shape")
 _RATIO_SPAN = (-3.0, 6.0)       # log10(alpha / beta) searched, absolute
 _RATIO_GRID_STEP = 0.5          # decades between grid points
 _RATIO_TOL = 0.01               # decades, Brent's tolerance
-_MIN_FRACTION = 0.25            # slowest speed / acceleration, a fraction of the arm's limit
+_MIN_FRACTION = 0.5             # slowest speed / acceleration, a fraction of the arm's limit
 _SHAPE_STEP = 0.2               # rad, the largest move of an interior waypoint
 _SHAPE_SIMPLEX = 0.05           # rad, the initial simplex's size
 _RESOLUTION = 0.02              # rad, the motion validity check's step (as the planner's)
@@ -447,7 +447,7 @@ def _timing_stage(ev: _Evaluator, max_hold: int) -> None:
     minimize(f, x0, method="Powell", bounds=bounds, options={"xtol": 1e-2, "ftol": 1e-7, "maxfev": 10**9})
 
 
-def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray) -> None:
+def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray, rows_checked: bool) -> None:
     from scipy.optimize import minimize
 
     b = dict(ev.best)
@@ -469,6 +469,9 @@ def _shape_stage(ev: _Evaluator, checker: Any, limits: np.ndarray) -> None:
             ev.reject()   # an invalid path is never propagated, but counts against the budget
             return 1.0
         q = _parameterize(p, ev.model.tau, ev.speed, ev.accel, fractions, b["accel_fraction"], b["hold"])
+        if rows_checked and not all(checker.valid(row) for row in q):
+            ev.reject()   # a commanded row between the check's steps touches an obstacle
+            return 1.0
         return -ev(q, b["ratio"], b["beta"], {"path": p, "fractions": fractions.copy(),
                                                "accel_fraction": b["accel_fraction"], "hold": b["hold"]})
 
@@ -494,7 +497,8 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
 
     model: vsplan.Model; q_traj (l+1, dof) rad, one row per control period, within the joint
     limits and max_joint_speed / max_joint_accel (rad/s, rad/s^2, a number or (dof,); default
-    the engine's, vsplan.default_motion_limits); box: vsplan.ToleranceBox (3-D, or 6-D where the
+    the engine's, vsplan.default_motion_limits, raised per joint to what q_traj itself
+    commands); box: vsplan.ToleranceBox (3-D, or 6-D where the
     engine has orientation limits); alpha, beta: the start's LQR weights (> 0); seed: of the
     exact probability; max_evaluations (>= 1): propagations + probabilities at most, the start's
     included; max_seconds: wall-clock limit (None: none; with it the result depends on the
@@ -543,6 +547,12 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     default_speed, default_accel = _core.default_motion_limits(dof)
     speed = _limit(max_joint_speed, default_speed, dof, "max_joint_speed")
     accel = _limit(max_joint_accel, default_accel, dof, "max_joint_accel")
+    # Limits not given: the engine's defaults, raised to what q_traj itself commands (a
+    # trajectory planned under faster limits is the arm's own evidence of them).
+    if max_joint_speed is None and q0.shape[0] > 1:
+        speed = np.maximum(speed, np.abs(np.diff(q0, axis=0)).max(axis=0) / tau)
+    if max_joint_accel is None and q0.shape[0] > 2:
+        accel = np.maximum(accel, np.abs(np.diff(q0, 2, axis=0)).max(axis=0) / tau ** 2)
     _core.check_trajectory_limits(model.robot, q0, tau, speed, accel)   # ValueError naming q_traj
     if path is None:
         wp = waypoints_of(q0)
@@ -564,7 +574,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     p_start = ev.best_p
     jump_start = float(ev.best["command_jump"]) if max_jump is not None else None
     gains: dict[str, float] = {p: 0.0 for p in PARTS}
-    max_hold = max(10, q0.shape[0] - 1)
+    max_hold = max(10, (q0.shape[0] - 1) // 2)   # the duration grows at most about 2.5 times
 
     def staged(name: str, fn: Callable[[], None], share: float) -> None:
         before, incumbent, first = ev.best_p, ev.best, len(ev.history)
@@ -582,7 +592,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
         staged("timing", lambda: _timing_stage(ev, max_hold), _SHARE["timing"])
     if "shape" in parts:
         share = _SHARE["shape"] + (0.0 if "gains" in parts else _SHARE["polish"])
-        staged("shape", lambda: _shape_stage(ev, checker, limits), share)
+        staged("shape", lambda: _shape_stage(ev, checker, limits, bool(obstacles)), share)
     if "gains" in parts and ("timing" in parts or "shape" in parts):
         staged("polish", lambda: _gains_stage(ev, ev.best["ratio"], polish_only=True), 1.0)
     ev.spent()   # records why it stopped, if a budget ran out
@@ -622,43 +632,54 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
     (docs/method.md s.16). The result is run through the closed-loop Monte Carlo (``runs``
     runs, the tracker with its limits and gate); if the simulated rate does not agree with the
     prediction (docs/method.md s.15), log10(alpha / beta) is bisected back towards the start's
-    (five steps) for the largest that agrees, first on the result's trajectory, then on the
-    start's; if none is more likely than the start, the start stays."""
+    (five steps, fewer once within min_gain of the trajectory's best) for weights that agree,
+    first on the result's trajectory, then on the start's; of those predicted more likely than the
+    start, the one with the highest simulated rate is kept; if none, the start stays."""
     base = settings if settings is not None else _core.TrackerSettings(max_joint_speed=speed, max_joint_accel=accel)
     best = dict(ev.best)
 
-    def check(q: np.ndarray, x: float) -> tuple[float, bool]:
+    def predict(q: np.ndarray, x: float) -> float:
+        belief = _core.propagate(model, q, alpha=best["beta"] * 10.0 ** x, beta=best["beta"], P0=ev.P0,
+                                 max_joint_speed=speed, max_joint_accel=accel)
+        return float(ev.probability(belief))
+
+    def check(q: np.ndarray, x: float) -> tuple[float, bool, float]:
         alpha = best["beta"] * 10.0 ** x
-        belief = _core.propagate(model, q, alpha=alpha, beta=best["beta"], P0=ev.P0, max_joint_speed=speed,
-                                 max_joint_accel=accel)
-        p = float(ev.probability(belief))
+        p = predict(q, x)
         sim = _core.simulate(model, q, box, runs, seed=seed,
                              settings=base.replace(alpha=alpha, beta=best["beta"], P0=ev.P0))
-        ok = bool(_core.prediction_agrees(p, float(sim.success_rate), runs))
-        checks.append({"log10_ratio": x, "steps": int(q.shape[0] - 1), "predicted": p,
-                       "simulated": float(sim.success_rate), "agrees": ok})
-        return p, ok
+        rate = float(sim.success_rate)
+        ok = bool(_core.prediction_agrees(p, rate, runs))
+        checks.append({"log10_ratio": x, "steps": int(q.shape[0] - 1), "predicted": p, "simulated": rate,
+                       "agrees": ok})
+        return p, ok, rate
 
-    p, ok = check(best["trajectory"], best["ratio"])
+    p, ok, _ = check(best["trajectory"], best["ratio"])
     if ok:
         return
+    # Of the weights that agree and are predicted more likely than the start, the one the
+    # closed loop rates best (near the edge of agreement the clipping already costs; the lower
+    # weights on a tie).
     found = None
     for state, q in ((best, np.asarray(best["trajectory"])), (dict(start, trajectory=q0), q0)):
         lo, hi = min(x0, best["ratio"]), max(x0, best["ratio"])
         if state is best and lo == best["ratio"]:
             continue   # the result's own weights are the lower end: nothing to bisect on it
-        p, ok = check(q, lo)
+        p, ok, rate = check(q, lo)
         if not ok:
             continue   # not even the lower end agrees on this trajectory
         if p > p_start:
-            found = (state, q, lo, p)
+            found = (state, q, lo, p, rate)
+        top = predict(q, hi)   # the most this trajectory could give: stop once within min_gain of it
         for _ in range(_BISECTIONS):
             mid = 0.5 * (lo + hi)
-            p, ok = check(q, mid)
+            p, ok, rate = check(q, mid)
             if ok:
                 lo = mid
-                if p > p_start and (found is None or p > found[3]):
-                    found = (state, q, mid, p)
+                if p > p_start and (found is None or rate > found[4]):
+                    found = (state, q, mid, p, rate)
+                if p >= top - ev.min_gain:
+                    break
             else:
                 hi = mid
         if found is not None:
@@ -668,7 +689,7 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
         ev.best_p, ev.best = p_start, dict(start, trajectory=q0, ratio=x0, alpha=start.get("alpha"),
                                            beta=best["beta"], probability=p_start)
     else:
-        state, q, x, p = found
+        state, q, x, p, _ = found
         ev.best_p = p
         ev.best = dict(state, trajectory=q, ratio=x, alpha=best["beta"] * 10.0 ** x, beta=best["beta"],
                        probability=p)

@@ -283,7 +283,10 @@ def test_cli_map_writes_the_report(tmp_path, capsys):
     q = vsplan.report.read_trajectory(out / "trajectory.csv", sc.dof, sc.tau)
     np.testing.assert_allclose(q[-1], m["best_trajectory"]["q_goal_rad"])
     np.testing.assert_allclose(np.asarray(sc.robot().fk(q[-1]))[:3, 3], m["best_position_m"], atol=1e-6)
-    assert f"Best target: <b>{m['best']}</b>" in (out / "map.html").read_text()
+    page = (out / "map.html").read_text()
+    assert f"Best target: <b>{m['best']}</b>" in page
+    if (out / "plotly.min.js").is_file():     # plotly installed: the interactive view, offline
+        assert '<script src="plotly.min.js"></script>' in page and 'id="mapview3d"' in page
     # Human output names the best target.
     assert cli.main(["map", str(path), "--output", str(tmp_path / "out2"), "--quiet"]) == 0
     assert f"best target {m['best']} at" in capsys.readouterr().out
@@ -308,3 +311,21 @@ def test_cli_map_unreachable_scheduler_exits_2(tmp_path, capsys):
     assert cli.main(["map", str(path), "--output", str(tmp_path / "o"), "--quiet",
                      "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "scheduler: cannot connect" in capsys.readouterr().err
+
+
+def test_the_c_interface_accepts_a_map_section(tmp_path, c_lib):
+    """The C side reads the same schema: a scenario with [map] keys builds a controller (the
+    values unused there), and a misspelt map key is refused by both readers alike."""
+    from conftest import c_create
+
+    sc = vsplan.scenario.load("map_paper")
+    q = vsplan.plan(sc.model(), sc.q_start, sc.box(), candidates=1, seed=1).best_trajectory
+    traj = vsplan.report.write_trajectory(tmp_path / "t.csv", q, sc.tau)
+    ok, msg = c_create(c_lib, vsplan.scenario.default_path().with_name("map_paper.toml"), traj)
+    assert ok, msg
+    bad = tmp_path / "bad.toml"
+    bad.write_text(sc.to_toml().replace("counts = ", "count = "))
+    ok, msg = c_create(c_lib, bad, traj)
+    assert not ok and "map.count: unknown key" in msg and "map.counts" in msg
+    with pytest.raises(vsplan.ScenarioError, match=r"map.count: unknown key"):
+        vsplan.scenario.load(bad)
