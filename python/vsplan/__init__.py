@@ -13,6 +13,7 @@ from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, pr
 from vsplan._core import CameraIntrinsics, PointCamera
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
+from vsplan._core import TruncationStepN, pose_moments
 from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probability_mc
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
@@ -32,7 +33,12 @@ from vsplan.calibrate import CameraCalibration, JointCalibration, calibrate_came
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
 from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
+from vsplan import mapping
+from vsplan.mapping import ProbabilityMap, probability_map
+from vsplan.api import run_map
+from vsplan.replanning import ReplanningController, simulate_replanning
 from vsplan.experiment import PbvsController, run_experiment
+from vsplan.optimize import Optimized, optimize
 
 __version__: str = _core.__version__
 
@@ -57,6 +63,8 @@ __all__ = [
     "TruncationStep",
     "success_probability",
     "truncation_steps",
+    "TruncationStepN",
+    "pose_moments",
     "BoxProbability",
     "mvn_box_probability",
     "mvn_box_probability_mc",
@@ -108,9 +116,17 @@ __all__ = [
     "run_evaluate",
     "run_validate",
     "run_pbvs",
+    "run_map",
+    "mapping",
+    "probability_map",
+    "ProbabilityMap",
+    "ReplanningController",
+    "simulate_replanning",
     "list_models",
     "run_experiment",
     "PbvsController",
+    "optimize",
+    "Optimized",
     "PbvsLaw",
     "TagDetector",
     "TagDetection",

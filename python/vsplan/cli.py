@@ -1,6 +1,6 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, calibrate, experiment, models. Each writes its files to an output
+Commands: demo, plan, evaluate, validate, pbvs, map, replan, calibrate, experiment, models. Each writes its files to an output
 folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
 without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
@@ -10,6 +10,7 @@ progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no pa
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from typing import Any, Callable
@@ -79,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "write the most likely one to trajectory.csv (plus plan.json and figures).")
     _common(pl)
     pl.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
+    pl.add_argument("--optimize", action="store_true",
+                    help="then optimise the most likely candidates (LQR weights, timing, shape; the scenario's "
+                         "[optimize] budget) and write the best result, with the LQR weights it found")
     pl.set_defaults(func=_cmd_plan)
 
     ev = sub.add_parser("evaluate", help="predict the success probability of a given trajectory",
@@ -108,6 +112,35 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pb)
     _runs(pb, "Monte Carlo runs (default: the scenario's montecarlo.runs)")
     pb.set_defaults(func=_cmd_pbvs)
+
+    mp = sub.add_parser("map", help="the success probability over a region of target poses, and the best target",
+                        description="For each target of the scenario's [map] section (a grid over a region of the "
+                                    "workspace, or a list of positions; orientation 'fixed' or 'facing'), plan "
+                                    "map.candidates trajectories and keep the best predicted success probability. "
+                                    "Prints the best target; writes map.json, map.csv, map.html, the best target's "
+                                    "trajectory.csv, a heat map per slice and a 3-D view. Runs on the engine's "
+                                    "threads, or on a Dask cluster with --scheduler (the same numbers).")
+    _common(mp)
+    mp.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a Dask distributed scheduler, e.g. tcp://host:8786 (pip install 'vsplan[dask]')")
+    mp.set_defaults(func=_cmd_map)
+    for action in mp._actions:
+        if action.dest == "force":
+            action.help = "overwrite existing output files, and map more than map.max_targets grid targets"
+
+    rp = sub.add_parser("replan", help="re-planning online on the simulated arm, against the fixed plan",
+                        description="Run the re-planning controller (a re-plan of --candidates every --period s "
+                                    "in a worker thread, taken when it predicts --margin more success) on the "
+                                    "simulated arm N times through vsplan.execute, and the fixed first plan on the "
+                                    "same arms; write replan.json, the first plan's trajectory.csv and replan.png "
+                                    "(when it switched).")
+    _common(rp)
+    _runs(rp, "simulated runs of each (default 100)", default=100)
+    rp.add_argument("--period", type=float, default=0.1, metavar="S", help="re-planning period, s (default 0.1)")
+    rp.add_argument("--candidates", type=int, default=16, help="candidates per re-plan (default 16)")
+    rp.add_argument("--margin", type=float, default=0.01,
+                    help="predicted success a re-plan must add to be taken (default 0.01)")
+    rp.set_defaults(func=_cmd_replan)
 
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
                         description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
@@ -169,6 +202,11 @@ def _pct(x: Any) -> str:
 def _print_prediction(title: str, pred: dict) -> None:
     print(f"{title}: predicted success {_pct(pred['truncation'])} (truncation), {_pct(pred['exact'])} (exact)")
     print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in pred['final_std_mm'])} mm")
+    if "final_rotation_error_std_rad" in pred:   # a box with angle limits: the numbers are 6-D
+        std = ", ".join(f"{math.degrees(s):.3f}" for s in pred["final_rotation_error_std_rad"])
+        lim = ", ".join(f"{math.degrees(s):.3g}" for s in pred.get("half_angle_rad", []))
+        print(f"    pose (position and rotation error) in 6-D; position only {_pct(pred['exact_position'])} (exact); "
+              f"final rotation error std {std} deg" + (f" against +-{lim} deg" if lim else ""))
 
 
 def _print_mc(title: str, mc: dict) -> None:
@@ -186,6 +224,15 @@ def _print_plan(info: dict) -> None:
         print(f"  {rank + 1:2d}. candidate {i:3d}: {_pct(probs[i])}, {info['durations_s'][i]:.2f} s{mark}")
     if info["count"] > 5:
         print(f"  ... {info['count'] - 5} more")
+
+
+def _print_optimization(o: dict) -> None:
+    g = o["gains"]
+    print(f"optimised candidate {o['candidate']}: {_pct(o['initial_probability'])} -> {_pct(o['probability'])} "
+          f"(best candidate {_pct(o['best_candidate_probability'])}); alpha {o['alpha']:.4g}, beta {o['beta']:.4g}, "
+          f"{o['initial_duration_s']:.2f} s -> {o['duration_s']:.2f} s")
+    print(f"    gained: gains {100 * g['gains']:+.3f}, timing {100 * g['timing']:+.3f}, shape {100 * g['shape']:+.3f} "
+          f"points; {o['evaluations']} evaluations in {o['seconds']:.2f} s ({o['stopped']})")
 
 
 def _emit(args: argparse.Namespace, doc: dict, human: Callable[[dict], None]) -> int:
@@ -216,6 +263,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         c = d["comparison"]
         if "pbvs_over_planned_spread" in c:
             print(f"PBVS ends {c['pbvs_over_planned_spread']:.2f} times as spread out as the planned trajectory")
+        if "optimization" in d:
+            _print_optimization(d["optimization"])
+            if "montecarlo" in d["optimization"]:
+                _print_mc("optimised trajectory", d["optimization"]["montecarlo"])
         print(f"total {d['timing_s']['total']:.1f} s; open {d['output']}/report.html")
 
     return _emit(args, doc, human)
@@ -224,10 +275,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     _check_count("candidates", args.candidates, 1)
     doc = api.run_plan(args.scenario, output=args.output, seed=args.seed, candidates=args.candidates,
-                       force=args.force, progress=_progress(args))
+                       force=args.force, progress=_progress(args), optimize=args.optimize)
 
     def human(d: dict) -> None:
         _print_plan(d["plan"])
+        if "optimization" in d:
+            _print_optimization(d["optimization"])
         _print_prediction("chosen trajectory", d["prediction"])
 
     return _emit(args, doc, human)
@@ -284,6 +337,50 @@ def _cmd_pbvs(args: argparse.Namespace) -> int:
         print(f"    nominal run {'converged at step ' + str(conv) if conv >= 0 else 'did not converge'} of {p['steps']}")
         if "montecarlo" in d["pbvs"]:
             _print_mc("plain PBVS", d["pbvs"]["montecarlo"])
+
+    return _emit(args, doc, human)
+
+
+def _cmd_map(args: argparse.Namespace) -> int:
+    doc = api.run_map(args.scenario, output=args.output, seed=args.seed, scheduler=args.scheduler, force=args.force,
+                      progress=_progress(args))
+
+    def human(d: dict) -> None:
+        m = d["map"]
+        print(f"mapped {m['targets']} targets ({m['reachable']} reachable), {m['candidates']} candidates each, "
+              f"in {m['timing_s']['total']:.1f} s on {m['scheduler']}")
+        if m["best"] < 0:
+            print("no target is reachable from the start configuration (reasons in map.csv)")
+            return
+        p = ", ".join(f"{1e3 * x:.1f}" for x in m["best_position_m"])
+        print(f"best target {m['best']} at ({p}) mm: predicted success {_pct(m['best_probability'])}")
+        order = np.argsort(-np.asarray(m["probabilities"], dtype=float), kind="stable")
+        for rank, k in enumerate(order[:5]):
+            q = ", ".join(f"{1e3 * x:.1f}" for x in m["positions_m"][k])
+            print(f"  {rank + 1:2d}. target {int(k):5d} ({q}) mm: {_pct(m['probabilities'][k])}")
+        print(f"its trajectory: {d['output']}/trajectory.csv; open {d['output']}/map.html")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_replan(args: argparse.Namespace) -> int:
+    _check_count("runs", args.runs, 1)
+    _check_count("candidates", args.candidates, 1)
+    doc = api.run_replan(args.scenario, output=args.output, seed=args.seed, runs=args.runs, period=args.period,
+                         candidates=args.candidates, margin=args.margin, force=args.force, progress=_progress(args))
+
+    def human(d: dict) -> None:
+        r = d["replan"]
+        for name, key in (("re-planning", "replanning"), ("fixed plan", "fixed")):
+            m = r[key]
+            lo, hi = m["confidence_interval"]
+            print(f"{name:12s} simulated {m['successes']} of {r['runs']} = {_pct(m['success_rate'])} "
+                  f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %)")
+        sw = r["switches"]
+        pd = r["paired_difference"]
+        print(f"switched {sw['total']} times in {sw['runs_that_switched']} of {r['runs']} runs; paired difference "
+              f"{100 * pd['mean']:+.2f} +- {100 * pd['standard_error']:.2f} points; first plan predicted "
+              f"{_pct(r['first_plan_predicted'])}")
 
     return _emit(args, doc, human)
 

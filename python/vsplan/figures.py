@@ -10,6 +10,12 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`truncation`   the six truncation steps of the success probability (Fig. 13)
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
+- :func:`optimized`    the optimised trajectory beside the best candidate (docs/method.md s.16)
+- :func:`gains_contour` the success probability over the LQR weights alpha and beta
+- :func:`view3d_html`  an interactive 3-D view (plotly) of the candidates, the chosen path's
+                       3-sigma tube and the box, with :func:`write_plotlyjs` for offline pages
+- :func:`orientation_bands`, :func:`orientation_marginals`  the rotation error's predicted
+                       spread over time and at the end against the angle limits (docs/method.md s.11)
 
 and, for a camera that sees points (docs/method.md s.9-10):
 
@@ -19,7 +25,13 @@ and, for a camera that sees points (docs/method.md s.9-10):
                              spread of estimate_pose over simulated noisy pixels
 
 with :func:`image_track` and :func:`pose_spread`, which compute their arrays from the engine's
-camera, and :func:`point_camera_figures`, which draws both for a report.
+camera, and :func:`point_camera_figures`, which draws both for a report; and, for the probability
+map over targets (docs/method.md s.17):
+
+- :func:`map_slices`   a heat map of the predicted success probability per slice of the region
+- :func:`map_3d`       the targets in 3-D, coloured by probability
+- :func:`map_view3d_html` the same as an interactive plotly view, with the best target's tool path
+- :func:`replan_switches` when the re-planning controller switched, and its success against the fixed plan
 """
 
 from __future__ import annotations
@@ -40,7 +52,10 @@ from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
-           "image_plane", "measurement_spread", "point_camera_figures"]
+           "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
+           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
+           "replan_switches",
+           "orientation_bands", "orientation_marginals"]
 
 MM = 1e3
 AXES = "xyz"
@@ -335,6 +350,23 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
     return _save(fig, path)
 
 
+def ranking_limits(probabilities: Sequence[float], other: Sequence[float] | None = None,
+                   simulated: dict[int, float] | None = None) -> tuple[float, float]:
+    """The ranking chart's axis, in %: the range the candidates span (with the other method's
+    and the simulated rates), padded, with room above for the legend; not 0-100 %, so that
+    candidates a fraction of a point apart are told apart."""
+    shown = [100 * np.asarray(probabilities, dtype=float)]
+    if other is not None:
+        shown.append(100 * np.asarray(other, dtype=float))
+    if simulated:
+        shown.append(100 * np.asarray(list(simulated.values()), dtype=float))
+    vals = np.concatenate([np.ravel(v) for v in shown])
+    vals = vals[np.isfinite(vals)]
+    lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 100.0)
+    pad = max(0.15 * (hi - lo), 0.05)
+    return max(0.0, lo - pad), hi + 2.5 * pad
+
+
 def ranking(path: str | Path, probabilities: Sequence[float], best: int,
             other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
             simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
@@ -362,7 +394,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     ax.set_xticklabels([str(i) for i in order], fontsize=8 if p.size > 20 else 10)
     ax.set_xlabel("candidate (sorted by predicted probability)")
     ax.set_ylabel("success probability (%)")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(*ranking_limits(p, other, simulated))
     ax.grid(axis="y", alpha=0.3)
     handles += ax.get_legend_handles_labels()[0]
     ax.legend(handles=handles, loc="upper right", fontsize=8)
@@ -654,3 +686,440 @@ def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, 
                          "robust_std": spread["robust_std"], "sampled_mean": spread["sampled_mean"],
                          "outliers": spread["outliers"], "samples": spread["samples"], "failures": spread["failures"]}
     return figs, numbers
+
+
+# --------------------------------------------------------------------------------------
+# The probability map over targets (docs/method.md s.17)
+
+MAP_CMAP = "viridis"
+MAX_MAP_SLICES = 12
+
+
+def _cell_edges(c: np.ndarray) -> np.ndarray:
+    """Edges of the cells centred on the sorted coordinates c (one point: a cell 1 mm wide)."""
+    c = np.asarray(c, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5e-3, c[0] + 0.5e-3])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def _map_norm(P: np.ndarray, reach: np.ndarray):
+    """The colour scale of a map: the reachable targets' range (a flat map would be one colour
+    on 0..1), at least 0.01 wide."""
+    vals = P[reach]
+    if vals.size == 0:
+        return matplotlib.colors.Normalize(0.0, 1.0)
+    lo, hi = float(vals.min()), float(vals.max())
+    if hi - lo < 0.01:
+        mid = 0.5 * (lo + hi)
+        lo, hi = max(0.0, mid - 0.005), min(1.0, mid + 0.005)
+        lo, hi = (hi - 0.01, hi) if hi - lo < 0.01 and hi == 1.0 else (lo, lo + 0.01) if hi - lo < 0.01 else (lo, hi)
+    return matplotlib.colors.Normalize(lo, hi)
+
+
+def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
+               reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
+    """Heat maps of the predicted success probability over a grid of targets, one panel per
+    slice. axes: the grid's x, y, z coordinates (m); probabilities (nx, ny, nz); best: the flat
+    (C-order) index of the best target, starred; reachable (nx, ny, nz) bool, unreachable cells
+    grey and crossed. slice_axis: the axis held fixed in each panel (default: z, or the axis
+    with one point when there is one). At most MAX_MAP_SLICES panels, evenly spaced."""
+    P = np.asarray(probabilities, dtype=float)
+    shape = P.shape
+    reach = np.ones(shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    if slice_axis is None:
+        ones = [i for i in range(3) if shape[i] == 1]
+        slice_axis = ones[-1] if ones else 2
+    a, b = [i for i in range(3) if i != slice_axis]
+    n = shape[slice_axis]
+    picks = np.unique(np.round(np.linspace(0, n - 1, min(n, MAX_MAP_SLICES))).astype(int))
+    best_idx = np.unravel_index(best, shape) if best >= 0 else None
+    cols = min(len(picks), 4)
+    rows = int(np.ceil(len(picks) / cols))
+    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
+    cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
+    norm = _map_norm(P, reach)
+    annotate = shape[a] * shape[b] <= 100
+    ea, eb = _cell_edges(axes[a]) * MM, _cell_edges(axes[b]) * MM
+    for p_i, s in enumerate(picks):
+        ax = axs[p_i // cols][p_i % cols]
+        sl = [slice(None)] * 3
+        sl[slice_axis] = s
+        Z = np.ma.masked_where(~reach[tuple(sl)], P[tuple(sl)])   # (n_a, n_b)
+        ax.pcolormesh(ea, eb, Z.T, cmap=cmap, norm=norm, shading="flat")
+        if annotate:
+            hidden = np.ma.getmaskarray(Z)
+            for i in range(shape[a]):
+                for j in range(shape[b]):
+                    if not hidden[i, j]:
+                        v = float(Z[i, j])
+                        ax.text(axes[a][i] * MM, axes[b][j] * MM, f"{100 * v:.1f}", ha="center", va="center",
+                                fontsize=6.5, color="white" if norm(v) < 0.55 else "black")
+        ua = np.argwhere(~reach[tuple(sl)])
+        if ua.size:
+            ax.plot(np.asarray(axes[a])[ua[:, 0]] * MM, np.asarray(axes[b])[ua[:, 1]] * MM, "x", color="#777777",
+                    ms=4, lw=0)
+        if best_idx is not None and best_idx[slice_axis] == s:
+            ax.plot(axes[a][best_idx[a]] * MM, axes[b][best_idx[b]] * MM, "*", color="#d62728", ms=14,
+                    markeredgecolor="white", label="best target")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_title(f"{AXES[slice_axis]} = {axes[slice_axis][s] * MM:.1f} mm", fontsize=10)
+        ax.set_xlabel(f"{AXES[a]} (mm)")
+        if p_i % cols == 0:
+            ax.set_ylabel(f"{AXES[b]} (mm)")
+        ax.set_aspect("equal", adjustable="box")
+    for p_i in range(len(picks), rows * cols):
+        axs[p_i // cols][p_i % cols].axis("off")
+    sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.85,
+                 label="predicted success probability (cells: %; grey: unreachable)")
+    title = "Probability map: the best of the planned trajectories to each target"
+    if n > len(picks):
+        title += f" ({len(picks)} of {n} slices)"
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, best: int,
+           reachable: np.ndarray | None = None, start: np.ndarray | None = None) -> Path:
+    """The targets in 3-D (positions (K, 3), m), coloured by predicted success probability;
+    unreachable targets grey crosses, the best a red star, the tool's start position (3,) a
+    black square."""
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
+    fig = plt.figure(figsize=(7.5, 6.2))
+    ax = fig.add_subplot(projection="3d")
+    norm = _map_norm(P, reach)
+    sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=P[reach], cmap=MAP_CMAP, norm=norm, s=28,
+                    depthshade=False)
+    if (~reach).any():
+        ax.scatter(X[~reach, 0], X[~reach, 1], X[~reach, 2], marker="x", color="#999999", s=18,
+                   label=f"unreachable ({int((~reach).sum())})")
+    pts = [X]
+    if best >= 0:
+        ax.scatter(*X[best], marker="*", color="#d62728", s=260, edgecolor="white",
+                   label=f"best target, P = {P[best]:.3f}")
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        ax.scatter(*s0, marker="s", color="black", s=40, label="tool at the start")
+        pts.append(s0[None])
+    _set_equal_3d(ax, np.vstack(pts))
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1, label="predicted success probability")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"Probability map: {P.size} targets, {int(reach.sum())} reachable")
+    return _save(fig, path)
+# The optimisation (docs/method.md s.16)
+
+
+def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
+              k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
+    """The optimised trajectory beside the plan's best candidate: their tool paths (3-D), their
+    k-sigma spread along each axis over time, and their final k-sigma ellipses in the x-y and x-z
+    planes against the box. ``runs``: one dict per trajectory with "label", "ee_mean" (n, 3) m,
+    "ee_cov" (n, 3, 3) m^2, "tau" s and "probability"; drawn in order, the first in blue."""
+    if len(runs) == 0:
+        raise ValueError("runs: expected at least one trajectory, got none")
+    colors = [PLAN_COLOR, PBVS_COLOR, "#ff7f0e", "#9467bd"]
+    center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
+    fig = plt.figure(figsize=(13, 9.5))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    axt = fig.add_subplot(2, 2, 2)
+    planes = [fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]
+    pts, ext = [], float(half.max()) * 1.2
+    for i, r in enumerate(runs):
+        c = colors[i % len(colors)]
+        mean, cov = np.asarray(r["ee_mean"], float), np.asarray(r["ee_cov"], float)
+        label = f"{r['label']}: P = {100 * r['probability']:.2f} %, {(mean.shape[0] - 1) * r['tau']:.2f} s"
+        ax3.plot(*(mean * MM).T, color=c, lw=2.0, label=label)
+        pts.append(mean * MM)
+        t = np.arange(mean.shape[0]) * r["tau"]
+        std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0, None)) * MM
+        for a, ls in zip(range(3), ("-", "--", ":")):
+            axt.plot(t, k * std[:, a], color=c, ls=ls, lw=1.5,
+                     label=f"{r['label']}, {AXES[a]}")
+        fstd = k * std[-1]
+        for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+            m2 = (mean[-1, [a, b]] - center[[a, b]]) * MM
+            c2 = cov[-1][np.ix_([a, b], [a, b])] * MM * MM
+            _ellipse2d(ax, m2, c2, k, color=c, lw=2.0, label=f"{r['label']} (final {k:g}-sigma)")
+            ext = max(ext, float(np.abs(m2).max() + fstd[[a, b]].max()) * 1.15)
+    ax3.scatter(*(center * MM), color=BOX_COLOR, marker="*", s=140, label="target", depthshade=False)
+    _set_equal_3d(ax3, np.concatenate(pts))
+    for name, setl in (("x", ax3.set_xlabel), ("y", ax3.set_ylabel), ("z", ax3.set_zlabel)):
+        setl(f"{name} (mm)")
+    ax3.legend(loc="upper left", fontsize=7)
+    ax3.set_title("tool paths")
+    axt.set_xlabel("t (s)")
+    axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
+    axt.set_yscale("log")
+    axt.grid(alpha=0.3)
+    axt.legend(fontsize=7, ncol=2)
+    axt.set_title("predicted spread along the trajectory")
+    for ax, (a, b) in zip(planes, ((0, 1), (0, 2))):
+        ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, color=BOX_COLOR, lw=1.5,
+                               label="tolerance box"))
+        _plane_axes(ax, a, b, ext)
+        ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
+                  chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
+                  title: str = "Predicted success over the LQR weights (the chosen path)") -> Path:
+    """The predicted success probability over a grid of LQR weights (``probabilities``
+    (len(betas), len(alphas))), as filled contours over log10 alpha and log10 beta, with the
+    start's and the chosen weights marked. The gains depend on alpha / beta only
+    (docs/method.md s.3), so the contours are diagonal lines."""
+    A, B = np.meshgrid(np.log10(np.asarray(alphas, float)), np.log10(np.asarray(betas, float)))
+    P = 100 * np.asarray(probabilities, float)
+    if P.shape != A.shape:
+        raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
+    fig, ax = plt.subplots(figsize=(7.5, 6))
+    lo, hi = float(np.nanmin(P)), float(np.nanmax(P))
+    levels = np.linspace(lo, hi if hi > lo else lo + 1e-6, 21)
+    cs = ax.contourf(A, B, P, levels=levels, cmap="viridis")
+    ax.contour(A, B, P, levels=levels[::4], colors="k", linewidths=0.5, alpha=0.6)
+    fig.colorbar(cs, ax=ax, label="predicted success (%)")
+    if start is not None:
+        ax.plot(np.log10(start[0]), np.log10(start[1]), "o", mfc="none", mec="w", mew=2, ms=10, label="start")
+    if chosen is not None:
+        ax.plot(np.log10(chosen[0]), np.log10(chosen[1]), "*", color=PBVS_COLOR, mec="w", ms=16, label="optimised")
+    ax.set_xlabel("log10 alpha (state weight)")
+    ax.set_ylabel("log10 beta (input weight)")
+    if start is not None or chosen is not None:
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
+    """plotly.js (from the plotly Python package) written into ``folder``, for pages that must
+    work offline; an existing file of the same size is kept."""
+    from plotly.offline import get_plotlyjs
+
+    js = get_plotlyjs()
+    path = Path(folder) / name
+    if not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
+        path.write_text(js, encoding="utf-8")
+    return path
+
+
+def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d") -> str:
+    """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
+    paths (each (n_i, 3), m), the chosen path's k-sigma tube (the ellipsoids of ``ee_cov``
+    (n, 3, 3) at ``count`` steps along ``ee_mean`` (n, 3), true scale) and the tolerance box;
+    ``optimized_path`` (n', 3), the optimised trajectory's tool path. Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    probabilities = np.asarray(probabilities, float)
+    traces = []
+    for i, p in enumerate(paths):
+        if i == best:
+            continue
+        p = np.asarray(p) * MM
+        traces.append(go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines",
+                                   line=dict(color="rgba(31,119,180,0.45)", width=2),
+                                   name=f"candidate {i}: {100 * probabilities[i]:.2f} %",
+                                   legendgroup="candidates", showlegend=i == (0 if best != 0 else 1)))
+    mean = np.asarray(ee_mean, float) * MM
+    traces.append(go.Scatter3d(x=mean[:, 0], y=mean[:, 1], z=mean[:, 2], mode="lines",
+                               line=dict(color=PBVS_COLOR, width=6),
+                               name=f"chosen: candidate {best}, {100 * probabilities[best]:.2f} %"))
+    if optimized_path is not None:
+        o = np.asarray(optimized_path, float) * MM
+        traces.append(go.Scatter3d(x=o[:, 0], y=o[:, 1], z=o[:, 2], mode="lines",
+                                   line=dict(color="#ff7f0e", width=5, dash="dash"), name="optimised"))
+    cov = np.asarray(ee_cov, float) * MM * MM
+    idx = np.unique(np.linspace(0, len(mean) - 1, max(2, count)).round().astype(int))
+    for n, j in enumerate(idx):
+        X, Y, Z = _ellipsoid_mesh(mean[j], cov[j], k, 1.0, n=14)
+        traces.append(go.Surface(x=X, y=Y, z=Z, opacity=0.35, showscale=False,
+                                 colorscale=[[0, PLAN_COLOR], [1, PLAN_COLOR]], name=f"{k:g}-sigma tube",
+                                 legendgroup="tube", showlegend=n == 0, hoverinfo="skip"))
+    lo = (np.asarray(box_center, float) - np.asarray(box_half_width, float)) * MM
+    hi = (np.asarray(box_center, float) + np.asarray(box_half_width, float)) * MM
+    xs, ys, zs = [], [], []
+    for a, b in _box_edges(lo, hi):
+        xs += [a[0], b[0], None]
+        ys += [a[1], b[1], None]
+        zs += [a[2], b[2], None]
+    traces.append(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines", line=dict(color=BOX_COLOR, width=4),
+                               name="tolerance box"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)",
+                                 aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
+                            "(drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int, reachable: np.ndarray,
+                    best_path: np.ndarray | None = None, start: np.ndarray | None = None,
+                    div_id: str = "mapview3d") -> str:
+    """The probability map as an interactive 3-D view (a plotly <div>, without plotly.js): the
+    targets (positions (K, 3), m) coloured by predicted success, the unreachable grey, the best
+    starred, and the tool path of its trajectory (best_path (n, 3), m). Axes in mm."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    X = np.asarray(positions, dtype=float) * MM
+    P = np.asarray(probabilities, dtype=float)
+    reach = np.asarray(reachable, dtype=bool)
+    norm = _map_norm(P, reach)
+    idx = np.flatnonzero(reach)
+    traces = [go.Scatter3d(x=X[reach, 0], y=X[reach, 1], z=X[reach, 2], mode="markers",
+                           marker=dict(size=5, color=P[reach], colorscale="Viridis", cmin=norm.vmin, cmax=norm.vmax,
+                                       colorbar=dict(title="P(success)")),
+                           text=[f"target {k}: {100 * P[k]:.2f} %" for k in idx], hoverinfo="text",
+                           name="reachable targets")]
+    if (~reach).any():
+        traces.append(go.Scatter3d(x=X[~reach, 0], y=X[~reach, 1], z=X[~reach, 2], mode="markers",
+                                   marker=dict(size=3, color="#999999", symbol="x"), name="unreachable",
+                                   text=[f"target {k}: unreachable" for k in np.flatnonzero(~reach)],
+                                   hoverinfo="text"))
+    if best >= 0:
+        traces.append(go.Scatter3d(x=[X[best, 0]], y=[X[best, 1]], z=[X[best, 2]], mode="markers",
+                                   marker=dict(size=10, color=PBVS_COLOR, symbol="diamond"),
+                                   name=f"best target {best}: {100 * P[best]:.2f} %"))
+    if best_path is not None:
+        b = np.asarray(best_path, dtype=float) * MM
+        traces.append(go.Scatter3d(x=b[:, 0], y=b[:, 1], z=b[:, 2], mode="lines", line=dict(color=PBVS_COLOR, width=5),
+                                   name="its tool path"))
+    if start is not None:
+        s0 = np.asarray(start, dtype=float) * MM
+        traces.append(go.Scatter3d(x=[s0[0]], y=[s0[1]], z=[s0[2]], mode="markers",
+                                   marker=dict(size=6, color="black", symbol="square"), name="tool at the start"))
+    fig = go.Figure(traces)
+    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)", aspectmode="data"),
+                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
+                      title="Probability map: predicted success per target (drag to turn, scroll to zoom)")
+    return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
+
+
+def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau: float, steps: int,
+                    rates: dict[str, tuple[float, tuple[float, float]]], predicted: float | None = None) -> Path:
+    """The re-planning controller's Monte Carlo (docs/method.md s.18): left, when the runs switched
+    to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
+    the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
+    (rate, (lo, hi))), and the first plan's prediction."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    times = np.array([t * tau for run in switch_steps for t in run], dtype=float)
+    runs = len(switch_steps)
+    switched = sum(1 for run in switch_steps if run)
+    edges = (np.arange(max(steps, 1) + 2) - 0.5) * tau    # one bin per control period
+    if times.size:
+        a.hist(times, bins=edges, color=PLAN_COLOR)
+    else:
+        a.text(0.5, 0.5, "no run switched", ha="center", va="center", transform=a.transAxes, color="#555555")
+    a.set_xlim(0.0, max(steps, 1) * tau)
+    a.set_xlabel("time of the switch (s)")
+    a.set_ylabel("switches")
+    a.set_title(f"{int(times.size)} switches in {switched} of {runs} runs")
+    a.yaxis.set_major_locator(MaxNLocator(integer=True))
+    labels = list(rates)
+    vals = np.array([100 * rates[k][0] for k in labels])
+    lo = np.array([100 * rates[k][1][0] for k in labels])
+    hi = np.array([100 * rates[k][1][1] for k in labels])
+    x = np.arange(len(labels))
+    b.bar(x, vals, color=[PLAN_COLOR, PBVS_COLOR][: len(labels)] if len(labels) <= 2 else PLAN_COLOR, width=0.6)
+    b.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="none", ecolor="k", capsize=6)
+    if predicted is not None:
+        b.axhline(100 * predicted, color="k", ls="--", lw=1, label=f"first plan, predicted {100 * predicted:.1f} %")
+        b.legend(loc="upper center", fontsize=8)
+    b.set_xticks(x, labels)
+    span = max(float(hi.max() - lo.min()), 1.0)
+    b.set_ylim(max(0.0, float(lo.min()) - 0.6 * span), float(hi.max()) + 0.6 * span)
+    b.set_ylabel("simulated success (%), 95 % interval")
+    b.set_title("the same simulated arms, run by run")
+    fig.suptitle("Re-planning online: when it switched, and what it gave", fontsize=11)
+
+
+# --------------------------------------------------------------------------------------
+# The orientation tolerance (docs/method.md s.11)
+
+DEG = 180.0 / np.pi
+ROT_AXES = ("rx", "ry", "rz")
+
+
+def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, pose_cov: np.ndarray,
+                      half_angle: np.ndarray, k: float = 3.0, color: str = PLAN_COLOR,
+                      title: str = "Rotation error: predicted 3-sigma band against the angle limits") -> Path:
+    """Per axis of the box's frame, the predicted rotation error (``pose_mean`` (n, 6), its last
+    three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s,
+    in degrees, with the limits +-``half_angle`` (3,) rad drawn over the last part of the run."""
+    t = np.asarray(t, dtype=float)
+    mean = np.asarray(pose_mean, dtype=float)
+    cov = np.asarray(pose_cov, dtype=float)
+    n = t.size
+    if mean.shape != (n, 6) or cov.shape != (n, 6, 6):
+        raise ValueError(f"pose_mean, pose_cov: expected ({n}, 6) and ({n}, 6, 6) for {n} times, got "
+                         f"{mean.shape} and {cov.shape}")
+    half = np.asarray(half_angle, dtype=float).reshape(3)
+    std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None))
+    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    # The end of the run, where the error decides the capture: the last fifth.
+    tail = t >= t[0] + 0.8 * (t[-1] - t[0])
+    for a, ax in enumerate(axs):
+        m = mean[:, 3 + a] * DEG
+        ax.fill_between(t[tail], (m - k * std[:, a] * DEG)[tail], (m + k * std[:, a] * DEG)[tail], color=color,
+                        alpha=0.25, label=f"predicted {k:g}-sigma band")
+        ax.plot(t[tail], m[tail], color=color, lw=1.5, label="predicted mean")
+        h = half[a] * DEG
+        for s in (-1, 1):
+            ax.axhline(s * h, color=BOX_COLOR, lw=1.8, ls="--", label="angle limit" if s > 0 else None)
+        lim = max(1.4 * h, float(np.max(np.abs(m[tail]) + k * std[tail, a] * DEG)) * 1.1)
+        ax.set_ylim(-lim, lim)
+        ax.set_ylabel(f"{ROT_AXES[a]} error (deg)")
+        ax.grid(alpha=0.3)
+    axs[-1].set_xlabel("time (s)")
+    axs[0].legend(loc="upper left", fontsize=8, ncol=3)
+    axs[0].set_title(title)
+    fig.align_ylabels(axs)
+    return _save(fig, path)
+
+
+def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray, half_angle: np.ndarray,
+                          probability: float | None = None, position_probability: float | None = None,
+                          title: str = "Final rotation error: predicted marginals against the angle limits") -> Path:
+    """The final rotation error's predicted Gaussian marginal per axis (from ``mean6`` (6,) and
+    ``cov6`` (6, 6) of [position; rotation error], rad), in degrees, with the limits shaded, the
+    probability inside each limit written beside it; ``probability`` (6-D) and
+    ``position_probability`` (3-D) in the title."""
+    from scipy.stats import norm
+
+    m = np.asarray(mean6, dtype=float).reshape(6)[3:] * DEG
+    s = np.sqrt(np.clip(np.diag(np.asarray(cov6, dtype=float).reshape(6, 6))[3:], 0.0, None)) * DEG
+    half = np.asarray(half_angle, dtype=float).reshape(3) * DEG
+    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6))
+    for a, ax in enumerate(axs):
+        sd = max(s[a], 1e-12)
+        ext = max(1.3 * half[a], abs(m[a]) + 4 * sd)
+        x = np.linspace(-ext, ext, 400)
+        ax.plot(x, norm.pdf(x, m[a], sd), color=PLAN_COLOR, lw=1.8, label="predicted")
+        ax.axvspan(-half[a], half[a], color=BOX_COLOR, alpha=0.12, label="within the limit")
+        for sgn in (-1, 1):
+            ax.axvline(sgn * half[a], color=BOX_COLOR, lw=1.5, ls="--")
+        inside = norm.cdf(half[a], m[a], sd) - norm.cdf(-half[a], m[a], sd)
+        ax.set_title(f"{ROT_AXES[a]}: {100 * inside:.1f} % within +-{half[a]:.3g} deg", fontsize=9)
+        ax.set_xlabel(f"{ROT_AXES[a]} error (deg)")
+        ax.set_yticks([])
+        ax.grid(alpha=0.3)
+    axs[0].legend(loc="upper left", fontsize=7)
+    sub = []
+    if probability is not None:
+        sub.append(f"predicted success in 6-D {100 * probability:.1f} %")
+    if position_probability is not None:
+        sub.append(f"position only {100 * position_probability:.1f} %")
+    fig.suptitle(title + (f"\n({', '.join(sub)})" if sub else ""), fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
