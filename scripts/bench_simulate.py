@@ -17,6 +17,13 @@ Targets: >= 5e5 rollout-steps/s with all cores of this 2-core machine, and >= 10
 NumPy loop per core; the per-core ratio is printed against both NumPy baselines.
 
     .venv/bin/python scripts/bench_simulate.py [--runs 10000] [--steps 100] [--build-dir DIR]
+        [--versus OTHER_BUILD_DIR]
+
+--versus compares this build's C++ program with another version's (e.g. the previous release built
+from its commit: `git worktree add /tmp/old <commit> && cmake -S /tmp/old -B /tmp/old/build -G Ninja
+-DCMAKE_BUILD_TYPE=Release -DVSPLAN_BUILD_TESTS=ON -DVSPLAN_BUILD_PYTHON=OFF && ninja -C /tmp/old/build
+bench_simulate`), interleaved, best of --repeat, with one thread and with all cores, so a machine
+shared with other work slows both alike.
 """
 
 from __future__ import annotations
@@ -53,6 +60,8 @@ def main(argv=None) -> int:
     ap.add_argument("--loop-runs", type=int, default=40, help="runs of the per-run NumPy loop")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--build-dir", type=Path, default=ROOT / "build" / "wheel")
+    ap.add_argument("--versus", type=Path, default=None,
+                    help="another version's build directory holding bench_simulate, timed interleaved with this one")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args(argv)
     build_dir = args.build_dir.resolve()
@@ -107,6 +116,9 @@ def main(argv=None) -> int:
                 out[f"cpp_program_{kind}"] = json.loads(res.stdout.strip().splitlines()[-1])
             break
 
+    if args.versus is not None:
+        out["versus"] = versus(build_dir, args.versus.resolve(), runs, steps, max(args.repeat, 5))
+
     if args.json:
         print(json.dumps(out))
         return 0
@@ -123,7 +135,39 @@ def main(argv=None) -> int:
         c = out.get(f"cpp_program_{kind}")
         if c:
             print(f"  C++ program ({kind}, {c['runs']} runs, {c['threads']} threads): {c['steps_per_second']:12.0f} rollout-steps/s")
+    v = out.get("versus")
+    if v:
+        for t in ("1", "0"):
+            r = v[t]
+            print(f"  C++ program, threads={t}, best of {r['repeat']} interleaved: this {r['this']:12.0f}, "
+                  f"{v['other_dir']} {r['other']:12.0f} rollout-steps/s  (ratio {r['ratio']:.3f})")
     return 0
+
+
+def find_program(d: Path) -> Path:
+    for cand in (d / "bench_simulate", d / "tests" / "bench" / "bench_simulate"):
+        if cand.is_file():
+            return cand
+    raise SystemExit(f"--versus/--build-dir: expected a build directory holding bench_simulate, got {d}")
+
+
+def versus(this_dir: Path, other_dir: Path, runs: int, steps: int, repeat: int) -> dict:
+    """Best-of-`repeat` rollout-steps/s of this build's and another build's C++ program, run
+    alternately (threads=1, then threads=0 = all cores)."""
+    import os
+
+    progs = {"this": find_program(this_dir), "other": find_program(other_dir)}
+    res: dict = {"other_dir": str(other_dir)}
+    for threads in ("1", "0"):
+        best = {"this": 0.0, "other": 0.0}
+        for _ in range(repeat):
+            for who, prog in progs.items():
+                env = dict(os.environ, LD_LIBRARY_PATH=str(prog.parent))
+                r = subprocess.run([str(prog), str(runs), str(steps), threads, "lqg"], capture_output=True, text=True,
+                                   check=True, env=env)
+                best[who] = max(best[who], json.loads(r.stdout.strip().splitlines()[-1])["steps_per_second"])
+        res[threads] = dict(best, ratio=best["this"] / best["other"], repeat=repeat)
+    return res
 
 
 if __name__ == "__main__":

@@ -1042,6 +1042,8 @@ def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau
     b.set_ylabel("simulated success (%), 95 % interval")
     b.set_title("the same simulated arms, run by run")
     fig.suptitle("Re-planning online: when it switched, and what it gave", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 # --------------------------------------------------------------------------------------
