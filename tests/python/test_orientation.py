@@ -291,3 +291,37 @@ def test_cli_validate_and_plan_score_in_six_dimensions(tmp_path):
     method = plan["plan"]["method"]
     assert plan["prediction"][method] == pytest.approx(max(plan["plan"]["probabilities"]), abs=1e-12)
     assert "exact_position" in plan["prediction"]
+
+
+def _inverse_left_jacobian(e):
+    """SO(3)'s inverse left Jacobian at the rotation vector e (docs/method.md s.11), from its series
+    coefficient 1/theta^2 - (1 + cos theta) / (2 theta sin theta)."""
+    th = np.linalg.norm(e)
+    S = np.array([[0, -e[2], e[1]], [e[2], 0, -e[0]], [-e[1], e[0], 0]])
+    c = 1.0 / 12.0 if th < 1e-4 else 1.0 / th**2 - (1 + np.cos(th)) / (2 * th * np.sin(th))
+    return np.eye(3) - 0.5 * S + c * S @ S
+
+
+def test_pose_mean_carries_the_bias_of_a_points_camera(paper):
+    """A points camera's measurement bias moves the state mean m_x (docs/method.md s.9.1); the
+    pose mean's rotation part is then log(O' R(x*)) + Lw(e*) O' J_w m_x, and the covariance's
+    rotation rows are Lw(e*) O' J_w, both written here from the robot's own Jacobian."""
+    model, q = paper["model"], paper["q_traj"]
+    pts = vsplan.PointCamera.square_marker(0.04) + np.array([0.0, 0.05, 0.0])
+    cam = vsplan.PointCamera(model.camera.hand_eye, vsplan.CameraIntrinsics(600.0, 600.0, 320.0, 240.0, 640, 480), pts,
+                             pixel_std=0.5, margin_px=5.0)
+    pm = vsplan.Model(model.robot, cam, model.target, model.joint_noise_std, model.tau)
+    b = vsplan.propagate(pm, q, alpha=1.0, beta=0.01)
+    O = paper["O"]
+    assert np.abs(np.asarray(b.state_mean)).max() > 0
+    for t in (len(q) // 2, len(q) - 1):
+        mx = np.asarray(b.state_mean[t])
+        J = np.asarray(pm.robot.jacobian(q[t]))
+        R = np.asarray(pm.robot.fk(q[t]))[:3, :3]
+        e_nom = rotvec(O.T @ R)
+        G = _inverse_left_jacobian(e_nom) @ O.T @ J[3:]
+        np.testing.assert_allclose(b.pose_mean[t][:3], b.ee_mean[t], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(b.pose_mean[t][3:], e_nom + G @ mx, rtol=0, atol=1e-12)
+        B = np.vstack([J[:3], G])
+        X = np.asarray(b.state_cov[t])
+        np.testing.assert_allclose(b.pose_cov[t], B @ X @ B.T, rtol=1e-9, atol=1e-20)
