@@ -140,7 +140,12 @@ def main() -> int:
     sp6_def_us = best_us(lambda: multivariate_normal.cdf(hi6, mean6, cov6, lower_limit=lo6), args.scipy_calls, 3)
     sp6_1e4_us = best_us(lambda: multivariate_normal.cdf(hi6, mean6, cov6, lower_limit=lo6, abseps=1e-4),
                          args.scipy_calls, 3)
+    # Loose limits (+-10 deg, far beyond the spread): dropped, the 3-D computation's cost.
+    loose6 = vsplan.ToleranceBox(np.zeros(3), [HALF] * 3, half_angle=[np.radians(10.0)] * 3)
+    py_loose6 = best_us(lambda: vsplan.success_probability(mean6, cov6, loose6, method="exact", seed=next(seeds)),
+                        args.calls)
     out |= {
+        "pose6_loose_exact_from_python_us": py_loose6,
         "pose6_exact_value": exact6.value, "pose6_exact_error": exact6.error,
         "pose6_exact_evaluations": exact6.evaluations, "pose6_scipy_value": float(sp6),
         "pose6_truncation_value": vsplan.success_probability(mean6, cov6, box6, method="truncation"),
@@ -182,6 +187,7 @@ def main() -> int:
           f"truncation {out['pose6_truncation_value']:.5f}")
     print(f"  exact, Python       {py_exact6:9.1f} us  (target <= 2000 us)")
     print(f"  truncation, Python  {py_trunc6:9.2f} us")
+    print(f"  exact, loose limits {py_loose6:9.1f} us  (+-10 deg: the angle limits' tails dropped, the 3-D cost)")
     print(f"  SciPy mvn.cdf       {sp6_def_us:9.1f} us (defaults), {sp6_1e4_us:.1f} us (abseps=1e-4)")
     print(f"  SciPy (abseps=1e-4) / exact: {out['pose6_ratio_scipy_1e-4_over_exact_python']:.1f}x from Python")
     return 0

@@ -650,8 +650,37 @@ double pose_success_probability(const Vec6& mean, const Mat6& cov, const Toleran
       for (const TruncationStepN& s : truncation_steps(mu, S, lo, hi)) p *= s.probability;
       return p;
     }
-    case ProbabilityMethod::Exact:
-      return mvn_box_probability(mu, S, lo, hi, 1e-4, seed).value;
+    case ProbabilityMethod::Exact: {
+      // An angle limit whose marginal leaves less than kNegligible outside is dropped
+      // (docs/method.md s.11): P(all) and P(the others) differ by at most the dropped tails,
+      // a hundredth of the tolerance together. All three dropped: the 3-D computation itself.
+      constexpr double kNegligible = 1e-7;
+      std::vector<Eigen::Index> keep = {0, 1, 2};
+      double dropped = 0;
+      for (Eigen::Index i = 3; i < 6; ++i) {
+        const double sd = std::sqrt(std::max(S(i, i), 0.0));
+        const double tails = sd > 0 ? cdf((lo[i] - mu[i]) / sd) + cdf((mu[i] - hi[i]) / sd)
+                                    : (lo[i] <= mu[i] && mu[i] <= hi[i] ? 0.0 : 1.0);
+        if (tails < kNegligible && dropped + tails < 3 * kNegligible) {
+          dropped += tails;
+        } else {
+          keep.push_back(i);
+        }
+      }
+      if (keep.size() == 3) return success_probability(Vec3(mean.head<3>()), Mat3(cov.topLeftCorner<3, 3>()), box,
+                                                       ProbabilityMethod::Exact, seed);
+      if (keep.size() == 6) return mvn_box_probability(mu, S, lo, hi, 1e-4, seed).value;
+      const Eigen::Index n = static_cast<Eigen::Index>(keep.size());
+      Vec m2(n), lo2(n), hi2(n);
+      Mat S2(n, n);
+      for (Eigen::Index a = 0; a < n; ++a) {
+        m2[a] = mu[keep[a]];
+        lo2[a] = lo[keep[a]];
+        hi2[a] = hi[keep[a]];
+        for (Eigen::Index b = 0; b < n; ++b) S2(a, b) = S(keep[a], keep[b]);
+      }
+      return mvn_box_probability(m2, S2, lo2, hi2, 1e-4, seed).value;
+    }
     case ProbabilityMethod::MonteCarlo:
       return mvn_box_probability_mc(mu, S, lo, hi, kSuccessMonteCarloSamples, seed);
   }

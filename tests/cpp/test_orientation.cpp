@@ -194,7 +194,11 @@ TEST(Orientation, LooseAngleLimitsGiveThePositionProbability) {
   const ToleranceBox loose(flat.center, flat.half_width, Vec3::Constant(1.0), O);  // ~57 deg: many sigma
   const double p3 = success_probability(b, flat, ProbabilityMethod::Exact);
   const double p6 = success_probability(b, loose, ProbabilityMethod::Exact);
-  EXPECT_NEAR(p6, p3, 3e-4);
+  // Limits many sigma out are dropped (their tails are far below the tolerance): the 3-D number.
+  EXPECT_EQ(p6, p3);
+  for (std::uint64_t seed : {1u, 2u})
+    EXPECT_EQ(success_probability(b, loose, ProbabilityMethod::Exact, -1, seed),
+              success_probability(b, flat, ProbabilityMethod::Exact, -1, seed));
   // Truncation: the position planes come first, so the product is the 3-D one times ~1.
   EXPECT_NEAR(success_probability(b, loose, ProbabilityMethod::Truncation),
               success_probability(b, flat, ProbabilityMethod::Truncation), 1e-9);
@@ -203,6 +207,11 @@ TEST(Orientation, LooseAngleLimitsGiveThePositionProbability) {
   const Vec3 sd = P.bottomRightCorner<3, 3>().diagonal().cwiseSqrt();
   const ToleranceBox tight(flat.center, flat.half_width, sd, O);  // one sigma on each axis
   EXPECT_LT(success_probability(b, tight, ProbabilityMethod::Exact), p3 - 0.05);
+  // One loose axis dropped, two binding: against the full 6-D integral at a finer tolerance.
+  const ToleranceBox mixed(flat.center, flat.half_width, Vec3(sd[0], 12.0 * sd[1], sd[2]), O);
+  const auto [m6, S6] = b.pose_stats(40, O);
+  const BoxProbability full = mvn_box_probability(m6, S6, mixed.lower_bounds(), mixed.upper_bounds(), 2e-5, 4);
+  EXPECT_NEAR(success_probability(b, mixed, ProbabilityMethod::Exact), full.value, 2e-4);
   // t counts from the end when negative; out of range names t.
   EXPECT_DOUBLE_EQ(success_probability(b, tight, ProbabilityMethod::Truncation, -1),
                    success_probability(b, tight, ProbabilityMethod::Truncation, 40));

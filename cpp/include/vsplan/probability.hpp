@@ -132,7 +132,8 @@ VSPLAN_EXPORT double success_probability(const Vec3& mean, const Mat3& cov, cons
 
 /// The success probability of a pose y = [position; rotation error] ~ N(mean, cov) for a box
 /// with angles (docs/method.md s.11), by method: Truncation over the 12 planes of
-/// truncation_steps(mean, cov, box.lower_bounds(), box.upper_bounds()), Exact at abs_tol 1e-4,
+/// truncation_steps(mean, cov, box.lower_bounds(), box.upper_bounds()), Exact at abs_tol 1e-4
+/// (angle limits whose marginal tails hold < 1e-7 dropped; all three dropped, the 3-D number),
 /// MonteCarlo with kSuccessMonteCarloSamples draws. Throws std::invalid_argument naming box when
 /// it has no half_angle, cov when not a covariance.
 VSPLAN_EXPORT double pose_success_probability(const Vec6& mean, const Mat6& cov, const ToleranceBox& box,
