@@ -156,6 +156,19 @@ def test_shape_stays_clear_of_obstacles(paper):
     assert not c.done
 
 
+def test_a_box_with_angle_limits_is_optimised_in_6d(paper):
+    """With orientation limits the objective is the 6-D probability of the pose (docs/method.md
+    s.11), whatever success_probability gives for the box."""
+    sc, model, box, q, lim = paper
+    box6 = vsplan.ToleranceBox(sc.box_center, sc.box_half_width, half_angle=np.radians([1.0, 1.0, 1.0]),
+                               orientation=sc.target[:3, :3])
+    o = vsplan.optimize(model, q, box6, alpha=1.0, beta=1.0, P0=sc.P0, parts=("gains",), check_runs=0, **lim)
+    b = vsplan.propagate(model, o.trajectory, alpha=o.alpha, beta=o.beta, P0=sc.P0, **lim)
+    assert o.probability == pytest.approx(float(vsplan.success_probability(b, box6, method="exact", seed=0)), abs=1e-9)
+    assert o.probability <= float(vsplan.success_probability(b, box, method="exact", seed=0)) + 1e-4
+    assert o.probability > o.initial_probability
+
+
 def test_waypoints_of_a_parameterised_path(paper):
     sc, model, box, q, lim = paper
     path = np.vstack([sc.q_start, 0.5 * (sc.q_start + sc.q_goal) + 0.05, sc.q_goal])
