@@ -48,6 +48,7 @@ _SHAPE_STEP = 0.2               # rad, the largest move of an interior waypoint
 _SHAPE_SIMPLEX = 0.05           # rad, the initial simplex's size
 _RESOLUTION = 0.02              # rad, the motion validity check's step (as the planner's)
 _BISECTIONS = 5                 # steps of the limit check's bisection
+_HEADROOM = (0.7, 0.5)          # acceleration fractions the limit check tries first
 _JUMP_PENALTY = 10.0            # objective penalty per unit of command_jump beyond its limit
 # Share of the evaluation budget each stage may use at most (unused evaluations pass on).
 _SHARE = {"gains": 0.1, "timing": 0.15, "shape": 0.65, "polish": 0.1}
@@ -600,7 +601,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
     checks: list[dict] = []
     if check_runs > 0 and ev.best["probability"] > p_start:
         _limit_check(ev, model, box, q0, x0, dict(start), p_start, gains, check_runs, seed,
-                     settings, speed, accel, checks)
+                     settings, speed, accel, checks, "timing" in parts)
     b = ev.best
     best_q = np.asarray(b["trajectory"], dtype=float)
     if b["probability"] <= p_start:   # nothing better: the start, exactly
@@ -613,7 +614,7 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
                                                   max_joint_accel=accel), accel, ev.M_diag)
     fr = np.asarray(b["fractions"], dtype=float)
     timing = {"speed_fractions": fr.tolist(), "accel_fraction": float(b["accel_fraction"]),
-              "hold_s": float(b["hold"] * tau)}
+              "hold_s": float(b["hold"] * tau), "headroom": bool(b.get("headroom", False))}
     return Optimized(trajectory=best_q, alpha=float(b["alpha"]), beta=float(b["beta"]),
                      probability=float(b["probability"]), initial_probability=float(p_start),
                      initial_trajectory=q0, initial_alpha=alpha, initial_beta=beta,
@@ -627,14 +628,17 @@ def optimize(model: Any, q_traj: Any, box: Any, alpha: float = 1.0, beta: float 
 
 def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float, start: dict, p_start: float,
                  gains: dict[str, float], runs: int, seed: int, settings: Any, speed: np.ndarray,
-                 accel: np.ndarray, checks: list[dict]) -> None:
+                 accel: np.ndarray, checks: list[dict], retime: bool) -> None:
     """The prediction holds while the tracker's speed and acceleration limits stay inactive
     (docs/method.md s.16). The result is run through the closed-loop Monte Carlo (``runs``
     runs, the tracker with its limits and gate); if the simulated rate does not agree with the
-    prediction (docs/method.md s.15), log10(alpha / beta) is bisected back towards the start's
-    (five steps, fewer once within min_gain of the trajectory's best) for weights that agree,
-    first on the result's trajectory, then on the start's; of those predicted more likely than the
-    start, the one with the highest simulated rate is kept; if none, the start stays."""
+    prediction (docs/method.md s.15), the result's path is tried with headroom (the nominal's
+    acceleration at 0.7 and 0.5 of the limit, the result's weights; ``retime``: only where the
+    timing may change); if none of those agrees,
+    log10(alpha / beta) is bisected back towards the start's (five steps, fewer once within
+    min_gain of the trajectory's best), first on the result's trajectory, then on the start's.
+    Of the candidates predicted more likely than the start that agree, the one with the highest
+    simulated rate is kept; if none, the start stays."""
     base = settings if settings is not None else _core.TrackerSettings(max_joint_speed=speed, max_joint_accel=accel)
     best = dict(ev.best)
 
@@ -657,11 +661,20 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
     p, ok, _ = check(best["trajectory"], best["ratio"])
     if ok:
         return
-    # Of the weights that agree and are predicted more likely than the start, the one the
-    # closed loop rates best (near the edge of agreement the clipping already costs; the lower
-    # weights on a tie).
+    # Of the candidates that agree and are predicted more likely than the start, the one the
+    # closed loop rates best (near the edge of agreement the clipping already costs; the earlier
+    # on a tie). First the result's weights on its path with headroom: the nominal accelerating
+    # and decelerating at a fraction of the limit leaves the tracker room to correct.
     found = None
+    for f in (_HEADROOM if retime else ()):
+        af = float(best["accel_fraction"]) * f
+        q = _parameterize(best["path"], float(model.tau), speed, accel, best["fractions"], af, int(best["hold"]))
+        p, ok, rate = check(q, best["ratio"])
+        if ok and p > p_start and (found is None or rate > found[4]):
+            found = (dict(best, accel_fraction=af, headroom=True), q, best["ratio"], p, rate)
     for state, q in ((best, np.asarray(best["trajectory"])), (dict(start, trajectory=q0), q0)):
+        if found is not None:
+            break
         lo, hi = min(x0, best["ratio"]), max(x0, best["ratio"])
         if state is best and lo == best["ratio"]:
             continue   # the result's own weights are the lower end: nothing to bisect on it
@@ -693,7 +706,7 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
         ev.best_p = p
         ev.best = dict(state, trajectory=q, ratio=x, alpha=best["beta"] * 10.0 ** x, beta=best["beta"],
                        probability=p)
-    if found is not None and found[0] is not best:   # the start's trajectory: all the gain is the weights'
+    if found is not None and found[0] is not best and found[1] is q0:   # the start's: all the gain is the weights'
         gains.update({k: 0.0 for k in gains}, gains=ev.best_p - p_start)
         return
     loss = before - ev.best_p   # taken from the parts' gains, the gains' first
