@@ -1,5 +1,7 @@
 #include "vsplan/pbvs.hpp"
 
+#include "vsplan/lqg.hpp"
+
 #include "bindings.hpp"
 #include "simulate_common.hpp"
 #include "stoppable.hpp"
@@ -60,7 +62,8 @@ void bind_pbvs(py::module_& m) {
           "(steps+1, dof, dof) predicted joint-space covariance, rad^2.")
       .def(
           "probability",
-          [](const PbvsPrediction& p, py::object box, const std::string& method, py::object seed, int step) {
+          [](const PbvsPrediction& p, py::object box, const std::string& method, py::object seed, int step,
+             const Model* model) {
             const ToleranceBox b = to_box(box);
             const ProbabilityMethod mt = parse_probability_method(method);
             const std::uint64_t s = to_seed(seed);
@@ -70,12 +73,29 @@ void bind_pbvs(py::module_& m) {
             const int t = step < 0 ? p.steps + 1 + step : step;
             const Vec3 mean = p.ee_mean.row(t).transpose();
             const Mat3 cov = p.ee_cov_at(t);
+            if (b.has_angles()) {
+              // The pose (docs/method.md s.11) needs the arm's Jacobian and rotation at the nominal.
+              if (!model || model->dof() != p.dof)
+                throw std::invalid_argument("model: expected the prediction's Model (" + std::to_string(p.dof) +
+                                            " joints) for a box with half_angle (the rotation error needs the arm)");
+              const Vec q = p.q.row(t).transpose();
+              Mat4 T;
+              Mat J(6, p.dof);
+              model->robot().fk_jacobian(q, T, J);
+              const Mat X = p.state_cov_at(t);
+              const Mat6 S = J * X * J.transpose();
+              const auto [m6, c6] = pose_moments(T.topLeftCorner<3, 3>(), mean, Vec6::Zero(), S, b.orientation);
+              py::gil_scoped_release release;
+              return pose_success_probability(m6, c6, b, mt, s);
+            }
             py::gil_scoped_release release;
             return success_probability(mean, cov, b, mt, s);
           },
           py::arg("box"), py::arg("method") = "exact", py::arg("seed") = 0, py::arg("step") = -1,
+          py::arg("model") = nullptr,
           "Predicted probability that the tool is inside box at `step` (default: the end), by method "
-          "'truncation', 'exact' or 'montecarlo'.");
+          "'truncation', 'exact' or 'montecarlo'. For a box with half_angle, pass the prediction's model: the\n"
+          "pose [position; rotation error] is scored in 6-D (docs/method.md s.11).");
 
   m.def(
       "predict_pbvs",

@@ -940,9 +940,10 @@ class PbvsPrediction:
     """
     The noise-free PBVS run and its linearised spread (vsplan.predict_pbvs).
     """
-    def probability(self, box: typing.Any, method: str = 'exact', seed: typing.Any = 0, step: typing.SupportsInt | typing.SupportsIndex = -1) -> float:
+    def probability(self, box: typing.Any, method: str = 'exact', seed: typing.Any = 0, step: typing.SupportsInt | typing.SupportsIndex = -1, model: Model = None) -> float:
         """
-        Predicted probability that the tool is inside box at `step` (default: the end), by method 'truncation', 'exact' or 'montecarlo'.
+        Predicted probability that the tool is inside box at `step` (default: the end), by method 'truncation', 'exact' or 'montecarlo'. For a box with half_angle, pass the prediction's model: the
+        pose [position; rotation error] is scored in 6-D (docs/method.md s.11).
         """
     @property
     def converged_step(self) -> int:

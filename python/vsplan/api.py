@@ -767,13 +767,15 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
                          steps=sc.pbvs_steps, P0=sc.P0, **kw)
     mean, cov = np.asarray(pred.ee_mean[-1]), np.asarray(pred.ee_cov[-1])
     p = {"steps": int(pred.steps), "converged_step": int(pred.converged_step),
-         "truncation": float(pred.probability(box, method="truncation")),
-         "exact": float(pred.probability(box, method="exact", seed=sc.seed)),
+         "truncation": float(pred.probability(box, method="truncation", model=model)),
+         "exact": float(pred.probability(box, method="exact", seed=sc.seed, model=model)),
          "gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
     if box.has_angles:
         # The PBVS prediction's pose statistics at its end (docs/method.md s.11), scored in 6-D.
         m6, c6 = pbvs_pose_stats(model, pred, box.orientation)
-        p |= {"exact_position": p["exact"], "truncation_position": p["truncation"],
+        flat = vsplan.ToleranceBox(box.center, box.half_width)
+        p |= {"exact_position": float(pred.probability(flat, method="exact", seed=sc.seed)),
+              "truncation_position": float(pred.probability(flat, method="truncation")),
               "exact": float(vsplan.success_probability(m6, c6, box, method="exact", seed=sc.seed)),
               "truncation": float(vsplan.success_probability(m6, c6, box, method="truncation")),
               "final_rotation_error_mean_rad": m6[3:],

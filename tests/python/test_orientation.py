@@ -325,3 +325,21 @@ def test_pose_mean_carries_the_bias_of_a_points_camera(paper):
         B = np.vstack([J[:3], G])
         X = np.asarray(b.state_cov[t])
         np.testing.assert_allclose(b.pose_cov[t], B @ X @ B.T, rtol=1e-9, atol=1e-20)
+
+
+def test_pbvs_prediction_in_six_dimensions(paper):
+    """PbvsPrediction.probability with an angle box needs the model, and then equals the 6-D number
+    from its joint covariance through the tool Jacobian (vsplan.api.pbvs_pose_stats)."""
+    model, q = paper["model"], paper["q_traj"]
+    flat = paper["box"]
+    box = vsplan.ToleranceBox(flat.center, flat.half_width, half_angle=np.radians([0.3] * 3), orientation=paper["O"])
+    pred = vsplan.predict_pbvs(model, q[0], steps=100)
+    with pytest.raises(ValueError, match="model"):
+        pred.probability(box)
+    m6, c6 = vsplan.api.pbvs_pose_stats(model, pred, box.orientation)
+    np.testing.assert_allclose(m6[:3], pred.ee_mean[-1], atol=1e-15)
+    np.testing.assert_allclose(c6[:3, :3], pred.ee_cov[-1], rtol=1e-9, atol=1e-20)
+    for method in ("exact", "truncation"):
+        assert pred.probability(box, method=method, model=model) == pytest.approx(
+            vsplan.success_probability(m6, c6, box, method=method), abs=1e-12)
+    assert pred.probability(flat) == vsplan.success_probability(pred.ee_mean[-1], pred.ee_cov[-1], flat)
