@@ -233,6 +233,9 @@ def _print_optimization(o: dict) -> None:
           f"{o['initial_duration_s']:.2f} s -> {o['duration_s']:.2f} s")
     print(f"    gained: gains {100 * g['gains']:+.3f}, timing {100 * g['timing']:+.3f}, shape {100 * g['shape']:+.3f} "
           f"points; {o['evaluations']} evaluations in {o['seconds']:.2f} s ({o['stopped']})")
+    if o["timing"].get("headroom"):
+        print(f"    re-timed with headroom for the tracker: acceleration at {o['timing']['accel_fraction']:.2f} of the limit "
+              "(the closed loop agrees with the prediction)")
 
 
 def _emit(args: argparse.Namespace, doc: dict, human: Callable[[dict], None]) -> int:

@@ -125,6 +125,13 @@ def test_the_limit_check_keeps_the_prediction_honest():
     start = vsplan.simulate(model, q, box, runs, seed=9, settings=settings)
     assert vsplan.prediction_agrees(o.probability, sim.success_rate, runs)
     assert sim.success_rate > start.success_rate + 0.05 and o.probability > o.initial_probability + 0.05
+    # With the timing free, the path is re-timed with headroom instead: the high weights hold.
+    h = vsplan.optimize(model, q, box, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, settings=settings, **kw)
+    hsim = vsplan.simulate(model, h.trajectory, box, runs, seed=9, settings=h.with_settings(settings))
+    assert vsplan.prediction_agrees(h.probability, hsim.success_rate, runs)
+    if h.timing["headroom"]:
+        assert h.timing["accel_fraction"] < 1 and h.alpha > o.alpha
+    assert hsim.success_rate >= sim.success_rate - 0.01
 
 
 def test_shape_stays_clear_of_obstacles(paper):
