@@ -20,6 +20,12 @@ then the gains once more for the final trajectory. The budget is in evaluations 
 propagation and one probability each) and, optionally, in seconds. Each candidate is kept only
 if it is more likely than the best so far, so the result is never below the start (the start
 itself when nothing improves); ``Optimized.gains`` says what each part added.
+
+LQG-MP is linear and holds while the tracker's speed and acceleration limits are inactive, so
+the result is finally run through the closed-loop Monte Carlo (the tracker that ships, with its
+limits and gate): where high gains are clipped and the simulated rate disagrees with the
+prediction, the path is re-timed with acceleration headroom, else the weights are backed off,
+until it agrees (``Optimized.checks``).
 """
 
 from __future__ import annotations
