@@ -125,6 +125,13 @@ def test_the_limit_check_keeps_the_prediction_honest():
     start = vsplan.simulate(model, q, box, runs, seed=9, settings=settings)
     assert vsplan.prediction_agrees(o.probability, sim.success_rate, runs)
     assert sim.success_rate > start.success_rate + 0.05 and o.probability > o.initial_probability + 0.05
+    # With the timing free, the path is re-timed with headroom instead: the high weights hold.
+    h = vsplan.optimize(model, q, box, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, settings=settings, **kw)
+    hsim = vsplan.simulate(model, h.trajectory, box, runs, seed=9, settings=h.with_settings(settings))
+    assert vsplan.prediction_agrees(h.probability, hsim.success_rate, runs)
+    if h.timing["headroom"]:
+        assert h.timing["accel_fraction"] < 1 and h.alpha > o.alpha
+    assert hsim.success_rate >= sim.success_rate - 0.01
 
 
 def test_shape_stays_clear_of_obstacles(paper):
@@ -154,6 +161,19 @@ def test_shape_stays_clear_of_obstacles(paper):
     assert all(checker.valid(row) for row in o.trajectory)
     c = vsplan.CaptureController(model, o.trajectory, settings=o.settings)
     assert not c.done
+
+
+def test_a_box_with_angle_limits_is_optimised_in_6d(paper):
+    """With orientation limits the objective is the 6-D probability of the pose (docs/method.md
+    s.11), whatever success_probability gives for the box."""
+    sc, model, box, q, lim = paper
+    box6 = vsplan.ToleranceBox(sc.box_center, sc.box_half_width, half_angle=np.radians([1.0, 1.0, 1.0]),
+                               orientation=sc.target[:3, :3])
+    o = vsplan.optimize(model, q, box6, alpha=1.0, beta=1.0, P0=sc.P0, parts=("gains",), check_runs=0, **lim)
+    b = vsplan.propagate(model, o.trajectory, alpha=o.alpha, beta=o.beta, P0=sc.P0, **lim)
+    assert o.probability == pytest.approx(float(vsplan.success_probability(b, box6, method="exact", seed=0)), abs=1e-9)
+    assert o.probability <= float(vsplan.success_probability(b, box, method="exact", seed=0)) + 1e-4
+    assert o.probability > o.initial_probability
 
 
 def test_waypoints_of_a_parameterised_path(paper):
