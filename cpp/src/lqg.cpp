@@ -120,10 +120,14 @@ std::pair<Vec6, Mat6> pose_moments(const Mat3& R, const Vec3& position_mean, con
   Vec6 mean;
   mean.head<3>() = position_mean;
   mean.tail<3>() = e_nom + G * motion_mean.tail<3>();
-  Mat6 B = Mat6::Identity();
-  B.bottomRightCorner<3, 3>() = G;
-  Mat6 S = B * motion_cov * B.transpose();
-  S = 0.5 * (S + S.transpose()).eval();
+  // S = B motion_cov B' with B = blkdiag(I, G), block by block.
+  Mat6 S;
+  S.topLeftCorner<3, 3>() = motion_cov.topLeftCorner<3, 3>();
+  const Mat3 C = motion_cov.topRightCorner<3, 3>() * G.transpose();
+  S.topRightCorner<3, 3>() = C;
+  S.bottomLeftCorner<3, 3>() = C.transpose();
+  const Mat3 Srr = G * motion_cov.bottomRightCorner<3, 3>() * G.transpose();
+  S.bottomRightCorner<3, 3>() = 0.5 * (Srr + Srr.transpose());
   return {mean, S};
 }
 
