@@ -55,14 +55,6 @@ struct Robot::Impl {
   // pre[i].R's structure, for evaluate(): -1 = general, 0/1/2 = a rotation about that axis
   // alone (DH chains and most URDF origins), 3 = the identity.
   std::vector<int> pre_axis;
-  // The same chain packed for pose(): one record per joint, read in order.
-  struct Link {
-    Mat3 R;
-    Vec3 p;
-    int axis;        // as pre_axis
-    bool revolute;
-  };
-  std::vector<Link> links;
   Rigid tail;                       // last joint's moving frame -> flange
   Rigid tail_tool;                  // tail * tool, what evaluate() applies
   Mat4 tool = Mat4::Identity();
@@ -130,11 +122,7 @@ struct Robot::Impl {
     }
     tail = acc;
     pre_axis.clear();
-    links.clear();
-    for (size_t i = 0; i < pre.size(); ++i) {
-      pre_axis.push_back(principal_axis(pre[i].R));
-      links.push_back(Link{pre[i].R, pre[i].p, pre_axis.back(), types[i] == JointType::Revolute});
-    }
+    for (const Rigid& r : pre) pre_axis.push_back(principal_axis(r.R));
     set_tool(tool);
   }
 
@@ -298,32 +286,6 @@ struct Robot::Impl {
       R.col(a) = c * ca + s * R.col(b);
       R.col(b) = c * R.col(b) - s * ca;
     }
-  }
-
-  // T = base -> tool only: evaluate() without the Jacobian and frames, on the packed links
-  // (the same arithmetic in the same order, so the same numbers).
-  void pose(const double* q, Mat4& T) const {
-    Mat3 R = Mat3::Identity();
-    Vec3 p = Vec3::Zero();
-    const Link* link = links.data();
-    const int n = static_cast<int>(links.size());
-    for (int i = 0; i < n; ++i, ++link) {
-      p += R * link->p;
-      turn_by(R, link->R, link->axis);
-      if (link->revolute) {
-        const double c = std::cos(q[i]), s = std::sin(q[i]);
-        const Vec3 x = R.col(0);
-        R.col(0) = c * x + s * R.col(1);
-        R.col(1) = c * R.col(1) - s * x;
-      } else {
-        p += q[i] * R.col(2);
-      }
-    }
-    p += R * tail_tool.p;
-    R = R * tail_tool.R;
-    T.topLeftCorner<3, 3>() = R;
-    T.block<3, 1>(0, 3) = p;
-    T.row(3) << 0, 0, 0, 1;
   }
 
   // T = base -> tool; J (6 x dof, rows [v; w]) when not null; frames[i] = base -> joint i's
@@ -870,7 +832,7 @@ void Robot::fk_jacobian(const Eigen::Ref<const Vec>& q, Mat4& T, Eigen::Ref<Mat>
 }
 
 void Robot::fk_unchecked(const Eigen::Ref<const Vec>& q, Mat4& T) const {
-  impl_->pose(q.data(), T);
+  impl_->evaluate<Mat>(q, T, nullptr);
 }
 
 std::vector<Mat4> Robot::joint_frames(const Eigen::Ref<const Vec>& q) const {

@@ -371,17 +371,11 @@ def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: 
 
 
 def _plan_kwargs(sc: Scenario) -> dict:
-    kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, planner=sc.planner, alpha=sc.alpha,
-                              beta=sc.beta, method=sc.method, threads=sc.threads, P0=sc.P0,
-                              probability_seed=sc.seed, keep_beliefs=True)
-    if sc.require_visible_s > 0:
-        kw["require_visible_s"] = sc.require_visible_s
+    kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, alpha=sc.alpha, beta=sc.beta,
+                              threads=sc.threads, probability_seed=sc.seed, keep_beliefs=True,
+                              **_map_plan_options(sc))
     if sc.goal == "goal_deg":
         kw["q_goal"] = sc.q_goal
-    if sc.max_joint_speed is not None:
-        kw["max_joint_speed"] = sc.max_joint_speed
-    if sc.max_joint_accel is not None:
-        kw["max_joint_accel"] = sc.max_joint_accel
     return kw
 
 
@@ -964,7 +958,8 @@ def _shared_ylim(pairs: list, sc: Scenario) -> tuple[float, float]:
 
 
 def _map_plan_options(sc: Scenario) -> dict:
-    """The scenario's planner settings that vsplan.probability_map passes on to each target's plan."""
+    """The scenario's planner settings (planner, method, P0, visibility, the arm's limits): what
+    `vsplan plan` gives vsplan.plan and vsplan.probability_map gives each target's plan."""
     kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0)
     if sc.require_visible_s > 0:
         kw["require_visible_s"] = sc.require_visible_s

@@ -22,6 +22,19 @@ class OutputExists(ValueError):
     """An output file exists and overwriting was not asked for (--force)."""
 
 
+# The style of every HTML page vsplan writes (the report, the map).
+PAGE_STYLE = """<style>
+body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; }
+td, th { border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }
+td:first-child, th:first-child { text-align: left; }
+th { background: #eef; }
+figure { margin: 1.5em 0; } img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { color: #555; font-size: 0.95em; }
+.small { color: #666; font-size: 0.85em; }
+</style>"""
+
+
 def versions() -> dict[str, str]:
     """Versions of vsplan and of what it ran on."""
     import matplotlib
@@ -194,16 +207,7 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: 
 <html lang="en"><head><meta charset="utf-8">
 {head_scripts}
 <title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
-<style>
-body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
-td:first-child, th:first-child {{ text-align: left; }}
-th {{ background: #eef; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
-figcaption {{ color: #555; font-size: 0.95em; }}
-.small {{ color: #666; font-size: 0.85em; }}
-</style></head><body>
+{PAGE_STYLE}</head><body>
 <h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
@@ -265,16 +269,7 @@ def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top:
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 {heads}<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
-<style>
-body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
-td:first-child, th:first-child {{ text-align: left; }}
-th {{ background: #eef; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
-figcaption {{ color: #555; font-size: 0.95em; }}
-.small {{ color: #666; font-size: 0.85em; }}
-</style></head><body>
+{PAGE_STYLE}</head><body>
 <h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>; {m.get('targets', 0)} targets
