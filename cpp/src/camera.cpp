@@ -244,11 +244,12 @@ bool EyeInHandCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& 
 
 // ---------------------------------------------------------------- Model
 
-Model::Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau)
-    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau) {}
+Model::Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau,
+             const Vec6& target_prior_std)
+    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau, target_prior_std) {}
 
 Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
-             double tau)
+             double tau, const Vec6& target_prior_std)
     : robot_(robot), camera_(std::move(camera)) {
   if (!camera_) throw std::invalid_argument("camera: expected a camera, got null");
   check::transform(target, "target");
@@ -258,9 +259,38 @@ Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat
       throw std::invalid_argument("joint_noise_std: expected stds >= 0 (rad), got " + num(joint_noise_std[i]) +
                                   " at index " + std::to_string(i));
   check::positive(tau, "tau");
+  for (int i = 0; i < 6; ++i)
+    if (!(std::isfinite(target_prior_std[i]) && target_prior_std[i] >= 0))
+      throw std::invalid_argument("target_prior_std: expected 6 finite stds >= 0 ([m, m, m, rad, rad, rad]), got " +
+                                  num(target_prior_std[i]) + " at index " + std::to_string(i));
   target_ = target;
   sigma_ = joint_noise_std;
   tau_ = tau;
+  prior_std_ = target_prior_std;
+}
+
+Model Model::with_target_prior(const Vec6& target_prior_std) const {
+  return Model(robot_, camera_, target_, sigma_, tau_, target_prior_std);
+}
+
+Mat4 target_offset_transform(const Vec6& d) {
+  Mat4 T = Mat4::Identity();
+  T.topLeftCorner<3, 3>() = detail::rotation(d.tail<3>());
+  T.topRightCorner<3, 1>() = d.head<3>();
+  return T;
+}
+
+Mat6 target_motion_jacobian(const Mat4& bTe, const Mat4& bTo) {
+  // docs/method.md s.12: the tool seen from the moved target, bTo' = D bTo with
+  // D = bTo T(d) bTo^-1, is D^-1 bTe; to first order D^-1 moves a point p by
+  // -R_o d_pos - (R_o d_rot) x (p - p_o) and turns by -R_o d_rot.
+  const Mat3 Ro = bTo.topLeftCorner<3, 3>();
+  const Vec3 r = bTe.topRightCorner<3, 1>() - bTo.topRightCorner<3, 1>();
+  Mat6 E = Mat6::Zero();
+  E.topLeftCorner<3, 3>() = -Ro;
+  E.topRightCorner<3, 3>() = detail::skew(r) * Ro;
+  E.bottomRightCorner<3, 3>() = -Ro;
+  return E;
 }
 
 Mat Model::motion_cov() const { return sigma_.array().square().matrix().asDiagonal(); }

@@ -3,6 +3,7 @@
 #include "detail/pose6.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <cmath>
 #include <sstream>
 
@@ -17,14 +18,18 @@ void check_step(int t, int steps) {
 }
 }  // namespace
 
-Belief::Belief(int dof, int steps) : dof_(dof), steps_(steps) {
+Belief::Belief(int dof, int steps, int state_size)
+    : dof_(dof), n_(state_size == 0 ? dof : state_size), steps_(steps) {
   if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
   if (steps < 1) throw std::invalid_argument("steps: expected >= 1, got " + std::to_string(steps));
-  const size_t n = static_cast<size_t>(dof), T = static_cast<size_t>(steps) + 1;
+  if (n_ < dof)
+    throw std::invalid_argument("state_size: expected >= dof = " + std::to_string(dof) + " (or 0), got " +
+                                std::to_string(state_size));
+  const size_t n = static_cast<size_t>(dof), ns = static_cast<size_t>(n_), T = static_cast<size_t>(steps) + 1;
   x_nominal_.resize(steps + 1, dof);
   u_nominal_.resize(steps + 1, dof);
   state_cov_.assign(T * n * n, 0.0);
-  R_.assign(T * 4 * n * n, 0.0);
+  R_.assign(T * 4 * ns * ns, 0.0);
   ee_mean_.assign(T * 3, 0.0);
   ee_cov_.assign(T * 9, 0.0);
   ee_nominal_.assign(T * 3, 0.0);
@@ -48,7 +53,7 @@ Eigen::Map<const Mat> Belief::state_cov(int t) const {
 
 Eigen::Map<const Mat> Belief::R(int t) const {
   check_step(t, steps_);
-  return Eigen::Map<const Mat>(R_.data() + static_cast<size_t>(t) * 4 * dof_ * dof_, 2 * dof_, 2 * dof_);
+  return Eigen::Map<const Mat>(R_.data() + static_cast<size_t>(t) * 4 * n_ * n_, 2 * n_, 2 * n_);
 }
 
 Eigen::Map<const Vec3> Belief::ee_mean(int t) const {
@@ -152,6 +157,15 @@ Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& 
   return model.motion_cov();
 }
 
+Mat augmented_p0(const Model& model, const Mat& P0) {
+  if (!model.has_target_prior()) return P0;
+  const int n = model.dof();
+  Mat A = Mat::Zero(n + 6, n + 6);
+  A.topLeftCorner(n, n) = P0;
+  A.bottomRightCorner<6, 6>().diagonal() = model.target_prior_std().array().square().matrix();
+  return A;
+}
+
 namespace {
 
 // LQR for A = I, B = tau I, C = alpha I, D = beta I (docs/method.md s.3): every S_t is a multiple
@@ -174,8 +188,9 @@ std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta
 
 // One pass forward along the trajectory: camera model, Kalman gains (Joseph form) and, when
 // `belief` is given, R_t, the means of a biased camera (s.9.1) and the tool statistics
-// (docs/method.md s.3-5). N is the dof: 6 and 7
-// use fixed-size types, N = Eigen::Dynamic handles any dof. All storage, the gains' included,
+// (docs/method.md s.3-5). N is the estimated state's size: 6 and 7 (the joints of a known
+// target) use fixed-size types, N = Eigen::Dynamic handles any size, among them the state
+// [joints; target error] of an uncertain target (s.12). All storage, the gains' included,
 // is sized before the step loop, which allocates nothing.
 template <int N>
 struct Propagator {
@@ -188,8 +203,11 @@ struct Propagator {
   using MatR = Eigen::Matrix<double, N2, N2>;
 
   const Model& model;
-  int n;
-  MatN P, Pm, GP, E, X;
+  int n;      // the estimated state's size
+  int dof;
+  bool aug;   // the state includes the target's pose error d (s.12)
+  MatN P, Pm, GP, E, X, F, FE;
+  Mat Jq;     // with aug: the tool Jacobian (6 x dof); J = [Jq, E_t]
   Mat6N J, H;
   MatN6 PHt, Wt, K, D;
   Mat3N Jp, JX, Jw, JwX;
@@ -197,8 +215,13 @@ struct Propagator {
   Mat6 S, L;
   VecN m2, mx, mxt, pred;
 
-  explicit Propagator(const Model& m) : model(m), n(m.dof()) {
+  explicit Propagator(const Model& m) : model(m), n(m.state_size()), dof(m.dof()), aug(m.has_target_prior()) {
     for (MatN* A : {&P, &Pm, &GP, &E, &X}) A->resize(n, n);
+    if (aug) {
+      F.resize(n, n);
+      FE.resize(n, n);
+      Jq.resize(6, dof);
+    }
     J.resize(6, n);
     H.resize(6, n);
     for (MatN6* A : {&PHt, &Wt, &K, &D}) A->resize(n, 6);
@@ -208,13 +231,23 @@ struct Propagator {
     JwX.resize(3, n);
     pose_frame = model.target().topLeftCorner<3, 3>();
     for (VecN* v : {&mx, &mxt, &pred}) v->resize(n);
-    m2 = model.joint_noise_std().array().square().matrix();
+    m2.resize(n);
+    m2.setZero();
+    m2.head(dof) = model.joint_noise_std().array().square().matrix();   // M_aug = blkdiag(M, 0)
   }
 
   // FK, Jacobian and camera at x*_t; fills H, N, visibility and the tool statistics inputs.
   bool observe(const Eigen::Ref<const RowMat>& q_traj, int t, LqgGains& g, Mat4& T) {
-    Eigen::Map<const Vec> q(q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride(), n);
-    model.robot().fk_jacobian(q, T, J);
+    Eigen::Map<const Vec> qj(q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride(), dof);
+    if (aug) {
+      // s.12: the tool's motion relative to the true target, J_aug = [J_q, E_t]; the camera's
+      // H = A J then covers both.
+      model.robot().fk_jacobian(qj, T, Jq);
+      J.leftCols(dof) = Jq;
+      J.rightCols(6) = target_motion_jacobian(T, model.target());
+    } else {
+      model.robot().fk_jacobian(qj, T, J);
+    }
     Eigen::Ref<Mat> Href(H);
     Vec6& z = g.z_nominal[t];
     Mat6& Nt = g.noise_cov[t];
@@ -338,9 +371,10 @@ struct Propagator {
            Belief* b) {
     const int steps = static_cast<int>(q_traj.rows()) - 1;
     const double tau = model.tau();
-    g.dof = n;
+    g.dof = dof;
+    g.state_size = n;
     g.steps = steps;
-    g.L.assign(steps, Mat(n, n));
+    g.L.assign(steps, Mat(dof, n));
     g.K.assign(steps + 1, Mat(n, 6));
     g.H.assign(steps + 1, Mat(6, n));
     g.P.assign(steps + 1, Mat(n, n));
@@ -353,9 +387,24 @@ struct Propagator {
     g.beta = beta;
     g.P0 = P0;
     const std::vector<double> lambda = lqr_scalars(steps, tau, alpha, beta);
-    for (int t = 0; t < steps; ++t) {
-      g.L[t].setZero();
-      g.L[t].diagonal().setConstant(lambda[t]);
+    g.goal_shift.resize(0, 0);
+    if (aug) {
+      // s.12: the capture configuration moves with the target by Gamma d, J_q(x*_l) Gamma = -E_l
+      // (least squares, minimum norm), and the tracker steers the deviation from the moved
+      // trajectory, ub = L (xt_q - Gamma dt) = lambda [I, -Gamma] xt.
+      Mat4 Tl;
+      model.robot().fk_jacobian(q_traj.row(steps).transpose(), Tl, Jq);
+      const Mat6 El = target_motion_jacobian(Tl, model.target());
+      g.goal_shift = Jq.completeOrthogonalDecomposition().solve(-El);
+      for (int t = 0; t < steps; ++t) {
+        g.L[t].leftCols(dof) = lambda[t] * Mat::Identity(dof, dof);
+        g.L[t].rightCols(6) = -lambda[t] * g.goal_shift;
+      }
+    } else {
+      for (int t = 0; t < steps; ++t) {
+        g.L[t].setZero();
+        g.L[t].diagonal().setConstant(lambda[t]);
+      }
     }
 
     Mat4 T;
@@ -369,7 +418,7 @@ struct Propagator {
       Eigen::Map<MatR> R0(b->R_data(0), 2 * n, 2 * n);
       R0.setZero();
       R0.template block<N, N>(0, 0, n, n) = P;
-      Eigen::Map<MatN>(b->state_cov_data(0), n, n) = P;
+      Eigen::Map<Mat>(b->state_cov_data(0), dof, dof) = P.topLeftCorner(dof, dof);
       // m_x,0 = m_xt,0 = 0: no update at t = 0, whatever b_0.
       mx.setZero();
       mxt.setZero();
@@ -385,8 +434,17 @@ struct Propagator {
       // (docs/method.md s.4): with the Kalman gain the two stay uncorrelated, cov(e_t) = P_t,
       // and E_t = cov(xt_t) = (1 + c)^2 E_{t-1} + K_t H_t P-_t with c = tau lambda_{t-1}
       // (K_t = 0 where not visible, s.10), so R_t = [P_t + E_t, E_t; E_t, E_t].
+      // s.12: with the target error in the state, F = I + B L_{t-1}, B = [tau I; 0], is no longer
+      // a multiple of I: E_t = F E_{t-1} F' + K_t H_t P-_t.
       const double c1 = 1.0 + tau * lambda[t - 1];
-      E *= c1 * c1;
+      if (aug) {
+        F.setIdentity();
+        F.topRows(dof).noalias() += tau * g.L[t - 1];
+        FE.noalias() = F * E;
+        E.noalias() = FE * F.transpose();
+      } else {
+        E *= c1 * c1;
+      }
       if (seen) E += 0.5 * (GP + GP.transpose());
       X = E + P;
       if (!E.allFinite()) not_finite(t, "R_t");
@@ -395,14 +453,20 @@ struct Propagator {
       Rt.template block<N, N>(0, n, n, n) = E;
       Rt.template block<N, N>(n, 0, n, n) = E;
       Rt.template block<N, N>(n, n, n, n) = E;
-      Eigen::Map<MatN>(b->state_cov_data(t), n, n) = X;
+      Eigen::Map<Mat>(b->state_cov_data(t), dof, dof) = X.topLeftCorner(dof, dof);
       // docs/method.md s.9.1: the means of xb and xt through the same loop, driven by the bias,
       //   m_x,t  = m_x,t-1 + tau L_{t-1} m_xt,t-1
       //   m_xt,t = (1 + c) m_xt,t-1 + K_t (H_t (m_x,t - (1 + c) m_xt,t-1) + b_t);
       // both stay zero until the first biased measurement, and are skipped until then.
       if (g.biased) {
-        mx.noalias() += (tau * lambda[t - 1]) * mxt;
-        mxt *= c1;  // the predicted estimate's mean
+        if (aug) {
+          pred = mxt;
+          mx.head(dof).noalias() += tau * g.L[t - 1] * pred;
+          mxt.noalias() = F * pred;
+        } else {
+          mx.noalias() += (tau * lambda[t - 1]) * mxt;
+          mxt *= c1;  // the predicted estimate's mean
+        }
         if (seen) {
           pred = mx - mxt;
           Vec6 y = g.bias[t];
@@ -410,7 +474,7 @@ struct Propagator {
           mxt.noalias() += K * y;
         }
         if (!mx.allFinite() || !mxt.allFinite()) not_finite(t, "the state mean");
-        Eigen::Map<VecN>(b->state_mean_data(t), n) = mx;
+        Eigen::Map<Vec>(b->state_mean_data(t), dof) = mx.head(dof);
       }
       tool_stats(*b, t, T, X, g.biased);
     }
@@ -419,7 +483,7 @@ struct Propagator {
 
 void run_any(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha, double beta, const Mat& P0,
              LqgGains& g, Belief* b) {
-  switch (model.dof()) {
+  switch (model.state_size()) {
     case 6:
       Propagator<6>(model).run(q_traj, alpha, beta, P0, g, b);
       break;
@@ -437,7 +501,7 @@ LqgGains compute_gains(const Model& model, const Eigen::Ref<const RowMat>& q_tra
                        const std::optional<Mat>& P0) {
   check::positive(alpha, "alpha");
   check::positive(beta, "beta");
-  const Mat p0 = check_trajectory_and_p0(model, q_traj, P0);
+  const Mat p0 = augmented_p0(model, check_trajectory_and_p0(model, q_traj, P0));
   LqgGains g;
   run_any(model, q_traj, alpha, beta, p0, g, nullptr);
   return g;
@@ -447,9 +511,9 @@ Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, dou
                  const std::optional<Mat>& P0) {
   check::positive(alpha, "alpha");
   check::positive(beta, "beta");
-  const Mat p0 = check_trajectory_and_p0(model, q_traj, P0);
+  const Mat p0 = augmented_p0(model, check_trajectory_and_p0(model, q_traj, P0));
   const int steps = static_cast<int>(q_traj.rows()) - 1;
-  Belief b(model.dof(), steps);
+  Belief b(model.dof(), steps, model.state_size());
   b.set_tau(model.tau());
   b.set_pose_frame(model.target().topLeftCorner<3, 3>());
   RowMat& x = b.x_nominal_mut();

@@ -332,7 +332,9 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
       o.periods = t;
       o.final_position = last;
       if (!o.diverged) o.final_pose = world->tool_pose();
-      record_run(out, r, o, !o.diverged && box.contains(o.final_pose), tally);  // the pose test, docs/method.md s.11
+      // The pose test (docs/method.md s.11) against the run's true target (s.12).
+      o = relative_to_true_target(o, world->target(), model.target());
+      record_run(out, r, o, !o.diverged && box.contains(o.final_pose), tally);
     }
   });
   set_summary(out, tally);

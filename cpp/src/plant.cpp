@@ -42,7 +42,7 @@ const char* frame_event_name(FrameEvent e) {
 }
 
 GaussianPlant::GaussianPlant(const Model& model, bool motion_noise, bool measurement_noise, const PlantFaults& faults)
-    : model_(model), motion_noise_(motion_noise), measurement_noise_(measurement_noise), faults_(faults) {
+    : model_(model), target_(model.target()), motion_noise_(motion_noise), measurement_noise_(measurement_noise), faults_(faults) {
   faults_.validate();
   has_faults_ = faults_.any();
   std::sort(faults_.dropout_steps.begin(), faults_.dropout_steps.end());
@@ -56,6 +56,7 @@ GaussianPlant::GaussianPlant(const Model& model, bool motion_noise, bool measure
 std::unique_ptr<Plant> GaussianPlant::clone() const {
   auto p = std::make_unique<GaussianPlant>(model_, motion_noise_, measurement_noise_, faults_);
   p->record_ = record_;
+  p->set_target_offset(target_offset_);
   return p;
 }
 
@@ -63,6 +64,12 @@ void GaussianPlant::set_joints(const Eigen::Ref<const Vec>& q) {
   check::vector(q, model_.dof(), "q");
   x_ = q;
   update_pose();
+}
+
+void GaussianPlant::set_target_offset(const std::optional<Mat4>& offset) {
+  if (offset) check::transform(*offset, "target_offset");
+  target_offset_ = offset;
+  target_ = offset ? Mat4(model_.target() * *offset) : model_.target();
 }
 
 void GaussianPlant::start(const Eigen::Ref<const Vec>& q_start, const Mat& start_cov_sqrt, std::uint64_t seed,
@@ -76,6 +83,12 @@ void GaussianPlant::start(const Eigen::Ref<const Vec>& q_start, const Mat& start
       const double w = rng_.normal();
       for (int r = 0; r < n; ++r) x_[r] += start_cov_sqrt(r, i) * w;
     }
+  }
+  if (!target_offset_ && model_.has_target_prior()) {
+    // docs/method.md s.12: this run's true target, d ~ N(0, diag(prior^2)).
+    Vec6 d;
+    for (int i = 0; i < 6; ++i) d[i] = model_.target_prior_std()[i] * rng_.normal();
+    target_ = model_.target() * target_offset_transform(d);
   }
   frame_ = 0;
   have_last_ = false;
@@ -107,8 +120,8 @@ bool GaussianPlant::measure_with_faults(Vec6& z) {
     return true;
   }
   if (!finite_) return false;
-  const bool seen = measurement_noise_ ? model_.camera().sample_measurement(T_, model_.target(), rng_, z)
-                                       : model_.camera().evaluate(T_, J_empty_, model_.target(), z, nullptr, nullptr);
+  const bool seen = measurement_noise_ ? model_.camera().sample_measurement(T_, target_, rng_, z)
+                                       : model_.camera().evaluate(T_, J_empty_, target_, z, nullptr, nullptr);
   if (drop) {
     event(FrameEvent::kDropout);
     return false;
@@ -126,5 +139,17 @@ bool GaussianPlant::measure_with_faults(Vec6& z) {
   return true;
 }
 
+
+CaptureOutcome relative_to_true_target(const CaptureOutcome& o, const Mat4& true_target, const Mat4& target) {
+  if (true_target == target) return o;
+  Mat4 inv = Mat4::Identity();
+  inv.topLeftCorner<3, 3>() = true_target.topLeftCorner<3, 3>().transpose();
+  inv.topRightCorner<3, 1>() = -(inv.topLeftCorner<3, 3>() * true_target.topRightCorner<3, 1>());
+  const Mat4 D = target * inv;   // moves the true target onto the believed one
+  CaptureOutcome r = o;
+  r.final_pose = D * o.final_pose;
+  r.final_position = D.topLeftCorner<3, 3>() * o.final_position + D.topRightCorner<3, 1>();
+  return r;
+}
 
 }  // namespace vsplan

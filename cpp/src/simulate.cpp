@@ -147,8 +147,10 @@ Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceB
       tracker.reset(state);
       world.start(q0, P0_sqrt, seed, static_cast<std::uint64_t>(r));
       double* tr = r < out.traced_runs ? out.trace(r) : nullptr;
-      const CaptureOutcome o = run_capture_on(tracker, state, world, tr);
-      record_run(out, r, o, !o.diverged && !o.aborted && box.contains(o.final_pose), t);  // the pose test, docs/method.md s.11
+      // The pose test (docs/method.md s.11) against the run's true target (s.12).
+      const CaptureOutcome o =
+          relative_to_true_target(run_capture_on(tracker, state, world, tr), world.target(), tracker.target());
+      record_run(out, r, o, !o.diverged && !o.aborted && box.contains(o.final_pose), t);
     }
   };
   const auto* gaussian = dynamic_cast<const GaussianPlant*>(&plant);

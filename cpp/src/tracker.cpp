@@ -103,7 +103,7 @@ Mat6 inverse_spd6(const Mat6& S) {
 }  // namespace
 
 Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const TrackerSettings& settings)
-    : dof_(model.dof()), tau_(model.tau()), settings_(settings.resolved(model.dof())) {
+    : dof_(model.dof()), ns_(model.state_size()), tau_(model.tau()), settings_(settings.resolved(model.dof())) {
   P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
   init(model, q_traj);   // the limit check before the gains: a refused trajectory costs nothing
   gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0_));
@@ -112,9 +112,17 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, con
 
 Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std::shared_ptr<const LqgGains> gains,
                  const TrackerSettings& settings)
-    : dof_(model.dof()), tau_(model.tau()), settings_(settings.resolved(model.dof())), gains_(std::move(gains)) {
+    : dof_(model.dof()),
+      ns_(model.state_size()),
+      tau_(model.tau()),
+      settings_(settings.resolved(model.dof())),
+      gains_(std::move(gains)) {
   if (!gains_) throw std::invalid_argument("gains: expected gains, got none");
-  if (!settings_.P0) settings_.P0 = gains_->P0;
+  if (gains_->state_size != ns_)
+    throw std::invalid_argument("gains: expected gains for an estimated state of " + std::to_string(ns_) +
+                                (ns_ > dof_ ? " (joints and the uncertain target)" : " (the joints)") + ", got " +
+                                std::to_string(gains_->state_size) + "; compute them with the same model");
+  if (!settings_.P0) settings_.P0 = Mat(gains_->P0.topLeftCorner(dof_, dof_));
   P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
   const LqgGains& g = *gains_;
   if (g.dof != dof_ || g.steps != static_cast<int>(q_traj.rows()) - 1)
@@ -124,7 +132,7 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std
   if (g.alpha != settings_.alpha || g.beta != settings_.beta)
     throw std::invalid_argument("settings: alpha and beta must be those of the gains (alpha = " +
                                 std::to_string(g.alpha) + ", beta = " + std::to_string(g.beta) + ")");
-  if (g.P0.rows() != dof_ || !(g.P0 - P0_).isZero(0.0))
+  if (g.P0.rows() != ns_ || !(g.P0.topLeftCorner(dof_, dof_) - P0_).isZero(0.0))
     throw std::invalid_argument("settings: P0 must be the gains' P0");
   init(model, q_traj);
   prepare_gate();
@@ -135,7 +143,7 @@ Tracker::Tracker(const Model& model, const Belief& belief, const TrackerSettings
         TrackerSettings s = settings;
         s.alpha = belief.gains().alpha;
         s.beta = belief.gains().beta;
-        if (!s.P0) s.P0 = belief.gains().P0;
+        if (!s.P0) s.P0 = Mat(belief.gains().P0.topLeftCorner(belief.dof(), belief.dof()));
         return s;
       }()) {}
 
@@ -150,7 +158,9 @@ void Tracker::init(const Model& model, const Eigen::Ref<const RowMat>& q_traj) {
   steps_ = static_cast<int>(q_traj.rows()) - 1;
   q_nom_ = q_traj;
   u_nom_ = (q_traj.bottomRows(steps_) - q_traj.topRows(steps_)) / tau_;
-  M_ = model.motion_cov();
+  M_ = Mat::Zero(ns_, ns_);
+  M_.topLeftCorner(dof_, dof_) = model.motion_cov();
+  target_ = model.target();
   has_speed_limit_ = settings_.max_joint_speed.size() == dof_;
   has_accel_limit_ = settings_.max_joint_accel.size() == dof_;
   if (settings_.initial_command.size() == 0) settings_.initial_command = Vec::Zero(dof_);
@@ -182,11 +192,12 @@ void Tracker::prepare_gate() {
 
 TrackerState Tracker::make_state() const {
   TrackerState s;
-  const int n = dof_;
+  const int n = ns_;
   s.xt.resize(n);
-  s.ub.resize(n);
-  s.u.resize(n);
-  s.u_prev.resize(n);
+  s.ub.resize(dof_);
+  s.u.resize(dof_);
+  s.u_prev.resize(dof_);
+  s.dev.resize(dof_);
   s.P.resize(n, n);
   s.P_minus.resize(n, n);
   s.HP.resize(6, n);
@@ -203,9 +214,9 @@ TrackerState Tracker::make_state() const {
 }
 
 void Tracker::reset(TrackerState& s) const {
-  if (s.xt.size() != dof_ || s.P.rows() != dof_ || s.HP.cols() != dof_)
+  if (s.xt.size() != ns_ || s.P.rows() != ns_ || s.HP.cols() != ns_ || s.u.size() != dof_)
     throw std::invalid_argument("state: expected a state made by this tracker's make_state (dof " +
-                                std::to_string(dof_) + ")");
+                                std::to_string(dof_) + ", state size " + std::to_string(ns_) + ")");
   s.t = 0;
   s.estimate_t = 0;
   s.aborted = false;
@@ -217,9 +228,21 @@ void Tracker::reset(TrackerState& s) const {
   s.ub.setZero();
   s.u.setZero();
   s.u_prev = settings_.initial_command;
-  s.P = P0_;
+  s.P = gains_->P0;
 }
 
-Vec Tracker::estimated_state(const TrackerState& s) const { return q_nom_.row(s.estimate_t).transpose() + s.xt; }
+Vec Tracker::estimated_state(const TrackerState& s) const {
+  return q_nom_.row(s.estimate_t).transpose() + s.xt.head(dof_);
+}
+
+Vec6 Tracker::estimated_target_offset(const TrackerState& s) const {
+  if (ns_ == dof_) return Vec6::Zero();
+  return s.xt.tail<6>();
+}
+
+Mat4 Tracker::believed_target(const TrackerState& s) const {
+  if (ns_ == dof_) return target_;
+  return target_ * target_offset_transform(s.xt.tail<6>());
+}
 
 }  // namespace vsplan

@@ -324,6 +324,7 @@ class ForwardingPlant : public Plant {
   void apply(const Eigen::Ref<const Vec>& u) override { static_cast<Plant&>(inner_).apply(u); }
   const Vec& joints() const override { return inner_.joints(); }
   const Mat4& tool_pose() const override { return inner_.tool_pose(); }
+  const Mat4& target() const override { return inner_.target(); }
   bool finite() const override { return inner_.finite(); }
   std::unique_ptr<Plant> clone() const override { return std::make_unique<ForwardingPlant>(inner_); }
 

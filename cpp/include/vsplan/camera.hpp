@@ -134,16 +134,32 @@ class VSPLAN_EXPORT EyeInHandCamera : public Camera {
   CameraNoise noise_;
 };
 
+/// T(d) = [R(d_rot), d_pos; 0 1]: the target offset d = [d_pos (m); d_rot (theta-u, rad)] as a
+/// transform in the target frame (docs/method.md s.12); the true target is bTo T(d).
+VSPLAN_EXPORT Mat4 target_offset_transform(const Vec6& d);
+
+/// The linear map from a target offset d (docs/method.md s.12) to the resulting motion of the
+/// tool relative to the target, written as a tool twist [v; w] at the tool point in the base
+/// frame (the rows of a tool Jacobian): moving the target by T(d) moves the tool, seen from the
+/// target, by E d + O(|d|^2) with
+///   E = [[-R_o, [p_e - p_o]x R_o], [0, -R_o]],   bTo = [R_o, p_o], bTe = [., p_e].
+/// A camera's H = dz/dq = A J (A: d z / d tool twist) thus gives dz/dd = A E.
+VSPLAN_EXPORT Mat6 target_motion_jacobian(const Mat4& bTe, const Mat4& bTo);
+
 /// Everything fixed about one capture: the arm, its camera, the target bTo, the
-/// per-period joint noise stds sigma_j (rad, docs/method.md s.1: M = diag(sigma^2)) and the
-/// control period tau (s). Immutable; cheap to copy.
+/// per-period joint noise stds sigma_j (rad, docs/method.md s.1: M = diag(sigma^2)), the
+/// control period tau (s), and the prior of the target's pose error (docs/method.md s.12;
+/// zero: the target is known). Immutable; cheap to copy.
 class VSPLAN_EXPORT Model {
  public:
   /// The camera is copied (Camera::clone).
-  Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau);
+  /// target_prior_std: stds of the target's pose error d (docs/method.md s.12), [m, m, m, rad,
+  /// rad, rad] about the target frame's axes, each finite and >= 0; zero: the target is known.
+  Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau,
+        const Vec6& target_prior_std = Vec6::Zero());
   /// The camera is shared (not null).
   Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
-        double tau);
+        double tau, const Vec6& target_prior_std = Vec6::Zero());
 
   const Robot& robot() const { return robot_; }
   const Camera& camera() const { return *camera_; }
@@ -155,6 +171,14 @@ class VSPLAN_EXPORT Model {
   int dof() const { return robot_.dof(); }
   /// M = diag(sigma^2), dof x dof.
   Mat motion_cov() const;
+  /// The target prior's stds (6): [m, m, m, rad, rad, rad]; zero when the target is known.
+  const Vec6& target_prior_std() const { return prior_std_; }
+  /// Whether some target prior std is > 0: the estimate then covers [joints; target offset].
+  bool has_target_prior() const { return (prior_std_.array() > 0.0).any(); }
+  /// The size of the estimated state: dof, or dof + 6 with a target prior (docs/method.md s.12).
+  int state_size() const { return dof() + (has_target_prior() ? 6 : 0); }
+  /// The same model with another target prior.
+  Model with_target_prior(const Vec6& target_prior_std) const;
 
  private:
   Robot robot_;
@@ -162,6 +186,7 @@ class VSPLAN_EXPORT Model {
   Mat4 target_;
   Vec sigma_;
   double tau_;
+  Vec6 prior_std_ = Vec6::Zero();
 };
 
 }  // namespace vsplan

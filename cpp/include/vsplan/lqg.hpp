@@ -16,15 +16,22 @@ namespace vsplan {
 /// Gains of the LQG tracker along one nominal trajectory of l+1 rows (docs/method.md s.3,
 /// s.10). Neither set depends on measurements, so both are computed once per trajectory and
 /// shared (immutable) by the belief, the tracker and the Monte Carlo.
+///
+/// The estimated state has n = state_size entries: the joint deviation (dof), followed, when the
+/// model has a target prior, by the target's pose error d (6; docs/method.md s.12).
 struct VSPLAN_EXPORT LqgGains {
   int dof = 0;
+  int state_size = 0;            ///< n: dof, or dof + 6 with an uncertain target
   int steps = 0;                 ///< l
   double alpha = 1.0;            ///< LQR state weight they were computed with, C = alpha I
   double beta = 1.0;             ///< LQR input weight, D = beta I
-  Mat P0;                        ///< initial estimate covariance, dof x dof, rad^2
-  std::vector<Mat> L;            ///< L_t, t = 0..l-1, each dof x dof: ub_t = L_t xt_t
-  std::vector<Mat> K;            ///< K_t, t = 0..l, each dof x 6; K_0 = 0, and K_t = 0 where not visible
-  std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x dof (zero where not visible)
+  Mat P0;                        ///< initial estimate covariance, n x n (blkdiag(P0_joints, diag(prior^2)))
+  std::vector<Mat> L;            ///< L_t, t = 0..l-1, each dof x n: ub_t = L_t xt_t
+  std::vector<Mat> K;            ///< K_t, t = 0..l, each n x 6; K_0 = 0, and K_t = 0 where not visible
+  std::vector<Mat> H;            ///< H_t at x*_t, t = 0..l, each 6 x n (zero where not visible)
+  /// Gamma, dof x 6: the joint offset that keeps the tool on the moved target at the capture,
+  /// Gamma d (docs/method.md s.12); empty when the target is known.
+  Mat goal_shift;
   std::vector<Vec6> z_nominal;   ///< h(x*_t), t = 0..l (unspecified where not visible)
   std::vector<Mat6> noise_cov;   ///< N_t, t = 0..l, full 6x6 (zero where not visible)
   /// b_t, the measurement bias at x*_t (Camera::evaluate_with_bias), t = 0..l, pose6 units
@@ -35,7 +42,9 @@ struct VSPLAN_EXPORT LqgGains {
   /// 1 where the camera sees the target at x*_t (a measurement update), t = 0..l
   /// (docs/method.md s.10: no update, K_t = 0, where 0).
   std::vector<std::uint8_t> visible;
-  std::vector<Mat> P;            ///< filter covariance P_t, t = 0..l, dof x dof (P_0 = P0)
+  std::vector<Mat> P;            ///< filter covariance P_t, t = 0..l, n x n (P_0 = P0)
+  /// Whether the estimate includes the target's pose error (state_size = dof + 6).
+  bool uncertain_target() const { return state_size > dof; }
 };
 
 /// The belief along a nominal trajectory: LQG-MP's Gaussian of [true dev; estimate] and
@@ -43,9 +52,11 @@ struct VSPLAN_EXPORT LqgGains {
 class VSPLAN_EXPORT Belief {
  public:
   Belief() = default;
-  Belief(int dof, int steps);
+  /// state_size: n, the estimated state's size (dof, or dof + 6 with an uncertain target; 0 = dof).
+  Belief(int dof, int steps, int state_size = 0);
 
   int dof() const { return dof_; }
+  int state_size() const { return n_; }
   int steps() const { return steps_; }   ///< l; there are l+1 time points
   double tau() const { return tau_; }
 
@@ -53,9 +64,11 @@ class VSPLAN_EXPORT Belief {
   const RowMat& x_nominal() const { return x_nominal_; }
   const RowMat& u_nominal() const { return u_nominal_; }
 
-  /// X_t = top-left block of R_t: joint-space covariance at step t, dof x dof, rad^2.
+  /// The joints' block of X_t (X_t = top-left n x n block of R_t): joint-space covariance at
+  /// step t, dof x dof, rad^2.
   Eigen::Map<const Mat> state_cov(int t) const;
-  /// R_t, 2dof x 2dof (docs/method.md s.4).
+  /// R_t, 2n x 2n (docs/method.md s.4): the covariance of [true state; estimate], n = state_size()
+  /// (with an uncertain target the state is [joint deviation; target error], s.12).
   Eigen::Map<const Mat> R(int t) const;
   /// m_x,t, the mean of the true deviation xb_t, dof, rad: zero unless the camera's
   /// measurements are biased (docs/method.md s.9.1).
@@ -65,7 +78,8 @@ class VSPLAN_EXPORT Belief {
   Eigen::Map<const Vec3> ee_mean(int t) const;
   /// The tool position at the nominal state, g(x*_t), m.
   Eigen::Map<const Vec3> ee_nominal(int t) const;
-  /// Sigma_t = J X_t J', 3x3, m^2.
+  /// Sigma_t = J X_t J', 3x3, m^2. With an uncertain target, of the tool position relative to
+  /// the true target (docs/method.md s.12): J = [J_q, E_t] over [joints; target error].
   Eigen::Map<const Mat3> ee_cov(int t) const;
   /// k-sigma ellipsoid at step t: center and semi-axes (columns), m.
   std::pair<Vec3, Mat3> ellipsoid(int t, double k = 3.0) const;
@@ -106,7 +120,7 @@ class VSPLAN_EXPORT Belief {
 
   // Writable access for the propagation.
   double* state_cov_data(int t) { return state_cov_.data() + static_cast<size_t>(t) * dof_ * dof_; }
-  double* R_data(int t) { return R_.data() + static_cast<size_t>(t) * 4 * dof_ * dof_; }
+  double* R_data(int t) { return R_.data() + static_cast<size_t>(t) * 4 * n_ * n_; }
   double* ee_mean_data(int t) { return ee_mean_.data() + static_cast<size_t>(t) * 3; }
   double* ee_nominal_data(int t) { return ee_nominal_.data() + static_cast<size_t>(t) * 3; }
   double* state_mean_data(int t) { return state_mean_.data() + static_cast<size_t>(t) * dof_; }
@@ -123,7 +137,7 @@ class VSPLAN_EXPORT Belief {
   void set_tau(double tau) { tau_ = tau; }
 
  private:
-  int dof_ = 0, steps_ = 0;
+  int dof_ = 0, n_ = 0, steps_ = 0;
   double tau_ = 0;
   RowMat x_nominal_, u_nominal_;
   std::vector<double> state_cov_, R_, ee_mean_, ee_cov_, ee_nominal_, state_mean_;
@@ -133,9 +147,12 @@ class VSPLAN_EXPORT Belief {
 };
 
 /// Checks a nominal trajectory for `model` (at least 2 rows, dof columns, finite) and
-/// returns P0 (given, checked SPD, or the default diag(joint_noise_std^2)).
+/// returns P0 (given, checked SPD, or the default diag(joint_noise_std^2)), dof x dof.
+/// (The gains' P0 adds the target prior's block, augmented_p0.)
 VSPLAN_EXPORT Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& q_traj,
                                           const std::optional<Mat>& P0);
+/// blkdiag(P0, diag(target_prior_std^2)) with a target prior (docs/method.md s.12), else P0.
+VSPLAN_EXPORT Mat augmented_p0(const Model& model, const Mat& P0);
 
 /// The LQR and Kalman gains along q_traj ((l+1) x dof, one row per control period;
 /// u*_t = (q_{t+1} - q_t) / tau). C = alpha I, D = beta I. Where the camera does not see the

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -38,6 +39,10 @@ class VSPLAN_EXPORT Plant {
   virtual const Vec& joints() const = 0;
   /// The true tool pose bTe at the current joints.
   virtual const Mat4& tool_pose() const = 0;
+  /// The true target bTo of the current run (docs/method.md s.12: the model's believed target
+  /// moved by the run's target error; the model's target when it is known). The success test
+  /// judges the tool against it.
+  virtual const Mat4& target() const = 0;
   /// The true state is finite (a run whose state is not has diverged).
   virtual bool finite() const = 0;
   /// A plant of the same kind and settings, at no run.
@@ -67,8 +72,11 @@ VSPLAN_EXPORT const char* frame_event_name(FrameEvent e);
 ///   x_t = x_{t-1} + tau u_{t-1} + m_t,   m_t ~ N(0, M), M = diag(joint_noise_std^2)
 ///   z_t = the camera's sample_measurement at the true tool pose (EyeInHandCamera: h(x_t) + n_t,
 ///         n_t ~ N(0, N(x_t)); PointCamera: estimate_pose of the projected points plus pixel noise)
-/// with no measurement where the camera does not see the target. Draw order per run: the start
-/// offset (dof normals), then per period the measurement's draws, then the motion's dof normals.
+/// with no measurement where the camera does not see the target. With a target prior in the
+/// model (docs/method.md s.12) each run's true target is bTo T(d), d ~ N(0, diag(prior^2)),
+/// unless a fixed target offset is set. Draw order per run: the start offset (dof normals),
+/// the target error (6 normals, only with a prior and no fixed offset), then per period the
+/// measurement's draws, then the motion's dof normals.
 class VSPLAN_EXPORT GaussianPlant final : public Plant {
  public:
   /// motion_noise / measurement_noise off give the noise-free world.
@@ -85,11 +93,16 @@ class VSPLAN_EXPORT GaussianPlant final : public Plant {
   inline void apply(const Eigen::Ref<const Vec>& u) override;
   const Vec& joints() const override { return x_; }
   const Mat4& tool_pose() const override { return T_; }
+  const Mat4& target() const override { return target_; }
   bool finite() const override { return finite_; }
   std::unique_ptr<Plant> clone() const override;
 
   /// Places the true joints at q (no draw), e.g. for a given start.
   void set_joints(const Eigen::Ref<const Vec>& q);
+  /// Every run's true target is model.target() @ offset (a rigid 4x4, checked); none: drawn from
+  /// the model's target prior each run (the model's target when it has none).
+  void set_target_offset(const std::optional<Mat4>& offset);
+  const std::optional<Mat4>& target_offset() const { return target_offset_; }
   /// Record faults and lost frames (off by default: the Monte Carlo does not).
   void set_recording(bool on) { record_ = on; }
   /// (frame, event) of each fault or lost frame since start(), when recording.
@@ -102,6 +115,8 @@ class VSPLAN_EXPORT GaussianPlant final : public Plant {
   inline void update_pose();
   bool measure_with_faults(Vec6& z);
   Model model_;
+  Mat4 target_;                        // this run's true target
+  std::optional<Mat4> target_offset_;
   bool motion_noise_, measurement_noise_;
   PlantFaults faults_;
   bool has_faults_ = false;
@@ -128,8 +143,8 @@ inline bool GaussianPlant::measure(Vec6& z) {
   if (has_faults_ || record_) return measure_with_faults(z);
   ++frame_;
   if (!finite_) return false;
-  return measurement_noise_ ? model_.camera().sample_measurement(T_, model_.target(), rng_, z)
-                            : model_.camera().evaluate(T_, J_empty_, model_.target(), z, nullptr, nullptr);
+  return measurement_noise_ ? model_.camera().sample_measurement(T_, target_, rng_, z)
+                            : model_.camera().evaluate(T_, J_empty_, target_, z, nullptr, nullptr);
 }
 
 inline void GaussianPlant::apply(const Eigen::Ref<const Vec>& u) {
@@ -147,5 +162,11 @@ struct VSPLAN_EXPORT CaptureOutcome {
   Vec3 final_position = Vec3::Zero();   ///< the true tool position at the end (the last finite one), m
   Mat4 final_pose = Mat4::Identity();   ///< the true tool pose at the end
 };
+
+/// The outcome's final pose and position as seen from the true target `true_target` placed at
+/// the believed `target` (docs/method.md s.12): bTo true_target^-1 T, so that a tolerance box
+/// about `target` judges the tool against the true target. Unchanged when the two are equal.
+VSPLAN_EXPORT CaptureOutcome relative_to_true_target(const CaptureOutcome& o, const Mat4& true_target,
+                                                     const Mat4& target);
 
 }  // namespace vsplan

@@ -92,14 +92,16 @@ struct VSPLAN_EXPORT TrackerState {
   long rejected = 0, invalid = 0, missing = 0, limited = 0;
   std::uint32_t last_flags = 0;
   double last_d2 = std::numeric_limits<double>::quiet_NaN();
-  Vec xt;                     ///< estimate of x_t - x*_t, rad
+  Vec xt;                     ///< estimate of x_t - x*_t, rad; with an uncertain target followed by
+                              ///< the target error's estimate (6, m and rad; docs/method.md s.12)
   Vec ub;                     ///< the deviation actually commanded, u_t - u*_t, rad/s
   Vec u;                      ///< the command returned by the last step (zero before any), rad/s
   Vec u_prev;                 ///< the last command issued (initial_command before any step), rad/s
-  Mat P;                      ///< the filter covariance when !nominal_cov, rad^2
+  Mat P;                      ///< the filter covariance when !nominal_cov (state_size square), rad^2
 
   // Workspace of the step.
   Mat P_minus, HP, X, K, KN, IKH, tmp;
+  Vec dev;
   Vec6 y, Sy;
   Mat6 S;
   Eigen::LLT<Mat6> llt;
@@ -137,6 +139,8 @@ class VSPLAN_EXPORT Tracker {
   Tracker(const Model& model, const Belief& belief, const TrackerSettings& settings = {});
 
   int dof() const { return dof_; }
+  /// The estimated state's size: dof, or dof + 6 with an uncertain target (docs/method.md s.12).
+  int state_size() const { return ns_; }
   int steps() const { return steps_; }   ///< l
   double tau() const { return tau_; }
   const RowMat& nominal() const { return q_nom_; }
@@ -162,6 +166,13 @@ class VSPLAN_EXPORT Tracker {
   const Mat& covariance(const TrackerState& s) const { return s.nominal_cov ? gains_->P[s.estimate_t] : s.P; }
   /// The estimated joint state x*_t + xt, t = s.estimate_t, rad.
   Vec estimated_state(const TrackerState& s) const;
+  /// The estimated target error d (docs/method.md s.12), [m, m, m, rad, rad, rad]; zero when
+  /// the target is known.
+  Vec6 estimated_target_offset(const TrackerState& s) const;
+  /// The target as now believed, bTo T(d_estimated) (the model's target when it is known).
+  Mat4 believed_target(const TrackerState& s) const;
+  /// The target the model gives, bTo.
+  const Mat4& target() const { return target_; }
 
  private:
   void init(const Model& model, const Eigen::Ref<const RowMat>& q_traj);
@@ -174,14 +185,15 @@ class VSPLAN_EXPORT Tracker {
   bool settled_(const TrackerState& s) const { return s.u_prev.cwiseAbs().maxCoeff() == 0.0; }
   const Vec& finish_zero(TrackerState& s, std::uint32_t flags) const;
 
-  int dof_ = 0, steps_ = 0;
+  int dof_ = 0, ns_ = 0, steps_ = 0;
   double tau_ = 0;
+  Mat4 target_ = Mat4::Identity();
   TrackerSettings settings_;
   std::shared_ptr<const LqgGains> gains_;
   RowMat q_nom_;             // (l+1) x dof
   RowMat u_nom_;             // l x dof
-  Mat M_;                    // diag(sigma^2)
-  Mat P0_;
+  Mat M_;                    // blkdiag(diag(sigma^2), 0), state_size square
+  Mat P0_;                   // the joints' start covariance (the gains' P0 adds the target prior)
   std::vector<Mat6> S_inv_;  // (H_t P-_t H_t' + N_t)^-1 on the nominal covariance, t = 0..l (0 where no update)
   bool has_speed_limit_ = false, has_accel_limit_ = false;
 };
@@ -198,7 +210,7 @@ inline const Vec& Tracker::step(TrackerState& s, const double* z) const {
   bool valid = z != nullptr;
   if (valid)
     for (int i = 0; i < 6; ++i) valid = valid && std::isfinite(z[i]);
-  if (dof_ == 6) return step_n<6>(s, valid ? z : nullptr, z != nullptr, valid);
+  if (dof_ == 6 && ns_ == 6) return step_n<6>(s, valid ? z : nullptr, z != nullptr, valid);
   return step_n<Eigen::Dynamic>(s, valid ? z : nullptr, z != nullptr, valid);
 }
 
@@ -235,7 +247,7 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
   using MatN = Eigen::Matrix<double, N, N>;
   using Mat6N = Eigen::Matrix<double, 6, N>;
   using MatN6 = Eigen::Matrix<double, N, 6>;
-  const int n = dof_;
+  const int ns = ns_, nu = dof_;   // the state's size and the command's (equal for a known target)
   const LqgGains& g = *gains_;
 
   if (s.aborted) {
@@ -250,7 +262,7 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
   }
   if (done(s)) return finish_zero(s, kStepAfterEnd | kStepDone);
 
-  Eigen::Map<VecN> xt(s.xt.data(), n), ub(s.ub.data(), n), u(s.u.data(), n);
+  Eigen::Map<VecN> xt(s.xt.data(), ns), ub(s.ub.data(), nu), u(s.u.data(), nu);
   std::uint32_t flags = 0;
   const int t = s.t;
   s.last_d2 = std::numeric_limits<double>::quiet_NaN();
@@ -267,23 +279,26 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
     // docs/method.md s.4: R_0 = blkdiag(P0, 0); the first estimate is the nominal start.
     if (valid_z) flags |= kStepNoUpdate;
   } else {
-    // Predict (A = I, B = tau I, V = I).
-    xt.noalias() += tau_ * ub;
+    // Predict (A = I, B = tau I, V = I; with the target error B = [tau I; 0], s.12).
+    if constexpr (N == Eigen::Dynamic)
+      xt.head(nu) += tau_ * ub;
+    else
+      xt.noalias() += tau_ * ub;
     const bool planned_update = g.visible[t] != 0;
     if (!planned_update) flags |= kStepNotVisible;
     bool accepted = false;
     if (valid_z && planned_update) {
-      const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, n);
+      const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, ns);
       for (int i = 0; i < 6; ++i) s.y[i] = z[i] - g.z_nominal[t][i];
       s.y.noalias() -= H * xt;
       if (s.nominal_cov) {
         s.last_d2 = s.y.dot(S_inv_[t] * s.y);
         accepted = s.last_d2 <= settings_.gate_threshold;
       } else {
-        Eigen::Map<MatN> Pm(s.P_minus.data(), n, n);
-        Pm = Eigen::Map<const MatN>(s.P.data(), n, n);
-        Pm += Eigen::Map<const MatN>(M_.data(), n, n);
-        Eigen::Map<Mat6N> HP(s.HP.data(), 6, n);
+        Eigen::Map<MatN> Pm(s.P_minus.data(), ns, ns);
+        Pm = Eigen::Map<const MatN>(s.P.data(), ns, ns);
+        Pm += Eigen::Map<const MatN>(M_.data(), ns, ns);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, ns);
         HP.noalias() = H * Pm;
         s.S.noalias() = HP * H.transpose();
         s.S += g.noise_cov[t];
@@ -302,15 +317,15 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
     if (accepted) {
       flags |= kStepMeasurementUsed;
       if (s.nominal_cov) {
-        xt.noalias() += Eigen::Map<const MatN6>(g.K[t].data(), n, 6) * s.y;
+        xt.noalias() += Eigen::Map<const MatN6>(g.K[t].data(), ns, 6) * s.y;
       } else {
-        const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, n);
-        Eigen::Map<MatN> Pm(s.P_minus.data(), n, n), P(s.P.data(), n, n), IKH(s.IKH.data(), n, n),
-            tmp(s.tmp.data(), n, n);
-        Eigen::Map<Mat6N> HP(s.HP.data(), 6, n);
-        Eigen::Map<MatN6> K(s.K.data(), n, 6), KN(s.KN.data(), n, 6);
+        const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, ns);
+        Eigen::Map<MatN> Pm(s.P_minus.data(), ns, ns), P(s.P.data(), ns, ns), IKH(s.IKH.data(), ns, ns),
+            tmp(s.tmp.data(), ns, ns);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, ns);
+        Eigen::Map<MatN6> K(s.K.data(), ns, 6), KN(s.KN.data(), ns, 6);
         // K = P- H' S^-1 = (S^-1 H P-)' as S is symmetric: one solve for all n columns.
-        Eigen::Map<Mat6N> X(s.X.data(), 6, n);
+        Eigen::Map<Mat6N> X(s.X.data(), 6, ns);
         X = HP;
         s.llt.solveInPlace(X);
         K = X.transpose();
@@ -329,15 +344,30 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
     } else if (planned_update || !s.nominal_cov) {
       // No update: P_t = P-_t. Without a planned update that is what the precomputed P_t is.
       if (s.nominal_cov) {
-        Eigen::Map<MatN>(s.P.data(), n, n) = Eigen::Map<const MatN>(g.P[t - 1].data(), n, n);
+        Eigen::Map<MatN>(s.P.data(), ns, ns) = Eigen::Map<const MatN>(g.P[t - 1].data(), ns, ns);
         s.nominal_cov = false;
       }
-      Eigen::Map<MatN>(s.P.data(), n, n) += Eigen::Map<const MatN>(M_.data(), n, n);
+      Eigen::Map<MatN>(s.P.data(), ns, ns) += Eigen::Map<const MatN>(M_.data(), ns, ns);
     }
   }
 
   s.estimate_t = t;
-  if (!(xt.cwiseAbs().maxCoeff() <= settings_.abort_deviation)) {
+  // The estimated deviation from the nominal trajectory; with an uncertain target from the
+  // trajectory moved with the estimated target, xt_q - Gamma dt (s.12).
+  double deviation;
+  if constexpr (N == Eigen::Dynamic) {
+    if (ns != nu) {
+      Eigen::Map<Vec> dev(s.dev.data(), nu);
+      dev.noalias() = g.goal_shift * xt.tail(6);
+      dev = xt.head(nu) - dev;
+      deviation = dev.cwiseAbs().maxCoeff();
+    } else {
+      deviation = xt.cwiseAbs().maxCoeff();
+    }
+  } else {
+    deviation = xt.cwiseAbs().maxCoeff();
+  }
+  if (!(deviation <= settings_.abort_deviation)) {
     s.aborted = true;
     ub.setZero();
     flags |= kStepAborted;
@@ -349,12 +379,12 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
   }
 
   // u_t = u*_t + L_t xt_t, then the arm's limits.
-  const Eigen::Map<const VecN> u_nom(u_nom_.data() + static_cast<std::ptrdiff_t>(t) * n, n);   // row t, contiguous
-  u.noalias() = Eigen::Map<const MatN>(g.L[t].data(), n, n) * xt;
+  const Eigen::Map<const VecN> u_nom(u_nom_.data() + static_cast<std::ptrdiff_t>(t) * nu, nu);   // row t, contiguous
+  u.noalias() = Eigen::Map<const MatN>(g.L[t].data(), nu, ns) * xt;
   u += u_nom;
   limit<N>(s, flags);
   ub = u - u_nom;
-  Eigen::Map<VecN>(s.u_prev.data(), n) = u;
+  Eigen::Map<VecN>(s.u_prev.data(), nu) = u;
   ++s.t;
   if (done(s)) flags |= kStepDone;
   s.last_flags = flags;
