@@ -111,14 +111,32 @@ another subclass).)doc")
 
   m.attr("MIN_TARGET_DEPTH") = kMinTargetDepth;
 
+  m.def(
+      "target_offset_transform", [](py::object d) { return target_offset_transform(Vec6(to_vec(d, "d", 6))); },
+      py::arg("d"),
+      "T(d) (4, 4) for a target error d = [position (3), m; rotation vector (3), rad] in the target frame:\n"
+      "the true target is target @ T(d) (docs/method.md s.12).");
+  m.def(
+      "target_motion_jacobian",
+      [](py::object bTe, py::object bTo) {
+        return target_motion_jacobian(to_transform(bTe, "bTe"), to_transform(bTo, "bTo"));
+      },
+      py::arg("bTe"), py::arg("bTo"),
+      "E (6, 6): the tool's motion relative to the target [v; w] (base frame, at the tool point) per unit target\n"
+      "error d (docs/method.md s.12).");
   py::class_<Model>(m, "Model", "Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).")
       .def(py::init([](const Robot& robot, std::shared_ptr<Camera> camera, py::object target, py::object joint_noise_std,
-                       double tau) {
+                       double tau, py::object target_prior_std) {
+             const Vec6 prior = target_prior_std.is_none() ? Vec6::Zero()
+                                                           : Vec6(to_vec(target_prior_std, "target_prior_std", 6));
              return Model(robot, std::shared_ptr<const Camera>(std::move(camera)), to_transform(target, "target"),
-                          to_vec(joint_noise_std, "joint_noise_std", robot.dof()), tau);
+                          to_vec(joint_noise_std, "joint_noise_std", robot.dof()), tau, prior);
            }),
            py::arg("robot"), py::arg("camera"), py::arg("target"), py::arg("joint_noise_std"), py::arg("tau"),
-           "target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s.")
+           py::arg("target_prior_std") = py::none(),
+           "target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s;\n"
+           "target_prior_std (6,): stds of the target's pose error [m, m, m, rad, rad, rad] about the target\n"
+           "frame's axes (docs/method.md s.12); None or 0: the target is known.")
       .def_property_readonly("robot", &Model::robot)
       .def_property_readonly(
           "camera", [](const Model& md) { return std::const_pointer_cast<Camera>(md.camera_ptr()); },
@@ -128,6 +146,12 @@ another subclass).)doc")
       .def_property_readonly("tau", &Model::tau, "Control period, s.")
       .def_property_readonly("dof", &Model::dof)
       .def_property_readonly("motion_cov", &Model::motion_cov, "M = diag(joint_noise_std^2), (dof, dof).")
+      .def_property_readonly("target_prior_std", [](const Model& md) { return Vec(md.target_prior_std()); },
+                             "(6,) stds of the target's pose error, [m, m, m, rad, rad, rad]; zero when it is known.")
+      .def_property_readonly("has_target_prior", &Model::has_target_prior,
+                             "Whether the target is uncertain (some target_prior_std > 0).")
+      .def_property_readonly("state_size", &Model::state_size,
+                             "The estimated state's size: dof, or dof + 6 with an uncertain target.")
       .def("__repr__", [](const Model& md) {
         return "Model(robot='" + md.robot().name() + "', dof=" + std::to_string(md.dof()) + ", tau=" + std::to_string(md.tau()) + ")";
       });

@@ -111,7 +111,16 @@ limit.)doc")
       .def_property_readonly("estimated_state", [](const CaptureController& c) { return copy_vec(c.estimated_state()); },
                              "Estimated joint state x*_t + estimate (dof,), rad.")
       .def_property_readonly("covariance", [](const CaptureController& c) { return Mat(c.covariance()); },
-                             "Covariance of the estimate (dof, dof), rad^2.")
+                             "Covariance of the estimate (n, n), n = state_size: the joints' (dof, dof) block first,\n"
+                             "rad^2; with an uncertain target then the target error's (m, rad).")
+      .def_property_readonly("state_size", &CaptureController::state_size,
+                             "The estimated state's size: dof, or dof + 6 with an uncertain target.")
+      .def_property_readonly("estimated_target_offset",
+                             [](const CaptureController& c) { return Vec(c.estimated_target_offset()); },
+                             "The estimated target error d (6,), [m, m, m, rad, rad, rad] in the target frame\n"
+                             "(docs/method.md s.12); zero when the model's target is known.")
+      .def_property_readonly("believed_target", [](const CaptureController& c) { return Mat4(c.believed_target()); },
+                             "The target as now believed (4, 4): model.target @ target_offset_transform(d).")
       .def_property_readonly("command", [](const CaptureController& c) { return copy_vec(c.command()); },
                              "The last command (dof,), rad/s.")
       .def_property_readonly("last_flags", &CaptureController::last_flags, "StepFlag bits of the last step.")

@@ -36,7 +36,8 @@ py::array_t<double> stack_vec6(const std::vector<Vec6>& vs) {
 
 std::optional<Mat> optional_p0(py::handle obj, int dof) {
   if (obj.is_none()) return std::nullopt;
-  return to_mat(obj, "P0", dof, dof);
+  (void)dof;   // (dof, dof), or (dof + 6, dof + 6) with an uncertain target: checked by the engine
+  return to_mat(obj, "P0", -1, -1);
 }
 
 RowMat to_trajectory(py::handle obj, int dof) {
@@ -65,9 +66,10 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           "R",
           [](py::object self) {
             const Belief& b = self.cast<const Belief&>();
-            return stacked_view(b.R_buffer().data(), b.steps() + 1, 2 * b.dof(), 2 * b.dof(), self);
+            return stacked_view(b.R_buffer().data(), b.steps() + 1, 2 * b.state_size(), 2 * b.state_size(), self);
           },
-          "R_t, (l+1, 2 dof, 2 dof): covariance of [true deviation; its estimate].")
+          "R_t, (l+1, 2n, 2n): covariance of [true deviation; its estimate], n = state_size (with an\n"
+          "uncertain target the state is [joint deviation; target error], docs/method.md s.12).")
       .def_property_readonly(
           "ee_mean",
           [](py::object self) {
@@ -148,17 +150,29 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           },
           "Nominal controls u*_t, (l+1, dof), rad/s; u*_l = 0.")
       .def_property_readonly(
-          "L", [](const Belief& b) { return stack(b.gains().L, b.dof(), b.dof()); },
-          "LQR gains L_t, (l, dof, dof): ub_t = L_t xt_t (a copy).")
+          "L", [](const Belief& b) { return stack(b.gains().L, b.dof(), b.state_size()); },
+          "LQR gains L_t, (l, dof, n): ub_t = L_t xt_t (a copy); n = state_size.")
       .def_property_readonly(
-          "K", [](const Belief& b) { return stack(b.gains().K, b.dof(), 6); },
-          "Kalman gains K_t, (l+1, dof, 6); K_0 = 0 (a copy).")
+          "K", [](const Belief& b) { return stack(b.gains().K, b.state_size(), 6); },
+          "Kalman gains K_t, (l+1, n, 6); K_0 = 0 (a copy).")
       .def_property_readonly(
-          "H", [](const Belief& b) { return stack(b.gains().H, 6, b.dof()); },
-          "Measurement Jacobians H_t at x*_t, (l+1, 6, dof) (a copy).")
+          "H", [](const Belief& b) { return stack(b.gains().H, 6, b.state_size()); },
+          "Measurement Jacobians H_t at x*_t, (l+1, 6, n) (a copy); with an uncertain target the last six\n"
+          "columns are dz/dd (docs/method.md s.12).")
       .def_property_readonly(
-          "P", [](const Belief& b) { return stack(b.gains().P, b.dof(), b.dof()); },
-          "Filter covariances P_t, (l+1, dof, dof), rad^2 (a copy).")
+          "P", [](const Belief& b) { return stack(b.gains().P, b.state_size(), b.state_size()); },
+          "Filter covariances P_t, (l+1, n, n), rad^2 (a copy).")
+      .def_property_readonly("state_size", &Belief::state_size,
+                             "n: the estimated state's size, dof, or dof + 6 with an uncertain target (the\n"
+                             "target's pose error after the joints; docs/method.md s.12).")
+      .def_property_readonly(
+          "goal_shift",
+          [](const Belief& b) -> py::object {
+            if (!b.gains().uncertain_target()) return py::none();
+            return py::cast(Mat(b.gains().goal_shift));
+          },
+          "Gamma (dof, 6): the joint offset Gamma d that keeps the tool on the target moved by d at the\n"
+          "capture (docs/method.md s.12); None when the target is known.")
       .def_property_readonly(
           "z_nominal", [](const Belief& b) { return stack_vec6(b.gains().z_nominal); },
           "Nominal measurements h(x*_t), (l+1, 6) (a copy).")
@@ -189,7 +203,8 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
       .def_property_readonly("alpha", [](const Belief& b) { return b.gains().alpha; }, "LQR state weight of the gains.")
       .def_property_readonly("beta", [](const Belief& b) { return b.gains().beta; }, "LQR input weight of the gains.")
       .def_property_readonly("P0", [](const Belief& b) { return b.gains().P0; },
-                             "Initial estimate covariance (dof, dof), rad^2, of the gains.")
+                             "Initial estimate covariance (n, n) of the gains, rad^2 (with an uncertain target\n"
+                             "blkdiag(P0, diag(target_prior_std^2))).")
       .def(
           "ellipsoid",
           [](const Belief& b, int t, double k) {

@@ -197,7 +197,7 @@ void bind_planner(py::module_& m) {
         o.ik_attempts = ik_attempts;
         o.max_goals = max_goals;
         o.straight_lines = straight_lines;
-        if (!P0.is_none()) o.P0 = to_mat(P0, "P0", dof, dof);
+        if (!P0.is_none()) o.P0 = to_mat(P0, "P0");   // (dof, dof) or the whole state's: checked by plan
         o.keep_beliefs = keep_beliefs;
         o.probability_seed = probability_seed;
         o.verbose = verbose;

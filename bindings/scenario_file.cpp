@@ -54,6 +54,8 @@ py::dict spec_to_dict(const ScenarioSpec& s) {
   d["box_half_width"] = Vec(s.box_half_width);
   d["box_half_angle"] = s.box_half_angle ? py::cast(Vec(*s.box_half_angle)) : py::none();
   d["box_orientation"] = Mat(s.box_orientation);
+  d["target_prior_std"] = Vec(s.target_prior_std);
+  d["target_offset"] = s.target_offset ? py::cast(Vec(*s.target_offset)) : py::none();
   d["seed"] = s.seed;
   return d;
 }

@@ -81,8 +81,10 @@ void bind_simulate(py::module_& m) {
       [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, py::object alpha,
          py::object beta, py::object P0, int threads, py::object keep_traces, py::object max_joint_speed,
          py::object max_joint_accel, py::object check_limits, py::object keep_runs, py::object stop,
-         py::object settings, py::kwargs kw) {
+         py::object settings, py::object target_offset, py::kwargs kw) {
         const ToleranceBox b = to_box(box);
+        std::optional<Mat4> offset;
+        if (!target_offset.is_none()) offset = to_transform(target_offset, "target_offset");
         const std::uint64_t s = to_seed(seed);
         py::dict fields(kw);
         auto given = [&](const char* name, py::object v) {
@@ -109,8 +111,15 @@ void bind_simulate(py::module_& m) {
             [&](const StopToken* token) {
               MonteCarloOptions oo = out;
               oo.stop = token;
-              return belief ? simulate(model, *belief, b, runs, s, o, threads, oo)
-                            : simulate(model, q, b, runs, s, o, threads, oo);
+              if (!offset)
+                return belief ? simulate(model, *belief, b, runs, s, o, threads, oo)
+                              : simulate(model, q, b, runs, s, o, threads, oo);
+              // docs/method.md s.12: every run's true target is model.target @ target_offset.
+              check_runs(runs);
+              GaussianPlant world(model);
+              world.set_target_offset(offset);
+              const Tracker tracker = belief ? Tracker(model, *belief, o) : Tracker(model, q, o);
+              return simulate(tracker, world, b, runs, s, threads, oo);
             },
             outer);
       },
@@ -118,7 +127,7 @@ void bind_simulate(py::module_& m) {
       py::arg("alpha") = py::none(), py::arg("beta") = py::none(), py::arg("P0") = py::none(), py::arg("threads") = 0,
       py::arg("keep_traces") = false, py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(),
       py::arg("check_limits") = py::none(), py::arg("keep_runs") = true, py::arg("stop") = py::none(),
-      py::arg("settings") = py::none(),
+      py::arg("settings") = py::none(), py::arg("target_offset") = py::none(),
       R"doc(Monte Carlo of the tracker that ships (CaptureController's step) along q_traj on the model's world.
 
 q_traj: (l+1, dof) nominal trajectory, rad; or a Belief from vsplan.propagate, whose gains are
@@ -128,7 +137,13 @@ tracker's step (Kalman estimate, LQR correction, the chi-square gate, the speed 
 acceleration limits, the abort), and the command applied with motion noise M; exactly as
 vsplan.execute(vsplan.arm.SimulatedArm(model, seed, run=r), controller) does it. A run is a
 success when it ends inside `box` (a ToleranceBox, or a (2, 3) array [center; half_width], m)
-without diverging or aborting. threads: 0 = all cores; results do not depend on it.
+without diverging or aborting.
+
+An uncertain target (a model with target_prior_std, docs/method.md s.12): each run draws its
+true target from the prior, target_offset (4, 4) fixes it instead (the true target =
+model.target @ target_offset; also for a model without a prior: a target-blind tracker in a
+world whose target is off). The tool is judged against the true target: the box moves with it,
+and final_positions are the tool's position seen from the true target placed at model.target. threads: 0 = all cores; results do not depend on it.
 
 The tracker: `settings` (a vsplan.TrackerSettings) with the keywords given here applied on
 top (alpha, beta, P0, max_joint_speed, max_joint_accel, check_limits, and any other field:

@@ -145,7 +145,7 @@ camera's measurement at the true state (none where it does not see the target), 
 inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.simulate.)doc")
       .def(py::init([](const Model& model, bool motion_noise, bool measurement_noise, double dropout_rate,
                        double outlier_rate, double outlier_size, std::vector<int> dropout_steps,
-                       std::vector<int> outlier_steps, int stale_from) {
+                       std::vector<int> outlier_steps, int stale_from, py::object target_offset) {
              PlantFaults f;
              f.dropout_rate = dropout_rate;
              f.outlier_rate = outlier_rate;
@@ -155,12 +155,13 @@ inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.
              f.stale_from = stale_from;
              auto p = std::make_unique<GaussianPlant>(model, motion_noise, measurement_noise, f);
              p->set_recording(true);
+             if (!target_offset.is_none()) p->set_target_offset(to_transform(target_offset, "target_offset"));
              return p;
            }),
            py::arg("model"), py::arg("motion_noise") = true, py::arg("measurement_noise") = true,
            py::arg("dropout_rate") = 0.0, py::arg("outlier_rate") = 0.0, py::arg("outlier_size") = 0.2,
            py::arg("dropout_steps") = std::vector<int>(), py::arg("outlier_steps") = std::vector<int>(),
-           py::arg("stale_from") = -1)
+           py::arg("stale_from") = -1, py::arg("target_offset") = py::none())
       .def(
           "start",
           [](GaussianPlant& p, py::handle q_start, py::handle P0, std::uint64_t seed, std::uint64_t run) {
@@ -190,6 +191,9 @@ inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.
       .def_property_readonly("joints", [](const GaussianPlant& p) { return Vec(p.joints()); }, "True joints (dof,), rad.")
       .def_property_readonly("tool_pose", [](const GaussianPlant& p) { return Mat4(p.tool_pose()); },
                              "True tool pose bTe (4, 4).")
+      .def_property_readonly("target", [](const GaussianPlant& p) { return Mat4(p.target()); },
+                             "The true target bTo of this run (4, 4): the model's moved by target_offset, or by a\n"
+                             "draw from the model's target prior at start() (docs/method.md s.12).")
       .def_property_readonly("finite", &GaussianPlant::finite)
       .def_property_readonly("frames", &GaussianPlant::frames, "Frames measured since start.")
       .def_property_readonly("dof", &GaussianPlant::dof)

@@ -151,14 +151,16 @@ Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& 
         throw std::invalid_argument(s.str());
       }
   if (P0) {
-    check::spd(*P0, n, "P0");
+    // With an uncertain target P0 may be the whole state's (docs/method.md s.12), e.g. a filter's.
+    const int ns = model.state_size();
+    check::spd(*P0, ns > n && P0->rows() == ns ? ns : n, "P0");
     return *P0;
   }
   return model.motion_cov();
 }
 
 Mat augmented_p0(const Model& model, const Mat& P0) {
-  if (!model.has_target_prior()) return P0;
+  if (!model.has_target_prior() || P0.rows() == model.state_size()) return P0;
   const int n = model.dof();
   Mat A = Mat::Zero(n + 6, n + 6);
   A.topLeftCorner(n, n) = P0;

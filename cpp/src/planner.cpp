@@ -676,7 +676,11 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   const Vec q_start = q_start_in;
   o.limits = o.limits.or_defaults(dof);
   o.limits.validate(dof);
-  if (o.P0) check::spd(*o.P0, dof, "P0");
+  if (o.P0) {
+    // With an uncertain target also the whole state's (docs/method.md s.12).
+    const int ns = model.state_size();
+    check::spd(*o.P0, ns > dof && o.P0->rows() == ns ? ns : dof, "P0");
+  }
   const int threads = resolve_threads(o.threads);
   const WorkspaceChecker checker(model, o.workspace);
   {

@@ -940,6 +940,18 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
     const Vec3 rpy = t.has("target.rpy_deg") ? to_vec3(t.vec("target.rpy_deg"), kDeg) : Vec3::Zero();
     spec.target = xyz_rpy_transform(to_vec3(t.vec("target.xyz_m")), rpy);
   }
+  // An uncertain target (docs/method.md s.12).
+  if (t.has("target.prior_std_mm")) spec.target_prior_std.head<3>() = to_vec3(t.vec("target.prior_std_mm"), 1e-3);
+  if (t.has("target.prior_std_deg")) spec.target_prior_std.tail<3>() = to_vec3(t.vec("target.prior_std_deg"), kDeg);
+  if (t.has("target.offset_mm") || t.has("target.offset_deg")) {
+    Vec6 d = Vec6::Zero();
+    if (t.has("target.offset_mm")) d.head<3>() = to_vec3(t.vec("target.offset_mm"), 1e-3);
+    if (t.has("target.offset_deg")) d.tail<3>() = to_vec3(t.vec("target.offset_deg"), kDeg);
+    if (d.tail<3>().norm() >= 180.0 * kDeg)
+      t.fail("target.offset_deg", "expected a rotation vector shorter than 180 deg, got " +
+                                      std::to_string(d.tail<3>().norm() / kDeg) + " deg");
+    spec.target_offset = d;
+  }
   if (t.str("planner.goal") == "goal_deg" && !spec.q_goal)
     t.fail("planner.goal", "'goal_deg' needs target.goal_deg, which is not given");
 
@@ -1003,7 +1015,7 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   try {
     spec.noise.validate();
     if (!camera) camera = std::make_shared<EyeInHandCamera>(spec.hand_eye, spec.noise);
-    spec.model.emplace(robot, camera, spec.target, spec.joint_noise_std, spec.tau);
+    spec.model.emplace(robot, camera, spec.target, spec.joint_noise_std, spec.tau, spec.target_prior_std);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(t.source + ": " + e.what());
   }

@@ -104,9 +104,10 @@ Mat6 inverse_spd6(const Mat6& S) {
 
 Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, const TrackerSettings& settings)
     : dof_(model.dof()), ns_(model.state_size()), tau_(model.tau()), settings_(settings.resolved(model.dof())) {
-  P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  const Mat P0 = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  P0_ = P0.topLeftCorner(dof_, dof_);
   init(model, q_traj);   // the limit check before the gains: a refused trajectory costs nothing
-  gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0_));
+  gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0));
   prepare_gate();
 }
 
@@ -122,8 +123,9 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std
     throw std::invalid_argument("gains: expected gains for an estimated state of " + std::to_string(ns_) +
                                 (ns_ > dof_ ? " (joints and the uncertain target)" : " (the joints)") + ", got " +
                                 std::to_string(gains_->state_size) + "; compute them with the same model");
-  if (!settings_.P0) settings_.P0 = Mat(gains_->P0.topLeftCorner(dof_, dof_));
-  P0_ = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  if (!settings_.P0) settings_.P0 = gains_->P0;
+  const Mat P0 = check_trajectory_and_p0(model, q_traj, settings_.P0);
+  P0_ = P0.topLeftCorner(dof_, dof_);
   const LqgGains& g = *gains_;
   if (g.dof != dof_ || g.steps != static_cast<int>(q_traj.rows()) - 1)
     throw std::invalid_argument("gains: expected gains for " + std::to_string(q_traj.rows() - 1) + " steps of " +
@@ -132,7 +134,7 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std
   if (g.alpha != settings_.alpha || g.beta != settings_.beta)
     throw std::invalid_argument("settings: alpha and beta must be those of the gains (alpha = " +
                                 std::to_string(g.alpha) + ", beta = " + std::to_string(g.beta) + ")");
-  if (g.P0.rows() != ns_ || !(g.P0.topLeftCorner(dof_, dof_) - P0_).isZero(0.0))
+  if (g.P0.rows() != ns_ || !(g.P0.topLeftCorner(P0.rows(), P0.cols()) - P0).isZero(0.0))
     throw std::invalid_argument("settings: P0 must be the gains' P0");
   init(model, q_traj);
   prepare_gate();
@@ -143,7 +145,7 @@ Tracker::Tracker(const Model& model, const Belief& belief, const TrackerSettings
         TrackerSettings s = settings;
         s.alpha = belief.gains().alpha;
         s.beta = belief.gains().beta;
-        if (!s.P0) s.P0 = Mat(belief.gains().P0.topLeftCorner(belief.dof(), belief.dof()));
+        if (!s.P0) s.P0 = belief.gains().P0;
         return s;
       }()) {}
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import target_motion_jacobian, target_offset_transform
 from vsplan._core import CameraIntrinsics, PointCamera
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
 from vsplan._core import ToleranceBox, TruncationStep, success_probability, truncation_steps
@@ -52,6 +53,8 @@ __all__ = [
     "CameraIntrinsics",
     "PointCamera",
     "Model",
+    "target_offset_transform",
+    "target_motion_jacobian",
     "Belief",
     "propagate",
     "Simulation",

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -334,9 +334,11 @@ class Model:
     """
     Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).
     """
-    def __init__(self, robot: Robot, camera: Camera, target: typing.Any, joint_noise_std: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def __init__(self, robot: Robot, camera: Camera, target: typing.Any, joint_noise_std: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, target_prior_std: typing.Any = None) -> None:
         """
-        target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s.
+        target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s;
+        target_prior_std (6,): stds of the target's pose error [m, m, m, rad, rad, rad] about the target
+        frame's axes (docs/method.md s.12); None or 0: the target is known.
         """
     def __repr__(self) -> str:
         ...
@@ -348,6 +350,11 @@ class Model:
     @property
     def dof(self) -> int:
         ...
+    @property
+    def has_target_prior(self) -> bool:
+        """
+        Whether the target is uncertain (some target_prior_std > 0).
+        """
     @property
     def joint_noise_std(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
@@ -362,9 +369,19 @@ class Model:
     def robot(self) -> Robot:
         ...
     @property
+    def state_size(self) -> int:
+        """
+        The estimated state's size: dof, or dof + 6 with an uncertain target.
+        """
+    @property
     def target(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
         """
         bTo (4, 4).
+        """
+    @property
+    def target_prior_std(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (6,) stds of the target's pose error, [m, m, m, rad, rad, rad]; zero when it is known.
         """
     @property
     def tau(self) -> float:
@@ -517,32 +534,35 @@ class Belief:
     @property
     def H(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Measurement Jacobians H_t at x*_t, (l+1, 6, dof) (a copy).
+        Measurement Jacobians H_t at x*_t, (l+1, 6, n) (a copy); with an uncertain target the last six
+        columns are dz/dd (docs/method.md s.12).
         """
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Kalman gains K_t, (l+1, dof, 6); K_0 = 0 (a copy).
+        Kalman gains K_t, (l+1, n, 6); K_0 = 0 (a copy).
         """
     @property
     def L(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        LQR gains L_t, (l, dof, dof): ub_t = L_t xt_t (a copy).
+        LQR gains L_t, (l, dof, n): ub_t = L_t xt_t (a copy); n = state_size.
         """
     @property
     def P(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Filter covariances P_t, (l+1, dof, dof), rad^2 (a copy).
+        Filter covariances P_t, (l+1, n, n), rad^2 (a copy).
         """
     @property
     def P0(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
-        Initial estimate covariance (dof, dof), rad^2, of the gains.
+        Initial estimate covariance (n, n) of the gains, rad^2 (with an uncertain target
+        blkdiag(P0, diag(target_prior_std^2))).
         """
     @property
     def R(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        R_t, (l+1, 2 dof, 2 dof): covariance of [true deviation; its estimate].
+        R_t, (l+1, 2n, 2n): covariance of [true deviation; its estimate], n = state_size (with an
+        uncertain target the state is [joint deviation; target error], docs/method.md s.12).
         """
     @property
     def alpha(self) -> float:
@@ -572,6 +592,12 @@ class Belief:
     def ee_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         Tool position at the nominal state g(x*_t), (l+1, 3), m.
+        """
+    @property
+    def goal_shift(self) -> typing.Any:
+        """
+        Gamma (dof, 6): the joint offset Gamma d that keeps the tool on the target moved by d at the
+        capture (docs/method.md s.12); None when the target is known.
         """
     @property
     def measurement_bias(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -616,6 +642,12 @@ class Belief:
         """
         m_x,t, the mean of the true deviation x_t - x*_t, (l+1, dof), rad: driven by the camera's
         measurement bias (docs/method.md s.9.1), zero for an unbiased camera.
+        """
+    @property
+    def state_size(self) -> int:
+        """
+        n: the estimated state's size, dof, or dof + 6 with an uncertain target (the
+        target's pose error after the joints; docs/method.md s.12).
         """
     @property
     def steps(self) -> int:
@@ -1079,7 +1111,7 @@ class GaussianPlant:
     camera's measurement at the true state (none where it does not see the target), with faults to
     inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.simulate.
     """
-    def __init__(self, model: Model, motion_noise: bool = True, measurement_noise: bool = True, dropout_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_size: typing.SupportsFloat | typing.SupportsIndex = 0.2, dropout_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], outlier_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], stale_from: typing.SupportsInt | typing.SupportsIndex = -1) -> None:
+    def __init__(self, model: Model, motion_noise: bool = True, measurement_noise: bool = True, dropout_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_rate: typing.SupportsFloat | typing.SupportsIndex = 0.0, outlier_size: typing.SupportsFloat | typing.SupportsIndex = 0.2, dropout_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], outlier_steps: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex] = [], stale_from: typing.SupportsInt | typing.SupportsIndex = -1, target_offset: typing.Any = None) -> None:
         ...
     def apply(self, qd: typing.Any) -> None:
         """
@@ -1115,6 +1147,12 @@ class GaussianPlant:
     def joints(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         True joints (dof,), rad.
+        """
+    @property
+    def target(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        The true target bTo of this run (4, 4): the model's moved by target_offset, or by a
+        draw from the model's target prior at start() (docs/method.md s.12).
         """
     @property
     def tau(self) -> float:
@@ -1176,6 +1214,11 @@ class CaptureController:
         True after the deviation bound was exceeded.
         """
     @property
+    def believed_target(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+        """
+        The target as now believed (4, 4): model.target @ target_offset_transform(d).
+        """
+    @property
     def command(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         The last command (dof,), rad/s.
@@ -1183,7 +1226,8 @@ class CaptureController:
     @property
     def covariance(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
-        Covariance of the estimate (dof, dof), rad^2.
+        Covariance of the estimate (n, n), n = state_size: the joints' (dof, dof) block first,
+        rad^2; with an uncertain target then the target error's (m, rad).
         """
     @property
     def dof(self) -> int:
@@ -1207,6 +1251,12 @@ class CaptureController:
     def estimated_state(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         Estimated joint state x*_t + estimate (dof,), rad.
+        """
+    @property
+    def estimated_target_offset(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        The estimated target error d (6,), [m, m, m, rad, rad, rad] in the target frame
+        (docs/method.md s.12); zero when the model's target is known.
         """
     @property
     def finished(self) -> bool:
@@ -1262,6 +1312,11 @@ class CaptureController:
     def settings(self) -> TrackerSettings:
         """
         The TrackerSettings in force (a copy; limits given as a number repeated per joint).
+        """
+    @property
+    def state_size(self) -> int:
+        """
+        The estimated state's size: dof, or dof + 6 with an uncertain target.
         """
     @property
     def steps(self) -> int:
@@ -1676,7 +1731,7 @@ def shipped_model_urdf(name: str, data_dir: typing.Any = None) -> str:
     """
     The URDF file behind a shipped URDF model.
     """
-def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.Any = None, beta: typing.Any = None, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: typing.Any = None, keep_runs: typing.Any = True, stop: typing.Any = None, settings: typing.Any = None, **kwargs) -> Simulation:
+def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, alpha: typing.Any = None, beta: typing.Any = None, P0: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0, keep_traces: typing.Any = False, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: typing.Any = None, keep_runs: typing.Any = True, stop: typing.Any = None, settings: typing.Any = None, target_offset: typing.Any = None, **kwargs) -> Simulation:
     """
     Monte Carlo of the tracker that ships (CaptureController's step) along q_traj on the model's world.
     
@@ -1687,7 +1742,13 @@ def simulate(model: Model, q_traj: typing.Any, box: typing.Any, runs: typing.Sup
     acceleration limits, the abort), and the command applied with motion noise M; exactly as
     vsplan.execute(vsplan.arm.SimulatedArm(model, seed, run=r), controller) does it. A run is a
     success when it ends inside `box` (a ToleranceBox, or a (2, 3) array [center; half_width], m)
-    without diverging or aborting. threads: 0 = all cores; results do not depend on it.
+    without diverging or aborting.
+    
+    An uncertain target (a model with target_prior_std, docs/method.md s.12): each run draws its
+    true target from the prior, target_offset (4, 4) fixes it instead (the true target =
+    model.target @ target_offset; also for a model without a prior: a target-blind tracker in a
+    world whose target is off). The tool is judged against the true target: the box moves with it,
+    and final_positions are the tool's position seen from the true target placed at model.target. threads: 0 = all cores; results do not depend on it.
     
     The tracker: `settings` (a vsplan.TrackerSettings) with the keywords given here applied on
     top (alpha, beta, P0, max_joint_speed, max_joint_accel, check_limits, and any other field:
@@ -1743,6 +1804,16 @@ def tag36h11_image(id: typing.SupportsInt | typing.SupportsIndex) -> numpy.typin
     The tag36h11 marker ``id`` as (10, 10) uint8 cells, 255 white, 0 black, rows top to bottom as
     printed; the outer ring is the white quiet zone and the black square is the inner 8 x 8 cells
     (the detector's tag size is that square's side).
+    """
+def target_motion_jacobian(bTe: typing.Any, bTo: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 6]"]:
+    """
+    E (6, 6): the tool's motion relative to the target [v; w] (base frame, at the tool point) per unit target
+    error d (docs/method.md s.12).
+    """
+def target_offset_transform(d: typing.Any) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
+    """
+    T(d) (4, 4) for a target error d = [position (3), m; rotation vector (3), rad] in the target frame:
+    the true target is target @ T(d) (docs/method.md s.12).
     """
 def time_parameterize(path: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any, max_joint_accel: typing.Any = None) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
     """

@@ -334,6 +334,12 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
     } | _gaussian_summary(mean, cov)
     if box.has_angles:
         pred |= _orientation_summary(belief, box, sc.seed)
+    if model.has_target_prior:
+        # docs/method.md s.12: what the same trajectory predicts when the target is taken as known.
+        blind = vsplan.Model(model.robot, model.camera, model.target, model.joint_noise_std, model.tau)
+        b0 = vsplan.propagate(blind, q_traj, alpha=belief.alpha, beta=belief.beta, P0=sc.P0, check_limits=False)
+        pred["target_prior_std"] = np.asarray(model.target_prior_std)
+        pred["target_blind_exact"] = float(vsplan.success_probability(b0, box, method="exact", seed=sc.seed))
     return belief, pred, steps
 
 
@@ -365,9 +371,11 @@ def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: 
     import vsplan
 
     # Only what is reported is kept: the traces drawn and a bounded sample of end points.
+    # An uncertain target (docs/method.md s.12): each run's true target drawn from the prior, or the
+    # scenario's fixed [target] offset.
     return vsplan.simulate(model, belief, box, runs, seed=seed, settings=tracker_settings(sc, check_limits),
                            threads=sc.threads, keep_traces=sc.traces if traces else False,
-                           keep_runs=FIGURE_POINTS, stop=stop)
+                           keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
 
 
 def _plan_kwargs(sc: Scenario) -> dict:
@@ -693,6 +701,8 @@ def _agreement(pred: dict, mc: dict) -> dict:
             "exact_minus_simulated": pred["exact"] - mc["success_rate"],
             "truncation_minus_simulated": pred["truncation"] - mc["success_rate"],
             "exact_inside_interval": bool(lo <= pred["exact"] <= hi),
+            **({"target_blind_minus_simulated": pred["target_blind_exact"] - mc["success_rate"]}
+               if "target_blind_exact" in pred else {}),
             "predicted_over_simulated_std": np.asarray(pred["final_std_mm"]) / np.maximum(
                 np.asarray(mc["final_std_mm"]), 1e-300)}
 
@@ -1072,7 +1082,8 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
     t0 = time.perf_counter()
     res = progress.task(f"re-planning Monte Carlo ({runs} runs)", replanning.simulate_replanning, model, sc.q_start,
                         box, int(runs), seed=sc.seed + 1, plan_seed=sc.seed, period=period, candidates=candidates,
-                        alpha=sc.alpha, beta=sc.beta, margin=margin, settings=tracker_settings(sc), **options)
+                        alpha=sc.alpha, beta=sc.beta, margin=margin, settings=tracker_settings(sc),
+                        target_offset=sc.target_offset_transform(), **options)
     first = replanning.ReplanningController(model, sc.q_start, box, period=period, candidates=candidates,
                                             alpha=sc.alpha, beta=sc.beta, seed=sc.seed, margin=margin,
                                             settings=tracker_settings(sc), **options)
@@ -1086,6 +1097,7 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
             "fixed": {"successes": res.fixed_successes, "success_rate": res.fixed_success_rate,
                       "confidence_interval": list(res.fixed_confidence_interval)},
             "paired_difference": {"mean": mean, "standard_error": se},
+            "target_prior_std": sc.target_prior_std, "target_offset": sc.target_offset,
             "switches": {"runs_that_switched": int(np.count_nonzero(res.replans)), "total": int(res.replans.sum()),
                          "steps": res.switch_steps, "times_s": [[t * sc.tau for t in run] for run in res.switch_steps]}}
     report.write_trajectory(folder / "trajectory.csv", q, sc.tau)

@@ -104,12 +104,16 @@ class SimulatedArm(Arm):
         Frames (counted from 0, one per period) that are dropped or outliers.
     stale_from : int, optional
         From this frame on the camera keeps returning the frame before it (a frozen driver).
+    target_offset : (4, 4) array, optional
+        The true target is ``model.target @ target_offset`` (docs/method.md s.12). Default: drawn
+        from the model's target prior at the start (the model's target when it has none), as
+        :func:`vsplan.simulate` does.
     """
 
     def __init__(self, model, seed: int = 0, q0=None, P0=None, *, run: int = 0, motion_noise: bool = True,
                  measurement_noise: bool = True, dropout_rate: float = 0.0, outlier_rate: float = 0.0,
                  outlier_size: float = 0.2, dropout_steps=None, outlier_steps=None,
-                 stale_from: int | None = None) -> None:
+                 stale_from: int | None = None, target_offset=None) -> None:
         from vsplan import _core
 
         if not isinstance(model, _core.Model):
@@ -134,7 +138,8 @@ class SimulatedArm(Arm):
             dropout_rate=_rate(dropout_rate, "dropout_rate"), outlier_rate=_rate(outlier_rate, "outlier_rate"),
             outlier_size=float(outlier_size), dropout_steps=sorted(_steps(dropout_steps, "dropout_steps")),
             outlier_steps=sorted(_steps(outlier_steps, "outlier_steps")),
-            stale_from=-1 if stale_from is None else int(stale_from))
+            stale_from=-1 if stale_from is None else int(stale_from),
+            target_offset=None if target_offset is None else np.asarray(target_offset, dtype=float))
         self._placed = False
         if q0 is not None:
             q = np.asarray(q0, dtype=float)
@@ -204,6 +209,21 @@ class SimulatedArm(Arm):
         """The true tool pose bTe (4, 4)."""
         self._check_placed()
         return np.asarray(self._plant.tool_pose, dtype=float)
+
+    def true_target(self) -> np.ndarray:
+        """The true target bTo (4, 4) of this run (docs/method.md s.12)."""
+        self._check_placed()
+        return np.asarray(self._plant.target, dtype=float)
+
+    def tool_pose_from_target(self) -> np.ndarray:
+        """The true tool pose seen from the true target placed at the model's target,
+        model.target @ inv(true_target) @ tool_pose (4, 4): what a tolerance box about the
+        model's target judges (docs/method.md s.12); the true pose when the target is known."""
+        T, true = self.tool_pose(), self.true_target()
+        target = np.asarray(self.model.target, dtype=float)
+        if np.array_equal(true, target):
+            return T
+        return target @ np.linalg.inv(true) @ T
 
     def _check_placed(self) -> None:
         if not self._placed:

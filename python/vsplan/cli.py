@@ -324,6 +324,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         a = d["agreement"]
         print(f"exact prediction {'inside' if a['exact_inside_interval'] else 'OUTSIDE'} the simulated 95 % interval "
               f"(difference {100 * a['exact_minus_simulated']:+.2f} points)")
+        if "target_blind_exact" in d["prediction"]:
+            print(f"uncertain target: the target-blind prediction {100 * d['prediction']['target_blind_exact']:.2f} % "
+                  f"(difference {100 * a['target_blind_minus_simulated']:+.2f} points)")
 
     return _emit(args, doc, human)
 

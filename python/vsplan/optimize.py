@@ -390,15 +390,29 @@ def command_jump(belief: Any, max_joint_accel: Any, joint_noise_var: Any = None)
     if steps < 2:
         return 0.0
     dof = int(belief.dof)
+    n = int(belief.state_size)
     tau = float(belief.tau)
     K, H, P, R = (np.asarray(belief.K), np.asarray(belief.H), np.asarray(belief.P), np.asarray(belief.R))
-    M = np.zeros(dof) if joint_noise_var is None else np.asarray(joint_noise_var, dtype=float)
+    M = np.zeros(n)
+    if joint_noise_var is not None:
+        M[:dof] = np.asarray(joint_noise_var, dtype=float)
     t = np.arange(1, steps)
-    Pm = P[t - 1] + np.eye(dof)[None] * M[None, None, :]
-    khp = np.einsum("tij,tjk,tki->ti", K[t], H[t], Pm)
-    sx = np.einsum("tii->ti", R[t - 1][:, dof:, dof:])
-    c = lam[t] - lam[t - 1] + tau * lam[t] * lam[t - 1]
-    var = (c * c)[:, None] * sx + (lam[t] ** 2)[:, None] * khp
+    Pm = P[t - 1] + np.eye(n)[None] * M[None, None, :]
+    if n == dof:
+        khp = np.einsum("tij,tjk,tki->ti", K[t], H[t], Pm)
+        sx = np.einsum("tii->ti", R[t - 1][:, dof:, dof:])
+        c = lam[t] - lam[t - 1] + tau * lam[t] * lam[t - 1]
+        var = (c * c)[:, None] * sx + (lam[t] ** 2)[:, None] * khp
+    else:
+        # An uncertain target (docs/method.md s.12): ub = L_t xt with L_t = lambda_t [I, -Gamma]
+        # and xt_t = F xt_{t-1} + K_t y_t, F = I + B L_{t-1}: the jump is C xt_{t-1} + L_t K_t y_t
+        # with C = L_t F - L_{t-1}.
+        F = np.broadcast_to(np.eye(n), (t.size, n, n)).copy()
+        F[:, :dof, :] += tau * L[t - 1]
+        C = np.einsum("tij,tjk->tik", L[t], F) - L[t - 1]
+        Ecov = R[t - 1][:, n:, n:]
+        KHP = np.einsum("tij,tjk,tkl->til", K[t], H[t], Pm)
+        var = (np.einsum("tij,tjk,tik->ti", C, Ecov, C) + np.einsum("tij,tjk,tik->ti", L[t], KHP, L[t]))
     step = np.asarray(max_joint_accel, dtype=float) * tau
     return float(np.max(np.sqrt(np.clip(var, 0.0, None)) / step[None, :]))
 

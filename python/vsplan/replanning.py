@@ -48,6 +48,27 @@ class _Proposal:
     p_cur: float
     splice: int
     error: str = ""
+    model: Any = None          # an uncertain target: the model re-centred on the believed target
+    target_offset: np.ndarray | None = None   # the estimated target error it was re-centred by
+
+
+def _moved_box(box: Any, D: np.ndarray) -> Any:
+    """The tolerance box carried by the rigid motion D (4, 4): its centre and its orientation."""
+    c = D[:3, :3] @ np.asarray(box.center) + D[:3, 3]
+    if getattr(box, "half_angle", None) is None:
+        return _core.ToleranceBox(c, np.asarray(box.half_width))
+    return _core.ToleranceBox(c, np.asarray(box.half_width), half_angle=np.asarray(box.half_angle),
+                              orientation=D[:3, :3] @ np.asarray(box.orientation))
+
+
+def _recentred(model: Any, d: np.ndarray) -> tuple[Any, np.ndarray]:
+    """The model with its target moved to the believed one, target @ T(d), the same prior; and
+    the motion D (4, 4) that carries the old target onto it (docs/method.md s.12, s.18)."""
+    target = np.asarray(model.target)
+    new = target @ np.asarray(_core.target_offset_transform(d))
+    m = _core.Model(model.robot, model.camera, new, np.asarray(model.joint_noise_std), float(model.tau),
+                    target_prior_std=np.asarray(model.target_prior_std))
+    return m, new @ np.linalg.inv(target)
 
 
 def _rest_rows(q: np.ndarray, tau: float, accel: np.ndarray) -> np.ndarray:
@@ -70,8 +91,11 @@ class ReplanningController:
     margin: the predicted success a re-plan must add to be taken (negative: a re-plan is taken even
     when it predicts up to -margin less, for tests); settings: a vsplan.TrackerSettings
     (gate, limits, P0; its P0 is the first plan's); wait: see the module doc; plan_options: further
-    keywords of vsplan.plan (planner, max_joint_speed, ik_attempts, ...). The re-plans reuse the
-    first plan's goal configurations (plan.goals: the target does not move) and run on one thread.
+    keywords of vsplan.plan (planner, max_joint_speed, ik_attempts, ...). With a known target the
+    re-plans reuse the first plan's goal configurations (plan.goals: the target does not move);
+    with an uncertain one (a model with target_prior_std, docs/method.md s.12) each re-plan goes to
+    the target as now believed (the controller's estimate of its error), a switch re-centres the
+    model on it (.model_in_use, .believed_target), and the box moves with it. They run on one thread.
 
     .step(z), .done, .finished, .aborted, .t, .estimate, ... as CaptureController's (of the
     trajectory being followed); .trajectory the current trajectory (from the step it took over,
@@ -122,7 +146,10 @@ class ReplanningController:
         # The capture's goal configurations do not change with a known target: the re-plans reuse
         # the first plan's instead of solving the inverse kinematics again.
         self._replan_options = dict(self._plan_options)
-        self._replan_options.setdefault("q_goal", np.asarray(plan.goals))
+        self._uncertain = bool(model.has_target_prior)
+        if not self._uncertain:
+            self._replan_options.setdefault("q_goal", np.asarray(plan.goals))
+        self._model_now, self._box_now = model, box   # re-centred on the believed target at a switch
         self._traj = np.asarray(plan.best_trajectory)
         self._start = 0
         self._ctrl = _core.CaptureController(model, self._traj, self.alpha, self.beta, settings=self.settings)
@@ -173,6 +200,17 @@ class ReplanningController:
     def reset(self) -> None:
         raise ValueError("ReplanningController: make a new one rather than reset (the plans depend on the run)")
 
+    @property
+    def model_in_use(self) -> Any:
+        """The model of the trajectory being followed (re-centred on the believed target after a
+        switch, with an uncertain target)."""
+        return self._model_now
+
+    @property
+    def believed_target(self) -> np.ndarray:
+        """The target as now believed (4, 4)."""
+        return np.asarray(self._ctrl.believed_target)
+
     def step(self, z: Any) -> np.ndarray:
         """One control period, as CaptureController.step; at each period boundary a pending
         re-plan may take over and the next one is started."""
@@ -201,7 +239,8 @@ class ReplanningController:
     def _launch(self) -> None:
         c = self._ctrl
         local = int(c.t)
-        snapshot = (self._t, local, self._traj, np.asarray(c.estimate).copy(), np.asarray(c.covariance).copy())
+        snapshot = (self._t, local, self._traj, np.asarray(c.estimate).copy(), np.asarray(c.covariance).copy(),
+                    np.asarray(c.estimated_target_offset).copy())
         self._pending = self._pool.submit(self._propose, *snapshot)
 
     def _consider(self, u: np.ndarray) -> None:
@@ -220,15 +259,25 @@ class ReplanningController:
             return
         c = self._ctrl
         e = np.asarray(c.estimate)
+        model = self._model_now
+        if prop.model is not None:
+            # Re-centred on the target believed at the launch: what the estimate has moved since
+            # then stays an offset (docs/method.md s.12, s.18).
+            e = np.concatenate([e, np.asarray(c.estimated_target_offset) - prop.target_offset])
+            model = prop.model
         P = np.asarray(c.covariance) + np.outer(e, e)   # the known offset, as uncertainty (docs/method.md s.18)
         P = 0.5 * (P + P.T)
-        self._ctrl = _core.CaptureController(self.model, prop.q_traj, self.alpha, self.beta, settings=self.settings, P0=P,
+        self._ctrl = _core.CaptureController(model, prop.q_traj, self.alpha, self.beta, settings=self.settings, P0=P,
                                              initial_command=u, check_limits=False)
+        if prop.model is not None:
+            D = np.asarray(prop.model.target) @ np.linalg.inv(np.asarray(self._model_now.target))
+            self._model_now, self._box_now = prop.model, _moved_box(self._box_now, D)
         self.switches.append(Switch(step=self._t, time_s=self._t * self.model.tau, probability_before=prop.p_cur,
                                     probability_after=prop.p_new, splice_step=prop.splice))
         self._traj, self._start = prop.q_traj, self._t
 
-    def _propose(self, t_global: int, local: int, traj: np.ndarray, est: np.ndarray, cov: np.ndarray) -> _Proposal:
+    def _propose(self, t_global: int, local: int, traj: np.ndarray, est: np.ndarray, cov: np.ndarray,
+                 d_est: np.ndarray) -> _Proposal:
         s = local + self.period_steps          # the boundary where it may take over (local row)
         start = t_global + self.period_steps
         if s >= traj.shape[0] - 1:
@@ -238,24 +287,36 @@ class ReplanningController:
         r = int(rest[0])
         if r >= traj.shape[0] - 1:
             return _Proposal(start, None, 0.0, 0.0, r - s)   # no rest point before the goal: nothing to re-route
-        P0 = cov + np.outer(est, est)
-        P0 = 0.5 * (P0 + P0.T)
         seed = _splitmix64(_splitmix64(self.seed ^ 0x7265706C616E) + start) >> 1
+        model, box = self._model_now, self._box_now
+        new_model, new_box = model, box
+        e_cur = est
+        if self._uncertain:
+            # The whole estimate is an offset from the current plan; the re-plan goes to the believed
+            # target, from which only the joints' estimate is off (docs/method.md s.12, s.18).
+            e_cur = np.concatenate([est, d_est])
+            new_model, D = _recentred(model, d_est)
+            new_box = _moved_box(box, D)
+            est = np.concatenate([est, np.zeros(6)])
+        P0 = 0.5 * (cov + cov.T) + np.outer(est, est)
+        P_cur = 0.5 * (cov + cov.T) + np.outer(e_cur, e_cur)
         try:
-            plan = _core.plan(self.model, traj[r], self.box, candidates=self.candidates, seed=seed, alpha=self.alpha,
+            plan = _core.plan(new_model, traj[r], new_box, candidates=self.candidates, seed=seed, alpha=self.alpha,
                               beta=self.beta, P0=P0, threads=1, **self._replan_options)
             new = np.vstack([traj[s:r], np.asarray(plan.best_trajectory)])
-            p_new = self._predict(new, P0)
-            p_cur = self._predict(traj[s:], P0)
+            p_new = self._predict(new_model, new_box, new, P0)
+            p_cur = self._predict(model, box, traj[s:], P_cur)
         except (ValueError, RuntimeError) as e:
             return _Proposal(start, None, 0.0, 0.0, r - s, error=str(e).splitlines()[0])
+        if self._uncertain:
+            return _Proposal(start, new, p_new, p_cur, r - s, model=new_model, target_offset=d_est)
         return _Proposal(start, new, p_new, p_cur, r - s)
 
-    def _predict(self, q: np.ndarray, P0: np.ndarray) -> float:
-        b = _core.propagate(self.model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
-        if getattr(self.box, "half_angle", None) is not None:   # an orientation tolerance: the 6-D test
-            return float(_core.success_probability(b, self.box, method="exact"))
-        return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), self.box,
+    def _predict(self, model: Any, box: Any, q: np.ndarray, P0: np.ndarray) -> float:
+        b = _core.propagate(model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
+        if getattr(box, "half_angle", None) is not None:   # an orientation tolerance: the 6-D test
+            return float(_core.success_probability(b, box, method="exact"))
+        return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), box,
                                                method="exact"))
 
     def __repr__(self) -> str:
@@ -297,11 +358,13 @@ def _success(box: Any, T: np.ndarray) -> bool:
 
 
 def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int = 0, plan_seed: int = 0,
-                        **controller: Any) -> ReplanningSimulation:
+                        target_offset: Any = None, **controller: Any) -> ReplanningSimulation:
     """Run ``runs`` captures with a ReplanningController (seed ``plan_seed``, keywords ``controller``; wait=True) on
-    vsplan.arm.SimulatedArm(model, seed, run=r) through vsplan.execute, and the same arms with a
-    CaptureController on the controller's first plan: the simulated success of both, paired
-    (docs/method.md s.18). Slow (a re-plan every period of every run): meant for hundreds of runs."""
+    vsplan.arm.SimulatedArm(model, seed, run=r, target_offset=target_offset) through vsplan.execute, and the
+    same arms with a CaptureController on the controller's first plan: the simulated success of both, paired
+    (docs/method.md s.18). Both are judged against the run's true target (s.12; drawn from the model's target
+    prior unless target_offset (4, 4) fixes it). Slow (a re-plan every period of every run): meant for hundreds
+    of runs."""
     from vsplan.arm import SimulatedArm
     from vsplan.execution import execute
     from vsplan.experiment import wilson_interval
@@ -316,18 +379,18 @@ def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int
     for r in range(int(runs)):
         rc = ReplanningController(model, q_start, box, **controller)
         first = rc if first is None else first
-        arm = SimulatedArm(model, seed=seed, run=r)
+        arm = SimulatedArm(model, seed=seed, run=r, target_offset=target_offset)
         execute(arm, rc)
         rc.close()
-        T = arm.tool_pose()   # the true pose, as the Monte Carlo scores it; an aborted run fails
+        T = arm.tool_pose_from_target()   # the true pose, as the Monte Carlo scores it; an aborted run fails
         ok.append(_success(box, T) and not rc.aborted)
         ends.append(T[:3, 3].copy())
         replans.append(rc.replans)
         steps.append([s.step for s in rc.switches])
         cc = _core.CaptureController(model, rc.initial_trajectory, rc.alpha, rc.beta, settings=rc.settings)
-        arm = SimulatedArm(model, seed=seed, run=r)
+        arm = SimulatedArm(model, seed=seed, run=r, target_offset=target_offset)
         execute(arm, cc)
-        T = arm.tool_pose()
+        T = arm.tool_pose_from_target()
         fixed_ok.append(_success(box, T) and not cc.aborted)
         fixed_ends.append(T[:3, 3].copy())
     n, k, kf = int(runs), int(sum(ok)), int(sum(fixed_ok))

@@ -196,6 +196,10 @@ class Scenario:
     require_visible_s: float = 0.0                        # s, planner.require_visible_s (0: off)
     box_half_angle: np.ndarray | None = None              # (3,) rad, tolerance.half_angle_deg (None: position only)
     box_orientation: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) axes of the rotation error
+    # An uncertain target (docs/method.md s.12): the prior's stds [m, m, m, rad, rad, rad] (zeros:
+    # known), and the simulated true target's offset d (6,) or None (drawn from the prior each run).
+    target_prior_std: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    target_offset: np.ndarray | None = None
 
     # -- builders -----------------------------------------------------------------------
 
@@ -222,8 +226,21 @@ class Scenario:
         import vsplan
 
         _require(vsplan, "Model")
+        prior = self.target_prior_std if self.has_target_prior else None
         return vsplan.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
-                            self.joint_noise_std, self.tau)
+                            self.joint_noise_std, self.tau, target_prior_std=prior)
+
+    @property
+    def has_target_prior(self) -> bool:
+        """Whether the target is uncertain ([target] prior_std_mm / prior_std_deg > 0)."""
+        return bool(np.any(self.target_prior_std > 0))
+
+    def target_offset_transform(self) -> np.ndarray | None:
+        """T(d) (4, 4) of [target] offset_mm / offset_deg: the simulated true target is
+        target @ T(d); None when not given (the Monte Carlo then draws it from the prior)."""
+        if self.target_offset is None:
+            return None
+        return np.asarray(_core.target_offset_transform(self.target_offset))
 
     def box(self):
         """The tolerance box (vsplan.ToleranceBox) around the target position; with the rotation-error
@@ -289,6 +306,8 @@ class Scenario:
             "box_center_m": self.box_center.tolist(),
             "box_half_width_m": self.box_half_width.tolist(),
             "box_half_angle_rad": None if self.box_half_angle is None else self.box_half_angle.tolist(),
+            "target_prior_std": self.target_prior_std.tolist(),
+            "target_offset": None if self.target_offset is None else self.target_offset.tolist(),
             "alpha": self.alpha,
             "beta": self.beta,
             "gate_probability": self.gate_probability,
@@ -403,6 +422,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         require_visible_s=float(raw["planner"]["require_visible_s"]),
         box_half_angle=arr(spec.get("box_half_angle")),
         box_orientation=np.asarray(spec.get("box_orientation", np.eye(3)), dtype=float),
+        target_prior_std=np.asarray(spec["target_prior_std"], dtype=float),
+        target_offset=arr(spec["target_offset"]),
     )
 
 

@@ -71,8 +71,15 @@ class VSPLAN_EXPORT CaptureController {
   /// Squared Mahalanobis distance of the last innovation (NaN if there was none).
   double last_mahalanobis2() const { return state_.last_d2; }
   /// The filter's estimate xt of the deviation x_t - x*_t at the last step, (dof) rad.
-  const Vec& estimate() const { return state_.xt; }
-  /// Its covariance P, dof x dof, rad^2.
+  Vec estimate() const { return state_.xt.head(dof()); }
+  /// The estimated target error (docs/method.md s.12), [m, m, m, rad, rad, rad]; zero when the
+  /// model's target is known.
+  Vec6 estimated_target_offset() const { return tracker_->estimated_target_offset(state_); }
+  /// The target as now believed, bTo T(estimated_target_offset()).
+  Mat4 believed_target() const { return tracker_->believed_target(state_); }
+  /// The estimated state's size: dof, or dof + 6 with an uncertain target.
+  int state_size() const { return tracker_->state_size(); }
+  /// The estimate's covariance P, state_size square (the joints first), rad^2 (and m, rad).
   const Mat& covariance() const { return tracker_->covariance(state_); }
   /// The time index of estimate(): the last step's t (0 before any step).
   int estimate_t() const { return state_.estimate_t; }

@@ -147,11 +147,13 @@ class VSPLAN_EXPORT Belief {
 };
 
 /// Checks a nominal trajectory for `model` (at least 2 rows, dof columns, finite) and
-/// returns P0 (given, checked SPD, or the default diag(joint_noise_std^2)), dof x dof.
-/// (The gains' P0 adds the target prior's block, augmented_p0.)
+/// returns P0 (given, checked SPD, or the default diag(joint_noise_std^2)): dof x dof, or with
+/// an uncertain target also the whole state's (dof + 6 square, docs/method.md s.12).
+/// (The gains' P0 adds the target prior's block to a dof x dof one, augmented_p0.)
 VSPLAN_EXPORT Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& q_traj,
                                           const std::optional<Mat>& P0);
-/// blkdiag(P0, diag(target_prior_std^2)) with a target prior (docs/method.md s.12), else P0.
+/// blkdiag(P0, diag(target_prior_std^2)) with a target prior (docs/method.md s.12) and a
+/// dof x dof P0; else P0 as it is.
 VSPLAN_EXPORT Mat augmented_p0(const Model& model, const Mat& P0);
 
 /// The LQR and Kalman gains along q_traj ((l+1) x dof, one row per control period;

@@ -97,6 +97,11 @@ struct VSPLAN_EXPORT ScenarioSpec {
   double gate_probability = kDefaultGateProbability;   ///< the tracker's gate (lqg.gate_probability)
   double abort_deviation = kDefaultAbortDeviation;     ///< rad (lqg.abort_deviation_deg)
   Mat P0;                             ///< dof x dof, rad^2
+  /// The target prior's stds [m, m, m, rad, rad, rad] (docs/method.md s.12; zero: known).
+  Vec6 target_prior_std = Vec6::Zero();
+  /// target.offset_mm / offset_deg: the true target is target @ T(offset) in simulation; none:
+  /// drawn from the prior.
+  std::optional<Vec6> target_offset;
   Vec3 box_half_width = Vec3::Constant(0.0025);  ///< m
   /// rad (tolerance.half_angle_deg); none: the box limits the position only.
   std::optional<Vec3> box_half_angle;

@@ -42,7 +42,10 @@ inline constexpr double kDefaultAbortDeviation = 0.1;
 struct VSPLAN_EXPORT TrackerSettings {
   double alpha = 1.0;                  ///< LQR state weight, C = alpha I
   double beta = 1.0;                   ///< LQR input weight, D = beta I
-  std::optional<Mat> P0;               ///< initial estimate covariance, dof x dof, rad^2 (default diag(sigma^2))
+  /// initial estimate covariance, dof x dof, rad^2 (default diag(sigma^2)); with an uncertain
+  /// target also the whole state's, dof + 6 square (docs/method.md s.12). A tracker's settings()
+  /// hold the joints' block (its gains' P0 the whole).
+  std::optional<Mat> P0;
   /// Gate on the squared Mahalanobis distance y' S^-1 y of the innovation y (S = H P- H' + N):
   /// a measurement above it is rejected. Default: the kDefaultGateProbability quantile of
   /// chi-square(6). +inf disables the gate.
