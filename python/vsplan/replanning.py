@@ -49,7 +49,7 @@ class _Proposal:
     splice: int
     error: str = ""
     model: Any = None          # an uncertain target: the model re-centred on the believed target
-    target_offset: np.ndarray | None = None   # the estimated target error it was re-centred by
+    estimate: np.ndarray | None = None   # the estimate [joints; target error] it was planned from
 
 
 def _moved_box(box: Any, D: np.ndarray) -> Any:
@@ -59,6 +59,50 @@ def _moved_box(box: Any, D: np.ndarray) -> Any:
         return _core.ToleranceBox(c, np.asarray(box.half_width))
     return _core.ToleranceBox(c, np.asarray(box.half_width), half_angle=np.asarray(box.half_angle),
                               orientation=D[:3, :3] @ np.asarray(box.orientation))
+
+
+def _mean_end_pose(model: Any, traj: np.ndarray, row: int, est: np.ndarray, d_est: np.ndarray, u_prev: np.ndarray,
+                   settings: Any, alpha: float, beta: float) -> np.ndarray:
+    """Where a plan's tracker is expected to put the tool (4, 4), seen from the believed target
+    placed at model.target (docs/method.md s.18): the tracker's step on its mean, innovations at
+    zero, along traj from its row ``row`` on, from the estimate (est joints, d_est target) of the
+    step before it and the command u_prev issued there, with the settings' speed and acceleration
+    limits clipping the command. The linear goal shift Gamma dt asks for motion beyond a trajectory
+    already timed at those limits, which LQG-MP does not see."""
+    b = _core.propagate(model, traj, alpha=alpha, beta=beta, check_limits=False)
+    lam = np.asarray(b.L)[:, 0, 0]
+    gamma = b.goal_shift
+    shift = np.zeros(traj.shape[1]) if gamma is None else np.asarray(gamma) @ d_est
+    tau = float(model.tau)
+    u_nom = np.diff(traj, axis=0) / tau
+    dof = traj.shape[1]
+    speed = None if settings.max_joint_speed is None else np.broadcast_to(np.asarray(settings.max_joint_speed), (dof,))
+    accel = None if settings.max_joint_accel is None else np.broadcast_to(np.asarray(settings.max_joint_accel), (dof,))
+    x = np.array(est, dtype=float)
+    u_last = np.array(u_prev, dtype=float)
+    if row > 0:
+        x += tau * (u_last - u_nom[row - 1])    # xt- = xt + tau ub
+    for t in range(row, lam.size):
+        u = u_nom[t] + lam[t] * (x - shift)
+        if accel is not None:
+            u = np.clip(u, u_last - accel * tau, u_last + accel * tau)
+        if speed is not None:
+            u = np.clip(u, -speed, speed)
+        x += tau * (u - u_nom[t])
+        u_last = u
+    T = np.asarray(model.robot.fk(traj[-1] + x))
+    believed = np.asarray(model.target) @ np.asarray(_core.target_offset_transform(d_est))
+    return np.asarray(model.target) @ np.linalg.inv(believed) @ T
+
+
+def _well_inside(box: Any, T: np.ndarray) -> bool:
+    """Whether the pose T (4, 4) is within half the box's half widths (and half angles) of its centre."""
+    if np.any(np.abs(T[:3, 3] - np.asarray(box.center)) > 0.5 * np.asarray(box.half_width)):
+        return False
+    if getattr(box, "half_angle", None) is not None:
+        e = np.asarray(box.rotation_error(np.ascontiguousarray(T[:3, :3])))
+        return bool(np.all(np.abs(e) <= 0.5 * np.asarray(box.half_angle)))
+    return True
 
 
 def _recentred(model: Any, d: np.ndarray) -> tuple[Any, np.ndarray]:
@@ -240,7 +284,7 @@ class ReplanningController:
         c = self._ctrl
         local = int(c.t)
         snapshot = (self._t, local, self._traj, np.asarray(c.estimate).copy(), np.asarray(c.covariance).copy(),
-                    np.asarray(c.estimated_target_offset).copy())
+                    np.asarray(c.estimated_target_offset).copy(), np.asarray(c.command).copy())
         self._pending = self._pool.submit(self._propose, *snapshot)
 
     def _consider(self, u: np.ndarray) -> None:
@@ -261,9 +305,10 @@ class ReplanningController:
         e = np.asarray(c.estimate)
         model = self._model_now
         if prop.model is not None:
-            # Re-centred on the target believed at the launch: what the estimate has moved since
-            # then stays an offset (docs/method.md s.12, s.18).
-            e = np.concatenate([e, np.asarray(c.estimated_target_offset) - prop.target_offset])
+            # Planned from the estimate at the launch (the joints' offset carried, the model
+            # re-centred on the believed target): what the estimate has moved since then stays an
+            # offset (docs/method.md s.12, s.18).
+            e = np.concatenate([e, np.asarray(c.estimated_target_offset)]) - prop.estimate
             model = prop.model
         P = np.asarray(c.covariance) + np.outer(e, e)   # the known offset, as uncertainty (docs/method.md s.18)
         P = 0.5 * (P + P.T)
@@ -277,7 +322,7 @@ class ReplanningController:
         self._traj, self._start = prop.q_traj, self._t
 
     def _propose(self, t_global: int, local: int, traj: np.ndarray, est: np.ndarray, cov: np.ndarray,
-                 d_est: np.ndarray) -> _Proposal:
+                 d_est: np.ndarray, u_now: np.ndarray) -> _Proposal:
         s = local + self.period_steps          # the boundary where it may take over (local row)
         start = t_global + self.period_steps
         if s >= traj.shape[0] - 1:
@@ -289,35 +334,64 @@ class ReplanningController:
             return _Proposal(start, None, 0.0, 0.0, r - s)   # no rest point before the goal: nothing to re-route
         seed = _splitmix64(_splitmix64(self.seed ^ 0x7265706C616E) + start) >> 1
         model, box = self._model_now, self._box_now
-        new_model, new_box = model, box
-        e_cur = est
-        if self._uncertain:
-            # The whole estimate is an offset from the current plan; the re-plan goes to the believed
-            # target, from which only the joints' estimate is off (docs/method.md s.12, s.18).
-            e_cur = np.concatenate([est, d_est])
-            new_model, D = _recentred(model, d_est)
-            new_box = _moved_box(box, D)
-            est = np.concatenate([est, np.zeros(6)])
-        P0 = 0.5 * (cov + cov.T) + np.outer(est, est)
-        P_cur = 0.5 * (cov + cov.T) + np.outer(e_cur, e_cur)
+        cov = 0.5 * (cov + cov.T)
         try:
-            plan = _core.plan(new_model, traj[r], new_box, candidates=self.candidates, seed=seed, alpha=self.alpha,
+            if self._uncertain:
+                # docs/method.md s.12, s.18: the current plan's tracker steers towards its trajectory
+                # moved by Gamma dt, so only xt_q - Gamma dt is an offset from it. The re-plan goes
+                # to the believed target (the model re-centred there, the box carried along) from
+                # where the arm is believed to be: the rows to the point of rest, and the new plan's
+                # start, moved by the joints' estimate, from which nothing is then off.
+                # Both plans are predicted from the same covariance, each with its mean end pose
+                # from the tracker's mean step (_mean_end_pose): the current plan's goal shift is
+                # linear in dt and, on a trajectory timed at the limits, clipped.
+                e_cur = np.zeros(cov.shape[0])
+                new_model, D = _recentred(model, d_est)
+                new_box = _moved_box(box, D)
+                prefix, q_from, P0 = traj[s:r] + est, traj[r] + est, cov
+                bias = _mean_end_pose(model, traj, local, est, d_est, u_now, self.settings, self.alpha, self.beta)
+                if _well_inside(box, bias):
+                    # The current plan is expected to end well inside the box: a re-plan would only
+                    # trade paths whose predictions differ by less than LQG-MP resolves.
+                    return _Proposal(start, None, 0.0, 0.0, r - s)
+            else:
+                e_cur = est
+                new_model, new_box = model, box
+                prefix, q_from = traj[s:r], traj[r]
+                P0 = cov + np.outer(est, est)
+            P_cur = cov + np.outer(e_cur, e_cur)
+            plan = _core.plan(new_model, q_from, new_box, candidates=self.candidates, seed=seed, alpha=self.alpha,
                               beta=self.beta, P0=P0, threads=1, **self._replan_options)
-            new = np.vstack([traj[s:r], np.asarray(plan.best_trajectory)])
-            p_new = self._predict(new_model, new_box, new, P0)
-            p_cur = self._predict(model, box, traj[s:], P_cur)
+            new = np.vstack([prefix, np.asarray(plan.best_trajectory)])
+            end_new = None
+            if self._uncertain:
+                u_before = (traj[s] - traj[s - 1]) / self.model.tau if s > 0 else np.zeros(new.shape[1])
+                end_new = _mean_end_pose(new_model, new, 0, np.zeros(new.shape[1]), np.zeros(6), u_before,
+                                         self.settings, self.alpha, self.beta)
+            p_new = self._predict(new_model, new_box, new, P0, end_pose=end_new)
+            p_cur = self._predict(model, box, traj[s:], P_cur, end_pose=bias if self._uncertain else None)
         except (ValueError, RuntimeError) as e:
             return _Proposal(start, None, 0.0, 0.0, r - s, error=str(e).splitlines()[0])
         if self._uncertain:
-            return _Proposal(start, new, p_new, p_cur, r - s, model=new_model, target_offset=d_est)
+            return _Proposal(start, new, p_new, p_cur, r - s, model=new_model, estimate=np.concatenate([est, d_est]))
         return _Proposal(start, new, p_new, p_cur, r - s)
 
-    def _predict(self, model: Any, box: Any, q: np.ndarray, P0: np.ndarray) -> float:
+    def _predict(self, model: Any, box: Any, q: np.ndarray, P0: np.ndarray, end_pose: Any = None) -> float:
+        """LQG-MP's success probability of q from P0; end_pose (4, 4): the mean end pose instead of
+        fk(q[-1]) (a known bias), the spread LQG-MP's."""
         b = _core.propagate(model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
-        if getattr(box, "half_angle", None) is not None:   # an orientation tolerance: the 6-D test
-            return float(_core.success_probability(b, box, method="exact"))
-        return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), box,
-                                               method="exact"))
+        six = getattr(box, "half_angle", None) is not None   # an orientation tolerance: the 6-D test
+        if end_pose is None:
+            if six:
+                return float(_core.success_probability(b, box, method="exact"))
+            return float(_core.success_probability(np.asarray(b.ee_mean[-1]), np.asarray(b.ee_cov[-1]), box,
+                                                   method="exact"))
+        T = np.asarray(end_pose)
+        if six:
+            mean, cov = b.pose_stats(-1, box.orientation)
+            mean = np.concatenate([T[:3, 3], np.asarray(box.rotation_error(np.ascontiguousarray(T[:3, :3])))])
+            return float(_core.success_probability(mean, np.asarray(cov), box, method="exact"))
+        return float(_core.success_probability(T[:3, 3].copy(), np.asarray(b.ee_cov[-1]), box, method="exact"))
 
     def __repr__(self) -> str:
         return (f"ReplanningController(t={self._t}, period={self.period:g} s, candidates={self.candidates}, "

@@ -114,3 +114,61 @@ def test_cli_replan(tmp_path, capsys):
     assert cli.main(["replan", "--runs", "0", "--output", str(tmp_path / "x"), "--quiet"]) == 2
     assert cli.main(["replan", "--runs", "2", "--period", "0.01", "--output", str(tmp_path / "y"), "--quiet"]) == 2
     assert "period: expected a re-planning period of at least" in capsys.readouterr().err
+
+
+# -- an uncertain target (docs/method.md s.12, s.18) -------------------------------------------------
+
+
+def _uncertain(sc, model, prior_mm, prior_deg):
+    prior = np.r_[[prior_mm * 1e-3] * 3, [np.radians(prior_deg)] * 3]
+    return vsplan.Model(model.robot, model.camera, model.target, model.joint_noise_std, model.tau,
+                        target_prior_std=prior)
+
+
+def _limited(sc):
+    return vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0, max_joint_speed=sc.max_joint_speed,
+                                  max_joint_accel=sc.max_joint_accel)
+
+
+def test_replanning_to_the_believed_target_raises_the_success_when_the_target_is_off(scene):
+    # The true target 2.4 cm and 5.7 deg from the believed one (tolerance 2.5 mm): the fixed plan's
+    # tracker moves its goal by the linear shift Gamma dt on a trajectory timed at the limits, and
+    # mostly misses; the re-planner plans to the believed target and mostly captures.
+    sc, model, box, st = scene
+    m = _uncertain(sc, model, 15, 3)
+    off = vsplan.target_offset_transform([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
+    r = vsplan.simulate_replanning(m, sc.q_start, box, 30, seed=5, plan_seed=3, target_offset=off, period=0.1,
+                                   candidates=8, alpha=sc.alpha, beta=sc.beta, settings=_limited(sc))
+    mean, se = r.paired_difference
+    assert r.replans.min() >= 1
+    assert mean > 3 * se and r.success_rate >= r.fixed_success_rate + 0.3, (r.success_rate, r.fixed_success_rate)
+
+
+def test_replanning_with_an_uncertain_target_never_lowers_the_success(scene):
+    # The true target drawn from a 3 mm, 0.5 deg prior: the believed target is rarely off by more
+    # than the tolerance, and re-planning must not cost anything.
+    sc, model, box, st = scene
+    m = _uncertain(sc, model, 3, 0.5)
+    r = vsplan.simulate_replanning(m, sc.q_start, box, 40, seed=7, plan_seed=3, period=0.1, candidates=8,
+                                   alpha=sc.alpha, beta=sc.beta, settings=_limited(sc))
+    mean, se = r.paired_difference
+    assert mean >= -max(2 * se, 1e-12), (r.success_rate, r.fixed_success_rate)
+
+
+def test_a_switch_recentres_the_model_on_the_believed_target(scene):
+    sc, model, box, st = scene
+    m = _uncertain(sc, model, 15, 3)
+    d = np.array([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
+    rc = vsplan.ReplanningController(m, sc.q_start, box, period=0.1, candidates=8, alpha=sc.alpha, beta=sc.beta,
+                                     seed=3, settings=_limited(sc), wait=True)
+    arm = vsplan.arm.SimulatedArm(m, seed=5, motion_noise=False, measurement_noise=False,
+                                  target_offset=vsplan.target_offset_transform(d))
+    vsplan.execute(arm, rc)
+    rc.close()
+    assert rc.replans >= 1
+    used = np.asarray(rc.model_in_use.target)
+    assert not np.array_equal(used, np.asarray(m.target))
+    # The model in use sits near the true target: what is left of the error is the estimate's.
+    assert np.linalg.norm(used[:3, 3] - arm.true_target()[:3, 3]) < 2e-3
+    np.testing.assert_allclose(rc.believed_target[:3, 3], arm.true_target()[:3, 3], atol=2e-3)
+    assert np.linalg.norm(arm.tool_pose_from_target()[:3, 3] - sc.box_center) < 2.5e-3
