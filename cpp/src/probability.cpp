@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -17,9 +19,11 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
+constexpr int kBlock = 8;  // integrand points evaluated together (GenzIntegrand::eval_block)
 
 inline double phi(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 inline double cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
+inline double cdf_exact(double x) { return cdf(x); }
 
 // Wichura, AS241 (PPND16). Valid for 0 < p < 1.
 inline double quantile(double p) {
@@ -54,6 +58,94 @@ inline double quantile(double p) {
           5.99832206555887937690e-1) * r + 1.0);
   }
   return q < 0 ? -x : x;
+}
+
+// Tabulated cdf and quantile for the exact method's integrand (docs/method.md s.6, "Fast normal
+// functions"): quintic Hermite pieces (value, first and second derivative matched at both ends)
+// built once from erfc and AS241. Phi on [-8, 0] in 256 pieces of width 1/32, the upper half by
+// symmetry; Phi^-1 on (0, 1/2] by octaves of p, 2^-(k+1) <= p < 2^-k for k = 1..kQuantileOctaves,
+// each in 32 pieces linear in p, the upper half by symmetry. Outside the tables, the exact functions.
+constexpr int kCdfPieces = 256;
+constexpr double kCdfLow = -8.0, kCdfScale = kCdfPieces / -kCdfLow;
+constexpr int kQuantileOctaves = 60, kQuantileBits = 5, kQuantilePieces = 1 << kQuantileBits;
+
+// Coefficients of the quintic on t in [0, 1] with values f, first derivatives d and second
+// derivatives s (all with respect to t) at t = 0 and t = 1.
+void quintic(double f0, double d0, double s0, double f1, double d1, double s1, double* c) {
+  const double a = f1 - f0 - d0 - 0.5 * s0, b = d1 - d0 - s0, e = s1 - s0;
+  c[0] = f0;
+  c[1] = d0;
+  c[2] = 0.5 * s0;
+  c[3] = 10 * a - 4 * b + 0.5 * e;
+  c[4] = -15 * a + 7 * b - e;
+  c[5] = 6 * a - 3 * b + 0.5 * e;
+}
+
+// Estrin's scheme: a shorter dependency chain than Horner's (the integrand is latency-bound).
+inline double poly5(const double* c, double t) {
+  const double t2 = t * t;
+  return (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
+}
+
+struct NormalTables {
+  std::vector<double> cdf, quant;  // 6 coefficients a piece
+
+  NormalTables() : cdf(6 * kCdfPieces), quant(6 * kQuantileOctaves * kQuantilePieces) {
+    const double h = 1.0 / kCdfScale;
+    for (int i = 0; i < kCdfPieces; ++i) {
+      const double x0 = kCdfLow + i * h, x1 = x0 + h;
+      quintic(cdf_exact(x0), h * phi(x0), -h * h * x0 * phi(x0), cdf_exact(x1), h * phi(x1), -h * h * x1 * phi(x1),
+              &cdf[6 * i]);
+    }
+    for (int k = 1; k <= kQuantileOctaves; ++k) {
+      const double base = std::ldexp(1.0, -(k + 1)), dp = base / kQuantilePieces;  // dp/dt
+      for (int j = 0; j < kQuantilePieces; ++j) {
+        // x = Phi^-1(p): dx/dp = 1/phi(x), d2x/dp2 = x/phi(x)^2.
+        double f[2], d[2], s[2];
+        for (int e = 0; e < 2; ++e) {
+          const double x = quantile(base + (j + e) * dp), g = 1.0 / phi(x);
+          f[e] = x;
+          d[e] = dp * g;
+          s[e] = dp * dp * x * g * g;
+        }
+        quintic(f[0], d[0], s[0], f[1], d[1], s[1], &quant[6 * ((k - 1) * kQuantilePieces + j)]);
+      }
+    }
+  }
+
+  // Phi(x); any x, +-inf and NaN included.
+  double cdf_at(double x) const {
+    const double a = -std::abs(x);
+    double r;
+    if (a > kCdfLow) {
+      const double u = (a - kCdfLow) * kCdfScale;
+      const int i = std::min(static_cast<int>(u), kCdfPieces - 1);
+      r = poly5(&cdf[6 * i], u - i);
+    } else {
+      r = cdf_exact(a);
+    }
+    return x > 0 ? 1.0 - r : r;
+  }
+
+  // Phi^-1(p) for 0 < p < 1.
+  double quantile_at(double p) const {
+    const double v = std::min(p, 1.0 - p);  // 1 - p is exact for p >= 1/2
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    const int k = 1022 - static_cast<int>(bits >> 52);  // 2^-(k+1) <= v < 2^-k
+    if (k < 1 || k > kQuantileOctaves) return v == 0.5 ? 0.0 : quantile(p);
+    constexpr int shift = 52 - kQuantileBits;
+    const int j = static_cast<int>((bits >> shift) & (kQuantilePieces - 1));
+    const double t = static_cast<double>(bits & ((std::uint64_t{1} << shift) - 1)) * 0x1p-47;
+    const double x = poly5(&quant[6 * ((k - 1) * kQuantilePieces + j)], t);
+    return p > 0.5 ? -x : x;
+  }
+};
+static_assert(52 - kQuantileBits == 47, "t scale");
+
+const NormalTables& normal_tables() {
+  static const NormalTables tables;
+  return tables;
 }
 
 // lambda = pdf(alpha) / cdf(alpha) and delta = alpha + lambda (the variance factor of docs/method.md
@@ -211,6 +303,46 @@ class GenzIntegrand {
   int cube_dimension() const { return std::max(rank_ - 1, 0); }
 
   /// The integrand at w in [0, 1]^cube_dimension; y: scratch of rank() entries.
+  /// True when eval_block applies: full rank >= 2 (no folded rows), a non-empty first interval.
+  bool blockable() const { return rank_ >= 2 && rank_ == n_; }
+
+  /// eval<R> at kBlock points at once, w row-major kBlock x cube_dimension, for R = rank = n:
+  /// the same arithmetic point by point (so the same numbers), interleaved so that the
+  /// independent points' latency chains overlap; no branch depends on the point.
+  template <int R>
+  void eval_block(const double* w, double* out) const {
+    static_assert(R >= 2, "blocks are for full-rank integrals of dimension >= 1");
+    constexpr int m = R - 1;
+    double f[kBlock], y[R - 1][kBlock];
+    if (!(p0_ > 0)) {
+      for (int b = 0; b < kBlock; ++b) out[b] = 0.0;
+      return;
+    }
+    for (int b = 0; b < kBlock; ++b) {
+      f[b] = p0_;
+      y[0][b] = sample(d0_, p0_, flip0_, w[b * m]);
+    }
+    for (int i = 1; i < R; ++i) {
+      const double* ci = &C_[static_cast<std::size_t>(i) * n_];
+      for (int b = 0; b < kBlock; ++b) {
+        double t = 0;
+        for (int k = 0; k < i; ++k) t += ci[k] * y[k][b];
+        const double lo = a_[i] - t, hi = b_[i] - t;
+        const bool flip = lo > 0;
+        const double l = flip ? -hi : lo, h = flip ? -lo : hi;
+        const double d = nt_.cdf_at(l), p = nt_.cdf_at(h) - d;
+        if (i == R - 1) {
+          f[b] *= std::max(p, 0.0);
+        } else {
+          const bool alive = p > 0;
+          f[b] = alive ? f[b] * p : 0.0;
+          y[i][b] = sample(d, alive ? p : 0.0, flip, w[b * m + i]);
+        }
+      }
+    }
+    for (int b = 0; b < kBlock; ++b) out[b] = f[b];
+  }
+
   template <int R>
   double eval(const double* w, double* y) const {
     const int r = R > 0 ? R : rank_;
@@ -230,7 +362,7 @@ class GenzIntegrand {
       double lo = a_[i] - t, hi = b_[i] - t;
       if (i == r - 1) {
         if (r < n_ && !fold_deterministic(y, r, lo, hi)) return 0.0;
-        return f * interval(lo, hi);
+        return f * fast_interval(lo, hi);
       }
       // Work in the lower tail for accuracy: flip an interval above the mean.
       const bool flip = lo > 0;
@@ -239,7 +371,7 @@ class GenzIntegrand {
         lo = -hi;
         hi = -tmp;
       }
-      const double d = cdf(lo), p = cdf(hi) - d;
+      const double d = nt_.cdf_at(lo), p = nt_.cdf_at(hi) - d;
       if (!(p > 0)) return 0.0;
       f *= p;
       y[i] = sample(d, p, flip, w[i]);
@@ -287,11 +419,16 @@ class GenzIntegrand {
     return true;
   }
 
+  double fast_interval(double lo, double hi) const {
+    if (lo > 0) return std::max(nt_.cdf_at(-lo) - nt_.cdf_at(-hi), 0.0);
+    return std::max(nt_.cdf_at(hi) - nt_.cdf_at(lo), 0.0);
+  }
+
   // y = Phi^-1(d + w p) in the (possibly flipped) frame where [d, d + p] is the cdf interval.
-  static double sample(double d, double p, bool flip, double w) {
+  double sample(double d, double p, bool flip, double w) const {
     double u = d + (flip ? 1.0 - w : w) * p;
     u = std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
-    const double y = quantile(u);
+    const double y = nt_.quantile_at(u);
     return flip ? -y : y;
   }
 
@@ -301,6 +438,7 @@ class GenzIntegrand {
     return 1.0;
   }
 
+  const NormalTables& nt_ = normal_tables();
   int n_ = 0, rank_ = 0;
   std::vector<double> a_, b_, C_;  // C_ row-major n x n; rows < rank scaled by 1/c_ii
   double lo0_ = 0, hi0_ = 0;         // limits of the first variable (fixed)
@@ -343,6 +481,9 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     out.evaluations = 1;
     return out;
   }
+  const bool block = f.blockable();
+  std::vector<double> wb(static_cast<std::size_t>(kBlock) * m);
+  std::array<double, kBlock> vals{};
   std::mt19937_64 gen(seed);
   std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
   for (double& s : shift) s = uniform01(gen);
@@ -375,7 +516,22 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
         const double s0 = shift[2 * s], s1 = shift[2 * s + 1];
         double acc = 0;
         long ig = 0;  // i * g mod n, exact in integers
-        for (long i = 0; i < n; ++i) {
+        long i = 0;
+        if constexpr (R >= 2) {
+          if (block) {
+            for (; i + kBlock <= n; i += kBlock) {
+              for (int b = 0; b < kBlock; ++b) {
+                wb[2 * b] = tent(static_cast<double>(i + b) / n + s0);
+                wb[2 * b + 1] = tent(static_cast<double>(ig) / n + s1);
+                ig += g;
+                if (ig >= n) ig -= n;
+              }
+              f.eval_block<R>(wb.data(), vals.data());
+              for (int b = 0; b < kBlock; ++b) acc += vals[b];
+            }
+          }
+        }
+        for (; i < n; ++i) {
           w[0] = tent(static_cast<double>(i) / n + s0);
           w[1] = tent(static_cast<double>(ig) / n + s1);
           acc += f.eval<R>(w.data(), y.data());
@@ -406,7 +562,18 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     for (int s = 0; s < kShifts; ++s) {
       const double* sh = &shift[static_cast<std::size_t>(s) * m];
       double acc = 0;
-      for (long k = per_shift + 1; k <= n; ++k) {
+      long k = per_shift + 1;
+      if constexpr (R >= 2) {
+        if (block) {
+          for (; k + kBlock - 1 <= n; k += kBlock) {
+            for (int b = 0; b < kBlock; ++b)
+              for (int j = 0; j < m; ++j) wb[b * m + j] = tent(static_cast<double>(k + b) * q[j] + sh[j]);
+            f.eval_block<R>(wb.data(), vals.data());
+            for (int b = 0; b < kBlock; ++b) acc += vals[b];
+          }
+        }
+      }
+      for (; k <= n; ++k) {
         for (int j = 0; j < m; ++j) w[j] = tent(static_cast<double>(k) * q[j] + sh[j]);
         acc += f.eval<R>(w.data(), y.data());
       }
@@ -432,6 +599,8 @@ double normal_quantile(double p) {
   return quantile(p);
 }
 double inverse_mills_ratio(double alpha) { return mills(alpha).lambda; }
+double detail::normal_cdf_tabulated(double x) { return normal_tables().cdf_at(x); }
+double detail::normal_quantile_tabulated(double p) { return normal_tables().quantile_at(p); }
 
 ToleranceBox::ToleranceBox(const Vec3& c, const Vec3& h) : center(c), half_width(h) {
   check::vector(center, 3, "center");

@@ -1,11 +1,12 @@
 // Times the success-probability methods (docs/method.md s.6) on the paper's final covariance in a
 // +-2.5 mm box: sequential truncation, the exact box probability at abs_tol 1e-4 (3-D) with a
 // new seed each call, Monte Carlo with 1e6 draws, and the normal cdf and quantile the exact
-// method is built on. Each figure is the best mean over several batches (robust to a loaded
+// method is built on; and the exact probability of the 6-D pose box of scripts/bench_probability.py. Each figure is the best mean over several batches (robust to a loaded
 // machine). Prints one JSON line for scripts/bench_probability.py.
 //     bench_probability [calls_per_batch=500]
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -66,11 +67,37 @@ int main(int argc, char** argv) {
   }, 1, 3);
 
   const double mean_evals = static_cast<double>(evaluations) / static_cast<double>(calls_made);
+
+  // The 6-D pose box of scripts/bench_probability.py (docs/method.md s.11): the paper's position
+  // block, rotation stds 0.25, 0.35, 0.2 deg, correlations 0.1-0.4, a +-2.5 mm, +-0.5 deg box.
+  const double deg = 3.14159265358979323846 / 180.0;
+  vsplan::Vec sd(6);
+  sd << std::sqrt(S(0, 0)), std::sqrt(S(1, 1)), std::sqrt(S(2, 2)), 0.25 * deg, 0.35 * deg, 0.2 * deg;
+  vsplan::Mat R = vsplan::Mat::Identity(6, 6);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R(i, j) = S(i, j) / (sd[i] * sd[j]);
+  R.block(3, 3, 3, 3) << 1.0, 0.3, -0.1, 0.3, 1.0, 0.2, -0.1, 0.2, 1.0;
+  R.block(0, 3, 3, 3) << 0.4, -0.2, 0.1, 0.1, 0.3, -0.2, -0.3, 0.1, 0.2;
+  R.block(3, 0, 3, 3) = R.block(0, 3, 3, 3).transpose();
+  const vsplan::Mat P6 = sd.asDiagonal() * R * sd.asDiagonal();
+  vsplan::Vec hi6(6);
+  hi6 << 0.0025, 0.0025, 0.0025, 0.5 * deg, 0.5 * deg, 0.5 * deg;
+  const vsplan::Vec lo6 = -hi6, mu6 = vsplan::Vec::Zero(6);
+  long evaluations6 = 0, calls6 = 0;
+  const double exact6_us = best_us([&] {
+    const vsplan::BoxProbability r = vsplan::mvn_box_probability(mu6, P6, lo6, hi6, 1e-4, seed++);
+    evaluations6 += r.evaluations;
+    ++calls6;
+    sink = sink + r.value;
+  }, std::max(calls / 10, 5));
+  const double value6 = vsplan::mvn_box_probability(mu6, P6, lo6, hi6, 1e-4, 0).value;
+  const double mean_evals6 = static_cast<double>(evaluations6) / static_cast<double>(calls6);
   std::printf(
       "{\"exact_us\": %.4f, \"exact_value\": %.7f, \"exact_error_max\": %.3e, \"exact_mean_evaluations\": %.1f, "
       "\"exact_ns_per_evaluation\": %.2f, \"truncation_us\": %.4f, \"truncation_value\": %.7f, "
-      "\"montecarlo_ms\": %.3f, \"normal_cdf_ns\": %.2f, \"normal_quantile_ns\": %.2f}\n",
+      "\"montecarlo_ms\": %.3f, \"normal_cdf_ns\": %.2f, \"normal_quantile_ns\": %.2f, \"pose6_exact_us\": %.2f, "
+      "\"pose6_exact_value\": %.7f, \"pose6_exact_mean_evaluations\": %.1f, \"pose6_exact_ns_per_evaluation\": %.2f}\n",
       exact_us, value, error_max, mean_evals, 1e3 * exact_us / mean_evals, trunc_us, truncation, mc_ms, cdf_ns,
-      quantile_ns);
+      quantile_ns, exact6_us, value6, mean_evals6, 1e3 * exact6_us / mean_evals6);
   return sink == 12345.678 ? 1 : 0;
 }

@@ -78,6 +78,51 @@ TEST(NormalDistribution, QuantileInvertsTheCdf) {
   EXPECT_TRUE(std::isnan(normal_quantile(std::nan(""))));
 }
 
+TEST(NormalDistribution, TabulatedCdfMatchesErfcOnADenseGrid) {
+  // The integrand's Phi (docs/method.md s.6): within 1e-13 absolute everywhere and 1e-8 relative
+  // for x <= 0 (the lower-tail frame the integrand works in), exact values at +-inf, NaN kept.
+  const double inf = std::numeric_limits<double>::infinity();
+  double worst_abs = 0, worst_rel = 0;
+  for (double x = -40.0; x <= 40.0; x += 1.0 / 4096 + 1e-9) {
+    const long double ref = cdf_ref(x);
+    const double v = detail::normal_cdf_tabulated(x), err = std::abs(v - static_cast<double>(ref));
+    worst_abs = std::max(worst_abs, err);
+    if (x <= 0 && ref > 1e-300L) worst_rel = std::max(worst_rel, err / static_cast<double>(ref));
+  }
+  EXPECT_LT(worst_abs, 1e-13);
+  EXPECT_LT(worst_rel, 1e-8);
+  // The piece ends, where an index could go out of range.
+  for (double x : {-8.0, -8.0 + 1e-15, -1.0 / 32, -0.0, 0.0, 1e-300, 8.0, 37.0})
+    EXPECT_NEAR(detail::normal_cdf_tabulated(x), static_cast<double>(cdf_ref(x)), 1e-13) << x;
+  EXPECT_EQ(detail::normal_cdf_tabulated(-inf), 0.0);
+  EXPECT_EQ(detail::normal_cdf_tabulated(inf), 1.0);
+  EXPECT_TRUE(std::isnan(detail::normal_cdf_tabulated(std::nan(""))));
+}
+
+TEST(NormalDistribution, TabulatedQuantileMatchesANewtonRefinedReference) {
+  // The integrand's Phi^-1 (docs/method.md s.6): within 1e-12 (1 + |x|) on (0, 1), both tails down
+  // to 1e-300 (beyond the tables it is AS241 itself). Reference: one long-double Newton step.
+  auto x_ref = [](double p) {
+    const double x = normal_quantile(p);
+    return static_cast<double>(x - (cdf_ref(x) - static_cast<long double>(p)) / pdf_ref(x));
+  };
+  auto check = [&](double p) {
+    const double ref = x_ref(p);
+    EXPECT_NEAR(detail::normal_quantile_tabulated(p), ref, 1e-12 * (1 + std::abs(ref))) << p;
+    const double q = 1.0 - p;  // the upper tail: Phi^-1(q) = -Phi^-1(1 - q), 1 - q exact
+    if (q < 1.0 && q > 0.0) {
+      const double refu = -x_ref(1.0 - q);
+      EXPECT_NEAR(detail::normal_quantile_tabulated(q), refu, 1e-12 * (1 + std::abs(refu))) << q;
+    }
+  };
+  for (double lp = -300.0; lp < std::log10(0.5); lp += 0.0137) check(std::pow(10.0, lp));
+  for (double p = 1e-5; p < 0.5; p += 1.0 / 65536 + 1e-10) check(p);
+  for (double p : {0.5, 0.25, 0.125, 0.25 + 1.0 / 128, std::ldexp(1.0, -61), std::ldexp(1.0, -62),
+                   std::numeric_limits<double>::min(), std::nextafter(0.5, 0.0), std::nextafter(0.5, 1.0)})
+    check(p);
+  EXPECT_EQ(detail::normal_quantile_tabulated(0.5), 0.0);
+}
+
 TEST(NormalDistribution, InverseMillsRatioIsAccurateAndFiniteInTheFarTail) {
   // Long double reaches cdf(-40) ~ 1e-350 without underflow: an independent reference.
   for (double a = -40.0; a <= 8.0; a += 0.0131) {

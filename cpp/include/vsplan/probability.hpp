@@ -59,6 +59,14 @@ VSPLAN_EXPORT double normal_quantile(double p);
 /// finite alpha (a continued fraction where cdf(alpha) would underflow); ~ -alpha as alpha -> -inf.
 VSPLAN_EXPORT double inverse_mills_ratio(double alpha);
 
+namespace detail {
+/// The tabulated Phi and Phi^-1 inside mvn_box_probability's integrand (docs/method.md s.6, fast
+/// normal functions), for tests: Phi within 1e-13 absolute and 1e-11 relative below 0; Phi^-1
+/// within 1e-12 (1 + |x|) for p in (0, 1). Phi^-1 is for 0 < p < 1 only.
+VSPLAN_EXPORT double normal_cdf_tabulated(double x);
+VSPLAN_EXPORT double normal_quantile_tabulated(double p);
+}  // namespace detail
+
 /// Draws used by success_probability(..., MonteCarlo): standard error <= 0.5 / sqrt(1e6) = 5e-4.
 constexpr long kSuccessMonteCarloSamples = 1000000;
 
