@@ -62,12 +62,13 @@ inline double quantile(double p) {
 
 // Tabulated cdf and quantile for the exact method's integrand (docs/method.md s.6, "Fast normal
 // functions"): quintic Hermite pieces (value, first and second derivative matched at both ends)
-// built once from erfc and AS241. Phi on [-8, 0] in 256 pieces of width 1/32, the upper half by
-// symmetry; Phi^-1 on (0, 1/2] by octaves of p, 2^-(k+1) <= p < 2^-k for k = 1..kQuantileOctaves,
-// each in 32 pieces linear in p, the upper half by symmetry. Outside the tables, the exact functions.
-constexpr int kCdfPieces = 256;
-constexpr double kCdfLow = -8.0, kCdfScale = kCdfPieces / -kCdfLow;
+// built once from erfc and AS241. Phi on [-8, 8] in 512 pieces of width 1/32; Phi^-1 on (0, 1/2]
+// by octaves of p, 2^-(k+1) <= p < 2^-k for k = 1..kQuantileOctaves, each in 32 pieces linear in
+// p, the upper half by symmetry. Outside the tables, the exact functions.
+constexpr int kCdfPieces = 512;
+constexpr double kCdfHalfRange = 8.0, kCdfScale = kCdfPieces / (2 * kCdfHalfRange);
 constexpr int kQuantileOctaves = 60, kQuantileBits = 5, kQuantilePieces = 1 << kQuantileBits;
+constexpr int kQuantileShift = 52 - kQuantileBits;  // mantissa bits below the piece index
 
 // Coefficients of the quintic on t in [0, 1] with values f, first derivatives d and second
 // derivatives s (all with respect to t) at t = 0 and t = 1.
@@ -88,15 +89,18 @@ inline double poly5(const double* c, double t) {
 }
 
 struct NormalTables {
-  std::vector<double> cdf, quant;  // 6 coefficients a piece
+  // 6 coefficients a piece. quant: octave k = kQuantileOctaves first, so that the top bits of p
+  // (exponent and piece) minus a constant are the piece's index.
+  std::vector<double> cdf, quant;
 
-  NormalTables() : cdf(6 * kCdfPieces), quant(6 * kQuantileOctaves * kQuantilePieces) {
+  NormalTables() : cdf(6 * (kCdfPieces + 1)), quant(6 * kQuantileOctaves * kQuantilePieces) {
     const double h = 1.0 / kCdfScale;
     for (int i = 0; i < kCdfPieces; ++i) {
-      const double x0 = kCdfLow + i * h, x1 = x0 + h;
+      const double x0 = -kCdfHalfRange + i * h, x1 = x0 + h;
       quintic(cdf_exact(x0), h * phi(x0), -h * h * x0 * phi(x0), cdf_exact(x1), h * phi(x1), -h * h * x1 * phi(x1),
               &cdf[6 * i]);
     }
+    cdf[6 * kCdfPieces] = cdf_exact(kCdfHalfRange);  // x = 8 itself: a constant piece
     for (int k = 1; k <= kQuantileOctaves; ++k) {
       const double base = std::ldexp(1.0, -(k + 1)), dp = base / kQuantilePieces;  // dp/dt
       for (int j = 0; j < kQuantilePieces; ++j) {
@@ -108,23 +112,17 @@ struct NormalTables {
           d[e] = dp * g;
           s[e] = dp * dp * x * g * g;
         }
-        quintic(f[0], d[0], s[0], f[1], d[1], s[1], &quant[6 * ((k - 1) * kQuantilePieces + j)]);
+        quintic(f[0], d[0], s[0], f[1], d[1], s[1], &quant[6 * ((kQuantileOctaves - k) * kQuantilePieces + j)]);
       }
     }
   }
 
   // Phi(x); any x, +-inf and NaN included.
   double cdf_at(double x) const {
-    const double a = -std::abs(x);
-    double r;
-    if (a > kCdfLow) {
-      const double u = (a - kCdfLow) * kCdfScale;
-      const int i = std::min(static_cast<int>(u), kCdfPieces - 1);
-      r = poly5(&cdf[6 * i], u - i);
-    } else {
-      r = cdf_exact(a);
-    }
-    return x > 0 ? 1.0 - r : r;
+    if (!(std::abs(x) <= kCdfHalfRange)) return cdf_exact(x);
+    const double u = (x + kCdfHalfRange) * kCdfScale;
+    const int i = static_cast<int>(u);
+    return poly5(&cdf[6 * i], u - i);
   }
 
   // Phi^-1(p) for 0 < p < 1.
@@ -132,16 +130,16 @@ struct NormalTables {
     const double v = std::min(p, 1.0 - p);  // 1 - p is exact for p >= 1/2
     std::uint64_t bits;
     std::memcpy(&bits, &v, sizeof bits);
-    const int k = 1022 - static_cast<int>(bits >> 52);  // 2^-(k+1) <= v < 2^-k
-    if (k < 1 || k > kQuantileOctaves) return v == 0.5 ? 0.0 : quantile(p);
-    constexpr int shift = 52 - kQuantileBits;
-    const int j = static_cast<int>((bits >> shift) & (kQuantilePieces - 1));
-    const double t = static_cast<double>(bits & ((std::uint64_t{1} << shift) - 1)) * 0x1p-47;
-    const double x = poly5(&quant[6 * ((k - 1) * kQuantilePieces + j)], t);
+    // Octave k has biased exponent 1022 - k: k = kQuantileOctaves starts the table.
+    constexpr std::uint64_t first = std::uint64_t{1022 - kQuantileOctaves} << kQuantileBits;
+    const std::uint64_t piece = (bits >> kQuantileShift) - first;
+    if (piece >= static_cast<std::uint64_t>(kQuantileOctaves * kQuantilePieces)) return v == 0.5 ? 0.0 : quantile(p);
+    const double t = static_cast<double>(static_cast<std::int64_t>(bits & ((std::uint64_t{1} << kQuantileShift) - 1))) *
+                     (1.0 / static_cast<double>(std::uint64_t{1} << kQuantileShift));
+    const double x = poly5(&quant[6 * piece], t);
     return p > 0.5 ? -x : x;
   }
 };
-static_assert(52 - kQuantileBits == 47, "t scale");
 
 const NormalTables& normal_tables() {
   static const NormalTables tables;
@@ -469,7 +467,7 @@ std::vector<int> primes(int count) {
 // gives the standard error. Two-dimensional integrals (3-D boxes) use Fibonacci lattices, the
 // best rank-1 lattices in two dimensions, every other Fibonacci number (N x 2.6 a round);
 // higher dimensions a Richtmyer (Kronecker) rule x_k = frac(k sqrt(p_j)) as in Genz's QSIMVN,
-// whose points are nested so that doubling N only adds the new ones.
+// whose points are nested for every N, so that growing N only adds the new ones.
 template <int R>
 BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t seed, long max_evaluations) {
   constexpr int kShifts = 8;
@@ -487,7 +485,8 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
   std::mt19937_64 gen(seed);
   std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
   for (double& s : shift) s = uniform01(gen);
-  auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - std::floor(x)) - 1.0); };
+  // x >= 0 here (k q + shift, i / n + shift), so the integer part is the truncation.
+  auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - static_cast<double>(static_cast<long>(x))) - 1.0); };
   std::array<double, kShifts> sum{};
   long per_shift = 0;  // points of the current estimate, per shift
   long spent = 0;
@@ -582,8 +581,13 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     spent += kShifts * (n - per_shift);
     per_shift = n;
     finish_round();
-    if (out.error <= abs_tol || kShifts * 2 * n > max_evaluations) break;
-    n *= 2;
+    if (out.error <= abs_tol) break;
+    // The error falls about as 1/n here (docs/method.md s.6): grow n to where it should reach the
+    // tolerance, with a 10 % margin, by at least 1.25 and at most 2 (the points are nested).
+    const double grow = std::clamp(1.1 * out.error / abs_tol, 1.25, 2.0);
+    long next = (static_cast<long>(n * grow) + kBlock - 1) / kBlock * kBlock;
+    if (kShifts * next > max_evaluations) break;
+    n = next;
   }
   return out;
 }
