@@ -160,6 +160,7 @@ def main() -> int:
         out.update({f"cpp_{k}": v for k, v in cpp.items()})
         out["ratio_scipy_over_exact_cpp"] = sp_def_us / cpp["exact_us"]
         out["ratio_scipy_1e-4_over_exact_cpp"] = sp_1e4_us / cpp["exact_us"]
+        out["pose6_ratio_scipy_1e-4_over_exact_cpp"] = sp6_1e4_us / cpp["pose6_exact_us"]
     if args.json:
         print(json.dumps(out))
         return 0
@@ -185,11 +186,17 @@ def main() -> int:
     print(f"6-D pose box (+-{HALF * 1e3:.1f} mm, +-{np.degrees(HALF_ANGLE):.2g} deg): exact {exact6.value:.5f} "
           f"(+-{exact6.error:.1e}, {exact6.evaluations} evaluations), SciPy {sp6:.5f}, "
           f"truncation {out['pose6_truncation_value']:.5f}")
+    if exe is not None:
+        print(f"  exact, C++          {cpp['pose6_exact_us']:9.1f} us  ({cpp['pose6_exact_mean_evaluations']:.0f} evaluations, "
+              f"{cpp['pose6_exact_ns_per_evaluation']:.0f} ns each; target <= 2000 us)")
     print(f"  exact, Python       {py_exact6:9.1f} us  (target <= 2000 us)")
     print(f"  truncation, Python  {py_trunc6:9.2f} us")
     print(f"  exact, loose limits {py_loose6:9.1f} us  (+-10 deg: the angle limits' tails dropped, the 3-D cost)")
     print(f"  SciPy mvn.cdf       {sp6_def_us:9.1f} us (defaults), {sp6_1e4_us:.1f} us (abseps=1e-4)")
-    print(f"  SciPy (abseps=1e-4) / exact: {out['pose6_ratio_scipy_1e-4_over_exact_python']:.1f}x from Python")
+    line6 = f"  SciPy (abseps=1e-4) / exact: {out['pose6_ratio_scipy_1e-4_over_exact_python']:.1f}x from Python"
+    if exe is not None:
+        line6 += f", {out['pose6_ratio_scipy_1e-4_over_exact_cpp']:.1f}x from C++"
+    print(line6)
     return 0
 
 
