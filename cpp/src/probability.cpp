@@ -125,6 +125,44 @@ struct NormalTables {
     return poly5(&cdf[6 * i], u - i);
   }
 
+  // cdf_at and quantile_at for K arguments at once: loops without branches (the arguments
+  // outside the tables are redone one by one afterwards), the same arithmetic.
+  template <int K>
+  void cdfs(const double* x, double* r) const {
+    const double* c0 = cdf.data();
+    for (int j = 0; j < K; ++j) {
+      const double xc = std::min(std::max(x[j], -kCdfHalfRange), kCdfHalfRange);
+      const double u = (xc + kCdfHalfRange) * kCdfScale;
+      const int i = static_cast<int>(u);
+      r[j] = poly5(c0 + 6 * i, u - i);
+    }
+    for (int j = 0; j < K; ++j)
+      if (!(std::abs(x[j]) <= kCdfHalfRange)) r[j] = cdf_exact(x[j]);
+  }
+  template <int K>
+  void quantiles(const double* p, double* r) const {
+    constexpr std::uint64_t first = std::uint64_t{1022 - kQuantileOctaves} << kQuantileBits;
+    constexpr std::uint64_t count = kQuantileOctaves * kQuantilePieces, low = (std::uint64_t{1} << kQuantileShift) - 1;
+    const double* q0 = quant.data();
+    bool outside = false;
+    for (int j = 0; j < K; ++j) {
+      const double v = std::min(p[j], 1.0 - p[j]);
+      std::uint64_t bits;
+      std::memcpy(&bits, &v, sizeof bits);
+      std::uint64_t piece = (bits >> kQuantileShift) - first;
+      outside |= piece >= count;
+      piece = piece < count ? piece : 0;
+      // t = the mantissa bits below the piece index, exact: 1 + t built from the bits, minus 1.
+      const std::uint64_t one_t = ((bits & low) << kQuantileBits) | 0x3FF0000000000000ULL;
+      double t;
+      std::memcpy(&t, &one_t, sizeof t);
+      const double xq = poly5(q0 + 6 * piece, t - 1.0);
+      r[j] = p[j] > 0.5 ? -xq : xq;
+    }
+    if (outside)
+      for (int j = 0; j < K; ++j) r[j] = quantile_at(p[j]);
+  }
+
   // Phi^-1(p) for 0 < p < 1.
   double quantile_at(double p) const {
     const double v = std::min(p, 1.0 - p);  // 1 - p is exact for p >= 1/2
@@ -134,9 +172,10 @@ struct NormalTables {
     constexpr std::uint64_t first = std::uint64_t{1022 - kQuantileOctaves} << kQuantileBits;
     const std::uint64_t piece = (bits >> kQuantileShift) - first;
     if (piece >= static_cast<std::uint64_t>(kQuantileOctaves * kQuantilePieces)) return v == 0.5 ? 0.0 : quantile(p);
-    const double t = static_cast<double>(static_cast<std::int64_t>(bits & ((std::uint64_t{1} << kQuantileShift) - 1))) *
-                     (1.0 / static_cast<double>(std::uint64_t{1} << kQuantileShift));
-    const double x = poly5(&quant[6 * piece], t);
+    const std::uint64_t one_t = ((bits & ((std::uint64_t{1} << kQuantileShift) - 1)) << kQuantileBits) | 0x3FF0000000000000ULL;
+    double t;
+    std::memcpy(&t, &one_t, sizeof t);
+    const double x = poly5(&quant[6 * piece], t - 1.0);
     return p > 0.5 ? -x : x;
   }
 };
@@ -311,31 +350,40 @@ class GenzIntegrand {
   void eval_block(const double* w, double* out) const {
     static_assert(R >= 2, "blocks are for full-rank integrals of dimension >= 1");
     constexpr int m = R - 1;
-    double f[kBlock], y[R - 1][kBlock];
+    double f[kBlock], y[R - 1][kBlock], x[2 * kBlock], c[2 * kBlock], u[kBlock];
+    bool flip[kBlock];
     if (!(p0_ > 0)) {
       for (int b = 0; b < kBlock; ++b) out[b] = 0.0;
       return;
     }
     for (int b = 0; b < kBlock; ++b) {
       f[b] = p0_;
-      y[0][b] = sample(d0_, p0_, flip0_, w[b * m]);
+      u[b] = sample_point(d0_, p0_, flip0_, w[b * m]);
     }
+    nt_.quantiles<kBlock>(u, y[0]);
+    for (int b = 0; b < kBlock; ++b) y[0][b] = flip0_ ? -y[0][b] : y[0][b];
     for (int i = 1; i < R; ++i) {
       const double* ci = &C_[static_cast<std::size_t>(i) * n_];
       for (int b = 0; b < kBlock; ++b) {
         double t = 0;
         for (int k = 0; k < i; ++k) t += ci[k] * y[k][b];
         const double lo = a_[i] - t, hi = b_[i] - t;
-        const bool flip = lo > 0;
-        const double l = flip ? -hi : lo, h = flip ? -lo : hi;
-        const double d = nt_.cdf_at(l), p = nt_.cdf_at(h) - d;
-        if (i == R - 1) {
-          f[b] *= std::max(p, 0.0);
-        } else {
+        flip[b] = lo > 0;
+        x[b] = flip[b] ? -hi : lo;
+        x[kBlock + b] = flip[b] ? -lo : hi;
+      }
+      nt_.cdfs<2 * kBlock>(x, c);
+      if (i == R - 1) {
+        for (int b = 0; b < kBlock; ++b) f[b] *= std::max(c[kBlock + b] - c[b], 0.0);
+      } else {
+        for (int b = 0; b < kBlock; ++b) {
+          const double d = c[b], p = c[kBlock + b] - d;
           const bool alive = p > 0;
           f[b] = alive ? f[b] * p : 0.0;
-          y[i][b] = sample(d, alive ? p : 0.0, flip, w[b * m + i]);
+          u[b] = sample_point(d, alive ? p : 0.0, flip[b], w[b * m + i]);
         }
+        nt_.quantiles<kBlock>(u, y[i]);
+        for (int b = 0; b < kBlock; ++b) y[i][b] = flip[b] ? -y[i][b] : y[i][b];
       }
     }
     for (int b = 0; b < kBlock; ++b) out[b] = f[b];
@@ -422,11 +470,15 @@ class GenzIntegrand {
     return std::max(nt_.cdf_at(hi) - nt_.cdf_at(lo), 0.0);
   }
 
+  // The cdf value d + w p of the point, kept inside (0, 1).
+  static double sample_point(double d, double p, bool flip, double w) {
+    const double u = d + (flip ? 1.0 - w : w) * p;
+    return std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
+  }
+
   // y = Phi^-1(d + w p) in the (possibly flipped) frame where [d, d + p] is the cdf interval.
   double sample(double d, double p, bool flip, double w) const {
-    double u = d + (flip ? 1.0 - w : w) * p;
-    u = std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
-    const double y = nt_.quantile_at(u);
+    const double y = nt_.quantile_at(sample_point(d, p, flip, w));
     return flip ? -y : y;
   }
 
