@@ -19,7 +19,8 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
-constexpr int kBlock = 8;  // integrand points evaluated together (GenzIntegrand::eval_block)
+constexpr int kBlock = 8;          // integrand points evaluated together (GenzIntegrand::eval_block)
+constexpr int kMaxBlockRank = 16;  // the largest rank eval_block serves when it is not fixed
 
 inline double phi(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 inline double cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
@@ -341,16 +342,17 @@ class GenzIntegrand {
 
   /// The integrand at w in [0, 1]^cube_dimension; y: scratch of rank() entries.
   /// True when eval_block applies: full rank >= 2 (no folded rows), a non-empty first interval.
-  bool blockable() const { return rank_ >= 2 && rank_ == n_; }
+  bool blockable() const { return rank_ >= 2 && rank_ == n_ && rank_ <= kMaxBlockRank; }
 
-  /// eval<R> at kBlock points at once, w row-major kBlock x cube_dimension, for R = rank = n:
+  /// eval<R> at kBlock points at once, w row-major kBlock x cube_dimension, for rank = n (R = rank,
+  /// or 0 for a rank up to kMaxBlockRank):
   /// the same arithmetic point by point (so the same numbers), interleaved so that the
   /// independent points' latency chains overlap; no branch depends on the point.
   template <int R>
   void eval_block(const double* w, double* out) const {
-    static_assert(R >= 2, "blocks are for full-rank integrals of dimension >= 1");
-    constexpr int m = R - 1;
-    double f[kBlock], y[R - 1][kBlock], x[2 * kBlock], c[2 * kBlock], u[kBlock];
+    static_assert(R == 0 || R >= 2, "blocks are for full-rank integrals of dimension >= 1");
+    const int r = R > 0 ? R : rank_, m = r - 1;
+    double f[kBlock], y[R > 0 ? R - 1 : kMaxBlockRank - 1][kBlock], x[2 * kBlock], c[2 * kBlock], u[kBlock];
     bool flip[kBlock];
     if (!(p0_ > 0)) {
       for (int b = 0; b < kBlock; ++b) out[b] = 0.0;
@@ -362,7 +364,7 @@ class GenzIntegrand {
     }
     nt_.quantiles<kBlock>(u, y[0]);
     for (int b = 0; b < kBlock; ++b) y[0][b] = flip0_ ? -y[0][b] : y[0][b];
-    for (int i = 1; i < R; ++i) {
+    for (int i = 1; i < r; ++i) {
       const double* ci = &C_[static_cast<std::size_t>(i) * n_];
       for (int b = 0; b < kBlock; ++b) {
         double t = 0;
@@ -373,7 +375,7 @@ class GenzIntegrand {
         x[kBlock + b] = flip[b] ? -lo : hi;
       }
       nt_.cdfs<2 * kBlock>(x, c);
-      if (i == R - 1) {
+      if (i == r - 1) {
         for (int b = 0; b < kBlock; ++b) f[b] *= std::max(c[kBlock + b] - c[b], 0.0);
       } else {
         for (int b = 0; b < kBlock; ++b) {
@@ -568,7 +570,7 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
         double acc = 0;
         long ig = 0;  // i * g mod n, exact in integers
         long i = 0;
-        if constexpr (R >= 2) {
+        if constexpr (R == 0 || R >= 2) {
           if (block) {
             for (; i + kBlock <= n; i += kBlock) {
               for (int b = 0; b < kBlock; ++b) {
@@ -614,7 +616,7 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
       const double* sh = &shift[static_cast<std::size_t>(s) * m];
       double acc = 0;
       long k = per_shift + 1;
-      if constexpr (R >= 2) {
+      if constexpr (R == 0 || R >= 2) {
         if (block) {
           for (; k + kBlock - 1 <= n; k += kBlock) {
             for (int b = 0; b < kBlock; ++b)
@@ -814,9 +816,15 @@ BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& l
   check::positive(abs_tol, "abs_tol");
   if (max_evaluations < 8) fail("max_evaluations", "a count >= 8 (one point for each of the 8 random shifts)", std::to_string(max_evaluations));
   const GenzIntegrand f(mean, S, lower, upper);
-  if (f.rank() == 3) return integrate<3>(f, abs_tol, seed, max_evaluations);
-  if (f.rank() == 6) return integrate<6>(f, abs_tol, seed, max_evaluations);  // a pose box (s.11)
-  return integrate<0>(f, abs_tol, seed, max_evaluations);
+  // Fixed ranks get unrolled loops and the blocked integrand: 3 (a position box), 6 (a pose
+  // box, s.11), 4 and 5 (a pose box with angle limits dropped, s.11).
+  switch (f.rank()) {
+    case 3: return integrate<3>(f, abs_tol, seed, max_evaluations);
+    case 4: return integrate<4>(f, abs_tol, seed, max_evaluations);
+    case 5: return integrate<5>(f, abs_tol, seed, max_evaluations);
+    case 6: return integrate<6>(f, abs_tol, seed, max_evaluations);
+    default: return integrate<0>(f, abs_tol, seed, max_evaluations);
+  }
 }
 
 double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper, long samples,
