@@ -132,7 +132,8 @@ struct NormalTables {
   void cdfs(const double* x, double* r) const {
     const double* c0 = cdf.data();
     for (int j = 0; j < K; ++j) {
-      const double xc = std::min(std::max(x[j], -kCdfHalfRange), kCdfHalfRange);
+      // Clamped into the table, NaN included (to -8); such arguments are redone below.
+      const double xc = x[j] > -kCdfHalfRange ? (x[j] < kCdfHalfRange ? x[j] : kCdfHalfRange) : -kCdfHalfRange;
       const double u = (xc + kCdfHalfRange) * kCdfScale;
       const int i = static_cast<int>(u);
       r[j] = poly5(c0 + 6 * i, u - i);
