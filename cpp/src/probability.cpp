@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -17,9 +19,12 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
+constexpr int kBlock = 8;          // integrand points evaluated together (GenzIntegrand::eval_block)
+constexpr int kMaxBlockRank = 16;  // the largest rank eval_block serves when it is not fixed
 
 inline double phi(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 inline double cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
+inline double cdf_exact(double x) { return cdf(x); }
 
 // Wichura, AS241 (PPND16). Valid for 0 < p < 1.
 inline double quantile(double p) {
@@ -54,6 +59,132 @@ inline double quantile(double p) {
           5.99832206555887937690e-1) * r + 1.0);
   }
   return q < 0 ? -x : x;
+}
+
+// Tabulated cdf and quantile for the exact method's integrand (docs/method.md s.6, "Fast normal
+// functions"): quintic Hermite pieces (value, first and second derivative matched at both ends)
+// built once from erfc and AS241. Phi on [-8, 8] in 512 pieces of width 1/32; Phi^-1 on (0, 1/2]
+// by octaves of p, 2^-(k+1) <= p < 2^-k for k = 1..kQuantileOctaves, each in 32 pieces linear in
+// p, the upper half by symmetry. Outside the tables, the exact functions.
+constexpr int kCdfPieces = 512;
+constexpr double kCdfHalfRange = 8.0, kCdfScale = kCdfPieces / (2 * kCdfHalfRange);
+constexpr int kQuantileOctaves = 60, kQuantileBits = 5, kQuantilePieces = 1 << kQuantileBits;
+constexpr int kQuantileShift = 52 - kQuantileBits;  // mantissa bits below the piece index
+
+// Coefficients of the quintic on t in [0, 1] with values f, first derivatives d and second
+// derivatives s (all with respect to t) at t = 0 and t = 1.
+void quintic(double f0, double d0, double s0, double f1, double d1, double s1, double* c) {
+  const double a = f1 - f0 - d0 - 0.5 * s0, b = d1 - d0 - s0, e = s1 - s0;
+  c[0] = f0;
+  c[1] = d0;
+  c[2] = 0.5 * s0;
+  c[3] = 10 * a - 4 * b + 0.5 * e;
+  c[4] = -15 * a + 7 * b - e;
+  c[5] = 6 * a - 3 * b + 0.5 * e;
+}
+
+// Estrin's scheme: a shorter dependency chain than Horner's (the integrand is latency-bound).
+inline double poly5(const double* c, double t) {
+  const double t2 = t * t;
+  return (c[0] + c[1] * t) + t2 * ((c[2] + c[3] * t) + t2 * (c[4] + c[5] * t));
+}
+
+struct NormalTables {
+  // 6 coefficients a piece. quant: octave k = kQuantileOctaves first, so that the top bits of p
+  // (exponent and piece) minus a constant are the piece's index.
+  std::vector<double> cdf, quant;
+
+  NormalTables() : cdf(6 * (kCdfPieces + 1)), quant(6 * kQuantileOctaves * kQuantilePieces) {
+    const double h = 1.0 / kCdfScale;
+    for (int i = 0; i < kCdfPieces; ++i) {
+      const double x0 = -kCdfHalfRange + i * h, x1 = x0 + h;
+      quintic(cdf_exact(x0), h * phi(x0), -h * h * x0 * phi(x0), cdf_exact(x1), h * phi(x1), -h * h * x1 * phi(x1),
+              &cdf[6 * i]);
+    }
+    cdf[6 * kCdfPieces] = cdf_exact(kCdfHalfRange);  // x = 8 itself: a constant piece
+    for (int k = 1; k <= kQuantileOctaves; ++k) {
+      const double base = std::ldexp(1.0, -(k + 1)), dp = base / kQuantilePieces;  // dp/dt
+      for (int j = 0; j < kQuantilePieces; ++j) {
+        // x = Phi^-1(p): dx/dp = 1/phi(x), d2x/dp2 = x/phi(x)^2.
+        double f[2], d[2], s[2];
+        for (int e = 0; e < 2; ++e) {
+          const double x = quantile(base + (j + e) * dp), g = 1.0 / phi(x);
+          f[e] = x;
+          d[e] = dp * g;
+          s[e] = dp * dp * x * g * g;
+        }
+        quintic(f[0], d[0], s[0], f[1], d[1], s[1], &quant[6 * ((kQuantileOctaves - k) * kQuantilePieces + j)]);
+      }
+    }
+  }
+
+  // Phi(x); any x, +-inf and NaN included.
+  double cdf_at(double x) const {
+    if (!(std::abs(x) <= kCdfHalfRange)) return cdf_exact(x);
+    const double u = (x + kCdfHalfRange) * kCdfScale;
+    const int i = static_cast<int>(u);
+    return poly5(&cdf[6 * i], u - i);
+  }
+
+  // cdf_at and quantile_at for K arguments at once: loops without branches (the arguments
+  // outside the tables are redone one by one afterwards), the same arithmetic.
+  template <int K>
+  void cdfs(const double* x, double* r) const {
+    const double* c0 = cdf.data();
+    for (int j = 0; j < K; ++j) {
+      // Clamped into the table, NaN included (to -8); such arguments are redone below.
+      const double xc = x[j] > -kCdfHalfRange ? (x[j] < kCdfHalfRange ? x[j] : kCdfHalfRange) : -kCdfHalfRange;
+      const double u = (xc + kCdfHalfRange) * kCdfScale;
+      const int i = static_cast<int>(u);
+      r[j] = poly5(c0 + 6 * i, u - i);
+    }
+    for (int j = 0; j < K; ++j)
+      if (!(std::abs(x[j]) <= kCdfHalfRange)) r[j] = cdf_exact(x[j]);
+  }
+  template <int K>
+  void quantiles(const double* p, double* r) const {
+    constexpr std::uint64_t first = std::uint64_t{1022 - kQuantileOctaves} << kQuantileBits;
+    constexpr std::uint64_t count = kQuantileOctaves * kQuantilePieces, low = (std::uint64_t{1} << kQuantileShift) - 1;
+    const double* q0 = quant.data();
+    bool outside = false;
+    for (int j = 0; j < K; ++j) {
+      const double v = std::min(p[j], 1.0 - p[j]);
+      std::uint64_t bits;
+      std::memcpy(&bits, &v, sizeof bits);
+      std::uint64_t piece = (bits >> kQuantileShift) - first;
+      outside |= piece >= count;
+      piece = piece < count ? piece : 0;
+      // t = the mantissa bits below the piece index, exact: 1 + t built from the bits, minus 1.
+      const std::uint64_t one_t = ((bits & low) << kQuantileBits) | 0x3FF0000000000000ULL;
+      double t;
+      std::memcpy(&t, &one_t, sizeof t);
+      const double xq = poly5(q0 + 6 * piece, t - 1.0);
+      r[j] = p[j] > 0.5 ? -xq : xq;
+    }
+    if (outside)
+      for (int j = 0; j < K; ++j) r[j] = quantile_at(p[j]);
+  }
+
+  // Phi^-1(p) for 0 < p < 1.
+  double quantile_at(double p) const {
+    const double v = std::min(p, 1.0 - p);  // 1 - p is exact for p >= 1/2
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    // Octave k has biased exponent 1022 - k: k = kQuantileOctaves starts the table.
+    constexpr std::uint64_t first = std::uint64_t{1022 - kQuantileOctaves} << kQuantileBits;
+    const std::uint64_t piece = (bits >> kQuantileShift) - first;
+    if (piece >= static_cast<std::uint64_t>(kQuantileOctaves * kQuantilePieces)) return v == 0.5 ? 0.0 : quantile(p);
+    const std::uint64_t one_t = ((bits & ((std::uint64_t{1} << kQuantileShift) - 1)) << kQuantileBits) | 0x3FF0000000000000ULL;
+    double t;
+    std::memcpy(&t, &one_t, sizeof t);
+    const double x = poly5(&quant[6 * piece], t - 1.0);
+    return p > 0.5 ? -x : x;
+  }
+};
+
+const NormalTables& normal_tables() {
+  static const NormalTables tables;
+  return tables;
 }
 
 // lambda = pdf(alpha) / cdf(alpha) and delta = alpha + lambda (the variance factor of docs/method.md
@@ -211,6 +342,56 @@ class GenzIntegrand {
   int cube_dimension() const { return std::max(rank_ - 1, 0); }
 
   /// The integrand at w in [0, 1]^cube_dimension; y: scratch of rank() entries.
+  /// True when eval_block applies: full rank >= 2 (no folded rows), a non-empty first interval.
+  bool blockable() const { return rank_ >= 2 && rank_ == n_ && rank_ <= kMaxBlockRank; }
+
+  /// eval<R> at kBlock points at once, w row-major kBlock x cube_dimension, for rank = n (R = rank,
+  /// or 0 for a rank up to kMaxBlockRank):
+  /// the same arithmetic point by point (so the same numbers), interleaved so that the
+  /// independent points' latency chains overlap; no branch depends on the point.
+  template <int R>
+  void eval_block(const double* w, double* out) const {
+    static_assert(R == 0 || R >= 2, "blocks are for full-rank integrals of dimension >= 1");
+    const int r = R > 0 ? R : rank_, m = r - 1;
+    double f[kBlock], y[R > 0 ? R - 1 : kMaxBlockRank - 1][kBlock], x[2 * kBlock], c[2 * kBlock], u[kBlock];
+    bool flip[kBlock];
+    if (!(p0_ > 0)) {
+      for (int b = 0; b < kBlock; ++b) out[b] = 0.0;
+      return;
+    }
+    for (int b = 0; b < kBlock; ++b) {
+      f[b] = p0_;
+      u[b] = sample_point(d0_, p0_, flip0_, w[b * m]);
+    }
+    nt_.quantiles<kBlock>(u, y[0]);
+    for (int b = 0; b < kBlock; ++b) y[0][b] = flip0_ ? -y[0][b] : y[0][b];
+    for (int i = 1; i < r; ++i) {
+      const double* ci = &C_[static_cast<std::size_t>(i) * n_];
+      for (int b = 0; b < kBlock; ++b) {
+        double t = 0;
+        for (int k = 0; k < i; ++k) t += ci[k] * y[k][b];
+        const double lo = a_[i] - t, hi = b_[i] - t;
+        flip[b] = lo > 0;
+        x[b] = flip[b] ? -hi : lo;
+        x[kBlock + b] = flip[b] ? -lo : hi;
+      }
+      nt_.cdfs<2 * kBlock>(x, c);
+      if (i == r - 1) {
+        for (int b = 0; b < kBlock; ++b) f[b] *= std::max(c[kBlock + b] - c[b], 0.0);
+      } else {
+        for (int b = 0; b < kBlock; ++b) {
+          const double d = c[b], p = c[kBlock + b] - d;
+          const bool alive = p > 0;
+          f[b] = alive ? f[b] * p : 0.0;
+          u[b] = sample_point(d, alive ? p : 0.0, flip[b], w[b * m + i]);
+        }
+        nt_.quantiles<kBlock>(u, y[i]);
+        for (int b = 0; b < kBlock; ++b) y[i][b] = flip[b] ? -y[i][b] : y[i][b];
+      }
+    }
+    for (int b = 0; b < kBlock; ++b) out[b] = f[b];
+  }
+
   template <int R>
   double eval(const double* w, double* y) const {
     const int r = R > 0 ? R : rank_;
@@ -230,7 +411,7 @@ class GenzIntegrand {
       double lo = a_[i] - t, hi = b_[i] - t;
       if (i == r - 1) {
         if (r < n_ && !fold_deterministic(y, r, lo, hi)) return 0.0;
-        return f * interval(lo, hi);
+        return f * fast_interval(lo, hi);
       }
       // Work in the lower tail for accuracy: flip an interval above the mean.
       const bool flip = lo > 0;
@@ -239,7 +420,7 @@ class GenzIntegrand {
         lo = -hi;
         hi = -tmp;
       }
-      const double d = cdf(lo), p = cdf(hi) - d;
+      const double d = nt_.cdf_at(lo), p = nt_.cdf_at(hi) - d;
       if (!(p > 0)) return 0.0;
       f *= p;
       y[i] = sample(d, p, flip, w[i]);
@@ -287,11 +468,20 @@ class GenzIntegrand {
     return true;
   }
 
+  double fast_interval(double lo, double hi) const {
+    if (lo > 0) return std::max(nt_.cdf_at(-lo) - nt_.cdf_at(-hi), 0.0);
+    return std::max(nt_.cdf_at(hi) - nt_.cdf_at(lo), 0.0);
+  }
+
+  // The cdf value d + w p of the point, kept inside (0, 1).
+  static double sample_point(double d, double p, bool flip, double w) {
+    const double u = d + (flip ? 1.0 - w : w) * p;
+    return std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
+  }
+
   // y = Phi^-1(d + w p) in the (possibly flipped) frame where [d, d + p] is the cdf interval.
-  static double sample(double d, double p, bool flip, double w) {
-    double u = d + (flip ? 1.0 - w : w) * p;
-    u = std::min(std::max(u, std::numeric_limits<double>::min()), 1.0 - 0x1p-53);
-    const double y = quantile(u);
+  double sample(double d, double p, bool flip, double w) const {
+    const double y = nt_.quantile_at(sample_point(d, p, flip, w));
     return flip ? -y : y;
   }
 
@@ -301,6 +491,7 @@ class GenzIntegrand {
     return 1.0;
   }
 
+  const NormalTables& nt_ = normal_tables();
   int n_ = 0, rank_ = 0;
   std::vector<double> a_, b_, C_;  // C_ row-major n x n; rows < rank scaled by 1/c_ii
   double lo0_ = 0, hi0_ = 0;         // limits of the first variable (fixed)
@@ -331,7 +522,7 @@ std::vector<int> primes(int count) {
 // gives the standard error. Two-dimensional integrals (3-D boxes) use Fibonacci lattices, the
 // best rank-1 lattices in two dimensions, every other Fibonacci number (N x 2.6 a round);
 // higher dimensions a Richtmyer (Kronecker) rule x_k = frac(k sqrt(p_j)) as in Genz's QSIMVN,
-// whose points are nested so that doubling N only adds the new ones.
+// whose points are nested for every N, so that growing N only adds the new ones.
 template <int R>
 BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t seed, long max_evaluations) {
   constexpr int kShifts = 8;
@@ -343,10 +534,14 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     out.evaluations = 1;
     return out;
   }
+  const bool block = f.blockable();
+  std::vector<double> wb(static_cast<std::size_t>(kBlock) * m);
+  std::array<double, kBlock> vals{};
   std::mt19937_64 gen(seed);
   std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
   for (double& s : shift) s = uniform01(gen);
-  auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - std::floor(x)) - 1.0); };
+  // x >= 0 here (k q + shift, i / n + shift), so the integer part is the truncation.
+  auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - static_cast<double>(static_cast<long>(x))) - 1.0); };
   std::array<double, kShifts> sum{};
   long per_shift = 0;  // points of the current estimate, per shift
   long spent = 0;
@@ -375,7 +570,22 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
         const double s0 = shift[2 * s], s1 = shift[2 * s + 1];
         double acc = 0;
         long ig = 0;  // i * g mod n, exact in integers
-        for (long i = 0; i < n; ++i) {
+        long i = 0;
+        if constexpr (R == 0 || R >= 2) {
+          if (block) {
+            for (; i + kBlock <= n; i += kBlock) {
+              for (int b = 0; b < kBlock; ++b) {
+                wb[2 * b] = tent(static_cast<double>(i + b) / n + s0);
+                wb[2 * b + 1] = tent(static_cast<double>(ig) / n + s1);
+                ig += g;
+                if (ig >= n) ig -= n;
+              }
+              f.eval_block<R>(wb.data(), vals.data());
+              for (int b = 0; b < kBlock; ++b) acc += vals[b];
+            }
+          }
+        }
+        for (; i < n; ++i) {
           w[0] = tent(static_cast<double>(i) / n + s0);
           w[1] = tent(static_cast<double>(ig) / n + s1);
           acc += f.eval<R>(w.data(), y.data());
@@ -406,7 +616,18 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     for (int s = 0; s < kShifts; ++s) {
       const double* sh = &shift[static_cast<std::size_t>(s) * m];
       double acc = 0;
-      for (long k = per_shift + 1; k <= n; ++k) {
+      long k = per_shift + 1;
+      if constexpr (R == 0 || R >= 2) {
+        if (block) {
+          for (; k + kBlock - 1 <= n; k += kBlock) {
+            for (int b = 0; b < kBlock; ++b)
+              for (int j = 0; j < m; ++j) wb[b * m + j] = tent(static_cast<double>(k + b) * q[j] + sh[j]);
+            f.eval_block<R>(wb.data(), vals.data());
+            for (int b = 0; b < kBlock; ++b) acc += vals[b];
+          }
+        }
+      }
+      for (; k <= n; ++k) {
         for (int j = 0; j < m; ++j) w[j] = tent(static_cast<double>(k) * q[j] + sh[j]);
         acc += f.eval<R>(w.data(), y.data());
       }
@@ -415,8 +636,13 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     spent += kShifts * (n - per_shift);
     per_shift = n;
     finish_round();
-    if (out.error <= abs_tol || kShifts * 2 * n > max_evaluations) break;
-    n *= 2;
+    if (out.error <= abs_tol) break;
+    // The error falls about as 1/n here (docs/method.md s.6): grow n to where it should reach the
+    // tolerance, with a 10 % margin, by at least 1.25 and at most 2 (the points are nested).
+    const double grow = std::clamp(1.1 * out.error / abs_tol, 1.25, 2.0);
+    long next = (static_cast<long>(n * grow) + kBlock - 1) / kBlock * kBlock;
+    if (kShifts * next > max_evaluations) break;
+    n = next;
   }
   return out;
 }
@@ -432,6 +658,8 @@ double normal_quantile(double p) {
   return quantile(p);
 }
 double inverse_mills_ratio(double alpha) { return mills(alpha).lambda; }
+double detail::normal_cdf_tabulated(double x) { return normal_tables().cdf_at(x); }
+double detail::normal_quantile_tabulated(double p) { return normal_tables().quantile_at(p); }
 
 ToleranceBox::ToleranceBox(const Vec3& c, const Vec3& h) : center(c), half_width(h) {
   check::vector(center, 3, "center");
@@ -589,9 +817,15 @@ BoxProbability mvn_box_probability(const Vec& mean, const Mat& cov, const Vec& l
   check::positive(abs_tol, "abs_tol");
   if (max_evaluations < 8) fail("max_evaluations", "a count >= 8 (one point for each of the 8 random shifts)", std::to_string(max_evaluations));
   const GenzIntegrand f(mean, S, lower, upper);
-  if (f.rank() == 3) return integrate<3>(f, abs_tol, seed, max_evaluations);
-  if (f.rank() == 6) return integrate<6>(f, abs_tol, seed, max_evaluations);  // a pose box (s.11)
-  return integrate<0>(f, abs_tol, seed, max_evaluations);
+  // Fixed ranks get unrolled loops and the blocked integrand: 3 (a position box), 6 (a pose
+  // box, s.11), 4 and 5 (a pose box with angle limits dropped, s.11).
+  switch (f.rank()) {
+    case 3: return integrate<3>(f, abs_tol, seed, max_evaluations);
+    case 4: return integrate<4>(f, abs_tol, seed, max_evaluations);
+    case 5: return integrate<5>(f, abs_tol, seed, max_evaluations);
+    case 6: return integrate<6>(f, abs_tol, seed, max_evaluations);
+    default: return integrate<0>(f, abs_tol, seed, max_evaluations);
+  }
 }
 
 double mvn_box_probability_mc(const Vec& mean, const Mat& cov, const Vec& lower, const Vec& upper, long samples,
