@@ -3,7 +3,10 @@
 scenario: `--candidates` continuations planned from the current trajectory's next point of rest,
 the spliced trajectory and the rest of the current one predicted (LQG-MP + exact probability),
 on the worker's one thread; beside a baseline measured in the same run: vsplan.plan of the same
-candidates from the start configuration on one thread (the first plan).
+candidates from the start configuration on one thread (the first plan). And the same re-plan with
+an uncertain target (docs/method.md s.12): the model with a 15 mm, 3 deg prior, the estimate 2.4 cm
+and 5.7 deg off, so that the re-plan goes to the believed target (inverse kinematics, the model
+re-centred, both plans' mean end poses).
 
     python scripts/bench_replan.py [--candidates 16] [--repeats 20] [--json]
 
@@ -50,7 +53,20 @@ def main(argv: list[str] | None = None) -> int:
             out.append(time.perf_counter() - t0)
         return out
 
-    replan = time_it(lambda: rc._propose(0, 0, q, e, P))
+    z6 = np.zeros(6)
+    replan = time_it(lambda: rc._propose(0, 0, q, e, P, z6, e))
+    prior = np.r_[[0.015] * 3, [np.radians(3.0)] * 3]
+    um = vsplan.Model(model.robot, model.camera, model.target, model.joint_noise_std, model.tau, target_prior_std=prior)
+    urc = vsplan.ReplanningController(um, sc.q_start, box, period=0.1, candidates=args.candidates, alpha=sc.alpha,
+                                      beta=sc.beta, seed=sc.seed, settings=st, wait=True)
+    uq = urc.initial_trajectory
+    d = np.array([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
+    uP = np.asarray(vsplan.propagate(um, uq).P0)
+    probe = urc._propose(0, 0, uq, e, uP, d, e)
+    if probe.q_traj is None:
+        raise SystemExit(f"the uncertain-target re-plan planned nothing: {probe.error or 'no point of rest'}")
+    uncertain = time_it(lambda: urc._propose(0, 0, uq, e, uP, d, e))
+    urc.close()
     first = time_it(lambda: vsplan.plan(model, sc.q_start, box, candidates=args.candidates, seed=sc.seed,
                                         alpha=sc.alpha, beta=sc.beta, P0=sc.P0, threads=1,
                                         max_joint_speed=sc.max_joint_speed, max_joint_accel=sc.max_joint_accel))
@@ -58,13 +74,17 @@ def main(argv: list[str] | None = None) -> int:
     out = {"candidates": args.candidates, "repeats": args.repeats,
            "replan_median_ms": 1e3 * statistics.median(replan), "replan_best_ms": 1e3 * min(replan),
            "baseline_plan_median_ms": 1e3 * statistics.median(first), "baseline_plan_best_ms": 1e3 * min(first),
+           "uncertain_target_replan_median_ms": 1e3 * statistics.median(uncertain),
+           "uncertain_target_replan_best_ms": 1e3 * min(uncertain),
            "load_average": os.getloadavg()[0], "target_ms": 20.0,
-           "met": statistics.median(replan) <= 0.020}
+           "met": max(statistics.median(replan), statistics.median(uncertain)) <= 0.020}
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
     print(f"one re-plan of {args.candidates} candidates (1 thread): median {out['replan_median_ms']:.1f} ms, "
           f"best {out['replan_best_ms']:.1f} ms")
+    print(f"the same with an uncertain target, to the believed one: median "
+          f"{out['uncertain_target_replan_median_ms']:.1f} ms, best {out['uncertain_target_replan_best_ms']:.1f} ms")
     print(f"baseline: vsplan.plan of {args.candidates} candidates from the start (1 thread): median "
           f"{out['baseline_plan_median_ms']:.1f} ms, best {out['baseline_plan_best_ms']:.1f} ms")
     print(f"load average {out['load_average']:.1f}; target 20 ms: {'met' if out['met'] else 'MISSED'} (median)")

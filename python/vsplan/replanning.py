@@ -360,8 +360,17 @@ class ReplanningController:
                 prefix, q_from = traj[s:r], traj[r]
                 P0 = cov + np.outer(est, est)
             P_cur = cov + np.outer(e_cur, e_cur)
+            options = self._replan_options
+            if self._uncertain and "q_goal" not in options:
+                # The believed target's capture configuration, by inverse kinematics from the current
+                # goal moved by its linear shift (one local solve, no restarts); planning's own goal
+                # search only when that fails.
+                gamma = np.asarray(_core.propagate(model, traj[-2:], check_limits=False).goal_shift)
+                ik = model.robot.ik(np.asarray(new_model.target), traj[-1] + gamma @ d_est, max_restarts=0)
+                if ik.success:
+                    options = options | {"q_goal": np.asarray(ik.q)[None, :]}
             plan = _core.plan(new_model, q_from, new_box, candidates=self.candidates, seed=seed, alpha=self.alpha,
-                              beta=self.beta, P0=P0, threads=1, **self._replan_options)
+                              beta=self.beta, P0=P0, threads=1, **options)
             new = np.vstack([prefix, np.asarray(plan.best_trajectory)])
             end_new = None
             if self._uncertain:
