@@ -97,8 +97,12 @@ def test_a_stop_request_ends_a_long_run_within_a_second(pbvs_scene):
 def test_ctrl_c_on_the_command_line_returns_at_once_and_leaves_no_folder(tmp_path):
     out = tmp_path / "pbvs-out"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # Ctrl-C at a terminal always reaches the command: give the child the default SIGINT action
+    # even when this suite runs where SIGINT is ignored (a background job of a non-interactive
+    # shell passes SIG_IGN down to its children, and Python then installs no handler).
     proc = subprocess.Popen([sys.executable, "-m", "vsplan", "pbvs", "--runs", "10000000", "--output", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -112,6 +116,7 @@ def test_ctrl_c_on_the_command_line_returns_at_once_and_leaves_no_folder(tmp_pat
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.communicate()   # and close its pipes
     assert proc.returncode == 130, err
     assert "interrupted" in err
     assert took < 3.0, took       # about a second on a loaded machine; the engine stops between runs
