@@ -61,17 +61,17 @@ def _moved_box(box: Any, D: np.ndarray) -> Any:
                               orientation=D[:3, :3] @ np.asarray(box.orientation))
 
 
-def _mean_end_pose(model: Any, traj: np.ndarray, row: int, est: np.ndarray, d_est: np.ndarray, u_prev: np.ndarray,
-                   settings: Any, alpha: float, beta: float) -> np.ndarray:
+def _mean_end_pose(model: Any, belief: Any, traj: np.ndarray, row: int, est: np.ndarray, d_est: np.ndarray,
+                   u_prev: np.ndarray, settings: Any) -> np.ndarray:
     """Where a plan's tracker is expected to put the tool (4, 4), seen from the believed target
     placed at model.target (docs/method.md s.18): the tracker's step on its mean, innovations at
     zero, along traj from its row ``row`` on, from the estimate (est joints, d_est target) of the
     step before it and the command u_prev issued there, with the settings' speed and acceleration
-    limits clipping the command. The linear goal shift Gamma dt asks for motion beyond a trajectory
-    already timed at those limits, which LQG-MP does not see."""
-    b = _core.propagate(model, traj, alpha=alpha, beta=beta, check_limits=False)
-    lam = np.asarray(b.L)[:, 0, 0]
-    gamma = b.goal_shift
+    limits clipping the command; ``belief``: LQG-MP along traj (its gains: any P0). The linear goal
+    shift Gamma dt asks for motion beyond a trajectory already timed at those limits, which LQG-MP
+    does not see."""
+    lam = np.asarray(belief.L)[:, 0, 0]
+    gamma = belief.goal_shift
     shift = np.zeros(traj.shape[1]) if gamma is None else np.asarray(gamma) @ d_est
     tau = float(model.tau)
     u_nom = np.diff(traj, axis=0) / tau
@@ -336,59 +336,57 @@ class ReplanningController:
         model, box = self._model_now, self._box_now
         cov = 0.5 * (cov + cov.T)
         try:
-            if self._uncertain:
-                # docs/method.md s.12, s.18: the current plan's tracker steers towards its trajectory
-                # moved by Gamma dt, so only xt_q - Gamma dt is an offset from it. The re-plan goes
-                # to the believed target (the model re-centred there, the box carried along) from
-                # where the arm is believed to be: the rows to the point of rest, and the new plan's
-                # start, moved by the joints' estimate, from which nothing is then off.
-                # Both plans are predicted from the same covariance, each with its mean end pose
-                # from the tracker's mean step (_mean_end_pose): the current plan's goal shift is
-                # linear in dt and, on a trajectory timed at the limits, clipped.
-                e_cur = np.zeros(cov.shape[0])
-                new_model, D = _recentred(model, d_est)
-                new_box = _moved_box(box, D)
-                prefix, q_from, P0 = traj[s:r] + est, traj[r] + est, cov
-                bias = _mean_end_pose(model, traj, local, est, d_est, u_now, self.settings, self.alpha, self.beta)
-                if _well_inside(box, bias):
-                    # The current plan is expected to end well inside the box: a re-plan would only
-                    # trade paths whose predictions differ by less than LQG-MP resolves.
-                    return _Proposal(start, None, 0.0, 0.0, r - s)
-            else:
-                e_cur = est
-                new_model, new_box = model, box
-                prefix, q_from = traj[s:r], traj[r]
-                P0 = cov + np.outer(est, est)
-            P_cur = cov + np.outer(e_cur, e_cur)
+            if not self._uncertain:
+                P = cov + np.outer(est, est)   # the estimated offset, as uncertainty, for both plans
+                plan = _core.plan(model, traj[r], box, candidates=self.candidates, seed=seed, alpha=self.alpha,
+                                  beta=self.beta, P0=P, threads=1, **self._replan_options)
+                new = np.vstack([traj[s:r], np.asarray(plan.best_trajectory)])
+                p_new = self._score(self._belief(model, new, P), box)
+                p_cur = self._score(self._belief(model, traj[s:], P), box)
+                return _Proposal(start, new, p_new, p_cur, r - s)
+            # docs/method.md s.12, s.18. The re-plan goes to the believed target (the model re-centred
+            # there, the box carried along) from where the arm is believed to be: the rows to the
+            # point of rest and the new plan's start moved by the joints' estimate, from which
+            # nothing is then off. Both plans are scored from the same covariance, each with its mean
+            # end pose from the tracker's mean step (_mean_end_pose): the current plan's goal shift
+            # is linear in dt and, on a trajectory timed at the limits, clipped.
+            gains = self._belief(model, traj, cov)
+            bias = _mean_end_pose(model, gains, traj, local, est, d_est, u_now, self.settings)
+            if _well_inside(box, bias):
+                # The current plan is expected to end well inside the box: a re-plan would only
+                # trade paths whose predictions differ by less than LQG-MP resolves.
+                return _Proposal(start, None, 0.0, 0.0, r - s)
+            new_model, D = _recentred(model, d_est)
+            new_box = _moved_box(box, D)
             options = self._replan_options
-            if self._uncertain and "q_goal" not in options:
+            if "q_goal" not in options:
                 # The believed target's capture configuration, by inverse kinematics from the current
                 # goal moved by its linear shift (one local solve, no restarts); planning's own goal
                 # search only when that fails.
-                gamma = np.asarray(_core.propagate(model, traj[-2:], check_limits=False).goal_shift)
-                ik = model.robot.ik(np.asarray(new_model.target), traj[-1] + gamma @ d_est, max_restarts=0)
+                ik = model.robot.ik(np.asarray(new_model.target), traj[-1] + np.asarray(gains.goal_shift) @ d_est,
+                                    max_restarts=0)
                 if ik.success:
                     options = options | {"q_goal": np.asarray(ik.q)[None, :]}
-            plan = _core.plan(new_model, q_from, new_box, candidates=self.candidates, seed=seed, alpha=self.alpha,
-                              beta=self.beta, P0=P0, threads=1, **options)
-            new = np.vstack([prefix, np.asarray(plan.best_trajectory)])
-            end_new = None
-            if self._uncertain:
-                u_before = (traj[s] - traj[s - 1]) / self.model.tau if s > 0 else np.zeros(new.shape[1])
-                end_new = _mean_end_pose(new_model, new, 0, np.zeros(new.shape[1]), np.zeros(6), u_before,
-                                         self.settings, self.alpha, self.beta)
-            p_new = self._predict(new_model, new_box, new, P0, end_pose=end_new)
-            p_cur = self._predict(model, box, traj[s:], P_cur, end_pose=bias if self._uncertain else None)
+            plan = _core.plan(new_model, traj[r] + est, new_box, candidates=self.candidates, seed=seed,
+                              alpha=self.alpha, beta=self.beta, P0=cov, threads=1, **options)
+            new = np.vstack([traj[s:r] + est, np.asarray(plan.best_trajectory)])
+            b_new = self._belief(new_model, new, cov)
+            u_before = (traj[s] - traj[s - 1]) / self.model.tau if s > 0 else np.zeros(new.shape[1])
+            end_new = _mean_end_pose(new_model, b_new, new, 0, np.zeros(new.shape[1]), np.zeros(6), u_before,
+                                     self.settings)
+            p_new = self._score(b_new, new_box, end_new)
+            p_cur = self._score(self._belief(model, traj[s:], cov), box, bias)
         except (ValueError, RuntimeError) as e:
             return _Proposal(start, None, 0.0, 0.0, r - s, error=str(e).splitlines()[0])
-        if self._uncertain:
-            return _Proposal(start, new, p_new, p_cur, r - s, model=new_model, estimate=np.concatenate([est, d_est]))
-        return _Proposal(start, new, p_new, p_cur, r - s)
+        return _Proposal(start, new, p_new, p_cur, r - s, model=new_model, estimate=np.concatenate([est, d_est]))
 
-    def _predict(self, model: Any, box: Any, q: np.ndarray, P0: np.ndarray, end_pose: Any = None) -> float:
-        """LQG-MP's success probability of q from P0; end_pose (4, 4): the mean end pose instead of
-        fk(q[-1]) (a known bias), the spread LQG-MP's."""
-        b = _core.propagate(model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
+    def _belief(self, model: Any, q: np.ndarray, P0: np.ndarray) -> Any:
+        return _core.propagate(model, q, alpha=self.alpha, beta=self.beta, P0=P0, check_limits=False)
+
+    @staticmethod
+    def _score(b: Any, box: Any, end_pose: Any = None) -> float:
+        """The success probability of belief b; end_pose (4, 4): the mean end pose instead of the
+        belief's (a known bias), the spread LQG-MP's."""
         six = getattr(box, "half_angle", None) is not None   # an orientation tolerance: the 6-D test
         if end_pose is None:
             if six:
@@ -397,7 +395,7 @@ class ReplanningController:
                                                    method="exact"))
         T = np.asarray(end_pose)
         if six:
-            mean, cov = b.pose_stats(-1, box.orientation)
+            _, cov = b.pose_stats(-1, box.orientation)
             mean = np.concatenate([T[:3, 3], np.asarray(box.rotation_error(np.ascontiguousarray(T[:3, :3])))])
             return float(_core.success_probability(mean, np.asarray(cov), box, method="exact"))
         return float(_core.success_probability(T[:3, 3].copy(), np.asarray(b.ee_cov[-1]), box, method="exact"))
