@@ -211,6 +211,21 @@ int vsplan_controller_estimate(const vsplan_controller* c, double* x_out) {
   });
 }
 
+int vsplan_controller_target_offset(const vsplan_controller* c, double* d_out, double* believed_out) {
+  return guarded("vsplan_controller_target_offset", -1, [&]() {
+    need(c, "controller");
+    need(d_out, "d_out");
+    const vsplan::Vec6 d = c->controller->estimated_target_offset();
+    for (int i = 0; i < 6; ++i) d_out[i] = d[i];
+    if (believed_out) {
+      const vsplan::Mat4 T = c->controller->believed_target();
+      for (int r = 0; r < 4; ++r)
+        for (int k = 0; k < 4; ++k) believed_out[4 * r + k] = T(r, k);
+    }
+    return 0;
+  });
+}
+
 int vsplan_controller_measure(const vsplan_controller* c, const double* q, double* z_out) {
   return guarded("vsplan_controller_measure", -1, [&]() {
     need(c, "controller");

@@ -237,9 +237,10 @@ TEST(Target, TrackerFollowsAnOffsetTarget) {
   TrackerState s2 = blind.make_state();
   plant2.start(q.row(0).transpose(), Mat(), 0, 0);
   const CaptureOutcome o2 = relative_to_true_target(run_capture(blind, s2, plant2, nullptr), plant2.target(), s.bTo);
-  std::printf("augmented final error %.3g mm, blind %.3g mm (aborted %d)\n",
-              1e3 * (o.final_position - s.target()).norm(), 1e3 * (o2.final_position - s.target()).norm(),
-              int(o2.aborted));
+  // Its filter takes the offset for joint errors its small P0 rules out: the gate rejects the
+  // measurements and it ends millimetres off (5.4 mm here).
+  EXPECT_GT(s2.rejected, 50);
+  EXPECT_GT((o2.final_position - s.target()).norm(), 3e-3);
 }
 
 }  // namespace

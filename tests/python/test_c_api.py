@@ -49,6 +49,7 @@ def lib():
     for name in ("measure", "noise_std", "tool_position"):
         getattr(L, f"vsplan_controller_{name}").argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
     L.vsplan_controller_estimate.argtypes = [ctypes.c_void_p, c_double_p]
+    L.vsplan_controller_target_offset.argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
     L.vsplan_controller_box.argtypes = [ctypes.c_void_p, c_double_p, c_double_p]
     return L
 
@@ -298,5 +299,44 @@ def test_box_angles_and_the_pose_test(lib, controller, tmp_path):
         q[5] += 0.05                                  # 2.9 deg > 2 deg about z
         assert lib.vsplan_controller_in_box(c, ptr(from_np(q))) == 0
         assert lib.vsplan_controller_in_box(c, ptr(from_np(q_goal))) == 1
+    finally:
+        lib.vsplan_controller_destroy(c)
+
+
+def test_an_uncertain_target_from_the_scenario(lib, tmp_path):
+    # [target] prior_std_mm / prior_std_deg reach the C controller: its estimate of the target's
+    # error follows the Python controller's on the same measurements, step by step.
+    sc = vsplan.scenario.load_default().replace(target__prior_std_mm=[3, 2, 3], target__prior_std_deg=[0.5, 0.5, 0.5])
+    path = sc.save(tmp_path / "uncertain.toml")
+    c = lib.vsplan_controller_create(str(path).encode(), None)
+    assert c, lib.vsplan_last_error().decode()
+    try:
+        q_traj = []
+        for t in range(lib.vsplan_controller_steps(c) + 1):
+            q = arr(6)
+            lib.vsplan_controller_nominal(c, t, ptr(q))
+            q_traj.append(list(q))
+        q_traj = np.array(q_traj)
+        model = sc.model()
+        py = vsplan.CaptureController(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
+                                      max_joint_speed=sc.max_joint_speed, max_joint_accel=sc.max_joint_accel)
+        off = vsplan.target_offset_transform([0.003, -0.002, 0.001, 0.0, 0.0, np.radians(0.5)])
+        arm = vsplan.arm.SimulatedArm(model, seed=3, q0=q_traj[0], target_offset=off)
+        u, d, T = arr(6), arr(6), arr(16)
+        while not lib.vsplan_controller_done(c):
+            z = arm.target_measurement()
+            assert lib.vsplan_controller_step(c, None if z is None else ptr(from_np(z)), ptr(u)) >= 0
+            up = py.step(z)
+            np.testing.assert_allclose(list(u), up, rtol=0, atol=1e-12)
+            assert lib.vsplan_controller_target_offset(c, ptr(d), ptr(T)) == 0
+            np.testing.assert_allclose(list(d), py.estimated_target_offset, rtol=0, atol=1e-12)
+            arm.command_joint_velocities(np.array(list(u)))
+        np.testing.assert_allclose(np.array(list(T)).reshape(4, 4), py.believed_target, atol=1e-12)
+        assert np.linalg.norm(np.array(list(d))[:3] - [0.003, -0.002, 0.001]) < 2e-3
+        x = arr(6)
+        assert lib.vsplan_controller_estimate(c, ptr(x)) == 0   # the joints' part only (dof doubles)
+        np.testing.assert_allclose(list(x), py.estimate, rtol=0, atol=1e-12)
+        assert lib.vsplan_controller_target_offset(c, None, None) == -1
+        assert b"d_out" in lib.vsplan_last_error()
     finally:
         lib.vsplan_controller_destroy(c)

@@ -107,6 +107,11 @@ VSPLAN_EXPORT double vsplan_controller_period(const vsplan_controller* c);
 VSPLAN_EXPORT int vsplan_controller_nominal(const vsplan_controller* c, int t, double* q_out);
 /** The estimated deviation from the nominal (dof doubles, rad). 0 or -1. */
 VSPLAN_EXPORT int vsplan_controller_estimate(const vsplan_controller* c, double* x_out);
+/** The estimated error of the target's pose (6 doubles: m, m, m and a rotation vector in rad, in
+ *  the target frame; docs/method.md s.12) when the scenario gives [target] prior_std_mm /
+ *  prior_std_deg, zeros otherwise; and the target as now believed, bTo T(d), row-major into
+ *  believed_out (16 doubles; may be NULL). 0 or -1. */
+VSPLAN_EXPORT int vsplan_controller_target_offset(const vsplan_controller* c, double* d_out, double* believed_out);
 /** The scenario's noise-free measurement h(q) (6 doubles) at joints q (dof), for a host's
  *  simulation or checks. 0, or -1 (also when the target is not in front of the camera). */
 VSPLAN_EXPORT int vsplan_controller_measure(const vsplan_controller* c, const double* q, double* z_out);
