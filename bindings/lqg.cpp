@@ -1,4 +1,6 @@
 #include "vsplan/lqg.hpp"
+#include "vsplan/validity.hpp"
+#include "tracker_settings.hpp"
 
 #include "bindings.hpp"
 #include "trajectory_limits.hpp"
@@ -48,6 +50,71 @@ RowMat to_trajectory(py::handle obj, int dof) {
 }  // namespace
 
 void bind_lqg(py::module_& m) {
+  py::class_<BeliefValidity>(m, "Validity", R"doc(When a belief's prediction holds (docs/method.md s.19), for one tracker.
+
+LQG-MP assumes the tracker's command is never clipped and the run never aborts. Per step t
+(0..l-1) and joint: speed_clip, accel_clip (P that the command reaches the limit), abort (P that
+the deviation the abort watches crosses its bound), correction_std and correction_jump_std
+(rad/s). The totals are union bounds over the path: clip_probability, abort_probability;
+gate_probability = P(the gate rejects at least one measurement).)doc")
+      .def_readonly("speed_clip", &BeliefValidity::speed_clip, "(l, dof) P(|u_t,j| > max_joint_speed_j).")
+      .def_readonly("accel_clip", &BeliefValidity::accel_clip,
+                    "(l, dof) P(|u_t,j - u_t-1,j| > max_joint_accel_j tau).")
+      .def_readonly("abort", &BeliefValidity::abort, "(l, dof) P(the watched deviation of joint j > abort_deviation).")
+      .def_readonly("correction_std", &BeliefValidity::correction_std, "(l, dof) std of the correction L_t xt_t, rad/s.")
+      .def_readonly("correction_jump_std", &BeliefValidity::correction_jump_std,
+                    "(l, dof) std of the correction's change per period, rad/s.")
+      .def_readonly("peak_speed_fraction", &BeliefValidity::peak_speed_fraction,
+                    "(dof,) the nominal's largest |u*| over max_joint_speed.")
+      .def_readonly("peak_accel_fraction", &BeliefValidity::peak_accel_fraction,
+                    "(dof,) the nominal's largest |u*_t - u*_t-1| over max_joint_accel tau.")
+      .def_readonly("correction_speed_fraction", &BeliefValidity::correction_speed_fraction,
+                    "(dof,) the largest correction std over max_joint_speed.")
+      .def_readonly("correction_accel_fraction", &BeliefValidity::correction_accel_fraction,
+                    "(dof,) the largest correction-jump std over max_joint_accel tau.")
+      .def_readonly("clip_probability", &BeliefValidity::clip_probability,
+                    "Bound on P(a correction reaches a speed or acceleration limit anywhere along the path).")
+      .def_readonly("late_clip_probability", &BeliefValidity::late_clip_probability,
+                    "The same over the steps whose clips persist to the end (persistence >= 0.01); what ranking uses.")
+      .def_readonly("persistence", &BeliefValidity::persistence,
+                    "(l,) the part of a clip at step t still in the state at the end of the path.")
+      .def_readonly("abort_probability", &BeliefValidity::abort_probability,
+                    "Bound on P(the estimate crosses the abort bound anywhere along the path).")
+      .def_readonly("gate_probability", &BeliefValidity::gate_probability,
+                    "P(the gate rejects at least one measurement) under the model.")
+      .def_readonly("expected_clips", &BeliefValidity::expected_clips,
+                    "Expected number of clipped (step, joint) pairs.")
+      .def_readonly("expected_gated", &BeliefValidity::expected_gated, "Expected number of gated measurements.")
+      .def("as_dict", [](const BeliefValidity& v) {
+        py::dict d;
+        d["clip_probability"] = v.clip_probability;
+        d["late_clip_probability"] = v.late_clip_probability;
+        d["abort_probability"] = v.abort_probability;
+        d["gate_probability"] = v.gate_probability;
+        d["expected_clips"] = v.expected_clips;
+        d["expected_gated"] = v.expected_gated;
+        d["peak_speed_fraction"] = v.peak_speed_fraction;
+        d["peak_accel_fraction"] = v.peak_accel_fraction;
+        d["correction_speed_fraction"] = v.correction_speed_fraction;
+        d["correction_accel_fraction"] = v.correction_accel_fraction;
+        return d;
+      }, "The totals and per-joint fractions as a dict (what reports carry).")
+      .def("__repr__", [](const BeliefValidity& v) {
+        return "Validity(clip_probability=" + std::to_string(v.clip_probability) +
+               ", abort_probability=" + std::to_string(v.abort_probability) + ")";
+      });
+
+  m.def(
+      "assess_validity",
+      [](const Belief& b, py::object settings, py::kwargs kw) {
+        const TrackerSettings s = settings_from_python(settings, kw);
+        py::gil_scoped_release release;
+        return assess_validity(b, s);
+      },
+      py::arg("belief"), py::arg("settings") = py::none(),
+      "The Validity of belief's prediction for a tracker (a TrackerSettings and/or its fields as keywords;\n"
+      "docs/method.md s.19).");
+
   py::class_<Belief>(m, "Belief",
                      R"doc(LQG-MP belief along a nominal trajectory (docs/method.md s.3-5).
 
@@ -213,6 +280,23 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           },
           py::arg("t"), py::arg("k") = 3.0,
           "k-sigma ellipsoid of the tool position at step t: (center (3,), axes (3, 3) with the semi-axes as columns), m.")
+      .def_property_readonly(
+          "validity",
+          [](const Belief& b) -> py::object {
+            if (!b.validity()) return py::none();
+            return py::cast(*b.validity());
+          },
+          "The Validity of the prediction for the tracker it was planned or propagated for (docs/method.md\n"
+          "s.19), or None.")
+      .def_property_readonly(
+          "clip_probability",
+          [](const Belief& b) {
+            if (!b.validity())
+              throw std::invalid_argument("belief: not assessed against a tracker (vsplan.assess_validity)");
+            return b.validity()->clip_probability;
+          },
+          "Bound on P(a correction reaches a speed or acceleration limit anywhere along the path), for the\n"
+          "tracker of vsplan.plan or vsplan.propagate (docs/method.md s.19).")
       .def("__repr__", [](const Belief& b) {
         return "Belief(dof=" + std::to_string(b.dof()) + ", steps=" + std::to_string(b.steps()) + ")";
       });
@@ -236,19 +320,35 @@ base frame), linearised about R (docs/method.md s.11). orientation: O (3, 3), de
   m.def(
       "propagate",
       [](const Model& model, py::object q_traj, double alpha, double beta, py::object P0, py::object max_joint_speed,
-         py::object max_joint_accel, bool check_limits) {
+         py::object max_joint_accel, bool check_limits, py::object settings) {
         const RowMat q = to_trajectory(q_traj, model.dof());
         const std::optional<Mat> p0 = optional_p0(P0, model.dof());
         check_limits_from_python(model, q, max_joint_speed, max_joint_accel, check_limits);
+        // docs/method.md s.19: assessed against `settings`, else a tracker with these limits.
+        py::dict kw;
+        if (settings.is_none()) {
+          kw["max_joint_speed"] = max_joint_speed;
+          kw["max_joint_accel"] = max_joint_accel;
+        }
+        kw["alpha"] = alpha;
+        kw["beta"] = beta;
+        kw["check_limits"] = false;
+        TrackerSettings s = settings_from_python(settings, kw);
+        s.P0.reset();
         py::gil_scoped_release release;
-        return propagate(model, q, alpha, beta, p0);
+        Belief b = propagate(model, q, alpha, beta, p0);
+        b.set_validity(assess_validity(b, s));
+        return b;
       },
       py::arg("model"), py::arg("q_traj"), py::arg("alpha") = 1.0, py::arg("beta") = 1.0, py::arg("P0") = py::none(),
       py::arg("max_joint_speed") = py::none(), py::arg("max_joint_accel") = py::none(), py::arg("check_limits") = true,
+      py::arg("settings") = py::none(),
       (std::string(R"doc(LQG-MP along q_traj (l+1, dof), one row per control period (docs/method.md s.3-5).
 
 u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
-default diag(joint_noise_std^2). Returns a Belief.
+default diag(joint_noise_std^2). Returns a Belief, its validity (docs/method.md s.19) assessed
+against `settings` (a TrackerSettings: its limits, abort bound and gate), else against a tracker
+with max_joint_speed and max_joint_accel.
 )doc") + kLimitsDoc).c_str());
 }
 

@@ -1,6 +1,7 @@
 #include "vsplan/planner.hpp"
 
 #include "bindings.hpp"
+#include "tracker_settings.hpp"
 
 namespace vsplan::py_bindings {
 
@@ -147,6 +148,72 @@ void bind_planner(py::module_& m) {
             return d;
           },
           "Wall-clock seconds: ik, planning, parameterisation, evaluation, total.")
+      .def_property_readonly(
+          "validity", [](const PlanResult& p) { return p.validity; },
+          "Per candidate: the Validity of its prediction for the tracker (docs/method.md s.19).")
+      .def_property_readonly(
+          "clip_probabilities",
+          [](const PlanResult& p) {
+            Vec c(p.validity.size());
+            for (size_t i = 0; i < p.validity.size(); ++i) c[static_cast<Eigen::Index>(i)] = p.validity[i].clip_probability;
+            return c;
+          },
+          "(candidates,) bound on P(a correction reaches a limit) of each (docs/method.md s.19).")
+      .def_property_readonly(
+          "late_clip_probabilities",
+          [](const PlanResult& p) {
+            Vec c(p.validity.size());
+            for (size_t i = 0; i < p.validity.size(); ++i)
+              c[static_cast<Eigen::Index>(i)] = p.validity[i].late_clip_probability;
+            return c;
+          },
+          "(candidates,) the same over the steps whose clips persist to the end: what the ranking goes by.")
+      .def_readonly("speed_fraction", &PlanResult::speed_fraction,
+                    "(candidates, dof) the part of max_joint_speed each candidate's nominal was timed at.")
+      .def_readonly("accel_fraction", &PlanResult::accel_fraction,
+                    "(candidates, dof) the part of max_joint_accel each candidate's nominal was timed at.")
+      .def_property_readonly(
+          "no_room",
+          [](const PlanResult& p) {
+            std::vector<bool> v;
+            for (auto x : p.no_room) v.push_back(x != 0);
+            return v;
+          },
+          "Per candidate: its corrections do not fit inside the limits even at the smallest timing fraction.")
+      .def_property_readonly(
+          "check",
+          [](const PlanResult& p) -> py::object {
+            const PlanCheck& c = p.check;
+            if (c.runs == 0) return py::none();
+            py::dict d;
+            d["runs"] = c.runs;
+            d["seed"] = c.seed;
+            d["successes"] = c.successes;
+            d["aborted"] = c.aborted;
+            d["success_rate"] = c.success_rate;
+            d["confidence_interval"] = py::make_tuple(c.confidence_interval.first, c.confidence_interval.second);
+            d["predicted"] = c.predicted;
+            d["agrees"] = c.agrees;
+            d["candidate"] = p.best;
+            d["summary"] = c.summary;
+            py::list tries;
+            for (const auto& t : c.tries) {
+              py::dict e;
+              e["candidate"] = t.candidate;
+              e["retimed"] = t.retimed;
+              e["predicted"] = t.predicted;
+              e["runs"] = t.runs;
+              e["successes"] = t.successes;
+              e["aborted"] = t.aborted;
+              e["success_rate"] = t.success_rate;
+              e["agrees"] = t.agrees;
+              tries.append(e);
+            }
+            d["tries"] = tries;
+            return d;
+          },
+          "The closed-loop check of the chosen plan (docs/method.md s.19): dict with runs, success_rate,\n"
+          "agrees, predicted, candidate, seed, summary and every try; None when check_runs = 0.")
       .def("__len__", [](const PlanResult& p) { return p.candidates.size(); })
       .def("__repr__", [](const PlanResult& p) {
         return "Plan(candidates=" + std::to_string(p.candidates.size()) + ", best=" + std::to_string(p.best) +
@@ -163,7 +230,8 @@ void bind_planner(py::module_& m) {
          py::object fov_half_angle, int max_iterations, int max_attempts, double range, double min_distinct,
          int ik_attempts, int max_goals, bool straight_lines, py::object P0, bool keep_beliefs,
          std::uint64_t probability_seed, bool verbose,
-         double require_visible_s) {
+         double require_visible_s, double limit_fraction, long check_runs, int check_attempts,
+         double max_clip_probability, py::object settings) {
         const int dof = model.dof();
         PlanOptions o;
         const Vec qs = to_vec(q_start, "q_start", dof);
@@ -202,6 +270,19 @@ void bind_planner(py::module_& m) {
         o.probability_seed = probability_seed;
         o.verbose = verbose;
         o.require_visible_s = require_visible_s;
+        o.limit_fraction = limit_fraction;
+        o.check_runs = check_runs;
+        o.check_attempts = check_attempts;
+        o.max_clip_probability = max_clip_probability;
+        if (!settings.is_none()) {
+          // The rest of the tracker the plan is for: its abort bound and gate, and its limits
+          // where none are given here (docs/method.md s.19).
+          const TrackerSettings t = settings_from_python(settings, py::dict()).resolved(dof);
+          o.abort_deviation = t.abort_deviation;
+          o.gate_threshold = t.gate_threshold;
+          if (max_joint_speed.is_none() && t.max_joint_speed.size()) o.limits.max_joint_speed = t.max_joint_speed;
+          if (max_joint_accel.is_none() && t.max_joint_accel.size()) o.limits.max_joint_accel = t.max_joint_accel;
+        }
         py::gil_scoped_release release;
         return plan(model, qs, box, o);
       },
@@ -213,7 +294,8 @@ void bind_planner(py::module_& m) {
       py::arg("max_attempts") = 0, py::arg("range") = 0.5, py::arg("min_distinct") = 0.05, py::arg("ik_attempts") = 32,
       py::arg("max_goals") = 8, py::arg("straight_lines") = true, py::arg("P0") = py::none(),
       py::arg("keep_beliefs") = false, py::arg("probability_seed") = 0, py::arg("verbose") = false,
-      py::arg("require_visible_s") = 0.0,
+      py::arg("require_visible_s") = 0.0, py::arg("limit_fraction") = 0.0, py::arg("check_runs") = 2000,
+      py::arg("check_attempts") = 4, py::arg("max_clip_probability") = 0.5, py::arg("settings") = py::none(),
       R"doc(Plan capture trajectories and rank them by success probability (docs/method.md s.7).
 
 Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
@@ -228,7 +310,17 @@ links as capsules of link_radius m; fov_half_angle: rad, the target's largest an
 optical axis (None: in front only). require_visible_s: s; the target must stay visible
 (camera.visible at the nominal) over the last require_visible_s of each candidate, the ones that
 lose it are refused (plan.visibility_refused, plan.rejected) and further planner runs replace
-them; 0 (the default): no requirement. threads=0: all cores; the result does not depend on it.
+them; 0 (the default): no requirement.
+
+Room to correct (docs/method.md s.19): each candidate's nominal uses limit_fraction of each
+speed and acceleration limit (0, the default: automatic, from the spread of the corrections
+LQG-MP predicts), so the tracker's corrections fit inside them; plan.validity says how likely
+they still clip, and a candidate with clip_probability above max_clip_probability is ranked after
+every one that fits. settings: the TrackerSettings the plan is for (its abort bound and gate; its
+limits where max_joint_speed / max_joint_accel are None). check_runs: the chosen plan is run
+through that tracker in closed loop (plan.check; 0: no check); where the check disagrees, the
+candidate is re-timed with more room and the next candidates tried, check_attempts checks at
+most. threads=0: all cores; the result does not depend on it.
 Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
 pose) and RuntimeError when nothing is found within the iteration budget.)doc");
 }

@@ -70,12 +70,12 @@ void bind_simulate(py::module_& m) {
                ", success_rate=" + std::to_string(s.success_rate) + ", diverged=" + std::to_string(s.diverged) + ", aborted=" + std::to_string(s.aborted) + ")";
       });
 
-  m.def("agreement_tolerance", &agreement_tolerance, py::arg("rate"), py::arg("runs"),
-        "max(0.01, 3 sqrt(rate (1 - rate) / runs)): how far a prediction may be from a simulated rate "
-        "(docs/method.md s.15).");
+  m.def("agreement_tolerance", &agreement_tolerance, py::arg("predicted"), py::arg("runs"),
+        "max(0.01, 3 sqrt(p (1 - p) / runs)) for the prediction p: how far a simulated rate over `runs` runs "
+        "may be from it (docs/method.md s.15).");
   m.def("prediction_agrees", &prediction_agrees, py::arg("predicted"), py::arg("rate"), py::arg("runs"),
-        "|predicted - rate| <= agreement_tolerance(rate, runs): the one rule for 'the prediction agrees with "
-        "the simulation' (docs/method.md s.15).");
+        "|predicted - rate| <= agreement_tolerance(predicted, runs): the one rule for 'the prediction agrees "
+        "with the simulation', two-sided on the prediction (docs/method.md s.15).");
   m.def(
       "simulate",
       [](const Model& model, py::object q_traj, py::object box, long runs, py::object seed, py::object alpha,

@@ -6,7 +6,10 @@ the same plan on one thread, and the simplest plan (the straight line to the nea
 
     python scripts/bench_plan.py [--candidates 100] [--repeats 5] [--method exact] [--build-dir DIR]
 
-Target: at most 1 s on a 2-core machine, aim 0.1 s (re-planning at 10 Hz).
+Target: at most 1 s on a 2-core machine, aim 0.1 s (re-planning at 10 Hz). And what `vsplan plan`
+pays for a number that holds (docs/method.md s.19): the scenario's plan with room to correct and
+the closed-loop check of 2000 runs against the old path (every candidate timed at the limits, no
+check), target at most 1.3x.
 The C++ program bench_plan is run too when found in build/wheel/ or --build-dir.
 """
 
@@ -59,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
 
     sc = vsplan.scenario.load_default()
     model, box = sc.model(), sc.box()
-    kw = dict(seed=sc.seed, planner="rrtconnect", method=args.method, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
+    kw = dict(seed=sc.seed, planner="rrtconnect", method=args.method, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
+              check_runs=0)
     if sc.max_joint_speed is not None:
         kw["max_joint_speed"] = sc.max_joint_speed
 
@@ -72,7 +76,31 @@ def main(argv: list[str] | None = None) -> int:
         "planner, 1 thread": measure(plan(candidates=args.candidates, threads=1), args.repeats),
         "straight line only": measure(plan(candidates=1, threads=0), args.repeats),
     }
-    out = {"scenario": sc.name, "candidates": args.candidates, "method": args.method, "results": rows}
+    # The scenario's own plan (vsplan plan): the old path against room to correct plus the check.
+    full = vsplan.api._plan_kwargs(sc, check_runs=2000) | {"method": args.method}
+    old = full | {"limit_fraction": 1.0, "check_runs": 0}
+    rows["vsplan plan before: at the limits, no check"] = measure(
+        lambda: vsplan.plan(model, sc.q_start, box, **old), args.repeats)
+    rows["vsplan plan now: room + check (2000 runs)"] = measure(
+        lambda: vsplan.plan(model, sc.q_start, box, **full), args.repeats)
+    rows["vsplan plan now: room + check (2000 runs)"]["ratio_to_before"] = (
+        rows["vsplan plan now: room + check (2000 runs)"]["best_s"]
+        / rows["vsplan plan before: at the limits, no check"]["best_s"])
+    # The command itself (figures and files included), both ways.
+    import tempfile
+
+    def command(scenario, check):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            vsplan.run_plan(scenario, output=Path(tmp) / "out", check=check)
+            return time.perf_counter() - t0
+
+    before_sc = sc.replace(planner__limit_fraction=1.0)
+    cmd_before = min(command(before_sc, 0) for _ in range(max(1, args.repeats // 2)))
+    cmd_now = min(command(sc, None) for _ in range(max(1, args.repeats // 2)))
+    out_cmd = {"before_s": cmd_before, "now_s": cmd_now, "ratio": cmd_now / cmd_before}
+    out = {"scenario": sc.name, "candidates": args.candidates, "method": args.method, "results": rows,
+           "command": out_cmd}
 
     binary = find_binary(args.build_dir)
     if binary is not None:
@@ -85,11 +113,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     main_row = rows["planner, all cores"]
     print(f"scenario {sc.name}: {args.candidates} candidates, method {args.method}, best of {args.repeats}")
-    print(f"{'configuration':<22} {'wall s':>8} {'median':>8} {'ik':>8} {'planning':>9} {'param.':>8} "
+    print(f"{'configuration':<44} {'wall s':>8} {'median':>8} {'ik':>8} {'planning':>9} {'param.':>8} "
           f"{'eval.':>8} {'P(best)':>8}  best from")
     for name, r in rows.items():
         t = r["timing"]
-        print(f"{name:<22} {r['best_s']:>8.4f} {r['median_s']:>8.4f} {t['ik']:>8.4f} {t['planning']:>9.4f} "
+        print(f"{name:<44} {r['best_s']:>8.4f} {r['median_s']:>8.4f} {t['ik']:>8.4f} {t['planning']:>9.4f} "
               f"{t['parameterisation']:>8.4f} {t['evaluation']:>8.4f} {r['probability']:>8.4f}  {r['source']}")
     one = rows["planner, 1 thread"]["best_s"]
     line = rows["straight line only"]["best_s"]
@@ -97,6 +125,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.candidates} candidates cost {main_row['best_s'] / line:.1f}x the straight-line plan; "
           f"target 1 s: {'met' if main_row['best_s'] <= 1.0 else 'MISSED'}, aim 0.1 s: "
           f"{'met' if main_row['best_s'] <= 0.1 else 'missed'}")
+    ratio = rows["vsplan plan now: room + check (2000 runs)"]["ratio_to_before"]
+    print(f"vsplan.plan with room and the closed-loop check: {ratio:.2f}x the old path (the engine alone)")
+    print(f"the command vsplan plan (figures and files): {out_cmd['now_s']:.2f} s against {out_cmd['before_s']:.2f} s "
+          f"before, {out_cmd['ratio']:.2f}x (target 1.3x: {'met' if out_cmd['ratio'] <= 1.3 else 'MISSED'})")
     if "cpp" in out:
         print(f"C++ program {binary}:")
         for r in out["cpp"]:

@@ -1,5 +1,7 @@
 #include "vsplan/planner.hpp"
 
+#include "vsplan/simulate.hpp"
+
 #include <ompl/base/PlannerTerminationCondition.h>
 #include <ompl/base/ProblemDefinition.h>
 #include <ompl/base/SpaceInformation.h>
@@ -560,6 +562,17 @@ void check_options(const PlanOptions& o) {
   check::non_negative(o.goal_distinct, "goal_distinct");
   check::non_negative(o.range, "range");
   check::non_negative(o.require_visible_s, "require_visible_s");
+  if (!(o.limit_fraction == 0.0 || (o.limit_fraction > 0.0 && o.limit_fraction <= 1.0)))
+    throw std::invalid_argument("limit_fraction: expected a part of the limits in (0, 1], or 0 for the automatic one, got " +
+                                num(o.limit_fraction));
+  if (!(o.max_clip_probability >= 0.0 && o.max_clip_probability <= 1.0))
+    throw std::invalid_argument("max_clip_probability: expected a probability in [0, 1], got " +
+                                num(o.max_clip_probability));
+  if (o.check_runs < 0 || o.check_runs > kMaxMonteCarloRuns)
+    throw std::invalid_argument("check_runs: expected 0 (no check) to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
+                                std::to_string(o.check_runs));
+  if (o.check_attempts < 1)
+    throw std::invalid_argument("check_attempts: expected >= 1, got " + std::to_string(o.check_attempts));
   if (!(o.goal_bias >= 0.0 && o.goal_bias <= 1.0))
     throw std::invalid_argument("goal_bias: expected a value in [0, 1], got " + num(o.goal_bias));
   if (std::find(known_planners().begin(), known_planners().end(), o.planner) == known_planners().end()) {
@@ -572,6 +585,19 @@ void check_options(const PlanOptions& o) {
 }  // namespace
 
 std::vector<std::string> planner_names() { return known_planners(); }
+
+TrackerSettings PlanOptions::tracker_settings(int dof) const {
+  TrackerSettings t;
+  t.alpha = alpha;
+  t.beta = beta;
+  t.P0 = P0;
+  const MotionLimits m = limits.or_defaults(dof);
+  t.max_joint_speed = m.max_joint_speed;
+  t.max_joint_accel = m.max_joint_accel;
+  t.abort_deviation = abort_deviation;
+  t.gate_threshold = gate_threshold;
+  return t.resolved(dof);
+}
 
 const RowMat& PlanResult::best_trajectory() const {
   if (best < 0 || best >= static_cast<int>(candidates.size())) throw std::runtime_error("plan: no best candidate");
@@ -730,9 +756,18 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
   };
   // With require_visible_s a path is parameterised as it comes and refused when the target
   // leaves the view in its last seconds; further planner runs then take its place.
+  // docs/method.md s.19: candidates are timed at a part of the limits (the tracker keeps them whole).
+  const bool automatic = o.limit_fraction == 0.0;
+  const double f0 = automatic ? kDefaultLimitFraction : o.limit_fraction;
+  auto scaled = [&](const Vec& fv, const Vec& fa) {
+    MotionLimits m = o.limits;
+    m.max_joint_speed = m.max_joint_speed.cwiseProduct(fv);
+    m.max_joint_accel = m.max_joint_accel.cwiseProduct(fa);
+    return m;
+  };
   auto sees_to_end = [&](Accepted& a) {
     if (!(o.require_visible_s > 0.0)) return true;
-    a.traj = time_parameterize(a.path, model.tau(), o.limits);
+    a.traj = time_parameterize(a.path, model.tau(), scaled(Vec::Constant(dof, f0), Vec::Constant(dof, f0)));
     const int t = first_unseen_in_tail(model, a.traj, o.require_visible_s);
     if (t < 0) return true;
     ++res.visibility_refused;
@@ -822,57 +857,187 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
                                                        : std::string()));
   res.timing.planning = seconds_since(t0);
 
-  // ---- time parameterisation
+  // ---- time parameterisation and evaluation (docs/method.md s.7, s.19): each candidate timed at
+  // a part of the limits, propagated, and, in the automatic mode, timed again joint by joint at
+  // what its predicted corrections need.
   t0 = std::chrono::steady_clock::now();
   const int n = static_cast<int>(accepted.size());
-  std::vector<RowMat> traj(n);
-  parallel_for(n, threads, [&](int i) {
-    traj[i] = accepted[i].traj.rows() > 0 ? std::move(accepted[i].traj)
-                                          : time_parameterize(accepted[i].path, model.tau(), o.limits);
-  });
-  res.timing.parameterisation = seconds_since(t0);
-
-  // ---- evaluation
-  t0 = std::chrono::steady_clock::now();
-  std::vector<double> prob(n, 0.0);
-  std::vector<std::string> failure(n);
-  std::vector<Belief> beliefs(o.keep_beliefs ? n : 0);
-  parallel_for(n, threads, [&](int i) {
+  const TrackerSettings tracker = o.tracker_settings(dof);
+  struct Evaluated {
+    RowMat traj;
+    Belief belief;
+    BeliefValidity validity;
+    Vec fv, fa;
+    double prob = 0;
+    bool no_room = false;
+    std::string failure;
+  };
+  // Time, propagate, score, assess; in the automatic mode at most two more timings.
+  auto evaluate = [&](const RowMat& path, const RowMat* timed, Vec fv, Vec fa, bool adapt) {
+    Evaluated e;
     try {
-      Belief b = propagate(model, traj[i], o.alpha, o.beta, o.P0);
-      const int l = b.steps();
+      for (int round = 0;; ++round) {
+        e.traj = timed && round == 0 ? *timed : time_parameterize(path, model.tau(), scaled(fv, fa));
+        e.belief = propagate(model, e.traj, o.alpha, o.beta, o.P0);
+        e.validity = assess_validity(e.belief, tracker);
+        e.belief.set_validity(e.validity);
+        e.fv = fv;
+        e.fa = fa;
+        if (!adapt || round == 2) break;
+        auto [rv, ra] = required_limit_fractions(e.validity, kCorrectionRoom, kMinLimitFraction);
+        const bool tighter = ((rv.array() < fv.array() - 1e-3) || (ra.array() < fa.array() - 1e-3)).any();
+        if (!tighter) break;
+        fv = fv.cwiseMin(rv);
+        fa = fa.cwiseMin(ra);
+      }
+      auto [rv, ra] = required_limit_fractions(e.validity, kCorrectionRoom, 0.0);
+      e.no_room = (rv.array() < kMinLimitFraction).any() || (ra.array() < kMinLimitFraction).any();
       // 3-D or 6-D as the box says (docs/method.md s.11).
-      prob[i] = success_probability(b, box, o.method, l, o.probability_seed);
-      if (o.keep_beliefs) beliefs[i] = std::move(b);
-    } catch (const std::exception& e) {
-      failure[i] = e.what();
+      e.prob = success_probability(e.belief, box, o.method, e.belief.steps(), o.probability_seed);
+    } catch (const std::exception& ex) {
+      e.failure = ex.what();
     }
+    return e;
+  };
+  std::vector<Evaluated> ev(n);
+  parallel_for(n, threads, [&](int i) {
+    const RowMat* timed = accepted[i].traj.rows() > 0 ? &accepted[i].traj : nullptr;
+    ev[i] = evaluate(accepted[i].path, timed, Vec::Constant(dof, f0), Vec::Constant(dof, f0), automatic);
   });
+  res.timing.parameterisation = 0.0;   // inside the evaluation since the timing depends on the belief
+  std::vector<Belief> kept;
   for (int i = 0; i < n; ++i) {
-    if (!failure[i].empty()) {
+    if (!ev[i].failure.empty()) {
       res.rejected.push_back("candidate from " + accepted[i].source + " to goal " + std::to_string(accepted[i].goal) +
-                             " dropped: " + failure[i]);
+                             " dropped: " + ev[i].failure);
       continue;
     }
-    res.candidates.push_back(std::move(traj[i]));
+    const int k = static_cast<int>(res.candidates.size());
+    res.candidates.push_back(std::move(ev[i].traj));
     res.paths.push_back(std::move(accepted[i].path));
     res.goal_index.push_back(accepted[i].goal);
     res.sources.push_back(accepted[i].source);
     res.seeds.push_back(accepted[i].seed);
-    if (o.keep_beliefs) res.beliefs.push_back(std::move(beliefs[i]));
+    res.validity.push_back(std::move(ev[i].validity));
+    res.no_room.push_back(ev[i].no_room ? 1 : 0);
+    if (ev[i].no_room)
+      res.rejected.push_back("candidate " + std::to_string(k) + " (from " + res.sources.back() + " to goal " +
+                             std::to_string(accepted[i].goal) + "): its corrections do not fit inside the limits even at " +
+                             num(kMinLimitFraction) + " of them; late clip probability " +
+                             num(res.validity.back().late_clip_probability));
+    kept.push_back(std::move(ev[i].belief));
   }
-  if (res.candidates.empty())
-    throw std::runtime_error("plan: every candidate trajectory failed evaluation (" + failure.front() + ")");
-  res.probabilities.resize(res.candidates.size());
+  if (res.candidates.empty()) {
+    std::string first;
+    for (const auto& e : ev) first = first.empty() ? e.failure : first;
+    throw std::runtime_error("plan: every candidate trajectory failed evaluation (" + first + ")");
+  }
+  const int nc = static_cast<int>(res.candidates.size());
+  res.probabilities.resize(nc);
+  res.speed_fraction.resize(nc, dof);
+  res.accel_fraction.resize(nc, dof);
   for (int i = 0, k = 0; i < n; ++i)
-    if (failure[i].empty()) res.probabilities[k++] = prob[i];
-  res.ranking.resize(res.candidates.size());
-  std::iota(res.ranking.begin(), res.ranking.end(), 0);
-  std::stable_sort(res.ranking.begin(), res.ranking.end(),
-                   [&](int a, int b) { return res.probabilities[a] > res.probabilities[b]; });
+    if (ev[i].failure.empty()) {
+      res.probabilities[k] = ev[i].prob;
+      res.speed_fraction.row(k) = ev[i].fv.transpose();
+      res.accel_fraction.row(k) = ev[i].fa.transpose();
+      ++k;
+    }
+  // A candidate whose corrections are likely to clip is ranked after every one that fits (s.19).
+  auto rank = [&]() {
+    res.ranking.resize(nc);
+    std::iota(res.ranking.begin(), res.ranking.end(), 0);
+    std::stable_sort(res.ranking.begin(), res.ranking.end(), [&](int a, int b) {
+      const bool ca = res.validity[a].late_clip_probability > o.max_clip_probability;
+      const bool cb = res.validity[b].late_clip_probability > o.max_clip_probability;
+      if (ca != cb) return cb;
+      return res.probabilities[a] > res.probabilities[b];
+    });
+  };
+  rank();
   res.best = res.ranking.front();
-  res.best_belief = o.keep_beliefs ? res.beliefs[res.best]
-                                   : propagate(model, res.candidates[res.best], o.alpha, o.beta, o.P0);
+
+  // ---- the closed-loop check (docs/method.md s.19)
+  if (o.check_runs > 0) {
+    PlanCheck& c = res.check;
+    c.runs = o.check_runs;
+    c.seed = derive_seed(o.seed, 30, 0);
+    auto run_check = [&](int k, bool retimed) {
+      const Simulation sim = simulate(model, kept[k], box, o.check_runs, c.seed, tracker, threads);
+      PlanCheckTry t;
+      t.candidate = k;
+      t.retimed = retimed;
+      t.predicted = res.probabilities[k];
+      t.runs = sim.runs;
+      t.successes = sim.successes;
+      t.aborted = sim.aborted;
+      t.success_rate = sim.success_rate;
+      t.agrees = prediction_agrees(t.predicted, sim.success_rate, sim.runs);
+      c.tries.push_back(t);
+      return t.agrees;
+    };
+    int chosen = -1, attempts = 0;
+    std::string did;
+    const std::vector<int> order = res.ranking;
+    for (size_t r = 0; r < order.size() && attempts < o.check_attempts && chosen < 0; ++r) {
+      const int k = order[r];
+      ++attempts;
+      if (run_check(k, false)) {
+        chosen = k;
+        break;
+      }
+      if (attempts >= o.check_attempts) break;
+      // More room: the same path at 0.6 of the fractions it had (not below the floor).
+      const Vec fv = (0.6 * res.speed_fraction.row(k).transpose()).cwiseMax(kMinLimitFraction);
+      const Vec fa = (0.6 * res.accel_fraction.row(k).transpose()).cwiseMax(kMinLimitFraction);
+      if ((fv - res.speed_fraction.row(k).transpose()).cwiseAbs().maxCoeff() > 1e-9 ||
+          (fa - res.accel_fraction.row(k).transpose()).cwiseAbs().maxCoeff() > 1e-9) {
+        Evaluated e = evaluate(res.paths[k], nullptr, fv, fa, false);
+        if (e.failure.empty()) {
+          res.candidates[k] = std::move(e.traj);
+          kept[k] = std::move(e.belief);
+          res.validity[k] = std::move(e.validity);
+          res.probabilities[k] = e.prob;
+          res.speed_fraction.row(k) = fv.transpose();
+          res.accel_fraction.row(k) = fa.transpose();
+          ++attempts;
+          if (run_check(k, true)) chosen = k;
+        }
+      }
+    }
+    std::ostringstream s;
+    s.precision(4);
+    const PlanCheckTry* last = nullptr;
+    if (chosen < 0) {
+      // Nothing agreed: keep the candidate that did best in closed loop, and say so.
+      for (const auto& t : c.tries)
+        if (!last || t.success_rate > last->success_rate) last = &t;
+      chosen = last->candidate;
+    } else {
+      last = &c.tries.back();
+    }
+    res.best = chosen;
+    c.successes = last->successes;
+    c.aborted = last->aborted;
+    c.success_rate = last->success_rate;
+    c.predicted = last->predicted;
+    c.agrees = last->agrees;
+    c.confidence_interval = wilson_interval(c.successes, c.runs);
+    const PlanCheckTry& first = c.tries.front();
+    if (c.tries.size() == 1)
+      s << "the best candidate (" << chosen << ") agrees with its closed loop";
+    else if (c.agrees)
+      s << "candidate " << first.candidate << " was predicted " << 100 * first.predicted << " % but simulated "
+        << 100 * first.success_rate << " %; " << (last->retimed ? "re-timed with more room, candidate " : "candidate ")
+        << chosen << " agrees (" << c.tries.size() << " checks)";
+    else
+      s << "no candidate's prediction agrees with its closed loop after " << c.tries.size()
+        << " checks; kept candidate " << chosen << ", predicted " << 100 * c.predicted << " %, simulated "
+        << 100 * c.success_rate << " %: the prediction does not hold for this plan";
+    c.summary = s.str();
+  }
+  res.best_belief = kept[res.best];
+  if (o.keep_beliefs) res.beliefs = std::move(kept);
   res.timing.evaluation = seconds_since(t0);
   res.timing.total = seconds_since(t_all);
   return res;

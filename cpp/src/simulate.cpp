@@ -22,16 +22,17 @@ std::pair<double, double> wilson_interval(long successes, long runs, double z) {
   return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
 }
 
-double agreement_tolerance(double rate, long runs) {
+double agreement_tolerance(double predicted, long runs) {
   if (runs < 1) throw std::invalid_argument("runs: expected >= 1, got " + std::to_string(runs));
-  if (!(rate >= 0 && rate <= 1)) throw std::invalid_argument("rate: expected a rate in [0, 1], got " + std::to_string(rate));
-  return std::max(0.01, 3.0 * std::sqrt(rate * (1 - rate) / static_cast<double>(runs)));
+  if (!(predicted >= 0 && predicted <= 1))
+    throw std::invalid_argument("predicted: expected a probability in [0, 1], got " + std::to_string(predicted));
+  // docs/method.md s.15: the spread a rate over `runs` runs has when the prediction is right.
+  return std::max(0.01, 3.0 * std::sqrt(predicted * (1 - predicted) / static_cast<double>(runs)));
 }
 
 bool prediction_agrees(double predicted, double rate, long runs) {
-  if (!(predicted >= 0 && predicted <= 1))
-    throw std::invalid_argument("predicted: expected a probability in [0, 1], got " + std::to_string(predicted));
-  return std::abs(predicted - rate) <= agreement_tolerance(rate, runs);
+  if (!(rate >= 0 && rate <= 1)) throw std::invalid_argument("rate: expected a rate in [0, 1], got " + std::to_string(rate));
+  return std::abs(predicted - rate) <= agreement_tolerance(predicted, runs);
 }
 
 int resolve_threads(int threads, long runs) {

@@ -10,6 +10,7 @@ from __future__ import annotations
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
 from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import Validity, assess_validity
 from vsplan._core import target_motion_jacobian, target_offset_transform
 from vsplan._core import CameraIntrinsics, PointCamera
 from vsplan._core import PbvsPrediction, Simulation, predict_pbvs, simulate, simulate_pbvs
@@ -57,6 +58,8 @@ __all__ = [
     "target_motion_jacobian",
     "Belief",
     "propagate",
+    "Validity",
+    "assess_validity",
     "Simulation",
     "simulate",
     "simulate_pbvs",

@@ -317,7 +317,8 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
     import vsplan
 
     if belief is None:
-        belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits))
+        belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits),
+                                  settings=tracker_settings(sc, check_limits))
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
     position_box = vsplan.ToleranceBox(box.center, box.half_width)
@@ -331,6 +332,8 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
         "truncation_steps": [{"axis": "xyz"[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
                               "probability": float(s.probability)} for s in steps],
         "final_state_std_rad": np.sqrt(np.clip(np.diag(np.asarray(belief.state_cov[-1])), 0, None)),
+        # docs/method.md s.19: how likely the tracker's corrections clip, abort or gate along the path.
+        "validity": _validity_summary(belief),
     } | _gaussian_summary(mean, cov)
     if box.has_angles:
         pred |= _orientation_summary(belief, box, sc.seed)
@@ -341,6 +344,30 @@ def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
         pred["target_prior_std"] = np.asarray(model.target_prior_std)
         pred["target_blind_exact"] = float(vsplan.success_probability(b0, box, method="exact", seed=sc.seed))
     return belief, pred, steps
+
+
+def _validity_summary(belief: Any) -> dict:
+    """The prediction's validity for the scenario's tracker (docs/method.md s.19)."""
+    v = belief.validity
+    return {} if v is None else dict(v.as_dict())
+
+
+def _check_summary(check: dict | None) -> dict:
+    """The closed-loop check of a plan (docs/method.md s.19) as the reports carry it."""
+    if check is None:
+        return {"runs": 0}
+    return dict(check) | {"confidence_interval": list(check["confidence_interval"])}
+
+
+def check_verdict(check: dict) -> str:
+    """One line: predicted against simulated, and whether they agree (docs/method.md s.15, s.19)."""
+    if not check or not check.get("runs"):
+        return "closed-loop check: off (--check 0)"
+    lo, hi = check["confidence_interval"]
+    verdict = "AGREES" if check["agrees"] else "DOES NOT AGREE: the prediction does not hold for this plan"
+    return (f"closed-loop check: predicted {100 * check['predicted']:.1f} %, simulated {100 * check['success_rate']:.1f} % "
+            f"({check['successes']} of {check['runs']} runs, 95 % {100 * lo:.1f} to {100 * hi:.1f} %, seed "
+            f"{check['seed']}): {verdict}")
 
 
 def _orientation_summary(belief: Any, box: Any, seed: int) -> dict:
@@ -378,21 +405,25 @@ def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: 
                            keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
 
 
-def _plan_kwargs(sc: Scenario) -> dict:
+def _plan_kwargs(sc: Scenario, check_runs: int | None = None) -> dict:
     kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, alpha=sc.alpha, beta=sc.beta,
                               threads=sc.threads, probability_seed=sc.seed, keep_beliefs=True,
-                              **_map_plan_options(sc))
+                              check_runs=sc.check_runs if check_runs is None else int(check_runs),
+                              settings=tracker_settings(sc), **_map_plan_options(sc))
     if sc.goal == "goal_deg":
         kw["q_goal"] = sc.q_goal
     return kw
 
 
-def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[Any, dict, list, list]:
-    """Plan and rank; every candidate's belief and both probabilities."""
+def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress,
+             check_runs: int | None = None) -> tuple[Any, dict, list, list]:
+    """Plan and rank; every candidate's belief and both probabilities; the chosen plan checked in
+    closed loop (docs/method.md s.19; check_runs None: the scenario's planner.check_runs)."""
     import vsplan
 
-    plan = progress.task(f"planning {sc.candidates} candidates", vsplan.plan, model, sc.q_start, box,
-                         **_plan_kwargs(sc))
+    kw = _plan_kwargs(sc, check_runs)
+    label = f"planning {sc.candidates} candidates" + (f", checking in {kw['check_runs']} runs" if kw["check_runs"] else "")
+    plan = progress.task(label, vsplan.plan, model, sc.q_start, box, **kw)
     cands = [np.asarray(c) for c in plan.candidates]
     probs = np.asarray(plan.probabilities, dtype=float)
     beliefs = list(plan.beliefs)
@@ -416,7 +447,13 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress) -> tuple[An
              "goals_rad": np.asarray(plan.goals), "planner_runs": int(plan.planner_runs),
              "planner_failures": int(plan.planner_failures), "duplicates": int(plan.duplicates),
              "visibility_refused": int(plan.visibility_refused),
-             "rejected": list(plan.rejected)}
+             "rejected": list(plan.rejected),
+             # docs/method.md s.19: room to correct, and the prediction's own validity
+             "limit_fraction": sc.limit_fraction,
+             "speed_fraction": np.asarray(plan.speed_fraction), "accel_fraction": np.asarray(plan.accel_fraction),
+             "clip_probabilities": np.asarray(plan.clip_probabilities),
+             "no_room": [bool(x) for x in plan.no_room],
+             "check": _check_summary(plan.check)}
     return plan, info, cands, beliefs
 
 
@@ -541,9 +578,12 @@ def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, 
 @_cleans_up
 def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, candidates: int | None = None, force: bool = False,
-             progress: Progress | None = None, optimize: bool = False) -> dict:
+             progress: Progress | None = None, optimize: bool = False, check: int | None = None) -> dict:
     """Plan candidates, rank them by success probability, write the chosen trajectory
     (trajectory.csv), plan.json and the candidate and ranking figures.
+
+    ``check``: closed-loop Monte Carlo runs of the chosen plan (docs/method.md s.19; None: the
+    scenario's planner.check_runs, 0: none); plan.json["check"] says whether it agrees.
 
     ``optimize``: then optimise the most likely candidates (the scenario's [optimize] section;
     docs/method.md s.16) and write the best result instead: trajectory.csv carries the LQR
@@ -556,11 +596,11 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
     timing: dict[str, float] = {}
-    plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    plan, info, cands, beliefs = _do_plan(sc, model, box, progress, check_runs=check)
     timing["plan"] = time.perf_counter() - t0
     _, pred, _ = _predict(sc, model, box, cands[info["best"]], belief=beliefs[info["best"]])
     figs = _plan_figures(folder, sc, info, cands, beliefs)
-    doc = _header("plan", sc, folder) | {"plan": info}
+    doc = _header("plan", sc, folder) | {"plan": info, "check": info["check"]}
     out_sc, q = sc, cands[info["best"]]
     if optimize:
         t1 = time.perf_counter()
@@ -587,9 +627,13 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
 @_cleans_up
 def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str | Path | None = None,
                  output: str | Path | None = None, runs: int = 0, seed: int | None = None,
-                 force: bool = False, progress: Progress | None = None, check_limits: bool = True) -> dict:
+                 force: bool = False, progress: Progress | None = None, check_limits: bool = True,
+                 check: int | None = None) -> dict:
     """Predict the success probability of a given trajectory (a CSV file or an (l+1, dof)
     array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo.
+
+    The prediction is checked in closed loop (docs/method.md s.19): by that Monte Carlo, else by
+    ``check`` runs (None: the scenario's planner.check_runs; 0: none); evaluation.json["check"].
 
     The trajectory must stay within the arm's joint limits and the scenario's joint speed
     and acceleration limits (the planner's defaults where it gives none), else ValueError
@@ -618,11 +662,20 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     if tracker is not None:
         doc["tracker_from_trajectory"] = tracker
     points, rate = None, None
-    if runs > 0:
-        sim = progress.task(f"Monte Carlo ({runs} runs)", _simulate, sc, model, box, belief, runs, sc.seed + 1,
+    check_runs = sc.check_runs if check is None else int(check)
+    if check_runs < 0:
+        raise ValueError(f"check: expected an integer >= 0 (0: no closed-loop check), got {check_runs}")
+    if runs > 0 or check_runs > 0:
+        n = runs if runs > 0 else check_runs
+        sim = progress.task(f"Monte Carlo ({n} runs)", _simulate, sc, model, box, belief, n, sc.seed + 1,
                             False, check_limits, stoppable=True)
-        doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
-        points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
+        mc = _sim_summary(sim, sc.seed + 1)
+        if runs > 0:
+            doc["montecarlo"] = mc
+            points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
+        doc["check"] = _mc_check(pred, mc)
+    else:
+        doc["check"] = {"runs": 0}
     mean, cov = np.asarray(belief.ee_mean[-1]), np.asarray(belief.ee_cov[-1])
     figures.final_spread(folder / "final_spread.png", mean, cov, sc.box_center, sc.box_half_width, points,
                          probability=pred["exact"], simulated=rate)
@@ -689,6 +742,16 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     return report.jsonable(doc)
 
 
+def _mc_check(pred: dict, mc: dict) -> dict:
+    """A Monte Carlo of the scenario's tracker as the closed-loop check of a prediction (s.19)."""
+    import vsplan
+
+    return {"runs": mc["runs"], "seed": mc["seed"], "successes": mc["successes"], "aborted": mc["aborted"],
+            "success_rate": mc["success_rate"], "confidence_interval": list(mc["confidence_interval"]),
+            "predicted": pred["exact"], "agrees": bool(vsplan.prediction_agrees(pred["exact"], mc["success_rate"],
+                                                                                 mc["runs"]))}
+
+
 def _agreement(pred: dict, mc: dict) -> dict:
     """Does the prediction agree with the simulation (the one rule, docs/method.md s.15)? And is
     it inside the simulated rate's 95 % interval?"""
@@ -697,7 +760,7 @@ def _agreement(pred: dict, mc: dict) -> dict:
     lo, hi = mc["confidence_interval"]
     rate, runs = float(mc["success_rate"]), int(mc["runs"])
     return {"agrees": bool(vsplan._core.prediction_agrees(pred["exact"], rate, runs)),
-            "tolerance": float(vsplan._core.agreement_tolerance(rate, runs)),
+            "tolerance": float(vsplan._core.agreement_tolerance(pred["exact"], runs)),
             "exact_minus_simulated": pred["exact"] - mc["success_rate"],
             "truncation_minus_simulated": pred["truncation"] - mc["success_rate"],
             "exact_inside_interval": bool(lo <= pred["exact"] <= hi),
@@ -825,24 +888,25 @@ def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path |
 @_cleans_up
 def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
              seed: int | None = None, runs: int | None = None, candidates: int | None = None,
-             force: bool = False, progress: Progress | None = None) -> dict:
+             force: bool = False, progress: Progress | None = None, check: int | None = None) -> dict:
     """The paper's experiment end to end (docs/method.md s.8): plan candidates, rank them, pick
-    the best, predict its spread, compare the plain PBVS loop, validate both by Monte Carlo;
-    writes report.json, report.html, trajectory.csv, scenario.toml and the figures."""
+    the best (checked in closed loop, ``check`` runs: docs/method.md s.19), predict its spread,
+    compare the plain PBVS loop, validate both by Monte Carlo; writes report.json, report.html,
+    trajectory.csv, scenario.toml and the figures."""
     progress = progress or _SILENT
     sc = _scenario(scenario, seed=seed, runs=runs, candidates=candidates)
     folder = _output(sc, output, "demo", force)
     model, box = sc.model(), sc.box()
     timing: dict[str, float] = {}
     t0 = time.perf_counter()
-    plan, info, cands, beliefs = _do_plan(sc, model, box, progress)
+    plan, info, cands, beliefs = _do_plan(sc, model, box, progress, check_runs=check)
     timing["plan"] = time.perf_counter() - t0
     q = cands[info["best"]]
     t1 = time.perf_counter()
     # The plan's own belief of the chosen candidate: no second LQG pass.
     belief, pred, steps = _predict(sc, model, box, q, belief=beliefs[info["best"]])
     timing["predict"] = time.perf_counter() - t1
-    doc = _header("demo", sc, folder) | {"plan": info, "prediction": pred}
+    doc = _header("demo", sc, folder) | {"plan": info, "prediction": pred, "check": info["check"]}
     sim = None
     if sc.runs > 0:
         t1 = time.perf_counter()
@@ -970,7 +1034,7 @@ def _shared_ylim(pairs: list, sc: Scenario) -> tuple[float, float]:
 def _map_plan_options(sc: Scenario) -> dict:
     """The scenario's planner settings (planner, method, P0, visibility, the arm's limits): what
     `vsplan plan` gives vsplan.plan and vsplan.probability_map gives each target's plan."""
-    kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0)
+    kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0, limit_fraction=sc.limit_fraction)
     if sc.require_visible_s > 0:
         kw["require_visible_s"] = sc.require_visible_s
     if sc.max_joint_speed is not None:

@@ -43,6 +43,12 @@ def _common(p: argparse.ArgumentParser, scenario: bool = True, output: bool = Tr
     p.add_argument("--quiet", "-q", action="store_true", help="no messages or progress bars on stderr")
 
 
+def _check(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--check", type=int, default=None, metavar="N",
+                   help="closed-loop Monte Carlo runs that check the chosen plan against its prediction "
+                        "(default: the scenario's planner.check_runs; 0: no check)")
+
+
 def _runs(p: argparse.ArgumentParser, help_: str, default: int | None = None) -> None:
     p.add_argument("--runs", "-n", type=int, default=default, metavar="N", help=help_)
 
@@ -61,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(d)
     _runs(d, "Monte Carlo runs for each loop (default: the scenario's montecarlo.runs)")
     d.add_argument("--candidates", type=int, default=None, help="candidate trajectories (default: the scenario's)")
+    _check(d)
     d.set_defaults(func=_cmd_demo)
 
     ex = sub.add_parser("experiment", help="the paper's experiment on a physics arm (MuJoCo)",
@@ -83,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--optimize", action="store_true",
                     help="then optimise the most likely candidates (LQR weights, timing, shape; the scenario's "
                          "[optimize] budget) and write the best result, with the LQR weights it found")
+    _check(pl)
     pl.set_defaults(func=_cmd_plan)
 
     ev = sub.add_parser("evaluate", help="predict the success probability of a given trajectory",
@@ -94,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     _runs(ev, "Monte Carlo runs (default 0: prediction only)", default=0)
     ev.add_argument("--no-limit-check", action="store_true",
                     help="evaluate a trajectory outside the joint, speed or acceleration limits (analysis only)")
+    _check(ev)
     ev.set_defaults(func=_cmd_evaluate)
 
     va = sub.add_parser("validate", help="predicted against simulated success",
@@ -142,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="predicted success a re-plan must add to be taken (default 0.01)")
     rp.set_defaults(func=_cmd_replan)
 
-    ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 % intervals",
+    ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 %% intervals",
                         description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
                                     "measurements at static configurations) or the arm's per-period joint noise "
                                     "(joints LOG.csv: measured positions and commanded velocities) by maximum "
@@ -202,6 +211,10 @@ def _pct(x: Any) -> str:
 def _print_prediction(title: str, pred: dict) -> None:
     print(f"{title}: predicted success {_pct(pred['truncation'])} (truncation), {_pct(pred['exact'])} (exact)")
     print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in pred['final_std_mm'])} mm")
+    v = pred.get("validity") or {}
+    if v:   # docs/method.md s.19
+        print(f"    validity: corrections clip with probability <= {_pct(v['clip_probability'])}, abort <= "
+              f"{_pct(v['abort_probability'])}, a measurement gated {_pct(v['gate_probability'])}")
     if "final_rotation_error_std_rad" in pred:   # a box with angle limits: the numbers are 6-D
         std = ", ".join(f"{math.degrees(s):.3f}" for s in pred["final_rotation_error_std_rad"])
         lim = ", ".join(f"{math.degrees(s):.3g}" for s in pred.get("half_angle_rad", []))
@@ -221,7 +234,9 @@ def _print_plan(info: dict) -> None:
     print(f"planned {info['count']} candidates; ranked by {info['method']} probability:")
     for rank, i in enumerate(info["ranking"][:5]):
         mark = "  <- chosen" if i == info["best"] else ""
-        print(f"  {rank + 1:2d}. candidate {i:3d}: {_pct(probs[i])}, {info['durations_s'][i]:.2f} s{mark}")
+        clip = info.get("clip_probabilities")
+        room = f", clip <= {_pct(clip[i])}" if clip is not None and len(clip) > i else ""
+        print(f"  {rank + 1:2d}. candidate {i:3d}: {_pct(probs[i])}, {info['durations_s'][i]:.2f} s{room}{mark}")
     if info["count"] > 5:
         print(f"  ... {info['count'] - 5} more")
 
@@ -252,12 +267,14 @@ def _emit(args: argparse.Namespace, doc: dict, human: Callable[[dict], None]) ->
 def _cmd_demo(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
     _check_count("candidates", args.candidates, 1)
+    _check_count("check", args.check, 0)
     doc = api.run_demo(args.scenario, output=args.output, seed=args.seed, runs=args.runs,
-                       candidates=args.candidates, force=args.force, progress=_progress(args))
+                       candidates=args.candidates, force=args.force, progress=_progress(args), check=args.check)
 
     def human(d: dict) -> None:
         _print_plan(d["plan"])
         _print_prediction("chosen trajectory", d["prediction"])
+        print(api.check_verdict(d["check"]))
         if "montecarlo" in d:
             _print_mc("chosen trajectory", d["montecarlo"])
         _print_prediction("plain PBVS", d["pbvs"]["prediction"])
@@ -277,14 +294,16 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     _check_count("candidates", args.candidates, 1)
+    _check_count("check", args.check, 0)
     doc = api.run_plan(args.scenario, output=args.output, seed=args.seed, candidates=args.candidates,
-                       force=args.force, progress=_progress(args), optimize=args.optimize)
+                       force=args.force, progress=_progress(args), optimize=args.optimize, check=args.check)
 
     def human(d: dict) -> None:
         _print_plan(d["plan"])
         if "optimization" in d:
             _print_optimization(d["optimization"])
         _print_prediction("chosen trajectory", d["prediction"])
+        print(api.check_verdict(d["check"]))
 
     return _emit(args, doc, human)
 
@@ -298,8 +317,10 @@ def _warn_unchecked(args: argparse.Namespace) -> None:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
     _warn_unchecked(args)
+    _check_count("check", args.check, 0)
     doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
-                           force=args.force, progress=_progress(args), check_limits=not args.no_limit_check)
+                           force=args.force, progress=_progress(args), check_limits=not args.no_limit_check,
+                           check=args.check)
 
     def human(d: dict) -> None:
         _print_prediction(f"trajectory {d['trajectory']}", d["prediction"])
@@ -307,6 +328,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             print(f"    {s['axis']} {s['side']}: {s['probability']:.4f}")
         if "montecarlo" in d:
             _print_mc("closed loop", d["montecarlo"])
+        print(api.check_verdict(d["check"]))
 
     return _emit(args, doc, human)
 

@@ -35,6 +35,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,6 +81,9 @@ class ExecutionLog:
     error: str | None = None
     #: periods whose measurement was usable (not stale, invalid or rejected)
     valid_measurements: int = 0
+    #: the tracker the controller ran (its TrackerSettings: LQR weights, limits, gate, abort), as a
+    #: dict; None for a controller without settings
+    tracker: dict | None = None
 
     @property
     def periods(self) -> int:
@@ -191,6 +195,17 @@ def _measurement(raw) -> tuple[np.ndarray | None, str | None]:
     if not np.all(np.isfinite(z)):
         return z, "invalid measurement (not finite)"
     return z, None
+
+
+def _tracker_record(controller: Any) -> dict | None:
+    """The settings of the tracker a controller runs, for the log (what was executed)."""
+    settings = getattr(controller, "settings", None)
+    if settings is None or not hasattr(settings, "abort_deviation"):
+        return None
+    vec = lambda v: None if v is None else np.asarray(v, dtype=float).tolist()  # noqa: E731
+    return {"alpha": float(settings.alpha), "beta": float(settings.beta),
+            "max_joint_speed": vec(settings.max_joint_speed), "max_joint_accel": vec(settings.max_joint_accel),
+            "gate_threshold": float(settings.gate_threshold), "abort_deviation": float(settings.abort_deviation)}
 
 
 def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5, max_missed: int = 3,
@@ -403,7 +418,7 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
         time_s=np.array(rows_t, dtype=float), step_s=np.array(rows_dt, dtype=float), final_q=final_q,
         stop_reason=stop_reason, done=bool(controller.done), aborted=bool(controller.aborted),
         rejected=int(controller.rejected), events=events, error=None if error is None else repr(error),
-        valid_measurements=valid)
+        valid_measurements=valid, tracker=_tracker_record(controller))
     if log_path is not None:
         try:
             log.to_csv(log_path, overwrite=overwrite)

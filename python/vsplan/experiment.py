@@ -309,6 +309,20 @@ class _Job:
     traces: int
 
 
+def _tracker_text(t: dict | None) -> str:
+    """The executed tracker's limits, gate and abort in words (from the execution log)."""
+    if not t:
+        return "settings not recorded"
+    deg = lambda v: "none" if v is None else ", ".join(f"{math.degrees(x):.3g}" for x in v)  # noqa: E731
+    return (f"speed limits {deg(t['max_joint_speed'])} deg/s, acceleration limits {deg(t['max_joint_accel'])} deg/s^2, "
+            f"gate at {t['gate_threshold']:.4g}, abort at {math.degrees(t['abort_deviation']):.3g} deg")
+
+
+def _angles_text(sc: dict) -> str:
+    a = sc.get("box_half_angle_rad")
+    return "" if not a else " and &plusmn;" + ", ".join(f"{math.degrees(x):g}" for x in a) + " deg of rotation error"
+
+
 def _job_scenario(job: _Job) -> Scenario:
     from vsplan.scenario import loads
 
@@ -334,7 +348,10 @@ def _one_run(kind: str, k: int) -> dict:
     arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
     P0 = np.diag(np.maximum(job.joint_std, 1e-7) ** 2)
     if kind == "planned":
-        controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta, P0=P0)
+        # The tracker that was predicted: the scenario's limits, gate and abort with the calibrated P0.
+        from vsplan import api
+
+        controller = vsplan.CaptureController(model, job.q_traj, settings=api.tracker_settings(sc).replace(P0=P0))
     else:
         controller = PbvsController(model, arm, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps,
                                     max_joint_speed=sc.max_joint_speed)
@@ -342,7 +359,10 @@ def _one_run(kind: str, k: int) -> dict:
     log = vsplan.execute(arm, controller, max_stale=job.max_stale)
     elapsed = time.perf_counter() - t0
     p = arm.true_tool_pose()[:3, 3].copy()
-    out = {"kind": kind, "run": k, "final_position": p, "success": bool(box.contains(p)),
+    # The success test of the box that was predicted: the pose (6-D) where the box limits angles.
+    pose = arm.true_tool_pose()
+    out = {"kind": kind, "run": k, "final_position": p, "success": bool(box.contains(pose if box.has_angles else p)),
+           "tracker": log.tracker,
            "stop_reason": log.stop_reason, "periods": log.periods, "frames": arm.frames,
            "detections": arm.detections, "rejected": int(log.rejected), "time_s": elapsed,
            "lost": log.stop_reason.startswith("watchdog")}
@@ -545,6 +565,9 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
                         "camera_error_mean": np.concatenate(cal["camera_errors"]).mean(axis=0)},
         "plan": info,
         "planned": {"predicted": pred["exact"], "predicted_truncation": pred["truncation"], "prediction": pred,
+                    # what the arm ran (read back from the execution log) and how a run was scored
+                    "tracker": planned[0]["tracker"] if planned else None,
+                    "success_test": "pose (position and rotation error, 6-D)" if box.has_angles else "position (3-D)",
                     "measured": m_planned,
                     "gap_points": 100 * (m_planned["success_rate"] - pred["exact"]),
                     "predicted_inside_interval": bool(m_planned["confidence_interval"][0] <= pred["exact"]
@@ -773,9 +796,10 @@ figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
 </style></head><body>
 <h1>vsplan experiment on the MuJoCo arm: {html.escape(sc['name'])}</h1>
 <p>{html.escape(sc.get('description', ''))}. The noise models were calibrated on the arm, the trajectory planned and
-its success predicted with them, then executed {doc['runs']} times (and plain PBVS as often); each run is scored by
-the true tool position from the physics state against the &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc['box_half_width_m'])} mm box.
-Seed {doc['seed']}.</p>
+its success predicted with them, then executed {doc['runs']} times (and plain PBVS as often) by the tracker that was
+predicted ({html.escape(_tracker_text(doc['planned'].get('tracker')))}); each run is scored by the true tool
+{html.escape(doc['planned'].get('success_test', 'position'))} from the physics state against the
+&plusmn;{', '.join(f'{1e3 * h:g}' for h in sc['box_half_width_m'])} mm box{_angles_text(sc)}. Seed {doc['seed']}.</p>
 <table><tr><th></th><th>predicted (exact)</th><th>measured on the arm (95 % interval)</th><th>gap (points)</th>
 <th>lost (watchdog)</th><th>final std x, y, z (mm)</th></tr>
 {row('Planned trajectory (LQG tracking)', doc['planned'])}

@@ -321,7 +321,7 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     for name, v in (("alpha", alpha), ("beta", beta)):
         if not (isinstance(v, (int, float, np.floating)) and v > 0 and math.isfinite(v)):
             raise ValueError(f"{name}: expected a finite number > 0, got {v!r}")
-    plan_options = {"ik_attempts": MAP_IK_ATTEMPTS} | dict(plan_options)
+    plan_options = {"ik_attempts": MAP_IK_ATTEMPTS, "check_runs": 0} | dict(plan_options)
     robot = model.robot
     try:
         q0 = np.array(q_start, dtype=float).reshape(-1)

@@ -173,7 +173,7 @@ class ReplanningController:
         self.candidates, self.seed = int(candidates), int(seed)
         self.alpha, self.beta, self.margin, self.wait = float(alpha), float(beta), float(margin), bool(wait)
         self.settings = settings if settings is not None else _core.TrackerSettings(alpha=alpha, beta=beta)
-        self._plan_options = dict(plan_options)
+        self._plan_options = {"check_runs": 0} | dict(plan_options)   # re-plans are not checked in closed loop
         limits = _core.default_motion_limits(model.dof)
         speed = plan_options.get("max_joint_speed", self.settings.max_joint_speed)
         accel = plan_options.get("max_joint_accel", self.settings.max_joint_accel)

@@ -32,7 +32,33 @@ th { background: #eef; }
 figure { margin: 1.5em 0; } img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { color: #555; font-size: 0.95em; }
 .small { color: #666; font-size: 0.85em; }
+.verdict { padding: 0.6em 1em; border-radius: 4px; margin: 1em 0; }
+.agrees { background: #e6f4ea; border: 1px solid #5a9; }
+.disagrees { background: #fdecea; border: 2px solid #c33; color: #900; }
 </style>"""
+
+
+def verdict_html(report: dict) -> str:
+    """The closed-loop checks of a report (docs/method.md s.15, s.19) as a banner: the plan's check
+    and the report's own Monte Carlo, each predicted against simulated, a disagreement in red with
+    what it means."""
+    items = []
+    chk = report.get("check") or {}
+    if chk.get("runs"):
+        items.append(("Closed-loop check of the chosen plan", chk.get("predicted"), chk.get("success_rate"),
+                      chk.get("runs"), bool(chk.get("agrees")), chk.get("summary", "")))
+    agr, mc, pred = report.get("agreement") or {}, report.get("montecarlo") or {}, report.get("prediction") or {}
+    if agr and mc.get("runs"):
+        items.append(("Monte Carlo of the chosen plan", pred.get("exact"), mc.get("success_rate"), mc.get("runs"),
+                      bool(agr.get("agrees")), ""))
+    out = []
+    for title, p, r, n, ok, extra in items:
+        word = ("agrees" if ok else "DOES NOT AGREE: the predicted probability does not hold for this plan; "
+                "trust the simulated rate, and see the validity (clip, abort) in report.json")
+        out.append(f'<p class="verdict {"agrees" if ok else "disagrees"}"><b>{html.escape(title)}</b>: predicted '
+                   f'{_pct(p)}, simulated {_pct(r)} over {n} runs: {html.escape(word)}'
+                   + (f'<br><span class="small">{html.escape(extra)}</span>' if extra else "") + "</p>")
+    return "\n".join(out)
 
 
 def versions() -> dict[str, str]:
@@ -213,6 +239,7 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: 
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
 chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{_angle_text(sc)};
 seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
+{verdict_html(report)}
 <table>
 <tr><th></th><th>predicted (truncation)</th><th>predicted (exact)</th><th>simulated (95 % interval)</th><th>final std x, y, z (mm)</th></tr>
 {table}

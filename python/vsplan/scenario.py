@@ -194,6 +194,8 @@ class Scenario:
     camera_model: str = "paper"                           # camera.model: "paper" or "points"
     engine_camera: Any = field(default=None, repr=False)  # the engine's camera built from the file
     require_visible_s: float = 0.0                        # s, planner.require_visible_s (0: off)
+    limit_fraction: float = 0.0                           # planner.limit_fraction (0: automatic; s.19)
+    check_runs: int = 2000                                # planner.check_runs (0: no closed-loop check)
     box_half_angle: np.ndarray | None = None              # (3,) rad, tolerance.half_angle_deg (None: position only)
     box_orientation: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) axes of the rotation error
     # An uncertain target (docs/method.md s.12): the prior's stds [m, m, m, rad, rad, rad] (zeros:
@@ -317,6 +319,8 @@ class Scenario:
             "method": self.method,
             "goal": self.goal,
             "require_visible_s": self.require_visible_s,
+            "limit_fraction": self.limit_fraction,
+            "check_runs": self.check_runs,
             "pbvs_gain": self.pbvs_gain,
             "pbvs_steps": self.pbvs_steps,
             "runs": self.runs,
@@ -420,6 +424,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         camera_model=raw["camera"]["model"],
         engine_camera=spec.get("camera"),
         require_visible_s=float(raw["planner"]["require_visible_s"]),
+        limit_fraction=float(raw["planner"]["limit_fraction"]),
+        check_runs=int(raw["planner"]["check_runs"]),
         box_half_angle=arr(spec.get("box_half_angle")),
         box_orientation=np.asarray(spec.get("box_orientation", np.eye(3)), dtype=float),
         target_prior_std=np.asarray(spec["target_prior_std"], dtype=float),

@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
     const bool agrees = vsplan::prediction_agrees(predicted, rate, runs);
     std::printf("executed %d captures: %ld completed, %ld inside the box (%.3f; predicted %.3f, tolerance %.3f), "
                 "%ld measurements rejected\n",
-                runs, completed, successes, rate, predicted, vsplan::agreement_tolerance(rate, runs), rejected);
+                runs, completed, successes, rate, predicted, vsplan::agreement_tolerance(predicted, runs), rejected);
     std::printf("controller step: mean %.2f us, worst %.2f us over %ld steps\n", total_step_us / steps, worst_step_us,
                 steps);
     if (completed != runs || !agrees) {

@@ -13,6 +13,8 @@
 
 namespace vsplan {
 
+struct BeliefValidity;   // validity.hpp
+
 /// Gains of the LQG tracker along one nominal trajectory of l+1 rows (docs/method.md s.3,
 /// s.10). Neither set depends on measurements, so both are computed once per trajectory and
 /// shared (immutable) by the belief, the tracker and the Monte Carlo.
@@ -117,6 +119,10 @@ class VSPLAN_EXPORT Belief {
   const std::shared_ptr<const LqgGains>& gains_ptr() const { return gains_; }
   /// Whether step t had a measurement update (the target visible at x*_t).
   bool visible(int t) const;
+  /// The validity of the prediction for the tracker it was assessed against (validity.hpp,
+  /// docs/method.md s.19); null until assessed (plan() and vsplan.propagate assess it).
+  const BeliefValidity* validity() const { return validity_.get(); }
+  void set_validity(const BeliefValidity& v);   // defined in validity.cpp
 
   // Writable access for the propagation.
   double* state_cov_data(int t) { return state_cov_.data() + static_cast<size_t>(t) * dof_ * dof_; }
@@ -144,6 +150,7 @@ class VSPLAN_EXPORT Belief {
   std::vector<double> tool_rotation_, motion_cov_, motion_mean_, pose_mean_, pose_cov_;
   Mat3 pose_frame_ = Mat3::Identity();
   std::shared_ptr<const LqgGains> gains_ = std::make_shared<LqgGains>();
+  std::shared_ptr<const BeliefValidity> validity_;
 };
 
 /// Checks a nominal trajectory for `model` (at least 2 rows, dof columns, finite) and

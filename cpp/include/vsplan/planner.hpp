@@ -14,7 +14,9 @@
 #include "vsplan/common.hpp"
 #include "vsplan/lqg.hpp"
 #include "vsplan/probability.hpp"
+#include "vsplan/tracker.hpp"
 #include "vsplan/trajectory.hpp"
+#include "vsplan/validity.hpp"
 
 namespace vsplan {
 
@@ -78,6 +80,38 @@ class VSPLAN_EXPORT WorkspaceChecker {
   std::vector<Mat4> box_inv_;
 };
 
+/// The automatic limit fraction (docs/method.md s.19): candidates are first timed at this part of
+/// each speed and acceleration limit, then, joint by joint, at what their corrections need.
+inline constexpr double kDefaultLimitFraction = 0.75;
+/// The room a nominal leaves its corrections, in standard deviations of the correction (s.19).
+inline constexpr double kCorrectionRoom = 2.5;
+/// The smallest part of a limit the automatic timing gives a nominal; a candidate that would need
+/// less has no room for its corrections (PlanResult::no_room).
+inline constexpr double kMinLimitFraction = 0.2;
+
+/// One closed-loop check of a candidate (docs/method.md s.19).
+struct VSPLAN_EXPORT PlanCheckTry {
+  int candidate = -1;          ///< index into PlanResult::candidates (after the check)
+  bool retimed = false;        ///< the candidate re-timed with more room before this check
+  double predicted = 0;        ///< its predicted success probability (the plan's method)
+  long runs = 0, successes = 0, aborted = 0;
+  double success_rate = 0;
+  bool agrees = false;         ///< prediction_agrees(predicted, success_rate, runs)
+};
+
+/// The chosen plan run through the tracker that ships (PlanOptions::check_runs > 0).
+struct VSPLAN_EXPORT PlanCheck {
+  long runs = 0;               ///< 0: not checked
+  std::uint64_t seed = 0;      ///< the Monte Carlo's seed (the same for every try)
+  long successes = 0, aborted = 0;
+  double success_rate = 0;
+  std::pair<double, double> confidence_interval{0.0, 1.0};   ///< Wilson 95 %
+  double predicted = 0;        ///< the chosen candidate's predicted probability
+  bool agrees = false;
+  std::vector<PlanCheckTry> tries;   ///< in order; the last agreeing one (or the best simulated) is chosen
+  std::string summary;         ///< what the planner did, in words
+};
+
 /// Everything plan() can be told; the defaults are the ones of vsplan.plan.
 struct VSPLAN_EXPORT PlanOptions {
   int candidates = 32;                ///< candidate trajectories returned (straight lines included)
@@ -118,6 +152,25 @@ struct VSPLAN_EXPORT PlanOptions {
   /// replace it: the filter would make no update where the tracker corrects the final pose.
   double require_visible_s = 0.0;
   bool verbose = false;               ///< let OMPL print warnings and errors
+  /// The part of each speed and acceleration limit the nominal may use, in (0, 1]
+  /// (docs/method.md s.19); 0 = automatic: kDefaultLimitFraction, then per joint 1 - z s with s
+  /// the belief's largest correction std relative to the limit and z = kCorrectionRoom, at least
+  /// kMinLimitFraction. The tracker itself keeps the whole limits.
+  double limit_fraction = 0.0;
+  /// The rest of the tracker the plan is for (with alpha, beta, P0 and `limits`): its abort bound
+  /// and gate, for the validity (s.19) and the check.
+  double abort_deviation = kDefaultAbortDeviation;
+  double gate_threshold = chi_square6_quantile(kDefaultGateProbability);
+  /// A candidate whose late_clip_probability (validity.hpp) exceeds this is ranked after every
+  /// candidate that fits.
+  double max_clip_probability = 0.5;
+  /// Closed-loop Monte Carlo runs of the chosen plan (0 = no check; docs/method.md s.19).
+  long check_runs = 0;
+  /// Checks at most: where one disagrees, the candidate is re-timed with more room and checked
+  /// again, then the next candidate in the ranking.
+  int check_attempts = 4;
+  /// The tracker's settings these options describe (limits resolved).
+  TrackerSettings tracker_settings(int dof) const;
 };
 
 /// Wall-clock seconds of each stage.
@@ -156,6 +209,16 @@ struct VSPLAN_EXPORT PlanResult {
   int planner_runs = 0, planner_failures = 0, duplicates = 0;
   /// Candidate trajectories refused by PlanOptions::require_visible_s (each also in `rejected`).
   int visibility_refused = 0;
+  /// Per candidate: the validity of its prediction for the tracker (docs/method.md s.19).
+  std::vector<BeliefValidity> validity;
+  /// Per candidate (rows) and joint: the part of the speed and acceleration limit its nominal
+  /// was timed at.
+  RowMat speed_fraction, accel_fraction;
+  /// Per candidate: 1 when its corrections do not fit even at kMinLimitFraction (its
+  /// clip_probability says how likely they clip).
+  std::vector<std::uint8_t> no_room;
+  /// The closed-loop check of the chosen plan (runs = 0 when not asked for).
+  PlanCheck check;
   PlanTiming timing;
   const RowMat& best_trajectory() const;
 };

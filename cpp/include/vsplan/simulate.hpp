@@ -25,10 +25,10 @@ namespace vsplan {
 /// (1.959964 = 95 %). Returns (lo, hi) within [0, 1].
 VSPLAN_EXPORT std::pair<double, double> wilson_interval(long successes, long runs, double z = 1.959963984540054);
 
-/// The agreement rule of docs/method.md s.15: a predicted probability agrees with a simulated
-/// rate over `runs` runs when |predicted - rate| <= agreement_tolerance(rate, runs)
-/// = max(0.01, 3 sqrt(rate (1 - rate) / runs)).
-VSPLAN_EXPORT double agreement_tolerance(double rate, long runs);
+/// The agreement rule of docs/method.md s.15, two-sided on the prediction: a predicted
+/// probability p agrees with a simulated rate over `runs` runs when |p - rate| <=
+/// agreement_tolerance(p, runs) = max(0.01, 3 sqrt(p (1 - p) / runs)), the rate's spread if p is right.
+VSPLAN_EXPORT double agreement_tolerance(double predicted, long runs);
 VSPLAN_EXPORT bool prediction_agrees(double predicted, double rate, long runs);
 
 /// Threads for `runs` runs: `threads` (0 = std::thread::hardware_concurrency()), at most runs.
