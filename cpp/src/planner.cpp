@@ -1030,10 +1030,16 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
       s << "candidate " << first.candidate << " was predicted " << 100 * first.predicted << " % but simulated "
         << 100 * first.success_rate << " %; " << (last->retimed ? "re-timed with more room, candidate " : "candidate ")
         << chosen << " agrees (" << c.tries.size() << " checks)";
-    else
+    else {
+      // Say why, as far as the belief and the runs tell (docs/method.md s.19).
+      const BeliefValidity& v = res.validity[chosen];
       s << "no candidate's prediction agrees with its closed loop after " << c.tries.size()
         << " checks; kept candidate " << chosen << ", predicted " << 100 * c.predicted << " %, simulated "
-        << 100 * c.success_rate << " %: the prediction does not hold for this plan";
+        << 100 * c.success_rate << " %: the prediction does not hold for this plan (" << c.aborted << " of "
+        << c.runs << " runs aborted, abort probability <= " << 100 * v.abort_probability
+        << " %; late corrections clip with probability <= " << 100 * v.late_clip_probability << " %"
+        << (res.no_room[chosen] ? ", no room for them inside the limits" : "") << ")";
+    }
     c.summary = s.str();
   }
   res.best_belief = kept[res.best];

@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'WorkspaceChecker', 'agreement_tolerance', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'Validity', 'WorkspaceChecker', 'agreement_tolerance', 'assess_validity', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -514,6 +514,102 @@ class PointCamera(Camera):
         """
         (n, 3) target points in the target frame, m.
         """
+class Validity:
+    """
+    When a belief's prediction holds (docs/method.md s.19), for one tracker.
+    
+    LQG-MP assumes the tracker's command is never clipped and the run never aborts. Per step t
+    (0..l-1) and joint: speed_clip, accel_clip (P that the command reaches the limit), abort (P that
+    the deviation the abort watches crosses its bound), correction_std and correction_jump_std
+    (rad/s). The totals are union bounds over the path: clip_probability, abort_probability;
+    gate_probability = P(the gate rejects at least one measurement).
+    """
+    def __repr__(self) -> str:
+        ...
+    def as_dict(self) -> dict:
+        """
+        The totals and per-joint fractions as a dict (what reports carry).
+        """
+    @property
+    def abort(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (l, dof) P(the watched deviation of joint j > abort_deviation).
+        """
+    @property
+    def abort_probability(self) -> float:
+        """
+        Bound on P(the estimate crosses the abort bound anywhere along the path).
+        """
+    @property
+    def accel_clip(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (l, dof) P(|u_t,j - u_t-1,j| > max_joint_accel_j tau).
+        """
+    @property
+    def clip_probability(self) -> float:
+        """
+        Bound on P(a correction reaches a speed or acceleration limit anywhere along the path).
+        """
+    @property
+    def correction_accel_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) the largest correction-jump std over max_joint_accel tau.
+        """
+    @property
+    def correction_jump_std(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (l, dof) std of the correction's change per period, rad/s.
+        """
+    @property
+    def correction_speed_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) the largest correction std over max_joint_speed.
+        """
+    @property
+    def correction_std(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (l, dof) std of the correction L_t xt_t, rad/s.
+        """
+    @property
+    def expected_clips(self) -> float:
+        """
+        Expected number of clipped (step, joint) pairs.
+        """
+    @property
+    def expected_gated(self) -> float:
+        """
+        Expected number of gated measurements.
+        """
+    @property
+    def gate_probability(self) -> float:
+        """
+        P(the gate rejects at least one measurement) under the model.
+        """
+    @property
+    def late_clip_probability(self) -> float:
+        """
+        The same over the steps whose clips persist to the end (persistence >= 0.01); what ranking uses.
+        """
+    @property
+    def peak_accel_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) the nominal's largest |u*_t - u*_t-1| over max_joint_accel tau.
+        """
+    @property
+    def peak_speed_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) the nominal's largest |u*| over max_joint_speed.
+        """
+    @property
+    def persistence(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (l,) the part of a clip at step t still in the state at the end of the path.
+        """
+    @property
+    def speed_clip(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (l, dof) P(|u_t,j| > max_joint_speed_j).
+        """
 class Belief:
     """
     LQG-MP belief along a nominal trajectory (docs/method.md s.3-5).
@@ -573,6 +669,12 @@ class Belief:
     def beta(self) -> float:
         """
         LQR input weight of the gains.
+        """
+    @property
+    def clip_probability(self) -> float:
+        """
+        Bound on P(a correction reaches a speed or acceleration limit anywhere along the path), for the
+        tracker of vsplan.plan or vsplan.propagate (docs/method.md s.19).
         """
     @property
     def dof(self) -> int:
@@ -668,6 +770,12 @@ class Belief:
     def u_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         Nominal controls u*_t, (l+1, dof), rad/s; u*_l = 0.
+        """
+    @property
+    def validity(self) -> typing.Any:
+        """
+        The Validity of the prediction for the tracker it was planned or propagated for (docs/method.md
+        s.19), or None.
         """
     @property
     def visible(self) -> numpy.typing.NDArray[numpy.bool]:
@@ -1400,6 +1508,11 @@ class Plan:
     def __repr__(self) -> str:
         ...
     @property
+    def accel_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (candidates, dof) the part of max_joint_accel each candidate's nominal was timed at.
+        """
+    @property
     def beliefs(self) -> typing.Any:
         """
         Every candidate's Belief (keep_beliefs=True), else None.
@@ -1428,6 +1541,17 @@ class Plan:
         List of (l_i+1, dof) trajectories, one row per control period, rad.
         """
     @property
+    def check(self) -> typing.Any:
+        """
+        The closed-loop check of the chosen plan (docs/method.md s.19): dict with runs, success_rate,
+        agrees, predicted, candidate, seed, summary and every try; None when check_runs = 0.
+        """
+    @property
+    def clip_probabilities(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (candidates,) bound on P(a correction reaches a limit) of each (docs/method.md s.19).
+        """
+    @property
     def duplicates(self) -> int:
         """
         Near-duplicate paths dropped.
@@ -1447,6 +1571,16 @@ class Plan:
     def goals(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         (goals, dof) goal configurations, nearest to q_start first.
+        """
+    @property
+    def late_clip_probabilities(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (candidates,) the same over the steps whose clips persist to the end: what the ranking goes by.
+        """
+    @property
+    def no_room(self) -> list[bool]:
+        """
+        Per candidate: its corrections do not fit inside the limits even at the smallest timing fraction.
         """
     @property
     def paths(self) -> list:
@@ -1487,9 +1621,19 @@ class Plan:
         'straight', '<planner>' or '<planner>+shortcut' per candidate.
         """
     @property
+    def speed_fraction(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        (candidates, dof) the part of max_joint_speed each candidate's nominal was timed at.
+        """
+    @property
     def timing(self) -> dict:
         """
         Wall-clock seconds: ik, planning, parameterisation, evaluation, total.
+        """
+    @property
+    def validity(self) -> list[Validity]:
+        """
+        Per candidate: the Validity of its prediction for the tracker (docs/method.md s.19).
         """
     @property
     def visibility_refused(self) -> int:
@@ -1568,9 +1712,14 @@ class ScenarioTable:
         """
         The file (or name) it came from.
         """
-def agreement_tolerance(rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> float:
+def agreement_tolerance(predicted: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> float:
     """
-    max(0.01, 3 sqrt(rate (1 - rate) / runs)): how far a prediction may be from a simulated rate (docs/method.md s.15).
+    max(0.01, 3 sqrt(p (1 - p) / runs)) for the prediction p: how far a simulated rate over `runs` runs may be from it (docs/method.md s.15).
+    """
+def assess_validity(belief: ..., settings: typing.Any = None, **kwargs) -> Validity:
+    """
+    The Validity of belief's prediction for a tracker (a TrackerSettings and/or its fields as keywords;
+    docs/method.md s.19).
     """
 def check_trajectory_limits(robot: Robot, q_traj: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None) -> None:
     """
@@ -1635,7 +1784,7 @@ def path_duration(path: typing.Any, max_joint_speed: typing.Any, max_joint_accel
     """
     Duration (s) of time_parameterize's profile before rounding up to whole periods.
     """
-def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> Plan:
+def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0, limit_fraction: typing.SupportsFloat | typing.SupportsIndex = 0.0, check_runs: typing.SupportsInt | typing.SupportsIndex = 2000, check_attempts: typing.SupportsInt | typing.SupportsIndex = 4, max_clip_probability: typing.SupportsFloat | typing.SupportsIndex = 0.5, settings: typing.Any = None) -> Plan:
     """
     Plan capture trajectories and rank them by success probability (docs/method.md s.7).
     
@@ -1651,7 +1800,17 @@ def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typin
     optical axis (None: in front only). require_visible_s: s; the target must stay visible
     (camera.visible at the nominal) over the last require_visible_s of each candidate, the ones that
     lose it are refused (plan.visibility_refused, plan.rejected) and further planner runs replace
-    them; 0 (the default): no requirement. threads=0: all cores; the result does not depend on it.
+    them; 0 (the default): no requirement.
+    
+    Room to correct (docs/method.md s.19): each candidate's nominal uses limit_fraction of each
+    speed and acceleration limit (0, the default: automatic, from the spread of the corrections
+    LQG-MP predicts), so the tracker's corrections fit inside them; plan.validity says how likely
+    they still clip, and a candidate with clip_probability above max_clip_probability is ranked after
+    every one that fits. settings: the TrackerSettings the plan is for (its abort bound and gate; its
+    limits where max_joint_speed / max_joint_accel are None). check_runs: the chosen plan is run
+    through that tracker in closed loop (plan.check; 0: no check); where the check disagrees, the
+    candidate is re-timed with more room and the next candidates tried, check_attempts checks at
+    most. threads=0: all cores; the result does not depend on it.
     Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
     pose) and RuntimeError when nothing is found within the iteration budget.
     """
@@ -1676,14 +1835,16 @@ def predict_pbvs(model: Model, q_start: typing.Any, gain: typing.SupportsFloat |
     """
 def prediction_agrees(predicted: typing.SupportsFloat | typing.SupportsIndex, rate: typing.SupportsFloat | typing.SupportsIndex, runs: typing.SupportsInt | typing.SupportsIndex) -> bool:
     """
-    |predicted - rate| <= agreement_tolerance(rate, runs): the one rule for 'the prediction agrees with the simulation' (docs/method.md s.15).
+    |predicted - rate| <= agreement_tolerance(predicted, runs): the one rule for 'the prediction agrees with the simulation', two-sided on the prediction (docs/method.md s.15).
     """
-def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True) -> Belief:
+def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, P0: typing.Any = None, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, check_limits: bool = True, settings: typing.Any = None) -> Belief:
     """
     LQG-MP along q_traj (l+1, dof), one row per control period (docs/method.md s.3-5).
     
     u*_t = (q_{t+1} - q_t) / tau; LQR cost C = alpha I, D = beta I; P0 (dof, dof) SPD,
-    default diag(joint_noise_std^2). Returns a Belief.
+    default diag(joint_noise_std^2). Returns a Belief, its validity (docs/method.md s.19) assessed
+    against `settings` (a TrackerSettings: its limits, abort bound and gate), else against a tracker
+    with max_joint_speed and max_joint_accel.
     max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
 def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:

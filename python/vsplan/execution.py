@@ -29,6 +29,7 @@ written (and attached to the error as ``.execution_log``) even when the run fail
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import time
@@ -132,9 +133,19 @@ class ExecutionLog:
                            + [repr(float(v)) for v in self.u[k]] + [repr(float(v)) for v in self.estimate[k]]
                            + [int(self.flags[k]), int(self.stale[k]), int(self.missed[k])])
             f.write(f"# stop_reason: {self.stop_reason}\n")
+            if self.tracker is not None:   # what was executed: the tracker's weights, limits, gate, abort
+                f.write(f"# tracker: {json.dumps(self.tracker, separators=(',', ':'))}\n")
             if self.error is not None:
                 f.write(f"# error: {' '.join(self.error.splitlines())}\n")
         return path
+
+    @staticmethod
+    def read_tracker(path: str | Path) -> dict | None:
+        """The tracker settings a CSV written by :meth:`to_csv` records (None: not recorded)."""
+        for ln in Path(path).read_text(encoding="utf-8").splitlines():
+            if ln.startswith("# tracker: "):
+                return json.loads(ln[len("# tracker: "):])
+        return None
 
     @staticmethod
     def read_csv(path: str | Path) -> dict[str, np.ndarray]:

@@ -178,12 +178,13 @@ TEST(Agreement, TwoSidedOnThePrediction) {
   // docs/method.md s.15: the spread is the prediction's; both tails are treated alike.
   EXPECT_TRUE(prediction_agrees(0.968, 0.99, 200));    // 198 of 200 against 0.968
   EXPECT_TRUE(prediction_agrees(0.968, 0.946, 200));
-  const double tol = agreement_tolerance(0.968, 200);
-  EXPECT_NEAR(tol, 3 * std::sqrt(0.968 * 0.032 / 200), 1e-15);
-  EXPECT_TRUE(prediction_agrees(0.968, 0.968 + tol - 1e-12, 200));
-  EXPECT_TRUE(prediction_agrees(0.968, 0.968 - tol + 1e-12, 200));
-  EXPECT_FALSE(prediction_agrees(0.968, 0.968 + tol + 1e-9, 200));
-  EXPECT_FALSE(prediction_agrees(0.968, 0.968 - tol - 1e-9, 200));
+  EXPECT_NEAR(agreement_tolerance(0.968, 200), 3 * std::sqrt(0.968 * 0.032 / 200), 1e-15);
+  const double p = 0.9, tol = agreement_tolerance(p, 400);
+  EXPECT_NEAR(tol, 3 * std::sqrt(p * (1 - p) / 400), 1e-15);
+  EXPECT_TRUE(prediction_agrees(p, p + tol - 1e-12, 400));
+  EXPECT_TRUE(prediction_agrees(p, p - tol + 1e-12, 400));
+  EXPECT_FALSE(prediction_agrees(p, p + tol + 1e-9, 400));
+  EXPECT_FALSE(prediction_agrees(p, p - tol - 1e-9, 400));
   // At the tails the one-point floor decides.
   EXPECT_DOUBLE_EQ(agreement_tolerance(0.9999, 1000000), 0.01);
   EXPECT_TRUE(prediction_agrees(0.0, 0.009, 1000));

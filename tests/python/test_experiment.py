@@ -55,6 +55,18 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys):
               "calibration_joints.png", "camera_frames.png", "capture.gif", "trajectory.csv", "scenario.toml"):
         assert (out / f).is_file(), f
     assert "Fig. 10" in (out / "report.html").read_text()
+    # The arm ran the tracker that was predicted: the scenario's limits, gate and abort (read back
+    # from the execution log), and the success test of the box it predicts.
+    sc = vsplan.scenario.load(short)
+    tracker = vsplan.api.tracker_settings(sc)
+    executed = doc["planned"]["tracker"]
+    assert executed is not None
+    np.testing.assert_allclose(executed["max_joint_speed"], np.broadcast_to(tracker.max_joint_speed, (sc.dof,)))
+    np.testing.assert_allclose(executed["max_joint_accel"], np.broadcast_to(tracker.max_joint_accel, (sc.dof,)))
+    assert executed["abort_deviation"] == pytest.approx(tracker.abort_deviation)
+    assert executed["gate_threshold"] == pytest.approx(tracker.gate_threshold)
+    assert doc["planned"]["success_test"] == ("pose (position and rotation error, 6-D)" if sc.box().has_angles
+                                              else "position (3-D)")
     # The calibrated scenario it wrote reloads.
     vsplan.scenario.load(out / "scenario.toml")
 

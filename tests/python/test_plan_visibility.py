@@ -53,11 +53,12 @@ def test_off_changes_nothing(vscene):
     _same(base, off)
     assert base.visibility_refused == 0 and off.visibility_refused == 0
     assert not any("require_visible_s" in r for r in base.rejected)
-    # The straight line sees the marker over its last 7 steps: a requirement of 6 periods
-    # (0.3 s) refuses nothing and changes nothing either.
+    # The straight line sees the marker over its last k steps only: a requirement of k - 1
+    # periods refuses nothing and changes nothing either.
     seen = _seen(model, base.candidates[0])
-    assert base.sources[0] == "straight" and seen[-7:].all() and not seen[-8]
-    met = vsplan.plan(model, q_start, box, require_visible_s=6 * sc.tau, **kw)
+    k = len(seen) - 1 - int(np.flatnonzero(~seen)[-1])
+    assert base.sources[0] == "straight" and 2 <= k < len(seen)
+    met = vsplan.plan(model, q_start, box, require_visible_s=(k - 1) * sc.tau, **kw)
     assert met.visibility_refused == 0
     _same(base, met)
 

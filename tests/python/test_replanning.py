@@ -131,17 +131,32 @@ def _limited(sc):
 
 
 def test_replanning_to_the_believed_target_raises_the_success_when_the_target_is_off(scene):
-    # The true target 2.4 cm and 5.7 deg from the believed one (tolerance 2.5 mm): the fixed plan's
-    # tracker moves its goal by the linear shift Gamma dt on a trajectory timed at the limits, and
-    # mostly misses; the re-planner plans to the believed target and mostly captures.
+    # The true target 2.4 cm and 5.7 deg from the believed one (tolerance 2.5 mm), on trajectories
+    # timed at the limits (limit_fraction=1): the fixed plan's tracker moves its goal by the linear
+    # shift Gamma dt with no room left in the limits, and mostly misses; the re-planner plans to the
+    # believed target and mostly captures. (With the default room, docs/method.md s.19, the fixed
+    # plan itself captures most of these runs: test_room_lets_the_fixed_plan_follow_the_believed_target.)
+    sc, model, box, st = scene
+    m = _uncertain(sc, model, 15, 3)
+    off = vsplan.target_offset_transform([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
+    r = vsplan.simulate_replanning(m, sc.q_start, box, 30, seed=5, plan_seed=3, target_offset=off, period=0.1,
+                                   candidates=8, alpha=sc.alpha, beta=sc.beta, settings=_limited(sc),
+                                   limit_fraction=1.0)
+    mean, se = r.paired_difference
+    assert r.replans.min() >= 1
+    assert mean > 3 * se and r.success_rate >= r.fixed_success_rate + 0.3, (r.success_rate, r.fixed_success_rate)
+
+
+def test_room_lets_the_fixed_plan_follow_the_believed_target(scene):
+    # The same offset with the default room to correct: the fixed plan's goal shift fits inside the
+    # limits and it captures most runs; re-planning has little left to win and does not lose.
     sc, model, box, st = scene
     m = _uncertain(sc, model, 15, 3)
     off = vsplan.target_offset_transform([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
     r = vsplan.simulate_replanning(m, sc.q_start, box, 30, seed=5, plan_seed=3, target_offset=off, period=0.1,
                                    candidates=8, alpha=sc.alpha, beta=sc.beta, settings=_limited(sc))
-    mean, se = r.paired_difference
-    assert r.replans.min() >= 1
-    assert mean > 3 * se and r.success_rate >= r.fixed_success_rate + 0.3, (r.success_rate, r.fixed_success_rate)
+    assert r.fixed_success_rate >= 0.8, r.fixed_success_rate
+    assert r.paired_difference[0] >= -max(2 * r.paired_difference[1], 1e-12)
 
 
 def test_replanning_with_an_uncertain_target_never_lowers_the_success(scene):
@@ -160,7 +175,7 @@ def test_a_switch_recentres_the_model_on_the_believed_target(scene):
     m = _uncertain(sc, model, 15, 3)
     d = np.array([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
     rc = vsplan.ReplanningController(m, sc.q_start, box, period=0.1, candidates=8, alpha=sc.alpha, beta=sc.beta,
-                                     seed=3, settings=_limited(sc), wait=True)
+                                     seed=3, settings=_limited(sc), wait=True, limit_fraction=1.0)
     arm = vsplan.arm.SimulatedArm(m, seed=5, motion_noise=False, measurement_noise=False,
                                   target_offset=vsplan.target_offset_transform(d))
     vsplan.execute(arm, rc)

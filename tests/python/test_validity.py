@@ -136,3 +136,18 @@ def test_report_flags_a_disagreement_in_red():
     assert "disagrees" in page and "DOES NOT AGREE" in page
     ok = report.verdict_html({"check": {"runs": 1000, "predicted": 0.97, "success_rate": 0.968, "agrees": True}})
     assert "agrees" in ok and "DOES NOT" not in ok
+
+
+def test_the_execution_log_records_the_tracker_it_ran(paper, tmp_path):
+    """What ran on the arm is in the log (docs/method.md s.19: the experiment reads it back)."""
+    sc, model, box = paper
+    q = vsplan.plan(model, sc.q_start, box, **(api._plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
+    settings = api.tracker_settings(sc)
+    log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=1),
+                         vsplan.CaptureController(model, np.asarray(q.best_trajectory), settings=settings),
+                         log_path=tmp_path / "run.csv")
+    t = log.tracker
+    np.testing.assert_allclose(t["max_joint_speed"], np.broadcast_to(settings.max_joint_speed, (sc.dof,)))
+    np.testing.assert_allclose(t["max_joint_accel"], np.broadcast_to(settings.max_joint_accel, (sc.dof,)))
+    assert t["abort_deviation"] == settings.abort_deviation and t["alpha"] == sc.alpha
+    assert vsplan.ExecutionLog.read_tracker(tmp_path / "run.csv") == t
