@@ -883,9 +883,10 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
         e.belief.set_validity(e.validity);
         e.fv = fv;
         e.fa = fa;
-        if (!adapt || round == 2) break;
+        if (!adapt || round == 1) break;
+        // Once more only where a joint needs visibly more room (the spread hardly moves with the timing).
         auto [rv, ra] = required_limit_fractions(e.validity, kCorrectionRoom, kMinLimitFraction);
-        const bool tighter = ((rv.array() < fv.array() - 1e-3) || (ra.array() < fa.array() - 1e-3)).any();
+        const bool tighter = ((rv.array() < fv.array() - 0.02) || (ra.array() < fa.array() - 0.02)).any();
         if (!tighter) break;
         fv = fv.cwiseMin(rv);
         fa = fa.cwiseMin(ra);

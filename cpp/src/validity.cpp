@@ -53,14 +53,19 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
   if (n > dof && g.goal_shift.size()) A.rightCols(n - dof) = -g.goal_shift;
 
   const RowMat& un = b.u_nominal();
-  Mat E_prev = Mat::Zero(n, n), F = Mat::Identity(n, n);
-  Mat V(dof, dof), C1(dof, n), Q(n, n), Jc(dof, dof), D(dof, dof);
+  // Preallocated: the loop allocates nothing (a few small products a step).
+  Mat E(n, n), E_prev = Mat::Zero(n, n), F = Mat::Identity(n, n), LE(dof, n), C1(dof, n), C1E(dof, n), FE(n, n),
+      Q(n, n), LQ(dof, n), AE(dof, n);
+  Vec V(dof), Jc(dof), D(dof);
   double sum_clip = 0, sum_late = 0, sum_abort = 0;
   for (int t = 0; t < l; ++t) {
-    const Mat E = b.R(t).bottomRightCorner(n, n);
+    E = b.R(t).bottomRightCorner(n, n);
     const Mat& L = g.L[t];
-    V.noalias() = L * E * L.transpose();
-    D.noalias() = A * E * A.transpose();
+    // Only the diagonals are needed: var(row_j x) = row_j E row_j'.
+    LE.noalias() = L * E;
+    V = (LE.array() * L.array()).rowwise().sum();
+    AE.noalias() = A * E;
+    D = (AE.array() * A.array()).rowwise().sum();
     if (t == 0) {
       Jc = V;   // ub_{-1} = 0
     } else {
@@ -70,14 +75,16 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
       F.topRows(dof) += tau * g.L[t - 1];
       C1.noalias() = L * F;
       C1 -= g.L[t - 1];
-      Q.noalias() = F * E_prev * F.transpose();
-      Q = E - Q;
-      Jc.noalias() = C1 * E_prev * C1.transpose();
-      Jc.noalias() += L * Q * L.transpose();
+      FE.noalias() = F * E_prev;
+      Q = E;
+      Q.noalias() -= FE * F.transpose();
+      C1E.noalias() = C1 * E_prev;
+      LQ.noalias() = L * Q;
+      Jc = (C1E.array() * C1.array()).rowwise().sum() + (LQ.array() * L.array()).rowwise().sum();
     }
     const bool late = v.persistence[t] >= kPersistenceFloor;
     for (int j = 0; j < dof; ++j) {
-      const double sv = std::sqrt(std::max(0.0, V(j, j))), sj = std::sqrt(std::max(0.0, Jc(j, j)));
+      const double sv = std::sqrt(std::max(0.0, V[j])), sj = std::sqrt(std::max(0.0, Jc[j]));
       v.correction_std(t, j) = sv;
       v.correction_jump_std(t, j) = sj;
       const double u_nom = un(t, j), du_nom = un(t, j) - (t == 0 ? u_init[j] : un(t - 1, j));
@@ -96,14 +103,14 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
         }
       }
       if (std::isfinite(s.abort_deviation))
-        v.abort(t, j) = outside(0.0, std::sqrt(std::max(0.0, D(j, j))), s.abort_deviation);
+        v.abort(t, j) = outside(0.0, std::sqrt(std::max(0.0, D[j])), s.abort_deviation);
       // A step is clipped when any joint is: the expected count is bounded by the joints' sum.
       const double clip = std::min(1.0, v.speed_clip(t, j) + v.accel_clip(t, j));
       sum_clip += clip;
       if (late) sum_late += clip;
       sum_abort += v.abort(t, j);
     }
-    E_prev = E;
+    E_prev.swap(E);
   }
   v.expected_clips = sum_clip;
   v.clip_probability = std::min(1.0, sum_clip);
