@@ -114,27 +114,36 @@ class Progress:
 
             stop = kwargs["stop"] = _core.StopToken()
         box: dict[str, Any] = {}
+        # Its own "finished" flag: Thread.join interrupted by Ctrl-C can mark a thread that is still
+        # running as stopped (CPython 3.11's tstate-lock handling), so join / is_alive cannot be
+        # trusted after a KeyboardInterrupt.
+        finished = threading.Event()
 
         def work() -> None:
             try:
                 box["out"] = fn(*args, **kwargs)
             except BaseException as e:  # re-raised in the calling thread
                 box["err"] = e
+            finally:
+                finished.set()
 
         th = threading.Thread(target=work, daemon=True)
         th.start()
+        _ENGINE_CALLS.add(finished)
         tick = 0
         try:
-            while th.is_alive():
+            while not finished.wait(0.1):
                 self._draw(label, None, time.perf_counter() - t0, tick)
                 tick += 1
-                th.join(0.1)
         except KeyboardInterrupt:
             if stop is not None:
                 stop.request()
-                th.join()
+                finished.wait(10.0)   # the engine stops between runs, within about a second
             self.stream.write("\n")
             raise
+        finally:
+            if finished.is_set():
+                _ENGINE_CALLS.discard(finished)
         if "err" in box:
             self.stream.write("\n")
             raise box["err"]
@@ -156,6 +165,17 @@ class Progress:
 
 
 _SILENT = Progress()
+
+# Engine calls still running in a progress bar's worker thread (a Ctrl-C left them behind). The
+# interpreter must not shut down under them: its finalisation unwinds such a thread through the
+# engine's own threads and the C++ runtime aborts the process (SIGABRT), so the command line ends
+# the process at once instead (engine_busy).
+_ENGINE_CALLS: set[threading.Event] = set()
+
+
+def engine_busy() -> bool:
+    """Whether an engine call interrupted by Ctrl-C is still running in a worker thread."""
+    return any(not done.is_set() for done in _ENGINE_CALLS)
 
 
 # --------------------------------------------------------------------------------------
@@ -365,9 +385,12 @@ def check_verdict(check: dict) -> str:
         return "closed-loop check: off (--check 0)"
     lo, hi = check["confidence_interval"]
     verdict = "AGREES" if check["agrees"] else "DOES NOT AGREE: the prediction does not hold for this plan"
-    return (f"closed-loop check: predicted {100 * check['predicted']:.1f} %, simulated {100 * check['success_rate']:.1f} % "
+    line = (f"closed-loop check: predicted {100 * check['predicted']:.1f} %, simulated {100 * check['success_rate']:.1f} % "
             f"({check['successes']} of {check['runs']} runs, 95 % {100 * lo:.1f} to {100 * hi:.1f} %, seed "
             f"{check['seed']}): {verdict}")
+    if len(check.get("tries", [])) > 1 or not check["agrees"]:
+        line += f"\n    what the planner did: {check.get('summary', '')}" if check.get("summary") else ""
+    return line
 
 
 def _orientation_summary(belief: Any, box: Any, seed: int) -> dict:

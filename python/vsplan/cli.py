@@ -231,7 +231,8 @@ def _print_mc(title: str, mc: dict) -> None:
 
 def _print_plan(info: dict) -> None:
     probs = info["probabilities"]
-    print(f"planned {info['count']} candidates; ranked by {info['method']} probability:")
+    print(f"planned {info['count']} candidates; ranked by {info['method']} probability (those whose late corrections "
+          "are likely to clip last):")
     for rank, i in enumerate(info["ranking"][:5]):
         mark = "  <- chosen" if i == info["best"] else ""
         clip = info.get("clip_probabilities")
@@ -239,6 +240,10 @@ def _print_plan(info: dict) -> None:
         print(f"  {rank + 1:2d}. candidate {i:3d}: {_pct(probs[i])}, {info['durations_s'][i]:.2f} s{room}{mark}")
     if info["count"] > 5:
         print(f"  ... {info['count'] - 5} more")
+    no_room = sum(info.get("no_room", []))
+    if no_room:   # docs/method.md s.19
+        print(f"  {no_room} of {info['count']} candidates have no room for their corrections inside the limits "
+              "(timed at 0.2 of them; see plan.json 'rejected')")
 
 
 def _print_optimization(o: dict) -> None:
@@ -546,4 +551,11 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("vsplan: interrupted", file=sys.stderr)
+        if api.engine_busy():
+            # An engine call that cannot be stopped is still running in a worker thread: leave now
+            # (its outputs are written only after it returns, so nothing is half-written), since
+            # shutting the interpreter down under it would abort the process.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130)
         return 130

@@ -1,0 +1,66 @@
+"""Ctrl-C in a real terminal (a pseudo-terminal, so the progress bars are drawn): the command exits
+130 within a few seconds and never aborts the process, whether the engine call under the bar can be
+stopped (a Monte Carlo) or not (a plan's closed-loop check); nothing half-written is left."""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals")
+
+
+def _interrupt(args: list[str], out, wait_for: str) -> tuple[int, str, float]:
+    master, slave = os.openpty()
+    env = dict(os.environ, PYTHONUNBUFFERED="1", TERM="xterm")
+    proc = subprocess.Popen([sys.executable, "-m", "vsplan", *args, "--output", str(out)], stdin=slave,
+                            stdout=slave, stderr=slave, env=env, close_fds=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    os.close(slave)
+    seen = b""
+    try:
+        deadline = time.monotonic() + 120
+        while wait_for.encode() not in seen and time.monotonic() < deadline and proc.poll() is None:
+            r, _, _ = select.select([master], [], [], 0.1)
+            if r:
+                try:
+                    seen += os.read(master, 4096)
+                except OSError:
+                    break
+        assert wait_for.encode() in seen, seen[-2000:]
+        time.sleep(1.0)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        while proc.poll() is None and time.monotonic() - t0 < 30:
+            r, _, _ = select.select([master], [], [], 0.1)
+            if r:
+                try:
+                    seen += os.read(master, 4096)
+                except OSError:
+                    break
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        os.close(master)
+    return proc.returncode, seen.decode(errors="replace"), took
+
+
+@pytest.mark.parametrize("args,wait_for", [
+    (["pbvs", "--runs", "10000000"], "Monte Carlo"),                 # stoppable: the token stops it
+    (["plan", "--candidates", "2", "--check", "100000000"], "checking"),  # not stoppable: exit at once
+])
+def test_ctrl_c_under_a_progress_bar(tmp_path, args, wait_for):
+    out = tmp_path / "out"
+    code, text, took = _interrupt(args, out, wait_for)
+    assert code == 130, text[-2000:]
+    assert "terminate called" not in text and "interrupted" in text
+    assert took < 5.0, took
+    assert not out.exists() or not any(out.iterdir())
