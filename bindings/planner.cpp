@@ -34,6 +34,13 @@ WorkspaceOptions workspace_options(py::handle obstacles, double link_radius, py:
   return w;
 }
 
+// One number of every candidate's validity, (candidates,).
+Vec per_candidate(const PlanResult& p, double BeliefValidity::*field) {
+  Vec c(static_cast<Eigen::Index>(p.validity.size()));
+  for (size_t i = 0; i < p.validity.size(); ++i) c[static_cast<Eigen::Index>(i)] = p.validity[i].*field;
+  return c;
+}
+
 py::list matrices(const std::vector<RowMat>& v) {
   py::list out;
   for (const auto& m : v) out.append(py::cast(m));
@@ -152,21 +159,11 @@ void bind_planner(py::module_& m) {
           "validity", [](const PlanResult& p) { return p.validity; },
           "Per candidate: the Validity of its prediction for the tracker (docs/method.md s.19).")
       .def_property_readonly(
-          "clip_probabilities",
-          [](const PlanResult& p) {
-            Vec c(p.validity.size());
-            for (size_t i = 0; i < p.validity.size(); ++i) c[static_cast<Eigen::Index>(i)] = p.validity[i].clip_probability;
-            return c;
-          },
+          "clip_probabilities", [](const PlanResult& p) { return per_candidate(p, &BeliefValidity::clip_probability); },
           "(candidates,) bound on P(a correction reaches a limit) of each (docs/method.md s.19).")
       .def_property_readonly(
           "late_clip_probabilities",
-          [](const PlanResult& p) {
-            Vec c(p.validity.size());
-            for (size_t i = 0; i < p.validity.size(); ++i)
-              c[static_cast<Eigen::Index>(i)] = p.validity[i].late_clip_probability;
-            return c;
-          },
+          [](const PlanResult& p) { return per_candidate(p, &BeliefValidity::late_clip_probability); },
           "(candidates,) the same over the steps whose clips persist to the end: what the ranking goes by.")
       .def_readonly("speed_fraction", &PlanResult::speed_fraction,
                     "(candidates, dof) the part of max_joint_speed each candidate's nominal was timed at.")

@@ -58,6 +58,12 @@ def verdict_html(report: dict) -> str:
         out.append(f'<p class="verdict {"agrees" if ok else "disagrees"}"><b>{html.escape(title)}</b>: predicted '
                    f'{_pct(p)}, simulated {_pct(r)} over {n} runs: {html.escape(word)}'
                    + (f'<br><span class="small">{html.escape(extra)}</span>' if extra else "") + "</p>")
+    v = pred.get("validity") or {}
+    if v:   # docs/method.md s.19: when the linear prediction holds
+        out.append(f'<p class="small">Validity of the prediction (docs/method.md s.19): a correction clips with probability '
+                   f'&le; {_pct(v.get("clip_probability"))} anywhere, &le; {_pct(v.get("late_clip_probability"))} where it '
+                   f'persists to the capture; the run aborts with probability &le; {_pct(v.get("abort_probability"))}; '
+                   f'a measurement is gated with probability {_pct(v.get("gate_probability"))}.</p>')
     return "\n".join(out)
 
 
