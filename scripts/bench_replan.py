@@ -57,8 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     replan = time_it(lambda: rc._propose(0, 0, q, e, P, z6, e))
     prior = np.r_[[0.015] * 3, [np.radians(3.0)] * 3]
     um = vsplan.Model(model.robot, model.camera, model.target, model.joint_noise_std, model.tau, target_prior_std=prior)
+    # Timed at the limits (limit_fraction=1), as in the re-planning tests: with the default room
+    # (docs/method.md s.19) this scene's best first plan is a straight line, which has no point of
+    # rest to re-plan from.
     urc = vsplan.ReplanningController(um, sc.q_start, box, period=0.1, candidates=args.candidates, alpha=sc.alpha,
-                                      beta=sc.beta, seed=sc.seed, settings=st, wait=True)
+                                      beta=sc.beta, seed=sc.seed, settings=st, wait=True, limit_fraction=1.0)
     uq = urc.initial_trajectory
     d = np.array([0.02, -0.01, 0.01, np.radians(4), 0.0, np.radians(-4)])
     uP = np.asarray(vsplan.propagate(um, uq).P0)
@@ -67,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"the uncertain-target re-plan planned nothing: {probe.error or 'no point of rest'}")
     uncertain = time_it(lambda: urc._propose(0, 0, uq, e, uP, d, e))
     urc.close()
-    first = time_it(lambda: vsplan.plan(model, sc.q_start, box, candidates=args.candidates, seed=sc.seed,
+    first = time_it(lambda: vsplan.plan(model, sc.q_start, box, candidates=args.candidates, seed=sc.seed, check_runs=0,
                                         alpha=sc.alpha, beta=sc.beta, P0=sc.P0, threads=1,
                                         max_joint_speed=sc.max_joint_speed, max_joint_accel=sc.max_joint_accel))
     rc.close()

@@ -190,6 +190,12 @@ class ReplanningController:
         # The capture's goal configurations do not change with a known target: the re-plans reuse
         # the first plan's instead of solving the inverse kinematics again.
         self._replan_options = dict(self._plan_options)
+        if not self._replan_options.get("limit_fraction"):
+            # docs/method.md s.19: a re-plan is timed once, at the smallest part of the limits the first
+            # plan's corrections needed (the automatic room would time every candidate twice, s.18's budget).
+            best = int(plan.best)
+            self._replan_options["limit_fraction"] = float(min(np.min(plan.speed_fraction[best]),
+                                                               np.min(plan.accel_fraction[best])))
         self._uncertain = bool(model.has_target_prior)
         if not self._uncertain:
             self._replan_options.setdefault("q_goal", np.asarray(plan.goals))
