@@ -21,6 +21,10 @@ constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
 constexpr int kBlock = 8;          // integrand points evaluated together (GenzIntegrand::eval_block)
 constexpr int kMaxBlockRank = 16;  // the largest rank eval_block serves when it is not fixed
+// The first variable's interval is cut to where no later variable is more than kWindow of its
+// conditional standard deviations outside its limits (GenzIntegrand): the mass cut away is at most
+// Phi(-8) = 6e-16 a row.
+constexpr double kWindow = 8.0;
 
 inline double phi(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 inline double cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
@@ -329,6 +333,24 @@ class GenzIntegrand {
     if (rank_ > 0) {
       lo0_ = a_[0];
       hi0_ = b_[0];
+      // Given y_0, row l is Gaussian with mean c_l0 y_0 and standard deviation
+      // conditional_sd(l, 0); where that mean lies more than kWindow of them outside row l's
+      // limits, the integrand integrates to at most Phi(-kWindow) of y_0's mass there. Cut such
+      // y_0 away: a nearly deterministic later variable whose limit is tighter than y_0's own
+      // would otherwise leave a sliver at an end of w_0 where the integrand is zero, which a
+      // few hundred points can all miss while every shift agrees (docs/method.md s.6).
+      if (rank_ >= 2) {
+        for (int l = 1; l < n_; ++l) {
+          const double g = c(l, 0);
+          if (g == 0.0) continue;
+          const double m = kWindow * conditional_sd(l, 0);
+          double lo = (a_[l] - m) / g, hi = (b_[l] + m) / g;
+          if (g < 0) std::swap(lo, hi);
+          lo0_ = std::max(lo0_, lo);
+          hi0_ = std::min(hi0_, hi);
+        }
+        if (!(lo0_ < hi0_)) hi0_ = lo0_;  // nothing left: probability <= Phi(-kWindow)
+      }
       flip0_ = lo0_ > 0;
       d0_ = flip0_ ? cdf(-hi0_) : cdf(lo0_);
       p0_ = flip0_ ? cdf(-lo0_) - d0_ : cdf(hi0_) - d0_;
@@ -429,6 +451,15 @@ class GenzIntegrand {
   }
 
  private:
+  // The standard deviation of row l, in its scaled units, given y_0..y_i: the y_k after i that
+  // enter it and, below the rank, its own unit noise (a folded row has none).
+  double conditional_sd(int l, int i) const {
+    double v = l < rank_ ? 1.0 : 0.0;
+    const int end = std::min(l, rank_);
+    for (int k = i + 1; k < end; ++k) v += c(l, k) * c(l, k);
+    return std::sqrt(v);
+  }
+
   double& c(int i, int k) { return C_[static_cast<std::size_t>(i) * n_ + k]; }
   double c(int i, int k) const { return C_[static_cast<std::size_t>(i) * n_ + k]; }
 
@@ -494,7 +525,7 @@ class GenzIntegrand {
   const NormalTables& nt_ = normal_tables();
   int n_ = 0, rank_ = 0;
   std::vector<double> a_, b_, C_;  // C_ row-major n x n; rows < rank scaled by 1/c_ii
-  double lo0_ = 0, hi0_ = 0;         // limits of the first variable (fixed)
+  double lo0_ = 0, hi0_ = 0;         // limits of the first variable (fixed; cut by kWindow)
   double d0_ = 0, p0_ = 0;           // its cdf interval, in the lower-tail frame when flip0_
   bool flip0_ = false;
 };
@@ -517,12 +548,15 @@ std::vector<int> primes(int count) {
   return p;
 }
 
-// Randomized quasi-Monte Carlo with kShifts independent uniform shifts of one point set, the
-// baker's (tent) transform applied to every coordinate; the spread of the per-shift means
-// gives the standard error. Two-dimensional integrals (3-D boxes) use Fibonacci lattices, the
-// best rank-1 lattices in two dimensions, every other Fibonacci number (N x 2.6 a round);
-// higher dimensions a Richtmyer (Kronecker) rule x_k = frac(k sqrt(p_j)) as in Genz's QSIMVN,
-// whose points are nested for every N, so that growing N only adds the new ones.
+// Randomized quasi-Monte Carlo with kShifts independent uniform shifts of one point set; the
+// spread of the per-shift means gives the standard error. Two-dimensional integrals (3-D boxes)
+// use Fibonacci lattices, the best rank-1 lattices in two dimensions, every other Fibonacci
+// number (N x 2.6 a round), with the quintic periodizing transform w = u^3 (10 - 15 u + 6 u^2),
+// weight 30 u^2 (1 - u)^2, on each coordinate (docs/method.md s.6: it puts points into the thin
+// layers at the ends of w where a strongly correlated box's integrand changes, which the baker's
+// transform left to chance). Higher dimensions: a Richtmyer (Kronecker) rule
+// x_k = frac(k sqrt(p_j)) as in Genz's QSIMVN with the baker's (tent) transform, whose points are
+// nested for every N, so that growing N only adds the new ones.
 template <int R>
 BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t seed, long max_evaluations) {
   constexpr int kShifts = 8;
@@ -536,12 +570,18 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
   }
   const bool block = f.blockable();
   std::vector<double> wb(static_cast<std::size_t>(kBlock) * m);
-  std::array<double, kBlock> vals{};
+  std::array<double, kBlock> vals{}, weights{};
   std::mt19937_64 gen(seed);
   std::vector<double> shift(static_cast<std::size_t>(kShifts) * m);
   for (double& s : shift) s = uniform01(gen);
   // x >= 0 here (k q + shift, i / n + shift), so the integer part is the truncation.
   auto tent = [](double x) { return 1.0 - std::abs(2.0 * (x - static_cast<double>(static_cast<long>(x))) - 1.0); };
+  // The quintic periodizing transform of u = frac(x); its weight multiplies the integrand.
+  auto quintic_warp = [](double x, double& weight) {
+    const double u = x - static_cast<double>(static_cast<long>(x)), v = u * (1.0 - u);
+    weight *= 30.0 * v * v;
+    return u * u * u * (10.0 + u * (6.0 * u - 15.0));
+  };
   std::array<double, kShifts> sum{};
   long per_shift = 0;  // points of the current estimate, per shift
   long spent = 0;
@@ -575,20 +615,22 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
           if (block) {
             for (; i + kBlock <= n; i += kBlock) {
               for (int b = 0; b < kBlock; ++b) {
-                wb[2 * b] = tent(static_cast<double>(i + b) / n + s0);
-                wb[2 * b + 1] = tent(static_cast<double>(ig) / n + s1);
+                weights[b] = 1.0;
+                wb[2 * b] = quintic_warp(static_cast<double>(i + b) / n + s0, weights[b]);
+                wb[2 * b + 1] = quintic_warp(static_cast<double>(ig) / n + s1, weights[b]);
                 ig += g;
                 if (ig >= n) ig -= n;
               }
               f.eval_block<R>(wb.data(), vals.data());
-              for (int b = 0; b < kBlock; ++b) acc += vals[b];
+              for (int b = 0; b < kBlock; ++b) acc += vals[b] * weights[b];
             }
           }
         }
         for (; i < n; ++i) {
-          w[0] = tent(static_cast<double>(i) / n + s0);
-          w[1] = tent(static_cast<double>(ig) / n + s1);
-          acc += f.eval<R>(w.data(), y.data());
+          double weight = 1.0;
+          w[0] = quintic_warp(static_cast<double>(i) / n + s0, weight);
+          w[1] = quintic_warp(static_cast<double>(ig) / n + s1, weight);
+          acc += f.eval<R>(w.data(), y.data()) * weight;
           ig += g;
           if (ig >= n) ig -= n;
         }
