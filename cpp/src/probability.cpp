@@ -585,6 +585,10 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
   std::array<double, kShifts> sum{};
   long per_shift = 0;  // points of the current estimate, per shift
   long spent = 0;
+  // The reported error: 3 standard errors (|t_7| > 3 has probability 2 %); 3.5 on the quintic
+  // Fibonacci lattices, whose shift means have heavier tails on strongly correlated boxes
+  // (docs/method.md s.6: 2.6 % of runs not covered at 3, 1.4 % at 3.5; |t_7| > 3.5: 1 %).
+  const double se_multiple = m == 2 ? 3.5 : 3.0;
   auto finish_round = [&]() {
     double mean = 0;
     for (double v : sum) mean += v / per_shift;
@@ -593,7 +597,7 @@ BoxProbability integrate(const GenzIntegrand& f, double abs_tol, std::uint64_t s
     for (double v : sum) var += (v / per_shift - mean) * (v / per_shift - mean);
     var /= kShifts - 1;
     out.value = std::clamp(mean, 0.0, 1.0);
-    out.error = 3.0 * std::sqrt(var / kShifts);
+    out.error = se_multiple * std::sqrt(var / kShifts);
     out.evaluations = spent;
   };
   if (m == 2) {

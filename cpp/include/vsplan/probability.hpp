@@ -110,14 +110,15 @@ VSPLAN_EXPORT std::vector<TruncationStepN> truncation_steps(const Vec& mean, con
 /// Exact box probability with an error estimate.
 struct BoxProbability {
   double value = 0;
-  double error = 0;     ///< about 3 standard errors of the randomized rule
+  double error = 0;     ///< 3 standard errors of the randomized rule (3.5 when the integral is 2-D)
   long evaluations = 0;
 };
 
 /// P(lower <= y <= upper) for y ~ N(mean, cov), any dimension; infinite bounds allowed.
 /// Genz's separation of variables (Genz-Bretz variable ordering) with a seeded randomized
-/// quasi-Monte Carlo rule, 8 random shifts (Fibonacci lattices when the integral is 2-D, i.e. a
-/// full-rank 3-D box; a Richtmyer rule otherwise), points increased until error <= abs_tol or
+/// quasi-Monte Carlo rule, 8 random shifts (Fibonacci lattices with a quintic periodizing transform
+/// when the integral is 2-D, i.e. a full-rank 3-D box; a Richtmyer rule otherwise; docs/method.md
+/// s.6), points increased until error <= abs_tol or
 /// max_evaluations (>= 8) would be exceeded. cov: symmetric positive semi-definite (a singular one is handled: rows
 /// beyond its rank are folded into the limits). Dimension 1 (or rank 1) is exact, error 0.
 /// Throws std::invalid_argument naming mean, cov, lower, upper, abs_tol or max_evaluations.
