@@ -385,3 +385,53 @@ TEST(ExactBoxProbability, StopsAtTheEvaluationBudget) {
   EXPECT_GT(r.error, 1e-9);
   EXPECT_TRUE(std::isfinite(r.value));
 }
+
+TEST(ExactBoxProbability, ReportedErrorCoversTheTruthOnStronglyCorrelatedBoxes) {
+  // Tool-like 3-D covariances (mm^2, +-2.5 mm box): one dominant direction, the others 1e-3 to
+  // 1e-6 of it, offset means. References: Owen's T for the inner two coordinates and adaptive
+  // quadrature over the third (tests/python/test_probability_correlated.py), the same to 1e-15
+  // with another outer coordinate. Before the quintic transform (docs/method.md s.6) every seed
+  // here stopped after 272 points at a value off by 1e-3 to 5e-3 with a reported error near 0.
+  struct Case {
+    Vec3 mean;
+    Mat3 cov;
+    double ref;
+  };
+  std::vector<Case> cases(3);
+  cases[0].mean << 1.351124, -0.19653, 0.695263;
+  cases[0].cov << 0.503793246, -0.739914614, -0.249862581, -0.739914614, 1.086740791, 0.366979162, -0.249862581,
+      0.366979162, 0.123929818;
+  cases[0].ref = 0.942390998301;
+  cases[1].mean << -1.123456, -1.81016, 1.440198;
+  cases[1].cov << 0.022726188, -0.095939452, 0.102531968, -0.095939452, 1.405680648, -1.568259114, 0.102531968,
+      -1.568259114, 1.752121511;
+  cases[1].ref = 0.718206615667;
+  // Eigenvalues 1 / 1e-3 / 1e-6 of the largest.
+  cases[2].mean << -0.809837, 1.634095, -0.595187;
+  cases[2].cov << 0.930215468, 1.414323175, -0.113457846, 1.414323175, 2.150474959, -0.173041748, -0.113457846,
+      -0.173041748, 0.016979007;
+  cases[2].ref = 0.682713290738;
+  const Vec lo = Vec::Constant(3, -2.5), hi = Vec::Constant(3, 2.5);
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    int covered = 0;
+    for (std::uint64_t seed = 0; seed < 20; ++seed) {
+      const auto r = mvn_box_probability(cases[k].mean, cases[k].cov, lo, hi, 1e-4, seed);
+      EXPECT_LE(r.error, 1e-4);
+      EXPECT_NEAR(r.value, cases[k].ref, 1.5e-4) << "case " << k << " seed " << seed;
+      covered += std::abs(r.value - cases[k].ref) <= r.error + 1e-9;
+    }
+    EXPECT_GE(covered, 18) << "case " << k;
+  }
+}
+
+TEST(ExactBoxProbability, FirstVariableCutLosesNothingMeasurable) {
+  // A second variable nearly determined by the first (x_1 = 2 x_0 + 1e-4 z) with a tighter limit:
+  // the first variable's interval is cut to where x_1 can be met. The limits x_0, x_1 in [-3, 2]
+  // leave x_0 in [-1.5, 1], up to the 1e-4 blur (a second-order change, below 1e-8).
+  Mat C(2, 2);
+  C << 1.0, 2.0, 2.0, 4.0 + 1e-8;
+  for (std::uint64_t seed = 0; seed < 4; ++seed) {
+    const auto r = mvn_box_probability(Vec::Zero(2), C, Vec::Constant(2, -3.0), Vec::Constant(2, 2.0), 1e-7, seed);
+    EXPECT_NEAR(r.value, normal_cdf(1.0) - normal_cdf(-1.5), 2e-7) << seed;
+  }
+}
