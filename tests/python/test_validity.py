@@ -151,3 +151,21 @@ def test_the_execution_log_records_the_tracker_it_ran(paper, tmp_path):
     np.testing.assert_allclose(t["max_joint_accel"], np.broadcast_to(settings.max_joint_accel, (sc.dof,)))
     assert t["abort_deviation"] == settings.abort_deviation and t["alpha"] == sc.alpha
     assert vsplan.ExecutionLog.read_tracker(tmp_path / "run.csv") == t
+
+
+def test_the_seed_sweep_script_runs(tmp_path):
+    """scripts/sweep_seeds.py, the check of the note's tables, in a quick mode (2 seeds, few runs)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "sweep_seeds.py"
+    spec = importlib.util.spec_from_file_location("sweep_seeds", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.seeds_from("1-3,7") == [1, 2, 3, 7]
+    out = mod.sweep("paper", [1, 2], runs=2000, check=500, candidates=4)
+    assert out["seeds"] == 2 and len(out["rows"]) == 2
+    for r in out["rows"]:
+        assert r["agrees"] == vsplan.prediction_agrees(r["predicted"], r["simulated"], 2000)
+        assert r["check_runs"] == 500
+    assert out["disagree_unflagged"] == []
