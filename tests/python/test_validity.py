@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +170,15 @@ def test_the_seed_sweep_script_runs(tmp_path):
         assert r["agrees"] == vsplan.prediction_agrees(r["predicted"], r["simulated"], 2000)
         assert r["check_runs"] == 500
     assert out["disagree_unflagged"] == []
+
+
+SWEEPS = sorted((Path(__file__).resolve().parents[1] / "data" / "scenarios" / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.stem)
+def test_scenarios_not_shipped_plan_and_agree_with_their_check(path):
+    """Other arms, cameras and boxes (the note's seed sweeps ran them at 20000 runs): each plans, and
+    its chosen plan agrees with a short closed-loop check."""
+    sc = scenario.load(path)
+    p = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(api._plan_kwargs(sc, check_runs=600) | {"candidates": 3}))
+    assert p.check["agrees"], p.check["summary"]
