@@ -964,7 +964,9 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     c.runs = o.check_runs;
     c.seed = derive_seed(o.seed, 30, 0);
     auto run_check = [&](int k, bool retimed) {
-      const Simulation sim = simulate(model, kept[k], box, o.check_runs, c.seed, tracker, threads);
+      MonteCarloOptions summary_only;   // the rates are all the check needs: memory O(1) in the runs
+      summary_only.kept_runs = 0;
+      const Simulation sim = simulate(model, kept[k], box, o.check_runs, c.seed, tracker, threads, summary_only);
       PlanCheckTry t;
       t.candidate = k;
       t.retimed = retimed;

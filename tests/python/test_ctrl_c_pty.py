@@ -23,34 +23,32 @@ def _interrupt(args: list[str], out, wait_for: str) -> tuple[int, str, float]:
                             stdout=slave, stderr=slave, env=env, close_fds=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     os.close(slave)
-    seen = b""
-    try:
-        deadline = time.monotonic() + 120
-        while wait_for.encode() not in seen and time.monotonic() < deadline and proc.poll() is None:
+    seen = [b""]
+
+    def pump_until(done, limit: float) -> None:
+        end = time.monotonic() + limit
+        while not done() and time.monotonic() < end:
             r, _, _ = select.select([master], [], [], 0.1)
             if r:
                 try:
-                    seen += os.read(master, 4096)
+                    seen[0] += os.read(master, 4096)
                 except OSError:
-                    break
-        assert wait_for.encode() in seen, seen[-2000:]
+                    return
+
+    try:
+        pump_until(lambda: wait_for.encode() in seen[0] or proc.poll() is not None, 120)
+        assert wait_for.encode() in seen[0], seen[0][-2000:]
         time.sleep(1.0)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        while proc.poll() is None and time.monotonic() - t0 < 30:
-            r, _, _ = select.select([master], [], [], 0.1)
-            if r:
-                try:
-                    seen += os.read(master, 4096)
-                except OSError:
-                    break
+        pump_until(lambda: proc.poll() is not None, 30)
         took = time.monotonic() - t0
     finally:
         if proc.poll() is None:
             proc.kill()
         proc.wait()
         os.close(master)
-    return proc.returncode, seen.decode(errors="replace"), took
+    return proc.returncode, seen[0].decode(errors="replace"), took
 
 
 @pytest.mark.parametrize("args,wait_for", [
