@@ -34,6 +34,18 @@ WorkspaceOptions workspace_options(py::handle obstacles, double link_radius, py:
   return w;
 }
 
+// What one closed-loop check found (a PlanCheck or one of its tries), as the reports carry it.
+py::dict check_outcome(long runs, long successes, long aborted, double rate, double predicted, bool agrees) {
+  py::dict d;
+  d["runs"] = runs;
+  d["successes"] = successes;
+  d["aborted"] = aborted;
+  d["success_rate"] = rate;
+  d["predicted"] = predicted;
+  d["agrees"] = agrees;
+  return d;
+}
+
 // One number of every candidate's validity, (candidates,).
 Vec per_candidate(const PlanResult& p, double BeliefValidity::*field) {
   Vec c(static_cast<Eigen::Index>(p.validity.size()));
@@ -182,28 +194,16 @@ void bind_planner(py::module_& m) {
           [](const PlanResult& p) -> py::object {
             const PlanCheck& c = p.check;
             if (c.runs == 0) return py::none();
-            py::dict d;
-            d["runs"] = c.runs;
+            py::dict d = check_outcome(c.runs, c.successes, c.aborted, c.success_rate, c.predicted, c.agrees);
             d["seed"] = c.seed;
-            d["successes"] = c.successes;
-            d["aborted"] = c.aborted;
-            d["success_rate"] = c.success_rate;
             d["confidence_interval"] = py::make_tuple(c.confidence_interval.first, c.confidence_interval.second);
-            d["predicted"] = c.predicted;
-            d["agrees"] = c.agrees;
             d["candidate"] = p.best;
             d["summary"] = c.summary;
             py::list tries;
             for (const auto& t : c.tries) {
-              py::dict e;
+              py::dict e = check_outcome(t.runs, t.successes, t.aborted, t.success_rate, t.predicted, t.agrees);
               e["candidate"] = t.candidate;
               e["retimed"] = t.retimed;
-              e["predicted"] = t.predicted;
-              e["runs"] = t.runs;
-              e["successes"] = t.successes;
-              e["aborted"] = t.aborted;
-              e["success_rate"] = t.success_rate;
-              e["agrees"] = t.agrees;
               tries.append(e);
             }
             d["tries"] = tries;
