@@ -298,22 +298,14 @@ def _sim_summary(sim: Any, seed: int) -> dict:
 
 def _limits(sc: Scenario, check_limits: bool = True) -> dict:
     """The arm's limits that every given trajectory is checked against and the tracker
-    clips its command to (the scenario's, or the engine's defaults), as keywords."""
-    import vsplan
-
-    default_speed, default_accel = vsplan._core.default_motion_limits(sc.dof)
-    speed = sc.max_joint_speed if sc.max_joint_speed is not None else np.asarray(default_speed)
-    accel = sc.max_joint_accel if sc.max_joint_accel is not None else np.asarray(default_accel)
+    clips its command to (Scenario.motion_limits), as keywords."""
+    speed, accel = sc.motion_limits()
     return {"max_joint_speed": speed, "max_joint_accel": accel, "check_limits": bool(check_limits)}
 
 
 def tracker_settings(sc: Scenario, check_limits: bool = True) -> Any:
-    """The scenario's tracker (vsplan.TrackerSettings): its LQR weights and P0, and the arm's
-    limits; the controller, the Monte Carlo and the report all use this one."""
-    import vsplan
-
-    return vsplan.TrackerSettings(alpha=sc.alpha, beta=sc.beta, P0=sc.P0, gate_probability=sc.gate_probability,
-                                  abort_deviation=sc.abort_deviation, **_limits(sc, check_limits))
+    """The scenario's tracker (vsplan.TrackerSettings): Scenario.tracker_settings, kept here by name."""
+    return sc.tracker_settings(check_limits)
 
 
 def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:

@@ -255,6 +255,23 @@ class Scenario:
         return vsplan.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
                                    orientation=self.box_orientation)
 
+    def motion_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(max_joint_speed, max_joint_accel), (dof,) rad/s and rad/s^2: the scenario's, or the
+        engine's defaults where it gives none; what trajectories are checked against and the
+        tracker clips its command to."""
+        default_speed, default_accel = _core.default_motion_limits(self.dof)
+        speed = self.max_joint_speed if self.max_joint_speed is not None else np.asarray(default_speed)
+        accel = self.max_joint_accel if self.max_joint_accel is not None else np.asarray(default_accel)
+        return speed, accel
+
+    def tracker_settings(self, check_limits: bool = True):
+        """The scenario's tracker (vsplan.TrackerSettings): its LQR weights, P0, gate and abort, and
+        the arm's limits; the controller, the Monte Carlo, the plan's check and the reports use it."""
+        speed, accel = self.motion_limits()
+        return _core.TrackerSettings(alpha=self.alpha, beta=self.beta, P0=self.P0,
+                                     gate_probability=self.gate_probability, abort_deviation=self.abort_deviation,
+                                     max_joint_speed=speed, max_joint_accel=accel, check_limits=bool(check_limits))
+
     # -- changes and saving ---------------------------------------------------------------
 
     def replace(self, **changes: Any) -> "Scenario":

@@ -182,3 +182,14 @@ def test_scenarios_not_shipped_plan_and_agree_with_their_check(path):
     sc = scenario.load(path)
     p = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(api._plan_kwargs(sc, check_runs=600) | {"candidates": 3}))
     assert p.check["agrees"], p.check["summary"]
+
+
+def test_scenario_tracker_settings_is_the_api_one():
+    """API.md: sc.tracker_settings() is the scenario's tracker; vsplan.api.tracker_settings(sc) stays."""
+    sc = scenario.load("uncertain_target")
+    a, b = sc.tracker_settings(), api.tracker_settings(sc)
+    for f in ("alpha", "beta", "gate_threshold", "abort_deviation"):
+        assert getattr(a, f) == getattr(b, f)
+    np.testing.assert_array_equal(np.broadcast_to(a.max_joint_speed, (sc.dof,)), np.radians([20, 20, 20, 30, 30, 30]))
+    np.testing.assert_array_equal(np.broadcast_to(a.max_joint_accel, (sc.dof,)), np.radians([60, 60, 60, 90, 90, 90]))
+    assert a.abort_deviation == pytest.approx(sc.abort_deviation)
