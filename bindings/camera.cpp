@@ -2,6 +2,8 @@
 
 #include "bindings.hpp"
 
+#include <pybind11/operators.h>
+
 namespace vsplan::py_bindings {
 
 void bind_camera(py::module_& m) {
@@ -124,19 +126,90 @@ another subclass).)doc")
       py::arg("bTe"), py::arg("bTo"),
       "E (6, 6): the tool's motion relative to the target [v; w] (base frame, at the tool point) per unit target\n"
       "error d (docs/method.md s.12).");
+  py::class_<Actuator>(m, "Actuator",
+                       "How the joints answer the velocity commands (docs/method.md s.20): \"integrator\" (the paper),\n"
+                       "\"position_servo\" (the commanded position streamed to a servo that follows it with a first-order\n"
+                       "lag) or \"velocity_lag\" (a velocity drive with a first-order lag); time_constant_s per joint.")
+      .def(py::init([](const std::string& kind, py::object time_constant_s) {
+             Actuator a;
+             a.kind = parse_actuator_kind(kind, "kind");
+             if (!time_constant_s.is_none()) {
+               const Vec T = py::isinstance<py::float_>(time_constant_s) || py::isinstance<py::int_>(time_constant_s)
+                                 ? Vec::Constant(1, time_constant_s.cast<double>())
+                                 : to_vec(time_constant_s, "time_constant_s");
+               a.time_constant = T;
+             }
+             a.validate(a.time_constant.size() > 1 ? static_cast<int>(a.time_constant.size()) : 1, "time_constant_s");
+             return a;
+           }),
+           py::arg("kind") = "integrator", py::arg("time_constant_s") = py::none(),
+           "kind: \"integrator\", \"position_servo\" or \"velocity_lag\"; time_constant_s: one T (s) for every joint\n"
+           "or one per joint (lagged kinds only).")
+      .def_property_readonly("kind", [](const Actuator& a) { return a.name(); })
+      .def_property_readonly("time_constant_s", [](const Actuator& a) { return a.time_constant; },
+                             "(dof,) s (one per joint once in a Model); empty for the integrator.")
+      .def_property_readonly("lagged", &Actuator::lagged)
+      .def_property_readonly("states_per_joint", &Actuator::states_per_joint)
+      .def_property_readonly("default_hold_s", &Actuator::default_hold,
+                             "The hold at the goal the planner adds by default: 5 T_max (0 for the integrator).")
+      .def(
+          "step",
+          [](const Actuator& a, int dof, double tau) {
+            const ActuatorStep c = a.step(dof, tau);
+            py::dict d;
+            d["a11"] = c.a11;
+            d["a12"] = c.a12;
+            d["a22"] = c.a22;
+            d["b1"] = c.b1;
+            d["b2"] = c.b2;
+            return d;
+          },
+          py::arg("dof"), py::arg("tau"),
+          "One period's per-joint coefficients {a11, a12, a22, b1, b2}: q' = a11 q + a12 s + b1 u + m,\n"
+          "s' = a22 s + b2 u (docs/method.md s.20).")
+      .def(
+          "nominal",
+          [](const Actuator& a, double tau, const RowMat& q_cmd) { return actuator_nominal(a, tau, q_cmd); },
+          py::arg("tau"), py::arg("q_cmd"),
+          "The nominal states [q*, s*] ((l+1), states_per_joint dof) along a commanded trajectory, at rest at its start.")
+      .def(py::self == py::self)
+      .def("__repr__", [](const Actuator& a) {
+        std::string r = "Actuator('" + a.name() + "'";
+        if (a.lagged()) {
+          r += ", time_constant_s=[";
+          for (Eigen::Index j = 0; j < a.time_constant.size(); ++j)
+            r += (j ? ", " : "") + std::to_string(a.time_constant[j]);
+          r += "]";
+        }
+        return r + ")";
+      });
+
   py::class_<Model>(m, "Model", "Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).")
       .def(py::init([](const Robot& robot, std::shared_ptr<Camera> camera, py::object target, py::object joint_noise_std,
-                       double tau, py::object target_prior_std) {
+                       double tau, py::object target_prior_std, py::object actuator) {
              const Vec6 prior = target_prior_std.is_none() ? Vec6::Zero()
                                                            : Vec6(to_vec(target_prior_std, "target_prior_std", 6));
+             Actuator act;
+             if (py::isinstance<py::str>(actuator))
+               act.kind = parse_actuator_kind(actuator.cast<std::string>());
+             else if (!actuator.is_none())
+               act = actuator.cast<Actuator>();
+             if (act.lagged() && act.time_constant.size() == 0)
+               throw std::invalid_argument("actuator: \"" + act.name() +
+                                           "\" needs its time constants: vsplan.Actuator(kind, time_constant_s)");
              return Model(robot, std::shared_ptr<const Camera>(std::move(camera)), to_transform(target, "target"),
-                          to_vec(joint_noise_std, "joint_noise_std", robot.dof()), tau, prior);
+                          to_vec(joint_noise_std, "joint_noise_std", robot.dof()), tau, prior, act);
            }),
            py::arg("robot"), py::arg("camera"), py::arg("target"), py::arg("joint_noise_std"), py::arg("tau"),
-           py::arg("target_prior_std") = py::none(),
+           py::arg("target_prior_std") = py::none(), py::arg("actuator") = py::none(),
            "target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s;\n"
            "target_prior_std (6,): stds of the target's pose error [m, m, m, rad, rad, rad] about the target\n"
-           "frame's axes (docs/method.md s.12); None or 0: the target is known.")
+           "frame's axes (docs/method.md s.12); None or 0: the target is known. actuator: a vsplan.Actuator\n"
+           "or \"integrator\" (None: the paper's integrator; docs/method.md s.20).")
+      .def_property_readonly("actuator", &Model::actuator, "The actuator model (vsplan.Actuator).")
+      .def("with_actuator", &Model::with_actuator, py::arg("actuator"), "The same model with another actuator.")
+      .def_property_readonly("joint_state_size", &Model::joint_state_size,
+                             "The arm's states: dof, or 2 dof with a lagged actuator ([q; s]).")
       .def_property_readonly("robot", &Model::robot)
       .def_property_readonly(
           "camera", [](const Model& md) { return std::const_pointer_cast<Camera>(md.camera_ptr()); },
@@ -151,7 +224,7 @@ another subclass).)doc")
       .def_property_readonly("has_target_prior", &Model::has_target_prior,
                              "Whether the target is uncertain (some target_prior_std > 0).")
       .def_property_readonly("state_size", &Model::state_size,
-                             "The estimated state's size: dof, or dof + 6 with an uncertain target.")
+                             "The estimated state's size: joint_state_size, + 6 with an uncertain target.")
       .def("__repr__", [](const Model& md) {
         return "Model(robot='" + md.robot().name() + "', dof=" + std::to_string(md.dof()) + ", tau=" + std::to_string(md.tau()) + ")";
       });

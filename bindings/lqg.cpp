@@ -208,7 +208,25 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
             const Belief& b = self.cast<const Belief&>();
             return matrix_view(b.x_nominal().data(), b.steps() + 1, b.dof(), self);
           },
-          "Nominal states x*_t, (l+1, dof), rad.")
+          "Nominal joints x*_t, (l+1, dof), rad; with a lagged actuator where the joints are, behind the\n"
+          "commanded path q_command (docs/method.md s.20).")
+      .def_property_readonly(
+          "q_command",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.q_command().data(), b.steps() + 1, b.dof(), self);
+          },
+          "The commanded trajectory, (l+1, dof), rad: the rows the tracker is built from (x_nominal for the\n"
+          "integrator).")
+      .def_property_readonly(
+          "actuator_nominal",
+          [](py::object self) {
+            const Belief& b = self.cast<const Belief&>();
+            return matrix_view(b.actuator_nominal().data(), b.steps() + 1, b.joint_state_size(), self);
+          },
+          "The arm's nominal states [q*, s*], (l+1, joint_state_size) (x_nominal for the integrator).")
+      .def_property_readonly("joint_state_size", &Belief::joint_state_size,
+                             "The arm's states: dof, or 2 dof with a lagged actuator (docs/method.md s.20).")
       .def_property_readonly(
           "u_nominal",
           [](py::object self) {
@@ -230,8 +248,8 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
           "P", [](const Belief& b) { return stack(b.gains().P, b.state_size(), b.state_size()); },
           "Filter covariances P_t, (l+1, n, n), rad^2 (a copy).")
       .def_property_readonly("state_size", &Belief::state_size,
-                             "n: the estimated state's size, dof, or dof + 6 with an uncertain target (the\n"
-                             "target's pose error after the joints; docs/method.md s.12).")
+                             "n: the estimated state's size: the arm's states (dof, or [q; s] 2 dof with a lagged\n"
+                             "actuator, s.20), then 6 with an uncertain target (its pose error; docs/method.md s.12).")
       .def_property_readonly(
           "goal_shift",
           [](const Belief& b) -> py::object {

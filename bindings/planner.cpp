@@ -125,6 +125,8 @@ void bind_planner(py::module_& m) {
                              "List of (l_i+1, dof) trajectories, one row per control period, rad.")
       .def_readonly("probabilities", &PlanResult::probabilities, "(candidates,) success probability of each.")
       .def_readonly("best", &PlanResult::best, "Index of the most likely candidate.")
+      .def_readonly("hold_steps", &PlanResult::hold_steps,
+                    "Periods each candidate holds the goal at its end (hold_s; docs/method.md s.20).")
       .def_property_readonly("best_trajectory", &PlanResult::best_trajectory, "(l+1, dof) the chosen trajectory.")
       .def_property_readonly("best_probability", [](const PlanResult& p) { return p.probabilities[p.best]; })
       .def_readonly("best_belief", &PlanResult::best_belief, "Belief of the chosen trajectory.")
@@ -228,7 +230,7 @@ void bind_planner(py::module_& m) {
          int ik_attempts, int max_goals, bool straight_lines, py::object P0, bool keep_beliefs,
          std::uint64_t probability_seed, bool verbose,
          double require_visible_s, double limit_fraction, long check_runs, int check_attempts,
-         double max_clip_probability, py::object settings) {
+         double max_clip_probability, py::object settings, py::object hold_s) {
         const int dof = model.dof();
         PlanOptions o;
         const Vec qs = to_vec(q_start, "q_start", dof);
@@ -271,6 +273,7 @@ void bind_planner(py::module_& m) {
         o.check_runs = check_runs;
         o.check_attempts = check_attempts;
         o.max_clip_probability = max_clip_probability;
+        if (!hold_s.is_none()) o.hold_s = hold_s.cast<double>();
         if (!settings.is_none()) {
           // The rest of the tracker the plan is for: its abort bound and gate, and its limits
           // where none are given here (docs/method.md s.19).
@@ -293,6 +296,7 @@ void bind_planner(py::module_& m) {
       py::arg("keep_beliefs") = false, py::arg("probability_seed") = 0, py::arg("verbose") = false,
       py::arg("require_visible_s") = 0.0, py::arg("limit_fraction") = 0.0, py::arg("check_runs") = 2000,
       py::arg("check_attempts") = 4, py::arg("max_clip_probability") = 0.5, py::arg("settings") = py::none(),
+      py::arg("hold_s") = py::none(),
       R"doc(Plan capture trajectories and rank them by success probability (docs/method.md s.7).
 
 Goal configurations: q_goal ((dof,) or (k, dof)), else inverse kinematics of the capture pose
@@ -317,7 +321,9 @@ every one that fits. settings: the TrackerSettings the plan is for (its abort bo
 limits where max_joint_speed / max_joint_accel are None). check_runs: the chosen plan is run
 through that tracker in closed loop (plan.check; 0: no check); where the check disagrees, the
 candidate is re-timed with more room and the next candidates tried, check_attempts checks at
-most. threads=0: all cores; the result does not depend on it.
+most. hold_s: seconds each candidate holds the goal at its end (docs/method.md s.20; None: from
+model.actuator, 5 time constants, 0 for the integrator); plan.hold_steps. threads=0: all cores;
+the result does not depend on it.
 Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
 pose) and RuntimeError when nothing is found within the iteration budget.)doc");
 }

@@ -44,6 +44,8 @@ py::dict spec_to_dict(const ScenarioSpec& s) {
   d["camera"] = s.model ? py::cast(std::const_pointer_cast<Camera>(s.model->camera_ptr())) : py::none();
   d["joint_noise_std"] = s.joint_noise_std;
   d["tau"] = s.tau;
+  d["actuator"] = py::cast(s.actuator);
+  d["hold_s"] = s.hold_s >= 0 ? py::cast(s.hold_s) : py::none();
   d["max_joint_speed"] = s.max_joint_speed.size() ? py::cast(s.max_joint_speed) : py::none();
   d["max_joint_accel"] = s.max_joint_accel.size() ? py::cast(s.max_joint_accel) : py::none();
   d["alpha"] = s.alpha;

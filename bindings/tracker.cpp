@@ -189,6 +189,10 @@ inject. Every draw of run `run` comes from the stream (seed, run), as in vsplan.
           "Hold joint velocities qd (dof,) rad/s for one period.")
       .def("set_joints", [](GaussianPlant& p, py::handle q) { p.set_joints(to_vec(q, "q", p.dof())); }, py::arg("q"))
       .def_property_readonly("joints", [](const GaussianPlant& p) { return Vec(p.joints()); }, "True joints (dof,), rad.")
+      .def_property_readonly(
+          "actuator_state", [](const GaussianPlant& p) { return Vec(p.actuator_state()); },
+          "A lagged actuator's second states (dof,): a servo's position targets (rad) or a drive's velocities\n"
+          "(rad/s); empty for the integrator (docs/method.md s.20).")
       .def_property_readonly("tool_pose", [](const GaussianPlant& p) { return Mat4(p.tool_pose()); },
                              "True tool pose bTe (4, 4).")
       .def_property_readonly("target", [](const GaussianPlant& p) { return Mat4(p.target()); },

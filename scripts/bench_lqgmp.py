@@ -189,6 +189,9 @@ def main() -> int:
         out["engine_from_cpp_us_per_step"] = cpp["propagate_us_per_step"]
         out["gains_only_cpp_us"] = cpp["gains_us"]
         out["ratio_numpy_over_engine_cpp"] = np_s * 1e6 / cpp["propagate_us"]
+        # docs/method.md s.20: the position-servo model (the state doubles), same run.
+        out["servo_engine_from_cpp_us"] = cpp.get("servo_propagate_us")
+        out["servo_over_integrator_cpp"] = cpp.get("servo_over_integrator")
     else:
         out["engine_from_cpp_us"] = None
     if args.json:
@@ -206,6 +209,9 @@ def main() -> int:
     if out["engine_from_cpp_us"] is not None:
         ratio_line += f", {out['ratio_numpy_over_engine_cpp']:.0f}x from C++"
     print(ratio_line)
+    if out.get("servo_engine_from_cpp_us") is not None:
+        print(f"  position servo     {out['servo_engine_from_cpp_us']:9.1f} us  from C++, "
+              f"{out['servo_over_integrator_cpp']:.2f}x the integrator's (the state doubles; target <= 2.5x)")
     return 0
 
 

@@ -245,11 +245,12 @@ bool EyeInHandCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& 
 // ---------------------------------------------------------------- Model
 
 Model::Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau,
-             const Vec6& target_prior_std)
-    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau, target_prior_std) {}
+             const Vec6& target_prior_std, const Actuator& actuator)
+    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau, target_prior_std,
+            actuator) {}
 
 Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
-             double tau, const Vec6& target_prior_std)
+             double tau, const Vec6& target_prior_std, const Actuator& actuator)
     : robot_(robot), camera_(std::move(camera)) {
   if (!camera_) throw std::invalid_argument("camera: expected a camera, got null");
   check::transform(target, "target");
@@ -267,10 +268,15 @@ Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat
   sigma_ = joint_noise_std;
   tau_ = tau;
   prior_std_ = target_prior_std;
+  actuator_ = actuator.resolved(robot.dof());
 }
 
 Model Model::with_target_prior(const Vec6& target_prior_std) const {
-  return Model(robot_, camera_, target_, sigma_, tau_, target_prior_std);
+  return Model(robot_, camera_, target_, sigma_, tau_, target_prior_std, actuator_);
+}
+
+Model Model::with_actuator(const Actuator& actuator) const {
+  return Model(robot_, camera_, target_, sigma_, tau_, prior_std_, actuator);
 }
 
 Mat4 target_offset_transform(const Vec6& d) {

@@ -18,13 +18,16 @@ void check_step(int t, int steps) {
 }
 }  // namespace
 
-Belief::Belief(int dof, int steps, int state_size)
-    : dof_(dof), n_(state_size == 0 ? dof : state_size), steps_(steps) {
+Belief::Belief(int dof, int steps, int state_size, int joint_states)
+    : dof_(dof), n_(state_size == 0 ? dof : state_size), na_(joint_states == 0 ? dof : joint_states), steps_(steps) {
   if (dof < 1) throw std::invalid_argument("dof: expected >= 1, got " + std::to_string(dof));
   if (steps < 1) throw std::invalid_argument("steps: expected >= 1, got " + std::to_string(steps));
   if (n_ < dof)
     throw std::invalid_argument("state_size: expected >= dof = " + std::to_string(dof) + " (or 0), got " +
                                 std::to_string(state_size));
+  if (na_ < dof || na_ > n_)
+    throw std::invalid_argument("joint_states: expected in [dof, state_size] (or 0), got " +
+                                std::to_string(joint_states));
   const size_t n = static_cast<size_t>(dof), ns = static_cast<size_t>(n_), T = static_cast<size_t>(steps) + 1;
   x_nominal_.resize(steps + 1, dof);
   u_nominal_.resize(steps + 1, dof);
@@ -151,20 +154,31 @@ Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& 
         throw std::invalid_argument(s.str());
       }
   if (P0) {
-    // With an uncertain target P0 may be the whole state's (docs/method.md s.12), e.g. a filter's.
+    // With an uncertain target P0 may be the whole state's (docs/method.md s.12), e.g. a filter's;
+    // with a lagged actuator it is the joints' (the second states start from them, s.20).
     const int ns = model.state_size();
-    check::spd(*P0, ns > n && P0->rows() == ns ? ns : n, "P0");
+    check::spd(*P0, ns > n && P0->rows() == ns && !model.actuator().lagged() ? ns : n, "P0");
     return *P0;
   }
   return model.motion_cov();
 }
 
 Mat augmented_p0(const Model& model, const Mat& P0) {
-  if (!model.has_target_prior() || P0.rows() == model.state_size()) return P0;
-  const int n = model.dof();
-  Mat A = Mat::Zero(n + 6, n + 6);
+  if (P0.rows() == model.state_size()) return P0;
+  const int n = model.dof(), na = model.joint_state_size(), ns = model.state_size();
+  if (ns == n) return P0;
+  Mat A = Mat::Zero(ns, ns);
   A.topLeftCorner(n, n) = P0;
-  A.bottomRightCorner<6, 6>().diagonal() = model.target_prior_std().array().square().matrix();
+  // s.20: at rest at the start a servo's target is the joint itself (r_0 = q_0), a drive's
+  // velocity is exactly zero.
+  if (model.actuator().second_state_is_position()) {
+    A.block(0, n, n, n) = P0;
+    A.block(n, 0, n, n) = P0;
+    A.block(n, n, n, n) = P0;
+  }
+  if (model.has_target_prior())
+    A.bottomRightCorner<6, 6>().diagonal() = model.target_prior_std().array().square().matrix();
+  (void)na;
   return A;
 }
 
@@ -183,10 +197,64 @@ std::vector<double> lqr_scalars(int steps, double tau, double alpha, double beta
   return lambda;
 }
 
+// LQR for a lagged actuator (docs/method.md s.20): per joint the 2-state system
+// [q; s]' = [[a11, a12], [0, a22]] [q; s] + [b1; b2] u with cost alpha q^2 (every step, the last
+// included) and beta u^2; the joints are decoupled, so the Riccati recursion is 2 x 2 a joint.
+// Returns the rows [l_q, l_s] of step t, joint j at row t dof + j: ub_t,j = l_q q + l_s s.
+Eigen::Matrix<double, Eigen::Dynamic, 2> lqr_lagged(int steps, int dof, const ActuatorStep& c, double alpha,
+                                                    double beta) {
+  Eigen::Matrix<double, Eigen::Dynamic, 2> L(static_cast<Eigen::Index>(steps) * dof, 2);
+  for (int j = 0; j < dof; ++j) {
+    Eigen::Matrix2d A;
+    A << c.a11[j], c.a12[j], 0.0, c.a22[j];
+    const Eigen::Vector2d B(c.b1[j], c.b2[j]);
+    Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+    S(0, 0) = alpha;
+    for (int t = steps - 1; t >= 0; --t) {
+      const Eigen::Vector2d SB = S * B;
+      const double denom = B.dot(SB) + beta;
+      const Eigen::RowVector2d Lt = -(SB.transpose() * A) / denom;   // -(B'SB + beta)^-1 B'S A
+      L.row(static_cast<Eigen::Index>(t) * dof + j) = Lt;
+      const Eigen::Matrix2d F = A + B * Lt;
+      Eigen::Matrix2d Sn = A.transpose() * S * F;
+      Sn(0, 0) += alpha;
+      S = 0.5 * (Sn + Sn.transpose());
+    }
+  }
+  return L;
+}
+
 [[noreturn]] void not_finite(int t, const char* what) {
   throw std::runtime_error(std::string("propagate: ") + what + " became non-finite at step " + std::to_string(t) +
                            "; the trajectory's noise or gains are out of range");
 }
+
+// A lagged actuator's closed-loop matrices (docs/method.md s.20) have per-joint 2 x 2 blocks of
+// diagonals, [[D11, D12, C1], [D21, D22, C2], [0, 0, I]] over [q; s; target error] (C: the
+// target's columns, dof x 6, with an uncertain target): Y = F X costs O(n dof) instead of O(n^3).
+struct JointBlocks {
+  Vec d11, d12, d21, d22;
+  Mat c1, c2;   // empty without a target error
+  // Y = F X (X and Y n x n, distinct).
+  template <class MX, class MY>
+  void left(const MX& X, MY& Y, int dof) const {
+    const Eigen::Index n = X.cols();
+    const auto Xq = X.topRows(dof);
+    const auto Xs = X.middleRows(dof, dof);
+    Y.topRows(dof) = d11.asDiagonal() * Xq;
+    Y.topRows(dof) += d12.asDiagonal() * Xs;
+    Y.middleRows(dof, dof) = d21.asDiagonal() * Xq;
+    Y.middleRows(dof, dof) += d22.asDiagonal() * Xs;
+    if (X.rows() > 2 * dof) {   // the target error: constant, and moving the arm's states through C
+      if (c1.size()) {
+        Y.topRows(dof).noalias() += c1 * X.bottomRows(6);
+        Y.middleRows(dof, dof).noalias() += c2 * X.bottomRows(6);
+      }
+      Y.bottomRows(6) = X.bottomRows(6);
+    }
+    (void)n;
+  }
+};
 
 // One pass forward along the trajectory: camera model, Kalman gains (Joseph form) and, when
 // `belief` is given, R_t, the means of a biased camera (s.9.1) and the tool statistics
@@ -207,24 +275,51 @@ struct Propagator {
   const Model& model;
   int n;      // the estimated state's size
   int dof;
+  int na;     // the arm's states: dof, or 2 dof with a lagged actuator (s.20)
   bool aug;   // the state includes the target's pose error d (s.12)
-  MatN P, Pm, GP, E, X, F, FE;
-  Mat Jq;     // with aug: the tool Jacobian (6 x dof); J = [Jq, E_t]
+  bool lag;   // a lagged actuator: xb' = A xb + B ub (s.20)
+  MatN P, Pm, GP, E, X, F, FE, Aa;
+  Mat Ba;     // with lag: the input matrix, n x dof
+  JointBlocks Ab, Fb;   // with lag: A and F_t = A + B L_{t-1} by blocks
+  Mat Jq;     // with aug or lag: the tool Jacobian (6 x dof); J = [Jq, 0, E_t]
   Mat6N J, H;
   MatN6 PHt, Wt, K, D;
   Mat3N Jp, JX, Jw, JwX;
   Mat3 pose_frame = Mat3::Identity();
   Mat6 S, L;
-  VecN m2, mx, mxt, pred;
+  VecN m2, mx, mxt, pred, pred2;
+  Vec ubw;
 
-  explicit Propagator(const Model& m) : model(m), n(m.state_size()), dof(m.dof()), aug(m.has_target_prior()) {
+  explicit Propagator(const Model& m)
+      : model(m),
+        n(m.state_size()),
+        dof(m.dof()),
+        na(m.joint_state_size()),
+        aug(m.has_target_prior()),
+        lag(m.actuator().lagged()) {
     for (MatN* A : {&P, &Pm, &GP, &E, &X}) A->resize(n, n);
-    if (aug) {
+    if (aug || lag) {
       F.resize(n, n);
       FE.resize(n, n);
       Jq.resize(6, dof);
     }
+    if (lag) {
+      for (Vec* v : {&Fb.d11, &Fb.d12, &Fb.d21, &Fb.d22}) v->resize(dof);
+      if (aug) {
+        Fb.c1.resize(dof, 6);
+        Fb.c2.resize(dof, 6);
+      }
+      Mat A, B;
+      actuator_matrices(m.actuator(), dof, m.tau(), n, A, B);
+      Aa = A;
+      Ba = B;
+      Ab.d11 = A.diagonal().head(dof);
+      Ab.d12 = A.block(0, dof, dof, dof).diagonal();
+      Ab.d21 = Vec::Zero(dof);
+      Ab.d22 = A.diagonal().segment(dof, dof);
+    }
     J.resize(6, n);
+    J.setZero();   // the second states do not move the tool: their columns stay zero
     H.resize(6, n);
     for (MatN6* A : {&PHt, &Wt, &K, &D}) A->resize(n, 6);
     Jp.resize(3, n);
@@ -232,21 +327,40 @@ struct Propagator {
     Jw.resize(3, n);
     JwX.resize(3, n);
     pose_frame = model.target().topLeftCorner<3, 3>();
-    for (VecN* v : {&mx, &mxt, &pred}) v->resize(n);
+    for (VecN* v : {&mx, &mxt, &pred, &pred2}) v->resize(n);
+    ubw.resize(dof);
     m2.resize(n);
     m2.setZero();
     m2.head(dof) = model.joint_noise_std().array().square().matrix();   // M_aug = blkdiag(M, 0)
   }
 
+  // d = a b and d -= a b. The lagged 6-joint state (N = 12) takes Eigen's coefficient-based
+  // product: its GEMM path for these sizes blocks (and allocates) for nothing. The other sizes
+  // keep Eigen's choice, so their numbers are those they always were.
+  template <class D, class A, class B>
+  static void prod(D& d, const A& a, const B& b) {
+    if constexpr (N == 12)
+      d.noalias() = a.lazyProduct(b);
+    else
+      d.noalias() = a * b;
+  }
+  template <class D, class A, class B>
+  static void prod_sub(D& d, const A& a, const B& b) {
+    if constexpr (N == 12)
+      d.noalias() -= a.lazyProduct(b);
+    else
+      d.noalias() -= a * b;
+  }
+
   // FK, Jacobian and camera at x*_t; fills H, N, visibility and the tool statistics inputs.
-  bool observe(const Eigen::Ref<const RowMat>& q_traj, int t, LqgGains& g, Mat4& T) {
-    Eigen::Map<const Vec> qj(q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride(), dof);
-    if (aug) {
-      // s.12: the tool's motion relative to the true target, J_aug = [J_q, E_t]; the camera's
-      // H = A J then covers both.
+  bool observe(const double* qrow, int t, LqgGains& g, Mat4& T) {
+    Eigen::Map<const Vec> qj(qrow, dof);
+    if (aug || lag) {
+      // s.12: the tool's motion relative to the true target, J_aug = [J_q, 0, E_t]; the camera's
+      // H = A J then covers both (s.20: the actuator's second states do not move the tool).
       model.robot().fk_jacobian(qj, T, Jq);
       J.leftCols(dof) = Jq;
-      J.rightCols(6) = target_motion_jacobian(T, model.target());
+      if (aug) J.rightCols(6) = target_motion_jacobian(T, model.target());
     } else {
       model.robot().fk_jacobian(qj, T, J);
     }
@@ -276,19 +390,35 @@ struct Propagator {
     Eigen::Map<Vec3> mean(b.ee_mean_data(t));
     mean = T.topRightCorner<3, 1>();
     if (biased) mean.noalias() += Jp * mx;
-    JX.noalias() = Jp * Xt;
+    if (lag && !aug) {
+      JX.noalias() = Jp.leftCols(dof).lazyProduct(Xt.topRows(dof));   // s.20: zero columns of J skipped
+    } else {
+      prod(JX, Jp, Xt);
+    }
     Mat3 Sig;
-    Sig.noalias() = JX * Jp.transpose();
+    if (lag && !aug)
+      Sig.noalias() = JX.leftCols(dof).lazyProduct(Jp.leftCols(dof).transpose());
+    else
+      Sig.noalias() = JX * Jp.transpose();
     Eigen::Map<Mat3>(b.ee_cov_data(t)) = 0.5 * (Sig + Sig.transpose());
     // The pose (docs/method.md s.11): the motion J xb's moments, then about the target frame.
-    JwX.noalias() = Jw * Xt;
+    if (lag && !aug)
+      JwX.noalias() = Jw.leftCols(dof).lazyProduct(Xt.topRows(dof));
+    else
+      prod(JwX, Jw, Xt);
     Mat6 S6;
     S6.topLeftCorner<3, 3>() = Eigen::Map<const Mat3>(b.ee_cov_data(t));
     Mat3 C;
-    C.noalias() = JX * Jw.transpose();
+    if (lag && !aug)
+      C.noalias() = JX.leftCols(dof).lazyProduct(Jw.leftCols(dof).transpose());
+    else
+      C.noalias() = JX * Jw.transpose();
     S6.topRightCorner<3, 3>() = C;
     S6.bottomLeftCorner<3, 3>() = C.transpose();
-    C.noalias() = JwX * Jw.transpose();
+    if (lag && !aug)
+      C.noalias() = JwX.leftCols(dof).lazyProduct(Jw.leftCols(dof).transpose());
+    else
+      C.noalias() = JwX * Jw.transpose();
     S6.bottomRightCorner<3, 3>() = 0.5 * (C + C.transpose());
     Eigen::Map<Mat6>(b.motion_cov_data(t)) = S6;
     Vec6 w = Vec6::Zero();
@@ -326,15 +456,32 @@ struct Propagator {
   // target is not visible no update (s.10): K = 0, P = P-. On an update GP = K_t H_t P-_t,
   // which is K_t S_t K_t' for the optimal gain (used by s.4 below).
   void kalman(int t, const Mat6& Nt, bool seen) {
-    Pm = P;
-    Pm.diagonal() += m2;                       // P-_t = A P A' + V M V' with A = V = I
+    if (lag) {
+      Ab.left(P, GP, dof);                     // s.20: P-_t = A P A' + V M V', V = [I; 0]
+      FE = GP.transpose();                     // (A P)' = P A'
+      Ab.left(FE, Pm, dof);
+    } else {
+      Pm = P;                                  // P-_t = A P A' + V M V' with A = V = I
+    }
+    Pm.diagonal() += m2;
     if (!seen) {
       K.setZero();
       P = Pm;
       return;
     }
-    PHt.noalias() = Pm * H.transpose();        // P- H'
-    S.noalias() = H * PHt;
+    if (lag) {
+      // s.20: the actuator's second states do not move the tool, so H's columns [dof, 2 dof) are
+      // zero: only the joints' (and the target error's) columns enter.
+      PHt.noalias() = Pm.leftCols(dof).lazyProduct(H.leftCols(dof).transpose());
+      S.noalias() = H.leftCols(dof).lazyProduct(PHt.topRows(dof));
+      if (aug) {
+        PHt.noalias() += Pm.rightCols(6).lazyProduct(H.rightCols(6).transpose());
+        S.noalias() += H.rightCols(6).lazyProduct(PHt.bottomRows(6));
+      }
+    } else {
+      prod(PHt, Pm, H.transpose());           // P- H'
+      prod(S, H, PHt);
+    }
     S += Nt;                                   // + W N W', W = I
     S = 0.5 * (S + S.transpose()).eval();
     if (!cholesky(S, L)) {
@@ -360,11 +507,11 @@ struct Propagator {
     // Joseph form without forming I - K H: with Y = (I - K H) P- = P- - K H P- and
     // Y H' - K N = P- H' - K (H P- H' + N) = P- H' - K S,
     //   (I - K H) P- (I - K H)' + K N K' = Y - (P- H' - K S) K'.
-    GP.noalias() = K * PHt.transpose();        // K H P-
+    prod(GP, K, PHt.transpose());             // K H P-
     Pm -= GP;                                  // Y (P- is not needed any more)
     D = PHt;
-    D.noalias() -= K * S;
-    Pm.noalias() -= D * K.transpose();
+    prod_sub(D, K, S);
+    prod_sub(Pm, D, K.transpose());
     P = 0.5 * (Pm + Pm.transpose());
     if (!P.allFinite()) not_finite(t, "the filter covariance");
   }
@@ -375,7 +522,14 @@ struct Propagator {
     const double tau = model.tau();
     g.dof = dof;
     g.state_size = n;
+    g.joint_states = na;
     g.steps = steps;
+    g.A.resize(0, 0);
+    g.B.resize(0, 0);
+    if (lag) {
+      g.A = Aa;
+      g.B = Ba;
+    }
     g.L.assign(steps, Mat(dof, n));
     g.K.assign(steps + 1, Mat(n, 6));
     g.H.assign(steps + 1, Mat(6, n));
@@ -388,9 +542,32 @@ struct Propagator {
     g.alpha = alpha;
     g.beta = beta;
     g.P0 = P0;
-    const std::vector<double> lambda = lqr_scalars(steps, tau, alpha, beta);
+    const std::vector<double> lambda = lag ? std::vector<double>(steps, 0.0) : lqr_scalars(steps, tau, alpha, beta);
     g.goal_shift.resize(0, 0);
-    if (aug) {
+    if (lag) {
+      // s.20: per joint ub = l_q qb + l_s sb; with an uncertain target the tracker steers to the
+      // moved goal, where q (and a servo's target) sit Gamma d away: ub = L (xt_a - S Gamma dt).
+      const auto Ll = lqr_lagged(steps, dof, model.actuator().step(dof, tau), alpha, beta);
+      if (aug) {
+        Mat4 Tl;
+        model.robot().fk_jacobian(q_traj.row(steps).transpose(), Tl, Jq);
+        g.goal_shift = Jq.completeOrthogonalDecomposition().solve(-target_motion_jacobian(Tl, model.target()));
+      }
+      const bool servo = model.actuator().second_state_is_position();
+      for (int t = 0; t < steps; ++t) {
+        Mat& Lt = g.L[t];
+        Lt.setZero();
+        const auto Lj = Ll.middleRows(static_cast<Eigen::Index>(t) * dof, dof);
+        for (int j = 0; j < dof; ++j) {
+          Lt(j, j) = Lj(j, 0);
+          Lt(j, dof + j) = Lj(j, 1);
+        }
+        if (aug) {
+          const Vec lsum = servo ? Vec(Lj.col(0) + Lj.col(1)) : Vec(Lj.col(0));
+          Lt.rightCols(6) = -(lsum.asDiagonal() * g.goal_shift);
+        }
+      }
+    } else if (aug) {
       // s.12: the capture configuration moves with the target by Gamma d, J_q(x*_l) Gamma = -E_l
       // (least squares, minimum norm), and the tracker steers the deviation from the moved
       // trajectory, ub = L (xt_q - Gamma dt) = lambda [I, -Gamma] xt.
@@ -409,8 +586,16 @@ struct Propagator {
       }
     }
 
+    // The joints' nominal rows the camera is linearised at: the commanded ones, or with a
+    // lagged actuator where the joints are (s.20).
+    RowMat xq;
+    if (lag) xq = actuator_nominal(model.actuator(), tau, q_traj).leftCols(dof);
+    auto qrow = [&](int t) {
+      return lag ? xq.data() + static_cast<Eigen::Index>(t) * dof
+                 : q_traj.data() + static_cast<Eigen::Index>(t) * q_traj.outerStride();
+    };
     Mat4 T;
-    observe(q_traj, 0, g, T);
+    observe(qrow(0), 0, g, T);
     P = P0;
     g.P[0] = P;
     g.K[0].setZero();
@@ -427,7 +612,7 @@ struct Propagator {
       tool_stats(*b, 0, T, P, false);
     }
     for (int t = 1; t <= steps; ++t) {
-      const bool seen = observe(q_traj, t, g, T);
+      const bool seen = observe(qrow(t), t, g, T);
       kalman(t, g.noise_cov[t], seen);
       g.K[t] = K;
       g.P[t] = P;
@@ -439,7 +624,30 @@ struct Propagator {
       // s.12: with the target error in the state, F = I + B L_{t-1}, B = [tau I; 0], is no longer
       // a multiple of I: E_t = F E_{t-1} F' + K_t H_t P-_t.
       const double c1 = 1.0 + tau * lambda[t - 1];
-      if (aug) {
+      if (lag) {
+        // s.20: F = A + B L_{t-1}, by blocks (B is diagonal per joint, L_{t-1} has the per-joint
+        // gains and, with a target error, its columns).
+        const Mat& Lp = g.L[t - 1];
+        const auto b1 = Ba.topRows(dof).diagonal(), b2 = Ba.middleRows(dof, dof).diagonal();
+        for (int j = 0; j < dof; ++j) {
+          const double lq = Lp(j, j), ls = Lp(j, dof + j);
+          Fb.d11[j] = Ab.d11[j] + b1[j] * lq;
+          Fb.d12[j] = Ab.d12[j] + b1[j] * ls;
+          Fb.d21[j] = b2[j] * lq;
+          Fb.d22[j] = Ab.d22[j] + b2[j] * ls;
+        }
+        if (aug) {
+          Fb.c1.noalias() = b1.asDiagonal() * Lp.rightCols(6);
+          Fb.c2.noalias() = b2.asDiagonal() * Lp.rightCols(6);
+        }
+        Fb.left(E, FE, dof);
+        X = FE.transpose();                      // X is free until below
+        Fb.left(X, E, dof);
+        if (g.biased) {
+          F = Aa;                                // the means below use F whole
+          F.noalias() += Ba * Lp;
+        }
+      } else if (aug) {
         F.setIdentity();
         F.topRows(dof).noalias() += tau * g.L[t - 1];
         FE.noalias() = F * E;
@@ -461,7 +669,14 @@ struct Propagator {
       //   m_xt,t = (1 + c) m_xt,t-1 + K_t (H_t (m_x,t - (1 + c) m_xt,t-1) + b_t);
       // both stay zero until the first biased measurement, and are skipped until then.
       if (g.biased) {
-        if (aug) {
+        if (lag) {
+          pred = mxt;
+          ubw.noalias() = g.L[t - 1] * pred;
+          pred2.noalias() = Aa * mx;
+          mx = pred2;
+          mx.noalias() += Ba * ubw;
+          mxt.noalias() = F * pred;
+        } else if (aug) {
           pred = mxt;
           mx.head(dof).noalias() += tau * g.L[t - 1] * pred;
           mxt.noalias() = F * pred;
@@ -492,6 +707,13 @@ void run_any(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double 
     case 7:
       Propagator<7>(model).run(q_traj, alpha, beta, P0, g, b);
       break;
+    case 12:
+      // A lagged 6-joint arm; the integrator with an uncertain target keeps the dynamic path.
+      if (model.actuator().lagged())
+        Propagator<12>(model).run(q_traj, alpha, beta, P0, g, b);
+      else
+        Propagator<Eigen::Dynamic>(model).run(q_traj, alpha, beta, P0, g, b);
+      break;
     default:
       Propagator<Eigen::Dynamic>(model).run(q_traj, alpha, beta, P0, g, b);
   }
@@ -515,12 +737,19 @@ Belief propagate(const Model& model, const Eigen::Ref<const RowMat>& q_traj, dou
   check::positive(beta, "beta");
   const Mat p0 = augmented_p0(model, check_trajectory_and_p0(model, q_traj, P0));
   const int steps = static_cast<int>(q_traj.rows()) - 1;
-  Belief b(model.dof(), steps, model.state_size());
+  Belief b(model.dof(), steps, model.state_size(), model.joint_state_size());
   b.set_tau(model.tau());
   b.set_pose_frame(model.target().topLeftCorner<3, 3>());
   RowMat& x = b.x_nominal_mut();
   RowMat& u = b.u_nominal_mut();
-  x = q_traj;
+  if (model.actuator().lagged()) {
+    // s.20: the joints lag the commanded path; the belief keeps both.
+    b.actuator_nominal_mut() = actuator_nominal(model.actuator(), model.tau(), q_traj);
+    b.q_command_mut() = q_traj;
+    x = b.actuator_nominal().leftCols(model.dof());
+  } else {
+    x = q_traj;
+  }
   u.topRows(steps) = (q_traj.bottomRows(steps) - q_traj.topRows(steps)) / model.tau();
   u.row(steps).setZero();
   auto g = std::make_shared<LqgGains>();

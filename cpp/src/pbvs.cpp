@@ -215,6 +215,25 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
   const Mat M = model.motion_cov();
   Mat X = X0, A(n, n), Fz(n, 6), Fx(n, n), J(6, n);
   Vec x = q_start, qd(n), qp(n), qm(n), xp(n);
+  // docs/method.md s.20: with a lagged actuator the state is [q; s], the command a function of
+  // the joints and the measurement: the deviation's transition is A_a + B_a [Fx + Fz H, 0].
+  const bool lag = model.actuator().lagged();
+  const int na = model.joint_state_size();
+  Mat Aa, Ba, Xa, Fa;
+  Vec xa;
+  if (lag) {
+    actuator_matrices(model.actuator(), n, tau, na, Aa, Ba);
+    Xa = Mat::Zero(na, na);
+    Xa.topLeftCorner(n, n) = X0;
+    xa = Vec::Zero(na);
+    xa.head(n) = q_start;
+    if (model.actuator().second_state_is_position()) {
+      Xa.block(0, n, n, n) = X0;
+      Xa.block(n, 0, n, n) = X0;
+      Xa.block(n, n, n, n) = X0;
+      xa.tail(n) = q_start;
+    }
+  }
   Mat4 T;
   Vec6 z;
   Mat6 N;
@@ -254,6 +273,20 @@ PbvsPrediction predict_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_s
       Fx.col(j) = (qp - qm) / (2 * hx);
     }
     const Mat H = camera.measurement_jacobian(robot, x, model.target());
+    if (lag) {
+      Fa = Aa;
+      Fa.leftCols(n).noalias() += Ba * (Fx + Fz * H);
+      const Mat BF = Ba * Fz;
+      Xa = Fa * Xa * Fa.transpose() + BF * N * BF.transpose();
+      Xa.topLeftCorner(n, n) += M;
+      Xa = 0.5 * (Xa + Xa.transpose()).eval();
+      X = Xa.topLeftCorner(n, n);
+      if (!stopped) p.qd.row(t) = qd.transpose();
+      // A stopped command leaves a lagging arm to settle.
+      xa = Aa * xa + Ba * (stopped ? Vec(Vec::Zero(n)) : qd);
+      x = xa.head(n);
+      continue;
+    }
     A = Mat::Identity(n, n) + tau * (Fx + Fz * H);
     X = A * X * A.transpose() + tau * tau * Fz * N * Fz.transpose() + M;
     X = 0.5 * (X + X.transpose()).eval();

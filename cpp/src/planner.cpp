@@ -568,6 +568,9 @@ void check_options(const PlanOptions& o) {
   if (!(o.max_clip_probability >= 0.0 && o.max_clip_probability <= 1.0))
     throw std::invalid_argument("max_clip_probability: expected a probability in [0, 1], got " +
                                 num(o.max_clip_probability));
+  if (!(std::isfinite(o.hold_s) && o.hold_s <= 3600.0))
+    throw std::invalid_argument("hold_s: expected a hold at the goal in [0, 3600] s (negative: from the actuator), got " +
+                                num(o.hold_s));
   if (o.check_runs < 0 || o.check_runs > kMaxMonteCarloRuns)
     throw std::invalid_argument("check_runs: expected 0 (no check) to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
                                 std::to_string(o.check_runs));
@@ -765,9 +768,16 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     m.max_joint_accel = m.max_joint_accel.cwiseProduct(fa);
     return m;
   };
+  // docs/method.md s.20: with a lagged actuator the trajectory holds the goal while the joints
+  // settle and the tracker corrects; the prediction covers the hold.
+  const double hold_s = o.hold_s >= 0 ? o.hold_s : model.actuator().default_hold();
+  res.hold_steps = hold_s > 0 ? static_cast<int>(std::ceil(hold_s / model.tau() - 1e-9)) : 0;
+  auto timed_path = [&](const RowMat& path, const MotionLimits& m) {
+    return hold_at_goal(time_parameterize(path, model.tau(), m), res.hold_steps);
+  };
   auto sees_to_end = [&](Accepted& a) {
     if (!(o.require_visible_s > 0.0)) return true;
-    a.traj = time_parameterize(a.path, model.tau(), scaled(Vec::Constant(dof, f0), Vec::Constant(dof, f0)));
+    a.traj = timed_path(a.path, scaled(Vec::Constant(dof, f0), Vec::Constant(dof, f0)));
     const int t = first_unseen_in_tail(model, a.traj, o.require_visible_s);
     if (t < 0) return true;
     ++res.visibility_refused;
@@ -877,7 +887,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     Evaluated e;
     try {
       for (int round = 0;; ++round) {
-        e.traj = timed && round == 0 ? *timed : time_parameterize(path, model.tau(), scaled(fv, fa));
+        e.traj = timed && round == 0 ? *timed : timed_path(path, scaled(fv, fa));
         e.belief = propagate(model, e.traj, o.alpha, o.beta, o.P0);
         e.validity = assess_validity(e.belief, tracker);
         e.belief.set_validity(e.validity);

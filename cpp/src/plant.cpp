@@ -49,6 +49,12 @@ GaussianPlant::GaussianPlant(const Model& model, bool motion_noise, bool measure
   std::sort(faults_.outlier_steps.begin(), faults_.outlier_steps.end());
   x_ = Vec::Zero(model_.dof());
   sigma_ = model_.joint_noise_std();
+  lag_ = model_.actuator().lagged();
+  servo_ = model_.actuator().second_state_is_position();
+  if (lag_) {
+    act_ = model_.actuator().step(model_.dof(), model_.tau());
+    s_ = Vec::Zero(model_.dof());
+  }
   J_empty_.resize(6, 0);
   update_pose();
 }
@@ -63,6 +69,7 @@ std::unique_ptr<Plant> GaussianPlant::clone() const {
 void GaussianPlant::set_joints(const Eigen::Ref<const Vec>& q) {
   check::vector(q, model_.dof(), "q");
   x_ = q;
+  rest_actuator();
   update_pose();
 }
 
@@ -90,6 +97,7 @@ void GaussianPlant::start(const Eigen::Ref<const Vec>& q_start, const Mat& start
     for (int i = 0; i < 6; ++i) d[i] = model_.target_prior_std()[i] * rng_.normal();
     target_ = model_.target() * target_offset_transform(d);
   }
+  rest_actuator();
   frame_ = 0;
   have_last_ = false;
   events_.clear();

@@ -978,6 +978,20 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
 
   spec.tau = t.number("motion.tau_s");
   spec.joint_noise_std = to_vec(t.vec("motion.joint_noise_std_deg"), kDeg);
+  {
+    // docs/method.md s.20: the actuator and its time constants.
+    spec.actuator.kind = parse_actuator_kind(t.str("motion.actuator"), "motion.actuator");
+    if (t.has("motion.servo_time_constant_s")) {
+      if (!spec.actuator.lagged())
+        t.fail("motion.servo_time_constant_s", "goes with motion.actuator = \"position_servo\" or \"velocity_lag\", not \"" +
+                                                   spec.actuator.name() + "\"");
+      spec.actuator.time_constant = to_vec(t.vec("motion.servo_time_constant_s"), 1.0);
+    } else if (spec.actuator.lagged()) {
+      t.fail("motion.servo_time_constant_s", "needed with motion.actuator = \"" + spec.actuator.name() +
+                                                 "\" (one time constant per joint, s; vsplan calibrate joints --write fits it)");
+    }
+  }
+  if (t.has("planner.hold_s")) spec.hold_s = t.number("planner.hold_s");
   if (t.has("motion.max_joint_speed_deg_s")) spec.max_joint_speed = to_vec(t.vec("motion.max_joint_speed_deg_s"), kDeg);
   if (t.has("motion.max_joint_accel_deg_s2")) spec.max_joint_accel = to_vec(t.vec("motion.max_joint_accel_deg_s2"), kDeg);
   spec.box_half_width = to_vec3(t.vec("tolerance.half_width_mm"), 1e-3);
@@ -1015,7 +1029,7 @@ ScenarioSpec scenario_spec(const ScenarioTable& t, const Robot& robot) {
   try {
     spec.noise.validate();
     if (!camera) camera = std::make_shared<EyeInHandCamera>(spec.hand_eye, spec.noise);
-    spec.model.emplace(robot, camera, spec.target, spec.joint_noise_std, spec.tau, spec.target_prior_std);
+    spec.model.emplace(robot, camera, spec.target, spec.joint_noise_std, spec.tau, spec.target_prior_std, spec.actuator);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(t.source + ": " + e.what());
   }

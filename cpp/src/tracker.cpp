@@ -107,7 +107,9 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, con
   const Mat P0 = check_trajectory_and_p0(model, q_traj, settings_.P0);
   P0_ = P0.topLeftCorner(dof_, dof_);
   init(model, q_traj);   // the limit check before the gains: a refused trajectory costs nothing
-  gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0));
+  // With a lagged actuator the gains take the joints' P0 (augmented_p0 adds the second states).
+  const Mat P0g = model.actuator().lagged() ? P0_ : P0;
+  gains_ = std::make_shared<const LqgGains>(compute_gains(model, q_traj, settings_.alpha, settings_.beta, P0g));
   prepare_gate();
 }
 
@@ -123,7 +125,7 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std
     throw std::invalid_argument("gains: expected gains for an estimated state of " + std::to_string(ns_) +
                                 (ns_ > dof_ ? " (joints and the uncertain target)" : " (the joints)") + ", got " +
                                 std::to_string(gains_->state_size) + "; compute them with the same model");
-  if (!settings_.P0) settings_.P0 = gains_->P0;
+  if (!settings_.P0) settings_.P0 = gains_->lagged() ? Mat(gains_->P0.topLeftCorner(dof_, dof_)) : gains_->P0;
   const Mat P0 = check_trajectory_and_p0(model, q_traj, settings_.P0);
   P0_ = P0.topLeftCorner(dof_, dof_);
   const LqgGains& g = *gains_;
@@ -141,11 +143,12 @@ Tracker::Tracker(const Model& model, const Eigen::Ref<const RowMat>& q_traj, std
 }
 
 Tracker::Tracker(const Model& model, const Belief& belief, const TrackerSettings& settings)
-    : Tracker(model, belief.x_nominal(), belief.gains_ptr(), [&] {
+    : Tracker(model, belief.q_command(), belief.gains_ptr(), [&] {
         TrackerSettings s = settings;
         s.alpha = belief.gains().alpha;
         s.beta = belief.gains().beta;
-        if (!s.P0) s.P0 = belief.gains().P0;
+        if (!s.P0) s.P0 = belief.gains().lagged() ? Mat(belief.gains().P0.topLeftCorner(belief.dof(), belief.dof()))
+                                                  : belief.gains().P0;
         return s;
       }()) {}
 
@@ -158,7 +161,9 @@ void Tracker::init(const Model& model, const Eigen::Ref<const RowMat>& q_traj) {
   }
   settings_.P0 = P0_;
   steps_ = static_cast<int>(q_traj.rows()) - 1;
-  q_nom_ = q_traj;
+  // The nominal joints: the commanded rows, or where a lagged actuator has them (s.20).
+  q_nom_ = model.actuator().lagged() ? RowMat(actuator_nominal(model.actuator(), tau_, q_traj).leftCols(dof_))
+                                     : RowMat(q_traj);
   u_nom_ = (q_traj.bottomRows(steps_) - q_traj.topRows(steps_)) / tau_;
   M_ = Mat::Zero(ns_, ns_);
   M_.topLeftCorner(dof_, dof_) = model.motion_cov();
@@ -200,6 +205,7 @@ TrackerState Tracker::make_state() const {
   s.u.resize(dof_);
   s.u_prev.resize(dof_);
   s.dev.resize(dof_);
+  s.xa.resize(n);
   s.P.resize(n, n);
   s.P_minus.resize(n, n);
   s.HP.resize(6, n);
@@ -238,12 +244,12 @@ Vec Tracker::estimated_state(const TrackerState& s) const {
 }
 
 Vec6 Tracker::estimated_target_offset(const TrackerState& s) const {
-  if (ns_ == dof_) return Vec6::Zero();
+  if (!gains_->uncertain_target()) return Vec6::Zero();
   return s.xt.tail<6>();
 }
 
 Mat4 Tracker::believed_target(const TrackerState& s) const {
-  if (ns_ == dof_) return target_;
+  if (!gains_->uncertain_target()) return target_;
   return target_ * target_offset_transform(s.xt.tail<6>());
 }
 

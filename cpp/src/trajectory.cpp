@@ -275,4 +275,13 @@ RowMat resample_path(const Eigen::Ref<const RowMat>& waypoints, int count) {
   return out;
 }
 
+RowMat hold_at_goal(const Eigen::Ref<const RowMat>& traj, int steps) {
+  if (steps < 0) throw std::invalid_argument("steps: expected >= 0, got " + std::to_string(steps));
+  if (traj.rows() < 1) throw std::invalid_argument("traj: expected at least one row");
+  RowMat out(traj.rows() + steps, traj.cols());
+  out.topRows(traj.rows()) = traj;
+  for (int k = 0; k < steps; ++k) out.row(traj.rows() + k) = traj.row(traj.rows() - 1);
+  return out;
+}
+
 }  // namespace vsplan

@@ -37,11 +37,38 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
   if (l < 1 || static_cast<int>(g.L.size()) < l) return v;
   // w_t: a command clipped by delta at step t moves the joint by tau delta, which the loop then
   // shrinks by |1 + tau lambda_s| a step (the joints' block of L_s is lambda_s I, s.3, s.12).
-  {
+  if (!g.lagged()) {
     double w = 1.0;
     for (int t = l - 1; t >= 0; --t) {
       v.persistence[t] = w;
       w *= std::abs(1.0 + tau * g.L[t](0, 0));
+    }
+  } else {
+    // s.20: a clip delta of joint j at step t adds B e_j delta to the state, which the closed
+    // loop carries to the end by F_{l-1} ... F_{t+1} (F_s = A + B L_{s-1}); the arm then settles
+    // at its rest position (a servo's target r, a drive's q + T v), which a clip would move by
+    // tau delta without the loop. w_t is the largest such fraction over the joints.
+    Mat c(dof, n), cF(dof, n), Fs(n, n);
+    c.setZero();
+    for (int j = 0; j < dof; ++j) {
+      if (g.A(j, dof + j) != 0.0 && g.A(dof + j, dof + j) == 1.0) {
+        c(j, dof + j) = 1.0;   // a servo: it settles at its target
+      } else {
+        c(j, j) = 1.0;         // a drive: at q + v T(1 - b)/(1 - b) = q + T v
+        const double one_minus_b = 1.0 - g.A(dof + j, dof + j);
+        c(j, dof + j) = one_minus_b > 0 ? g.A(j, dof + j) / one_minus_b : 0.0;
+      }
+    }
+    for (int t = l - 1; t >= 0; --t) {
+      double w = 0.0;
+      for (int j = 0; j < dof; ++j) w = std::max(w, std::abs(c.row(j).dot(g.B.col(j))) / tau);
+      v.persistence[t] = w;
+      if (t > 0) {
+        Fs = g.A;
+        Fs.noalias() += g.B * g.L[t];
+        cF.noalias() = c * Fs;
+        c.swap(cF);
+      }
     }
   }
 
@@ -50,7 +77,7 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
   // The deviation the abort watches: xt_q, or xt_q - Gamma dt with an uncertain target (s.12).
   Mat A = Mat::Zero(dof, n);
   A.leftCols(dof).setIdentity();
-  if (n > dof && g.goal_shift.size()) A.rightCols(n - dof) = -g.goal_shift;
+  if (g.uncertain_target() && g.goal_shift.size()) A.rightCols(6) = -g.goal_shift;
 
   const RowMat& un = b.u_nominal();
   // Preallocated: the loop allocates nothing (a few small products a step).
@@ -71,8 +98,13 @@ BeliefValidity assess_validity(const Belief& b, const TrackerSettings& settings_
     } else {
       // ub_t - ub_{t-1} = (L_t F_t - L_{t-1}) xt_{t-1} + L_t K_t nu_t, F_t = I + B L_{t-1}; the
       // innovation's part K S K' = E_t - F_t E_{t-1} F_t' (docs/method.md s.19).
-      F.setIdentity();
-      F.topRows(dof) += tau * g.L[t - 1];
+      if (g.lagged()) {
+        F = g.A;
+        F.noalias() += g.B * g.L[t - 1];
+      } else {
+        F.setIdentity();
+        F.topRows(dof) += tau * g.L[t - 1];
+      }
       C1.noalias() = L * F;
       C1 -= g.L[t - 1];
       FE.noalias() = F * E_prev;

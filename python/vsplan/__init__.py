@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from vsplan import _core
 from vsplan._core import IKResult, JointType, Robot
-from vsplan._core import Belief, Camera, CameraNoise, EyeInHandCamera, Model, propagate
+from vsplan._core import Actuator, Belief, Camera, CameraNoise, EyeInHandCamera, Model, propagate
 from vsplan._core import Validity, assess_validity
 from vsplan._core import target_motion_jacobian, target_offset_transform
 from vsplan._core import CameraIntrinsics, PointCamera
@@ -54,6 +54,7 @@ __all__ = [
     "CameraIntrinsics",
     "PointCamera",
     "Model",
+    "Actuator",
     "target_offset_transform",
     "target_motion_jacobian",
     "Belief",

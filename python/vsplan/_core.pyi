@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'Validity', 'WorkspaceChecker', 'agreement_tolerance', 'assess_validity', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Actuator', 'Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'Validity', 'WorkspaceChecker', 'agreement_tolerance', 'assess_validity', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -330,18 +330,72 @@ class EyeInHandCamera(Camera):
         """
         The CameraNoise model.
         """
+class Actuator:
+    """
+    How the joints answer the velocity commands (docs/method.md s.20): "integrator" (the paper),
+    "position_servo" (the commanded position streamed to a servo that follows it with a first-order
+    lag) or "velocity_lag" (a velocity drive with a first-order lag); time_constant_s per joint.
+    """
+    __hash__: typing.ClassVar[None] = None
+    def __eq__(self, arg0: Actuator) -> bool:
+        ...
+    def __init__(self, kind: str = 'integrator', time_constant_s: typing.Any = None) -> None:
+        """
+        kind: "integrator", "position_servo" or "velocity_lag"; time_constant_s: one T (s) for every joint
+        or one per joint (lagged kinds only).
+        """
+    def __repr__(self) -> str:
+        ...
+    def nominal(self, tau: typing.SupportsFloat | typing.SupportsIndex, q_cmd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, n]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        """
+        The nominal states [q*, s*] ((l+1), states_per_joint dof) along a commanded trajectory, at rest at its start.
+        """
+    def step(self, dof: typing.SupportsInt | typing.SupportsIndex, tau: typing.SupportsFloat | typing.SupportsIndex) -> dict:
+        """
+        One period's per-joint coefficients {a11, a12, a22, b1, b2}: q' = a11 q + a12 s + b1 u + m,
+        s' = a22 s + b2 u (docs/method.md s.20).
+        """
+    @property
+    def default_hold_s(self) -> float:
+        """
+        The hold at the goal the planner adds by default: 5 T_max (0 for the integrator).
+        """
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def lagged(self) -> bool:
+        ...
+    @property
+    def states_per_joint(self) -> int:
+        ...
+    @property
+    def time_constant_s(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        (dof,) s (one per joint once in a Model); empty for the integrator.
+        """
 class Model:
     """
     Robot, camera, target bTo, per-period joint noise stds (rad) and control period tau (s).
     """
-    def __init__(self, robot: Robot, camera: Camera, target: typing.Any, joint_noise_std: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, target_prior_std: typing.Any = None) -> None:
+    def __init__(self, robot: Robot, camera: Camera, target: typing.Any, joint_noise_std: typing.Any, tau: typing.SupportsFloat | typing.SupportsIndex, target_prior_std: typing.Any = None, actuator: typing.Any = None) -> None:
         """
         target = bTo (4, 4); joint_noise_std (dof,) stds of one period's joint error, rad; tau > 0, s;
         target_prior_std (6,): stds of the target's pose error [m, m, m, rad, rad, rad] about the target
-        frame's axes (docs/method.md s.12); None or 0: the target is known.
+        frame's axes (docs/method.md s.12); None or 0: the target is known. actuator: a vsplan.Actuator
+        or "integrator" (None: the paper's integrator; docs/method.md s.20).
         """
     def __repr__(self) -> str:
         ...
+    def with_actuator(self, actuator: Actuator) -> Model:
+        """
+        The same model with another actuator.
+        """
+    @property
+    def actuator(self) -> Actuator:
+        """
+        The actuator model (vsplan.Actuator).
+        """
     @property
     def camera(self) -> Camera:
         """
@@ -361,6 +415,11 @@ class Model:
         (dof,) rad.
         """
     @property
+    def joint_state_size(self) -> int:
+        """
+        The arm's states: dof, or 2 dof with a lagged actuator ([q; s]).
+        """
+    @property
     def motion_cov(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
         """
         M = diag(joint_noise_std^2), (dof, dof).
@@ -371,7 +430,7 @@ class Model:
     @property
     def state_size(self) -> int:
         """
-        The estimated state's size: dof, or dof + 6 with an uncertain target.
+        The estimated state's size: joint_state_size, + 6 with an uncertain target.
         """
     @property
     def target(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 4]"]:
@@ -661,6 +720,11 @@ class Belief:
         uncertain target the state is [joint deviation; target error], docs/method.md s.12).
         """
     @property
+    def actuator_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The arm's nominal states [q*, s*], (l+1, joint_state_size) (x_nominal for the integrator).
+        """
+    @property
     def alpha(self) -> float:
         """
         LQR state weight of the gains.
@@ -702,6 +766,11 @@ class Belief:
         capture (docs/method.md s.12); None when the target is known.
         """
     @property
+    def joint_state_size(self) -> int:
+        """
+        The arm's states: dof, or 2 dof with a lagged actuator (docs/method.md s.20).
+        """
+    @property
     def measurement_bias(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         Measurement biases b_t at x*_t, (l+1, 6), m and rad (a copy; zero where not visible and for an unbiased
@@ -735,6 +804,12 @@ class Belief:
         frame O, rad], (l+1, 6) (docs/method.md s.11); the first three columns are ee_mean.
         """
     @property
+    def q_command(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The commanded trajectory, (l+1, dof), rad: the rows the tracker is built from (x_nominal for the
+        integrator).
+        """
+    @property
     def state_cov(self) -> numpy.typing.NDArray[numpy.float64]:
         """
         X_t, (l+1, dof, dof), rad^2: the top-left block of R_t.
@@ -748,8 +823,8 @@ class Belief:
     @property
     def state_size(self) -> int:
         """
-        n: the estimated state's size, dof, or dof + 6 with an uncertain target (the
-        target's pose error after the joints; docs/method.md s.12).
+        n: the estimated state's size: the arm's states (dof, or [q; s] 2 dof with a lagged
+        actuator, s.20), then 6 with an uncertain target (its pose error; docs/method.md s.12).
         """
     @property
     def steps(self) -> int:
@@ -785,7 +860,8 @@ class Belief:
     @property
     def x_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Nominal states x*_t, (l+1, dof), rad.
+        Nominal joints x*_t, (l+1, dof), rad; with a lagged actuator where the joints are, behind the
+        commanded path q_command (docs/method.md s.20).
         """
     @property
     def z_nominal(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -1236,6 +1312,12 @@ class GaussianPlant:
         Start run `run` of `seed` at q_start + a draw from N(0, P0) (None: exactly q_start).
         """
     @property
+    def actuator_state(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+        """
+        A lagged actuator's second states (dof,): a servo's position targets (rad) or a drive's velocities
+        (rad/s); empty for the integrator (docs/method.md s.20).
+        """
+    @property
     def dof(self) -> int:
         ...
     @property
@@ -1573,6 +1655,11 @@ class Plan:
         (goals, dof) goal configurations, nearest to q_start first.
         """
     @property
+    def hold_steps(self) -> int:
+        """
+        Periods each candidate holds the goal at its end (hold_s; docs/method.md s.20).
+        """
+    @property
     def late_clip_probabilities(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         (candidates,) the same over the steps whose clips persist to the end: what the ranking goes by.
@@ -1784,7 +1871,7 @@ def path_duration(path: typing.Any, max_joint_speed: typing.Any, max_joint_accel
     """
     Duration (s) of time_parameterize's profile before rounding up to whole periods.
     """
-def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0, limit_fraction: typing.SupportsFloat | typing.SupportsIndex = 0.0, check_runs: typing.SupportsInt | typing.SupportsIndex = 2000, check_attempts: typing.SupportsInt | typing.SupportsIndex = 4, max_clip_probability: typing.SupportsFloat | typing.SupportsIndex = 0.5, settings: typing.Any = None) -> Plan:
+def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typing.SupportsInt | typing.SupportsIndex = 32, seed: typing.SupportsInt | typing.SupportsIndex = 0, planner: str = 'rrtconnect', q_goal: typing.Any = None, alpha: typing.SupportsFloat | typing.SupportsIndex = 1.0, beta: typing.SupportsFloat | typing.SupportsIndex = 1.0, method: str = 'exact', threads: typing.SupportsInt | typing.SupportsIndex = 0, max_joint_speed: typing.Any = None, max_joint_accel: typing.Any = None, simplify: bool = True, obstacles: typing.Any = None, link_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, fov_half_angle: typing.Any = None, max_iterations: typing.SupportsInt | typing.SupportsIndex = 2000, max_attempts: typing.SupportsInt | typing.SupportsIndex = 0, range: typing.SupportsFloat | typing.SupportsIndex = 0.5, min_distinct: typing.SupportsFloat | typing.SupportsIndex = 0.05, ik_attempts: typing.SupportsInt | typing.SupportsIndex = 32, max_goals: typing.SupportsInt | typing.SupportsIndex = 8, straight_lines: bool = True, P0: typing.Any = None, keep_beliefs: bool = False, probability_seed: typing.SupportsInt | typing.SupportsIndex = 0, verbose: bool = False, require_visible_s: typing.SupportsFloat | typing.SupportsIndex = 0.0, limit_fraction: typing.SupportsFloat | typing.SupportsIndex = 0.0, check_runs: typing.SupportsInt | typing.SupportsIndex = 2000, check_attempts: typing.SupportsInt | typing.SupportsIndex = 4, max_clip_probability: typing.SupportsFloat | typing.SupportsIndex = 0.5, settings: typing.Any = None, hold_s: typing.Any = None) -> Plan:
     """
     Plan capture trajectories and rank them by success probability (docs/method.md s.7).
     
@@ -1810,7 +1897,9 @@ def plan(model: Model, q_start: typing.Any, box: ToleranceBox, candidates: typin
     limits where max_joint_speed / max_joint_accel are None). check_runs: the chosen plan is run
     through that tracker in closed loop (plan.check; 0: no check); where the check disagrees, the
     candidate is re-timed with more room and the next candidates tried, check_attempts checks at
-    most. threads=0: all cores; the result does not depend on it.
+    most. hold_s: seconds each candidate holds the goal at its end (docs/method.md s.20; None: from
+    model.actuator, 5 time constants, 0 for the integrator); plan.hold_steps. threads=0: all cores;
+    the result does not depend on it.
     Raises ValueError for bad input (q_start outside the limits or invalid, unreachable capture
     pose) and RuntimeError when nothing is found within the iteration budget.
     """

@@ -468,7 +468,10 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress,
              "speed_fraction": np.asarray(plan.speed_fraction), "accel_fraction": np.asarray(plan.accel_fraction),
              "clip_probabilities": np.asarray(plan.clip_probabilities),
              "no_room": [bool(x) for x in plan.no_room],
-             "check": _check_summary(plan.check)}
+             "check": _check_summary(plan.check),
+             # docs/method.md s.20: the actuator and the hold at the goal the prediction covers
+             "actuator": sc.actuator_kind, "hold_steps": int(plan.hold_steps),
+             "hold_s": float(plan.hold_steps * sc.tau)}
     return plan, info, cands, beliefs
 
 
@@ -628,7 +631,7 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
         pred = opt_pred
         figs |= _optimization_figures(folder, sc, model, box, beliefs[start_i],
                                       float(_exact_probabilities(info)[start_i]), start_i, opt)
-    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau, hold_steps=0 if optimize else info["hold_steps"])
     if optimize:
         report.append_tracker(folder / "trajectory.csv", out_sc.alpha, out_sc.beta)
     out_sc.save(folder / "scenario.toml")
@@ -970,7 +973,7 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
                                   float(_exact_probabilities(info)[opt_start]), opt_start, opt)
     view3d, scripts = _view3d(folder, sc, info, beliefs, belief, opt)
     timing["figures"] = time.perf_counter() - t1
-    report.write_trajectory(folder / "trajectory.csv", q, sc.tau)
+    report.write_trajectory(folder / "trajectory.csv", q, sc.tau, hold_steps=info["hold_steps"])
     report.write_trajectory(folder / "trajectory_optimized.csv", opt.trajectory, sc.tau)
     report.append_tracker(folder / "trajectory_optimized.csv", opt.alpha, opt.beta)
     sc.save(folder / "scenario.toml")
@@ -1052,6 +1055,8 @@ def _map_plan_options(sc: Scenario) -> dict:
     kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0, limit_fraction=sc.limit_fraction)
     if sc.require_visible_s > 0:
         kw["require_visible_s"] = sc.require_visible_s
+    if sc.hold_s is not None:
+        kw["hold_s"] = sc.hold_s
     if sc.max_joint_speed is not None:
         kw["max_joint_speed"] = sc.max_joint_speed
     if sc.max_joint_accel is not None:

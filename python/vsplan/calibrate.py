@@ -66,35 +66,6 @@ _LEVEL = 0.95
 
 
 @dataclass
-class JointCalibration:
-    """Per-period joint motion noise: ``std`` (dof,) rad (the model's joint_noise_std) and
-    ``ci`` (dof, 2) its 95 % intervals, from ``periods`` residuals per joint."""
-
-    std: np.ndarray
-    ci: np.ndarray
-    periods: int
-    tau: float
-
-    def to_dict(self) -> dict:
-        return {"joint_noise_std_rad": self.std.tolist(), "ci_rad": self.ci.tolist(), "periods": self.periods,
-                "tau_s": self.tau, "level": _LEVEL}
-
-    def scenario_values(self) -> dict[str, dict[str, Any]]:
-        """The scenario keys it sets, in file units."""
-        return {"motion": {"joint_noise_std_deg": [float(v) for v in np.degrees(self.std)]}}
-
-    def to_toml(self) -> str:
-        """A scenario fragment (``[motion] joint_noise_std_deg``) with the intervals as comments."""
-        lo, hi = np.degrees(self.ci).T
-        lines = [f"# joint motion noise from {self.periods} periods (tau = {self.tau:g} s), maximum likelihood;",
-                 "# 95 % intervals, deg: " + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi))]
-        return "\n".join(lines) + "\n" + _fragment(self.scenario_values())
-
-    def __repr__(self) -> str:
-        return f"JointCalibration(std_deg={np.round(np.degrees(self.std), 5).tolist()}, periods={self.periods})"
-
-
-@dataclass
 class CameraCalibration:
     """Camera noise: ``noise`` (a CameraNoise, model "paper") or ``pixel_std`` (pixels, model
     "points"), and ``ci``: parameter name -> (lo, hi) at 95 %.
@@ -148,46 +119,287 @@ class CameraCalibration:
 
 
 # --------------------------------------------------------------------------------------
-# Joints
+# Joints (docs/method.md s.20): the actuator models fitted per joint, compared by likelihood
+
+#: The actuator models calibrate_joints fits, in the order they are listed.
+ACTUATORS = ("integrator", "position_servo", "velocity_lag")
+#: The residuals' whiteness test: a p-value below this warns.
+WHITENESS_LEVEL = 0.01
+#: The penalty per fitted parameter of the model comparison, in -2 log-likelihood: a model with
+#: more parameters is chosen only when it gains more than this per parameter (the 99 % point of
+#: chi-square(1), so an integrator's log is taken for a lagged actuator in about 1 % of logs or less).
+PARAMETER_PENALTY = 6.634896601021214
+#: A residual this many robust stds out is a seam between motions, not noise.
+_SEAM_SIGMAS = 25.0
 
 
-def calibrate_joints(q_measured, qd_commanded, tau: float) -> JointCalibration:
-    """Per-period joint noise std (maximum likelihood) with exact chi-square 95 % intervals.
+@dataclass
+class JointCalibration:
+    """The arm's actuator and per-period joint noise from a joint log (docs/method.md s.20).
+
+    ``actuator`` is the model the log supports ("integrator", "position_servo" or
+    "velocity_lag": the smallest -2 log-likelihood + PARAMETER_PENALTY per parameter, summed over
+    the joints); ``std`` (dof,) rad and ``ci``
+    (dof, 2) its noise stds with 95 % intervals; ``time_constant_s`` (dof,) and
+    ``time_constant_ci`` (dof, 2) its time constants (zeros for the integrator);
+    ``whiteness_p`` (dof,) the Ljung-Box p-values of its residuals (small: the model leaves them
+    correlated); ``models``: every model's fit per joint ({name: {"std", "ci", "time_constant_s",
+    "time_constant_ci", "loglik", "criterion", "whiteness_p"}}); ``warnings``: what the user should
+    know (correlated residuals, by joint); ``periods`` residuals per joint over ``segments``
+    motions."""
+
+    std: np.ndarray
+    ci: np.ndarray
+    periods: int
+    tau: float
+    actuator: str = "integrator"
+    time_constant_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    time_constant_ci: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    whiteness_p: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+    segments: int = 1
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        models = {k: {f: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for f, v in m.items()}
+                  for k, m in self.models.items()}
+        return {"joint_noise_std_rad": self.std.tolist(), "ci_rad": self.ci.tolist(), "periods": self.periods,
+                "tau_s": self.tau, "level": _LEVEL, "actuator": self.actuator,
+                "servo_time_constant_s": self.time_constant_s.tolist(),
+                "servo_time_constant_ci_s": self.time_constant_ci.tolist(),
+                "whiteness_p": self.whiteness_p.tolist(), "segments": self.segments, "models": models,
+                "warnings": list(self.warnings)}
+
+    def actuator_model(self):
+        """The fitted actuator as a vsplan.Actuator (for vsplan.Model(..., actuator=))."""
+        from vsplan import _core
+
+        if self.actuator == "integrator":
+            return _core.Actuator("integrator")
+        return _core.Actuator(self.actuator, [float(v) for v in self.time_constant_s])
+
+    def scenario_values(self) -> dict[str, dict[str, Any]]:
+        """The scenario keys it sets, in file units."""
+        motion: dict[str, Any] = {"joint_noise_std_deg": [float(v) for v in np.degrees(self.std)],
+                                  "actuator": self.actuator}
+        if self.actuator != "integrator":
+            motion["servo_time_constant_s"] = [float(v) for v in self.time_constant_s]
+        return {"motion": motion}
+
+    def to_toml(self) -> str:
+        """A scenario fragment ([motion] actuator, servo_time_constant_s, joint_noise_std_deg) with
+        the intervals and the model comparison as comments."""
+        lo, hi = np.degrees(self.ci).T
+        lines = [f"# joint actuator and noise from {self.periods} periods in {self.segments} motion(s) "
+                 f"(tau = {self.tau:g} s), maximum likelihood; the log supports {self.actuator!r}",
+                 "# -2 log-likelihood + penalty per model (lower is better): "
+                 + ", ".join(f"{k} {m['criterion']:.1f}" for k, m in self.models.items()),
+                 "# 95 % intervals of the noise std, deg: " + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi))]
+        if self.actuator != "integrator":
+            lines.append("# 95 % intervals of the time constants, s: "
+                         + ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in self.time_constant_ci))
+        lines += [f"# warning: {w}" for w in self.warnings]
+        return "\n".join(lines) + "\n" + _fragment(self.scenario_values())
+
+    def __repr__(self) -> str:
+        tc = "" if self.actuator == "integrator" else f", time_constant_s={np.round(self.time_constant_s, 5).tolist()}"
+        return (f"JointCalibration(actuator={self.actuator!r}{tc}, std_deg={np.round(np.degrees(self.std), 5).tolist()}, "
+                f"periods={self.periods}, segments={self.segments})")
+
+
+def _segment_bounds(segments, rows: int) -> list[tuple[int, int]]:
+    """[(first row, end row)) of each motion: rows whose label differs from the row before begin one."""
+    if segments is None:
+        return [(0, rows)]
+    s = np.asarray(segments).reshape(-1)
+    if s.shape[0] != rows:
+        raise ValueError(f"segments: expected one label per row of q_measured ({rows}), got {s.shape[0]}")
+    starts = [0] + [i for i in range(1, rows) if s[i] != s[i - 1]]
+    return list(zip(starts, starts[1:] + [rows]))
+
+
+def _ljung_box(r_segments: list[np.ndarray], fitted: int = 0) -> float:
+    """The Ljung-Box p-value of residuals (one array per motion, never correlated across a seam):
+    Q = N (N + 2) sum_k rho_k^2 / (N - k), k = 1..h, against chi-square(h - fitted)."""
+    from scipy.stats import chi2
+
+    x = [r - r.mean() for r in r_segments if r.size > 2]
+    n = sum(r.size for r in x)
+    if n < 8:
+        return float("nan")
+    h = int(min(10, max(2, n // 5)))
+    den = sum(float(r @ r) for r in x)
+    if den <= 0:
+        return float("nan")
+    q = 0.0
+    for k in range(1, h + 1):
+        rho = sum(float(r[k:] @ r[:-k]) for r in x if r.size > k) / den
+        q += rho * rho / (n - k)
+    q *= n * (n + 2)
+    return float(chi2.sf(q, max(1, h - fitted)))
+
+
+class _JointFit:
+    """One joint's log, cut into motions, and the residuals of each actuator model at a time
+    constant T (docs/method.md s.20):
+
+    - integrator: e_t = q_t - q_{t-1} - tau u_{t-1};
+    - position_servo: the target r_t = q_0 + tau sum u (the arm at rest at each motion's start),
+      e_t = (q_t - r_t) - a (q_{t-1} - r_t) - c, a = e^{-tau/T}, c a constant per motion (a
+      servo's static offset, e.g. from gravity);
+    - velocity_lag: the drive's velocity v_t = b v_{t-1} + (1 - b) u_{t-1} (v_0 = 0),
+      e_t = q_t - q_{t-1} - T (1 - b) v_{t-1} - (tau - T (1 - b)) u_{t-1}, b = e^{-tau/T}."""
+
+    def __init__(self, q: np.ndarray, u: np.ndarray, tau: float, bounds: list[tuple[int, int]]):
+        self.tau = tau
+        self.parts = [(q[a:b], u[a:b - 1]) for a, b in bounds if b - a >= 2]
+        self.n = sum(p[0].shape[0] - 1 for p in self.parts)
+
+    def residuals(self, model: str, T: float = 0.0) -> list[np.ndarray]:
+        from scipy.signal import lfilter
+
+        tau, out = self.tau, []
+        for q, u in self.parts:
+            if model == "integrator":
+                out.append(q[1:] - q[:-1] - tau * u)
+            elif model == "position_servo":
+                a = math.exp(-tau / T)
+                r = q[0] + tau * np.concatenate([[0.0], np.cumsum(u)])
+                e = (q[1:] - r[1:]) - a * (q[:-1] - r[1:])
+                out.append(e - e.mean())
+            else:
+                om = -math.expm1(-tau / T)
+                v = lfilter([0.0, om], [1.0, -(1.0 - om)], u)   # v_t = (1 - om) v_{t-1} + om u_{t-1}
+                out.append(q[1:] - q[:-1] - T * om * v - (tau - T * om) * u)
+        return out
+
+    def ss(self, model: str, T: float = 0.0) -> float:
+        return float(sum(float(e @ e) for e in self.residuals(model, T)))
+
+    def extra_parameters(self, model: str) -> int:
+        """Parameters besides the noise std: the time constant, and a servo's offset per motion."""
+        return 0 if model == "integrator" else 1 + (len(self.parts) if model == "position_servo" else 0)
+
+    def fit(self, model: str) -> dict[str, Any]:
+        from scipy.optimize import brentq, minimize_scalar
+        from scipy.stats import chi2
+
+        n, tau = self.n, self.tau
+        T_hat, T_ci = 0.0, (0.0, 0.0)
+        if model != "integrator":
+            # The profile likelihood in log T over [tau / 1000, 1000 tau]: a grid, then Brent.
+            lo_b, hi_b = math.log(tau * 1e-3), math.log(tau * 1e3)
+            grid = np.linspace(lo_b, hi_b, 61)
+            vals = [self.ss(model, math.exp(g)) for g in grid]
+            k = int(np.argmin(vals))
+            a, b = grid[max(0, k - 1)], grid[min(len(grid) - 1, k + 1)]
+            res = minimize_scalar(lambda g: self.ss(model, math.exp(g)), bounds=(a, b), method="bounded",
+                                  options={"xatol": 1e-7})
+            g_hat = float(res.x) if res.fun <= vals[k] else float(grid[k])
+            ss_hat = min(float(res.fun), vals[k])
+            T_hat = math.exp(g_hat)
+            # 95 %: 2 (l_hat - l(T)) = n ln(SS(T) / SS_hat) <= chi2_1(0.95), the other parameters profiled.
+            crit = float(chi2.ppf(_LEVEL, 1))
+            f = lambda g: n * math.log(self.ss(model, math.exp(g)) / ss_hat) - crit  # noqa: E731
+            ends = []
+            for edge in (lo_b, hi_b):
+                ends.append(math.exp(brentq(f, min(edge, g_hat), max(edge, g_hat), xtol=1e-9))
+                            if f(edge) > 0 else math.exp(edge) if edge == hi_b else 0.0)
+            T_ci = (ends[0], ends[1])
+        else:
+            ss_hat = self.ss(model)
+        dof_res = max(1, n - self.extra_parameters(model))
+        if ss_hat <= 0:
+            raise ValueError("q_measured: a joint follows its commands exactly (zero residual); no noise to estimate "
+                             "(are the positions the commanded ones?)")
+        std = math.sqrt(ss_hat / n)
+        ci = (math.sqrt(ss_hat / chi2.ppf(0.5 + _LEVEL / 2, dof_res)), math.sqrt(ss_hat / chi2.ppf(0.5 - _LEVEL / 2, dof_res)))
+        loglik = -0.5 * n * (math.log(2 * math.pi * ss_hat / n) + 1.0)
+        k = 1 + self.extra_parameters(model)
+        return {"std": std, "ci": ci, "time_constant_s": T_hat, "time_constant_ci": T_ci, "loglik": loglik,
+                "criterion": PARAMETER_PENALTY * k - 2 * loglik,
+                "whiteness_p": _ljung_box(self.residuals(model, T_hat), 0)}
+
+
+def calibrate_joints(q_measured, qd_commanded, tau: float, segments=None,
+                     actuators: Sequence[str] = ACTUATORS) -> JointCalibration:
+    """The arm's actuator model and per-period joint noise from a joint log (docs/method.md s.20).
+
+    Every model of ``actuators`` is fitted to each joint by maximum likelihood (the noise std
+    with an exact chi-square 95 % interval; a lagged model's time constant by its profile
+    likelihood, with the likelihood-ratio 95 % interval); the model with the smallest
+    -2 log-likelihood + PARAMETER_PENALTY per parameter, summed over the joints, is the one the
+    log supports. The chosen model's residuals are tested for
+    whiteness (Ljung-Box, 10 lags): a joint left correlated (p < 0.01) is named in ``warnings``.
 
     Parameters
     ----------
-    q_measured : (T+1, dof) array
-        Joint positions read once per control period, rad; T >= 1.
-    qd_commanded : (T, dof) array
-        The velocity command held over each period, rad/s (T+1 rows are accepted; the last is
-        not used).
+    q_measured : (N, dof) array
+        Joint positions read once per control period, rad.
+    qd_commanded : (N - 1, dof) or (N, dof) array
+        The velocity command held over each period, rad/s (the last row of each motion is not used).
     tau : float
         Control period, s.
+    segments : (N,) array, optional
+        A label per row: a row whose label differs from the previous row's begins a new motion
+        (the arm at rest at its first row). Residuals never span two motions.
     """
-    from scipy.stats import chi2
-
     q = _finite_2d(q_measured, "q_measured")
     qd = _finite_2d(qd_commanded, "qd_commanded")
     if q.shape[0] < 2:
         raise ValueError(f"q_measured: expected at least 2 rows (one per control period), got {q.shape[0]}")
-    T, dof = q.shape[0] - 1, q.shape[1]
-    if qd.shape[0] == T + 1:
-        qd = qd[:T]
-    if qd.shape != (T, dof):
-        raise ValueError(f"qd_commanded: expected shape ({T}, {dof}) (one command per period between the "
-                         f"{T + 1} rows of q_measured), got {qd.shape}")
+    N, dof = q.shape
+    if qd.shape[0] == N - 1:
+        qd = np.vstack([qd, np.zeros((1, qd.shape[1]))])
+    if qd.shape != (N, dof):
+        raise ValueError(f"qd_commanded: expected shape ({N - 1}, {dof}) (one command per period between the "
+                         f"{N} rows of q_measured), got {qd.shape}")
     if not (np.isfinite(tau) and tau > 0):
         raise ValueError(f"tau: expected a control period > 0 s, got {tau!r}")
-    r = q[1:] - q[:-1] - tau * qd
-    ss = np.sum(r**2, axis=0)
-    if np.any(ss <= 0):
-        j = int(np.argmin(ss))
-        raise ValueError(f"q_measured: joint {j + 1} follows its commands exactly (zero residual); "
-                         "no noise to estimate (are the positions the commanded ones?)")
-    std = np.sqrt(ss / T)
-    lo = np.sqrt(ss / chi2.ppf(0.5 + _LEVEL / 2, T))
-    hi = np.sqrt(ss / chi2.ppf(0.5 - _LEVEL / 2, T))
-    return JointCalibration(std=std, ci=np.column_stack([lo, hi]), periods=T, tau=float(tau))
+    unknown = [a for a in actuators if a not in ACTUATORS]
+    if unknown or not actuators:
+        raise ValueError(f"actuators: expected some of {', '.join(ACTUATORS)}, got {list(actuators)!r}")
+    bounds = _segment_bounds(segments, N)
+    fits = [_JointFit(q[:, j], qd[:, j], float(tau), bounds) for j in range(dof)]
+    if fits[0].n < 2:
+        raise ValueError(f"q_measured: expected at least 2 periods within the motions, got {fits[0].n}")
+    # A jump far beyond the noise is a seam between motions fitted as one: refuse it, naming the row.
+    for j, fj in enumerate(fits):
+        for (a, _), e in zip([b for b in bounds if b[1] - b[0] >= 2], fj.residuals("integrator")):
+            mad = float(np.median(np.abs(e - np.median(e)))) * 1.4826
+            big = np.flatnonzero(np.abs(e) > _SEAM_SIGMAS * max(mad, 1e-300)) if mad > 0 else np.zeros(0, int)
+            if big.size and big.size <= max(1, e.size // 200):
+                k = int(big[0])
+                raise ValueError(
+                    f"q_measured: joint {j + 1} jumps by {math.degrees(e[k]):.4g} deg between rows {a + k} and "
+                    f"{a + k + 1}, {abs(e[k]) / mad:.0f} times its usual period-to-period error: a new motion? "
+                    "Give each motion its own segment label (a 'segment' column in the log, or a t_s that restarts)")
+    for j, fj in enumerate(fits):
+        for e in fj.residuals("integrator"):
+            if e.size and np.all(e == 0):
+                raise ValueError(f"q_measured: joint {j + 1} follows its commands exactly (zero residual); no noise "
+                                 "to estimate (are the positions the commanded ones?)")
+    per_model = {m: [fj.fit(m) for fj in fits] for m in actuators}
+    models = {m: {"std": np.array([f["std"] for f in fs]), "ci": np.array([f["ci"] for f in fs]),
+                  "time_constant_s": np.array([f["time_constant_s"] for f in fs]),
+                  "time_constant_ci": np.array([f["time_constant_ci"] for f in fs]),
+                  "loglik": float(sum(f["loglik"] for f in fs)),
+                  "criterion": float(sum(f["criterion"] for f in fs)),
+                  "whiteness_p": np.array([f["whiteness_p"] for f in fs])} for m, fs in per_model.items()}
+    best = min(models, key=lambda m: models[m]["criterion"])
+    b = models[best]
+    warnings = []
+    bad = [j + 1 for j, p in enumerate(b["whiteness_p"]) if math.isfinite(p) and p < WHITENESS_LEVEL]
+    if bad:
+        warnings.append(f"the {best} model leaves the residuals of joint{'s' if len(bad) > 1 else ''} "
+                        f"{', '.join(map(str, bad))} correlated (Ljung-Box p < {WHITENESS_LEVEL:g}: "
+                        + ", ".join(f"{b['whiteness_p'][j - 1]:.2g}" for j in bad)
+                        + "); the arm's dynamics are not all in the model, and the noise std is an approximation")
+    return JointCalibration(std=b["std"], ci=b["ci"], periods=fits[0].n, tau=float(tau), actuator=best,
+                            time_constant_s=b["time_constant_s"] if best != "integrator" else np.zeros(dof),
+                            time_constant_ci=b["time_constant_ci"] if best != "integrator" else np.zeros((dof, 2)),
+                            whiteness_p=b["whiteness_p"], models=models, segments=len(fits[0].parts),
+                            warnings=warnings)
 
 
 # --------------------------------------------------------------------------------------
@@ -426,23 +638,48 @@ def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int 
     return out
 
 
-def read_joint_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """(q_measured (T+1, dof), qd_commanded (T, dof), tau) from a joint log CSV (see the module doc)."""
+def read_joint_log(path: str | Path, with_segments: bool = False):
+    """(q_measured (N, dof), qd_commanded (N - 1, dof), tau) from a joint log CSV (see the module
+    doc); with ``with_segments`` also the motion label of each row (N,): the log's ``segment``
+    column, else a new motion wherever t_s does not step by one control period (a restart)."""
     header, rows, p = _read_csv(path)
-    n = (len(header) - 1) // 2
+    has_segment = bool(header) and header[-1] == "segment"
+    cols = header[:-1] if has_segment else header
+    n = (len(cols) - 1) // 2
     want = ["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)]
-    if n < 1 or header != want:
-        raise ValueError(f"{p}: expected the columns t_s,q1_rad,...,qn_rad,qd1_rad_s,...,qdn_rad_s"
+    if n < 1 or cols != want:
+        raise ValueError(f"{p}: expected the columns t_s,q1_rad,...,qn_rad,qd1_rad_s,...,qdn_rad_s[,segment]"
                          + (f" ({','.join(want)})" if n >= 1 else "") + f", got {','.join(header)}")
     data = _numbers(rows, header, p)
     if len(data) < 2:
         raise ValueError(f"{p}: expected at least 2 rows (one per control period), got {len(data)}")
     t = data[:, 0]
     dt = np.diff(t)
-    tau = float(np.mean(dt))
-    if not (tau > 0) or np.max(np.abs(dt - tau)) > 1e-6 * max(tau, 1e-9) + 1e-9:
-        raise ValueError(f"{p}: t_s: expected times one control period apart, got steps from {dt.min():g} to {dt.max():g} s")
-    return data[:, 1:1 + n], data[:-1, 1 + n:], tau
+    label = data[:, -1] if has_segment else None
+    if label is not None and np.any(label != np.round(label)):
+        i = int(np.argmax(label != np.round(label)))
+        raise ValueError(f"{p}:{i + 2}: segment: expected an integer label, got {label[i]:g}")
+    within = np.ones(dt.size, bool) if label is None else label[1:] == label[:-1]
+    positive = dt[within & (dt > 0)]
+    if positive.size == 0:
+        raise ValueError(f"{p}: t_s: expected times one control period apart within a motion, got none")
+    tau = float(np.median(positive))
+    steps = np.abs(dt - tau) <= 1e-6 * tau + 1e-9
+    if label is None:
+        # A t_s that does not step by tau begins a new motion (a restart, or a gap).
+        label = np.concatenate([[0], np.cumsum(~steps)]).astype(float)
+    elif not np.all(steps[within]):
+        i = int(np.flatnonzero(within & ~steps)[0])
+        raise ValueError(f"{p}:{i + 3}: t_s: expected one control period ({tau:g} s) after the row before within "
+                         f"segment {int(label[i + 1])}, got a step of {dt[i]:g} s")
+    tau = float(np.mean(dt[steps & within])) if np.any(steps & within) else tau
+    q, qd = data[:, 1:1 + n], data[:-1, 1 + n:1 + 2 * n]
+    if with_segments:
+        return q, qd, tau, label.astype(int)
+    if np.any(label[1:] != label[:-1]):
+        raise ValueError(f"{p}: the log holds {len(set(label.tolist()))} motions; read it with "
+                         "read_joint_log(path, with_segments=True) and give the labels to calibrate_joints(segments=)")
+    return q, qd, tau
 
 
 def read_camera_log(path: str | Path) -> list[np.ndarray]:
@@ -469,21 +706,32 @@ def read_camera_log(path: str | Path) -> list[np.ndarray]:
     return out
 
 
-def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float) -> Path:
-    """Write a joint log CSV: q (T+1, dof) rad, qd (T, dof) rad/s (the last row's command is 0)."""
+def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segments=None) -> Path:
+    """Write a joint log CSV: q (N, dof) rad, qd (N - 1 or N, dof) rad/s (the last row's command
+    is 0). With ``segments`` (N,) motion labels a ``segment`` column is written and t_s restarts
+    at 0 with each motion."""
     q = _finite_2d(q_measured, "q_measured")
     qd = _finite_2d(qd_commanded, "qd_commanded")
     if qd.shape[0] == q.shape[0] - 1:
         qd = np.vstack([qd, np.zeros(q.shape[1])])
     if qd.shape != q.shape:
         raise ValueError(f"qd_commanded: expected shape ({q.shape[0] - 1}, {q.shape[1]}), got {np.shape(qd_commanded)}")
+    seg = None if segments is None else np.asarray(segments).reshape(-1)
+    if seg is not None and seg.shape[0] != q.shape[0]:
+        raise ValueError(f"segments: expected one label per row ({q.shape[0]}), got {seg.shape[0]}")
     n = q.shape[1]
     p = Path(path)
     with p.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)])
+        w.writerow(["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)]
+                   + (["segment"] if seg is not None else []))
+        k = 0
         for t in range(q.shape[0]):
-            w.writerow([repr(float(t * tau))] + [repr(float(v)) for v in q[t]] + [repr(float(v)) for v in qd[t]])
+            if seg is not None and t > 0 and seg[t] != seg[t - 1]:
+                k = 0
+            w.writerow([repr(float(k * tau))] + [repr(float(v)) for v in q[t]] + [repr(float(v)) for v in qd[t]]
+                       + ([str(int(seg[t]))] if seg is not None else []))
+            k += 1
     return p
 
 
@@ -580,27 +828,42 @@ def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, p
 
 
 def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: float = 0.05,
-                     path: str | Path | None = None):
-    """Drive a :class:`vsplan.arm.SimulatedArm` with random smooth joint velocity commands
-    (about ``speed`` rad/s) for ``periods`` periods and read its joints each period:
-    (q_measured (T+1, dof), qd_commanded (T, dof)) (and the CSV at ``path`` when given)."""
+                     path: str | Path | None = None, motions: int = 1):
+    """Drive a :class:`vsplan.arm.SimulatedArm` (the model's actuator and noise) with random
+    smooth joint velocity commands (about ``speed`` rad/s) for ``periods`` periods and read its
+    joints each period: (q_measured (N, dof), qd_commanded (N - 1, dof)). With ``motions`` > 1,
+    that many motions, each from rest at q_start with its own noise (run k of ``seed``), one after
+    the other: (q_measured, qd_commanded (N, dof; each motion's last command 0), segments (N,)),
+    and the CSV at ``path`` has a segment column."""
     from vsplan.arm import SimulatedArm
 
     if int(periods) < 1:
         raise ValueError(f"periods: expected at least 1, got {periods}")
-    arm = SimulatedArm(model, seed=int(seed), q0=np.asarray(q_start, dtype=float))
+    if int(motions) < 1:
+        raise ValueError(f"motions: expected at least 1, got {motions}")
     rng = np.random.default_rng(int(seed) + 7)
-    qs, qds = [arm.joint_positions()], []
-    u = np.zeros(model.dof)
-    for _ in range(int(periods)):
-        u = 0.9 * u + 0.1 * speed * rng.standard_normal(model.dof) * 3
-        arm.command_joint_velocities(u)
-        qds.append(u.copy())
-        qs.append(arm.joint_positions())
-    q, qd = np.array(qs), np.array(qds)
+    all_q, all_qd, labels = [], [], []
+    for k in range(int(motions)):
+        arm = SimulatedArm(model, seed=int(seed), run=k, q0=np.asarray(q_start, dtype=float))
+        qs, qds = [arm.joint_positions()], []
+        u = np.zeros(model.dof)
+        for _ in range(int(periods)):
+            u = 0.9 * u + 0.1 * speed * rng.standard_normal(model.dof) * 3
+            arm.command_joint_velocities(u)
+            qds.append(u.copy())
+            qs.append(arm.joint_positions())
+        all_q.append(np.array(qs))
+        all_qd.append(np.vstack([np.array(qds), np.zeros((1, model.dof))]))
+        labels.append(np.full(len(qs), k))
+    if int(motions) == 1:
+        q, qd = all_q[0], all_qd[0][:-1]
+        if path is not None:
+            write_joint_log(path, q, qd, model.tau)
+        return q, qd
+    q, qd, seg = np.vstack(all_q), np.vstack(all_qd), np.concatenate(labels)
     if path is not None:
-        write_joint_log(path, q, qd, model.tau)
-    return q, qd
+        write_joint_log(path, q, qd, model.tau, segments=seg)
+    return q, qd, seg
 
 
 # --------------------------------------------------------------------------------------

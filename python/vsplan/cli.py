@@ -154,12 +154,16 @@ def build_parser() -> argparse.ArgumentParser:
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 %% intervals",
                         description="Fit the camera's measurement noise (camera LOG.csv: repeated pose6 "
                                     "measurements at static configurations) or the arm's per-period joint noise "
-                                    "(joints LOG.csv: measured positions and commanded velocities) by maximum "
-                                    "likelihood, with 95 % intervals. Prints a scenario TOML fragment, or updates "
+                                    "(joints LOG.csv: measured positions and commanded velocities; every actuator "
+                                    "model, integrator, position_servo and velocity_lag, is fitted per joint with its "
+                                    "time constant, the models are compared by likelihood, the residuals tested for "
+                                    "whiteness; a log may hold several motions, with a segment column or a t_s that "
+                                    "restarts) by maximum likelihood, with 95 % intervals. Prints a scenario TOML fragment, or updates "
                                     "the scenario given with --write (other keys and comments kept; a key already "
                                     "set to another value is replaced only with --force). The CSV formats are in "
                                     "the README.")
-    ca.add_argument("what", choices=["camera", "joints"], help="which noise to fit")
+    ca.add_argument("what", choices=["camera", "joints"],
+                    help="which to fit: the camera's noise, or the joints' actuator and noise")
     ca.add_argument("log", metavar="LOG.csv", help="the log file")
     ca.add_argument("--model", choices=["paper", "points"], default=None,
                     help="camera noise model (default: the scenario's camera.model, else paper)")
@@ -428,10 +432,16 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     if args.what == "joints":
         if args.model or args.figure:
             raise ValueError("--model and --figure go with 'calibrate camera'")
-        q, qd, tau = calibrate.read_joint_log(args.log)
+        q, qd, tau, segments = calibrate.read_joint_log(args.log, with_segments=True)
         if sc is not None and q.shape[1] != sc.dof:
             raise ValueError(f"{args.log}: expected {sc.dof} joints (the arm of {source}), got {q.shape[1]}")
-        cal = calibrate.calibrate_joints(q, qd, tau)
+        if sc is not None and abs(tau - sc.tau) > 1e-6 * sc.tau:
+            raise ValueError(f"{args.log}: t_s steps by {tau:g} s, but the control period of {source} is "
+                             f"motion.tau_s = {sc.tau:g} s")
+        cal = calibrate.calibrate_joints(q, qd, tau, segments=segments)
+        if not args.quiet:
+            for w in cal.warnings:
+                print(f"warning: {args.log}: {w}", file=sys.stderr)
     else:
         model = args.model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
         camera = None

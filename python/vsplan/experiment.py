@@ -137,14 +137,13 @@ def _calibration_centres(sc: Scenario, arm: Any, count: int, rng: np.random.Gene
     return out
 
 
-def _stack_logs(q_logs: list[np.ndarray], u_logs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Several motion logs as one: each next log shifted to start where the last one ended, so
-    that every per-period residual is one of a log's own."""
-    Q, U = [q_logs[0]], [u_logs[0]]
-    for q, u in zip(q_logs[1:], u_logs[1:]):
-        Q.append(q[1:] - q[0] + Q[-1][-1])
-        U.append(u)
-    return np.vstack(Q), np.vstack(U)
+def _joint_log(q_logs: list[np.ndarray], u_logs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Several motion logs (q (P+1, dof), u (P, dof) each) as one log with a motion label per
+    row, for calibrate_joints(segments=): no residual spans two motions (docs/method.md s.20)."""
+    Q = np.vstack(q_logs)
+    U = np.vstack([np.vstack([u, np.zeros((1, u.shape[1]))]) for u in u_logs])
+    seg = np.concatenate([np.full(len(q), k) for k, q in enumerate(q_logs)])
+    return Q, U, seg
 
 
 def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, motions: int = 3,
@@ -206,31 +205,34 @@ def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, 
         q_logs.append(np.asarray(Q))
         u_logs.append(U)
     arm.stop()
-    Q, U = _stack_logs(q_logs, u_logs)
-    joints = _fit_joints(Q, U, sc.tau)
+    Q, U, seg = _joint_log(q_logs, u_logs)
+    joints = _fit_joints(Q, U, sc.tau, seg)
     return {"camera": cam, "joints": joints,
             "logs": {"camera_poses": len(measurements), "frames_per_pose": frames, "jitter_deg": jitter_deg,
                      "motions": motions, "motion_periods": motion_periods},
-            "camera_measurements": measurements, "camera_errors": errors, "joint_log": (Q, U)}
+            "camera_measurements": measurements, "camera_errors": errors, "joint_log": (Q, U, seg)}
 
 
-def _fit_joints(Q: np.ndarray, U: np.ndarray, tau: float) -> dict:
-    """Per-joint motion noise std from q_t - q_{t-1} - tau u_{t-1} (docs/method.md s.1)."""
+def _fit_joints(Q: np.ndarray, U: np.ndarray, tau: float, segments: np.ndarray) -> dict:
+    """The arm's actuator and per-joint motion noise, by vsplan.calibrate_joints (docs/method.md
+    s.20: every actuator model fitted, the one the log supports chosen)."""
+    from vsplan.calibrate import calibrate_joints
+
+    cal = calibrate_joints(Q, U, tau, segments=segments)
+    return {"std_rad": np.asarray(cal.std), "ci_rad": np.asarray(cal.ci), "periods": int(cal.periods),
+            "actuator": cal.actuator, "time_constant_s": np.asarray(cal.time_constant_s),
+            "time_constant_ci_s": np.asarray(cal.time_constant_ci), "whiteness_p": np.asarray(cal.whiteness_p),
+            "criterion": {k: m["criterion"] for k, m in cal.models.items()}, "warnings": list(cal.warnings),
+            "segments": int(cal.segments), "method": "vsplan.calibrate_joints"}
+
+
+def _actuator(joints: dict) -> Any:
+    """The calibrated actuator (vsplan.Actuator) of a _fit_joints result."""
     import vsplan
 
-    res = np.diff(Q, axis=0) - tau * U
-    if hasattr(vsplan, "calibrate_joints"):
-        cal = vsplan.calibrate_joints(Q, U, tau)
-        return {"std_rad": np.asarray(cal.std), "ci_rad": np.asarray(cal.ci), "periods": int(res.shape[0]),
-                "mean_rad": res.mean(axis=0), "method": "vsplan.calibrate_joints"}
-    from scipy import stats
-
-    n = res.shape[0]
-    std = np.sqrt(np.mean(res**2, axis=0))
-    lo = std * np.sqrt(n / stats.chi2.ppf(0.975, n))
-    hi = std * np.sqrt(n / stats.chi2.ppf(0.025, n))
-    return {"std_rad": std, "ci_rad": np.stack([lo, hi], axis=1), "periods": int(n), "mean_rad": res.mean(axis=0),
-            "method": "rms of the per-period residuals, chi-square intervals"}
+    if joints.get("actuator", "integrator") == "integrator":
+        return vsplan.Actuator("integrator")
+    return vsplan.Actuator(joints["actuator"], [float(v) for v in joints["time_constant_s"]])
 
 
 _NOISE_KEYS = ("k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r")
@@ -287,7 +289,7 @@ def calibrated_model(sc: Scenario, robot: Any, calibration: dict) -> Any:
 
     cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**calibration["camera"]["noise"]))
     std = np.maximum(np.asarray(calibration["joints"]["std_rad"], dtype=float), 1e-7)
-    return vsplan.Model(robot, cam, sc.target, std, sc.tau)
+    return vsplan.Model(robot, cam, sc.target, std, sc.tau, actuator=_actuator(calibration["joints"]))
 
 
 # --------------------------------------------------------------------------------------
@@ -303,6 +305,7 @@ class _Job:
     settings: Any
     noise: dict
     joint_std: np.ndarray
+    actuator: tuple            # (kind, time constants): the calibrated actuator (docs/method.md s.20)
     q_traj: np.ndarray
     seed: int
     max_stale: int
@@ -329,14 +332,23 @@ def _job_scenario(job: _Job) -> Scenario:
     return loads(job.scenario_toml, source=job.source)
 
 
+def _job_model(job: _Job, robot: Any, sc: Scenario) -> Any:
+    """The calibrated model a job's runs are predicted with: its camera noise, joint noise and actuator."""
+    import vsplan
+
+    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
+    kind, tc = job.actuator
+    return vsplan.Model(robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau,
+                        actuator=_actuator({"actuator": kind, "time_constant_s": tc}))
+
+
 def _worker_init(job: _Job) -> None:
     from vsplan.mujoco_arm import MujocoArm
     import vsplan
 
     sc = _job_scenario(job)
     arm = MujocoArm(sc, seed=0, settings=job.settings)
-    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
-    model = vsplan.Model(arm.robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau)
+    model = _job_model(job, arm.robot, sc)
     _WORKER.update(arm=arm, model=model, job=job, box=sc.box(), scenario=sc)
 
 
@@ -511,7 +523,10 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
                             camera__k_xy=cal["camera"]["noise"]["k_xy"], camera__k_z=cal["camera"]["noise"]["k_z"],
                             camera__k_rxy=cal["camera"]["noise"]["k_rxy"], camera__k_rz=cal["camera"]["noise"]["k_rz"],
                             camera__floor_t_m=cal["camera"]["noise"]["floor_t"],
-                            camera__floor_r_rad=cal["camera"]["noise"]["floor_r"], lqg__p0_std_deg=None)
+                            camera__floor_r_rad=cal["camera"]["noise"]["floor_r"], lqg__p0_std_deg=None,
+                            motion__actuator=cal["joints"]["actuator"],
+                            motion__servo_time_constant_s=(None if cal["joints"]["actuator"] == "integrator" else
+                                                           [float(v) for v in cal["joints"]["time_constant_s"]]))
         plan, info, cands, beliefs = api._do_plan(sc_cal, model, box, progress)
         # The camera model of the plan has no field of view: keep the candidates that hold the
         # tag in the image all the way, and take the most likely of those.
@@ -545,7 +560,9 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
 
     # 4. The executions.
     job = _Job(scenario_toml=sc.to_toml(), source=str(sc.source), settings=settings, noise=cal["camera"]["noise"],
-               joint_std=np.asarray(cal["joints"]["std_rad"], dtype=float), q_traj=q_traj, seed=sc.seed,
+               joint_std=np.asarray(cal["joints"]["std_rad"], dtype=float),
+               actuator=(cal["joints"]["actuator"], [float(v) for v in cal["joints"]["time_constant_s"]]),
+               q_traj=q_traj, seed=sc.seed,
                max_stale=max_stale, traces=max(sc.traces, 1))
     t0 = time.perf_counter()
     planned = _run_many(job, "planned", runs, workers, progress)
@@ -737,8 +754,7 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
     try:
         entropy = [job.seed, 1, 0]
         arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
-        cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
-        model = vsplan.Model(arm.robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau)
+        model = _job_model(job, arm.robot, sc)
         controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta,
                                               P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2))
 

@@ -3,7 +3,10 @@ AprilTag on the target, behind the :class:`vsplan.arm.Arm` interface.
 
 Nothing here is drawn from the Gaussian model the planner predicts with (docs/method.md s.1).
 The motion errors come from the physics: each joint is driven by a velocity servo (MuJoCo's
-``velocity`` actuator, gain set from the joint's inertia and a servo time constant) against the
+``velocity`` actuator, gain set from the joint's inertia and a servo time constant) or, with
+``drive = "position"``, a position servo streamed servoj style (MuJoCo's ``position`` actuator:
+the target integrates the velocity commands, the gains from the inertia put the servo's slow pole
+at the time constant; docs/method.md s.20) against the
 link inertias, joint damping, Coulomb friction and armature, plus a random actuator torque
 held for each control period; the joints are read through quantising encoders. The drives
 compensate gravity. The measurement is the pose of an AprilTag (tag36h11) detected by ViSP in
@@ -86,6 +89,7 @@ class MujocoSettings:
     detector_blur: float = 0.0
     settle_periods: int = 1                 # periods the arm holds still at the start before a run
     drive_feedforward: bool = False         # the drives reach each new command at once (acceleration feedforward)
+    drive: str = "velocity"                 # "velocity" servos, or "position" servos streamed servoj style
 
     def per_joint(self, name: str, dof: int) -> np.ndarray:
         v = np.asarray(getattr(self, name), dtype=float)
@@ -102,6 +106,10 @@ class MujocoSettings:
                 raise ValueError(f"mujoco.{name}: expected a number > 0, got {v!r}")
         for name in ("armature", "damping", "friction", "torque_noise"):
             self.per_joint(name, dof)
+        if self.drive not in ("velocity", "position"):
+            raise ValueError(f"mujoco.drive: expected \"velocity\" or \"position\", got {self.drive!r}")
+        if self.drive == "position" and self.drive_feedforward:
+            raise ValueError("mujoco.drive_feedforward: goes with mujoco.drive = \"velocity\", not \"position\"")
         n = tau / self.timestep
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
             raise ValueError(f"mujoco.timestep: expected a divisor of the control period {tau:g} s, "
@@ -160,7 +168,7 @@ _FILE_KEYS = {
     "image_width_px": "image_width", "image_height_px": "image_height", "focal_px": "focal",
     "principal_px": "principal", "image_noise": "image_noise", "tag_size_m": "tag_size", "tag_id": "tag_id",
     "detector_decimate": "detector_decimate", "detector_blur_px": "detector_blur", "settle_periods": "settle_periods",
-    "drive_feedforward": "drive_feedforward",
+    "drive_feedforward": "drive_feedforward", "drive": "drive",
 }
 
 
@@ -358,10 +366,14 @@ def build_spec(mujoco: Any, robot: Any, hand_eye: np.ndarray, target: np.ndarray
     spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1], diffuse=[0.3, 0.3, 0.3], castshadow=False)
     spec.worldbody.add_camera(name="outside", pos=[0, 0, 0], quat=[1, 0, 0, 0])
 
-    # Velocity servos: force = kv (u - qdot), kv from the joint's inertia at q = 0 (see MujocoArm).
+    # Velocity servos, force = kv (u - qdot), or position servos, force = kp (r - q) - kv qdot;
+    # the gains from the joint's inertia (MujocoArm._set_servo_gains).
     for i in range(dof):
         a = spec.add_actuator(name=f"servo{i + 1}", target=f"q{i + 1}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_velocity(kv=1.0)
+        if settings.drive == "position":
+            a.set_to_position(kp=1.0, kv=1.0)
+        else:
+            a.set_to_velocity(kv=1.0)
     del tau
     return spec
 
@@ -539,6 +551,9 @@ class MujocoArm(Arm):
         d.act[:] = 0.0
         d.ctrl[:] = 0.0
         d.qfrc_applied[:] = 0.0
+        self._servo_target = q.copy()   # a position servo holds where the arm was placed
+        if self.settings.drive == "position":
+            d.ctrl[: self._dof] = q
         self._mj.mj_forward(self.model, d)
         self._placed = True
 
@@ -725,16 +740,33 @@ class MujocoArm(Arm):
         mj.mj_forward(self.model, d)
         M = np.zeros((self.model.nv, self.model.nv))
         mj.mj_fullM(self.model, d, M)
-        kv = np.diag(M)[: self._dof] / float(self.settings.servo_time_constant)
-        self.servo_gains = kv
-        for i in range(self._dof):
-            self.model.actuator_gainprm[i, 0] = kv[i]
-            self.model.actuator_biasprm[i, 2] = -kv[i]
+        inertia = np.diag(M)[: self._dof]
+        T = float(self.settings.servo_time_constant)
+        if self.settings.drive == "position":
+            # I s^2 + kv s + kp with roots -1/T (the slow pole the arm follows its target with)
+            # and -9/T: kv = 10 I / T, kp = 9 I / T^2.
+            kv, kp = 10.0 * inertia / T, 9.0 * inertia / T**2
+            self.servo_gains = kp
+            for i in range(self._dof):
+                self.model.actuator_gainprm[i, 0] = kp[i]
+                self.model.actuator_biasprm[i, 1] = -kp[i]
+                self.model.actuator_biasprm[i, 2] = -kv[i]
+        else:
+            kv = inertia / T
+            self.servo_gains = kv
+            for i in range(self._dof):
+                self.model.actuator_gainprm[i, 0] = kv[i]
+                self.model.actuator_biasprm[i, 2] = -kv[i]
         mj.mj_resetData(self.model, d)
 
     def _advance(self, u: np.ndarray, disturb: bool = True) -> None:
         d = self.data
-        d.ctrl[: self._dof] = u
+        if self.settings.drive == "position":
+            # servoj: the position target moves by the command over the period, sent at its start.
+            self._servo_target = self._servo_target + self._tau * u
+            d.ctrl[: self._dof] = self._servo_target
+        else:
+            d.ctrl[: self._dof] = u
         if self.settings.drive_feedforward:
             # A drive with acceleration feedforward reaches the new command within a physics step;
             # the servo then holds it against the disturbances. Without it the joints lag the

@@ -384,6 +384,13 @@ def command_jump(belief: Any, max_joint_accel: Any, joint_noise_var: Any = None)
     a jump of several standard deviations beyond max_joint_accel tau is clipped, and then the
     closed loop ends less accurate than predicted. joint_noise_var: diag(M) (default from the
     belief's model is not known here: pass it), rad^2."""
+    if int(getattr(belief, "joint_state_size", belief.dof)) != int(belief.dof):
+        # A lagged actuator (docs/method.md s.20): the engine's validity has the jump's spread
+        # with the actuator's F_t = A + B L_{t-1} (s.19), which is the same quantity.
+        v = _core.assess_validity(belief)
+        step = np.asarray(max_joint_accel, dtype=float) * float(belief.tau)
+        jump = np.asarray(v.correction_jump_std)
+        return float(np.max(jump[1:] / step[None, :])) if jump.shape[0] > 1 else 0.0
     L = np.asarray(belief.L)
     lam = L[:, 0, 0] if L.ndim == 3 and L.shape[0] else np.zeros(0)
     steps = lam.size

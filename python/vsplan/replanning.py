@@ -152,6 +152,13 @@ class ReplanningController:
                  settings: Any = None, wait: bool = False, **plan_options: Any):
         if not isinstance(model, _core.Model):
             raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
+        if model.actuator.lagged:
+            # A re-plan starts its trajectory at rest where the arm is believed to be (s.18); a lagging
+            # arm mid-motion is not at rest (its servo targets or drive velocities), which the plans
+            # do not model yet (docs/method.md s.20).
+            raise ValueError(f"model: re-planning supports the integrator actuator only, got "
+                             f"{model.actuator.kind!r} (docs/method.md s.18, s.20); run the plan with "
+                             "vsplan.CaptureController instead")
         tau = float(model.tau)
         if not (isinstance(period, (int, float)) and math.isfinite(period)) or period < tau * (1 - 1e-9):
             raise ValueError(f"period: expected a re-planning period of at least the control period tau = {tau:g} s, "

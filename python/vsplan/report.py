@@ -64,6 +64,11 @@ def verdict_html(report: dict) -> str:
                    f'&le; {_pct(v.get("clip_probability"))} anywhere, &le; {_pct(v.get("late_clip_probability"))} where it '
                    f'persists to the capture; the run aborts with probability &le; {_pct(v.get("abort_probability"))}; '
                    f'a measurement is gated with probability {_pct(v.get("gate_probability"))}.</p>')
+    plan = report.get("plan") or {}
+    if plan.get("actuator", "integrator") != "integrator":   # docs/method.md s.20
+        out.append(f'<p class="small">Actuator: {html.escape(str(plan["actuator"]))} (docs/method.md s.20); the trajectory '
+                   f'holds the goal for its last {int(plan.get("hold_steps", 0))} periods '
+                   f'({float(plan.get("hold_s", 0.0)):.3g} s) while the joints settle, and the prediction covers the hold.</p>')
     return "\n".join(out)
 
 
@@ -128,12 +133,22 @@ def check_writable(folder: Path, names: Iterable[str], force: bool) -> None:
                 raise OutputExists(f"{p}: exists; not overwritten without --force")
 
 
-def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float) -> Path:
-    """The trajectory as CSV: a header ``t_s,q1_rad,...``, one row per control period."""
+#: The comment line that says how many last rows hold the goal (docs/method.md s.20).
+HOLD_COMMENT = "# vsplan hold:"
+
+
+def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, hold_steps: int = 0) -> Path:
+    """The trajectory as CSV: a header ``t_s,q1_rad,...``, one row per control period. With
+    ``hold_steps`` > 0 a comment line ``# vsplan hold: the last N rows (S s) hold the goal``
+    follows (the rows are in the file; the readers skip comments)."""
     q = np.asarray(q_traj, dtype=float)
     t = np.arange(q.shape[0]) * tau
     header = ",".join(["t_s"] + [f"q{i + 1}_rad" for i in range(q.shape[1])])
     np.savetxt(path, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.17g")
+    if hold_steps > 0:
+        with Path(path).open("a", encoding="utf-8") as f:
+            f.write(f"{HOLD_COMMENT} the last {int(hold_steps)} rows ({hold_steps * tau:.6g} s) hold the goal "
+                    "while the lagging joints settle (docs/method.md s.20)\n")
     return Path(path)
 
 

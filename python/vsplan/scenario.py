@@ -202,6 +202,10 @@ class Scenario:
     # known), and the simulated true target's offset d (6,) or None (drawn from the prior each run).
     target_prior_std: np.ndarray = field(default_factory=lambda: np.zeros(6))
     target_offset: np.ndarray | None = None
+    # The actuator (docs/method.md s.20): vsplan.Actuator (motion.actuator, servo_time_constant_s;
+    # None: the integrator), and planner.hold_s (None: from the actuator).
+    actuator: Any = None
+    hold_s: float | None = None
 
     # -- builders -----------------------------------------------------------------------
 
@@ -230,7 +234,12 @@ class Scenario:
         _require(vsplan, "Model")
         prior = self.target_prior_std if self.has_target_prior else None
         return vsplan.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
-                            self.joint_noise_std, self.tau, target_prior_std=prior)
+                            self.joint_noise_std, self.tau, target_prior_std=prior, actuator=self.actuator)
+
+    @property
+    def actuator_kind(self) -> str:
+        """motion.actuator: "integrator", "position_servo" or "velocity_lag" (docs/method.md s.20)."""
+        return "integrator" if self.actuator is None else str(self.actuator.kind)
 
     @property
     def has_target_prior(self) -> bool:
@@ -321,6 +330,10 @@ class Scenario:
             "target": self.target.tolist(),
             "hand_eye": self.hand_eye.tolist(),
             "joint_noise_std_rad": self.joint_noise_std.tolist(),
+            "actuator": self.actuator_kind,
+            "servo_time_constant_s": (None if self.actuator is None or not self.actuator.lagged
+                                      else list(map(float, self.actuator.time_constant_s))),
+            "hold_s": self.hold_s,
             "camera_noise": dict(self.camera_noise),
             "box_center_m": self.box_center.tolist(),
             "box_half_width_m": self.box_half_width.tolist(),
@@ -447,6 +460,8 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         box_orientation=np.asarray(spec.get("box_orientation", np.eye(3)), dtype=float),
         target_prior_std=np.asarray(spec["target_prior_std"], dtype=float),
         target_offset=arr(spec["target_offset"]),
+        actuator=spec.get("actuator"),
+        hold_s=None if spec.get("hold_s") is None else float(spec["hold_s"]),
     )
 
 

@@ -70,11 +70,23 @@ int main(int argc, char** argv) {
           sink += g.K.back()(0, 0);
         },
         repeats);
+    // The same scene with a position servo (docs/method.md s.20: the state doubles), timed in
+    // this same run so that the ratio is measured under the same load.
+    const vsplan::Model servo =
+        model.with_actuator(vsplan::Actuator(vsplan::ActuatorKind::kPositionServo, vsplan::Vec::Constant(1, 0.06)));
+    const double servo_us = best_us(
+        [&] {
+          const vsplan::Belief b = vsplan::propagate(servo, q);
+          sink += b.ee_cov(steps)(0, 0);
+        },
+        repeats);
     const vsplan::Belief b = vsplan::propagate(model, q);
     std::printf(
         "{\"model\": \"%s\", \"steps\": %d, \"propagate_us\": %.3f, \"propagate_us_per_step\": %.4f, "
-        "\"gains_us\": %.3f, \"final_ee_cov_trace_m2\": %.6e}\n",
-        name.c_str(), steps, propagate_us, propagate_us / steps, gains_us, b.ee_cov(steps).trace());
+        "\"gains_us\": %.3f, \"servo_propagate_us\": %.3f, \"servo_over_integrator\": %.3f, "
+        "\"final_ee_cov_trace_m2\": %.6e}\n",
+        name.c_str(), steps, propagate_us, propagate_us / steps, gains_us, servo_us, servo_us / propagate_us,
+        b.ee_cov(steps).trace());
     if (sink == 1234.5) std::puts("");  // keeps the work from being optimised away
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_lqgmp: %s\n", e.what());

@@ -60,7 +60,7 @@ TEST(ScenarioFile, DefaultsFilledAndIntegersExact) {
 TEST(ScenarioFile, MessagesNameFileLineAndKey) {
   EXPECT_EQ(error_of("[motion]\ntau = 0.05\n"),
             "s.toml:2: motion.tau: unknown key (did you mean 'motion.tau_s'?); keys of [motion]: tau_s, joint_noise_std_deg, "
-            "max_joint_speed_deg_s, max_joint_accel_deg_s2");
+            "max_joint_speed_deg_s, max_joint_accel_deg_s2, actuator, servo_time_constant_s");
   EXPECT_EQ(error_of(small("candidates = 3", "candidates = 0")),
             "s.toml:" + std::to_string(line_of("candidates = 3")) + ": planner.candidates: out of range: expected an integer >= 1 and <= 10000, got 0");
   EXPECT_EQ(error_of(small("method = \"truncation\"", "method = \"bogus\"")),

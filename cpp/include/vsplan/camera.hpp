@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 
+#include "vsplan/actuator.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/rng.hpp"
 #include "vsplan/robot.hpp"
@@ -155,11 +156,13 @@ class VSPLAN_EXPORT Model {
   /// The camera is copied (Camera::clone).
   /// target_prior_std: stds of the target's pose error d (docs/method.md s.12), [m, m, m, rad,
   /// rad, rad] about the target frame's axes, each finite and >= 0; zero: the target is known.
+  /// actuator: how the joints answer the commands (actuator.hpp, docs/method.md s.20); the
+  /// paper's integrator by default.
   Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau,
-        const Vec6& target_prior_std = Vec6::Zero());
+        const Vec6& target_prior_std = Vec6::Zero(), const Actuator& actuator = Actuator());
   /// The camera is shared (not null).
   Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
-        double tau, const Vec6& target_prior_std = Vec6::Zero());
+        double tau, const Vec6& target_prior_std = Vec6::Zero(), const Actuator& actuator = Actuator());
 
   const Robot& robot() const { return robot_; }
   const Camera& camera() const { return *camera_; }
@@ -175,10 +178,17 @@ class VSPLAN_EXPORT Model {
   const Vec6& target_prior_std() const { return prior_std_; }
   /// Whether some target prior std is > 0: the estimate then covers [joints; target offset].
   bool has_target_prior() const { return (prior_std_.array() > 0.0).any(); }
-  /// The size of the estimated state: dof, or dof + 6 with a target prior (docs/method.md s.12).
-  int state_size() const { return dof() + (has_target_prior() ? 6 : 0); }
+  /// The actuator, its time constants one per joint (docs/method.md s.20).
+  const Actuator& actuator() const { return actuator_; }
+  /// The arm's states: dof, or 2 dof with a lagged actuator ([q; s], actuator.hpp).
+  int joint_state_size() const { return actuator_.states_per_joint() * dof(); }
+  /// The size of the estimated state: the arm's states, then 6 more with a target prior
+  /// (docs/method.md s.12, s.20).
+  int state_size() const { return joint_state_size() + (has_target_prior() ? 6 : 0); }
   /// The same model with another target prior.
   Model with_target_prior(const Vec6& target_prior_std) const;
+  /// The same model with another actuator.
+  Model with_actuator(const Actuator& actuator) const;
 
  private:
   Robot robot_;
@@ -187,6 +197,7 @@ class VSPLAN_EXPORT Model {
   Vec sigma_;
   double tau_;
   Vec6 prior_std_ = Vec6::Zero();
+  Actuator actuator_;
 };
 
 }  // namespace vsplan

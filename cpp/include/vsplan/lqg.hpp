@@ -21,9 +21,15 @@ struct BeliefValidity;   // validity.hpp
 ///
 /// The estimated state has n = state_size entries: the joint deviation (dof), followed, when the
 /// model has a target prior, by the target's pose error d (6; docs/method.md s.12).
+/// With a lagged actuator (docs/method.md s.20) the arm's part of the state is [q; s] (2 dof:
+/// the joints, then the servo targets or the drive velocities), and the target error follows.
 struct VSPLAN_EXPORT LqgGains {
   int dof = 0;
-  int state_size = 0;            ///< n: dof, or dof + 6 with an uncertain target
+  int state_size = 0;            ///< n: the arm's states (dof, or 2 dof lagged), + 6 with an uncertain target
+  int joint_states = 0;          ///< the arm's states: dof, or 2 dof with a lagged actuator
+  /// The deviation's transition and input matrices with a lagged actuator (n x n, n x dof:
+  /// xb_t = A xb_{t-1} + B ub_{t-1} + [m_t; 0]); empty for the integrator (A = I, B = [tau I; 0]).
+  Mat A, B;
   int steps = 0;                 ///< l
   double alpha = 1.0;            ///< LQR state weight they were computed with, C = alpha I
   double beta = 1.0;             ///< LQR input weight, D = beta I
@@ -45,8 +51,10 @@ struct VSPLAN_EXPORT LqgGains {
   /// (docs/method.md s.10: no update, K_t = 0, where 0).
   std::vector<std::uint8_t> visible;
   std::vector<Mat> P;            ///< filter covariance P_t, t = 0..l, n x n (P_0 = P0)
-  /// Whether the estimate includes the target's pose error (state_size = dof + 6).
-  bool uncertain_target() const { return state_size > dof; }
+  /// Whether the estimate includes the target's pose error (state_size = joint_states + 6).
+  bool uncertain_target() const { return state_size > (joint_states > 0 ? joint_states : dof); }
+  /// Whether the arm's model is a lagged actuator (joint_states = 2 dof).
+  bool lagged() const { return A.size() > 0; }
 };
 
 /// The belief along a nominal trajectory: LQG-MP's Gaussian of [true dev; estimate] and
@@ -55,16 +63,26 @@ class VSPLAN_EXPORT Belief {
  public:
   Belief() = default;
   /// state_size: n, the estimated state's size (dof, or dof + 6 with an uncertain target; 0 = dof).
-  Belief(int dof, int steps, int state_size = 0);
+  /// joint_states: the arm's states (dof, or 2 dof with a lagged actuator; 0 = dof).
+  Belief(int dof, int steps, int state_size = 0, int joint_states = 0);
 
   int dof() const { return dof_; }
   int state_size() const { return n_; }
   int steps() const { return steps_; }   ///< l; there are l+1 time points
   double tau() const { return tau_; }
 
-  /// Nominal states x*_t, (l+1) x dof, rad; and controls u*_t, (l+1) x dof, rad/s (u*_l = 0).
+  /// Nominal joints x*_t, (l+1) x dof, rad; and controls u*_t, (l+1) x dof, rad/s (u*_l = 0).
+  /// With a lagged actuator x* is where the joints are, behind the commanded path (s.20).
   const RowMat& x_nominal() const { return x_nominal_; }
   const RowMat& u_nominal() const { return u_nominal_; }
+  /// The commanded trajectory the belief was computed for ((l+1) x dof, rad; u*_t its
+  /// differences over tau): x_nominal itself for the integrator.
+  const RowMat& q_command() const { return q_command_.size() ? q_command_ : x_nominal_; }
+  /// The arm's whole nominal state [q*_t, s*_t], (l+1) x joint_state_size (x_nominal for the
+  /// integrator).
+  const RowMat& actuator_nominal() const { return actuator_nominal_.size() ? actuator_nominal_ : x_nominal_; }
+  /// The arm's states: dof, or 2 dof with a lagged actuator.
+  int joint_state_size() const { return na_; }
 
   /// The joints' block of X_t (X_t = top-left n x n block of R_t): joint-space covariance at
   /// step t, dof x dof, rad^2.
@@ -139,13 +157,15 @@ class VSPLAN_EXPORT Belief {
   void set_pose_frame(const Mat3& O) { pose_frame_ = O; }
   RowMat& x_nominal_mut() { return x_nominal_; }
   RowMat& u_nominal_mut() { return u_nominal_; }
+  RowMat& q_command_mut() { return q_command_; }
+  RowMat& actuator_nominal_mut() { return actuator_nominal_; }
   void set_gains(std::shared_ptr<const LqgGains> g) { gains_ = std::move(g); }
   void set_tau(double tau) { tau_ = tau; }
 
  private:
-  int dof_ = 0, n_ = 0, steps_ = 0;
+  int dof_ = 0, n_ = 0, na_ = 0, steps_ = 0;
   double tau_ = 0;
-  RowMat x_nominal_, u_nominal_;
+  RowMat x_nominal_, u_nominal_, q_command_, actuator_nominal_;
   std::vector<double> state_cov_, R_, ee_mean_, ee_cov_, ee_nominal_, state_mean_;
   std::vector<double> tool_rotation_, motion_cov_, motion_mean_, pose_mean_, pose_cov_;
   Mat3 pose_frame_ = Mat3::Identity();

@@ -166,6 +166,10 @@ struct VSPLAN_EXPORT PlanOptions {
   double max_clip_probability = 0.5;
   /// Closed-loop Monte Carlo runs of the chosen plan (0 = no check; docs/method.md s.19).
   long check_runs = 0;
+  /// Periods at the goal appended to every candidate, as seconds (docs/method.md s.20): the
+  /// lagging joints settle and the tracker corrects; the prediction covers them. Negative: from
+  /// the model's actuator (Actuator::default_hold, 0 for the integrator).
+  double hold_s = -1.0;
   /// Checks at most: where one disagrees, the candidate is re-timed with more room and checked
   /// again, then the next candidate in the ranking.
   int check_attempts = 4;
@@ -198,6 +202,8 @@ struct VSPLAN_EXPORT PlanResult {
   Vec probabilities;                ///< (candidates)
   std::vector<int> ranking;         ///< candidate indices, most likely first
   int best = -1;
+  /// Periods each candidate holds the goal at its end (PlanOptions::hold_s, docs/method.md s.20).
+  int hold_steps = 0;
   Belief best_belief;
   std::vector<Belief> beliefs;      ///< every candidate's, with keep_beliefs
   RowMat goals;                     ///< (goals x dof)

@@ -70,6 +70,9 @@ VSPLAN_EXPORT const char* frame_event_name(FrameEvent e);
 
 /// The world of docs/method.md s.1:
 ///   x_t = x_{t-1} + tau u_{t-1} + m_t,   m_t ~ N(0, M), M = diag(joint_noise_std^2)
+/// or, with a lagged actuator in the model (docs/method.md s.20, actuator.hpp), its two states a
+/// joint with the disturbance m_t on the joint; the arm starts at rest (a servo's target at the
+/// joint, a drive's velocity zero).
 ///   z_t = the camera's sample_measurement at the true tool pose (EyeInHandCamera: h(x_t) + n_t,
 ///         n_t ~ N(0, N(x_t)); PointCamera: estimate_pose of the projected points plus pixel noise)
 /// with no measurement where the camera does not see the target. With a target prior in the
@@ -97,8 +100,11 @@ class VSPLAN_EXPORT GaussianPlant final : public Plant {
   bool finite() const override { return finite_; }
   std::unique_ptr<Plant> clone() const override;
 
-  /// Places the true joints at q (no draw), e.g. for a given start.
+  /// Places the true joints at q (no draw), e.g. for a given start, the arm at rest there.
   void set_joints(const Eigen::Ref<const Vec>& q);
+  /// The lagged actuator's second states (a servo's targets, rad, or a drive's velocities,
+  /// rad/s); empty for the integrator.
+  const Vec& actuator_state() const { return s_; }
   /// Every run's true target is model.target() @ offset (a rigid 4x4, checked); none: drawn from
   /// the model's target prior each run (the model's target when it has none).
   void set_target_offset(const std::optional<Mat4>& offset);
@@ -122,6 +128,10 @@ class VSPLAN_EXPORT GaussianPlant final : public Plant {
   bool has_faults_ = false;
   Rng rng_{0, 0};
   Vec x_, sigma_;
+  Vec s_;              // the lagged actuator's second states (empty: the integrator)
+  ActuatorStep act_;   // its per-joint coefficients
+  bool lag_ = false, servo_ = false;
+  inline void rest_actuator();
   Mat4 T_ = Mat4::Identity();
   Mat J_empty_;
   bool finite_ = true;
@@ -147,10 +157,28 @@ inline bool GaussianPlant::measure(Vec6& z) {
                             : model_.camera().evaluate(T_, J_empty_, target_, z, nullptr, nullptr);
 }
 
+inline void GaussianPlant::rest_actuator() {
+  if (lag_) {
+    if (servo_)
+      s_ = x_;
+    else
+      s_.setZero();
+  }
+}
+
 inline void GaussianPlant::apply(const Eigen::Ref<const Vec>& u) {
   const int n = model_.dof();
   const double tau = model_.tau();
-  for (int j = 0; j < n; ++j) x_[j] += tau * u[j] + (motion_noise_ ? sigma_[j] * rng_.normal() : 0.0);
+  if (lag_) {
+    for (int j = 0; j < n; ++j) {
+      const double s = s_[j];
+      s_[j] = act_.a22[j] * s + act_.b2[j] * u[j];
+      x_[j] = act_.a11[j] * x_[j] + act_.a12[j] * s + act_.b1[j] * u[j] +
+              (motion_noise_ ? sigma_[j] * rng_.normal() : 0.0);
+    }
+  } else {
+    for (int j = 0; j < n; ++j) x_[j] += tau * u[j] + (motion_noise_ ? sigma_[j] * rng_.normal() : 0.0);
+  }
   update_pose();
 }
 

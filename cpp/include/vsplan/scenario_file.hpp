@@ -90,6 +90,8 @@ struct VSPLAN_EXPORT ScenarioSpec {
   Mat4 target = Mat4::Identity();     ///< bTo
   CameraNoise noise;                  ///< the camera noise coefficients
   Vec joint_noise_std;                ///< (dof) rad
+  Actuator actuator;                  ///< motion.actuator and motion.servo_time_constant_s (docs/method.md s.20)
+  double hold_s = -1.0;               ///< planner.hold_s, s (negative: not given, from the actuator)
   double tau = 0.05;                  ///< control period, s
   Vec max_joint_speed;                ///< (dof) rad/s, or empty when not given
   Vec max_joint_accel;                ///< (dof) rad/s^2, or empty when not given

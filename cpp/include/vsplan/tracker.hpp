@@ -104,7 +104,7 @@ struct VSPLAN_EXPORT TrackerState {
 
   // Workspace of the step.
   Mat P_minus, HP, X, K, KN, IKH, tmp;
-  Vec dev;
+  Vec dev, xa;
   Vec6 y, Sy;
   Mat6 S;
   Eigen::LLT<Mat6> llt;
@@ -184,6 +184,8 @@ class VSPLAN_EXPORT Tracker {
   const Vec& step_n(TrackerState& s, const double* z, bool have_z, bool valid_z) const;
   template <int N>
   void limit(TrackerState& s, std::uint32_t& flags) const;
+  template <int N>
+  void predict_cov(TrackerState& s, const Eigen::Ref<const Mat>& P, Eigen::Map<Eigen::Matrix<double, N, N>> Pm) const;
   // The last command issued is zero (the arm is commanded to rest).
   bool settled_(const TrackerState& s) const { return s.u_prev.cwiseAbs().maxCoeff() == 0.0; }
   const Vec& finish_zero(TrackerState& s, std::uint32_t flags) const;
@@ -215,6 +217,21 @@ inline const Vec& Tracker::step(TrackerState& s, const double* z) const {
     for (int i = 0; i < 6; ++i) valid = valid && std::isfinite(z[i]);
   if (dof_ == 6 && ns_ == 6) return step_n<6>(s, valid ? z : nullptr, z != nullptr, valid);
   return step_n<Eigen::Dynamic>(s, valid ? z : nullptr, z != nullptr, valid);
+}
+
+template <int N>
+inline void Tracker::predict_cov(TrackerState& s, const Eigen::Ref<const Mat>& P, Eigen::Map<Eigen::Matrix<double, N, N>> Pm) const {
+  // P- = A P A' + M (A = I for the integrator; s.20 for a lagged actuator).
+  const LqgGains& g = *gains_;
+  const int ns = ns_;
+  if (g.lagged()) {
+    Eigen::Map<Mat> tmp(s.IKH.data(), ns, ns);   // free until the update
+    tmp.noalias() = g.A * P;
+    Pm.noalias() = tmp * g.A.transpose();
+  } else {
+    Pm = P;
+  }
+  Pm += Eigen::Map<const Eigen::Matrix<double, N, N>>(M_.data(), ns, ns);
 }
 
 template <int N>
@@ -282,11 +299,20 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
     // docs/method.md s.4: R_0 = blkdiag(P0, 0); the first estimate is the nominal start.
     if (valid_z) flags |= kStepNoUpdate;
   } else {
-    // Predict (A = I, B = tau I, V = I; with the target error B = [tau I; 0], s.12).
-    if constexpr (N == Eigen::Dynamic)
-      xt.head(nu) += tau_ * ub;
-    else
+    // Predict (A = I, B = tau I, V = I; with the target error B = [tau I; 0], s.12; with a
+    // lagged actuator the actuator's A and B, s.20).
+    if constexpr (N == Eigen::Dynamic) {
+      if (g.lagged()) {
+        Eigen::Map<Vec> xa(s.xa.data(), ns);
+        xa.noalias() = g.A * xt;
+        xa.noalias() += g.B * ub;
+        xt = xa;
+      } else {
+        xt.head(nu) += tau_ * ub;
+      }
+    } else {
       xt.noalias() += tau_ * ub;
+    }
     const bool planned_update = g.visible[t] != 0;
     if (!planned_update) flags |= kStepNotVisible;
     bool accepted = false;
@@ -299,8 +325,7 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
         accepted = s.last_d2 <= settings_.gate_threshold;
       } else {
         Eigen::Map<MatN> Pm(s.P_minus.data(), ns, ns);
-        Pm = Eigen::Map<const MatN>(s.P.data(), ns, ns);
-        Pm += Eigen::Map<const MatN>(M_.data(), ns, ns);
+        predict_cov<N>(s, Eigen::Map<const MatN>(s.P.data(), ns, ns), Pm);
         Eigen::Map<Mat6N> HP(s.HP.data(), 6, ns);
         HP.noalias() = H * Pm;
         s.S.noalias() = HP * H.transpose();
@@ -350,7 +375,9 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
         Eigen::Map<MatN>(s.P.data(), ns, ns) = Eigen::Map<const MatN>(g.P[t - 1].data(), ns, ns);
         s.nominal_cov = false;
       }
-      Eigen::Map<MatN>(s.P.data(), ns, ns) += Eigen::Map<const MatN>(M_.data(), ns, ns);
+      Eigen::Map<MatN> P(s.P.data(), ns, ns), tmp(s.tmp.data(), ns, ns);
+      tmp = P;
+      predict_cov<N>(s, tmp, P);
     }
   }
 
@@ -359,13 +386,13 @@ inline const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z,
   // trajectory moved with the estimated target, xt_q - Gamma dt (s.12).
   double deviation;
   if constexpr (N == Eigen::Dynamic) {
-    if (ns != nu) {
+    if (g.uncertain_target()) {
       Eigen::Map<Vec> dev(s.dev.data(), nu);
       dev.noalias() = g.goal_shift * xt.tail(6);
       dev = xt.head(nu) - dev;
       deviation = dev.cwiseAbs().maxCoeff();
     } else {
-      deviation = xt.cwiseAbs().maxCoeff();
+      deviation = xt.head(nu).cwiseAbs().maxCoeff();   // the joints (s.20: not the actuator's states)
     }
   } else {
     deviation = xt.cwiseAbs().maxCoeff();

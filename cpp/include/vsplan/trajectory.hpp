@@ -53,6 +53,10 @@ VSPLAN_EXPORT void check_trajectory_limits(const Robot& robot, const Eigen::Ref<
 VSPLAN_EXPORT RowMat time_parameterize(const Eigen::Ref<const RowMat>& waypoints, double tau,
                                        const MotionLimits& limits);
 
+/// traj with its last row repeated `steps` more times (>= 0): the arm commanded to stay at the
+/// goal for that many periods (docs/method.md s.20).
+VSPLAN_EXPORT RowMat hold_at_goal(const Eigen::Ref<const RowMat>& traj, int steps);
+
 /// Duration (s) of the unstretched profile of time_parameterize (before rounding up to
 /// whole periods).
 VSPLAN_EXPORT double path_duration(const Eigen::Ref<const RowMat>& waypoints, const MotionLimits& limits);
