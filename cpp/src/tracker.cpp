@@ -162,8 +162,9 @@ void Tracker::init(const Model& model, const Eigen::Ref<const RowMat>& q_traj) {
   settings_.P0 = P0_;
   steps_ = static_cast<int>(q_traj.rows()) - 1;
   // The nominal joints: the commanded rows, or where a lagged actuator has them (s.20).
+  q_cmd_ = q_traj;
   q_nom_ = model.actuator().lagged() ? RowMat(actuator_nominal(model.actuator(), tau_, q_traj).leftCols(dof_))
-                                     : RowMat(q_traj);
+                                     : q_cmd_;
   u_nom_ = (q_traj.bottomRows(steps_) - q_traj.topRows(steps_)) / tau_;
   M_ = Mat::Zero(ns_, ns_);
   M_.topLeftCorner(dof_, dof_) = model.motion_cov();

@@ -598,9 +598,11 @@ class MujocoArm(Arm):
         self.commands += 1
 
     def stop(self) -> None:
-        """Command zero velocity and let the servos bring the arm to rest (one period)."""
+        """Command zero velocity and let the servos bring the arm to rest (one period). A position
+        servo is at rest already: it holds its target, and the arm is left where the last period
+        ended (the pose the prediction is for, docs/method.md s.20)."""
         self.stopped = True
-        if self._placed:
+        if self._placed and self.settings.drive != "position":
             self._advance(np.zeros(self._dof), disturb=False)
 
     # -- physics and camera ------------------------------------------------------------------

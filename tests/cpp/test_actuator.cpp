@@ -111,7 +111,8 @@ TEST(Actuator, NoiseFreeTrackerAndPlantStayOnTheNominal) {
     GaussianPlant plant(m, false, false);
     TrackerState st = tr.make_state();
     plant.start(q.row(0).transpose(), Mat(), 1, 0);
-    const RowMat& nom = tr.nominal();
+    const RowMat& nom = tr.nominal_joints();
+    EXPECT_TRUE(tr.nominal().isApprox(q));
     for (int t = 0; t < tr.steps(); ++t) {
       EXPECT_LT((plant.joints() - nom.row(t).transpose()).cwiseAbs().maxCoeff(), 1e-9) << t;
       Vec6 z;

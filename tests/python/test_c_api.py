@@ -340,3 +340,38 @@ def test_an_uncertain_target_from_the_scenario(lib, tmp_path):
         assert b"d_out" in lib.vsplan_last_error()
     finally:
         lib.vsplan_controller_destroy(c)
+
+
+def test_a_servo_arm_from_the_scenario(lib, tmp_path):
+    # [motion] actuator reaches the C controller (docs/method.md s.20): it tracks the lagging joints
+    # the Python controller tracks, command for command, on a simulated servo arm.
+    sc = vsplan.scenario.load_default().replace(motion__actuator="position_servo",
+                                                motion__servo_time_constant_s=[0.06] * 6)
+    path = sc.save(tmp_path / "servo.toml")
+    model = sc.model()
+    plan = vsplan.plan(model, sc.q_start, sc.box(), candidates=1, q_goal=sc.q_goal, check_runs=0,
+                       **{"max_joint_speed": sc.max_joint_speed, "max_joint_accel": sc.max_joint_accel})
+    q_traj = np.asarray(plan.candidates[plan.best])
+    assert plan.hold_steps > 0
+    csv = vsplan.report.write_trajectory(tmp_path / "trajectory.csv", q_traj, sc.tau, hold_steps=plan.hold_steps)
+    c = lib.vsplan_controller_create(str(path).encode(), str(csv).encode())
+    assert c, lib.vsplan_last_error().decode()
+    try:
+        assert lib.vsplan_controller_steps(c) == q_traj.shape[0] - 1
+        row = arr(6)
+        lib.vsplan_controller_nominal(c, q_traj.shape[0] - 1, ptr(row))
+        np.testing.assert_array_equal(list(row), q_traj[-1])   # the commanded rows
+        py = vsplan.CaptureController(model, q_traj, settings=sc.tracker_settings())
+        arm = vsplan.arm.SimulatedArm(model, seed=5, q0=q_traj[0])
+        u = arr(6)
+        while not lib.vsplan_controller_done(c):
+            z = arm.target_measurement()
+            assert lib.vsplan_controller_step(c, None if z is None else ptr(from_np(z)), ptr(u)) >= 0
+            np.testing.assert_allclose(list(u), py.step(z), rtol=0, atol=1e-12)
+            arm.command_joint_velocities(np.array(list(u)))
+        x = arr(6)
+        assert lib.vsplan_controller_estimate(c, ptr(x)) == 0   # the joints, not the servo targets
+        np.testing.assert_allclose(list(x), py.estimate, rtol=0, atol=1e-12)
+        assert np.abs(arm.joint_positions() - q_traj[-1]).max() < 2e-3
+    finally:
+        lib.vsplan_controller_destroy(c)

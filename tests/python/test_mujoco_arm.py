@@ -250,3 +250,35 @@ def test_drives_with_feedforward_follow_the_kinematic_model(paper):
     lag = s.servo_time_constant * np.abs(u)
     assert np.all(np.abs(out[False]) > 0.5 * lag)          # about u * T behind
     assert np.all(np.abs(out[True]) < 0.1 * lag)
+
+
+@pytest.mark.parametrize("drive,T,expected", [("position", 0.05, "position_servo"), ("velocity", 0.02, "velocity_lag")])
+def test_the_drives_are_identified_from_their_joint_log(paper, drive, T, expected):
+    """docs/method.md s.20: a joint log of the physics arm's own drives (three motions from rest)
+    is recognised by vsplan.calibrate_joints, with the drive's time constant (a position servo's
+    slow pole sits at T, its fast one at T / 9)."""
+    s = MujocoSettings.from_scenario(paper)
+    s.drive, s.servo_time_constant, s.drive_feedforward = drive, T, False
+    a = MujocoArm(paper, seed=4, settings=s)
+    rng = np.random.default_rng(6)
+    qs, us, seg = [], [], []
+    try:
+        for k in range(3):
+            a.place(paper.q_start)
+            u = np.zeros(6)
+            for t in range(120):
+                qs.append(a.joint_positions())
+                u = 0.85 * u + 0.15 * rng.normal(0, math.radians(6), 6) if t < 119 else np.zeros(6)
+                us.append(u.copy())
+                seg.append(k)
+                a.command_joint_velocities(u)
+    finally:
+        a.close()
+    cal = vsplan.calibrate_joints(np.array(qs), np.array(us), paper.tau, segments=np.array(seg))
+    assert cal.actuator == expected, cal.models
+    well = cal.time_constant_ci[:, 1] < 10 * T      # joints whose lag the log resolves
+    assert well.sum() >= 4
+    # A position servo's gains put its pole at T; a velocity servo's gain is set from the inertia at
+    # the start, which the motion, the coupling and the joint damping change by tens of percent.
+    tol = 0.25 if drive == "position" else 0.5
+    assert np.all(np.abs(cal.time_constant_s[well] / T - 1) < tol), cal.time_constant_s

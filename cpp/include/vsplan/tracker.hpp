@@ -146,7 +146,11 @@ class VSPLAN_EXPORT Tracker {
   int state_size() const { return ns_; }
   int steps() const { return steps_; }   ///< l
   double tau() const { return tau_; }
-  const RowMat& nominal() const { return q_nom_; }
+  /// The trajectory it tracks, as commanded ((l+1) x dof, rad).
+  const RowMat& nominal() const { return q_cmd_; }
+  /// Where the joints are nominally: nominal() itself, or behind it with a lagged actuator
+  /// (docs/method.md s.20).
+  const RowMat& nominal_joints() const { return q_nom_; }
   const TrackerSettings& settings() const { return settings_; }
   const LqgGains& gains() const { return *gains_; }
   const std::shared_ptr<const LqgGains>& gains_ptr() const { return gains_; }
@@ -195,7 +199,8 @@ class VSPLAN_EXPORT Tracker {
   Mat4 target_ = Mat4::Identity();
   TrackerSettings settings_;
   std::shared_ptr<const LqgGains> gains_;
-  RowMat q_nom_;             // (l+1) x dof
+  RowMat q_cmd_;             // (l+1) x dof, the commanded rows
+  RowMat q_nom_;             // (l+1) x dof, the nominal joints (q_cmd_ unless lagged)
   RowMat u_nom_;             // l x dof
   Mat M_;                    // blkdiag(diag(sigma^2), 0), state_size square
   Mat P0_;                   // the joints' start covariance (the gains' P0 adds the target prior)
