@@ -1,6 +1,7 @@
 // Bindings of scenario_file.hpp: the one scenario reader, called by vsplan.scenario, and the
 // trajectory CSV reader, the roll-pitch-yaw convention and the shipped model table it uses.
 #include "vsplan/scenario_file.hpp"
+#include "vsplan/files.hpp"
 
 #include "bindings.hpp"
 
@@ -71,6 +72,19 @@ void bind_scenario_file(py::module_& m) {
       .def("to_dict", &table_to_dict, "{section: {key: value}} in the schema's order, file units.")
       .def("__repr__", [](const ScenarioTable& t) { return "<ScenarioTable " + t.source + ">"; });
 
+  m.def(
+      "read_regular_file",
+      [](const std::string& path, const std::string& what, std::size_t max_bytes) {
+        std::string data;
+        {
+          py::gil_scoped_release release;
+          data = read_regular_file(path, what, max_bytes);
+        }
+        return py::bytes(data);
+      },
+      py::arg("path"), py::arg("what"), py::arg("max_bytes"),
+      "The bytes of a regular file of at most max_bytes (the engine's bounded reader: a FIFO, a device or a "
+      "folder is refused at once); ValueError naming the file and what it should be otherwise.");
   m.def("scenario_schema", &scenario_schema, "The scenario schema (TOML text), as compiled into the engine.");
   m.def("scenario_keys", &scenario_keys, "Every 'section.key' of the scenario schema, in order.");
   m.def("read_scenario_table", &read_scenario_table, py::arg("text"), py::arg("source") = "<string>",

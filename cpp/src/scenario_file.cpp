@@ -1,5 +1,6 @@
 #include "vsplan/scenario_file.hpp"
 
+#include "vsplan/files.hpp"
 #include "vsplan/point_camera.hpp"
 
 #include <dlfcn.h>
@@ -157,42 +158,6 @@ std::string suggest(const std::string& name, const std::vector<std::string>& opt
 }
 
 // ---------------------------------------------------------------- reading files
-
-std::string read_regular_file(const std::string& path, const std::string& what, std::size_t max_bytes) {
-  // O_NONBLOCK: opening a FIFO must not wait for a writer; it is refused below.
-  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-  if (fd < 0) {
-    const int e = errno;
-    if (e == ENOENT || e == ENOTDIR) throw std::invalid_argument(path + ": no such " + what + " file");
-    throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(e));
-  }
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(errno));
-  if (S_ISDIR(st.st_mode)) throw std::invalid_argument(path + ": is a folder, not a " + what + " file");
-  if (!S_ISREG(st.st_mode))
-    throw std::invalid_argument(path + ": not a regular file (a device, pipe or socket); expected a " + what + " file");
-  const auto too_large = [&] {
-    return std::invalid_argument(path + ": " + what + " file too large: more than " + std::to_string(max_bytes >> 20) + " MiB");
-  };
-  if (static_cast<std::uint64_t>(st.st_size) > max_bytes) throw too_large();
-  std::string out;
-  char buf[65536];
-  while (true) {
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throw std::invalid_argument(path + ": cannot read the " + what + " file: " + std::strerror(errno));
-    }
-    if (n == 0) break;
-    out.append(buf, static_cast<std::size_t>(n));
-    if (out.size() > max_bytes) throw too_large();
-  }
-  return out;
-}
 
 std::string parent_dir(const std::string& path) {
   const fs::path p = fs::path(path).parent_path();
@@ -838,7 +803,9 @@ Robot scenario_robot(const ScenarioTable& t, const std::string& base_dir, const 
   if (path.is_relative()) path = fs::path(base_dir) / path;
   std::error_code ec;
   path = fs::absolute(path, ec).lexically_normal();
-  if (!fs::is_regular_file(path, ec)) t.fail("robot.urdf", "no such file " + quoted(path.string()));
+  if (!fs::is_regular_file(path, ec))
+    t.fail("robot.urdf", fs::exists(path, ec) ? quoted(path.string()) + " is not a regular file (a folder, pipe or device)"
+                                               : "no such file " + quoted(path.string()));
   const bool xacro = path.extension() == ".xacro";
   if (!xacro && t.has("robot.xacro_args"))
     t.fail("robot.xacro_args", "goes with a .xacro robot.urdf, got " + quoted(path.string()));
