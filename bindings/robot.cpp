@@ -74,24 +74,27 @@ joint_limits: (dof, 2), default [-pi, pi] (revolute) and [-1, 1] m (prismatic).)
       .def_static(
           "from_urdf",
           [](py::object path_obj, const std::string& base_link, const std::string& tip_link, py::object tool,
-             py::object xacro_args, py::object package_path) {
+             py::object xacro_args, py::object package_path, py::object trust_xacro) {
             const std::string path = py::str(py::module_::import("os").attr("fspath")(path_obj));
             const auto tool_m = optional_transform(tool, "tool");
             const bool xacro = path.size() >= 6 && path.compare(path.size() - 6, 6, ".xacro") == 0;
             if (!xacro && xacro_args.is_none()) return Robot::from_urdf(path, base_link, tip_link, tool_m);
             // xacro runs in Python (the xacro package from PyPI): vsplan.urdf.read expands it.
-            const py::object desc = py::module_::import("vsplan.urdf").attr("read")(path, xacro_args, package_path);
+            const py::object desc =
+                py::module_::import("vsplan.urdf").attr("read")(path, xacro_args, package_path, trust_xacro);
             return Robot::from_urdf_string(desc.attr("xml").cast<std::string>(), base_link, tip_link, tool_m,
                                            desc.attr("source").cast<std::string>());
           },
           py::arg("path"), py::arg("base_link"), py::arg("tip_link"), py::arg("tool") = py::none(),
-          py::arg("xacro_args") = py::none(), py::arg("package_path") = py::none(),
+          py::arg("xacro_args") = py::none(), py::arg("package_path") = py::none(), py::arg("trust_xacro") = py::none(),
           R"doc(Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
 
 A path ending in .xacro is expanded first with the xacro package (pip install 'vsplan[xacro]'):
 xacro_args {name: value} sets its <xacro:arg> values; $(find pkg) and package://pkg/ resolve
 through package_path (a path, a list, or an os.pathsep-separated string), else the environment's
-VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. Mesh files are not needed (missing ones are noted in
+VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. The expansion is safe (no code, no environment, no
+file outside the file's folder and the package path) unless trust_xacro=True (docs/security.md).
+Mesh files are not needed (missing ones are noted in
 the 'vsplan.urdf' log). A link name not in the file is answered with the closest names.)doc")
       .def_static(
           "from_urdf_string",
@@ -162,12 +165,15 @@ fk(q) == joint_frames(q)[-1] @ flange_from_last_joint @ tool.)doc")
       "urdf_links",
       [](const std::string& xml, const std::string& source) {
         py::list out;
-        for (const auto& l : urdf_links(xml, source)) out.append(py::make_tuple(l.name, l.parent, l.joint, l.joint_type));
+        for (const auto& l : urdf_links(xml, source))
+          out.append(py::make_tuple(l.name, l.parent, l.joint, l.joint_type, l.problem));
         return out;
       },
       py::arg("xml"), py::arg("source") = "<string>",
-      "The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),\n"
-      "parent, joint and joint_type '' for the root. Errors name `source` and the line.");
+      "The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type, problem),\n"
+      "parent, joint and joint_type '' for the root; problem: why Robot.from_urdf refuses a chain through\n"
+      "the joint ('' when it can model it). Errors (not a tree: several parents, a closed loop) name\n"
+      "`source` and the line.");
   m.def("model_names", &model_names, "Names of the robot models compiled into the engine.");
   m.def("load_model", &load_model, py::arg("name"), "A compiled-in robot model by name.");
 }

@@ -1,5 +1,7 @@
 #include "vsplan/robot.hpp"
 
+#include "vsplan/files.hpp"
+
 #include <console_bridge/console.h>
 #include <tinyxml.h>
 #include <urdf_parser/urdf_parser.h>
@@ -547,6 +549,59 @@ struct ParsedUrdf {
   std::unique_ptr<UrdfLines> lines;
 };
 
+// A URDF is a tree: every link the child of at most one joint, and no closed loop (urdfdom
+// accepts a loop that the root does not reach, and a link given two parents keeps the last; the
+// walks from a link to the root would then go round forever). Checked on the document, before
+// urdfdom builds anything, in time linear in its size.
+void check_tree(const TiXmlDocument& doc, const std::string& source) {
+  const TiXmlElement* root = doc.FirstChildElement("robot");
+  if (!root) return;  // urdfdom reports it
+  struct Edge {
+    std::string joint, parent;
+    int line;
+  };
+  std::map<std::string, Edge> parent_of;  // child link -> the joint above it
+  for (const TiXmlElement* e = root->FirstChildElement("joint"); e; e = e->NextSiblingElement("joint")) {
+    const char* name = e->Attribute("name");
+    const TiXmlElement* c = e->FirstChildElement("child");
+    const TiXmlElement* p = e->FirstChildElement("parent");
+    const char* child = c ? c->Attribute("link") : nullptr;
+    const char* parent = p ? p->Attribute("link") : nullptr;
+    if (!name || !child || !parent) continue;  // urdfdom reports it
+    const std::string where = "urdf " + source + " line " + std::to_string(e->Row()) + ": joint '" + name + "'";
+    if (std::string(child) == parent)
+      throw std::invalid_argument(where + ": link '" + child + "' is its own parent (a closed loop); a URDF is a tree");
+    auto [it, fresh] = parent_of.emplace(child, Edge{name, parent, e->Row()});
+    if (!fresh)
+      throw std::invalid_argument(where + ": link '" + child + "' already has a parent, joint '" + it->second.joint +
+                                  "' (line " + std::to_string(it->second.line) +
+                                  "); a link with several parents closes a loop, and a URDF is a tree "
+                                  "(vsplan cannot model closed chains)");
+  }
+  // Each link at most one parent: follow the parents from every link, colouring what is done.
+  std::map<std::string, int> state;  // 1: on the current walk, 2: reaches a root
+  for (const auto& kv : parent_of) {
+    std::vector<std::string> walk;
+    std::string link = kv.first;
+    while (true) {
+      auto st = state.find(link);
+      if (st != state.end() && st->second == 2) break;
+      if (st != state.end() && st->second == 1) {
+        const Edge& e = parent_of.at(link);
+        throw std::invalid_argument("urdf " + source + " line " + std::to_string(e.line) + ": joint '" + e.joint +
+                                    "': a closed loop through link '" + link +
+                                    "' (its parents lead back to it); a URDF is a tree (vsplan cannot model closed chains)");
+      }
+      state[link] = 1;
+      walk.push_back(link);
+      auto up = parent_of.find(link);
+      if (up == parent_of.end()) break;
+      link = up->second.parent;
+    }
+    for (const auto& l : walk) state[l] = 2;
+  }
+}
+
 ParsedUrdf parse_urdf(const std::string& xml, const std::string& source) {
   TiXmlDocument doc;
   doc.Parse(xml.c_str());
@@ -562,6 +617,7 @@ ParsedUrdf parse_urdf(const std::string& xml, const std::string& source) {
   }
   ParsedUrdf parsed;
   parsed.lines = std::make_unique<UrdfLines>(doc);
+  check_tree(doc, source);
   std::string messages;
   route_console_messages();
   urdf_messages = &messages;
@@ -589,6 +645,28 @@ const char* joint_type_name(int type) {
   }
 }
 
+// Why the engine cannot model joint j in a chain ("" when it can): the one place both
+// Robot::from_urdf_string (which refuses it) and urdf_links (so `vsplan models`) ask.
+std::string joint_problem(const urdf::Joint& j, const UrdfLines& lines, const std::string& source) {
+  const std::string where = "urdf " + source + " line " + std::to_string(lines.of_joint(j.name)) + ": joint '" + j.name + "'";
+  if (j.type == urdf::Joint::FLOATING || j.type == urdf::Joint::PLANAR)
+    return where + " is " + joint_type_name(j.type) + "; expected revolute, continuous, prismatic or fixed";
+  if (j.type != urdf::Joint::FIXED && j.mimic)
+    return where + " mimics joint '" + j.mimic->joint_name +
+           "' (a coupled joint); vsplan models independent joints only: make it fixed, or end the chain before it";
+  if (j.type != urdf::Joint::FIXED) {
+    const double norm = std::sqrt(j.axis.x * j.axis.x + j.axis.y * j.axis.y + j.axis.z * j.axis.z);
+    if (!(norm > 1e-9) || !std::isfinite(norm))
+      return where + ": expected a non-zero finite axis, got (" + std::to_string(j.axis.x) + ", " +
+             std::to_string(j.axis.y) + ", " + std::to_string(j.axis.z) + ")";
+  }
+  if ((j.type == urdf::Joint::REVOLUTE || j.type == urdf::Joint::PRISMATIC) && j.limits &&
+      !(j.limits->lower <= j.limits->upper))
+    return where + ": expected limit lower <= upper, got lower=" + std::to_string(j.limits->lower) +
+           " upper=" + std::to_string(j.limits->upper);
+  return "";
+}
+
 }  // namespace
 
 std::vector<UrdfLink> urdf_links(const std::string& xml, const std::string& source) {
@@ -605,6 +683,7 @@ std::vector<UrdfLink> urdf_links(const std::string& xml, const std::string& sour
       l.parent = link->parent_joint->parent_link_name;
       l.joint = link->parent_joint->name;
       l.joint_type = joint_type_name(link->parent_joint->type);
+      l.problem = joint_problem(*link->parent_joint, *parsed.lines, source);
     }
     out.push_back(l);
     std::vector<std::pair<int, urdf::LinkConstSharedPtr>> children;
@@ -645,18 +724,10 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   for (const auto& j : joints) {
     const std::string where = "urdf " + source + " line " + std::to_string(lines.of_joint(j->name)) + ": joint '" + j->name + "'";
     const KDL::Frame f = to_kdl(j->parent_to_joint_origin_transform);
+    const std::string problem = joint_problem(*j, lines, source);
+    if (!problem.empty()) throw std::invalid_argument(problem);
     KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
-    if (j->type != urdf::Joint::FIXED) {
-      const double norm = axis.Norm();
-      if (!(norm > 1e-9) || !std::isfinite(norm))
-        throw std::invalid_argument(where + ": expected a non-zero finite axis, got (" + std::to_string(j->axis.x) + ", " +
-                                    std::to_string(j->axis.y) + ", " + std::to_string(j->axis.z) + ")");
-      axis = axis / norm;
-    }
-    if ((j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::PRISMATIC) && j->limits &&
-        !(j->limits->lower <= j->limits->upper))
-      throw std::invalid_argument(where + ": expected limit lower <= upper, got lower=" + std::to_string(j->limits->lower) +
-                                  " upper=" + std::to_string(j->limits->upper));
+    if (j->type != urdf::Joint::FIXED) axis = axis / axis.Norm();
     switch (j->type) {
       case urdf::Joint::REVOLUTE:
       case urdf::Joint::CONTINUOUS: {
@@ -699,11 +770,9 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
 
 Robot Robot::from_urdf(const std::string& path, const std::string& base_link, const std::string& tip_link,
                        const std::optional<Mat4>& tool) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument("path: cannot read URDF file '" + path + "'");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return from_urdf_string(ss.str(), base_link, tip_link, tool, "'" + path + "'");
+  const std::string xml = read_regular_file(path, "URDF", kMaxUrdfBytes);
+  check_utf8(xml, path, "URDF");
+  return from_urdf_string(xml, base_link, tip_link, tool, "'" + path + "'");
 }
 
 int Robot::dof() const { return static_cast<int>(impl_->pre.size()); }

@@ -124,7 +124,7 @@ class Robot:
         The robot Robot.recipe() described.
         """
     @staticmethod
-    def from_urdf(path: typing.Any, base_link: str, tip_link: str, tool: typing.Any = None, xacro_args: typing.Any = None, package_path: typing.Any = None) -> Robot:
+    def from_urdf(path: typing.Any, base_link: str, tip_link: str, tool: typing.Any = None, xacro_args: typing.Any = None, package_path: typing.Any = None, trust_xacro: typing.Any = None) -> Robot:
         """
         Robot from the chain base_link -> tip_link of a URDF file (urdfdom). Limits from the URDF.
         
@@ -1370,7 +1370,7 @@ class CaptureController:
     controller aborts and ramps the command down to zero within max_joint_accel (`finished` once it
     is zero). After that, and after done, step returns zeros and changes nothing.
     """
-    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.Any = None, beta: typing.Any = None, settings: typing.Any = None, **kwargs) -> None:
+    def __init__(self, model: Model, q_traj: typing.Any, alpha: typing.Any = None, beta: typing.Any = None, settings: typing.Any = None, *, unlimited: bool = False, **kwargs) -> None:
         """
         Build the controller; gains are computed here (or taken from a Belief).
         
@@ -1936,6 +1936,9 @@ def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | ty
     with max_joint_speed and max_joint_accel.
     max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
+def read_regular_file(path: str, what: str, max_bytes: int) -> bytes:
+    """The bytes of a regular file of at most max_bytes (the engine's bounded reader: a FIFO, a device or a folder is refused at once); ValueError naming the file and what it should be otherwise."""
+
 def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
     """
     Parse scenario TOML and check it against the schema (keys, types, lengths, ranges).

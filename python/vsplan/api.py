@@ -73,8 +73,9 @@ class Progress:
     """Messages and progress bars on stderr. ``bars``: draw bars (meant for a terminal);
     ``messages``: one line per stage. Both off: silent."""
 
-    def __init__(self, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28):
-        self.bars, self.messages, self.width = bars, messages, width
+    def __init__(self, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28,
+                 counts: bool = False):
+        self.bars, self.messages, self.width, self.counts = bars, messages, width, counts
         self.stream = stream if stream is not None else sys.stderr
 
     def log(self, msg: str) -> None:
@@ -98,12 +99,25 @@ class Progress:
         self.stream.write(f"\r{label[:40]:40s} [{'#' * self.width}] done {elapsed:6.1f} s\n")
         self.stream.flush()
 
-    def task(self, label: str, fn: Callable[..., T], *args: Any, stoppable: bool = False, **kwargs: Any) -> T:
+    def task(self, label: str, fn: Callable[..., T], *args: Any, stoppable: bool = False, counted: bool = False,
+             **kwargs: Any) -> T:
         """Run fn(*args, **kwargs); while it runs (the engine releases the GIL), animate a bar.
         ``stoppable``: fn takes ``stop=`` (a vsplan.StopToken), requested on Ctrl-C so that
-        the engine returns within about a second."""
+        the engine returns within about a second. ``counted``: fn takes ``progress=`` and calls it
+        as progress(done, total): the bar fills with it, and without bars (``counts``) a line
+        every 10 s says how far it is."""
         self.log(f"{label} ...") if not self.bars else None
         t0 = time.perf_counter()
+        state: dict[str, Any] = {"frac": None, "said": t0}
+        if counted:
+            def on_progress(done: int, total: int) -> None:
+                state["frac"] = done / max(total, 1)
+                now = time.perf_counter()
+                if not self.bars and self.counts and (now - state["said"] >= 10.0 or done == total):
+                    state["said"] = now
+                    print(f"{label}: {done} of {total} done, {now - t0:.0f} s", file=self.stream, flush=True)
+
+            kwargs["progress"] = on_progress
         if not self.bars:
             # In the calling thread the engine call itself turns Ctrl-C into a stop.
             out = fn(*args, **kwargs)
@@ -133,7 +147,7 @@ class Progress:
         tick = 0
         try:
             while not finished.wait(0.1):
-                self._draw(label, None, time.perf_counter() - t0, tick)
+                self._draw(label, state["frac"], time.perf_counter() - t0, tick)
                 tick += 1
         except KeyboardInterrupt:
             if stop is not None:
@@ -574,15 +588,18 @@ def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, star
 # The commands
 
 
-def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, package_path=None) -> dict:
+def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, package_path=None,
+                trust_xacro: bool | None = None) -> dict:
     """The shipped robot models: name, dof, joint types and limits (rad or m). With ``urdf``
-    (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf"."""
+    (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf";
+    a .xacro expanded safely unless ``trust_xacro`` (docs/security.md)."""
     from vsplan import models
 
     if urdf is not None:
         from vsplan import urdf as urdf_files
 
-        return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path)})
+        return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path,
+                                                                                    trust_xacro)})
 
     out = []
     for name in models.names():
@@ -1068,13 +1085,16 @@ def _write_map_csv(path: Path, pm: Any) -> Path:
     """One row per target: index, position (mm), probability, reachable, the reason if not."""
     import csv
 
-    with open(path, "w", newline="", encoding="utf-8") as f:
+    reach = pm.reachable
+    from vsplan import files
+
+    with files.atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["target", "x_mm", "y_mm", "z_mm", "probability", "reachable", "reason"])
         for k in range(len(pm)):
             x, y, z = (1e3 * pm.targets[k, :3, 3]).tolist()
             w.writerow([k, f"{x:.6g}", f"{y:.6g}", f"{z:.6g}", repr(float(pm.probabilities[k])),
-                        int(pm.trajectories[k] is not None), pm.reasons[k]])
+                        int(reach[k]), pm.reasons[k]])
     return Path(path)
 
 
@@ -1097,7 +1117,8 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     t0 = time.perf_counter()
     pm = progress.task(f"mapping {grid.targets.shape[0]} targets x {candidates} candidates", mapping.probability_map,
                        model, sc.q_start, box, grid.targets, candidates=candidates, seed=sc.seed, alpha=sc.alpha,
-                       beta=sc.beta, scheduler=scheduler, threads=sc.threads, **_map_plan_options(sc))
+                       beta=sc.beta, scheduler=scheduler, threads=sc.threads, stoppable=True, counted=True,
+                       **_map_plan_options(sc))
     pm.grid, pm.axes = grid.shape, grid.axes
     info = pm.to_dict() | {"orientation": grid.orientation, "best_rpy_deg": None}
     files = ["map.json", "map.csv", "map.html", "scenario.toml"]

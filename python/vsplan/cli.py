@@ -41,6 +41,14 @@ def _common(p: argparse.ArgumentParser, scenario: bool = True, output: bool = Tr
                        help="output folder (default: the scenario's output.folder)")
         p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--quiet", "-q", action="store_true", help="no messages or progress bars on stderr")
+    if scenario:
+        _trust(p)
+
+
+def _trust(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trust-xacro", action="store_true",
+                   help="expand a .xacro robot with the full xacro language (it may run code, read environment "
+                        "variables and any file); by default a robot file is data (README: Trust model)")
 
 
 def _check(p: argparse.ArgumentParser) -> None:
@@ -170,11 +178,13 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--scenario", default=None, metavar="SCENARIO.toml",
                     help="the scenario whose camera the log is of (for --model points; default: --write's)")
     ca.add_argument("--write", default=None, metavar="SCENARIO.toml", help="update this scenario file with the fit")
-    ca.add_argument("--force", action="store_true", help="replace keys the scenario already sets to other values")
+    ca.add_argument("--force", action="store_true",
+                    help="replace keys the scenario already sets to other values, and an existing --figure file")
     ca.add_argument("--figure", default=None, metavar="FILE.png",
                     help="camera: write the fitted noise against the measured spread")
     ca.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
     ca.add_argument("--quiet", "-q", action="store_true", help="no messages on stderr")
+    _trust(ca)
     ca.set_defaults(func=_cmd_calibrate, seed=None)
 
     m = sub.add_parser("models", help="list the shipped robot models, or the chains of a URDF/xacro file",
@@ -189,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default $VSPLAN_PACKAGE_PATH, else $ROS_PACKAGE_PATH)")
     m.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
     m.add_argument("--quiet", "-q", action="store_true", help=argparse.SUPPRESS)
+    _trust(m)
     m.set_defaults(func=_cmd_models, seed=None)
     return p
 
@@ -200,7 +211,7 @@ def _progress(args: argparse.Namespace) -> api.Progress:
     if args.quiet:
         return api.Progress()
     tty = sys.stdout.isatty() and sys.stderr.isatty()
-    return api.Progress(bars=tty, messages=False)
+    return api.Progress(bars=tty, messages=False, counts=True)
 
 
 def _check_count(name: str, value: int | None, minimum: int) -> None:
@@ -425,8 +436,12 @@ def _cmd_replan(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from vsplan import calibrate, scenario
+    from vsplan import calibrate, files, scenario
 
+    if args.figure:   # before any work: the no-overwrite rule of every output (--force replaces)
+        files.check_output(args.figure, args.force)
+    if args.write:
+        files.check_output(args.write, True)   # it is edited in place, but never through a link
     source = args.scenario or args.write
     sc = scenario.load(source) if source else None
     if args.what == "joints":
@@ -456,11 +471,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         doc["figure"] = str(calibrate.figure(args.figure, cal))
     if args.write:
         path = Path(args.write)
-        text, changed = calibrate.update_scenario_text(path.read_text(encoding="utf-8"), cal.scenario_values(),
-                                                       force=args.force, source=str(path))
+        # The document's keys are edited (vsplan.toml_edit), its bytes otherwise kept (CRLF too);
+        # the result is checked to be a valid scenario, then replaces the file atomically.
+        text, changed = calibrate.update_scenario_text(files.read_text(path, "scenario", 1 << 20),
+                                                       cal.scenario_values(), force=args.force, source=str(path))
         scenario.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
         if changed:
-            path.write_text(text, encoding="utf-8")
+            files.write_atomic(path, text)
         doc["written"] = {"file": str(path), "changed": changed}
 
     def human(d: dict) -> None:
@@ -546,13 +563,25 @@ def _cmd_models_urdf(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from vsplan import urdf
+
+    seed = getattr(args, "seed", None)
+    if seed is not None and not 0 <= seed <= 2**63 - 1:   # the option's fault, not the scenario file's
+        print(f"vsplan {args.command}: error: --seed: expected an integer from 0 to {2**63 - 1}, got {seed}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
-        return int(args.func(args) or 0)
+        with urdf.trusting(bool(getattr(args, "trust_xacro", False))):
+            return int(args.func(args) or 0)
     except (ScenarioError, report.OutputExists) as e:
         print(f"vsplan: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (ValueError, OSError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if isinstance(e, OSError) and msg.startswith("[Errno"):   # the cause in words, with the file
+            from vsplan import files
+
+            msg = files.os_error_message(e) if e.filename else (e.strerror or msg)
         print(f"vsplan {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except RuntimeError as e:

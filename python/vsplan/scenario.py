@@ -206,6 +206,9 @@ class Scenario:
     # None: the integrator), and planner.hold_s (None: from the actuator).
     actuator: Any = None
     hold_s: float | None = None
+    # Whether a .xacro robot.urdf is expanded with the full xacro language (robot.trust_xacro, or
+    # load(trust_xacro=True), or the CLI's --trust-xacro); else safely (docs/security.md).
+    trust_xacro: bool = False
 
     # -- builders -----------------------------------------------------------------------
 
@@ -215,7 +218,7 @@ class Scenario:
 
     def robot(self):
         """The arm (vsplan.Robot) with the tool applied."""
-        return _build_robot(self.table, self._base_dir())
+        return _build_robot(self.table, self._base_dir(), self.trust_xacro)
 
     def camera(self):
         """The camera: vsplan.EyeInHandCamera (camera.model = "paper") or vsplan.PointCamera
@@ -299,7 +302,8 @@ class Scenario:
             text = _dump(raw)
         except TypeError as e:
             raise ScenarioError(f"{self.source}: {e}") from None
-        return _from_table(_engine(_core.read_scenario_table, text, self.source, False), self._base_dir())
+        return _from_table(_engine(_core.read_scenario_table, text, self.source, False), self._base_dir(),
+                           self.trust_xacro or None)
 
     def to_toml(self) -> str:
         """The scenario as TOML, every key written out (defaults included), file units.
@@ -312,9 +316,9 @@ class Scenario:
 
     def save(self, path: str | Path) -> Path:
         """Write :meth:`to_toml` to ``path``; returns the path."""
-        path = Path(path)
-        path.write_text(self.to_toml(), encoding="utf-8")
-        return path
+        from vsplan import files
+
+        return files.write_atomic(path, self.to_toml())
 
     def summary(self) -> dict:
         """The scenario's numbers for a JSON report (SI units)."""
@@ -380,22 +384,25 @@ def load_default() -> Scenario:
     return load(default_path())
 
 
-def load(path: str | Path) -> Scenario:
-    """Read and validate a scenario file; a shipped scenario may be given by name ("paper")."""
+def load(path: str | Path, trust_xacro: bool | None = None) -> Scenario:
+    """Read and validate a scenario file; a shipped scenario may be given by name ("paper").
+    ``trust_xacro=True`` expands a .xacro robot with the full xacro language (as the key
+    robot.trust_xacro = true does); by default it is expanded safely (docs/security.md)."""
     p = Path(path)
     if not p.exists() and p.suffix == "" and (_DATA / f"{p.name}.toml").is_file():
         p = _DATA / f"{p.name}.toml"
     table = _engine(_core.load_scenario_table, str(p))
-    return _from_table(table, p.resolve().parent)
+    return _from_table(table, p.resolve().parent, trust_xacro)
 
 
-def loads(text: str, source: str = "<string>", base_dir: str | Path | None = None) -> Scenario:
+def loads(text: str, source: str = "<string>", base_dir: str | Path | None = None,
+          trust_xacro: bool | None = None) -> Scenario:
     """A scenario from TOML text; ``source`` names it in messages, ``base_dir`` anchors
-    a relative URDF path (default: the current directory)."""
+    a relative URDF path (default: the current directory); ``trust_xacro`` as for :func:`load`."""
     if not isinstance(text, str):
         raise ScenarioError(f"{source}: expected TOML text (str), got {type(text).__name__}")
     table = _engine(_core.read_scenario_table, text, str(source))
-    return _from_table(table, Path(base_dir) if base_dir is not None else Path.cwd())
+    return _from_table(table, Path(base_dir) if base_dir is not None else Path.cwd(), trust_xacro)
 
 
 def _engine(f: Any, *args: Any) -> Any:
@@ -406,9 +413,12 @@ def _engine(f: Any, *args: Any) -> Any:
         raise ScenarioError(str(e)) from None
 
 
-def _from_table(table: Any, base_dir: Path) -> Scenario:
+def _from_table(table: Any, base_dir: Path, trust_xacro: bool | None = None) -> Scenario:
+    from vsplan import urdf
+
     source = table.source
-    robot = _build_robot(table, base_dir)
+    trust = bool(table.to_dict().get("robot", {}).get("trust_xacro", False)) or urdf.trusted(trust_xacro)
+    robot = _build_robot(table, base_dir, trust)
     spec = _engine(_core.scenario_spec, table, robot)
     raw = table.to_dict()
     arr = lambda v: None if v is None else np.asarray(v, dtype=float)  # noqa: E731
@@ -462,21 +472,23 @@ def _from_table(table: Any, base_dir: Path) -> Scenario:
         target_offset=arr(spec["target_offset"]),
         actuator=spec.get("actuator"),
         hold_s=None if spec.get("hold_s") is None else float(spec["hold_s"]),
+        trust_xacro=trust,
     )
 
 
-def _build_robot(table: Any, base_dir: Path):
-    """The scenario's arm (robot.model or robot.urdf, with the tool), by the engine's reader."""
+def _build_robot(table: Any, base_dir: Path, trust_xacro: bool = False):
+    """The scenario's arm (robot.model or robot.urdf, with the tool), by the engine's reader; a
+    .xacro expanded safely unless ``trust_xacro``."""
     from vsplan import models
 
     robot = table.to_dict().get("robot", {})
     urdf_xml = None
     if str(robot.get("urdf", "")).endswith(".xacro"):
-        urdf_xml = _expand_xacro(table, robot, base_dir)
+        urdf_xml = _expand_xacro(table, robot, base_dir, trust_xacro)
     return _engine(_core.scenario_robot, table, str(base_dir), str(models.data_dir()), urdf_xml)
 
 
-def _expand_xacro(table: Any, robot: dict, base_dir: Path) -> str | None:
+def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = False) -> str | None:
     """robot.urdf a .xacro file: its URDF text, expanded with robot.xacro_args and
     robot.package_path (entries relative to the scenario file). None when the file is missing
     (the engine's reader reports that)."""
@@ -485,7 +497,7 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path) -> str | None:
     path = Path(robot["urdf"])
     path = path if path.is_absolute() else base_dir / path
     if not path.is_file():
-        return None
+        return None   # the engine's reader names what it is (missing, a pipe, a folder)
     where = lambda key: f"{table.source}" + (f":{table.lines[key]}" if key in table.lines else "")  # noqa: E731
     search = None
     if "package_path" in robot:
@@ -496,7 +508,7 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path) -> str | None:
         except ValueError as e:
             raise ScenarioError(f"{where('robot.package_path')}: robot.package_path: {str(e).split(': ', 1)[1]}") from None
     try:
-        return urdf.read(path, robot.get("xacro_args") or {}, search).xml
+        return urdf.read(path, robot.get("xacro_args") or {}, search, trust_xacro=bool(trust_xacro)).xml
     except ValueError as e:
         msg = str(e)
         key = "robot.xacro_args" if msg.startswith("xacro_args") else "robot.urdf"

@@ -10,6 +10,8 @@ for kinematics: those that cannot be found are left as they are, with a note.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import logging
 import os
 import threading
@@ -18,6 +20,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vsplan import files
 from vsplan._core import urdf_links
 
 log = logging.getLogger("vsplan.urdf")
@@ -130,13 +133,49 @@ class _Recorder(dict):
         return super().__contains__(key)
 
 
+#: Whether xacro files are trusted when a caller does not say (``trust_xacro=None``): False
+#: unless set for a block with :func:`trusting` (the CLI's ``--trust-xacro``).
+_TRUST: contextvars.ContextVar[bool] = contextvars.ContextVar("vsplan_trust_xacro", default=False)
+
+
+@contextlib.contextmanager
+def trusting(trust: bool = True):
+    """Within the block, xacro files are expanded with the full xacro language (Python code,
+    environment variables, any file) when the caller gives no ``trust_xacro``; the CLI's
+    ``--trust-xacro``."""
+    token = _TRUST.set(bool(trust))
+    try:
+        yield
+    finally:
+        _TRUST.reset(token)
+
+
+def trusted(trust_xacro: bool | None) -> bool:
+    """``trust_xacro`` as given, or the default of the block (:func:`trusting`) when None."""
+    if trust_xacro is None:
+        return _TRUST.get()
+    if not isinstance(trust_xacro, bool):
+        raise ValueError(f"trust_xacro: expected True or False, got {type(trust_xacro).__name__}")
+    return trust_xacro
+
+
+_TRUST_HINT = ("a robot description is data unless trusted: pass trust_xacro=True, --trust-xacro, or set "
+               "robot.trust_xacro = true in the scenario, if you trust this file to run code")
+
+
 def expand_xacro(path: str | os.PathLike, args: Mapping[str, object] | None = None,
-                 package_path=None) -> Description:
+                 package_path=None, trust_xacro: bool | None = None) -> Description:
     """Expand a xacro file to URDF text. ``args`` sets its ``<xacro:arg>`` values by name.
 
+    Unless ``trust_xacro`` (default: False, or the block's :func:`trusting`), the expansion is
+    safe (vsplan._xacro_safe, docs/security.md): no Python code runs (``${...}`` is evaluated by a
+    restricted interpreter, ``$(eval)`` is refused), no environment variable is read (``$(env)``,
+    ``$(optenv)``, ``$(cwd)``), and files are read only below the xacro file's folder and the
+    package search path; a refused construct is named with its file and line.
+
     Raises ValueError naming the file: when xacro is not installed, when the file does not
-    expand (xacro's own message), when an argument is not declared by the file, or when a
-    package it needs is not on the search path.
+    expand (xacro's own message), when an argument is not declared by the file, when a
+    package it needs is not on the search path, or when a construct is refused.
     """
     try:
         import xacro
@@ -144,15 +183,18 @@ def expand_xacro(path: str | os.PathLike, args: Mapping[str, object] | None = No
     except ImportError:
         raise ValueError(f"path: '{path}' is a xacro file; expanding it needs the xacro package "
                          "(pip install 'vsplan[xacro]' or pip install xacro)") from None
+    from vsplan import _xacro_safe as safe
+
+    trust = trusted(trust_xacro)
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"path: cannot read xacro file '{path}'")
+    top_text = files.read_text(path, "xacro", files.MAX_URDF_BYTES)
     values: dict[str, str] = {}
     for k, v in (args or {}).items():
         if not isinstance(k, str):
             raise ValueError(f"xacro_args: expected names (str), got {type(k).__name__}")
         values[k] = v if isinstance(v, str) else ("true" if v is True else "false" if v is False else str(v))
     search = search_path(package_path)
+    roots = [Path(os.path.realpath(path.parent))] + [Path(os.path.realpath(p)) for p in search]
     table = _Recorder(values)
 
     def find(pkg):
@@ -163,28 +205,100 @@ def expand_xacro(path: str | os.PathLike, args: Mapping[str, object] | None = No
             return str(resolve_uri(spec, search))
         return original(spec)
 
+    def check_file(filename):
+        if not trust and not safe.inside(filename, roots):
+            raise safe.XacroRefused(f"the file '{filename}'", "is outside the xacro file's folder and the package "
+                                    "search path", needle=Path(str(filename)).name)
+
+    def parse(inp, filename=None, original=xacro.parse):
+        if inp is None:   # an include: bounded like every input, and inside the allowed folders
+            full = os.path.join(xacro.root_dir, filename)
+            try:
+                check_file(full)
+            except safe.XacroRefused:
+                xacro.filestack.pop()   # the line is looked for in the including file
+                raise
+            try:
+                inp = files.read_text(full, "xacro", safe.MAX_INCLUDE_BYTES)
+            except ValueError as e:
+                xacro.filestack.pop()
+                missing = not os.path.lexists(full)
+                raise xacro.XacroException(str(e), exc=FileNotFoundError(str(e)) if missing else e) from None
+        return original(inp, filename)
+
+    def load_yaml(filename):
+        import yaml
+
+        for unit in xacro.ConstructUnits:
+            yaml.SafeLoader.add_constructor(unit.value.tag, unit.constructor)
+        filename = xacro.abs_filename_spec(filename)
+        full = os.path.join(xacro.root_dir, filename)
+        check_file(full)
+        text = files.read_text(full, "YAML", safe.MAX_INCLUDE_BYTES)
+        xacro.filestack.append(filename)
+        try:
+            return xacro.YamlListWrapper.wrap(yaml.safe_load(text))
+        finally:
+            xacro.filestack.pop()
+            xacro.all_includes.append(filename)
+
+    def eval_extension(s, original=xacro.eval_extension):
+        safe.check_substitution(s)
+        return original(s)
+
+    calls = [0]
+
+    def handle_macro_call(node, macros, symbols, original=xacro.handle_macro_call):
+        calls[0] += 1
+        if calls[0] > safe.MAX_MACRO_CALLS:
+            raise safe.XacroRefused("macro calls", f"more than {safe.MAX_MACRO_CALLS} in one expansion")
+        return original(node, macros, symbols)
+
     with _lock:
-        saved = (subst._eval_find, subst._eval_dict.get("find"), xacro.abs_filename_spec, xacro.verbosity)
+        saved = (subst._eval_find, subst._eval_dict.get("find"), xacro.abs_filename_spec, xacro.verbosity,
+                 xacro.parse, xacro.safe_eval, xacro.eval_extension, xacro.handle_macro_call)
         subst._eval_find = find
         subst._eval_dict["find"] = find
         xacro.abs_filename_spec = abs_filename_spec
+        xacro.parse = parse
+        if not trust:
+            xacro.safe_eval = safe.Evaluator(safe.allowed_functions(xacro, load_yaml), xacro.NameSpace,
+                                             xacro.YamlDictWrapper)
+            xacro.eval_extension = eval_extension
+            xacro.handle_macro_call = handle_macro_call
         xacro.all_includes = []
+        saved_filename = xacro.substitution_args_context.get("filename")
+        xacro.substitution_args_context["filename"] = str(path)   # for $(dirname)
         try:
             xacro.init_stacks(str(path))
-            doc = xacro.parse(None, str(path))
+            doc = xacro.parse(top_text, str(path))
             xacro.process_doc(doc, mappings=table, verbosity=0)
             text = doc.toxml()
         except Exception as e:  # xacro's own errors: XacroException, XML errors, NameError, ...
             inner = getattr(e, "exc", None)
+            while getattr(inner, "exc", None) is not None:
+                inner = inner.exc
+            refused = e if isinstance(e, safe.XacroRefused) else inner if isinstance(inner, safe.XacroRefused) else None
+            where = xacro.filestack[-1] if xacro.filestack else None
+            if refused is not None:
+                seen = [str(where)] if where else []
+                seen += [str(path)] + [str(f) for f in xacro.all_includes]
+                found = safe.locate(refused.needle, [f for f in dict.fromkeys(seen) if safe.inside(f, roots)])
+                at = f"'{found[0]}' line {found[1]}" if found else f"'{where or path}'"
+                raise ValueError(f"xacro '{path}': refused at {at}: {refused.construct} {refused.why}; "
+                                 f"{_TRUST_HINT}") from None
             if isinstance(e, ValueError) or isinstance(inner, ValueError):  # find(): a package not on the path
                 raise ValueError(f"xacro '{path}': {inner if isinstance(inner, ValueError) else e}") from None
-            where = xacro.filestack[-1] if xacro.filestack else None
             inside = f" (in '{where}')" if where and Path(where) != path else ""
             raise ValueError(f"xacro '{path}' does not expand{inside}: {_xacro_message(e)}") from None
         finally:
-            subst._eval_find, found, xacro.abs_filename_spec, xacro.verbosity = saved
+            (subst._eval_find, found, xacro.abs_filename_spec, xacro.verbosity, xacro.parse, xacro.safe_eval,
+             xacro.eval_extension, xacro.handle_macro_call) = saved
             if found is not None:
                 subst._eval_dict["find"] = found
+            xacro.substitution_args_context.pop("filename", None)
+            if saved_filename is not None:
+                xacro.substitution_args_context["filename"] = saved_filename
             xacro.init_stacks(None)
     undeclared = sorted(set(values) - table.declared)
     if undeclared:
@@ -227,19 +341,19 @@ def mesh_notes(xml: str, search: list[Path], base_dir: Path | None) -> list[str]
     return [f"{len(missing)} mesh file(s) not found and ignored (kinematics does not need them): {shown}"]
 
 
-def read(path: str | os.PathLike, xacro_args: Mapping[str, object] | None = None, package_path=None) -> Description:
-    """The URDF text of a .urdf file, or of a .xacro file expanded with xacro_args."""
+def read(path: str | os.PathLike, xacro_args: Mapping[str, object] | None = None, package_path=None,
+         trust_xacro: bool | None = None) -> Description:
+    """The URDF text of a .urdf file, or of a .xacro file expanded with xacro_args (safely unless
+    ``trust_xacro``: see :func:`expand_xacro`). Both are read like every input: a regular file of at
+    most 16 MiB of UTF-8 text (ValueError naming the file otherwise)."""
     p = Path(path)
     if p.suffix == ".xacro":
-        desc = expand_xacro(p, xacro_args, package_path)
+        desc = expand_xacro(p, xacro_args, package_path, trust_xacro)
     else:
         if xacro_args:
             raise ValueError(f"xacro_args: given for '{p}', which is not a .xacro file")
-        try:
-            text = p.read_text()
-        except OSError:
-            raise ValueError(f"path: cannot read URDF file '{p}'") from None
-        desc = Description(text, f"'{p}'")
+        trusted(trust_xacro)   # its type checked
+        desc = Description(files.read_text(p, "URDF", files.MAX_URDF_BYTES), f"'{p}'")
     for note in desc.notes:
         log.info("%s: %s", desc.source, note)
     return desc
@@ -270,60 +384,85 @@ class Chain:
 
 def chains(xml: str, source: str = "<string>") -> list[Chain]:
     """The serial chains of URDF text: one per link that ends a run of movable joints (the
-    child of a movable joint below which only fixed joints hang, or which branches)."""
-    rows = urdf_links(xml, source)
-    parent = {name: (par, joint, kind) for name, par, joint, kind in rows}
+    child of a movable joint below which only fixed joints hang, or which branches). Exactly the
+    chains :meth:`vsplan.Robot.from_urdf` builds: a joint it cannot model (floating, planar,
+    mimic, a zero axis: :func:`refused_joints`) cuts the tree, and the chains are those above it and
+    those starting at its child link. Iterative, in time about linear in the links."""
+    return _chains(urdf_links(xml, source))[0]
+
+
+def refused_joints(xml: str, source: str = "<string>") -> list[str]:
+    """Why each joint that no chain may pass through is refused (the engine's words)."""
+    return [r[4] for r in urdf_links(xml, source) if r[4]]
+
+
+def _chains(rows) -> tuple[list[Chain], list[str]]:
+    parent = {name: (par, joint, kind) for name, par, joint, kind, _ in rows}
+    cut = {name for name, par, _, _, problem in rows if par and problem}
     children: dict[str, list[str]] = {}
-    for name, par, _, _ in rows:
-        if par:
+    for name, par, _, _, _ in rows:
+        if par and name not in cut:
             children.setdefault(par, []).append(name)
-    root = rows[0][0]
+    # rows are depth first from the root (parents before children): reversed, children first.
+    movable: dict[str, bool] = {}
+    for name, *_ in reversed(rows):
+        movable[name] = any(parent[c][2] != "fixed" or movable[c] for c in children.get(name, []))
 
     def fixed_below(link):
-        out = []
-        for c in children.get(link, []):
-            if parent[c][2] == "fixed":
-                out.append(c)
-                out += fixed_below(c)
+        out, stack = [], [c for c in reversed(children.get(link, [])) if parent[c][2] == "fixed"]
+        while stack:
+            c = stack.pop()
+            out.append(c)
+            stack.extend(g for g in reversed(children.get(c, [])) if parent[g][2] == "fixed")
         return out
 
-    def movable_below(link):
-        return any(parent[c][2] != "fixed" or movable_below(c) for c in children.get(link, []))
+    roots = [rows[0][0]] + [name for name, *_ in rows if name in cut]
+    root_of: dict[str, str] = {}
+    for name, par, *_ in rows:   # parents first: each link's subtree root
+        root_of[name] = name if (not par or name in cut) else root_of[par]
 
-    base_frames = [root]
-    link = root
-    while True:  # the root's fixed run, as long as it does not branch
-        fixed = [c for c in children.get(link, []) if parent[c][2] == "fixed"]
-        if len(children.get(link, [])) != 1 or not fixed or not movable_below(fixed[0]):
-            break
-        link = fixed[0]
-        base_frames.append(link)
+    base_frames: dict[str, list[str]] = {}
+    for root in roots:
+        frames, link = [root], root
+        while True:  # the root's fixed run, as long as it does not branch
+            kids = children.get(link, [])
+            if len(kids) != 1 or parent[kids[0]][2] != "fixed" or not movable[kids[0]]:
+                break
+            link = kids[0]
+            frames.append(link)
+        base_frames[root] = frames
 
     out = []
-    for name, par, joint, kind in rows:
-        if not par or kind == "fixed":
+    for name, par, joint, kind, _ in rows:
+        if not par or kind == "fixed" or name in cut:
             continue
+        tool = fixed_below(name)
         # A chain ends here unless every child goes on through a single movable path.
-        if movable_below(name) and not fixed_below(name):
+        if movable[name] and not tool:
             continue
+        root = root_of[name]
         path = [name]
         while path[-1] != root:
             path.append(parent[path[-1]][0])
         path.reverse()
         joints = [(parent[l][1], parent[l][2]) for l in path[1:] if parent[l][2] != "fixed"]
-        out.append(Chain(root, name, path, joints, fixed_below(name), list(base_frames)))
-    return out
+        out.append(Chain(root, name, path, joints, tool, list(base_frames[root])))
+    out.sort(key=lambda c: roots.index(c.base_link))
+    notes = [f"{r[4]}; no chain passes through it (listed: the chains above it and from its child link "
+             f"'{r[0]}')" for r in rows if r[0] in cut]
+    return out, notes
 
 
-def describe(path: str | os.PathLike, xacro_args=None, package_path=None) -> dict:
-    """What ``vsplan models --urdf FILE`` prints: the robot's name, its links and its chains."""
-    desc = read(path, xacro_args, package_path)
-    found = chains(desc.xml, desc.source)
+def describe(path: str | os.PathLike, xacro_args=None, package_path=None, trust_xacro: bool | None = None) -> dict:
+    """What ``vsplan models --urdf FILE`` prints: the robot's name, its links and its chains
+    (a .xacro expanded safely unless ``trust_xacro``)."""
+    desc = read(path, xacro_args, package_path, trust_xacro)
     rows = urdf_links(desc.xml, desc.source)
+    found, refused = _chains(rows)
     try:
         name = ET.fromstring(desc.xml).get("name", "")
     except ET.ParseError:
         name = ""
     return dict(file=str(path), robot=name, links=len(rows),
                 movable_joints=sum(1 for r in rows if r[3] not in ("", "fixed")),
-                chains=[c.as_dict() for c in found], notes=desc.notes)
+                chains=[c.as_dict() for c in found], notes=desc.notes + refused)

@@ -2,6 +2,8 @@
 // finite differences, URDF against DH, IK round trips, bad input, and an allocation-free hot path.
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include <Eigen/Geometry>
 #include <atomic>
 #include <cmath>
@@ -301,6 +303,32 @@ TEST(Robot, UrdfLinksListTheTree) {
   EXPECT_NE(message_of([] { vsplan::urdf_links("<robot name='x'><link name='a'></robot>", "bad.urdf"); })
                 .find("urdf bad.urdf: not well-formed XML at line 1"),
             std::string::npos);
+}
+
+// Issue 26: a closed loop (here b -> c -> b, not reached from the root) made the walks from a
+// link to the root go round forever, allocating until std::bad_alloc; it is refused by name.
+TEST(Robot, UrdfClosedLoopsAreRefusedNotWalked) {
+  const std::string j = "<origin xyz='0 0 0.1'/><axis xyz='0 0 1'/><limit lower='-1' upper='1' effort='1' velocity='1'/>";
+  const auto joint = [&](const std::string& n, const std::string& p, const std::string& c) {
+    return "<joint name='" + n + "' type='revolute'><parent link='" + p + "'/><child link='" + c + "'/>" + j + "</joint>\n";
+  };
+  const std::string loop = "<robot name='l'>\n<link name='r'/><link name='a'/><link name='b'/><link name='c'/>\n" +
+                           joint("j1", "r", "a") + joint("j2", "b", "c") + joint("j3", "c", "b") + "</robot>";
+  for (const auto& call : std::vector<std::function<void()>>{
+           [&] { vsplan::Robot::from_urdf_string(loop, "r", "c"); }, [&] { vsplan::urdf_links(loop, "loop.urdf"); }}) {
+    const std::string m = message_of(call);
+    EXPECT_NE(m.find("a closed loop through link"), std::string::npos) << m;
+  }
+  const std::string two = "<robot name='t'>\n<link name='r'/><link name='a'/><link name='b'/>\n" + joint("j1", "r", "a") +
+                          joint("j2", "a", "b") + joint("j3", "b", "a") + "</robot>";
+  const std::string m = message_of([&] { vsplan::Robot::from_urdf_string(two, "r", "b"); });
+  EXPECT_NE(m.find("line 5: joint 'j3': link 'a' already has a parent, joint 'j1' (line 3)"), std::string::npos) << m;
+  const std::string mimic = "<robot name='m'>\n<link name='r'/><link name='a'/>\n<joint name='m1' type='revolute'>"
+                            "<parent link='r'/><child link='a'/><mimic joint='x'/>" + j + "</joint></robot>";
+  const auto links = vsplan::urdf_links(mimic, "m.urdf");
+  ASSERT_EQ(links.size(), 2u);
+  EXPECT_NE(links[1].problem.find("joint 'm1' mimics joint 'x'"), std::string::npos) << links[1].problem;
+  EXPECT_NE(message_of([&] { vsplan::Robot::from_urdf_string(mimic, "r", "a"); }).find("mimics"), std::string::npos);
 }
 
 TEST(Robot, IkRoundTrips) {

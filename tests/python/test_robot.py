@@ -163,7 +163,7 @@ URDF_CHAINS = [
     ("arm6_industrial.urdf", "base_link", "camera_optical_frame"),
     ("arm6_industrial.urdf", "link_2", "valve_block"),
     ("arm7_redundant.urdf", "arm7_link0", "arm7_hand_tcp"),
-    ("arm7_redundant.urdf", "arm7_link0", "arm7_rightfinger"),
+    ("arm7_redundant.urdf", "arm7_link0", "arm7_leftfinger"),   # (the right finger mimics it: refused)
 ]
 
 
@@ -367,7 +367,7 @@ def test_unknown_links_are_listed():
         Robot.from_urdf(path, "link_3", "world")
     with pytest.raises(ValueError, match=r"expected at least one movable joint"):
         Robot.from_urdf(path, "flange", "camera_optical_frame")
-    with pytest.raises(ValueError, match=r"path: cannot read URDF file"):
+    with pytest.raises(ValueError, match=r"no_such_robot.urdf: no such URDF file"):
         Robot.from_urdf(str(DATA / "no_such_robot.urdf"), "a", "b")
 
 

@@ -109,7 +109,7 @@ def test_bad_xacro_input_is_named(tmp_path):
     including.write_text(f'<robot name="o" xmlns:xacro="http://www.ros.org/wiki/xacro">'
                          f'<xacro:include filename="{XACRO / "broken.xacro"}"/></robot>')
     with pytest.raises(ValueError, match=r"outer.xacro' does not expand \(in '.*broken.xacro'\)"):
-        Robot.from_urdf(including, "base", "a")
+        Robot.from_urdf(including, "base", "a", package_path=XACRO)   # the included file's folder allowed
     with pytest.raises(ValueError, match=r"package_path: the search path entry '/no/such/folder' does not exist"):
         Robot.from_urdf(ARM, "base_link", "jaw_link", package_path="/no/such/folder")
     with pytest.raises(ValueError, match=r"package 'so_arm_description' not found on the package search path \(empty\)"):

@@ -123,9 +123,14 @@ struct UrdfLink {
   std::string parent;      ///< its parent link, "" for the root
   std::string joint;       ///< the joint from parent to this link, "" for the root
   std::string joint_type;  ///< "revolute", "continuous", "prismatic", "fixed", "floating", "planar"; "" for the root
+  /// Why Robot::from_urdf_string refuses a chain through the joint above ("joint 'j' line 12 is
+  /// floating ..."), "" when it can model it: floating and planar joints, mimic joints, a zero or
+  /// non-finite axis, limits with lower > upper.
+  std::string problem;
 };
-/// The links of a URDF document, depth first from the root (children in file order). Errors
-/// as Robot::from_urdf_string's, naming `source`.
+/// The links of a URDF document, depth first from the root (children in file order), without
+/// recursion whatever the depth. A document that is not a tree (a link that is the child of two
+/// joints, a closed loop) is refused as by Robot::from_urdf_string, naming `source` and the line.
 VSPLAN_EXPORT std::vector<UrdfLink> urdf_links(const std::string& xml, const std::string& source = "<string>");
 
 /// Names of the robot models compiled into the library ("puma560", "ur10", "ur5", ...).
