@@ -20,7 +20,7 @@ from vsplan._core import BoxProbability, mvn_box_probability, mvn_box_probabilit
 from vsplan._core import nominal_controls, path_duration, resample_path, time_parameterize
 from vsplan._core import (BoxObstacle, Plan, SphereObstacle, WorkspaceChecker, plan,
                           planner_names)
-from vsplan._core import CaptureController, GaussianPlant, TrackerSettings
+from vsplan._core import CaptureController, GaussianPlant, StopToken, TrackerSettings
 from vsplan._core import agreement_tolerance, chi_square6_cdf, chi_square6_quantile, prediction_agrees
 from vsplan._core import check_trajectory_limits, default_motion_limits
 from vsplan._core import (DEFAULT_ABORT_DEVIATION, DEFAULT_GATE_PROBABILITY, STEP_ABORTED, STEP_AFTER_END,
@@ -87,6 +87,7 @@ __all__ = [
     "WorkspaceChecker",
     "models",
     "CaptureController",
+    "StopToken",
     "TrackerSettings",
     "GaussianPlant",
     "prediction_agrees",

@@ -35,6 +35,10 @@ __all__ = ["ProbabilityMap", "probability_map", "target_seed", "grid_targets", "
 #: Seconds to wait for a Dask scheduler before giving up with a ValueError.
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
 
+#: The most targets a grid may have, even with force (a map keeps about 200 bytes per target
+#: besides its working chunk; a larger grid is refused before anything is allocated).
+MAX_GRID_TARGETS = 1_000_000
+
 #: Seeded inverse-kinematics starts per target (vsplan.plan's ik_attempts; the plan's default is 32).
 MAP_IK_ATTEMPTS = 16
 
@@ -129,6 +133,7 @@ class ProbabilityMap:
     timing_s: dict = field(default_factory=dict)
     grid: tuple | None = None           # (nx, ny, nz) when the targets are a grid (target k = (i, j, l), C order)
     axes: list | None = None            # the grid's coordinates along x, y, z (m) when a grid
+    reachable_mask: np.ndarray | None = None   # (K,) bool; None: from the trajectories
 
     def __len__(self) -> int:
         return int(self.probabilities.size)
@@ -141,6 +146,8 @@ class ProbabilityMap:
     @property
     def reachable(self) -> np.ndarray:
         """(K,) bool: a trajectory was planned to the target."""
+        if self.reachable_mask is not None:
+            return self.reachable_mask.copy()
         return np.array([t is not None for t in self.trajectories], dtype=bool)
 
     @property
@@ -261,29 +268,113 @@ def _threads(threads: int) -> int:
         return max(1, os.cpu_count() or 1)
 
 
+_SCHEMES = ("tcp", "tls", "ws", "wss", "inproc", "ucx")
+
+
+def parse_scheduler_address(address: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of a Dask scheduler address, ``tcp://host:8786`` or ``host:8786``;
+    ValueError at once, before any connection, when it is not one."""
+    text = address.strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme not in _SCHEMES:
+        raise ValueError(f"scheduler: {address!r}: expected an address like tcp://host:8786 (schemes: "
+                         f"{', '.join(_SCHEMES)}), got the scheme {scheme!r}")
+    if scheme == "inproc":
+        return scheme, rest, None
+    if rest.startswith("["):   # [ipv6]:port
+        host, close, tail = rest[1:].partition("]")
+        colon, port_text = (":", tail[1:]) if close and tail.startswith(":") else ("", "")
+    else:
+        host, colon, port_text = rest.rpartition(":")
+        if ":" in host:
+            colon = ""
+    if not colon or not host or any(c in host for c in "/ ?#@"):
+        raise ValueError(f"scheduler: {address!r}: expected an address like tcp://host:8786 (a host and a port)")
+    if not (port_text.isdigit() and 0 < int(port_text) < 65536):
+        raise ValueError(f"scheduler: {address!r}: expected a port number from 1 to 65535, got {port_text!r}")
+    return scheme, host, int(port_text)
+
+
+def _probe(host: str, port: int, address: str, timeout: float) -> None:
+    """A TCP scheduler address answers as Dask does: it accepts the connection and at once sends
+    its handshake, a message whose first 8 bytes count its frames (a few). An address where nothing
+    listens, or a service that says something else (an SSH or HTTP server) or nothing, is a
+    ValueError within ``timeout`` seconds, before dask.distributed reads its bytes (it would
+    try to allocate what they seem to announce)."""
+    import socket
+    import struct
+
+    t0 = time.monotonic()
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except OSError as e:
+        raise ValueError(f"scheduler: cannot connect to the Dask scheduler {address!r} within {timeout:g} s "
+                         f"({type(e).__name__}: {e.strerror or e})") from None
+    head = b""
+    try:
+        sock.settimeout(max(0.1, timeout - (time.monotonic() - t0)))
+        while len(head) < 8:
+            chunk = sock.recv(8 - len(head))
+            if not chunk:
+                break
+            head += chunk
+    except OSError:
+        pass
+    finally:
+        sock.close()
+    if len(head) < 8:
+        raise ValueError(f"scheduler: {address!r} accepts connections but does not answer as a Dask scheduler "
+                         f"within {timeout:g} s (is it one?)")
+    frames = struct.unpack("<Q", head)[0]
+    if not 0 < frames <= 64:
+        shown = head.decode("ascii", "replace").encode("unicode_escape").decode()
+        raise ValueError(f"scheduler: {address!r} is not a Dask scheduler (it answered {shown!r}...)")
+
+
 def _connect(scheduler: Any, timeout: float) -> tuple[Any, bool, str]:
-    """(client, whether we opened it, its address)."""
+    """(client, whether we opened it, its address). A malformed address is refused at once; an
+    unreachable or foreign service within ``timeout`` seconds; always a one-line ValueError."""
+    if isinstance(scheduler, str):
+        if not scheduler.strip():
+            raise ValueError("scheduler: expected None (the engine's threads), a Dask scheduler address "
+                             f"('tcp://host:8786') or a dask.distributed.Client, got {scheduler!r}")
+        scheme, host, port = parse_scheduler_address(scheduler)
     try:
         import distributed
     except ImportError:
         raise ValueError("scheduler: a Dask scheduler needs dask.distributed (pip install 'vsplan[dask]')") from None
     if isinstance(scheduler, distributed.Client):
         return scheduler, False, str(scheduler.scheduler.address if scheduler.scheduler else "client")
-    if not isinstance(scheduler, str) or not scheduler.strip():
+    if not isinstance(scheduler, str):
         raise ValueError("scheduler: expected None (the engine's threads), a Dask scheduler address "
                          f"('tcp://host:8786') or a dask.distributed.Client, got {scheduler!r}")
     address = scheduler.strip()
+    if "://" not in address:
+        address = f"tcp://{address}"
+    if scheme == "tcp":
+        _probe(host, int(port), address, timeout)
+    import gc
+    import sys
+
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda unraisable: None   # a half-made Client's __del__ complains on failure
     try:
         client = distributed.Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as e:
+    except Exception as e:  # noqa: BLE001  (whatever the library raised: one line, not a traceback)
+        gc.collect()
         raise ValueError(f"scheduler: cannot connect to the Dask scheduler {address!r} within {timeout:g} s "
                          f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+    finally:
+        sys.unraisablehook = hook
     return client, True, address
 
 
 def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates: int = 8, seed: int = 0,
                     alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, threads: int = 0,
                     chunk_size: int | None = None, connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
+                    keep_trajectories: bool = False, progress: Any = None, stop: Any = None,
                     **plan_options: Any) -> ProbabilityMap:
     """The success probability of the best trajectory to each of ``targets`` (docs/method.md s.17).
 
@@ -300,6 +391,11 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     ``ik_attempts`` defaults to MAP_IK_ATTEMPTS (16, vsplan.plan's 32: the inverse kinematics is
     most of a target's cost, and 16 spread starts find the same reachable targets on the shipped
     arms, docs/method.md s.17).
+    keep_trajectories: keep every reachable target's best trajectory in ``.trajectories`` (default:
+    the best target's only, so that the memory is about 200 bytes a target, not a trajectory).
+    progress: called as progress(done, total) as targets finish. stop: a vsplan.StopToken; when
+    requested (or on Ctrl-C) no queued target is started, the ones being planned finish, and
+    KeyboardInterrupt is raised, within about a second.
     """
     if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
         raise ValueError(f"candidates: expected an integer >= 1, got {candidates!r}")
@@ -336,40 +432,123 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     seeds = [target_seed(int(seed), k) for k in range(K)]
     alpha, beta = float(alpha), float(beta)
     t0 = time.perf_counter()
-    results: list
+    # Per target only numbers are kept (and its trajectory when keep_trajectories): the memory of
+    # a map is its working chunk plus about 200 bytes a target.
+    probs = np.zeros(K)
+    reach = np.zeros(K, dtype=bool)
+    counts = np.zeros(K, dtype=np.int32)
+    reasons: list = [""] * K
+    trajs: list = [None] * K
+    best = [-1, -1.0, None]      # index, probability, trajectory
+    interned: dict[str, str] = {}
+    done = [0]
+
+    def store(k: int, r: tuple) -> None:
+        p, traj, reason, n = r
+        probs[k], counts[k] = p, n
+        reasons[k] = interned.setdefault(reason, reason)
+        if traj is not None:
+            reach[k] = True
+            if keep_trajectories:
+                trajs[k] = traj
+            if p > best[1] or (p == best[1] and k < best[0]):
+                best[:] = [k, p, traj]
+        done[0] += 1
+
+    def report_progress() -> None:
+        if progress is not None:
+            progress(done[0], K)
+
+    def stopped() -> bool:
+        return stop is not None and bool(stop.requested)
+
+    args = (int(candidates), alpha, beta, plan_options)
     where = "threads"
     if scheduler is None:
         n = min(_threads(int(threads)), K)
-        if n == 1:
-            results = _plan_chunk(model, q0, box, T, seeds, int(candidates), alpha, beta, plan_options)
-        else:
-            with ThreadPoolExecutor(max_workers=n) as pool:
-                futures = [pool.submit(_plan_target, model, q0, box, T[k], seeds[k], int(candidates), alpha, beta,
-                                       plan_options) for k in range(K)]
-                results = [f.result() for f in futures]
+        _run_on_threads(n, K, lambda k: _plan_target(model, q0, box, T[k], seeds[k], *args), store,
+                        report_progress, stopped)
     else:
         client, opened, where = _connect(scheduler, float(connect_timeout))
         try:
             if chunk_size is None:
                 workers = max(1, len(client.scheduler_info().get("workers", {})))
                 chunk_size = max(1, math.ceil(K / (4 * workers)))
-            starts = list(range(0, K, int(chunk_size)))
-            futures = [client.submit(_plan_chunk, model, q0, box, T[s:s + chunk_size], seeds[s:s + chunk_size],
-                                     int(candidates), alpha, beta, plan_options, pure=False) for s in starts]
-            results = [r for part in client.gather(futures) for r in part]
+            _run_on_dask(client, K, int(chunk_size),
+                         lambda s, e: (_plan_chunk, model, q0, box, T[s:e], seeds[s:e], *args), store,
+                         report_progress, stopped, where)
         finally:
             if opened:
                 client.close()
     elapsed = time.perf_counter() - t0
-    probs = np.array([r[0] for r in results], dtype=float)
-    trajs = [r[1] for r in results]
-    reasons = [r[2] for r in results]
-    reach = np.array([t is not None for t in trajs])
-    best = int(np.argmax(np.where(reach, probs, -1.0))) if reach.any() else -1
-    return ProbabilityMap(targets=T, probabilities=probs, best=best, trajectories=trajs, reasons=reasons, seeds=seeds,
-                          candidates=int(candidates), seed=int(seed), alpha=alpha, beta=beta,
-                          candidate_counts=np.array([r[3] for r in results], dtype=int), scheduler=where,
-                          timing_s={"total": elapsed, "per_target": elapsed / K})
+    if best[0] >= 0:
+        trajs[best[0]] = best[2]
+    return ProbabilityMap(targets=T, probabilities=probs, best=int(best[0]), trajectories=trajs, reasons=reasons,
+                          seeds=seeds, candidates=int(candidates), seed=int(seed), alpha=alpha, beta=beta,
+                          candidate_counts=counts.astype(int), scheduler=where,
+                          timing_s={"total": elapsed, "per_target": elapsed / K}, reachable_mask=reach)
+
+
+def _run_on_threads(n: int, K: int, task, store, report_progress, stopped) -> None:
+    """Targets 0..K-1 on n threads, at most 2 n submitted at a time: a stop (Ctrl-C in this thread,
+    or the token) cancels what is queued and waits only for the n targets being planned (a
+    target's plan takes well under a second), then raises KeyboardInterrupt."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    pool = ThreadPoolExecutor(max_workers=n)
+    pending: dict = {}
+    nxt = 0
+    last = 0.0
+    try:
+        while nxt < K or pending:
+            if stopped():
+                raise KeyboardInterrupt
+            while nxt < K and len(pending) < 2 * n:
+                pending[pool.submit(task, nxt)] = nxt
+                nxt += 1
+            finished, _ = wait(list(pending), timeout=0.2, return_when=FIRST_COMPLETED)
+            for f in finished:
+                store(pending.pop(f), f.result())
+            if time.monotonic() - last > 0.2:
+                report_progress()
+                last = time.monotonic()
+    except BaseException:
+        for f in pending:
+            f.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    report_progress()
+
+
+def _run_on_dask(client, K: int, chunk: int, task, store, report_progress, stopped, address: str) -> None:
+    """Targets in chunks on a Dask cluster, gathered as they finish; a stop cancels the rest."""
+    futures = {}
+    for s in range(0, K, chunk):
+        fn, *fargs = task(s, min(K, s + chunk))
+        futures[client.submit(fn, *fargs, pure=False)] = s
+    remaining = set(futures)
+    try:
+        while remaining:
+            if stopped():
+                raise KeyboardInterrupt
+            finished = [f for f in remaining if f.done()]
+            if not finished:
+                time.sleep(0.05)
+                continue
+            for f in finished:
+                remaining.discard(f)
+                try:
+                    part = f.result()
+                except (OSError, TimeoutError) as e:
+                    raise ValueError(f"scheduler: the Dask cluster at {address!r} failed a task "
+                                     f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+                for i, r in enumerate(part):
+                    store(futures[f] + i, r)
+            report_progress()
+    except BaseException:
+        client.cancel(list(remaining))
+        raise
 
 
 # --------------------------------------------------------------------------------------
@@ -435,23 +614,43 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
             raise err("counts", "give exactly one of map.counts (points per axis) and map.step_mm")
         lo = np.asarray(m["lower_mm"], dtype=float) * 1e-3
         hi = np.asarray(m["upper_mm"], dtype=float) * 1e-3
-        if "counts" in m:
-            c = np.asarray(m["counts"], dtype=float)
-            if np.any(c != np.round(c)) or np.any(c < 1):
-                raise err("counts", f"expected whole numbers >= 1, got {list(m['counts'])}")
-            counts = c.astype(int)
-        else:
-            step = np.asarray(m["step_mm"], dtype=float) * 1e-3
-            counts = np.floor((hi - lo) / step + 1e-9).astype(int) + 1
         for i in range(3):
-            if hi[i] < lo[i] or (hi[i] == lo[i] and counts[i] > 1):
+            if hi[i] < lo[i]:
                 raise err("upper_mm", f"an empty region: expected upper > lower on axis {'xyz'[i]} "
                                       f"(equal only with one point there), got lower {1e3 * lo[i]:g} mm, "
                                       f"upper {1e3 * hi[i]:g} mm")
-        total = int(np.prod(counts))
+        # The sizes as exact Python integers, checked before anything is allocated: a float count
+        # or a tiny step must not wrap a 64-bit product past the limit (issue 26).
+        if "counts" in m:
+            counts = []
+            for x in m["counts"]:
+                x = float(x)
+                if not (math.isfinite(x) and x >= 1 and x == math.floor(x)):
+                    raise err("counts", f"expected whole numbers >= 1, got {list(m['counts'])}")
+                counts.append(int(x))
+        else:
+            step = np.asarray(m["step_mm"], dtype=float) * 1e-3
+            counts = []
+            for i in range(3):
+                n = (hi[i] - lo[i]) / step[i] + 1e-9
+                if not math.isfinite(n) or n >= MAX_GRID_TARGETS:
+                    raise err("step_mm", f"step {1e3 * step[i]:g} mm over {1e3 * (hi[i] - lo[i]):g} mm on axis "
+                                         f"{'xyz'[i]} gives more than {MAX_GRID_TARGETS} points; expected a larger step")
+                counts.append(int(math.floor(n)) + 1)
+        for i in range(3):
+            if hi[i] == lo[i] and counts[i] > 1:
+                raise err("upper_mm", f"an empty region: expected upper > lower on axis {'xyz'[i]} "
+                                      f"(equal only with one point there), got lower {1e3 * lo[i]:g} mm, "
+                                      f"upper {1e3 * hi[i]:g} mm")
+        total = math.prod(counts)
         limit = int(m.get("max_targets", 10000))
+        shown = " x ".join(map(str, counts))
+        if total > MAX_GRID_TARGETS:
+            raise err("counts" if "counts" in m else "step_mm",
+                      f"the grid has {total} targets ({shown}), more than the {MAX_GRID_TARGETS} any map may have "
+                      "(even with --force); expected fewer points")
         if total > limit and not force:
-            raise err("max_targets", f"the grid has {total} targets ({' x '.join(map(str, counts))}), more than "
+            raise err("max_targets", f"the grid has {total} targets ({shown}), more than "
                                      f"map.max_targets = {limit}; give --force (force=True) or fewer points")
         if "counts" in m:
             axes = [np.array([0.5 * (lo[i] + hi[i])]) if counts[i] == 1 else np.linspace(lo[i], hi[i], counts[i])

@@ -62,3 +62,21 @@ def test_ctrl_c_under_a_progress_bar(tmp_path, args, wait_for):
     assert "terminate called" not in text and "interrupted" in text
     assert took < 5.0, took
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_ctrl_c_stops_a_threaded_map(tmp_path):
+    """Issue 26: a 27,000-target map on threads stops within a second of Ctrl-C, runs no queued
+    target, exits 130 and leaves no output (it ran every queued target for 81 s before)."""
+    from vsplan import scenario
+
+    text = scenario.shipped_path("map_paper").read_text() if hasattr(scenario, "shipped_path") else \
+        (scenario.default_path().parent / "map_paper.toml").read_text()
+    text = text.replace("counts = [6, 6, 3]", "counts = [30, 30, 30]").replace("[montecarlo]", "[montecarlo]\nthreads = 2")
+    sc = tmp_path / "big_map.toml"
+    sc.write_text(text)
+    out = tmp_path / "out"
+    code, text, took = _interrupt(["map", str(sc), "--force"], out, "mapping")
+    assert code == 130, text[-2000:]
+    assert "interrupted" in text and "terminate called" not in text
+    assert took < 3.0, took
+    assert not out.exists() or not any(out.iterdir())

@@ -39,7 +39,7 @@ def setup():
 def local_map(setup):
     sc, model, box, T = setup
     return vsplan.probability_map(model, sc.q_start, box, T, candidates=CANDIDATES, seed=7, alpha=sc.alpha,
-                                  beta=sc.beta, P0=sc.P0)
+                                  beta=sc.beta, P0=sc.P0, keep_trajectories=True)
 
 
 def test_each_target_is_the_plan_to_it(setup, local_map):
@@ -112,7 +112,8 @@ def test_dask_local_cluster_equals_local(setup, local_map):
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
             by_client = vsplan.probability_map(model, sc.q_start, box, T, candidates=CANDIDATES, seed=7,
-                                               alpha=sc.alpha, beta=sc.beta, P0=sc.P0, scheduler=client, chunk_size=3)
+                                               alpha=sc.alpha, beta=sc.beta, P0=sc.P0, scheduler=client, chunk_size=3,
+                                               keep_trajectories=True)
         by_address = vsplan.probability_map(model, sc.q_start, box, T[:3], candidates=CANDIDATES, seed=7,
                                             alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
                                             scheduler=cluster.scheduler_address)
