@@ -33,12 +33,13 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+from vsplan import files
 
 __all__ = [
     "JointCalibration",
@@ -388,6 +389,7 @@ def calibrate_joints(q_measured, qd_commanded, tau: float, segments=None,
                   "whiteness_p": np.array([f["whiteness_p"] for f in fs])} for m, fs in per_model.items()}
     best = min(models, key=lambda m: models[m]["criterion"])
     b = models[best]
+    _check_finite_fit(b["std"], "q_measured")
     warnings = []
     bad = [j + 1 for j, p in enumerate(b["whiteness_p"]) if math.isfinite(p) and p < WHITENESS_LEVEL]
     if bad:
@@ -404,6 +406,44 @@ def calibrate_joints(q_measured, qd_commanded, tau: float, segments=None,
 
 # --------------------------------------------------------------------------------------
 # Camera
+
+
+def _check_finite_fit(std: np.ndarray, name: str) -> None:
+    """A fit whose numbers overflowed (a value too large in magnitude) is refused, not printed as inf."""
+    if not np.all(np.isfinite(std)):
+        j = int(np.argmax(~np.isfinite(std)))
+        raise ValueError(f"{name}: the spread of joint {j + 1} overflows (values too large in magnitude); expected "
+                         "positions in rad and speeds in rad/s")
+
+
+#: Relative spread below which a component counts as not varying at all (floating-point rounding).
+_STALE_RELATIVE = 1e-12
+
+
+def _check_camera_samples(groups: list[np.ndarray], name: str, parameters: int) -> None:
+    """Degenerate camera data, refused with what is wrong (issue 26): stale frames (a frame
+    repeated instead of a new measurement), a component that does not vary (zero spread: a fit
+    would report a perfect camera), too few independent measurements for the parameters fitted."""
+    independent = 0
+    for k, g in enumerate(groups):
+        distinct = np.unique(g, axis=0).shape[0]
+        if 2 * (g.shape[0] - distinct) > g.shape[0]:
+            raise ValueError(f"{name}[{k}]: {g.shape[0] - distinct} of its {g.shape[0]} measurements repeat an earlier "
+                             "one exactly: stale frames (the detector's last result repeated)? expected independent "
+                             "measurements")
+        spread = g.std(axis=0)
+        scale = np.maximum(1.0, np.abs(g).max(axis=0))
+        flat = np.flatnonzero(~(spread > _STALE_RELATIVE * scale))
+        if flat.size:
+            c = POSE_COLUMNS[int(flat[0])]
+            raise ValueError(f"{name}[{k}]: {c} does not vary over its {g.shape[0]} measurements (spread "
+                             f"{spread[flat[0]]:.3g}): stale frames, or a value written by rounding? a spread "
+                             "needs independent measurements")
+        independent += distinct - 1
+    if independent < parameters + 1:
+        raise ValueError(f"{name}: {independent} independent measurements (repeats beyond the first at each "
+                         f"configuration, duplicates not counted); expected at least {parameters + 1} to fit "
+                         f"{parameters} parameter(s)")
 
 
 def _group_stats(measurements, name: str = "measurements"):
@@ -426,6 +466,10 @@ def _group_stats(measurements, name: str = "measurements"):
             raise ValueError(f"{name}[{k}]: expected finite values, got {g[i, j]} at row {i}, column {j}")
         if not np.all(g[:, 2] > 0):
             raise ValueError(f"{name}[{k}]: expected the target in front of the camera (z > 0)")
+    return groups
+
+
+def _stats(groups):
     mean = np.array([g.mean(0) for g in groups])
     dev = [g - g.mean(0) for g in groups]
     nu = np.array([g.shape[0] - 1 for g in groups], dtype=float)
@@ -448,7 +492,12 @@ def calibrate_camera(measurements: Sequence[np.ndarray], model: str = "paper", c
     camera : vsplan.PointCamera
         For model="points": the camera whose intrinsics and target points give N1 = (G'G)^-1.
     """
-    groups, mean, dev, nu, ss = _group_stats(measurements)
+    groups = _group_stats(measurements)
+    if model == "paper" and camera is None:
+        _check_camera_samples(groups, "measurements", 6)
+    elif model == "points" and camera is not None:
+        _check_camera_samples(groups, "measurements", 1)
+    groups, mean, dev, nu, ss = _stats(groups)
     distance = np.linalg.norm(mean[:, :3], axis=1)
     angle = np.arctan2(np.hypot(mean[:, 0], mean[:, 1]), mean[:, 2])
     measured_std = np.sqrt(ss / nu[:, None])
@@ -612,14 +661,28 @@ def _finite_2d(a, name: str) -> np.ndarray:
 
 
 def _read_csv(path: str | Path) -> tuple[list[str], list[list[str]], Path]:
+    """The header and rows of a log: read like every input (vsplan.files.read_text: a regular
+    file of at most 256 MiB of UTF-8 text, else a ValueError naming it)."""
+    import io
+
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"{p}: no such log file")
-    with p.open(newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    text = files.read_text(p, "log", files.MAX_LOG_BYTES)
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r and not r[0].lstrip().startswith("#")]
+    except csv.Error as e:
+        raise ValueError(f"{p}: not a CSV log ({e})") from None
     if not rows:
         raise ValueError(f"{p}: empty log (expected a header line and data rows)")
     return [h.strip() for h in rows[0]], rows[1:], p
+
+
+_MAX_LOG_VALUE = 1e12   # larger magnitudes are not measurements in SI units (their squares overflow)
+
+
+def _shown(v: str, limit: int = 40) -> str:
+    """A cell for a message: its repr, cut to ``limit`` characters (junk is not echoed back)."""
+    r = repr(v)
+    return r if len(r) <= limit else r[:limit] + f"... ({len(v)} characters)"
 
 
 def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int = 2) -> np.ndarray:
@@ -631,9 +694,12 @@ def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int 
             try:
                 x = float(v)
             except ValueError:
-                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a number, got {v!r}") from None
+                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a number, got {_shown(v)}") from None
             if not math.isfinite(x):
-                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a finite number, got {v!r}")
+                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a finite number, got {_shown(v)}")
+            if abs(x) > _MAX_LOG_VALUE:
+                raise ValueError(f"{p}:{first_line + i}: {header[j]}: expected a number of magnitude at most "
+                                 f"{_MAX_LOG_VALUE:g} (SI units: m, rad, s), got {_shown(v)}")
             out[i, j] = x
     return out
 
@@ -721,7 +787,7 @@ def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segm
         raise ValueError(f"segments: expected one label per row ({q.shape[0]}), got {seg.shape[0]}")
     n = q.shape[1]
     p = Path(path)
-    with p.open("w", newline="", encoding="utf-8") as fh:
+    with files.atomic_open(p, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s"] + [f"q{j}_rad" for j in range(1, n + 1)] + [f"qd{j}_rad_s" for j in range(1, n + 1)]
                    + (["segment"] if seg is not None else []))
@@ -744,7 +810,7 @@ def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], confi
         raise ValueError(f"configurations: expected {len(groups)} rows (one per configuration), got {len(qs)}")
     n = 0 if qs is None else qs.shape[1]
     p = Path(path)
-    with p.open("w", newline="", encoding="utf-8") as fh:
+    with files.atomic_open(p, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["config"] + POSE_COLUMNS + [f"q{j}_rad" for j in range(1, n + 1)])
         for k, g in enumerate(groups):
@@ -880,77 +946,17 @@ def _fragment(values: dict[str, dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
-_SECTION = re.compile(r"^\s*\[\s*([A-Za-z0-9_-]+)\s*\]\s*(#.*)?$")
-
-
-def _key_re(key: str) -> re.Pattern:
-    return re.compile(r"^(\s*)" + re.escape(key) + r"(\s*=\s*)(.*)$")
-
-
 def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bool = False,
                          source: str = "<scenario>") -> tuple[str, list[str]]:
     """The scenario TOML ``text`` with the keys of ``values`` ({section: {key: value}}, file
-    units) set, everything else (other keys, comments, order) kept; returns (text, changed
-    keys). A key that is there with another value is replaced only with ``force``; otherwise
-    ValueError names it."""
-    from vsplan.scenario import _toml_value
+    units) set, everything else (other keys, comments, line endings, order) kept; returns (text,
+    changed keys). The TOML document is edited, not its lines (vsplan.toml_edit.set_keys): a key
+    that is there with another value is replaced only with ``force``, and what cannot be edited
+    faithfully is refused; ValueError naming the file, the key and the line."""
+    from vsplan import toml_edit
 
-    lines = text.splitlines()
-    changed = []
-    for sec, kv in values.items():
-        # The section's span of lines.
-        start = end = None
-        for i, line in enumerate(lines):
-            m = _SECTION.match(line)
-            if m and start is None and m.group(1) == sec:
-                start = i
-            elif m and start is not None and end is None:
-                end = i
-        if start is None:
-            lines += ["", f"[{sec}]"] + [f"{k} = {_toml_value(v)}" for k, v in kv.items()]
-            changed += [f"{sec}.{k}" for k in kv]
-            continue
-        end = len(lines) if end is None else end
-        for key, value in kv.items():
-            new = _toml_value(value)
-            pat = _key_re(key)
-            hit = next((i for i in range(start + 1, end) if pat.match(lines[i])), None)
-            if hit is None:
-                last = max([i for i in range(start + 1, end) if lines[i].strip() and not lines[i].lstrip().startswith("#")]
-                           or [start])
-                lines.insert(last + 1, f"{key} = {new}")
-                end += 1
-                changed.append(f"{sec}.{key}")
-                continue
-            m = pat.match(lines[hit])
-            old, stop = m.group(3), hit
-            # A multi-line array: up to the line that closes it.
-            while old.count("[") > old.count("]") and stop + 1 < end:
-                stop += 1
-                old += "\n" + lines[stop]
-            old_value = old.split("#", 1)[0].strip()
-            if _same_value(old_value, value):
-                continue
-            if not force:
-                raise ValueError(f"{source}: {sec}.{key}: already set to {old_value}; give --force (force=True) to "
-                                 f"replace it with {new}")
-            lines[hit:stop + 1] = [f"{m.group(1)}{key}{m.group(2)}{new}"]
-            end -= stop - hit
-            changed.append(f"{sec}.{key}")
-    return "\n".join(lines) + "\n", changed
-
-
-def _same_value(old_text: str, value: Any) -> bool:
-    import tomllib
-
-    try:
-        old = tomllib.loads(f"v = {old_text}")["v"]
-    except Exception:
-        return False
-    try:
-        return bool(np.allclose(np.asarray(old, dtype=float), np.asarray(value, dtype=float), rtol=1e-12, atol=0))
-    except (TypeError, ValueError):
-        return old == value
+    flat = {(sec, key): v for sec, kv in values.items() for key, v in kv.items()}
+    return toml_edit.set_keys(text, flat, force=force, source=source)
 
 
 # --------------------------------------------------------------------------------------
@@ -997,6 +1003,8 @@ def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
     fig.suptitle(f"camera noise ({cal.model} model, {cal.configurations} configurations): {what}", fontsize=10)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        files.save_figure(fig, p, dpi=110, bbox_inches="tight")
+    finally:
+        plt.close(fig)
     return p

@@ -124,7 +124,9 @@ class ExecutionLog:
         path = Path(path)
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path}: exists; not overwritten (pass overwrite=True)")
-        with path.open("w", newline="", encoding="utf-8") as f:
+        from vsplan import files
+
+        with files.atomic_open(path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(self.columns())
             for k in range(self.periods):

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from vsplan import report
+from vsplan import files, report
 from vsplan.scenario import Scenario
 
 __all__ = ["PbvsController", "run_experiment", "wilson_interval", "EXPERIMENT_FILES"]
@@ -62,8 +62,12 @@ class PbvsController:
     """
 
     def __init__(self, model: Any, arm: Any, q_start: np.ndarray, gain: float = 0.5, steps: int = 200,
-                 max_joint_speed: np.ndarray | None = None) -> None:
+                 max_joint_speed: np.ndarray | None = None, *, unlimited: bool = False) -> None:
         from vsplan import _core
+
+        if max_joint_speed is None and not unlimited:
+            raise ValueError("max_joint_speed: none given; the controller drives an arm: give the arm's limit "
+                             "(Scenario.motion_limits()[0]), or unlimited=True to run without (simulation only)")
 
         self._law_args = dict(gain=gain, steps=steps, max_joint_speed=max_joint_speed)
         self._model = model
@@ -366,7 +370,7 @@ def _one_run(kind: str, k: int) -> dict:
         controller = vsplan.CaptureController(model, job.q_traj, settings=api.tracker_settings(sc).replace(P0=P0))
     else:
         controller = PbvsController(model, arm, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps,
-                                    max_joint_speed=sc.max_joint_speed)
+                                    max_joint_speed=sc.motion_limits()[0])
     t0 = time.perf_counter()
     log = vsplan.execute(arm, controller, max_stale=job.max_stale)
     elapsed = time.perf_counter() - t0
@@ -699,7 +703,7 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("Camera noise: spread of the AprilTag pose at static poses vs the calibrated paper model")
     fig.tight_layout()
-    fig.savefig(folder / "calibration_camera.png", dpi=90)
+    files.save_figure(fig, folder / "calibration_camera.png", dpi=90)
     plt.close(fig)
 
     j = cal["joints"]
@@ -714,7 +718,7 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     ax.set_title(f"Joint motion noise from {j['periods']} periods of commanded motion")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(folder / "calibration_joints.png", dpi=90)
+    files.save_figure(fig, folder / "calibration_joints.png", dpi=90)
     plt.close(fig)
 
 
@@ -738,7 +742,7 @@ def _camera_frames(path: Path, frames: list) -> None:
             ax.set_title(f"{title}: no tag detected")
         ax.set_axis_off()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    files.save_figure(fig, path, dpi=90)
     plt.close(fig)
 
 
@@ -755,8 +759,8 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
         entropy = [job.seed, 1, 0]
         arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
         model = _job_model(job, arm.robot, sc)
-        controller = vsplan.CaptureController(model, job.q_traj, alpha=sc.alpha, beta=sc.beta,
-                                              P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2))
+        controller = vsplan.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(
+            P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2)))
 
         every = max(1, int(round(0.1 / sc.tau)))
         arm.prepare(job.q_traj[0])
@@ -773,7 +777,8 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
     finally:
         arm.close()
     path = folder / "capture.gif"
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 * every * sc.tau), loop=0)
+    files.write_atomic(path, lambda f: images[0].save(f, format="GIF", save_all=True, append_images=images[1:],
+                                                       duration=int(1000 * every * sc.tau), loop=0))
     return {"One capture on the physics arm, seen from outside (run 0 of the planned trajectory)": "capture.gif"}
 
 
@@ -832,4 +837,4 @@ with {doc['workers']} worker processes.</p>
 {_dt.datetime.now().isoformat(timespec='seconds')}. Every number is in experiment.json next to this page.</p>
 </body></html>
 """
-    path.write_text(page, encoding="utf-8")
+    files.write_atomic(path, page)

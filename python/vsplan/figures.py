@@ -36,6 +36,7 @@ map over targets (docs/method.md s.17):
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -66,9 +67,13 @@ DPI = 110
 
 
 def _save(fig, path: str | Path) -> Path:
+    from vsplan import files
+
     path = Path(path)
-    fig.savefig(path, dpi=DPI, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -905,8 +910,10 @@ def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
 
     js = get_plotlyjs()
     path = Path(folder) / name
-    if not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
-        path.write_text(js, encoding="utf-8")
+    if os.path.islink(path) or not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
+        from vsplan import files
+
+        files.write_atomic(path, js)
     return path
 
 

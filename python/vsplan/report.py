@@ -18,8 +18,8 @@ __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "r
            "write_html", "write_map_html", "OutputExists", "check_writable", "append_tracker", "read_tracker"]
 
 
-class OutputExists(ValueError):
-    """An output file exists and overwriting was not asked for (--force)."""
+from vsplan import files
+from vsplan.files import OutputExists  # noqa: E402  (one class: an output that may not be written)
 
 
 # The style of every HTML page vsplan writes (the report, the map).
@@ -116,21 +116,19 @@ def dumps(doc: dict) -> str:
 
 
 def write_json(path: str | Path, doc: dict) -> Path:
-    path = Path(path)
-    path.write_text(dumps(doc), encoding="utf-8")
-    return path
+    """The document as JSON (:func:`dumps`), written atomically (vsplan.files.write_atomic)."""
+    return files.write_atomic(path, dumps(doc))
 
 
 def check_writable(folder: Path, names: Iterable[str], force: bool) -> None:
-    """Before any work: the folder can be made and none of `names` exists in it unless `force`."""
+    """Before any work: the folder can be made and none of `names` exists in it unless `force`;
+    none is a symbolic link, even with `force` (nothing is written through a link, so nothing
+    outside the folder: vsplan.files.check_output)."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise OutputExists(f"{folder}: the output folder is a file")
-    if not force:
-        for n in names:
-            p = folder / n
-            if p.exists():
-                raise OutputExists(f"{p}: exists; not overwritten without --force")
+    for n in names:
+        files.check_output(folder / n, force)
 
 
 #: The comment line that says how many last rows hold the goal (docs/method.md s.20).
@@ -144,9 +142,9 @@ def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, hold_step
     q = np.asarray(q_traj, dtype=float)
     t = np.arange(q.shape[0]) * tau
     header = ",".join(["t_s"] + [f"q{i + 1}_rad" for i in range(q.shape[1])])
-    np.savetxt(path, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.17g")
-    if hold_steps > 0:
-        with Path(path).open("a", encoding="utf-8") as f:
+    with files.atomic_open(path, "w", newline="") as f:
+        np.savetxt(f, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.17g")
+        if hold_steps > 0:
             f.write(f"{HOLD_COMMENT} the last {int(hold_steps)} rows ({hold_steps * tau:.6g} s) hold the goal "
                     "while the lagging joints settle (docs/method.md s.20)\n")
     return Path(path)
@@ -171,9 +169,8 @@ def append_tracker(path: str | Path, alpha: float, beta: float) -> Path:
     line ``# vsplan tracker: alpha = A, beta = B`` at its end: the trajectory readers skip it,
     and :func:`read_tracker` (so ``vsplan evaluate`` and ``vsplan validate``) reads it back."""
     path = Path(path)
-    with path.open("a", encoding="utf-8") as f:
-        f.write(f"{TRACKER_COMMENT} alpha = {float(alpha)!r}, beta = {float(beta)!r}\n")
-    return path
+    text = files.read_text(path, "trajectory", 64 << 20)
+    return files.write_atomic(path, text + f"{TRACKER_COMMENT} alpha = {float(alpha)!r}, beta = {float(beta)!r}\n")
 
 
 def read_tracker(path: str | Path) -> dict[str, float] | None:
@@ -271,8 +268,7 @@ Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat
 Every number is in report.json next to this page.</p>
 </body></html>
 """
-    path.write_text(page, encoding="utf-8")
-    return path
+    return files.write_atomic(path, page)
 
 
 def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10,
@@ -338,8 +334,7 @@ Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat
 Every number is in map.json next to this page, one row per target in map.csv.</p>
 </body></html>
 """
-    path.write_text(page, encoding="utf-8")
-    return path
+    return files.write_atomic(path, page)
 
 
 def _angle_text(sc: dict) -> str:
