@@ -1,6 +1,7 @@
 #include "vsplan/controller.hpp"
 
 #include <cmath>
+#include <memory>
 
 #include "bindings.hpp"
 #include "tracker_settings.hpp"
@@ -36,25 +37,37 @@ against the previous command). When the estimated deviation exceeds abort_deviat
 controller aborts and ramps the command down to zero within max_joint_accel (`finished` once it
 is zero). After that, and after done, step returns zeros and changes nothing.)doc")
       .def(py::init([](const Model& model, py::object q_traj, py::object alpha, py::object beta, py::object settings,
-                       py::kwargs kw) {
+                       bool unlimited, py::kwargs kw) {
              py::dict fields(kw);
              if (!alpha.is_none()) fields["alpha"] = alpha;
              if (!beta.is_none()) fields["beta"] = beta;
              const TrackerSettings o = settings_from_python(settings, fields);
+             std::unique_ptr<CaptureController> c;
              if (py::isinstance<Belief>(q_traj)) {
                const Belief& belief = q_traj.cast<const Belief&>();
                if (fields.contains("alpha") || fields.contains("beta") || fields.contains("P0"))
                  throw std::invalid_argument("alpha: with a Belief the gains are the belief's; give alpha, beta and P0 "
                                              "to vsplan.propagate instead");
                py::gil_scoped_release release;
-               return new CaptureController(model, belief, o);
+               c = std::make_unique<CaptureController>(model, belief, o);
+             } else {
+               const RowMat q = to_mat(q_traj, "q_traj", -1, model.dof());
+               py::gil_scoped_release release;
+               c = std::make_unique<CaptureController>(model, q, o);
              }
-             const RowMat q = to_mat(q_traj, "q_traj", -1, model.dof());
-             py::gil_scoped_release release;
-             return new CaptureController(model, q, o);
+             // The controller drives an arm: it does not start without the arm's limits unless told
+             // to (issue 26), so that a trajectory jumping a joint is refused as by vsplan evaluate
+             // and the C interface, and every command is clipped. (Checked last, so that a bad
+             // argument is named first.)
+             if (o.max_joint_speed.size() == 0 && o.max_joint_accel.size() == 0 && !unlimited)
+               throw std::invalid_argument(
+                   "settings: no joint speed or acceleration limit; the controller drives an arm: give settings "
+                   "with the arm's limits (Scenario.tracker_settings()), max_joint_speed= and max_joint_accel=, or "
+                   "unlimited=True to run without limits (analysis and simulation only)");
+             return c.release();
            }),
            py::arg("model"), py::arg("q_traj"), py::arg("alpha") = py::none(), py::arg("beta") = py::none(),
-           py::arg("settings") = py::none(),
+           py::arg("settings") = py::none(), py::kw_only(), py::arg("unlimited") = false,
            R"doc(Build the controller; gains are computed here (or taken from a Belief).
 
 Parameters
@@ -64,6 +77,9 @@ q_traj : (l+1, dof) nominal trajectory, rad, one row per control period; or a Be
     vsplan.propagate, whose trajectory and gains are used as they are
 alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
 settings : vsplan.TrackerSettings (None: the defaults)
+unlimited : True to build it without any joint speed or acceleration limit; by default one is
+    required (from `settings`, e.g. Scenario.tracker_settings(), or max_joint_speed= /
+    max_joint_accel=), and a controller without is refused with a ValueError
 **fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
     gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
 

@@ -79,7 +79,7 @@ class SimulatedArm(Arm):
 
     It is the very plant :func:`vsplan.simulate` runs on: run ``r`` of ``vsplan.simulate(model,
     q_traj, box, runs, seed=s)`` is ``vsplan.execute(SimulatedArm(model, seed=s, run=r),
-    vsplan.CaptureController(model, q_traj))``, number for number.
+    vsplan.CaptureController(model, q_traj, unlimited=True))``, number for number.
 
     Parameters
     ----------

@@ -149,7 +149,7 @@ class ReplanningController:
 
     def __init__(self, model: Any, q_start: Any, box: Any, period: float = 0.1, candidates: int = 16,
                  alpha: float = 1.0, beta: float = 1.0, seed: int = 0, *, margin: float = 0.01,
-                 settings: Any = None, wait: bool = False, **plan_options: Any):
+                 settings: Any = None, wait: bool = False, unlimited: bool = False, **plan_options: Any):
         if not isinstance(model, _core.Model):
             raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
         if model.actuator.lagged:
@@ -180,6 +180,14 @@ class ReplanningController:
         self.candidates, self.seed = int(candidates), int(seed)
         self.alpha, self.beta, self.margin, self.wait = float(alpha), float(beta), float(margin), bool(wait)
         self.settings = settings if settings is not None else _core.TrackerSettings(alpha=alpha, beta=beta)
+        for name in ("max_joint_speed", "max_joint_accel"):   # the plan's limits are the controller's too
+            if getattr(self.settings, name) is None and plan_options.get(name) is not None:
+                self.settings = self.settings.replace(**{name: np.asarray(plan_options[name], dtype=float)})
+        if self.settings.max_joint_speed is None and self.settings.max_joint_accel is None and not unlimited:
+            raise ValueError("settings: no joint speed or acceleration limit; the controller drives an arm: give "
+                             "settings with the arm's limits (Scenario.tracker_settings()), max_joint_speed= and "
+                             "max_joint_accel=, or unlimited=True to run without (simulation only)")
+        self.unlimited = bool(unlimited)
         self._plan_options = {"check_runs": 0} | dict(plan_options)   # re-plans are not checked in closed loop
         limits = _core.default_motion_limits(model.dof)
         speed = plan_options.get("max_joint_speed", self.settings.max_joint_speed)
@@ -209,7 +217,8 @@ class ReplanningController:
         self._model_now, self._box_now = model, box   # re-centred on the believed target at a switch
         self._traj = np.asarray(plan.best_trajectory)
         self._start = 0
-        self._ctrl = _core.CaptureController(model, self._traj, self.alpha, self.beta, settings=self.settings)
+        self._ctrl = _core.CaptureController(model, self._traj, self.alpha, self.beta, settings=self.settings,
+                                             unlimited=self.unlimited)
         self.initial_trajectory = self._traj
         self.switches: list[Switch] = []
         self.plans = 0
@@ -326,7 +335,7 @@ class ReplanningController:
         P = np.asarray(c.covariance) + np.outer(e, e)   # the known offset, as uncertainty (docs/method.md s.18)
         P = 0.5 * (P + P.T)
         self._ctrl = _core.CaptureController(model, prop.q_traj, self.alpha, self.beta, settings=self.settings, P0=P,
-                                             initial_command=u, check_limits=False)
+                                             initial_command=u, check_limits=False, unlimited=self.unlimited)
         if prop.model is not None:
             D = np.asarray(prop.model.target) @ np.linalg.inv(np.asarray(self._model_now.target))
             self._model_now, self._box_now = prop.model, _moved_box(self._box_now, D)
@@ -467,7 +476,8 @@ def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int
         raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
     if "seed" in controller:
         raise ValueError("seed: the Monte Carlo's; give the controller's as plan_seed")
-    controller = {"wait": True} | controller | {"seed": plan_seed}
+    # A simulation, as vsplan.simulate: it runs without limits when the settings give none.
+    controller = {"wait": True, "unlimited": True} | controller | {"seed": plan_seed}
     ok, fixed_ok, replans, steps, ends, fixed_ends = [], [], [], [], [], []
     first = None
     for r in range(int(runs)):
@@ -481,7 +491,8 @@ def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int
         ends.append(T[:3, 3].copy())
         replans.append(rc.replans)
         steps.append([s.step for s in rc.switches])
-        cc = _core.CaptureController(model, rc.initial_trajectory, rc.alpha, rc.beta, settings=rc.settings)
+        cc = _core.CaptureController(model, rc.initial_trajectory, rc.alpha, rc.beta, settings=rc.settings,
+                                     unlimited=rc.unlimited)
         arm = SimulatedArm(model, seed=seed, run=r, target_offset=target_offset)
         execute(arm, cc)
         T = arm.tool_pose_from_target()

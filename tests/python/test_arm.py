@@ -109,7 +109,7 @@ def test_simulated_arm_faults_and_bad_input(scene):
 
 def test_execute_reaches_the_goal_and_logs(scene, tmp_path):
     sc, model, q = scene
-    c = vsplan.CaptureController(model, q)
+    c = vsplan.CaptureController(model, q, unlimited=True)
     arm = SimulatedArm(model, seed=2, dropout_steps=[3, 4], outlier_steps=[7])
     log = vsplan.execute(arm, c, log_path=tmp_path / "run.csv")
     l = q.shape[0] - 1
@@ -131,7 +131,7 @@ def test_execute_reaches_the_goal_and_logs(scene, tmp_path):
         log.to_csv(tmp_path / "run.csv")
     log.to_csv(tmp_path / "run.csv", overwrite=True)
     with pytest.raises(FileExistsError):
-        vsplan.execute(SimulatedArm(model), vsplan.CaptureController(model, q), log_path=tmp_path / "run.csv")
+        vsplan.execute(SimulatedArm(model), vsplan.CaptureController(model, q, unlimited=True), log_path=tmp_path / "run.csv")
     # A used controller is refused.
     with pytest.raises(ValueError, match="reset"):
         vsplan.execute(SimulatedArm(model), c)
@@ -141,7 +141,7 @@ def test_watchdog_stops_on_stale_measurements(scene):
     sc, model, q = scene
     for frozen in (False, True):
         arm = FakeArm(model, q[0], stale_from=6, frozen=frozen)
-        c = vsplan.CaptureController(model, q)
+        c = vsplan.CaptureController(model, q, unlimited=True)
         log = vsplan.execute(arm, c, max_stale=4)
         assert log.stop_reason == "watchdog: 4 stale measurements in a row", frozen
         assert arm.stops == 1 and not log.done
@@ -151,10 +151,10 @@ def test_watchdog_stops_on_stale_measurements(scene):
         assert c.missing == 4 and c.rejected == 0
     # Fewer in a row than the limit: logged, not stopped.
     arm = FakeArm(model, q[0], stale_from=q.shape[0] - 3)
-    log = vsplan.execute(arm, vsplan.CaptureController(model, q), max_stale=5)
+    log = vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), max_stale=5)
     assert log.stop_reason == "done" and log.stale.sum() == 2
     with pytest.raises(vsplan.execution.WatchdogTripped):
-        vsplan.execute(FakeArm(model, q[0], stale_from=2), vsplan.CaptureController(model, q), max_stale=2,
+        vsplan.execute(FakeArm(model, q[0], stale_from=2), vsplan.CaptureController(model, q, unlimited=True), max_stale=2,
                        raise_on_watchdog=True)
 
 
@@ -164,13 +164,13 @@ def test_watchdog_missed_periods_in_realtime(scene):
     arm = FakeArm(model, q[0], command_delay=1.5 * model.tau, clock=clock)
     arm.command_delay = 0.0
     # On time: sleeps to each deadline.
-    log = vsplan.execute(arm, vsplan.CaptureController(model, q), realtime=True, clock=clock, sleep=clock.sleep)
+    log = vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), realtime=True, clock=clock, sleep=clock.sleep)
     assert log.stop_reason == "done" and not log.missed.any()
     np.testing.assert_allclose(np.diff(log.time_s), model.tau, rtol=1e-9)
     # Overrunning: three missed periods in a row stop the arm.
     clock = FakeClock()
     arm = FakeArm(model, q[0], command_delay=1.5 * model.tau, clock=clock)
-    log = vsplan.execute(arm, vsplan.CaptureController(model, q), realtime=True, max_missed=3, clock=clock,
+    log = vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), realtime=True, max_missed=3, clock=clock,
                          sleep=clock.sleep)
     assert log.stop_reason == "watchdog: 3 missed periods in a row"
     assert log.missed.sum() == 3 and arm.stops == 1
@@ -180,7 +180,7 @@ def test_exceptions_and_ctrl_c_stop_the_arm(scene):
     sc, model, q = scene
     arm = FakeArm(model, q[0], fail_at=5)
     with pytest.raises(RuntimeError, match="driver fault") as info:
-        vsplan.execute(arm, vsplan.CaptureController(model, q))
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True))
     assert arm.stops == 1
     assert info.value.execution_log.stop_reason.startswith("exception: RuntimeError")
     assert info.value.execution_log.periods == 5
@@ -192,13 +192,13 @@ def test_exceptions_and_ctrl_c_stop_the_arm(scene):
             return super().target_measurement()
 
     arm = Interrupting(model, q[0])
-    log = vsplan.execute(arm, vsplan.CaptureController(model, q))
+    log = vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True))
     assert log.stop_reason == "interrupted" and arm.stops == 1 and log.periods == 3
 
 
 def test_execute_bad_input(scene):
     sc, model, q = scene
-    c = vsplan.CaptureController(model, q)
+    c = vsplan.CaptureController(model, q, unlimited=True)
     with pytest.raises(ValueError, match="arm"):
         vsplan.execute(object(), c)
     with pytest.raises(ValueError, match="controller"):
@@ -219,7 +219,7 @@ def test_executed_captures_succeed_at_the_predicted_rate(scene):
     runs, hits = 150, 0
     for seed in range(runs):
         arm = SimulatedArm(model, seed=1000 + seed)
-        log = vsplan.execute(arm, vsplan.CaptureController(model, q))
+        log = vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True))
         assert log.done, log.stop_reason
         hits += bool(np.all(np.abs(arm.tool_position() - sc.box_center) <= sc.box_half_width))
     rate = hits / runs

@@ -71,7 +71,7 @@ def test_gate_is_the_chi_square_quantile():
 def test_matches_numpy_filter_with_dropouts_and_an_outlier(scene):
     sc, model, q = scene
     gate = chi2.ppf(0.999, 6)
-    c = vsplan.CaptureController(model, q)
+    c = vsplan.CaptureController(model, q, unlimited=True)
     assert c.gate_threshold == pytest.approx(gate, rel=1e-12)
     ref = NumpyLqg(model, q, gate=gate)
     rng = np.random.default_rng(3)
@@ -96,8 +96,8 @@ def test_matches_numpy_filter_with_dropouts_and_an_outlier(scene):
 
 def test_outlier_rejected_and_counted_like_a_missing_measurement(scene):
     sc, model, q = scene
-    a = vsplan.CaptureController(model, q)
-    b = vsplan.CaptureController(model, q)
+    a = vsplan.CaptureController(model, q, unlimited=True)
+    b = vsplan.CaptureController(model, q, unlimited=True)
     for t in range(15):
         z = measure(model, q[t])
         if t == 9:
@@ -115,7 +115,7 @@ def test_outlier_rejected_and_counted_like_a_missing_measurement(scene):
 
 def test_predict_only_steps_follow_the_nominal(scene):
     sc, model, q = scene
-    c = vsplan.CaptureController(model, q)
+    c = vsplan.CaptureController(model, q, unlimited=True)
     u_nom = np.diff(q, axis=0) / model.tau
     M = np.diag(np.asarray(model.joint_noise_std) ** 2)
     for t in range(q.shape[0] - 1):
@@ -129,7 +129,7 @@ def test_predict_only_steps_follow_the_nominal(scene):
 
 def test_bad_measurements_are_rejected_not_raised(scene):
     sc, model, q = scene
-    c = vsplan.CaptureController(model, q)
+    c = vsplan.CaptureController(model, q, unlimited=True)
     c.step(measure(model, q[0]))
     c.step(np.zeros(5))
     c.step([np.nan] * 6)
@@ -162,7 +162,7 @@ def test_speed_and_acceleration_limits(scene):
 
 def test_abort_and_reset(scene):
     sc, model, q = scene
-    c = vsplan.CaptureController(model, q, gate_probability=1.0, abort_deviation=np.radians(1.0))
+    c = vsplan.CaptureController(model, q, gate_probability=1.0, abort_deviation=np.radians(1.0), unlimited=True)
     for t in range(q.shape[0] - 1):
         c.step(measure(model, q[t] + np.radians(3.0)))
         if c.aborted:

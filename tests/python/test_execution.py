@@ -135,7 +135,7 @@ def test_joint_positions_of_the_wrong_length_fail_at_once(scene, tmp_path):
 
     arm = Arm5(model, seed=0)
     with pytest.raises(ValueError, match=r"arm.joint_positions\(\): expected 6 joint positions") as info:
-        vsplan.execute(arm, vsplan.CaptureController(model, q), log_path=tmp_path / "run.csv")
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), log_path=tmp_path / "run.csv")
     assert arm.commands == 0 and arm.stopped
     assert info.value.execution_log.periods == 0
     assert (tmp_path / "run.csv").exists()
@@ -149,7 +149,7 @@ def test_joint_positions_of_the_wrong_length_fail_at_once(scene, tmp_path):
 
     arm = NanArm(model, seed=0)
     with pytest.raises(ValueError, match="finite joint positions") as info:
-        vsplan.execute(arm, vsplan.CaptureController(model, q))
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True))
     assert arm.commands == 3 and info.value.execution_log.periods == 3
 
 
@@ -158,16 +158,16 @@ def test_log_path_is_checked_before_the_first_command(scene, tmp_path):
     for bad, err in ((tmp_path / "missing" / "run.csv", FileNotFoundError), (tmp_path, IsADirectoryError)):
         arm = SimulatedArm(model, seed=0)
         with pytest.raises(err, match="log_path"):
-            vsplan.execute(arm, vsplan.CaptureController(model, q), log_path=bad)
+            vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), log_path=bad)
         assert arm.commands == 0
     (tmp_path / "file").write_text("x")
     arm = SimulatedArm(model, seed=0)
     with pytest.raises(FileNotFoundError, match="not a folder"):
-        vsplan.execute(arm, vsplan.CaptureController(model, q), log_path=tmp_path / "file" / "run.csv")
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), log_path=tmp_path / "file" / "run.csv")
     with pytest.raises(ValueError, match="min_valid_fraction"):
-        vsplan.execute(arm, vsplan.CaptureController(model, q), min_valid_fraction=1.5)
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), min_valid_fraction=1.5)
     with pytest.raises(ValueError, match="start_tolerance"):
-        vsplan.execute(arm, vsplan.CaptureController(model, q), start_tolerance=-1.0)
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), start_tolerance=-1.0)
     assert arm.commands == 0
 
 
@@ -186,7 +186,7 @@ def test_the_first_error_is_kept_when_stop_fails_too(scene, tmp_path):
 
     arm = Broken(model, seed=1)
     with pytest.raises(RuntimeError, match="driver fault") as info:
-        vsplan.execute(arm, vsplan.CaptureController(model, q), log_path=tmp_path / "run.csv")
+        vsplan.execute(arm, vsplan.CaptureController(model, q, unlimited=True), log_path=tmp_path / "run.csv")
     err = info.value
     assert isinstance(err.stop_error, OSError)
     assert any("stop failed" in n for n in getattr(err, "__notes__", ["stop failed"]))
@@ -202,7 +202,7 @@ def test_the_first_error_is_kept_when_stop_fails_too(scene, tmp_path):
             raise OSError("stop failed")
 
     with pytest.raises(OSError, match="stop failed") as info:
-        vsplan.execute(BadStop(model, seed=1), vsplan.CaptureController(model, q))
+        vsplan.execute(BadStop(model, seed=1), vsplan.CaptureController(model, q, unlimited=True))
     assert info.value.execution_log.done
 
 
@@ -216,5 +216,5 @@ def test_a_non_finite_command_is_never_sent(scene):
 
     arm = SimulatedArm(model, seed=0)
     with pytest.raises(RuntimeError, match="finite"):
-        vsplan.execute(arm, Controller(model, q))
+        vsplan.execute(arm, Controller(model, q, unlimited=True))
     assert arm.commands == 2 and arm.stopped

@@ -129,7 +129,7 @@ def test_encoders_quantise(paper):
 
 
 def _controller(sc, q_traj):
-    return vsplan.CaptureController(sc.model(), q_traj, alpha=sc.alpha, beta=sc.beta)
+    return vsplan.CaptureController(sc.model(), q_traj, alpha=sc.alpha, beta=sc.beta, unlimited=True)
 
 
 def _traj(sc):

@@ -21,7 +21,8 @@ def scene():
 
 def _controller(scene, **kw):
     sc, model, box, st = scene
-    args = dict(period=0.1, candidates=4, alpha=sc.alpha, beta=sc.beta, seed=3, settings=st, wait=True) | kw
+    args = dict(period=0.1, candidates=4, alpha=sc.alpha, beta=sc.beta, seed=3, settings=st, wait=True,
+                unlimited=True) | kw
     return vsplan.ReplanningController(model, sc.q_start, box, **args)
 
 

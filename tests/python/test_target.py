@@ -80,7 +80,7 @@ def test_the_plant_judges_the_tool_against_the_true_target(uncertain):
     sim = vsplan.simulate(m, q, box, 6, seed=4, target_offset=off)
     for r in range(6):
         arm = vsplan.arm.SimulatedArm(m, seed=4, run=r, target_offset=off)
-        vsplan.execute(arm, vsplan.CaptureController(m, q))
+        vsplan.execute(arm, vsplan.CaptureController(m, q, unlimited=True))
         np.testing.assert_allclose(arm.true_target(), np.asarray(m.target) @ off, atol=1e-15)
         rel = arm.tool_pose_from_target()
         np.testing.assert_allclose(sim.final_positions[r], rel[:3, 3], atol=1e-12)
@@ -94,7 +94,7 @@ def test_the_controller_estimates_the_target_offset(uncertain):
     d = np.array([0.004, -0.003, 0.002, np.radians(0.8), np.radians(-0.4), np.radians(0.3)])
     off = vsplan.target_offset_transform(d)
     arm = vsplan.arm.SimulatedArm(m, seed=1, motion_noise=False, measurement_noise=False, target_offset=off)
-    c = vsplan.CaptureController(m, q, alpha=sc.alpha, beta=sc.beta)
+    c = vsplan.CaptureController(m, q, alpha=sc.alpha, beta=sc.beta, unlimited=True)
     vsplan.execute(arm, c)
     assert c.state_size == 12 and np.asarray(c.covariance).shape == (12, 12)
     assert np.asarray(c.estimate).shape == (6,)
@@ -107,7 +107,7 @@ def test_the_controller_estimates_the_target_offset(uncertain):
     # The target-blind controller in the same noise-free world: its gate rejects every measurement
     # (the offset is not a joint error it could have), and it ends several millimetres off.
     arm = vsplan.arm.SimulatedArm(model, seed=1, motion_noise=False, measurement_noise=False, target_offset=off)
-    blind = vsplan.CaptureController(model, q, alpha=sc.alpha, beta=sc.beta)
+    blind = vsplan.CaptureController(model, q, alpha=sc.alpha, beta=sc.beta, unlimited=True)
     arm.prepare(q[0])
     while not blind.finished:
         arm.command_joint_velocities(blind.step(arm.target_measurement()))

@@ -61,7 +61,7 @@ def test_validity_counts_the_closed_loops_clips(paper):
     u_nom = np.diff(q, axis=0) / sc.tau
     for r in range(runs):
         arm = vsplan.arm.SimulatedArm(model, seed=11, run=r)
-        log = vsplan.execute(arm, vsplan.CaptureController(model, q, settings=free))
+        log = vsplan.execute(arm, vsplan.CaptureController(model, q, settings=free, unlimited=True))
         u = np.asarray(log.u)[: belief.steps]
         ub[r] = u - u_nom
         du = np.diff(np.vstack([np.zeros(sc.dof), u]), axis=0)
