@@ -35,7 +35,7 @@ __all__ = ["ProbabilityMap", "probability_map", "target_seed", "grid_targets", "
 #: Seconds to wait for a Dask scheduler before giving up with a ValueError.
 DEFAULT_CONNECT_TIMEOUT_S = 5.0
 
-#: The most targets a grid may have, even with force (a map keeps about 200 bytes per target
+#: The most targets a grid may have, even with force (a map keeps under 1 KB per target
 #: besides its working chunk; a larger grid is refused before anything is allocated).
 MAX_GRID_TARGETS = 1_000_000
 
@@ -392,7 +392,7 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     most of a target's cost, and 16 spread starts find the same reachable targets on the shipped
     arms, docs/method.md s.17).
     keep_trajectories: keep every reachable target's best trajectory in ``.trajectories`` (default:
-    the best target's only, so that the memory is about 200 bytes a target, not a trajectory).
+    the best target's only, so that the memory is under 1 KB a target (measured: 0.6 KB), not a trajectory (hundreds of KB)).
     progress: called as progress(done, total) as targets finish. stop: a vsplan.StopToken; when
     requested (or on Ctrl-C) no queued target is started, the ones being planned finish, and
     KeyboardInterrupt is raised, within about a second.
@@ -433,7 +433,7 @@ def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates
     alpha, beta = float(alpha), float(beta)
     t0 = time.perf_counter()
     # Per target only numbers are kept (and its trajectory when keep_trajectories): the memory of
-    # a map is its working chunk plus about 200 bytes a target.
+    # a map is its working chunk plus under 1 KB a target.
     probs = np.zeros(K)
     reach = np.zeros(K, dtype=bool)
     counts = np.zeros(K, dtype=np.int32)
