@@ -168,3 +168,18 @@ def test_random_bytes_as_a_urdf_are_refused_naming_the_file(tmp_path_factory, da
         urdf.describe(path)
     except ValueError as e:
         assert "x.urdf" in str(e)
+
+
+def test_the_c_interface_refuses_a_closed_loop_by_name(tmp_path, c_lib):
+    """vsplan_controller_create returned NULL with 'std::bad_alloc' (under a memory cap; a host
+    controller without one would take all memory): now the loop is named."""
+    from conftest import c_create
+
+    loop = robot(["r", "a", "b", "c"], [joint("j1", "r", "a"), joint("j2", "b", "c"), joint("j3", "c", "b")])
+    (tmp_path / "loop.urdf").write_text(loop)
+    (tmp_path / "s.toml").write_text(
+        '[robot]\nurdf = "loop.urdf"\nbase_link = "r"\ntip_link = "a"\n[camera]\nhand_eye_xyz_m = [0.0, 0.0, -0.15]\n'
+        "[target]\nxyz_m = [0.0, 0.0, 0.5]\n[start]\nq_deg = [0.0]\n[motion]\ntau_s = 0.05\n"
+        "joint_noise_std_deg = [0.02]\n[tolerance]\nhalf_width_mm = [3.0, 3.0, 3.0]\n")
+    ok, err = c_create(c_lib, tmp_path / "s.toml")
+    assert not ok and "a closed loop through link" in err and "bad_alloc" not in err, err
