@@ -195,3 +195,11 @@ def test_huge_values_and_junk_in_logs(tmp_path):
         calibrate.read_camera_log(fifo)
     with pytest.raises(ValueError, match=r"missing.csv: no such log file"):
         calibrate.read_camera_log(tmp_path / "missing.csv")
+
+
+@pytest.mark.parametrize("seed", [str(2**64 - 1), "-1"])
+def test_a_bad_seed_blames_the_option_not_the_scenario(seed, capsys, tmp_path):
+    assert main(["plan", "--seed", seed, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("vsplan plan: error: --seed: expected an integer from 0 to 9223372036854775807")
+    assert "paper.toml" not in err and not (tmp_path / "out").exists()
