@@ -203,3 +203,13 @@ def test_a_bad_seed_blames_the_option_not_the_scenario(seed, capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.startswith("vsplan plan: error: --seed: expected an integer from 0 to 9223372036854775807")
     assert "paper.toml" not in err and not (tmp_path / "out").exists()
+
+
+def test_a_figure_in_a_missing_folder_is_named_in_words(tmp_path, capsys):
+    model = vsplan.scenario.load_default().model()
+    log = tmp_path / "camera.csv"
+    calibrate.record_camera_log(model, calibrate.calibration_configurations(model, count=8, seed=2), repeats=6,
+                                seed=2, path=log)
+    assert main(["calibrate", "camera", str(log), "--figure", "/nonexistent-vsplan/x.png"]) == 2
+    err = capsys.readouterr().err
+    assert "[Errno" not in err and "/nonexistent-vsplan/x.png: no such file or folder" in err, err
