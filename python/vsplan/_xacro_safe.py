@@ -92,9 +92,18 @@ def _bounded_range(*args):
     return r
 
 
-def _check_size(value, what):
-    if isinstance(value, (str, list, tuple, dict, set, frozenset, range)) and len(value) > MAX_SIZE:
-        raise XacroRefused(what, f"builds a value of more than {MAX_SIZE} elements")
+def _check_size(value, what, budget=None):
+    """``value`` unless it is a sequence of more than MAX_SIZE elements; with ``budget`` (an
+    Evaluator) its size also counts against the elements the whole expansion may build (many
+    values of nearly the limit are as bad as one beyond it)."""
+    if isinstance(value, (str, list, tuple, dict, set, frozenset, range)):
+        n = len(value)
+        if n > MAX_SIZE:
+            raise XacroRefused(what, f"builds a value of more than {MAX_SIZE} elements")
+        if budget is not None and not isinstance(value, range):
+            budget.built += n
+            if budget.built > 2 * MAX_SIZE:
+                raise XacroRefused(what, f"builds more than {2 * MAX_SIZE} elements in one expansion")
     return value
 
 
@@ -107,6 +116,7 @@ class Evaluator:
         self.namespace_type = namespace_type
         self.yaml_dict_type = yaml_dict_type
         self.steps = 0
+        self.built = 0      # elements of the strings and sequences built so far (_check_size)
 
     # xacro's safe_eval(expr, globals, locals) signature
     def __call__(self, expr, globals_, locals_=None):
@@ -184,7 +194,7 @@ class Evaluator:
             if op not in _BIN:
                 raise XacroRefused(type(node.op).__name__, "operator not allowed")
             self._check_binop(op, a, b)
-            return _check_size(_BIN[op](a, b), "an expression")
+            return _check_size(_BIN[op](a, b), "an expression", self)
         if t is ast.UnaryOp:
             return _UNARY[type(node.op)](ev(node.operand))
         if t is ast.BoolOp:
@@ -218,7 +228,7 @@ class Evaluator:
                     items.extend(ev(e.value))
                 else:
                     items.append(ev(e))
-            _check_size(items, "a list")
+            _check_size(items, "a list", self)
             return items if t is ast.List else tuple(items) if t is ast.Tuple else set(items)
         if t is ast.Dict:
             out = {}
@@ -286,11 +296,11 @@ class Evaluator:
                 s = fn.fn.__self__
                 if args[0] and len(s) + s.count(args[0]) * len(args[1]) > MAX_SIZE:
                     raise XacroRefused("str.replace", f"builds a string of more than {MAX_SIZE} characters")
-            return _check_size(fn.fn(*args, **kwargs), fn.name)
+            return _check_size(fn.fn(*args, **kwargs), fn.name, self)
         if not callable(fn) or id(fn) not in self._allowed_ids:
             name = getattr(fn, "__name__", type(fn).__name__)
             raise XacroRefused(f"{name}(...)", "not a function the safe expansion allows")
-        return _check_size(fn(*args, **kwargs), getattr(fn, "__name__", "a call"))
+        return _check_size(fn(*args, **kwargs), getattr(fn, "__name__", "a call"), self)
 
     @property
     def _allowed_ids(self):

@@ -54,6 +54,7 @@ def hostile(marker: Path) -> dict[str, tuple[str, str]]:
         "lambda": ("<link name=\"l${(lambda: 1)()}\"/>", "lambda"),
         "big": ("<link name=\"l${'a' * 10**9}\"/>", "*"),
         "power": ("<link name=\"l${10**10**10}\"/>", "**"),
+        "many": ("<link name=\"l${len([[0] * 10**6 for i in range(10**6)])}\"/>", "more than"),
         "format": ("<link name=\"l${'x'.format(1)}\"/>", ".format"),
     }
 
@@ -67,7 +68,7 @@ def test_hostile_xacro_is_refused_naming_the_construct_and_line(tmp_path, marker
         Robot.from_urdf(path, "base", "a")
     msg = str(e.value)
     assert "refused" in msg and str(path) in msg and needle in msg, msg
-    assert "line 3" in msg or "line 4" in msg or case in ("big", "power"), msg
+    assert "line 3" in msg or "line 4" in msg or case in ("big", "power", "many"), msg
     assert "trust_xacro" in msg and "\n" not in msg
     assert "secret-home-value" not in msg
     assert not marker.exists()
