@@ -192,8 +192,11 @@ another subclass).)doc")
              Actuator act;
              if (py::isinstance<py::str>(actuator))
                act.kind = parse_actuator_kind(actuator.cast<std::string>());
-             else if (!actuator.is_none())
+             else if (py::isinstance<Actuator>(actuator))
                act = actuator.cast<Actuator>();
+             else if (!actuator.is_none())
+               throw std::invalid_argument("actuator: expected a vsplan.Actuator, a kind name or None, got " +
+                                           std::string(py::str(py::type::of(actuator).attr("__name__"))));
              if (act.lagged() && act.time_constant.size() == 0)
                throw std::invalid_argument("actuator: \"" + act.name() +
                                            "\" needs its time constants: vsplan.Actuator(kind, time_constant_s)");

@@ -165,7 +165,7 @@ Mat check_trajectory_and_p0(const Model& model, const Eigen::Ref<const RowMat>& 
 
 Mat augmented_p0(const Model& model, const Mat& P0) {
   if (P0.rows() == model.state_size()) return P0;
-  const int n = model.dof(), na = model.joint_state_size(), ns = model.state_size();
+  const int n = model.dof(), ns = model.state_size();
   if (ns == n) return P0;
   Mat A = Mat::Zero(ns, ns);
   A.topLeftCorner(n, n) = P0;
@@ -178,7 +178,6 @@ Mat augmented_p0(const Model& model, const Mat& P0) {
   }
   if (model.has_target_prior())
     A.bottomRightCorner<6, 6>().diagonal() = model.target_prior_std().array().square().matrix();
-  (void)na;
   return A;
 }
 

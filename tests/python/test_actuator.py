@@ -46,6 +46,8 @@ def test_bad_actuators_are_named(paper):
         vsplan.Actuator("servo", 0.05)
     with pytest.raises(ValueError, match="time_constant_s.*> 0"):
         vsplan.Actuator("position_servo", -0.05)
+    with pytest.raises(ValueError, match="actuator: expected a vsplan.Actuator.*int"):
+        vsplan.Model(m.robot, m.camera, m.target, m.joint_noise_std, m.tau, actuator=42)
     with pytest.raises(ValueError, match="needs its time constants"):
         vsplan.Model(m.robot, m.camera, m.target, m.joint_noise_std, m.tau, actuator="position_servo")
     with pytest.raises(ValueError, match="1 or 6 time constants"):
