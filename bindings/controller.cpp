@@ -41,7 +41,14 @@ is zero). After that, and after done, step returns zeros and changes nothing.)do
              py::dict fields(kw);
              if (!alpha.is_none()) fields["alpha"] = alpha;
              if (!beta.is_none()) fields["beta"] = beta;
-             const TrackerSettings o = settings_from_python(settings, fields);
+             TrackerSettings o = settings_from_python(settings, fields);
+             // The controller drives an arm: without a limit in the settings it takes the robot
+             // description's (URDF velocity), and without either it does not start unless told
+             // to (issue 26), so that a trajectory jumping a joint is refused as by vsplan
+             // evaluate and the C interface, and every command is clipped.
+             const bool no_limit = o.max_joint_speed.size() == 0 && o.max_joint_accel.size() == 0;
+             if (no_limit && !unlimited && model.robot().joint_speed_limits().size() > 0)
+               o.max_joint_speed = model.robot().joint_speed_limits();
              std::unique_ptr<CaptureController> c;
              if (py::isinstance<Belief>(q_traj)) {
                const Belief& belief = q_traj.cast<const Belief&>();
@@ -55,15 +62,13 @@ is zero). After that, and after done, step returns zeros and changes nothing.)do
                py::gil_scoped_release release;
                c = std::make_unique<CaptureController>(model, q, o);
              }
-             // The controller drives an arm: it does not start without the arm's limits unless told
-             // to (issue 26), so that a trajectory jumping a joint is refused as by vsplan evaluate
-             // and the C interface, and every command is clipped. (Checked last, so that a bad
-             // argument is named first.)
+             // (Checked last, so that a bad argument is named first.)
              if (o.max_joint_speed.size() == 0 && o.max_joint_accel.size() == 0 && !unlimited)
                throw std::invalid_argument(
-                   "settings: no joint speed or acceleration limit; the controller drives an arm: give settings "
-                   "with the arm's limits (Scenario.tracker_settings()), max_joint_speed= and max_joint_accel=, or "
-                   "unlimited=True to run without limits (analysis and simulation only)");
+                   "settings: no joint speed or acceleration limit, and the robot description gives none; the "
+                   "controller drives an arm: give settings with the arm's limits (Scenario.tracker_settings()), "
+                   "max_joint_speed= and max_joint_accel=, or unlimited=True to run without limits (analysis and "
+                   "simulation only)");
              return c.release();
            }),
            py::arg("model"), py::arg("q_traj"), py::arg("alpha") = py::none(), py::arg("beta") = py::none(),
@@ -78,8 +83,10 @@ q_traj : (l+1, dof) nominal trajectory, rad, one row per control period; or a Be
 alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
 settings : vsplan.TrackerSettings (None: the defaults)
 unlimited : True to build it without any joint speed or acceleration limit; by default one is
-    required (from `settings`, e.g. Scenario.tracker_settings(), or max_joint_speed= /
-    max_joint_accel=), and a controller without is refused with a ValueError
+    required: from `settings` (e.g. Scenario.tracker_settings()) or max_joint_speed= /
+    max_joint_accel=; when these give none, the robot description's speed limits
+    (model.robot.joint_speed_limits, a URDF's <limit velocity>); a controller with none of
+    these is refused with a ValueError
 **fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
     gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
 

@@ -106,6 +106,15 @@ the 'vsplan.urdf' log). A link name not in the file is answered with the closest
       .def_property_readonly("dof", &Robot::dof, "Number of movable joints.")
       .def_property_readonly("name", &Robot::name)
       .def_property_readonly("joint_limits", &Robot::joint_limits, "(dof, 2) lower and upper limits, rad or m.")
+      .def_property_readonly(
+          "joint_speed_limits",
+          [](const Robot& r) -> py::object {
+            if (r.joint_speed_limits().size() == 0) return py::none();
+            return py::cast(Vec(r.joint_speed_limits()));
+          },
+          "(dof,) the speed limits the robot description gives (a URDF's <limit velocity>), rad/s or m/s; "
+          "None when it gives none for some joint (DH chains). The online controllers use them when "
+          "their settings name no limit.")
       .def_property_readonly("joint_names", &Robot::joint_names)
       .def_property_readonly("joint_types", [](const Robot& r) {
         std::string s;

@@ -61,6 +61,7 @@ struct Robot::Impl {
   Rigid tail_tool;                  // tail * tool, what evaluate() applies
   Mat4 tool = Mat4::Identity();
   Mat limits;
+  Vec speed_limits;                 // from the description (URDF velocity); empty when not every joint has one
 
   static Rigid from_kdl(const KDL::Frame& f) {
     Rigid r;
@@ -721,11 +722,18 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
 
   KDL::Chain chain;
   std::vector<std::pair<double, double>> limits;
+  std::vector<double> speeds;  // URDF velocity per moving joint; 0 where not given
   for (const auto& j : joints) {
     const std::string where = "urdf " + source + " line " + std::to_string(lines.of_joint(j->name)) + ": joint '" + j->name + "'";
     const KDL::Frame f = to_kdl(j->parent_to_joint_origin_transform);
     const std::string problem = joint_problem(*j, lines, source);
     if (!problem.empty()) throw std::invalid_argument(problem);
+    if (j->type != urdf::Joint::FIXED) {
+      const double v = j->limits ? j->limits->velocity : 0.0;
+      if (!std::isfinite(v) || v < 0)
+        throw std::invalid_argument(where + ": expected a limit velocity >= 0 (rad/s or m/s), got " + std::to_string(v));
+      speeds.push_back(v);
+    }
     KDL::Vector axis(j->axis.x, j->axis.y, j->axis.z);
     if (j->type != urdf::Joint::FIXED) axis = axis / axis.Norm();
     switch (j->type) {
@@ -765,6 +773,10 @@ Robot Robot::from_urdf_string(const std::string& xml, const std::string& base_li
   impl->limits.resize(limits.size(), 2);
   for (size_t i = 0; i < limits.size(); ++i) impl->limits.row(i) << limits[i].first, limits[i].second;
   check_limits(impl->limits, static_cast<int>(limits.size()), "urdf " + source + " joint limits");
+  // Speed limits only when every moving joint has one: a controller clipped on some joints and
+  // free on others would look limited and not be.
+  if (!speeds.empty() && std::all_of(speeds.begin(), speeds.end(), [](double v) { return v > 0; }))
+    impl->speed_limits = Eigen::Map<const Vec>(speeds.data(), static_cast<Eigen::Index>(speeds.size()));
   return Robot(impl);
 }
 
@@ -778,6 +790,7 @@ Robot Robot::from_urdf(const std::string& path, const std::string& base_link, co
 int Robot::dof() const { return static_cast<int>(impl_->pre.size()); }
 const std::string& Robot::name() const { return impl_->name; }
 const Mat& Robot::joint_limits() const { return impl_->limits; }
+const Vec& Robot::joint_speed_limits() const { return impl_->speed_limits; }
 const std::vector<JointType>& Robot::joint_types() const { return impl_->types; }
 const std::vector<std::string>& Robot::joint_names() const { return impl_->joint_names; }
 const Mat4& Robot::tool() const { return impl_->tool; }

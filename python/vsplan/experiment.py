@@ -66,8 +66,12 @@ class PbvsController:
         from vsplan import _core
 
         if max_joint_speed is None and not unlimited:
-            raise ValueError("max_joint_speed: none given; the controller drives an arm: give the arm's limit "
-                             "(Scenario.motion_limits()[0]), or unlimited=True to run without (simulation only)")
+            # The robot description's limits (a URDF's <limit velocity>), as CaptureController.
+            max_joint_speed = model.robot.joint_speed_limits
+        if max_joint_speed is None and not unlimited:
+            raise ValueError("max_joint_speed: none given, and the robot description gives none; the controller "
+                             "drives an arm: give the arm's limit (Scenario.motion_limits()[0]), or unlimited=True "
+                             "to run without (simulation only)")
 
         self._law_args = dict(gain=gain, steps=steps, max_joint_speed=max_joint_speed)
         self._model = model
@@ -356,6 +360,16 @@ def _worker_init(job: _Job) -> None:
     _WORKER.update(arm=arm, model=model, job=job, box=sc.box(), scenario=sc)
 
 
+def _pool_worker_init(job: _Job) -> None:
+    """A worker process's start: Ctrl-C in a terminal reaches every process of the foreground
+    group; the workers ignore it and the parent stops them (each would else print a
+    KeyboardInterrupt traceback and the pool would wait for the runs in flight)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _worker_init(job)
+
+
 def _one_run(kind: str, k: int) -> dict:
     import vsplan
 
@@ -402,16 +416,24 @@ def _run_many(job: _Job, kind: str, runs: int, workers: int, progress: Any) -> l
             _WORKER.clear()
         return results
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(job,)) as ex:
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_worker_init, initargs=(job,))
+    try:
         futures = [ex.submit(_one_run, kind, k) for k in range(runs)]
-        try:
-            it = progress.each(label, futures) if progress is not None else futures
-            for f in it:
-                results.append(f.result())
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        it = progress.each(label, futures) if progress is not None else futures
+        for f in it:
+            results.append(f.result())
+    except BaseException:
+        # Ctrl-C, or a run that failed: no queued run starts, and the runs in flight (a simulated
+        # arm; nothing of theirs is written) are ended now rather than waited for.
+        processes = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.terminate()
+        for p in processes:
+            p.join(timeout=5)
+        raise
+    ex.shutdown(wait=True)
     return results
 
 

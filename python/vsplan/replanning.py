@@ -183,10 +183,15 @@ class ReplanningController:
         for name in ("max_joint_speed", "max_joint_accel"):   # the plan's limits are the controller's too
             if getattr(self.settings, name) is None and plan_options.get(name) is not None:
                 self.settings = self.settings.replace(**{name: np.asarray(plan_options[name], dtype=float)})
-        if self.settings.max_joint_speed is None and self.settings.max_joint_accel is None and not unlimited:
-            raise ValueError("settings: no joint speed or acceleration limit; the controller drives an arm: give "
-                             "settings with the arm's limits (Scenario.tracker_settings()), max_joint_speed= and "
-                             "max_joint_accel=, or unlimited=True to run without (simulation only)")
+        no_limit = self.settings.max_joint_speed is None and self.settings.max_joint_accel is None
+        if no_limit and not unlimited and model.robot.joint_speed_limits is not None:
+            # The robot description's limits (a URDF's <limit velocity>), as CaptureController.
+            self.settings = self.settings.replace(max_joint_speed=model.robot.joint_speed_limits)
+        elif no_limit and not unlimited:
+            raise ValueError("settings: no joint speed or acceleration limit, and the robot description gives "
+                             "none; the controller drives an arm: give settings with the arm's limits "
+                             "(Scenario.tracker_settings()), max_joint_speed= and max_joint_accel=, or "
+                             "unlimited=True to run without (simulation only)")
         self.unlimited = bool(unlimited)
         self._plan_options = {"check_runs": 0} | dict(plan_options)   # re-plans are not checked in closed loop
         limits = _core.default_motion_limits(model.dof)
@@ -461,13 +466,15 @@ def _success(box: Any, T: np.ndarray) -> bool:
 
 
 def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int = 0, plan_seed: int = 0,
-                        target_offset: Any = None, **controller: Any) -> ReplanningSimulation:
+                        target_offset: Any = None, progress: Any = None, stop: Any = None,
+                        **controller: Any) -> ReplanningSimulation:
     """Run ``runs`` captures with a ReplanningController (seed ``plan_seed``, keywords ``controller``; wait=True) on
     vsplan.arm.SimulatedArm(model, seed, run=r, target_offset=target_offset) through vsplan.execute, and the
     same arms with a CaptureController on the controller's first plan: the simulated success of both, paired
     (docs/method.md s.18). Both are judged against the run's true target (s.12; drawn from the model's target
     prior unless target_offset (4, 4) fixes it). Slow (a re-plan every period of every run): meant for hundreds
-    of runs."""
+    of runs. ``progress(done, total)`` is called after each run; a requested ``stop`` (a
+    vsplan.StopToken) ends it between runs with KeyboardInterrupt, as the engine's Monte Carlos."""
     from vsplan.arm import SimulatedArm
     from vsplan.execution import execute
     from vsplan.experiment import wilson_interval
@@ -481,6 +488,10 @@ def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int
     ok, fixed_ok, replans, steps, ends, fixed_ends = [], [], [], [], [], []
     first = None
     for r in range(int(runs)):
+        if stop is not None and stop.requested:
+            raise KeyboardInterrupt("stopped on request")
+        if progress is not None:
+            progress(r, int(runs))
         rc = ReplanningController(model, q_start, box, **controller)
         first = rc if first is None else first
         arm = SimulatedArm(model, seed=seed, run=r, target_offset=target_offset)
@@ -498,6 +509,8 @@ def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int
         T = arm.tool_pose_from_target()
         fixed_ok.append(_success(box, T) and not cc.aborted)
         fixed_ends.append(T[:3, 3].copy())
+    if progress is not None:
+        progress(int(runs), int(runs))
     n, k, kf = int(runs), int(sum(ok)), int(sum(fixed_ok))
     out = ReplanningSimulation(runs=n, successes=k, success_rate=k / n, confidence_interval=wilson_interval(k, n),
                                fixed_successes=kf, fixed_success_rate=kf / n,

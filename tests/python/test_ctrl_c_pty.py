@@ -16,12 +16,29 @@ import pytest
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals")
 
 
-def _interrupt(args: list[str], out, wait_for: str) -> tuple[int, str, float]:
+def _controlling_terminal() -> None:
+    """In the child: its own session, with the pseudo-terminal (fd 0) as controlling terminal, so
+    that a ^C typed into it reaches the whole foreground process group, as in a real terminal."""
+    import fcntl
+    import termios
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    os.setsid()
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+
+def _interrupt(args: list[str], out, wait_for: str, typed: bool = False,
+               children: list[int] | None = None) -> tuple[int, str, float]:
+    """Run `vsplan ARGS --output OUT` in a pseudo-terminal, wait for `wait_for` on it, then stop
+    it: SIGINT to the command's process, or (typed) a ^C typed into the terminal, which the
+    terminal sends to every process of the group (the command and any worker processes).
+    `children` receives the pids of the command's child processes just before the stop."""
     master, slave = os.openpty()
     env = dict(os.environ, PYTHONUNBUFFERED="1", TERM="xterm")
     proc = subprocess.Popen([sys.executable, "-m", "vsplan", *args, "--output", str(out)], stdin=slave,
                             stdout=slave, stderr=slave, env=env, close_fds=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=_controlling_terminal if typed else
+                            (lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)))
     os.close(slave)
     seen = [b""]
 
@@ -39,8 +56,14 @@ def _interrupt(args: list[str], out, wait_for: str) -> tuple[int, str, float]:
         pump_until(lambda: wait_for.encode() in seen[0] or proc.poll() is not None, 120)
         assert wait_for.encode() in seen[0], seen[0][-2000:]
         time.sleep(1.0)
+        if children is not None:
+            with open(f"/proc/{proc.pid}/task/{proc.pid}/children") as f:
+                children.extend(int(pid) for pid in f.read().split())
         t0 = time.monotonic()
-        proc.send_signal(signal.SIGINT)
+        if typed:
+            os.write(master, b"\x03")
+        else:
+            proc.send_signal(signal.SIGINT)
         pump_until(lambda: proc.poll() is not None, 30)
         took = time.monotonic() - t0
     finally:
@@ -80,3 +103,42 @@ def test_ctrl_c_stops_a_threaded_map(tmp_path):
     assert "interrupted" in text and "terminate called" not in text
     assert took < 3.0, took
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_ctrl_c_stops_an_experiment_and_its_worker_processes(tmp_path):
+    """Issue 26: ^C typed during `vsplan experiment`'s runs on two worker processes ends it within
+    seconds, exit 130, one "interrupted" and no traceback from the workers, nothing written, and no
+    worker process left behind."""
+    from vsplan.mujoco_arm import MujocoUnavailable, import_mujoco
+
+    try:
+        import_mujoco()
+    except MujocoUnavailable as e:
+        pytest.skip(f"the physics arm is unavailable here: {e}")
+    import vsplan
+
+    data = os.path.join(os.path.dirname(__file__), "..", "data", "scenarios", "small.toml")
+    sc = vsplan.scenario.load(data).replace(
+        planner__candidates=2, pbvs__steps=40, montecarlo__traces=0, mujoco__image_width_px=320,
+        mujoco__image_height_px=240, mujoco__focal_px=[130.0, 130.0])
+    path = tmp_path / "short.toml"
+    sc.save(path)
+    out = tmp_path / "out"
+    children: list[int] = []
+    code, text, took = _interrupt(["experiment", str(path), "--runs", "400", "--workers", "2"], out,
+                                  "on the arm", typed=True, children=children)
+    assert code == 130, text[-3000:]
+    assert "interrupted" in text and "Traceback" not in text and "KeyboardInterrupt" not in text, text[-3000:]
+    assert took < 10.0, took
+    assert not out.exists() or not any(out.iterdir())
+    assert len(children) >= 2, children    # the two workers were running
+    time.sleep(1.0)
+
+    def running(pid: int) -> bool:   # exists and is not a zombie
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().split(") ")[-1][:1] not in "ZX"
+        except FileNotFoundError:
+            return False
+
+    assert not [pid for pid in children if running(pid)], children

@@ -62,6 +62,11 @@ class VSPLAN_EXPORT Robot {
   const std::string& name() const;
   /// (dof x 2) lower and upper joint limits, rad or m.
   const Mat& joint_limits() const;
+  /// (dof) the joint speed limits the robot description gives (URDF `<limit velocity=...>`),
+  /// rad/s or m/s; empty when it gives none for some joint (DH chains; a URDF joint without a
+  /// positive velocity, which URDF writers use for "not given"). The online controllers fall
+  /// back to these when their settings name no limit (issue 26).
+  const Vec& joint_speed_limits() const;
   const std::vector<JointType>& joint_types() const;
   const std::vector<std::string>& joint_names() const;
   /// The fixed tool transform appended after the last joint.
