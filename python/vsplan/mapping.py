@@ -297,40 +297,103 @@ def parse_scheduler_address(address: str) -> tuple[str, str, int | None]:
     return scheme, host, int(port_text)
 
 
-def _probe(host: str, port: int, address: str, timeout: float) -> None:
-    """A TCP scheduler address answers as Dask does: it accepts the connection and at once sends
-    its handshake, a message whose first 8 bytes count its frames (a few). An address where nothing
-    listens, or a service that says something else (an SSH or HTTP server) or nothing, is a
-    ValueError within ``timeout`` seconds, before dask.distributed reads its bytes (it would
-    try to allocate what they seem to announce)."""
+def _tls_context(scheme: str, address: str) -> Any:
+    """The client TLS context Dask's configuration gives (distributed.comm.tls.*), for tls:// and
+    wss://; a ValueError at once when it gives none (Dask would fail only after its timeout, or
+    with a traceback)."""
+    import distributed
+
+    ctx = distributed.Security().get_connection_args("client").get("ssl_context")
+    if ctx is None:
+        raise ValueError(f"scheduler: {address!r}: a {scheme}:// scheduler needs TLS credentials, and Dask's "
+                         "configuration has none (set distributed.comm.tls.ca-file, .client.cert and .client.key, "
+                         "or pass a dask.distributed.Client built with security=)")
+    return ctx
+
+
+def _read_exactly(sock: Any, n: int, deadline: float) -> bytes:
+    """Up to n bytes from sock before the deadline (fewer when it closes or stays silent)."""
+    data = b""
+    try:
+        while len(data) < n:
+            sock.settimeout(max(0.05, deadline - time.monotonic()))
+            chunk = sock.recv(n - len(data))
+            if not chunk:
+                break
+            data += chunk
+    except OSError:
+        pass
+    return data
+
+
+def _probe(scheme: str, host: str, port: int, address: str, timeout: float) -> None:
+    """The address answers as a Dask scheduler does, checked on a socket of our own before
+    dask.distributed reads a byte (it would try to allocate what a foreign service's bytes seem to
+    announce, or wait out its timeout and print a traceback). tcp:// and tls://: the scheduler
+    accepts the connection and at once sends its handshake, a message whose first 8 bytes count
+    its frames (a few). ws:// and wss://: it answers an HTTP upgrade with "101 Switching
+    Protocols". An address where nothing listens, or a service that says something else (an SSH
+    or HTTP server) or nothing, is a one-line ValueError within ``timeout`` seconds."""
+    import base64
+    import os
     import socket
+    import ssl
     import struct
 
-    t0 = time.monotonic()
+    deadline = time.monotonic() + timeout
+    secure = scheme in ("tls", "wss")
+    ctx = _tls_context(scheme, address) if secure else None
     try:
         sock = socket.create_connection((host, port), timeout=timeout)
     except OSError as e:
         raise ValueError(f"scheduler: cannot connect to the Dask scheduler {address!r} within {timeout:g} s "
                          f"({type(e).__name__}: {e.strerror or e})") from None
-    head = b""
     try:
-        sock.settimeout(max(0.1, timeout - (time.monotonic() - t0)))
-        while len(head) < 8:
-            chunk = sock.recv(8 - len(head))
-            if not chunk:
-                break
-            head += chunk
-    except OSError:
-        pass
+        if secure:
+            sock.settimeout(max(0.05, deadline - time.monotonic()))
+            try:
+                sock = ctx.wrap_socket(sock, server_hostname=host if ctx.check_hostname else None)
+            except (OSError, ssl.SSLError) as e:
+                raise ValueError(f"scheduler: {address!r}: the TLS handshake failed ({type(e).__name__}: "
+                                 f"{str(e).splitlines()[0] if str(e) else 'no reason given'})") from None
+        if scheme in ("tcp", "tls"):
+            head = _read_exactly(sock, 8, deadline)
+            if len(head) < 8:
+                raise ValueError(f"scheduler: {address!r} accepts connections but does not answer as a Dask "
+                                 f"scheduler within {timeout:g} s (is it one?)")
+            frames = struct.unpack("<Q", head)[0]
+            if not 0 < frames <= 64:
+                shown = head.decode("ascii", "replace").encode("unicode_escape").decode()
+                raise ValueError(f"scheduler: {address!r} is not a Dask scheduler (it answered {shown!r}...)")
+        else:
+            key = base64.b64encode(os.urandom(16)).decode()
+            request = (f"GET / HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                       f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n")
+            try:
+                sock.sendall(request.encode())
+            except OSError:
+                pass
+            status = _read_exactly(sock, 12, deadline)
+            if not status.startswith(b"HTTP/1.1 101"):
+                shown = status.decode("ascii", "replace").encode("unicode_escape").decode()
+                raise ValueError(f"scheduler: {address!r} is not a Dask scheduler over websockets (it answered "
+                                 f"{shown!r}..., expected an HTTP upgrade, 101 Switching Protocols)")
     finally:
         sock.close()
-    if len(head) < 8:
-        raise ValueError(f"scheduler: {address!r} accepts connections but does not answer as a Dask scheduler "
-                         f"within {timeout:g} s (is it one?)")
-    frames = struct.unpack("<Q", head)[0]
-    if not 0 < frames <= 64:
-        shown = head.decode("ascii", "replace").encode("unicode_escape").decode()
-        raise ValueError(f"scheduler: {address!r} is not a Dask scheduler (it answered {shown!r}...)")
+
+
+def _close_half_made(error: BaseException, distributed: Any) -> None:
+    """Close the Client a failed constructor left behind (its frames hold it): else its __del__
+    runs at exit, waits 10 s for a loop that is gone, and prints a traceback."""
+    tb = error.__traceback__
+    while tb is not None:
+        half = tb.tb_frame.f_locals.get("self")
+        if isinstance(half, distributed.Client):
+            try:
+                half.close(timeout=1)
+            except Exception:  # noqa: BLE001  (it never worked; closing is best effort)
+                pass
+        tb = tb.tb_next
 
 
 def _connect(scheduler: Any, timeout: float) -> tuple[Any, bool, str]:
@@ -353,21 +416,25 @@ def _connect(scheduler: Any, timeout: float) -> tuple[Any, bool, str]:
     address = scheduler.strip()
     if "://" not in address:
         address = f"tcp://{address}"
-    if scheme == "tcp":
-        _probe(host, int(port), address, timeout)
+    if scheme != "inproc" and scheme != "ucx":
+        _probe(scheme, host, int(port), address, timeout)
     import gc
     import sys
 
     hook = sys.unraisablehook
     sys.unraisablehook = lambda unraisable: None   # a half-made Client's __del__ complains on failure
+    failure = ""
     try:
         client = distributed.Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as e:  # noqa: BLE001  (whatever the library raised: one line, not a traceback)
-        gc.collect()
-        raise ValueError(f"scheduler: cannot connect to the Dask scheduler {address!r} within {timeout:g} s "
-                         f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+        _close_half_made(e, distributed)
+        failure = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
     finally:
+        gc.collect()
         sys.unraisablehook = hook
+    if failure:
+        raise ValueError(f"scheduler: cannot connect to the Dask scheduler {address!r} within {timeout:g} s "
+                         f"({failure})")
     return client, True, address
 
 

@@ -166,3 +166,100 @@ def test_a_foreign_service_is_refused_within_the_timeout(small, reply, match, ca
     finally:
         stop.set()
         srv.close()
+
+
+@pytest.mark.parametrize("scheme", ["ws", "tcp"])
+def test_a_web_server_is_not_a_websocket_scheduler(small, scheme, capsys, tmp_path):
+    # An HTTP server answers the websocket upgrade with a page: refused at once, one line; the
+    # same server at tcp:// is refused by the handshake check. Nothing listening: refused too.
+    pytest.importorskip("distributed")
+    sc, model, box, T = small
+    port, stop, srv = _server(b"HTTP/1.1 404 Not Found\r\nContent-Length: 0\r\n\r\n")
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(ValueError, match=r"is not a Dask scheduler"):
+            vsplan.probability_map(model, sc.q_start, box, T[:1], scheduler=f"{scheme}://127.0.0.1:{port}",
+                                   connect_timeout=1.0)
+        assert time.monotonic() - t0 < 3.0
+    finally:
+        stop.set()
+        srv.close()
+    assert main(["map", "map_paper", "--scheduler", f"ws://127.0.0.1:{port}", "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and "cannot connect" in err
+
+
+def test_a_websocket_scheduler_is_accepted(small):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=0, protocol="ws://", dashboard_address=None) as cluster:
+        client, opened, address = mapping._connect(cluster.scheduler_address, 5.0)
+        try:
+            assert opened and address == cluster.scheduler_address
+        finally:
+            client.close()
+
+
+def test_tls_without_credentials_is_refused_at_once(small, capsys, tmp_path):
+    pytest.importorskip("distributed")
+    t0 = time.monotonic()
+    for scheme in ("tls", "wss"):
+        assert main(["map", "map_paper", "--scheduler", f"{scheme}://127.0.0.1:9", "-o", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "needs TLS credentials" in err, err
+    assert time.monotonic() - t0 < 3.0
+
+
+def test_a_foreign_tls_service_is_refused_and_a_tls_scheduler_accepted(small, tmp_path):
+    # With credentials in Dask's configuration: a TLS server that is not Dask (it completes the
+    # handshake, then sends an HTTP reply) is refused by the frame check within the timeout; a
+    # Dask scheduler behind TLS with the same credentials is accepted.
+    import shutil
+    import ssl
+    import subprocess
+
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command to make a test certificate")
+    key, cert = tmp_path / "key.pem", tmp_path / "cert.pem"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", str(key), "-out", str(cert),
+                    "-days", "1", "-subj", "/CN=localhost", "-addext", "subjectAltName=IP:127.0.0.1,DNS:localhost"],
+                   check=True, capture_output=True)
+    config = {"distributed.comm.tls.ca-file": str(cert), "distributed.comm.tls.client.cert": str(cert),
+              "distributed.comm.tls.client.key": str(key), "distributed.comm.require-encryption": False}
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    ctx.load_cert_chain(str(cert), str(key))
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(2)
+    port = srv.getsockname()[1]
+
+    def serve():
+        try:
+            conn, _ = srv.accept()
+            with ctx.wrap_socket(conn, server_side=True) as tls:
+                tls.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+                time.sleep(0.5)
+        except OSError:
+            pass
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    with dask.config.set(config):
+        try:
+            t0 = time.monotonic()
+            with pytest.raises(ValueError, match=r"is not a Dask scheduler \(it answered 'HTTP/1.1'"):
+                mapping._connect(f"tls://127.0.0.1:{port}", 2.0)
+            assert time.monotonic() - t0 < 3.0
+        finally:
+            srv.close()
+        security = distributed.Security(tls_ca_file=str(cert), tls_scheduler_cert=str(cert), tls_scheduler_key=str(key),
+                                        tls_client_cert=str(cert), tls_client_key=str(key), require_encryption=True)
+        with distributed.LocalCluster(n_workers=0, protocol="tls://", host="127.0.0.1", security=security,
+                                      dashboard_address=None) as cluster:
+            client, opened, address = mapping._connect(cluster.scheduler_address, 5.0)
+            try:
+                assert opened and address.startswith("tls://")
+            finally:
+                client.close()
