@@ -13,7 +13,11 @@ without a token.)doc")
       .def(py::init<>())
       .def("request", &StopToken::request, "Ask the computation to stop.")
       .def("clear", &StopToken::clear, "Withdraw the request (to reuse the token).")
-      .def_property_readonly("requested", &StopToken::requested, "True once request() was called.");
+      .def_property_readonly("requested", &StopToken::requested, "True once request() was called.")
+      .def_property_readonly(
+          "progress", [](const StopToken& t) { return py::make_tuple(t.done(), t.total()); },
+          "(done, total): the runs the computation given this token has finished, of how many; (0, 0) "
+          "before one starts. Read it from another thread for a progress bar.");
   m.attr("MAX_MONTE_CARLO_RUNS") = kMaxMonteCarloRuns;
 }
 

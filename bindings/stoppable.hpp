@@ -57,6 +57,7 @@ auto call_stoppable(F&& f, const StopToken* outer = nullptr) -> decltype(f(stati
         if (cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return finished; })) break;
       }
       if (outer && outer->requested()) stop.request();
+      if (outer) outer->report(stop.done(), stop.total());
       if (!interrupted) {
         py::gil_scoped_acquire gil;
         // Runs the Python signal handlers (main thread only); -1: one raised.
@@ -67,6 +68,7 @@ auto call_stoppable(F&& f, const StopToken* outer = nullptr) -> decltype(f(stati
       }
     }
     worker.join();
+    if (outer) outer->report(stop.done(), stop.total());
   }
   if (interrupted) throw py::error_already_set();
   if (error) {

@@ -73,6 +73,7 @@ RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
   std::atomic<bool> failed{false};
   std::exception_ptr error;
   std::mutex error_mutex;
+  if (stop) stop->start(runs);
   auto work = [&]() {
     for (;;) {
       if (failed.load(std::memory_order_relaxed) || (stop && stop->requested())) return;
@@ -80,6 +81,7 @@ RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
       if (b >= blocks) return;
       try {
         body(b * block, std::min(runs, (b + 1) * block), tallies[static_cast<size_t>(b)]);
+        if (stop) stop->advance(std::min(runs, (b + 1) * block) - b * block);
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();

@@ -609,6 +609,46 @@ const RowMat& PlanResult::best_trajectory() const {
 
 // ---------------------------------------------------------------- goals
 
+namespace {
+
+// Joint j's value or limit in the unit a user reads: degrees for a revolute joint, m else.
+std::string joint_value(const Robot& robot, int j, double v) {
+  if (robot.joint_types()[j] == JointType::Prismatic) return num(v) + " m";
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(1);
+  s << v * 180.0 / M_PI;
+  return s.str() + " deg";
+}
+
+// Why a capture pose the IK reached is still no goal, in words ("" when none reached it): the
+// solution closest to the joint limits and the joint furthest outside them, with its value and
+// limits (1-based, as vsplan's messages count joints).
+std::string outside_limits(const Robot& robot, const std::vector<IKResult>& results, double tol) {
+  const Mat& L = robot.joint_limits();
+  double least = std::numeric_limits<double>::infinity();
+  int joint = -1, reached = 0;
+  double value = 0;
+  for (const IKResult& r : results) {
+    if (!(r.position_error <= tol && r.orientation_error <= tol) || r.q.size() != robot.dof()) continue;
+    ++reached;
+    int worst = -1;
+    double over = 0;
+    for (int j = 0; j < robot.dof(); ++j) {
+      const double v = std::max(L(j, 0) - r.q[j], r.q[j] - L(j, 1));
+      if (v > over) over = v, worst = j;
+    }
+    if (worst >= 0 && over < least) least = over, joint = worst, value = r.q[worst];
+  }
+  if (joint < 0) return "";
+  return "the pose is reached only outside the joint limits (" + std::to_string(reached) +
+         " solutions): the closest puts joint " + std::to_string(joint + 1) + " '" + robot.joint_names()[joint] +
+         "' at " + joint_value(robot, joint, value) + ", outside its limits [" + joint_value(robot, joint, L(joint, 0)) +
+         ", " + joint_value(robot, joint, L(joint, 1)) + "]";
+}
+
+}  // namespace
+
 GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, const PlanOptions& o,
                       const WorkspaceChecker& checker) {
   const Robot& robot = model.robot();
@@ -676,11 +716,16 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
   std::vector<Vec> good;
   for (const auto& q : kept)
     if (checker.valid(q)) good.push_back(q);
-  if (out.successes == 0)
-    throw std::invalid_argument(std::string("model.target: the capture ") + (full_pose ? "pose (tool frame on the target)" : "position (tool origin on the target's)") +
-                                " is unreachable: inverse kinematics failed in " + std::to_string(n) + " seeded attempts inside the joint "
-                                "limits; best residual " + num(out.best_position_error) + " m, " +
-                                num(out.best_orientation_error) + " rad");
+  if (out.successes == 0) {
+    const std::string what = std::string("model.target: the capture ") +
+                             (full_pose ? "pose (tool frame on the target)" : "position (tool origin on the target's)") +
+                             " is unreachable: ";
+    const std::string outside = full_pose ? outside_limits(robot, results, o.ik_tolerance) : "";
+    if (!outside.empty()) throw std::invalid_argument(what + outside);
+    throw std::invalid_argument(what + "inverse kinematics failed in " + std::to_string(n) +
+                                " seeded attempts, inside the joint limits or not; best residual " +
+                                num(out.best_position_error) + " m, " + num(out.best_orientation_error) + " rad");
+  }
   if (good.empty())
     throw std::invalid_argument("model.target: every inverse-kinematics solution of the capture pose is invalid (" +
                                 out.rejected.front() + ")");

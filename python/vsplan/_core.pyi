@@ -9,7 +9,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Actuator', 'Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'Validity', 'WorkspaceChecker', 'agreement_tolerance', 'assess_validity', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
+__all__: list[str] = ['Actuator', 'Belief', 'BoxObstacle', 'BoxProbability', 'Camera', 'CameraIntrinsics', 'CameraNoise', 'CaptureController', 'DEFAULT_ABORT_DEVIATION', 'DEFAULT_GATE_PROBABILITY', 'EyeInHandCamera', 'GaussianPlant', 'IKResult', 'JointType', 'MAX_MONTE_CARLO_RUNS', 'MIN_TARGET_DEPTH', 'Model', 'PbvsLaw', 'PbvsPrediction', 'Plan', 'PointCamera', 'Robot', 'STEP_ABORTED', 'STEP_AFTER_END', 'STEP_DONE', 'STEP_LIMITED', 'STEP_MEASUREMENT_INVALID', 'STEP_MEASUREMENT_MISSING', 'STEP_MEASUREMENT_REJECTED', 'STEP_MEASUREMENT_USED', 'STEP_NOT_VISIBLE', 'STEP_NO_UPDATE', 'ScenarioTable', 'Simulation', 'SphereObstacle', 'StopToken', 'TagDetection', 'TagDetector', 'ToleranceBox', 'TrackerSettings', 'TruncationStep', 'TruncationStepN', 'Validity', 'WorkspaceChecker', 'agreement_tolerance', 'assess_validity', 'check_trajectory_limits', 'chi_square6_cdf', 'chi_square6_quantile', 'default_data_dir', 'default_motion_limits', 'load_model', 'load_scenario_table', 'load_shipped_model', 'model_names', 'mvn_box_probability', 'mvn_box_probability_mc', 'nominal_controls', 'path_duration', 'plan', 'planner_names', 'pose_moments', 'predict_pbvs', 'prediction_agrees', 'propagate', 'read_regular_file', 'read_scenario_table', 'read_trajectory_csv', 'resample_path', 'rpy_to_matrix', 'scenario_keys', 'scenario_robot', 'scenario_schema', 'scenario_spec', 'shipped_model_names', 'shipped_model_urdf', 'simulate', 'simulate_pbvs', 'success_probability', 'tag36h11_count', 'tag36h11_image', 'target_motion_jacobian', 'target_offset_transform', 'time_parameterize', 'truncation_steps', 'urdf_links']
 class JointType:
     """
     Members:
@@ -131,7 +131,9 @@ class Robot:
         A path ending in .xacro is expanded first with the xacro package (pip install 'vsplan[xacro]'):
         xacro_args {name: value} sets its <xacro:arg> values; $(find pkg) and package://pkg/ resolve
         through package_path (a path, a list, or an os.pathsep-separated string), else the environment's
-        VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. Mesh files are not needed (missing ones are noted in
+        VSPLAN_PACKAGE_PATH, else ROS_PACKAGE_PATH. The expansion is safe (no code, no environment, no
+        file outside the file's folder and the package path) unless trust_xacro=True (docs/security.md).
+        Mesh files are not needed (missing ones are noted in
         the 'vsplan.urdf' log). A link name not in the file is answered with the closest names.
         """
     @staticmethod
@@ -197,6 +199,11 @@ class Robot:
     @property
     def joint_names(self) -> list[str]:
         ...
+    @property
+    def joint_speed_limits(self) -> typing.Any:
+        """
+        (dof,) the speed limits the robot description gives (a URDF's <limit velocity>), rad/s or m/s; None when it gives none for some joint (DH chains). The online controllers use them when their settings name no limit.
+        """
     @property
     def joint_types(self) -> str:
         """
@@ -1053,6 +1060,11 @@ class StopToken:
         Ask the computation to stop.
         """
     @property
+    def progress(self) -> tuple[int, int]:
+        """
+        (done, total): the runs the computation given this token has finished, of how many; (0, 0) before one starts. Read it from another thread for a progress bar.
+        """
+    @property
     def requested(self) -> bool:
         """
         True once request() was called.
@@ -1381,6 +1393,11 @@ class CaptureController:
             vsplan.propagate, whose trajectory and gains are used as they are
         alpha, beta : LQR weights, C = alpha I, D = beta I (default: the settings')
         settings : vsplan.TrackerSettings (None: the defaults)
+        unlimited : True to build it without any joint speed or acceleration limit; by default one is
+            required: from `settings` (e.g. Scenario.tracker_settings()) or max_joint_speed= /
+            max_joint_accel=; when these give none, the robot description's speed limits
+            (model.robot.joint_speed_limits, a URDF's <limit velocity>); a controller with none of
+            these is refused with a ValueError
         **fields : any TrackerSettings field (P0, max_joint_speed, max_joint_accel, gate_probability,
             gate_threshold, abort_deviation, initial_command, check_limits), overriding `settings`
         
@@ -1936,9 +1953,10 @@ def propagate(model: Model, q_traj: typing.Any, alpha: typing.SupportsFloat | ty
     with max_joint_speed and max_joint_accel.
     max_joint_speed, max_joint_accel: the arm's limits (rad/s, rad/s^2; a number or (dof,); None = not checked); q_traj must stay within them and within the joint limits, or a ValueError names the row, the joint and the limit. check_limits=False skips this check, for analysing such a trajectory only.
     """
-def read_regular_file(path: str, what: str, max_bytes: int) -> bytes:
-    """The bytes of a regular file of at most max_bytes (the engine's bounded reader: a FIFO, a device or a folder is refused at once); ValueError naming the file and what it should be otherwise."""
-
+def read_regular_file(path: str, what: str, max_bytes: typing.SupportsInt | typing.SupportsIndex) -> bytes:
+    """
+    The bytes of a regular file of at most max_bytes (the engine's bounded reader: a FIFO, a device or a folder is refused at once); ValueError naming the file and what it should be otherwise.
+    """
 def read_scenario_table(text: str, source: str = '<string>', with_lines: bool = True) -> ScenarioTable:
     """
     Parse scenario TOML and check it against the schema (keys, types, lengths, ranges).
@@ -2087,8 +2105,10 @@ def truncation_steps(mean: typing.Any, cov: typing.Any, box: ToleranceBox) -> ty
     """
 def urdf_links(xml: str, source: str = '<string>') -> list:
     """
-    The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type),
-    parent, joint and joint_type '' for the root. Errors name `source` and the line.
+    The links of URDF text, depth first from the root: list of (link, parent, joint, joint_type, problem),
+    parent, joint and joint_type '' for the root; problem: why Robot.from_urdf refuses a chain through
+    the joint ('' when it can model it). Errors (not a tree: several parents, a closed loop) name
+    `source` and the line.
     """
 DEFAULT_ABORT_DEVIATION: float = 0.1
 DEFAULT_GATE_PROBABILITY: float = 0.999

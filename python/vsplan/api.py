@@ -69,6 +69,16 @@ OUTPUT_FILES: dict[str, list[str]] = {
 # Progress on stderr
 
 
+def _duration(seconds: float) -> str:
+    """A time left in words a bar can hold: 42 s, 3 min 05 s, 2 h 07 min."""
+    s = int(round(max(seconds, 0.0)))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
 class Progress:
     """Messages and progress bars on stderr. ``bars``: draw bars (meant for a terminal);
     ``messages``: one line per stage. Both off: silent."""
@@ -82,17 +92,25 @@ class Progress:
         if self.messages:
             print(msg, file=self.stream, flush=True)
 
-    def _draw(self, label: str, frac: float | None, elapsed: float, tick: int) -> None:
-        if frac is None:  # indeterminate: a block bouncing along the bar
+    @staticmethod
+    def tail(done: int | None, total: int | None, elapsed: float) -> str:
+        """What follows a bar: "done/total  pct %  elapsed, time left" when the count is known
+        (the time left from the rate so far, once a run is done), the elapsed time alone else."""
+        if done is None or not total:
+            return f"{elapsed:6.1f} s"
+        frac = min(max(done / total, 0.0), 1.0)
+        left = "   ? left" if done <= 0 else f"{_duration(elapsed * (total - done) / done):>5s} left"
+        return f"{done}/{total} {100 * frac:5.1f} % {elapsed:6.1f} s, {left}"
+
+    def _draw(self, label: str, done: int | None, total: int | None, elapsed: float, tick: int) -> None:
+        if done is None or not total:  # indeterminate: a block bouncing along the bar
             pos = tick % (2 * (self.width - 4))
             pos = pos if pos < self.width - 4 else 2 * (self.width - 4) - pos
             bar = " " * pos + "####" + " " * (self.width - 4 - pos)
-            tail = f"{elapsed:6.1f} s"
         else:
-            n = int(round(frac * self.width))
+            n = int(round(min(max(done / total, 0.0), 1.0) * self.width))
             bar = "#" * n + "." * (self.width - n)
-            tail = f"{100 * frac:5.1f} % {elapsed:6.1f} s"
-        self.stream.write(f"\r{label[:40]:40s} [{bar}] {tail}")
+        self.stream.write(f"\r{label[:40]:40s} [{bar}] {self.tail(done, total, elapsed)}\033[K")
         self.stream.flush()
 
     def _end(self, label: str, elapsed: float) -> None:
@@ -108,10 +126,10 @@ class Progress:
         every 10 s says how far it is."""
         self.log(f"{label} ...") if not self.bars else None
         t0 = time.perf_counter()
-        state: dict[str, Any] = {"frac": None, "said": t0}
+        state: dict[str, Any] = {"count": (None, None), "said": t0}
         if counted:
             def on_progress(done: int, total: int) -> None:
-                state["frac"] = done / max(total, 1)
+                state["count"] = (int(done), int(total))
                 now = time.perf_counter()
                 if not self.bars and self.counts and (now - state["said"] >= 10.0 or done == total):
                     state["said"] = now
@@ -147,7 +165,10 @@ class Progress:
         tick = 0
         try:
             while not finished.wait(0.1):
-                self._draw(label, state["frac"], time.perf_counter() - t0, tick)
+                if stop is not None and not counted:   # the engine counts its runs on the token
+                    done, total = stop.progress
+                    state["count"] = (done, total) if total else (None, None)
+                self._draw(label, *state["count"], time.perf_counter() - t0, tick)
                 tick += 1
         except KeyboardInterrupt:
             if stop is not None:
@@ -172,7 +193,7 @@ class Progress:
         t0 = time.perf_counter()
         for i, it in enumerate(items):
             if self.bars:
-                self._draw(label, i / max(n, 1), time.perf_counter() - t0, i)
+                self._draw(label, i, n, time.perf_counter() - t0, i)
             yield it
         if self.bars:
             self._end(label, time.perf_counter() - t0)
@@ -444,6 +465,17 @@ def _plan_kwargs(sc: Scenario, check_runs: int | None = None) -> dict:
     return kw
 
 
+def target_error(sc: Scenario, message: str) -> str:
+    """An engine message about the model's target ("model.target: ...", e.g. an unreachable
+    capture pose) said of the scenario: its file and the [target] keys that set the target.
+    Other messages are returned as they are."""
+    head = "model.target: "
+    if not message.startswith(head):
+        return message
+    given = [f"target.{k}" for k in ("xyz_m", "rpy_deg", "goal_deg") if k in sc.raw.get("target", {})]
+    return f"{sc.source}: {' and '.join(given) or 'target'}: {message[len(head):]}"
+
+
 def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress,
              check_runs: int | None = None) -> tuple[Any, dict, list, list]:
     """Plan and rank; every candidate's belief and both probabilities; the chosen plan checked in
@@ -452,7 +484,10 @@ def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress,
 
     kw = _plan_kwargs(sc, check_runs)
     label = f"planning {sc.candidates} candidates" + (f", checking in {kw['check_runs']} runs" if kw["check_runs"] else "")
-    plan = progress.task(label, vsplan.plan, model, sc.q_start, box, **kw)
+    try:
+        plan = progress.task(label, vsplan.plan, model, sc.q_start, box, **kw)
+    except ValueError as e:
+        raise ValueError(target_error(sc, str(e))) from None
     cands = [np.asarray(c) for c in plan.candidates]
     probs = np.asarray(plan.probabilities, dtype=float)
     beliefs = list(plan.beliefs)
@@ -608,6 +643,50 @@ def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, 
                     "joint_limits": np.asarray(r.joint_limits),
                     "flange_distance_at_zero_m": float(np.linalg.norm(np.asarray(r.fk(np.zeros(r.dof)))[:3, 3]))})
     return report.jsonable({"command": "models", "models": out})
+
+
+def list_scenarios() -> dict:
+    """The scenarios shipped in the package (``vsplan scenarios``): name, description, robot and
+    output folder of each; any of them is a scenario argument by name and a start for
+    :func:`init_scenario`."""
+    from vsplan import scenario as scenarios
+
+    out = []
+    for name in scenarios.shipped():
+        sc = load(name)
+        out.append({"name": name, "description": sc.description, "file": str(scenarios.shipped_path(name)),
+                    "robot": sc.robot_model or str(sc.urdf), "dof": int(sc.dof), "output_folder": str(sc.output)})
+    return report.jsonable({"command": "scenarios", "scenarios": out})
+
+
+def init_scenario(path: str | Path, start: str = "paper", force: bool = False) -> dict:
+    """Write a scenario to start from at ``path`` (``vsplan init``): the shipped scenario
+    ``start`` (see :func:`list_scenarios`) with its comments, renamed after the file and writing
+    into its own output folder (``<stem>-output`` beside it), checked by loading it. An existing
+    file is kept unless ``force``; the write is atomic."""
+    from vsplan import files, scenario as scenarios, toml_edit
+
+    names = scenarios.shipped()
+    if start not in names:
+        raise ValueError(f"--from: expected a shipped scenario ({', '.join(names)}; vsplan scenarios), got {start!r}")
+    path = Path(path)
+    if path.suffix != ".toml":
+        raise ValueError(f"FILE: expected a scenario file name ending in .toml, got {str(path)!r}")
+    if not path.parent.is_dir():
+        raise ValueError(f"FILE: {str(path)!r}: the folder {str(path.parent)!r} does not exist")
+    files.check_output(path, force)
+    stem = path.stem
+    source = scenarios.shipped_path(start)
+    text = files.read_text(source, "scenario", 1 << 20)
+    text, _ = toml_edit.set_keys(text, {("scenario", "name"): stem, ("output", "folder"): f"{stem}-output"},
+                                 force=True, source=str(source))
+    nl = "\r\n" if "\r\n" in text else "\n"
+    header = (f"# {path.name}: started from vsplan's shipped scenario '{start}' (vsplan init). Edit it, then run{nl}"
+              f"# `vsplan plan {path.name}`; every key, its unit and its range: README, Scenario keys.{nl}{nl}")
+    files.write_atomic(path, header + text)
+    sc = load(path)   # what was written is a valid scenario
+    return report.jsonable({"command": "init", "scenario": str(path), "from": start,
+                            "name": sc.name, "output_folder": str(sc.output)})
 
 
 @_cleans_up
@@ -1185,10 +1264,14 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
     model, box = sc.model(), sc.box()
     options = {k: v for k, v in _map_plan_options(sc).items() if k != "P0"}
     t0 = time.perf_counter()
-    res = progress.task(f"re-planning Monte Carlo ({runs} runs)", replanning.simulate_replanning, model, sc.q_start,
-                        box, int(runs), seed=sc.seed + 1, plan_seed=sc.seed, period=period, candidates=candidates,
-                        alpha=sc.alpha, beta=sc.beta, margin=margin, settings=tracker_settings(sc),
-                        target_offset=sc.target_offset_transform(), **options)
+    try:
+        res = progress.task(f"re-planning Monte Carlo ({runs} runs)", replanning.simulate_replanning, model,
+                            sc.q_start, box, int(runs), stoppable=True, counted=True, seed=sc.seed + 1,
+                            plan_seed=sc.seed, period=period,
+                            candidates=candidates, alpha=sc.alpha, beta=sc.beta, margin=margin,
+                            settings=tracker_settings(sc), target_offset=sc.target_offset_transform(), **options)
+    except ValueError as e:
+        raise ValueError(target_error(sc, str(e))) from None
     first = replanning.ReplanningController(model, sc.q_start, box, period=period, candidates=candidates,
                                             alpha=sc.alpha, beta=sc.beta, seed=sc.seed, margin=margin,
                                             settings=tracker_settings(sc), **options)

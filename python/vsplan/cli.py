@@ -1,8 +1,9 @@
 """The ``vsplan`` command line: plan eye-in-hand visual-servo captures under uncertainty.
 
-Commands: demo, plan, evaluate, validate, pbvs, map, replan, calibrate, experiment, models. Each writes its files to an output
-folder (the scenario's ``output.folder`` unless ``--output``), never overwriting a file
-without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
+Commands: demo, plan, evaluate, validate, pbvs, map, replan, calibrate, experiment, init, scenarios,
+models. Start your own scenario with ``vsplan init my.toml`` (``vsplan scenarios`` lists the shipped
+ones). Each command writes its files to an output folder (the scenario's ``output.folder`` unless
+``--output``), never overwriting a file without ``--force``. ``--json`` prints exactly one JSON document on stdout; messages and
 progress bars go to stderr. Exit status: 0 done, 1 the engine failed (e.g. no path found),
 2 bad input (scenario, arguments, files).
 """
@@ -186,6 +187,25 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--quiet", "-q", action="store_true", help="no messages on stderr")
     _trust(ca)
     ca.set_defaults(func=_cmd_calibrate, seed=None)
+
+    it = sub.add_parser("init", help="write a scenario to start from (a commented copy of a shipped one)",
+                        description="Write FILE, a scenario to edit: a shipped scenario (--from, default paper) "
+                                    "with its comments, named after FILE and writing into its own output folder "
+                                    "(FILE's stem + '-output'). Then: vsplan plan FILE.")
+    it.add_argument("file", metavar="FILE.toml", help="the scenario file to write")
+    it.add_argument("--from", dest="start", default="paper", metavar="NAME",
+                    help="the shipped scenario to start from (vsplan scenarios lists them; default paper)")
+    it.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    it.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    it.add_argument("--quiet", "-q", action="store_true", help="no messages on stderr")
+    it.set_defaults(func=_cmd_init)
+
+    ss = sub.add_parser("scenarios", help="list the shipped scenarios",
+                        description="List the scenarios shipped with vsplan: each is a SCENARIO argument by name "
+                                    "(vsplan plan uncertain_target) and a start for vsplan init --from.")
+    ss.add_argument("--json", action="store_true", help="print one JSON document on stdout, nothing else")
+    ss.add_argument("--quiet", "-q", action="store_true", help=argparse.SUPPRESS)
+    ss.set_defaults(func=_cmd_scenarios)
 
     m = sub.add_parser("models", help="list the shipped robot models, or the chains of a URDF/xacro file",
                        description="List the robot models shipped with vsplan (use one as robot.model); with "
@@ -511,6 +531,27 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                   f"{m['successes']}/{m['runs']} = {100 * m['success_rate']:5.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]   "
                   f"gap {part['gap_points']:+.1f} points" + (f"   lost {m['lost']}" if m["lost"] else ""))
         print(f"total {d['timing_s']['total']:.1f} s; open {d['output']}/report.html")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    doc = api.init_scenario(args.file, start=args.start, force=args.force)
+
+    def human(d: dict) -> None:
+        print(f"wrote {d['scenario']} (from the shipped scenario '{d['from']}'; output folder {d['output_folder']}); "
+              f"edit it, then: vsplan plan {d['scenario']}")
+
+    return _emit(args, doc, human)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    doc = api.list_scenarios()
+
+    def human(d: dict) -> None:
+        for s in d["scenarios"]:
+            print(f"{s['name']:18s} {s['robot']} ({s['dof']} DOF), output {s['output_folder']}: {s['description']}")
+        print("a name is a SCENARIO argument (vsplan plan NAME); vsplan init FILE --from NAME starts your own")
 
     return _emit(args, doc, human)
 

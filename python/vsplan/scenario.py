@@ -379,6 +379,13 @@ def shipped() -> list[str]:
     return sorted(p.stem for p in _DATA.glob("*.toml"))
 
 
+def shipped_path(name: str) -> Path:
+    """The file of the shipped scenario ``name`` (one of :func:`shipped`)."""
+    if name not in shipped():
+        raise ValueError(f"scenario: expected a shipped scenario ({', '.join(shipped())}), got {name!r}")
+    return _DATA / f"{name}.toml"
+
+
 def load_default() -> Scenario:
     """The paper's capture experiment (docs/method.md s.8), shipped in the package."""
     return load(default_path())

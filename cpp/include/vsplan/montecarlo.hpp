@@ -18,14 +18,27 @@ struct CaptureOutcome;
 
 /// A request to stop a long computation early. Set it from any thread (a signal handler's,
 /// a GUI's); the computation checks it between runs and throws Stopped.
+/// It also carries how far the computation is (runs done of total), for a progress bar in
+/// another thread: the computation reports through a const token, as it only observes it.
 class VSPLAN_EXPORT StopToken {
  public:
   void request() noexcept { flag_.store(true, std::memory_order_relaxed); }
   bool requested() const noexcept { return flag_.load(std::memory_order_relaxed); }
   void clear() noexcept { flag_.store(false, std::memory_order_relaxed); }
 
+  /// Progress: `done` of `total` runs (0 of 0 until a computation starts).
+  long done() const noexcept { return done_.load(std::memory_order_relaxed); }
+  long total() const noexcept { return total_.load(std::memory_order_relaxed); }
+  /// Called by the computation: it starts `total` runs / finished `n` more / is at done of total.
+  void start(long total) const noexcept { done_.store(0, std::memory_order_relaxed), total_.store(total, std::memory_order_relaxed); }
+  void advance(long n) const noexcept { done_.fetch_add(n, std::memory_order_relaxed); }
+  void report(long done, long total) const noexcept {
+    done_.store(done, std::memory_order_relaxed), total_.store(total, std::memory_order_relaxed);
+  }
+
  private:
   std::atomic<bool> flag_{false};
+  mutable std::atomic<long> done_{0}, total_{0};
 };
 
 /// Thrown by a computation whose StopToken was requested; none of its results are kept.
