@@ -576,10 +576,14 @@ def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, star
     alphas = 10.0 ** np.linspace(la.min() - 2.0, la.max() + 2.0, 19)
     betas = 10.0 ** np.linspace(lb.min() - 2.0, lb.max() + 2.0, 17)
     lim = _limits(sc)
-    grid = probability_grid(model, opt.trajectory, box, alphas, betas, seed=sc.seed, P0=sc.P0,
-                            max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+    kw = dict(seed=sc.seed, P0=sc.P0, max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
+    grid = probability_grid(model, opt.trajectory, box, alphas, betas, **kw)
+    # The two marked weights' own values on this path (they lie between the grid's points).
+    at_start = float(probability_grid(model, opt.trajectory, box, [sc.alpha], [sc.beta], **kw)[0, 0])
+    at_chosen = float(probability_grid(model, opt.trajectory, box, [opt.alpha], [opt.beta], **kw)[0, 0])
     figures.gains_contour(folder / "gains.png", alphas, betas, grid, chosen=(opt.alpha, opt.beta),
-                          start=(sc.alpha, sc.beta))
+                          start=(sc.alpha, sc.beta), chosen_probability=at_chosen, start_probability=at_start,
+                          title="Predicted success over the LQR weights, on the optimised path")
     return {"The optimised trajectory beside the best RRT candidate: paths, spread, final ellipses": "optimized.png",
             "Predicted success over the LQR weights alpha and beta, for the optimised path": "gains.png"}
 

@@ -11,9 +11,12 @@ to ``path`` and returns the path. They mirror the paper's figures:
 - :func:`ranking`      the candidates ranked by success probability
 - :func:`comparison`   final positions of the planned trajectory and of plain PBVS side by side
 - :func:`optimized`    the optimised trajectory beside the best candidate (docs/method.md s.16)
-- :func:`gains_contour` the success probability over the LQR weights alpha and beta
+- :func:`gains_contour` the success probability over the LQR weights alpha and beta (coloured by
+                       the failure probability on a log scale, so that 97 % and 99 % differ)
 - :func:`view3d_html`  an interactive 3-D view (plotly) of the candidates, the chosen path's
-                       3-sigma tube and the box, with :func:`write_plotlyjs` for offline pages
+                       3-sigma tube and the box, opening zoomed on the capture
+                       (:func:`view3d_figure`, :func:`zoomed_scene`), with :func:`write_plotlyjs`
+                       for offline pages
 - :func:`orientation_bands`, :func:`orientation_marginals`  the rotation error's predicted
                        spread over time and at the end against the angle limits (docs/method.md s.11)
 
@@ -32,6 +35,9 @@ map over targets (docs/method.md s.17):
 - :func:`map_3d`       the targets in 3-D, coloured by probability
 - :func:`map_view3d_html` the same as an interactive plotly view, with the best target's tool path
 - :func:`replan_switches` when the re-planning controller switched, and its success against the fixed plan
+
+and, for the experiment on the physics arm (vsplan.experiment): :func:`calibration_camera`,
+:func:`calibration_joints` and :func:`camera_frames`.
 """
 
 from __future__ import annotations
@@ -50,12 +56,12 @@ import matplotlib.colors  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
 
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
-           "write_plotlyjs", "view3d_html", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
-           "replan_switches",
+           "write_plotlyjs", "view3d_html", "view3d_figure", "zoomed_scene", "scene_view", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
+           "replan_switches", "calibration_camera", "calibration_joints", "camera_frames",
            "orientation_bands", "orientation_marginals"]
 
 MM = 1e3
@@ -134,6 +140,13 @@ def _set_equal_3d(ax, pts: np.ndarray):
     ax.set_box_aspect((1, 1, 1))
 
 
+def _few_ticks_3d(ax, n: int = 5) -> None:
+    """At most n ticks on each axis of a 3-D plot, so that the labels of a small panel do not
+    run into each other."""
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(n))
+
+
 def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Sequence[float],
                best: int, ellipsoid_covs: Sequence[np.ndarray] | None = None,
                box_center: np.ndarray | None = None, box_half_width: np.ndarray | None = None,
@@ -168,6 +181,7 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
         ax.scatter(*(np.asarray(box_center) * MM), color=BOX_COLOR, marker="*", s=140, label="target",
                    depthshade=False)
     _set_equal_3d(ax, allpts)
+    _few_ticks_3d(ax)
     for name, setl in (("x", ax.set_xlabel), ("y", ax.set_ylabel), ("z", ax.set_zlabel)):
         setl(f"{name} (mm)")
     ax.set_title(f"{len(paths)} candidates, coloured by predicted success")
@@ -197,6 +211,7 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
         ax2.scatter(*(np.asarray(box_center) * MM), color=BOX_COLOR, marker="*", s=140, label="target",
                     depthshade=False)
     _set_equal_3d(ax2, np.concatenate(pts))
+    _few_ticks_3d(ax2)
     for name, setl in (("x", ax2.set_xlabel), ("y", ax2.set_ylabel), ("z", ax2.set_zlabel)):
         setl(f"{name} (mm)")
     ax2.set_title("the chosen path and its predicted spread")
@@ -209,11 +224,12 @@ def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
          traces: np.ndarray | None = None, reference: np.ndarray | None = None,
          box_half_width: np.ndarray | None = None, k: float = 3.0, color: str = PLAN_COLOR,
          title: str = "Simulated traces against the predicted 3-sigma tube",
-         ylim_mm: Sequence[float] | None = None) -> Path:
+         ylim_mm: Sequence[float] | None = None, runs_label: str = "simulated") -> Path:
     """Fig. 10 / 11: per axis, the simulated tool positions (``traces`` (runs, n, 3), m)
     against the predicted mean ``mean`` (n, 3) and its k-sigma band from ``cov`` (n, 3, 3),
     all as deviations from ``reference`` (n, 3), default the predicted mean, in mm, over time
-    ``t`` (n,) in s. The tolerance half widths are drawn at the end."""
+    ``t`` (n,) in s. The tolerance half widths are drawn at the end. ``runs_label`` names where
+    the traces come from in the legend ("measured" for runs on an arm)."""
     t = np.asarray(t, dtype=float)
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
@@ -233,7 +249,7 @@ def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
             m = min(tr.shape[1], n)
             for r, trace in enumerate(tr):
                 ax.plot(t[:m], (trace[:m, a] - ref[:m, a]) * MM, color="0.25", lw=0.5, alpha=0.55,
-                        label=f"simulated runs ({len(tr)})" if r == 0 else None)
+                        label=f"{runs_label} runs ({len(tr)})" if r == 0 else None)
         if box_half_width is not None:
             h = float(box_half_width[a]) * MM
             ax.errorbar([t[-1]], [(ref[-1, a] - ref[-1, a])], yerr=[[h], [h]], color=BOX_COLOR, capsize=5, lw=2,
@@ -250,12 +266,13 @@ def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
 
 
 def _draw_projection(ax, a: int, b: int, mean: np.ndarray, cov: np.ndarray, center: np.ndarray,
-                     half: np.ndarray, points: np.ndarray | None, k: float, color: str, label: str):
+                     half: np.ndarray, points: np.ndarray | None, k: float, color: str, label: str,
+                     runs_label: str = "simulated"):
     ax.add_patch(Rectangle((-half[a], -half[b]), 2 * half[a], 2 * half[b], fill=False, ec=BOX_COLOR, lw=1.8,
                            label="tolerance box"))
     if points is not None and len(points):
         d = (np.asarray(points) - center) * MM
-        ax.scatter(d[:, a], d[:, b], s=4, color="0.3", alpha=0.5, label=f"simulated end points ({len(d)})")
+        ax.scatter(d[:, a], d[:, b], s=4, color="0.3", alpha=0.5, label=f"{runs_label} end points ({len(d)})")
     m = (mean - center) * MM
     _ellipse2d(ax, m[[a, b]], cov[np.ix_([a, b], [a, b])] * MM * MM, k, ec=color, lw=2, label=label)
     ax.plot(*m[[a, b]], "+", color=color, ms=10)
@@ -264,10 +281,13 @@ def _draw_projection(ax, a: int, b: int, mean: np.ndarray, cov: np.ndarray, cent
 def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
                  box_half_width: np.ndarray, points: np.ndarray | None = None, k: float = 3.0,
                  probability: float | None = None, simulated: float | None = None,
-                 title: str = "Final 3-sigma ellipsoid against the tolerance box") -> Path:
+                 title: str = "Final 3-sigma ellipsoid against the tolerance box",
+                 runs_label: str = "simulated") -> Path:
     """Fig. 12: the final tool position's k-sigma ellipsoid (``mean`` (3,), ``cov`` (3, 3), m)
     and simulated end points ``points`` (runs, 3) against the box, in 3-D and in the three
-    coordinate planes, as mm from the box centre."""
+    coordinate planes, as mm from the box centre; ``simulated`` their success rate.
+    ``runs_label`` names where the end points and the rate come from ("measured" for runs on
+    an arm)."""
     mean, cov = np.asarray(mean, float), np.asarray(cov, float)
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
     fig = plt.figure(figsize=(11, 9))
@@ -278,7 +298,7 @@ def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center
     ax3.plot([], [], color=PLAN_COLOR, lw=6, alpha=0.4, label=f"predicted {k:g}-sigma ellipsoid")
     if points is not None and len(points):
         d = (np.asarray(points) - center) * MM
-        ax3.scatter(*d.T, s=3, color="0.3", alpha=0.4, label="simulated end points")
+        ax3.scatter(*d.T, s=3, color="0.3", alpha=0.4, label=f"{runs_label} end points")
     ext = max(float(half.max()), float(np.abs(np.concatenate([X.ravel(), Y.ravel(), Z.ravel()])).max())) * 1.1
     for setlim in (ax3.set_xlim, ax3.set_ylim, ax3.set_zlim):
         setlim(-ext, ext)
@@ -292,7 +312,7 @@ def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center
     for pos, (a, b) in zip((2, 3, 4), ((0, 1), (0, 2), (1, 2))):
         ax = fig.add_subplot(2, 2, pos)
         _draw_projection(ax, a, b, mean, cov, center, half, points, k, PLAN_COLOR,
-                         f"predicted {k:g}-sigma")
+                         f"predicted {k:g}-sigma", runs_label)
         ax.set_xlabel(f"{AXES[a]} - {AXES[a]}_target (mm)")
         ax.set_ylabel(f"{AXES[b]} - {AXES[b]}_target (mm)")
         ax.set_aspect("equal")
@@ -307,7 +327,7 @@ def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center
     if probability is not None:
         sub.append(f"predicted success {100 * probability:.1f} %")
     if simulated is not None:
-        sub.append(f"simulated {100 * simulated:.1f} %")
+        sub.append(f"{runs_label} {100 * simulated:.1f} %")
     fig.suptitle(title + (f"\n({', '.join(sub)})" if sub else ""))
     return _save(fig, path)
 
@@ -709,18 +729,18 @@ def _cell_edges(c: np.ndarray) -> np.ndarray:
     return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
 
-def _map_norm(P: np.ndarray, reach: np.ndarray):
+def _map_norm(P: np.ndarray, reach: np.ndarray, scale: float = 1.0):
     """The colour scale of a map: the reachable targets' range (a flat map would be one colour
-    on 0..1), at least 0.01 wide."""
+    on 0..1), at least 0.01 wide; ``scale`` = 100 gives it in %."""
     vals = P[reach]
     if vals.size == 0:
-        return matplotlib.colors.Normalize(0.0, 1.0)
+        return matplotlib.colors.Normalize(0.0, scale)
     lo, hi = float(vals.min()), float(vals.max())
     if hi - lo < 0.01:
         mid = 0.5 * (lo + hi)
         lo, hi = max(0.0, mid - 0.005), min(1.0, mid + 0.005)
         lo, hi = (hi - 0.01, hi) if hi - lo < 0.01 and hi == 1.0 else (lo, lo + 0.01) if hi - lo < 0.01 else (lo, hi)
-    return matplotlib.colors.Normalize(lo, hi)
+    return matplotlib.colors.Normalize(scale * lo, scale * hi)
 
 
 def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
@@ -744,14 +764,14 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
     rows = int(np.ceil(len(picks) / cols))
     fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
     cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
-    norm = _map_norm(P, reach)
+    norm = _map_norm(P, reach, 100.0)    # in %, as the cells are written
     annotate = shape[a] * shape[b] <= 100
     ea, eb = _cell_edges(axes[a]) * MM, _cell_edges(axes[b]) * MM
     for p_i, s in enumerate(picks):
         ax = axs[p_i // cols][p_i % cols]
         sl = [slice(None)] * 3
         sl[slice_axis] = s
-        Z = np.ma.masked_where(~reach[tuple(sl)], P[tuple(sl)])   # (n_a, n_b)
+        Z = np.ma.masked_where(~reach[tuple(sl)], 100 * P[tuple(sl)])   # (n_a, n_b), %
         ax.pcolormesh(ea, eb, Z.T, cmap=cmap, norm=norm, shading="flat")
         if annotate:
             hidden = np.ma.getmaskarray(Z)
@@ -759,7 +779,7 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
                 for j in range(shape[b]):
                     if not hidden[i, j]:
                         v = float(Z[i, j])
-                        ax.text(axes[a][i] * MM, axes[b][j] * MM, f"{100 * v:.1f}", ha="center", va="center",
+                        ax.text(axes[a][i] * MM, axes[b][j] * MM, f"{v:.1f}", ha="center", va="center",
                                 fontsize=6.5, color="white" if norm(v) < 0.55 else "black")
         ua = np.argwhere(~reach[tuple(sl)])
         if ua.size:
@@ -777,9 +797,8 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
     for p_i in range(len(picks), rows * cols):
         axs[p_i // cols][p_i % cols].axis("off")
     sm = matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.85,
-                 label="predicted success probability (cells: %; grey: unreachable)")
-    title = "Probability map: the best of the planned trajectories to each target"
+    fig.colorbar(sm, ax=axs.ravel().tolist(), shrink=0.85, label="predicted success (%)")
+    title = "Probability map: the best of the planned trajectories to each target, in % (grey x: unreachable)"
     if n > len(picks):
         title += f" ({len(picks)} of {n} slices)"
     fig.suptitle(title, fontsize=11)
@@ -796,8 +815,8 @@ def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, b
     reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
     fig = plt.figure(figsize=(7.5, 6.2))
     ax = fig.add_subplot(projection="3d")
-    norm = _map_norm(P, reach)
-    sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=P[reach], cmap=MAP_CMAP, norm=norm, s=28,
+    norm = _map_norm(P, reach, 100.0)
+    sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=100 * P[reach], cmap=MAP_CMAP, norm=norm, s=28,
                     depthshade=False)
     if (~reach).any():
         ax.scatter(X[~reach, 0], X[~reach, 1], X[~reach, 2], marker="x", color="#999999", s=18,
@@ -805,7 +824,7 @@ def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, b
     pts = [X]
     if best >= 0:
         ax.scatter(*X[best], marker="*", color="#d62728", s=260, edgecolor="white",
-                   label=f"best target, P = {P[best]:.3f}")
+                   label=f"best target: {100 * P[best]:.2f} %")
     if start is not None:
         s0 = np.asarray(start, dtype=float) * MM
         ax.scatter(*s0, marker="s", color="black", s=40, label="tool at the start")
@@ -814,11 +833,20 @@ def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, b
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_zlabel("z (mm)")
-    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1, label="predicted success probability")
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1, label="predicted success (%)")
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(f"Probability map: {P.size} targets, {int(reach.sum())} reachable")
     return _save(fig, path)
 # The optimisation (docs/method.md s.16)
+
+
+def _plain_log_y(ax) -> None:
+    """A log y axis labelled in plain numbers (0.3, 0.5, 1, 2, 3, ...), not as powers of ten
+    (3x10^0): major ticks at 1, 2, 3 and 5 times each power of ten, the minor ones unlabelled."""
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 3.0, 5.0), numticks=12))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.6g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
@@ -855,13 +883,14 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
             ext = max(ext, float(np.abs(m2).max() + fstd[[a, b]].max()) * 1.15)
     ax3.scatter(*(center * MM), color=BOX_COLOR, marker="*", s=140, label="target", depthshade=False)
     _set_equal_3d(ax3, np.concatenate(pts))
+    _few_ticks_3d(ax3, 4)
     for name, setl in (("x", ax3.set_xlabel), ("y", ax3.set_ylabel), ("z", ax3.set_zlabel)):
         setl(f"{name} (mm)")
     ax3.legend(loc="upper left", fontsize=7)
     ax3.set_title("tool paths")
     axt.set_xlabel("t (s)")
     axt.set_ylabel(f"{k:g}-sigma of the tool position (mm)")
-    axt.set_yscale("log")
+    _plain_log_y(axt)
     axt.grid(alpha=0.3)
     axt.legend(fontsize=7, ncol=2)
     axt.set_title("predicted spread along the trajectory")
@@ -874,31 +903,79 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
     return _save(fig, path)
 
 
+# Success levels a colour bar of failure probability is labelled with (in %), the high end dense.
+_SUCCESS_TICKS = (0.0, 50.0, 80.0, 90.0, 95.0, 97.0, 98.0, 99.0, 99.5, 99.8, 99.9, 99.95, 99.98, 99.99, 99.995,
+                  99.998, 99.999)
+
+
+def _failure_scale(P: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """A success probability grid (fractions) as -log10 of the failure probability 1 - P, so that
+    the high end, where the candidates and the optimum lie, is spread out (97 % and 99 % are a
+    factor 3 apart in failure). Returns (the transformed grid, its low and high end); a failure
+    below 1e-6 counts as 1e-6."""
+    fail = np.clip(1.0 - np.asarray(P, dtype=float), 1e-6, 1.0)
+    Z = -np.log10(fail)
+    finite = Z[np.isfinite(Z)]
+    if finite.size == 0:
+        raise ValueError("probabilities: no finite value to draw")
+    lo, hi = float(finite.min()), float(finite.max())
+    if hi - lo < 0.05:                       # a flat grid: a narrow band around it
+        lo, hi = max(0.0, lo - 0.05), hi + 0.05
+    return Z, lo, hi
+
+
+def _success_ticks(lo: float, hi: float, most: int = 9) -> tuple[list[float], list[str]]:
+    """Colour-bar ticks of a -log10(1 - P) scale between lo and hi, at readable success levels
+    (in %: 90, 95, 97, 99, 99.5, ...), at most ``most`` of them, with the ends' own values when
+    fewer than three levels fall inside."""
+    levels = [s for s in _SUCCESS_TICKS if lo - 1e-9 <= -np.log10(max(1.0 - s / 100.0, 1e-6)) <= hi + 1e-9]
+    while len(levels) > most:                # every other level, keeping the highest
+        keep = levels[::2]
+        levels = keep if keep[-1] == levels[-1] else keep + [levels[-1]]
+    if len(levels) < 3:
+        ends = [100.0 * (1.0 - 10.0 ** -lo), 100.0 * (1.0 - 10.0 ** -hi)]
+        levels = sorted(set(levels) | {float(f"{e:.3g}") for e in ends})
+    ticks = [-np.log10(max(1.0 - s / 100.0, 1e-6)) for s in levels]
+    return ticks, [f"{s:g}" for s in levels]
+
+
 def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
                   chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
-                  title: str = "Predicted success over the LQR weights (the chosen path)") -> Path:
+                  chosen_probability: float | None = None, start_probability: float | None = None,
+                  title: str = "Predicted success over the LQR weights") -> Path:
     """The predicted success probability over a grid of LQR weights (``probabilities``
     (len(betas), len(alphas))), as filled contours over log10 alpha and log10 beta, with the
-    start's and the chosen weights marked. The gains depend on alpha / beta only
-    (docs/method.md s.3), so the contours are diagonal lines."""
+    start's and the chosen weights marked (their probabilities, when given, in the legend).
+    The colours follow the failure probability 1 - P on a log scale, labelled in success %:
+    the high end, where 97 % and 99 % lie, is as spread out as the low end. The gains depend on
+    alpha / beta only (docs/method.md s.3), so the contours are diagonal lines."""
     A, B = np.meshgrid(np.log10(np.asarray(alphas, float)), np.log10(np.asarray(betas, float)))
-    P = 100 * np.asarray(probabilities, float)
+    P = np.asarray(probabilities, float)
     if P.shape != A.shape:
         raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
+    Z, lo, hi = _failure_scale(P)
     fig, ax = plt.subplots(figsize=(7.5, 6))
-    lo, hi = float(np.nanmin(P)), float(np.nanmax(P))
-    levels = np.linspace(lo, hi if hi > lo else lo + 1e-6, 21)
-    cs = ax.contourf(A, B, P, levels=levels, cmap="viridis")
-    ax.contour(A, B, P, levels=levels[::4], colors="k", linewidths=0.5, alpha=0.6)
-    fig.colorbar(cs, ax=ax, label="predicted success (%)")
+    levels = np.linspace(lo, hi, 25)
+    cs = ax.contourf(A, B, Z, levels=levels, cmap="viridis", extend="neither")
+    ticks, labels = _success_ticks(lo, hi)
+    ax.contour(A, B, Z, levels=[t for t in ticks if lo < t < hi], colors="k", linewidths=0.5, alpha=0.6)
+    bar = fig.colorbar(cs, ax=ax, ticks=ticks)
+    bar.ax.set_yticklabels(labels)
+    bar.set_label("predicted success (%), log scale of the failure 1 - P")
+
+    def marked(name: str, p: float | None) -> str:
+        return name if p is None else f"{name}: {100 * p:.1f} %"
+
     if start is not None:
-        ax.plot(np.log10(start[0]), np.log10(start[1]), "o", mfc="none", mec="w", mew=2, ms=10, label="start")
+        ax.plot(np.log10(start[0]), np.log10(start[1]), "o", mfc="w", mec="k", mew=1.5, ms=10,
+                label=marked("start weights", start_probability))
     if chosen is not None:
-        ax.plot(np.log10(chosen[0]), np.log10(chosen[1]), "*", color=PBVS_COLOR, mec="w", ms=16, label="optimised")
+        ax.plot(np.log10(chosen[0]), np.log10(chosen[1]), "*", color=PBVS_COLOR, mec="w", ms=16,
+                label=marked("optimised weights", chosen_probability))
     ax.set_xlabel("log10 alpha (state weight)")
     ax.set_ylabel("log10 beta (input weight)")
     if start is not None or chosen is not None:
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="lower right", fontsize=8, framealpha=0.9)
     ax.set_title(title)
     return _save(fig, path)
 
@@ -917,56 +994,140 @@ def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
     return path
 
 
-def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
-                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
-                count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d") -> str:
-    """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
-    paths (each (n_i, 3), m), the chosen path's k-sigma tube (the ellipsoids of ``ee_cov``
-    (n, 3, 3) at ``count`` steps along ``ee_mean`` (n, 3), true scale) and the tolerance box;
-    ``optimized_path`` (n', 3), the optimised trajectory's tool path. Axes in mm."""
+# plotly's 3-D scene: each axis's range maps onto +-aspectratio / 2 of the scene's own units, the
+# camera's center and eye are in those units, the default eye at (1.25, 1.25, 1.25), and the
+# perspective's vertical field of view is 45 degrees: at a distance d the view is
+# 2 d tan(22.5 deg) units high.
+_PLOTLY_EYE = np.array([1.25, 1.25, 1.25])
+_PLOTLY_VIEW_PER_DISTANCE = 2.0 * np.tan(np.pi / 8)
+_PLOTLY_MIN_DISTANCE = 0.25     # above plotly's zoom limit (0.1) and near clip plane (0.01)
+
+
+def zoomed_scene(points_mm: np.ndarray, focus_mm: np.ndarray, view_mm: float) -> dict:
+    """A plotly 3-D scene (layout.scene) that opens on ``focus_mm`` (3,) with ``view_mm`` of the
+    scene from the bottom of the view to its top (at the focus), axes in mm to the same scale, and every point of
+    ``points_mm`` (N, 3) inside the axis ranges, so that scrolling out shows all of them (plotly
+    clips what lies outside the ranges). The scene box's units are stretched (aspect ratios
+    above 1) where the view is so small that the camera would else sit closer than plotly's
+    zoom limit."""
+    pts = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    focus = np.asarray(focus_mm, dtype=float).reshape(3)
+    pts = np.vstack([pts[np.isfinite(pts).all(axis=1)], focus])
+    if not (np.isfinite(view_mm) and view_mm > 0):
+        raise ValueError(f"view_mm: expected a positive size, got {view_mm!r}")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.03 * max(float((hi - lo).max()), view_mm)
+    lo, hi = lo - pad, hi + pad
+    rng = hi - lo
+    # The camera's distance for view_mm high, with the longest range spanning `stretch` units.
+    base = view_mm / _PLOTLY_VIEW_PER_DISTANCE / float(rng.max())
+    stretch = max(1.0, _PLOTLY_MIN_DISTANCE / base)
+    aspect = stretch * rng / rng.max()
+    center = (focus - 0.5 * (lo + hi)) / rng * aspect
+    eye = center + _PLOTLY_EYE / np.linalg.norm(_PLOTLY_EYE) * base * stretch
+    xyz = "xyz"
+    scene = {f"{c}axis": dict(range=[float(lo[i]), float(hi[i])], title=f"{c} (mm)", autorange=False)
+             for i, c in enumerate(xyz)}
+    scene.update(aspectmode="manual", aspectratio={c: float(aspect[i]) for i, c in enumerate(xyz)},
+                 camera=dict(center={c: float(center[i]) for i, c in enumerate(xyz)},
+                             eye={c: float(eye[i]) for i, c in enumerate(xyz)}, up=dict(x=0, y=0, z=1)))
+    return scene
+
+
+def scene_view(scene: dict) -> tuple[np.ndarray, float]:
+    """What a plotly scene opens on: (the point the camera looks at, mm; how many mm of the scene
+    the view is high there), from its axis ranges, aspect ratios and camera (the inverse of
+    :func:`zoomed_scene`, for checks)."""
+    lo = np.array([scene[f"{c}axis"]["range"][0] for c in "xyz"], dtype=float)
+    hi = np.array([scene[f"{c}axis"]["range"][1] for c in "xyz"], dtype=float)
+    aspect = np.array([scene["aspectratio"][c] for c in "xyz"], dtype=float)
+    center = np.array([scene["camera"]["center"][c] for c in "xyz"], dtype=float)
+    eye = np.array([scene["camera"]["eye"][c] for c in "xyz"], dtype=float)
+    rng = hi - lo
+    focus = 0.5 * (lo + hi) + center / aspect * rng
+    mm_per_unit = float(rng.max() / aspect.max())
+    return focus, float(np.linalg.norm(eye - center)) * _PLOTLY_VIEW_PER_DISTANCE * mm_per_unit
+
+
+def view3d_figure(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
+                  ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                  count: int = 40, optimized_path: np.ndarray | None = None, view_mm: float | None = None):
+    """The plotly figure of :func:`view3d_html`. It opens zoomed on the capture (the box centre,
+    ``view_mm`` high; default 8 box half widths, at least 4 k-sigma of the final spread and
+    10 mm) so that the box and the end of the tube can be seen; the paths are in the axis
+    ranges, so scrolling out shows them whole. The tube has an ellipsoid at ``count`` steps
+    spread over the path and at up to ``count`` more inside the opening view."""
     import plotly.graph_objects as go
-    import plotly.io as pio
 
     probabilities = np.asarray(probabilities, float)
     traces = []
+    everything = []
     for i, p in enumerate(paths):
+        p = np.asarray(p, float) * MM
+        everything.append(p)
         if i == best:
             continue
-        p = np.asarray(p) * MM
         traces.append(go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines",
                                    line=dict(color="rgba(31,119,180,0.45)", width=2),
                                    name=f"candidate {i}: {100 * probabilities[i]:.2f} %",
                                    legendgroup="candidates", showlegend=i == (0 if best != 0 else 1)))
     mean = np.asarray(ee_mean, float) * MM
+    everything.append(mean)
     traces.append(go.Scatter3d(x=mean[:, 0], y=mean[:, 1], z=mean[:, 2], mode="lines",
                                line=dict(color=PBVS_COLOR, width=6),
                                name=f"chosen: candidate {best}, {100 * probabilities[best]:.2f} %"))
     if optimized_path is not None:
         o = np.asarray(optimized_path, float) * MM
+        everything.append(o)
         traces.append(go.Scatter3d(x=o[:, 0], y=o[:, 1], z=o[:, 2], mode="lines",
                                    line=dict(color="#ff7f0e", width=5, dash="dash"), name="optimised"))
     cov = np.asarray(ee_cov, float) * MM * MM
-    idx = np.unique(np.linspace(0, len(mean) - 1, max(2, count)).round().astype(int))
-    for n, j in enumerate(idx):
+    center_mm = np.asarray(box_center, float) * MM
+    half_mm = np.asarray(box_half_width, float) * MM
+    if view_mm is None:
+        final_std = float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (cov[-1] + cov[-1].T)).max(), 0.0)))
+        view_mm = max(8.0 * float(half_mm.max()), 4.0 * k * final_std, 10.0)
+    idx = np.linspace(0, len(mean) - 1, max(2, count)).round().astype(int)
+    near = np.flatnonzero(np.abs(mean - center_mm).max(axis=1) <= 0.5 * view_mm)
+    if near.size:
+        idx = np.concatenate([idx, near[np.linspace(0, near.size - 1, min(count, near.size)).round().astype(int)]])
+    for n, j in enumerate(np.unique(idx)):
         X, Y, Z = _ellipsoid_mesh(mean[j], cov[j], k, 1.0, n=14)
+        everything.append(np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1))
         traces.append(go.Surface(x=X, y=Y, z=Z, opacity=0.35, showscale=False,
                                  colorscale=[[0, PLAN_COLOR], [1, PLAN_COLOR]], name=f"{k:g}-sigma tube",
                                  legendgroup="tube", showlegend=n == 0, hoverinfo="skip"))
-    lo = (np.asarray(box_center, float) - np.asarray(box_half_width, float)) * MM
-    hi = (np.asarray(box_center, float) + np.asarray(box_half_width, float)) * MM
+    lo, hi = center_mm - half_mm, center_mm + half_mm
     xs, ys, zs = [], [], []
     for a, b in _box_edges(lo, hi):
         xs += [a[0], b[0], None]
         ys += [a[1], b[1], None]
         zs += [a[2], b[2], None]
+    everything.append(np.stack([lo, hi]))
     traces.append(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines", line=dict(color=BOX_COLOR, width=4),
                                name="tolerance box"))
     fig = go.Figure(traces)
-    fig.update_layout(scene=dict(xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)",
-                                 aspectmode="data"),
-                      height=650, margin=dict(l=0, r=0, t=30, b=0), legend=dict(x=0, y=1),
-                      title=f"Candidate tool paths, the chosen path's {k:g}-sigma tube and the tolerance box "
-                            "(drag to turn, scroll to zoom)")
+    fig.update_layout(scene=zoomed_scene(np.concatenate(everything), center_mm, view_mm),
+                      height=650, margin=dict(l=0, r=0, t=50, b=0), legend=dict(x=0, y=1),
+                      title=dict(text=f"The capture: the tolerance box and the chosen path's {k:g}-sigma tube, "
+                                      f"(the view {view_mm:.0f} mm high)<br><sub>scroll out for the whole candidate "
+                                      "paths; drag to turn</sub>", font=dict(size=14)))
+    return fig
+
+
+def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d",
+                view_mm: float | None = None) -> str:
+    """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
+    paths (each (n_i, 3), m), the chosen path's k-sigma tube (the ellipsoids of ``ee_cov``
+    (n, 3, 3) along ``ee_mean`` (n, 3), true scale) and the tolerance box; ``optimized_path``
+    (n', 3), the optimised trajectory's tool path. Axes in mm. It opens zoomed on the capture
+    (:func:`view3d_figure`)."""
+    import plotly.io as pio
+
+    fig = view3d_figure(paths, probabilities, best, ee_mean, ee_cov, box_center, box_half_width, k=k, count=count,
+                        optimized_path=optimized_path, view_mm=view_mm)
     return pio.to_html(fig, include_plotlyjs=False, full_html=False, div_id=div_id)
 
 
@@ -982,11 +1143,11 @@ def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int,
     X = np.asarray(positions, dtype=float) * MM
     P = np.asarray(probabilities, dtype=float)
     reach = np.asarray(reachable, dtype=bool)
-    norm = _map_norm(P, reach)
+    norm = _map_norm(P, reach, 100.0)
     idx = np.flatnonzero(reach)
     traces = [go.Scatter3d(x=X[reach, 0], y=X[reach, 1], z=X[reach, 2], mode="markers",
-                           marker=dict(size=5, color=P[reach], colorscale="Viridis", cmin=norm.vmin, cmax=norm.vmax,
-                                       colorbar=dict(title="P(success)")),
+                           marker=dict(size=5, color=100 * P[reach], colorscale="Viridis", cmin=norm.vmin,
+                                       cmax=norm.vmax, colorbar=dict(title="success (%)")),
                            text=[f"target {k}: {100 * P[k]:.2f} %" for k in idx], hoverinfo="text",
                            name="reachable targets")]
     if (~reach).any():
@@ -1038,17 +1199,110 @@ def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau
     lo = np.array([100 * rates[k][1][0] for k in labels])
     hi = np.array([100 * rates[k][1][1] for k in labels])
     x = np.arange(len(labels))
+    # Bars from 0 on a 0-100 % axis (their heights compare), each rate written on its bar.
     b.bar(x, vals, color=[PLAN_COLOR, PBVS_COLOR][: len(labels)] if len(labels) <= 2 else PLAN_COLOR, width=0.6)
-    b.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="none", ecolor="k", capsize=6)
+    b.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="none", ecolor="k", capsize=6, label="95 % interval")
+    for xi, v, h_ in zip(x, vals, hi):
+        inside = v >= 12.0                   # half way up the bar, else above its interval
+        b.text(xi, v / 2 if inside else h_ + 2.0, f"{v:.1f} %", ha="center", va="center" if inside else "bottom",
+               fontsize=10, color="white" if inside else "black", fontweight="bold")
     if predicted is not None:
         b.axhline(100 * predicted, color="k", ls="--", lw=1, label=f"first plan, predicted {100 * predicted:.1f} %")
-        b.legend(loc="upper center", fontsize=8)
     b.set_xticks(x, labels)
-    span = max(float(hi.max() - lo.min()), 1.0)
-    b.set_ylim(max(0.0, float(lo.min()) - 0.6 * span), float(hi.max()) + 0.6 * span)
-    b.set_ylabel("simulated success (%), 95 % interval")
+    b.set_ylim(0.0, 100.0)
+    b.set_ylabel("simulated success (%)")
+    b.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2, frameon=False)
     b.set_title("the same simulated arms, run by run")
     fig.suptitle("Re-planning online: when it switched, and what it gave", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------------------
+# The experiment on the physics arm (vsplan.experiment)
+
+
+def calibration_camera(path: str | Path, distance: np.ndarray, angle: np.ndarray, measured_std: np.ndarray,
+                       position_std, rotation_std,
+                       title: str = "Camera noise: spread of the AprilTag pose at static poses vs the calibrated "
+                                    "paper model") -> Path:
+    """The camera calibration of the experiment: at each static pose (``distance`` (K,) m to the
+    tag, viewing ``angle`` (K,) rad off the optical axis) the measured std of each pose6
+    component (``measured_std`` (K, 6), m and rad) against the fitted model, each term against
+    the variable it depends on: the position terms against the distance
+    (``position_std(d)`` -> (len(d), 3), m), the rotation terms against the viewing angle
+    (``rotation_std(phi)`` -> (len(phi), 3), rad), drawn as curves over the range measured."""
+    d = np.asarray(distance, dtype=float).ravel()
+    phi = np.asarray(angle, dtype=float).ravel()
+    sd = np.asarray(measured_std, dtype=float)
+    if d.size == 0 or phi.shape != d.shape or sd.shape != (d.size, 6):
+        raise ValueError(f"distance, angle, measured_std: expected (K,), (K,) and (K, 6) for K >= 1 poses, got "
+                         f"{d.shape}, {phi.shape} and {sd.shape}")
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.8))
+    names = ["x", "y", "z", "rx", "ry", "rz"]
+    d_grid = np.linspace(d.min(), d.max(), 100) if np.ptp(d) > 0 else d[:1]
+    p_grid = np.linspace(phi.min(), phi.max(), 100) if np.ptp(phi) > 0 else phi[:1]
+    pos = np.asarray(position_std(d_grid), dtype=float).reshape(len(d_grid), 3)
+    rot = np.asarray(rotation_std(p_grid), dtype=float).reshape(len(p_grid), 3)
+    for i, ax in enumerate(axes.flat):
+        if i < 3:
+            x, xs, fit, scale, unit = d * 1e3, d_grid * 1e3, pos[:, i], MM, "mm"
+            ax.set_xlabel("viewing distance (mm)")
+        else:
+            x, xs, fit, scale, unit = phi * DEG, p_grid * DEG, rot[:, i - 3], DEG, "deg"
+            ax.set_xlabel("viewing angle off the optical axis (deg)")
+        ax.plot(x, sd[:, i] * scale, "o", color=PLAN_COLOR, label="measured std at a pose")
+        ax.plot(xs, fit * scale, "-" if len(xs) > 1 else "s", color="#ff7f0e", label="fitted model")
+        ax.set_title(names[i])
+        ax.set_ylabel(f"std ({unit})")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def calibration_joints(path: str | Path, std_rad: np.ndarray, ci_rad: np.ndarray, periods: int) -> Path:
+    """The joint calibration of the experiment: the per-period std of each joint's motion noise
+    (``std_rad`` (dof,)) with its 95 % interval (``ci_rad`` (dof, 2)), in degrees."""
+    std = np.degrees(np.asarray(std_rad, dtype=float).ravel())
+    ci = np.degrees(np.asarray(ci_rad, dtype=float)).reshape(std.size, 2)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    x = np.arange(std.size) + 1
+    ax.bar(x, std, color=PLAN_COLOR, alpha=0.7, label="calibrated std per period")
+    ax.errorbar(x, std, yerr=[std - ci[:, 0], ci[:, 1] - std], fmt="none", color="k", capsize=4, label="95 % interval")
+    ax.set_xticks(x)
+    ax.set_xlabel("joint")
+    ax.set_ylabel("deg per period")
+    ax.set_title(f"Joint motion noise from {periods} periods of commanded motion")
+    ax.legend()
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def camera_frames(path: str | Path, frames: Sequence[tuple], names: Sequence[str] = ("start", "half way",
+                                                                                      "capture pose")) -> Path:
+    """The eye-in-hand camera's images (``frames``: (grey image (h, w), detection or None) each;
+    a detection has ``corners`` (4, 2) px, ``id`` and ``cTo`` (4, 4)), side by side, the
+    detected tag outlined, its first corner marked, each titled with its name and the tag's
+    distance (a title above the image, not clipped)."""
+    if len(frames) == 0:
+        raise ValueError("frames: expected at least one camera image, got none")
+    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 3.9), squeeze=False)
+    for i, (ax, (img, det)) in enumerate(zip(axes[0], frames)):
+        name = names[i] if i < len(names) else f"image {i + 1}"
+        ax.imshow(img, cmap="gray", vmin=0, vmax=255)
+        if det is not None:
+            c = np.asarray(det.corners)
+            cc = np.vstack([c, c[:1]])
+            ax.plot(cc[:, 0], cc[:, 1], "-", color=BOX_COLOR, lw=1.5)
+            ax.plot(c[0, 0], c[0, 1], "o", color=PBVS_COLOR, ms=4)
+            z = np.asarray(det.cTo)[2, 3]
+            ax.set_title(f"{name}: tag {det.id} at {z * MM:.0f} mm", fontsize=10)
+        else:
+            ax.set_title(f"{name}: no tag detected", fontsize=10)
+        ax.set_axis_off()
     fig.tight_layout()
     return _save(fig, path)
 
@@ -1060,12 +1314,27 @@ DEG = 180.0 / np.pi
 ROT_AXES = ("rx", "ry", "rz")
 
 
+def _zoom_start(mean_deg: np.ndarray, std_deg: np.ndarray, half_deg: np.ndarray, k: float) -> int:
+    """The first step of the end of a run shown zoomed: from there on every axis's k-sigma band
+    stays within 3 times its final scale (the limit, or the final band where that is wider), and
+    at least the last twentieth of the steps (two at the least)."""
+    n = mean_deg.shape[0]
+    reach = np.abs(mean_deg) + k * std_deg                         # (n, 3)
+    scale = np.maximum(half_deg, reach[-1])
+    inside = (reach <= 3.0 * scale).all(axis=1)
+    outside = np.flatnonzero(~inside)
+    start = int(outside[-1]) + 1 if outside.size else 0
+    return int(min(start, n - max(2, int(np.ceil(n / 20)))))
+
+
 def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, pose_cov: np.ndarray,
                       half_angle: np.ndarray, k: float = 3.0, color: str = PLAN_COLOR,
                       title: str = "Rotation error: predicted 3-sigma band against the angle limits") -> Path:
     """Per axis of the box's frame, the predicted rotation error (``pose_mean`` (n, 6), its last
-    three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s,
-    in degrees, with the limits +-``half_angle`` (3,) rad drawn over the last part of the run."""
+    three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s, in
+    degrees, against the limits +-``half_angle`` (3,) rad. Left, the whole run (the transient of
+    the motion sets the scale); right, the end of the run zoomed to the limits' scale (the steps
+    from :func:`_zoom_start` on, shaded on the left), where the error decides the capture."""
     t = np.asarray(t, dtype=float)
     mean = np.asarray(pose_mean, dtype=float)
     cov = np.asarray(pose_cov, dtype=float)
@@ -1073,27 +1342,39 @@ def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, po
     if mean.shape != (n, 6) or cov.shape != (n, 6, 6):
         raise ValueError(f"pose_mean, pose_cov: expected ({n}, 6) and ({n}, 6, 6) for {n} times, got "
                          f"{mean.shape} and {cov.shape}")
+    if n < 2:
+        raise ValueError(f"t: expected at least 2 times, got {n}")
     half = np.asarray(half_angle, dtype=float).reshape(3)
-    std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None))
-    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
-    # The end of the run, where the error decides the capture: the last fifth.
-    tail = t >= t[0] + 0.8 * (t[-1] - t[0])
-    for a, ax in enumerate(axs):
-        m = mean[:, 3 + a] * DEG
-        ax.fill_between(t[tail], (m - k * std[:, a] * DEG)[tail], (m + k * std[:, a] * DEG)[tail], color=color,
-                        alpha=0.25, label=f"predicted {k:g}-sigma band")
-        ax.plot(t[tail], m[tail], color=color, lw=1.5, label="predicted mean")
-        h = half[a] * DEG
-        for s in (-1, 1):
-            ax.axhline(s * h, color=BOX_COLOR, lw=1.8, ls="--", label="angle limit" if s > 0 else None)
-        lim = max(1.4 * h, float(np.max(np.abs(m[tail]) + k * std[tail, a] * DEG)) * 1.1)
-        ax.set_ylim(-lim, lim)
-        ax.set_ylabel(f"{ROT_AXES[a]} error (deg)")
-        ax.grid(alpha=0.3)
-    axs[-1].set_xlabel("time (s)")
-    axs[0].legend(loc="upper left", fontsize=8, ncol=3)
-    axs[0].set_title(title)
-    fig.align_ylabels(axs)
+    std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None)) * DEG
+    m_all = mean[:, 3:] * DEG
+    s0 = _zoom_start(m_all, std, half * DEG, k)
+    fig, axs = plt.subplots(3, 2, figsize=(11.5, 7.8), sharex="col", gridspec_kw={"width_ratios": [1.25, 1.0]})
+    for a in range(3):
+        m, h = m_all[:, a], half[a] * DEG
+        for ax, sel in ((axs[a, 0], slice(None)), (axs[a, 1], slice(s0, None))):
+            ax.fill_between(t[sel], (m - k * std[:, a])[sel], (m + k * std[:, a])[sel], color=color, alpha=0.25,
+                            label=f"predicted {k:g}-sigma band")
+            ax.plot(t[sel], m[sel], color=color, lw=1.5, label="predicted mean")
+            for sgn in (-1, 1):
+                ax.axhline(sgn * h, color=BOX_COLOR, lw=1.6, ls="--", label="angle limit" if sgn > 0 else None)
+            ax.grid(alpha=0.3)
+        axs[a, 0].axvspan(t[s0], t[-1], color="0.85", alpha=0.6, lw=0,
+                          label="zoomed on the right" if a == 0 else None)
+        axs[a, 0].set_ylabel(f"{ROT_AXES[a]} error (deg)")
+        zoom = axs[a, 1]
+        lim = 1.12 * max(1.5 * h, float(np.max(np.abs(m[s0:]) + k * std[s0:, a])))
+        zoom.set_ylim(-lim, lim)
+        zoom.set_xlim(t[s0], t[-1])
+        zoom.set_title(f"limit +-{h:.3g} deg", fontsize=9, loc="right")
+    axs[-1, 0].set_xlabel("time (s)")
+    axs[-1, 1].set_xlabel("time (s)")
+    axs[0, 0].set_title("the whole run", fontsize=10)
+    axs[0, 1].set_title(f"the end, zoomed (from {t[s0]:.2f} s)", fontsize=10, loc="left")
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=11)
+    fig.align_ylabels(axs[:, 0])
+    fig.tight_layout(rect=(0, 0.035, 1, 1))
     return _save(fig, path)
 
 

@@ -269,9 +269,26 @@ def test_plan_optimize_then_evaluate(tmp_path):
     assert r.returncode == 2 and "max_evaluations" in r.stderr
 
 
-def test_demo_report_has_the_optimisation_and_an_offline_3d_view(tmp_path):
+def test_demo_report_has_the_optimisation_and_an_offline_3d_view(tmp_path, monkeypatch):
+    import matplotlib.text
+
+    from vsplan import figures
+
     sc = vsplan.scenario.load(_one_start(tmp_path))
     tmp_path = tmp_path / "demo"
+    drawn, views = {}, []
+    save, view = figures._save, figures.view3d_figure
+
+    def keep(fig, path):
+        drawn[Path(path).name] = fig
+        return save(fig, path)
+
+    def keep_view(*args, **kw):
+        views.append(view(*args, **kw))
+        return views[-1]
+
+    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "view3d_figure", keep_view)
     doc = vsplan.run_demo(sc, output=tmp_path, runs=100)
     o = doc["optimization"]
     assert o["probability"] >= o["initial_probability"] and o["montecarlo"]["runs"] == 100
@@ -283,5 +300,17 @@ def test_demo_report_has_the_optimisation_and_an_offline_3d_view(tmp_path):
     assert 'id="view3d"' in html and "tolerance box" in html and "3-sigma tube" in html
     for f in ("optimized.png", "gains.png"):
         assert f'src="{f}"' in html and (tmp_path / f).is_file()
+    # gains.png: title and caption name the same path, the optimised one; its marks carry their values.
+    gains = drawn["gains.png"].axes[0]
+    assert gains.get_title().endswith("on the optimised path") and "for the optimised path" in html
+    legend = [t.get_text() for t in gains.get_legend().get_texts()]
+    assert legend[1] == f"optimised weights: {100 * o['probability']:.1f} %", legend
+    assert legend[0].startswith("start weights: ")
+    assert not any("chosen" in t.get_text() for t in drawn["gains.png"].findobj(matplotlib.text.Text))
+    # The 3-D view opens on the capture (the box centre), zoomed in, with everything in its ranges.
+    (fig,) = views
+    focus, height = figures.scene_view(fig.layout.scene.to_plotly_json())
+    np.testing.assert_allclose(focus, 1e3 * np.asarray(sc.box_center), atol=1e-6)
+    assert 4 * 1e3 * max(sc.box_half_width) <= height <= 100.0
     assert vsplan.report.read_tracker(tmp_path / "trajectory_optimized.csv") == {"alpha": o["alpha"],
                                                                                  "beta": o["beta"]}
