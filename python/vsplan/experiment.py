@@ -645,19 +645,19 @@ def _figures(folder: Path, sc: Scenario, belief: Any, pb_pred: Any, planned: lis
     ylim = None
     F.tube(folder / "tube.png", t, mean, np.asarray(belief.ee_cov), stack(tr_p, mean.shape[0]),
            box_half_width=sc.box_half_width, title="Planned trajectory on the MuJoCo arm: executed traces vs predicted "
-           "3-sigma tube", ylim_mm=ylim)
+           "3-sigma tube", ylim_mm=ylim, runs_label="measured")
     out["Fig. 10 analog: the planned trajectory executed on the physics arm against its predicted tube"] = "tube.png"
     pm = np.asarray(pb_pred.ee_mean)
     F.tube(folder / "pbvs_tube.png", np.arange(pm.shape[0]) * sc.tau, pm, np.asarray(pb_pred.ee_cov),
            stack(tr_b, pm.shape[0]), box_half_width=sc.box_half_width, color="#d62728",
-           title="Plain PBVS on the MuJoCo arm: executed traces vs predicted 3-sigma tube")
+           title="Plain PBVS on the MuJoCo arm: executed traces vs predicted 3-sigma tube", runs_label="measured")
     out["Fig. 11 analog: plain PBVS executed on the physics arm against its predicted tube"] = "pbvs_tube.png"
     P = np.array([r["final_position"] for r in planned])
     Pb = np.array([r["final_position"] for r in pbvs])
     rate = float(np.mean([r["success"] for r in planned]))
     rate_b = float(np.mean([r["success"] for r in pbvs]))
     F.final_spread(folder / "final_spread.png", mean[-1], np.asarray(belief.ee_cov[-1]), sc.box_center,
-                   sc.box_half_width, P, probability=pred["exact"], simulated=rate,
+                   sc.box_half_width, P, probability=pred["exact"], simulated=rate, runs_label="measured",
                    title="Planned trajectory: executed end points (physics arm) against the predicted ellipsoid")
     out["End points of the executed planned trajectory against the predicted 3-sigma ellipsoid and the box"] = \
         "final_spread.png"
@@ -670,80 +670,29 @@ def _figures(folder: Path, sc: Scenario, belief: Any, pb_pred: Any, planned: lis
         "calibration_camera.png"
     out["Joint calibration: per-period residuals of the commanded motions and the fitted stds"] = \
         "calibration_joints.png"
-    _camera_frames(folder / "camera_frames.png", frames_shown)
+    F.camera_frames(folder / "camera_frames.png", frames_shown)
     out["The eye-in-hand camera at the start, half way and at the capture pose, with the detected tag"] = \
         "camera_frames.png"
     return out
 
 
 def _calibration_figures(folder: Path, cal: dict) -> None:
-    import matplotlib
+    """calibration_camera.png (each term of the paper model against the variable it depends on)
+    and calibration_joints.png."""
+    from vsplan import figures as F
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    cam = cal["camera"]
     ms = cal["camera_measurements"]
     d = np.array([np.linalg.norm(m[:, :3].mean(axis=0)) for m in ms])
     phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / np.linalg.norm(m[:, :3].mean(axis=0)), -1, 1)))
                     for m in ms])
     sd = np.array([m.std(axis=0, ddof=1) for m in ms])
-    p = np.array([cam["noise"][k] for k in _NOISE_KEYS])
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
-    names = ["x", "y", "z", "rx", "ry", "rz"]
-    order = np.argsort(d)
-    fit = _paper_stds(p, d, phi)
-    for i, ax in enumerate(axes.flat):
-        scale, unit = (1e3, "mm") if i < 3 else (math.degrees(1), "deg")
-        ax.plot(d[order], sd[order, i] * scale, "o", label="measured std at a pose")
-        ax.plot(d[order], fit[order, i] * scale, "-", label="fitted model")
-        ax.set_title(f"{names[i]}")
-        ax.set_xlabel("viewing distance (m)")
-        ax.set_ylabel(f"std ({unit})")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Camera noise: spread of the AprilTag pose at static poses vs the calibrated paper model")
-    fig.tight_layout()
-    files.save_figure(fig, folder / "calibration_camera.png", dpi=90)
-    plt.close(fig)
-
+    p = np.array([cal["camera"]["noise"][k] for k in _NOISE_KEYS])
+    # The paper model's position stds depend on the distance alone, its rotation stds on the angle alone.
+    F.calibration_camera(folder / "calibration_camera.png", d, phi, sd,
+                         position_std=lambda dd: _paper_stds(p, dd, np.zeros_like(dd))[:, :3],
+                         rotation_std=lambda ph: _paper_stds(p, np.zeros_like(ph), ph)[:, 3:])
     j = cal["joints"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    std = np.degrees(np.asarray(j["std_rad"]))
-    ci = np.degrees(np.asarray(j["ci_rad"]))
-    x = np.arange(std.size) + 1
-    ax.bar(x, std, color="#1f77b4", alpha=0.7, label="calibrated std per period")
-    ax.errorbar(x, std, yerr=[std - ci[:, 0], ci[:, 1] - std], fmt="none", color="k", capsize=4, label="95 % interval")
-    ax.set_xlabel("joint")
-    ax.set_ylabel("deg per period")
-    ax.set_title(f"Joint motion noise from {j['periods']} periods of commanded motion")
-    ax.legend()
-    fig.tight_layout()
-    files.save_figure(fig, folder / "calibration_joints.png", dpi=90)
-    plt.close(fig)
-
-
-def _camera_frames(path: Path, frames: list) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 3.4))
-    for ax, (img, det), title in zip(np.atleast_1d(axes), frames, ["start", "half way", "capture pose"]):
-        ax.imshow(img, cmap="gray", vmin=0, vmax=255)
-        if det is not None:
-            c = np.asarray(det.corners)
-            cc = np.vstack([c, c[:1]])
-            ax.plot(cc[:, 0], cc[:, 1], "-", color="#2ca02c", lw=1.5)
-            ax.plot(c[0, 0], c[0, 1], "o", color="#d62728", ms=4)
-            z = np.asarray(det.cTo)[2, 3]
-            ax.set_title(f"{title}: tag {det.id} at {z * 1e3:.0f} mm")
-        else:
-            ax.set_title(f"{title}: no tag detected")
-        ax.set_axis_off()
-    fig.tight_layout()
-    files.save_figure(fig, path, dpi=90)
-    plt.close(fig)
+    F.calibration_joints(folder / "calibration_joints.png", j["std_rad"], j["ci_rad"], j["periods"])
 
 
 def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]:

@@ -34,8 +34,26 @@ def short(tmp_path_factory):
     return path
 
 
-def test_short_experiment_from_the_command_line(short, tmp_path, capsys):
+def _texts_of_figures(monkeypatch) -> dict[str, list[str]]:
+    """The texts (titles, labels, legends) of every figure vsplan.figures saves, by file name."""
+    import matplotlib.text
+
+    from vsplan import figures as F
+
+    texts: dict[str, list[str]] = {}
+    real = F._save
+
+    def keep(fig, path):
+        texts[Path(path).name] = [t.get_text() for t in fig.findobj(matplotlib.text.Text) if t.get_text()]
+        return real(fig, path)
+
+    monkeypatch.setattr(F, "_save", keep)
+    return texts
+
+
+def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeypatch):
     out = tmp_path / "exp"
+    texts = _texts_of_figures(monkeypatch)
     code = cli.main(["experiment", str(short), "--runs", "3", "--workers", "1", "--json", "--quiet", "--output", str(out)])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
@@ -55,6 +73,13 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys):
               "calibration_joints.png", "camera_frames.png", "capture.gif", "trajectory.csv", "scenario.toml"):
         assert (out / f).is_file(), f
     assert "Fig. 10" in (out / "report.html").read_text()
+    # The arm's runs are measured, not simulated; the camera's rotation noise is shown against the
+    # viewing angle it depends on, its position noise against the distance.
+    for f in ("tube.png", "pbvs_tube.png", "final_spread.png"):
+        words = " ".join(texts[f])
+        assert "measured" in words and "simulated" not in words, (f, words)
+    assert sum("viewing angle" in t for t in texts["calibration_camera.png"]) == 3
+    assert sum("viewing distance" in t for t in texts["calibration_camera.png"]) == 3
     # The arm ran the tracker that was predicted: the scenario's limits, gate and abort (read back
     # from the execution log), and the success test of the box it predicts.
     sc = vsplan.scenario.load(short)
