@@ -1,15 +1,18 @@
 #!/usr/bin/env python3
 """LQG-MP propagation speed: the engine (from C++ and from Python) against plain NumPy.
 
-The scene is the paper's (python/vsplan/data/scenarios/paper.toml): a PUMA 560, the camera
-15 cm behind and 5 cm beside the flange, the target the flange pose at the goal configuration,
-and a straight joint-space line of 100 control periods from the start configuration. The NumPy
+The scene is the paper's (python/vsplan/data/scenarios/paper.toml, read here): a PUMA 560, the
+camera 15 cm behind and 5 cm beside the flange, the target the flange pose at the goal
+configuration, and a straight joint-space line of 100 control periods from the start
+configuration (both inside the arm's joint limits, which propagate checks). The NumPy
 baseline computes the same equations of docs/method.md s.1-5 at every step (DH forward kinematics,
 geometric Jacobian, h, the analytic H, N, LQR and Kalman gains, F_t, G_t, R_t, J X J') with
 plain NumPy arrays, as a Python user would write it. All timings are best of several runs in
 this same process, so the ratio is measured under the same machine load.
 
-    .venv/bin/python scripts/bench_lqgmp.py [--steps 100] [--build-dir build/wheel]
+    .venv/bin/python scripts/bench_lqgmp.py [--steps 100] [--build-dir build/wheel] [--quick]
+
+--quick (for the test suite): 20 steps, a few repeats; the same checks and output.
 """
 
 from __future__ import annotations
@@ -36,13 +39,14 @@ PUMA_DH = np.array(
 
 
 def scene(steps: int):
+    """The paper scenario's arm, start, goal, joint noise and period; the camera's noise model is
+    the default (the paper's, which the NumPy baseline below writes out)."""
+    sc = vsplan.scenario.load_default()
     robot = vsplan.models.load("puma560")
-    q_goal = np.deg2rad([86.0, 52.17, -158.17, -8.0, -82.0, 0.0])
-    q_start = np.deg2rad([85.2, 52.6, -117.0, -19.8, -113.9, 3.6])
-    sigma = np.deg2rad([0.01, 0.05, 0.03, 0.02, 0.01, 0.02])
+    q_goal, q_start, sigma = np.asarray(sc.q_goal), np.asarray(sc.q_start), np.asarray(sc.joint_noise_std)
     hand_eye = np.eye(4)
     hand_eye[:3, 3] = (0.0, 0.05, -0.15)
-    model = vsplan.Model(robot, vsplan.EyeInHandCamera(hand_eye, vsplan.CameraNoise()), robot.fk(q_goal), sigma, 0.05)
+    model = vsplan.Model(robot, vsplan.EyeInHandCamera(hand_eye, vsplan.CameraNoise()), robot.fk(q_goal), sigma, sc.tau)
     s = np.linspace(0.0, 1.0, steps + 1)[:, None]
     return model, (1 - s) * q_start + s * q_goal
 
@@ -148,12 +152,16 @@ def find_bench(build_dir: str | None) -> Path | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=300, help="engine runs (best of)")
-    ap.add_argument("--numpy-repeats", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=None, help="control periods (default 100; --quick 20)")
+    ap.add_argument("--repeats", type=int, default=None, help="engine runs, best of (default 300; --quick 5)")
+    ap.add_argument("--numpy-repeats", type=int, default=None, help="default 5; --quick 1")
     ap.add_argument("--build-dir", help="folder with the bench_lqgmp program (default build/wheel)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite (fewer steps and repeats)")
     args = ap.parse_args()
+    for name, full, quick in (("steps", 100, 20), ("repeats", 300, 5), ("numpy_repeats", 5, 1)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
     if args.steps < 1:
         ap.error("--steps: expected >= 1")
 
@@ -182,8 +190,8 @@ def main() -> int:
     }
     exe = find_bench(args.build_dir)
     if exe is not None:
-        res = subprocess.run([str(exe), str(args.steps), str(max(args.repeats, 1000))], capture_output=True, text=True,
-                             check=True)
+        cpp_repeats = args.repeats if args.quick else max(args.repeats, 1000)
+        res = subprocess.run([str(exe), str(args.steps), str(cpp_repeats)], capture_output=True, text=True, check=True)
         cpp = json.loads(res.stdout.strip().splitlines()[-1])
         out["engine_from_cpp_us"] = cpp["propagate_us"]
         out["engine_from_cpp_us_per_step"] = cpp["propagate_us_per_step"]

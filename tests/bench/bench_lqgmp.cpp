@@ -3,7 +3,8 @@
 //   bench_lqgmp [steps] [repeats] [model]
 // The scene is the paper's (scenario paper.toml): the named arm (default puma560), the camera
 // 15 cm behind and 5 cm beside the flange, the target the flange pose at the goal
-// configuration, and a straight joint-space line of `steps` periods from the start.
+// configuration, and a straight joint-space line of `steps` periods from the start (the
+// scenario's, inside the joint limits: scripts/bench_lqgmp.py times the same scene from Python).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
     const vsplan::Robot robot = vsplan::load_model(name);
     vsplan::Vec q_goal(6), q_start(6), sigma(6);
     q_goal << 86.0, 52.17, -158.17, -8.0, -82.0, 0.0;
-    q_start << 85.2, 52.6, -117.0, -19.8, -113.9, 3.6;
+    q_start << 85.4, 76.4, -156.0, -14.2, -80.8, -3.4;  // paper.toml's start, inside the joint limits
     sigma << 0.01, 0.05, 0.03, 0.02, 0.01, 0.02;
     q_goal *= kDeg;
     q_start *= kDeg;
