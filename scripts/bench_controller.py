@@ -8,7 +8,9 @@ over 10^5 steps, for the stored-gain path (every measurement used) and the onlin
 The worst case is wall time on a shared machine: a preemption by another process shows up
 there, so the count of steps over 5 us is printed too.
 
-    scripts/bench_controller.py [--build-dir DIR] [--steps N] [--json]
+    scripts/bench_controller.py [--build-dir DIR] [--steps N] [--json] [--quick]
+
+--quick (for the test suite): 2000 steps instead of 10^5; the same output.
 """
 
 from __future__ import annotations
@@ -48,7 +50,9 @@ def run_python(steps: int) -> dict:
     model = sc.model()
     q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, np.radians([20, 20, 20, 20, 20, 20.0]),
                                  np.full(6, np.radians(60.0)))
-    c = vsplan.CaptureController(model, q)
+    # The same controller as the C++ program's: no joint speed or acceleration limits (the binding
+    # builds one only when asked with unlimited=True).
+    c = vsplan.CaptureController(model, q, unlimited=True)
     zs = [np.asarray(model.camera.measure(model.robot, x + np.radians(0.01), model.target)) for x in q]
     l = q.shape[0] - 1
     times = []
@@ -73,9 +77,12 @@ def run_python(steps: int) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build-dir", help="folder holding bench_controller (default build/wheel)")
-    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--steps", type=int, default=None, help="steps timed (default 10^5; --quick 2000)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args()
+    if args.steps is None:
+        args.steps = 2000 if args.quick else 100_000
     if args.steps < 1:
         ap.error("--steps: expected N >= 1")
     binary = find_binary(args.build_dir)

@@ -3,7 +3,10 @@
 the engine from Python (robot.fk + robot.jacobian), and a plain NumPy DH implementation as the
 baseline, all measured in this run. Prints the figures and their ratios.
 
-    .venv/bin/python scripts/bench_kinematics.py [--build-dir DIR] [--calls N]
+    .venv/bin/python scripts/bench_kinematics.py [--build-dir DIR] [--calls N] [--quick]
+
+--quick (for the test suite): 5000 C++ calls a batch and Python batches of 0.02 s instead of
+0.3 s; the same checks and output.
 
 The C++ program is looked for in DIR (default: build/wheel, the build of scripts/setup, which
 configures with VSPLAN_BUILD_TESTS=ON). A DIR holding a development tree (DIR/python/vsplan)
@@ -48,7 +51,7 @@ def numpy_fk_jacobian(q, a=UR5_A, alpha=UR5_ALPHA, d=UR5_D):
     return T, J
 
 
-def per_call_us(fn, qs, min_time=0.3):
+def per_call_us(fn, qs, min_time: float = 0.3):
     """Best of three batches of calls over a pool of configurations, in microseconds."""
     best = float("inf")
     for _ in range(3):
@@ -78,9 +81,13 @@ def find_bench(build_dir: Path) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", type=Path, default=ROOT / "build" / "wheel")
-    ap.add_argument("--calls", type=int, default=200000, help="calls per C++ batch (default 200000)")
+    ap.add_argument("--calls", type=int, default=None, help="calls per C++ batch (default 200000; --quick 5000)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    if args.calls is None:
+        args.calls = 5000 if args.quick else 200000
+    batch_s = 0.02 if args.quick else 0.3
     build_dir = args.build_dir.resolve()
     if (build_dir / "python" / "vsplan").is_dir():
         sys.path.insert(0, str(build_dir / "python"))
@@ -98,8 +105,8 @@ def main(argv=None) -> int:
     for q in qs[:8]:
         T, J = numpy_fk_jacobian(q)
         assert np.allclose(T, robot.fk(q), atol=1e-12) and np.allclose(J, robot.jacobian(q), atol=1e-12)
-    py_us = per_call_us(lambda q: (robot.fk(q), robot.jacobian(q)), qs)
-    np_us = per_call_us(numpy_fk_jacobian, qs)
+    py_us = per_call_us(lambda q: (robot.fk(q), robot.jacobian(q)), qs, batch_s)
+    np_us = per_call_us(numpy_fk_jacobian, qs, batch_s)
     cpp_us = cpp["ur5"]["fk_jacobian_us"]
 
     figures = {
