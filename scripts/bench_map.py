@@ -6,7 +6,9 @@ target on one thread, times the number of targets over the threads (what a loop 
 would cost with perfect parallelism), and the per-stage split (IK, planning, parameterisation,
 evaluation) of those single plans.
 
-    python scripts/bench_map.py [--targets 1000] [--candidates 8] [--threads 0] [--json]
+    python scripts/bench_map.py [--targets 1000] [--candidates 8] [--threads 0] [--json] [--quick]
+
+--quick (for the test suite): 27 targets x 2 candidates, a baseline of 3 single plans.
 
 Target: 1000 targets x 8 candidates in at most 10 s on this project's 2-core machine.
 """
@@ -39,12 +41,17 @@ def grid(sc, n: int) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--targets", type=int, default=1000)
-    ap.add_argument("--candidates", type=int, default=8)
+    ap.add_argument("--targets", type=int, default=None, help="default 1000; --quick 27")
+    ap.add_argument("--candidates", type=int, default=None, help="default 8; --quick 2")
     ap.add_argument("--threads", type=int, default=0, help="0: all cores")
-    ap.add_argument("--baseline-targets", type=int, default=40, help="single plans timed for the baseline")
+    ap.add_argument("--baseline-targets", type=int, default=None,
+                    help="single plans timed for the baseline (default 40; --quick 3)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("targets", 1000, 27), ("candidates", 8, 2), ("baseline_targets", 40, 3)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
 
     sc = vsplan.scenario.load_default()
     model, box = sc.model(), sc.box()

@@ -15,6 +15,7 @@ sample of end points (README: "Memory of long Monte Carlos").
 --command validate measures `vsplan validate --trajectory T --runs N` instead, T being the
 trajectory `vsplan plan` writes for the same scenario (planned once, outside the measurement).
 Exit status 1 when a run fails or a peak exceeds --limit-mb (the bound of the README).
+--quick (for the test suite): --runs 100 300 unless given.
 """
 
 from __future__ import annotations
@@ -73,14 +74,17 @@ def measure(cmd: list[str], report_every: float = 0.0) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=int, nargs="+", default=[10_000, 100_000, 1_000_000],
-                    help="Monte Carlo sizes; the first is the baseline (default 10^4 10^5 10^6)")
+    ap.add_argument("--runs", type=int, nargs="+", default=None,
+                    help="Monte Carlo sizes; the first is the baseline (default 10^4 10^5 10^6; --quick 100 300)")
     ap.add_argument("--command", choices=["pbvs", "validate"], default="pbvs")
     ap.add_argument("--scenario", default=None, help="scenario file (default: the shipped paper scenario)")
     ap.add_argument("--report-every", type=float, default=0.0, metavar="S",
                     help="print the peak so far of a running command every S seconds on stderr")
     ap.add_argument("--limit-mb", type=float, default=300.0, help="fail when a peak exceeds this (default 300)")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args()
+    if args.runs is None:
+        args.runs = [100, 300] if args.quick else [10_000, 100_000, 1_000_000]
 
     base = [sys.executable, "-m", "vsplan"]
     scenario = [args.scenario] if args.scenario else []

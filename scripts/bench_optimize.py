@@ -5,10 +5,13 @@ gained, beside baselines measured in the same run: one evaluation (LQG-MP propag
 success probability of the final pose) and the plan itself. The time includes the closed-loop
 check (a few Monte Carlos of 1000 runs, docs/method.md s.16).
 
-    python scripts/bench_optimize.py [--repeats 3] [--max-evaluations 2000] [--json]
+    python scripts/bench_optimize.py [--repeats 3] [--max-evaluations 2000] [--json] [--quick]
 
 Target: at most 2 s for the optimisation. SciPy is imported before the clock starts (its
 import, about a second on a cold cache, is not the optimisation's).
+
+--quick (for the test suite): 8 candidates, one optimisation of at most 60 evaluations, a
+baseline of 20 evaluations.
 """
 
 from __future__ import annotations
@@ -26,10 +29,14 @@ import vsplan
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--max-evaluations", type=int, default=2000)
+    ap.add_argument("--repeats", type=int, default=None, help="default 3; --quick 1")
+    ap.add_argument("--max-evaluations", type=int, default=None, help="default 2000; --quick 60")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("repeats", 3, 1), ("max_evaluations", 2000, 60)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
 
     import scipy.optimize  # noqa: F401  (imported before timing)
 
@@ -39,14 +46,14 @@ def main(argv: list[str] | None = None) -> int:
     kw = dict(max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
 
     t0 = time.perf_counter()
-    plan = vsplan.plan(model, sc.q_start, box, candidates=sc.candidates, seed=sc.seed, alpha=sc.alpha, beta=sc.beta,
-                       P0=sc.P0, probability_seed=sc.seed, **kw)
+    plan = vsplan.plan(model, sc.q_start, box, candidates=8 if args.quick else sc.candidates, seed=sc.seed,
+                       alpha=sc.alpha, beta=sc.beta, P0=sc.P0, probability_seed=sc.seed, **kw)
     plan_s = time.perf_counter() - t0
     q = np.asarray(plan.best_trajectory)
     path = np.asarray(plan.paths[plan.best])
 
     # Baseline: one evaluation, as optimize makes it.
-    n = 200
+    n = 20 if args.quick else 200
     t0 = time.perf_counter()
     for _ in range(n):
         b = vsplan.propagate(model, q, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **kw)

@@ -4,13 +4,16 @@ time-parameterised and evaluated (LQG-MP + success probability), with the split 
 IK, planning, parameterisation and evaluation, beside baselines measured in the same run:
 the same plan on one thread, and the simplest plan (the straight line to the nearest IK goal).
 
-    python scripts/bench_plan.py [--candidates 100] [--repeats 5] [--method exact] [--build-dir DIR]
+    python scripts/bench_plan.py [--candidates 100] [--repeats 5] [--method exact] [--build-dir DIR] [--quick]
 
 Target: at most 1 s on a 2-core machine, aim 0.1 s (re-planning at 10 Hz). And what `vsplan plan`
 pays for a number that holds (docs/method.md s.19): the scenario's plan with room to correct and
 the closed-loop check of 2000 runs against the old path (every candidate timed at the limits, no
 check), target at most 1.3x.
 The C++ program bench_plan is run too when found in build/wheel/ or --build-dir.
+
+--quick (for the test suite): 8 candidates, one repeat, checks of 200 runs, the command on
+the scenario cut to 8 candidates.
 """
 
 from __future__ import annotations
@@ -53,14 +56,21 @@ def find_binary(build_dir: str | None) -> Path | None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--candidates", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--candidates", type=int, default=None, help="default 100; --quick 8")
+    ap.add_argument("--repeats", type=int, default=None, help="default 5; --quick 1")
     ap.add_argument("--method", default="exact", choices=("exact", "truncation"))
     ap.add_argument("--build-dir", default=None, help="folder holding the C++ bench_plan program")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("candidates", 100, 8), ("repeats", 5, 1)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
+    check = 200 if args.quick else 2000
 
     sc = vsplan.scenario.load_default()
+    if args.quick:
+        sc = sc.replace(planner__candidates=8, planner__check_runs=check)
     model, box = sc.model(), sc.box()
     kw = dict(seed=sc.seed, planner="rrtconnect", method=args.method, alpha=sc.alpha, beta=sc.beta, P0=sc.P0,
               check_runs=0)
@@ -77,15 +87,13 @@ def main(argv: list[str] | None = None) -> int:
         "straight line only": measure(plan(candidates=1, threads=0), args.repeats),
     }
     # The scenario's own plan (vsplan plan): the old path against room to correct plus the check.
-    full = vsplan.api._plan_kwargs(sc, check_runs=2000) | {"method": args.method}
+    full = vsplan.api._plan_kwargs(sc, check_runs=check) | {"method": args.method}
     old = full | {"limit_fraction": 1.0, "check_runs": 0}
+    now = f"vsplan plan now: room + check ({check} runs)"
     rows["vsplan plan before: at the limits, no check"] = measure(
         lambda: vsplan.plan(model, sc.q_start, box, **old), args.repeats)
-    rows["vsplan plan now: room + check (2000 runs)"] = measure(
-        lambda: vsplan.plan(model, sc.q_start, box, **full), args.repeats)
-    rows["vsplan plan now: room + check (2000 runs)"]["ratio_to_before"] = (
-        rows["vsplan plan now: room + check (2000 runs)"]["best_s"]
-        / rows["vsplan plan before: at the limits, no check"]["best_s"])
+    rows[now] = measure(lambda: vsplan.plan(model, sc.q_start, box, **full), args.repeats)
+    rows[now]["ratio_to_before"] = rows[now]["best_s"] / rows["vsplan plan before: at the limits, no check"]["best_s"]
     # The command itself (figures and files included), both ways.
     import tempfile
 
@@ -125,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.candidates} candidates cost {main_row['best_s'] / line:.1f}x the straight-line plan; "
           f"target 1 s: {'met' if main_row['best_s'] <= 1.0 else 'MISSED'}, aim 0.1 s: "
           f"{'met' if main_row['best_s'] <= 0.1 else 'missed'}")
-    ratio = rows["vsplan plan now: room + check (2000 runs)"]["ratio_to_before"]
+    ratio = rows[now]["ratio_to_before"]
     print(f"vsplan.plan with room and the closed-loop check: {ratio:.2f}x the old path (the engine alone)")
     print(f"the command vsplan plan (figures and files): {out_cmd['now_s']:.2f} s against {out_cmd['before_s']:.2f} s "
           f"before, {out_cmd['ratio']:.2f}x (target 1.3x: {'met' if out_cmd['ratio'] <= 1.3 else 'MISSED'})")

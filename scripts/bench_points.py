@@ -12,7 +12,9 @@ Both cameras see the paper scenario's target (tests/python/test_point_scenario.p
 camera: a 4 cm marker beside the grasp point, 640 x 480, 0.5 px noise). Best of several
 repeats; the machine's load is printed with the numbers.
 
-    .venv/bin/python scripts/bench_points.py [--runs 2000] [--build-dir build/wheel]
+    .venv/bin/python scripts/bench_points.py [--runs 2000] [--build-dir build/wheel] [--quick]
+
+--quick (for the test suite): 100 runs, one repeat of each timing (three of the propagation).
 """
 
 from __future__ import annotations
@@ -57,23 +59,28 @@ def best(f, repeats: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=2000)
+    ap.add_argument("--runs", type=int, default=None, help="Monte Carlo runs (default 2000; --quick 100)")
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "wheel"))
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args()
+    if args.runs is None:
+        args.runs = 100 if args.quick else 2000
+    repeats = dict(camera=1, propagate=3, simulate=1) if args.quick else dict(camera=5, propagate=30, simulate=3)
     sc, paper, points, q, q_long = models()
     w = dict(alpha=sc.alpha, beta=sc.beta)
     box = sc.box()
     res: dict = {"load_average": os.getloadavg(), "cores": os.cpu_count()}
     exe = Path(args.build_dir) / "bench_point_camera"
     if exe.is_file():
-        res["camera_calls"] = json.loads(subprocess.run([str(exe), "5"], capture_output=True, text=True, check=True).stdout)
+        res["camera_calls"] = json.loads(subprocess.run([str(exe), str(repeats["camera"])], capture_output=True,
+                                                        text=True, check=True).stdout)
     steps = len(q_long) - 1
     for name, m in (("paper", paper), ("points", points)):
-        t = best(lambda: vsplan.propagate(m, q_long, **w), 30)
+        t = best(lambda: vsplan.propagate(m, q_long, **w), repeats["propagate"])
         res[f"lqgmp_step_us_{name}"] = 1e6 * t / steps
     l = len(q) - 1
     for name, m in (("paper", paper), ("points", points)):
-        t = best(lambda: vsplan.simulate(m, q, box, runs=args.runs, seed=1, threads=2, **w), 3)
+        t = best(lambda: vsplan.simulate(m, q, box, runs=args.runs, seed=1, threads=2, **w), repeats["simulate"])
         res[f"montecarlo_rollout_steps_per_s_{name}"] = args.runs * l / t
     res["montecarlo_runs"] = args.runs
     res["montecarlo_periods"] = l

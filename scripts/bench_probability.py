@@ -10,7 +10,9 @@ with its defaults and with abseps=1e-4, the same absolute tolerance. The values 
 agree before anything is timed. All timings are best of several batches in this same process,
 so the ratios are measured under the same machine load.
 
-    .venv/bin/python scripts/bench_probability.py [--build-dir build/wheel] [--json]
+    .venv/bin/python scripts/bench_probability.py [--build-dir build/wheel] [--json] [--quick]
+
+--quick (for the test suite): 20 engine calls and 1 SciPy call a batch; the same checks.
 """
 
 from __future__ import annotations
@@ -87,11 +89,15 @@ def find_bench(build_dir: str | None) -> Path | None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=300, help="engine calls per batch")
-    ap.add_argument("--scipy-calls", type=int, default=5)
+    ap.add_argument("--calls", type=int, default=None, help="engine calls per batch (default 300; --quick 20)")
+    ap.add_argument("--scipy-calls", type=int, default=None, help="default 5; --quick 1")
     ap.add_argument("--build-dir", help="folder with the bench_probability program (default build/wheel)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args()
+    for name, full, quick in (("calls", 300, 20), ("scipy_calls", 5, 1)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
 
     mean = np.zeros(3)
     box = vsplan.ToleranceBox(mean, [HALF] * 3)

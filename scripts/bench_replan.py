@@ -8,7 +8,9 @@ an uncertain target (docs/method.md s.12): the model with a 15 mm, 3 deg prior, 
 and 5.7 deg off, so that the re-plan goes to the believed target (inverse kinematics, the model
 re-centred, both plans' mean end poses).
 
-    python scripts/bench_replan.py [--candidates 16] [--repeats 20] [--json]
+    python scripts/bench_replan.py [--candidates 16] [--repeats 20] [--json] [--quick]
+
+--quick (for the test suite): 4 candidates, 2 repeats.
 
 Target: at most 20 ms for 16 candidates, so re-planning at 10 Hz (period 0.1 s) holds with room.
 """
@@ -29,10 +31,14 @@ import vsplan
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--candidates", type=int, default=16)
-    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--candidates", type=int, default=None, help="default 16; --quick 4")
+    ap.add_argument("--repeats", type=int, default=None, help="default 20; --quick 2")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("candidates", 16, 4), ("repeats", 20, 2)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
 
     sc = vsplan.scenario.load_default()
     model, box = sc.model(), sc.box()

@@ -17,13 +17,15 @@ Targets: >= 5e5 rollout-steps/s with all cores of this 2-core machine, and >= 10
 NumPy loop per core; the per-core ratio is printed against both NumPy baselines.
 
     .venv/bin/python scripts/bench_simulate.py [--runs 10000] [--steps 100] [--build-dir DIR]
-        [--versus OTHER_BUILD_DIR]
+        [--versus OTHER_BUILD_DIR] [--quick]
 
 --versus compares this build's C++ program with another version's (e.g. the previous release built
 from its commit: `git worktree add /tmp/old <commit> && cmake -S /tmp/old -B /tmp/old/build -G Ninja
 -DCMAKE_BUILD_TYPE=Release -DVSPLAN_BUILD_TESTS=ON -DVSPLAN_BUILD_PYTHON=OFF && ninja -C /tmp/old/build
 bench_simulate`), interleaved, best of --repeat, with one thread and with all cores, so a machine
 shared with other work slows both alike.
+
+--quick (for the test suite): 300 runs, the NumPy loop over 2 runs, one repeat.
 """
 
 from __future__ import annotations
@@ -54,16 +56,20 @@ def best_of(fn, repeat: int) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=10000)
+    ap.add_argument("--runs", type=int, default=None, help="default 10000; --quick 300")
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--numpy-runs", type=int, default=None, help="runs of the NumPy baseline (default: --runs)")
-    ap.add_argument("--loop-runs", type=int, default=40, help="runs of the per-run NumPy loop")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--loop-runs", type=int, default=None, help="runs of the per-run NumPy loop (default 40; --quick 2)")
+    ap.add_argument("--repeat", type=int, default=None, help="default 3; --quick 1")
     ap.add_argument("--build-dir", type=Path, default=ROOT / "build" / "wheel")
     ap.add_argument("--versus", type=Path, default=None,
                     help="another version's build directory holding bench_simulate, timed interleaved with this one")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("runs", 10000, 300), ("loop_runs", 40, 2), ("repeat", 3, 1)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
     build_dir = args.build_dir.resolve()
     if (build_dir / "python" / "vsplan").is_dir():
         sys.path.insert(0, str(build_dir / "python"))

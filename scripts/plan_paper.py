@@ -2,9 +2,10 @@
 """Plan the paper's capture scenario and print the candidates ranked by success probability.
 
     python scripts/plan_paper.py [--scenario FILE] [--candidates N] [--seed S] [--method exact|truncation]
-                                 [--planner NAME] [--threads T] [--top K]
+                                 [--planner NAME] [--threads T] [--top K] [--quick]
 
 Reads python/vsplan/data/scenarios/paper.toml (or --scenario) through vsplan.scenario.
+--quick (for the test suite): 4 candidates unless --candidates is given.
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planner", default=None, choices=vsplan.planner_names())
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--top", type=int, default=10, help="rows of the ranking to print")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite (4 candidates)")
     args = ap.parse_args(argv)
+    if args.quick and args.candidates is None:
+        args.candidates = 4
 
     sc = vsplan.scenario.load(args.scenario) if args.scenario else vsplan.scenario.load_default()
     model, box = sc.model(), sc.box()

@@ -6,6 +6,7 @@ exits 1 when a seed disagrees without the plan's own check having said so.
 
     scripts/sweep_seeds.py paper --seeds 1-10 --runs 20000
     scripts/sweep_seeds.py my.toml --seeds 1,2,5 --runs 5000 --json
+    scripts/sweep_seeds.py paper --quick     # the test suite's: seeds 1-2, 1000 runs, checks of 300, 4 candidates
 """
 
 from __future__ import annotations
@@ -56,12 +57,18 @@ def sweep(scenario: str, seeds: list[int], runs: int, check: int | None = None, 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", help="scenario file or shipped name")
-    ap.add_argument("--seeds", default="1-10", help="seeds, e.g. 1-10 or 1,3,5 (default 1-10)")
-    ap.add_argument("--runs", type=int, default=20000, help="validation Monte Carlo runs per seed (default 20000)")
-    ap.add_argument("--check", type=int, default=None, help="the plan's check runs (default: the scenario's)")
-    ap.add_argument("--candidates", type=int, default=None, help="candidates (default: the scenario's)")
+    ap.add_argument("--seeds", default=None, help="seeds, e.g. 1-10 or 1,3,5 (default 1-10; --quick 1-2)")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="validation Monte Carlo runs per seed (default 20000; --quick 1000)")
+    ap.add_argument("--check", type=int, default=None, help="the plan's check runs (default: the scenario's; --quick 300)")
+    ap.add_argument("--candidates", type=int, default=None, help="candidates (default: the scenario's; --quick 4)")
     ap.add_argument("--json", action="store_true", help="print one JSON document")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     a = ap.parse_args(argv)
+    for name, full, quick in (("seeds", "1-10", "1-2"), ("runs", 20000, 1000), ("check", None, 300),
+                              ("candidates", None, 4)):
+        if getattr(a, name) is None:
+            setattr(a, name, quick if a.quick else full)
     out = sweep(a.scenario, seeds_from(a.seeds), a.runs, a.check, a.candidates)
     if a.json:
         print(json.dumps(out, indent=1))

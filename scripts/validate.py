@@ -5,10 +5,11 @@ hand-eye transforms, box sizes and noise levels; python/vsplan/validation.py), a
 loop's linearised prediction against its own Monte Carlo.
 
     .venv/bin/python scripts/validate.py [--runs 10000] [--pbvs-runs 2000] [--seed 0] [--json]
-                                         [--build-dir DIR]
+                                         [--build-dir DIR] [--quick]
 
 A row agrees when |exact - simulated| <= max(1.5 points, 3 standard errors). Exit status 1 if a
 row disagrees. --build-dir with a development tree (DIR/python/vsplan) imports vsplan from it.
+--quick (for the test suite): 1000 runs and 200 PBVS runs per scenario unless given.
 """
 
 from __future__ import annotations
@@ -22,13 +23,19 @@ from pathlib import Path
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=10000, help="LQG closed-loop runs per scenario")
-    ap.add_argument("--pbvs-runs", type=int, default=2000, help="PBVS runs per scenario (0: skip PBVS)")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="LQG closed-loop runs per scenario (default 10000; --quick 1000)")
+    ap.add_argument("--pbvs-runs", type=int, default=None,
+                    help="PBVS runs per scenario (0: skip PBVS; default 2000; --quick 200)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--build-dir", type=Path, default=None)
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    for name, full, quick in (("runs", 10000, 1000), ("pbvs_runs", 2000, 200)):
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
     if args.build_dir is not None and (args.build_dir / "python" / "vsplan").is_dir():
         sys.path.insert(0, str(args.build_dir.resolve() / "python"))
     from vsplan import validation

@@ -7,7 +7,7 @@ different distances, pixel noises and marker sizes, and one whose first part has
 out of the image (no update there).
 
     .venv/bin/python scripts/validate_points.py [--runs 20000] [--seed 0] [--threads 0] [--json]
-                                                [--only NAME ...]
+                                                [--only NAME ...] [--quick]
 
 Each capture is the shipped paper scenario (PUMA 560) with its [camera] section replaced by a
 points camera, on the straight joint-space trajectory start -> goal at the scenario's speed
@@ -20,6 +20,7 @@ tool position's mean offset from the target, in predicted stds, predicted and si
 least-squares pose's bias, of second order in the pixel noise, does not average out over the
 trajectory as the noise does, and the prediction carries it (s.9.1) where the second-order
 expansion holds. Exit status 1 if a capture other than a stress one disagrees.
+--quick (for the test suite): 1000 runs per capture unless --runs is given.
 """
 
 from __future__ import annotations
@@ -170,13 +171,17 @@ def format_table(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=20000,
-                    help="closed-loop Monte Carlo runs per capture (a quarter of it for the stress captures)")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="closed-loop Monte Carlo runs per capture (a quarter of it for the stress captures; "
+                         "default 20000, --quick 1000)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0, help="Monte Carlo threads (0: all cores)")
     ap.add_argument("--only", nargs="+", default=None, metavar="NAME", help="run only these captures")
     ap.add_argument("--json", action="store_true", help="one JSON document on stdout")
+    ap.add_argument("--quick", action="store_true", help="a short run for the test suite")
     args = ap.parse_args(argv)
+    if args.runs is None:
+        args.runs = 1000 if args.quick else 20000
     suite = SUITE if args.only is None else [c for c in SUITE if c.name in args.only]
     if not suite:
         ap.error(f"--only: expected some of {', '.join(c.name for c in SUITE)}")
