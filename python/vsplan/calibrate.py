@@ -60,6 +60,20 @@ __all__ = [
 POSE_COLUMNS = ["x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"]
 PAPER_PARAMETERS = ["k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r"]
 _LEVEL = 0.95
+#: The JSON (and scenario file) name of each fitted camera parameter: the scenario's key, with
+#: its unit (the scenario summary's doc["scenario"]["camera_noise"] names them so too).
+CAMERA_NAMES = {"k_xy": "k_xy", "k_z": "k_z", "k_rxy": "k_rxy", "k_rz": "k_rz", "floor_t": "floor_t_m",
+                "floor_r": "floor_r_rad", "pixel_std": "pixel_std_px"}
+_UNITS = ("rad", "px", "m", "s")
+
+
+def interval_name(name: str) -> str:
+    """The JSON name of the interval of the quantity ``name``: ``<quantity>_ci_<unit>``
+    ("joint_noise_std_rad" -> "joint_noise_std_ci_rad", "k_xy" -> "k_xy_ci")."""
+    for unit in _UNITS:
+        if name.endswith("_" + unit):
+            return f"{name[: -len(unit) - 1]}_ci_{unit}"
+    return f"{name}_ci"
 
 
 # --------------------------------------------------------------------------------------
@@ -95,9 +109,14 @@ class CameraCalibration:
         return int(np.sum(self.counts))
 
     def to_dict(self) -> dict:
-        return {"model": self.model, "estimates": dict(self.estimates),
-                "ci": {k: list(v) for k, v in self.ci.items()}, "level": _LEVEL,
-                "configurations": self.configurations, "measurements": self.measurements}
+        """The fit for a JSON report: each parameter under its scenario name (CAMERA_NAMES, SI
+        units) and its interval beside it (interval_name)."""
+        out: dict[str, Any] = {"model": self.model}
+        for k in self.estimates:   # the values a scenario gets (to_toml): a floor at 0 is 1e-12
+            v = self.pixel_std if self.model == "points" else getattr(self.noise, k)
+            out[CAMERA_NAMES[k]] = float(v)
+            out[interval_name(CAMERA_NAMES[k])] = [float(x) for x in self.ci[k]]
+        return out | {"level": _LEVEL, "configurations": self.configurations, "measurements": self.measurements}
 
     def scenario_values(self) -> dict[str, dict[str, Any]]:
         """The scenario keys it sets, in file units."""
@@ -111,7 +130,7 @@ class CameraCalibration:
         """A scenario fragment (``[camera]`` keys) with the intervals as comments."""
         lines = [f"# camera noise ({self.model} model) from {self.measurements} measurements at "
                  f"{self.configurations} configurations, maximum likelihood; 95 % intervals:"]
-        lines += [f"#   {k}: [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in self.ci.items()]
+        lines += [f"#   {CAMERA_NAMES[k]}: [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in self.ci.items()]
         return "\n".join(lines) + "\n" + _fragment(self.scenario_values())
 
     def __repr__(self) -> str:
@@ -162,10 +181,14 @@ class JointCalibration:
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        models = {k: {f: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for f, v in m.items()}
+        """The fit for a JSON report, under the scenario summary's names (joint_noise_std_rad,
+        servo_time_constant_s, tau_s), each interval beside its estimate (<quantity>_ci_<unit>);
+        every model's fit in ``models`` under the same names."""
+        models = {k: {_MODEL_NAMES.get(f, f): (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
+                      for f, v in m.items()}
                   for k, m in self.models.items()}
-        return {"joint_noise_std_rad": self.std.tolist(), "ci_rad": self.ci.tolist(), "periods": self.periods,
-                "tau_s": self.tau, "level": _LEVEL, "actuator": self.actuator,
+        return {"joint_noise_std_rad": self.std.tolist(), "joint_noise_std_ci_rad": self.ci.tolist(),
+                "periods": self.periods, "tau_s": self.tau, "level": _LEVEL, "actuator": self.actuator,
                 "servo_time_constant_s": self.time_constant_s.tolist(),
                 "servo_time_constant_ci_s": self.time_constant_ci.tolist(),
                 "whiteness_p": self.whiteness_p.tolist(), "segments": self.segments, "models": models,
@@ -206,6 +229,11 @@ class JointCalibration:
         tc = "" if self.actuator == "integrator" else f", time_constant_s={np.round(self.time_constant_s, 5).tolist()}"
         return (f"JointCalibration(actuator={self.actuator!r}{tc}, std_deg={np.round(np.degrees(self.std), 5).tolist()}, "
                 f"periods={self.periods}, segments={self.segments})")
+
+
+# The JSON names of a model's fit (JointCalibration.models' fields).
+_MODEL_NAMES = {"std": "joint_noise_std_rad", "ci": "joint_noise_std_ci_rad", "time_constant_s": "servo_time_constant_s",
+                "time_constant_ci": "servo_time_constant_ci_s"}
 
 
 def _segment_bounds(segments, rows: int) -> list[tuple[int, int]]:

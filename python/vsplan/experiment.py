@@ -164,8 +164,9 @@ def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, 
     that change with the view as well as the pixel noise. Joints: the encoder readings of
     ``motions`` smooth commanded motions of ``motion_periods`` periods from the start.
 
-    Returns {"camera", "joints", "logs", ...}: the CameraNoise keyword arguments and the
-    per-joint std (rad) with their 95 % intervals, and the logs themselves."""
+    Returns {"camera", "joints", "logs", ...}: the fits as vsplan calibrate reports them (camera
+    k_xy, ..., floor_t_m, floor_r_rad; joints joint_noise_std_rad, servo_time_constant_s; each
+    with its 95 % interval <name>_ci[_<unit>]), and the logs themselves."""
     import vsplan
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, 10]))
@@ -227,11 +228,7 @@ def _fit_joints(Q: np.ndarray, U: np.ndarray, tau: float, segments: np.ndarray) 
     from vsplan.calibrate import calibrate_joints
 
     cal = calibrate_joints(Q, U, tau, segments=segments)
-    return {"std_rad": np.asarray(cal.std), "ci_rad": np.asarray(cal.ci), "periods": int(cal.periods),
-            "actuator": cal.actuator, "time_constant_s": np.asarray(cal.time_constant_s),
-            "time_constant_ci_s": np.asarray(cal.time_constant_ci), "whiteness_p": np.asarray(cal.whiteness_p),
-            "criterion": {k: m["criterion"] for k, m in cal.models.items()}, "warnings": list(cal.warnings),
-            "segments": int(cal.segments), "method": "vsplan.calibrate_joints"}
+    return cal.to_dict() | {"method": "vsplan.calibrate_joints"}   # the names of `vsplan calibrate joints`
 
 
 def _actuator(joints: dict) -> Any:
@@ -240,10 +237,18 @@ def _actuator(joints: dict) -> Any:
 
     if joints.get("actuator", "integrator") == "integrator":
         return vsplan.Actuator("integrator")
-    return vsplan.Actuator(joints["actuator"], [float(v) for v in joints["time_constant_s"]])
+    return vsplan.Actuator(joints["actuator"], [float(v) for v in joints["servo_time_constant_s"]])
 
 
 _NOISE_KEYS = ("k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r")
+
+
+def camera_noise(camera: dict) -> dict[str, float]:
+    """The CameraNoise keyword arguments of a camera fit (calibrate_on_arm's ``"camera"``, named
+    as in JSON: k_xy, ..., floor_t_m, floor_r_rad)."""
+    from vsplan.calibrate import CAMERA_NAMES
+
+    return {k: float(camera[CAMERA_NAMES[k]]) for k in _NOISE_KEYS}
 
 
 def _paper_stds(params: np.ndarray, d: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -257,11 +262,11 @@ def _fit_camera(measurements: list[np.ndarray]) -> dict:
     """The paper model's coefficients, maximum likelihood from the spread at each static pose
     (docs/method.md s.1: stds k_xy d + floor_t, k_z d + floor_t, k_rxy phi^2 + floor_r, ...)."""
     import vsplan
+    from vsplan.calibrate import CAMERA_NAMES, interval_name
 
     if hasattr(vsplan, "calibrate_camera"):
         cal = vsplan.calibrate_camera(measurements, model="paper")
-        kw = {k: float(getattr(cal.noise, k)) for k in _NOISE_KEYS}
-        return {"noise": kw, "ci": {k: list(v) for k, v in dict(cal.ci).items()}, "method": "vsplan.calibrate_camera"}
+        return cal.to_dict() | {"method": "vsplan.calibrate_camera"}   # the names of `vsplan calibrate camera`
     from scipy import optimize
 
     d = np.array([np.linalg.norm(m[:, :3].mean(axis=0)) for m in measurements])
@@ -284,19 +289,20 @@ def _fit_camera(measurements: list[np.ndarray]) -> dict:
     p = np.exp(best.x)
     # Wald intervals on the log parameters from BFGS's inverse Hessian.
     se = np.sqrt(np.clip(np.diag(np.asarray(best.hess_inv)), 0, None))
-    ci = {k: [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
-          for i, k in enumerate(_NOISE_KEYS)}
-    return {"noise": {k: float(v) for k, v in zip(_NOISE_KEYS, p)}, "ci": ci,
-            "method": "maximum likelihood (log parameters), Wald intervals", "distance_m": d, "angle_rad": phi,
-            "measured_std": np.sqrt(ss / dof_k[:, None])}
+    fit: dict[str, Any] = {"model": "paper"}
+    for i, k in enumerate(_NOISE_KEYS):
+        fit[CAMERA_NAMES[k]] = float(p[i])
+        fit[interval_name(CAMERA_NAMES[k])] = [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
+    return fit | {"method": "maximum likelihood (log parameters), Wald intervals", "distance_m": d, "angle_rad": phi,
+                  "measured_std": np.sqrt(ss / dof_k[:, None])}
 
 
 def calibrated_model(sc: Scenario, robot: Any, calibration: dict) -> Any:
     """The scenario's model with the calibrated camera noise and joint noise."""
     import vsplan
 
-    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**calibration["camera"]["noise"]))
-    std = np.maximum(np.asarray(calibration["joints"]["std_rad"], dtype=float), 1e-7)
+    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**camera_noise(calibration["camera"])))
+    std = np.maximum(np.asarray(calibration["joints"]["joint_noise_std_rad"], dtype=float), 1e-7)
     return vsplan.Model(robot, cam, sc.target, std, sc.tau, actuator=_actuator(calibration["joints"]))
 
 
@@ -347,7 +353,7 @@ def _job_model(job: _Job, robot: Any, sc: Scenario) -> Any:
     cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
     kind, tc = job.actuator
     return vsplan.Model(robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau,
-                        actuator=_actuator({"actuator": kind, "time_constant_s": tc}))
+                        actuator=_actuator({"actuator": kind, "servo_time_constant_s": tc}))
 
 
 def _worker_init(job: _Job) -> None:
@@ -544,15 +550,17 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         robot = the_arm.robot
         model = calibrated_model(sc, robot, cal)
         box = sc.box()
-        P0 = np.diag(np.maximum(cal["joints"]["std_rad"], 1e-7) ** 2)
-        sc_cal = sc.replace(motion__joint_noise_std_deg=np.degrees(np.maximum(cal["joints"]["std_rad"], 1e-7)).tolist(),
-                            camera__k_xy=cal["camera"]["noise"]["k_xy"], camera__k_z=cal["camera"]["noise"]["k_z"],
-                            camera__k_rxy=cal["camera"]["noise"]["k_rxy"], camera__k_rz=cal["camera"]["noise"]["k_rz"],
-                            camera__floor_t_m=cal["camera"]["noise"]["floor_t"],
-                            camera__floor_r_rad=cal["camera"]["noise"]["floor_r"], lqg__p0_std_deg=None,
+        joint_std = np.maximum(np.asarray(cal["joints"]["joint_noise_std_rad"], dtype=float), 1e-7)
+        noise = camera_noise(cal["camera"])
+        P0 = np.diag(joint_std ** 2)
+        sc_cal = sc.replace(motion__joint_noise_std_deg=np.degrees(joint_std).tolist(),
+                            camera__k_xy=noise["k_xy"], camera__k_z=noise["k_z"],
+                            camera__k_rxy=noise["k_rxy"], camera__k_rz=noise["k_rz"],
+                            camera__floor_t_m=noise["floor_t"],
+                            camera__floor_r_rad=noise["floor_r"], lqg__p0_std_deg=None,
                             motion__actuator=cal["joints"]["actuator"],
                             motion__servo_time_constant_s=(None if cal["joints"]["actuator"] == "integrator" else
-                                                           [float(v) for v in cal["joints"]["time_constant_s"]]))
+                                                           [float(v) for v in cal["joints"]["servo_time_constant_s"]]))
         plan, info, cands, beliefs = api._do_plan(sc_cal, model, box, progress)
         # The camera model of the plan has no field of view: keep the candidates that hold the
         # tag in the image all the way, and take the most likely of those.
@@ -585,9 +593,9 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         the_arm.close()
 
     # 4. The executions.
-    job = _Job(scenario_toml=sc.to_toml(), source=str(sc.source), settings=settings, noise=cal["camera"]["noise"],
-               joint_std=np.asarray(cal["joints"]["std_rad"], dtype=float),
-               actuator=(cal["joints"]["actuator"], [float(v) for v in cal["joints"]["time_constant_s"]]),
+    job = _Job(scenario_toml=sc.to_toml(), source=str(sc.source), settings=settings, noise=camera_noise(cal["camera"]),
+               joint_std=np.asarray(cal["joints"]["joint_noise_std_rad"], dtype=float),
+               actuator=(cal["joints"]["actuator"], [float(v) for v in cal["joints"]["servo_time_constant_s"]]),
                q_traj=q_traj, seed=sc.seed,
                max_stale=max_stale, traces=max(sc.traces, 1))
     t0 = time.perf_counter()
@@ -708,13 +716,14 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / np.linalg.norm(m[:, :3].mean(axis=0)), -1, 1)))
                     for m in ms])
     sd = np.array([m.std(axis=0, ddof=1) for m in ms])
-    p = np.array([cal["camera"]["noise"][k] for k in _NOISE_KEYS])
+    p = np.array(list(camera_noise(cal["camera"]).values()))
     # The paper model's position stds depend on the distance alone, its rotation stds on the angle alone.
     F.calibration_camera(folder / "calibration_camera.png", d, phi, sd,
                          position_std=lambda dd: _paper_stds(p, dd, np.zeros_like(dd))[:, :3],
                          rotation_std=lambda ph: _paper_stds(p, np.zeros_like(ph), ph)[:, 3:])
     j = cal["joints"]
-    F.calibration_joints(folder / "calibration_joints.png", j["std_rad"], j["ci_rad"], j["periods"])
+    F.calibration_joints(folder / "calibration_joints.png", j["joint_noise_std_rad"], j["joint_noise_std_ci_rad"],
+                         j["periods"])
 
 
 def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]:
@@ -771,8 +780,8 @@ def _write_html(path: Path, doc: dict, figs: dict[str, str]) -> None:
 
     sc = doc["scenario"]
     cal = doc["calibration"]
-    noise = cal["camera"]["noise"]
-    jstd = ", ".join(f"{math.degrees(v):.4f}" for v in cal["joints"]["std_rad"])
+    noise = cal["camera"]
+    jstd = ", ".join(f"{math.degrees(v):.4f}" for v in cal["joints"]["joint_noise_std_rad"])
     figures = "\n".join(
         f'<figure><img src="{html.escape(f)}" alt="{html.escape(c)}"><figcaption>{html.escape(c)}</figcaption></figure>'
         for c, f in figs.items())
@@ -799,7 +808,7 @@ predicted ({html.escape(_tracker_text(doc['planned'].get('tracker')))}); each ru
 </table>
 <p>Calibrated: joint noise std per period {jstd} deg ({html.escape(cal['joints']['method'])});
 camera k_xy = {noise['k_xy']:.4g}, k_z = {noise['k_z']:.4g}, k_rxy = {noise['k_rxy']:.4g}, k_rz = {noise['k_rz']:.4g},
-floor_t = {noise['floor_t']:.3g} m, floor_r = {noise['floor_r']:.3g} rad ({html.escape(cal['camera']['method'])}).</p>
+floor_t = {noise['floor_t_m']:.3g} m, floor_r = {noise['floor_r_rad']:.3g} rad ({html.escape(cal['camera']['method'])}).</p>
 <p>Time: calibration {t.get('calibration', 0):.1f} s, planning {t.get('plan_and_predict', 0):.1f} s, planned runs
 {t.get('planned_runs', 0):.1f} s, PBVS runs {t.get('pbvs_runs', 0):.1f} s, total {t.get('total', 0):.1f} s
 with {doc['workers']} worker processes.</p>

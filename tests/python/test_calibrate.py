@@ -167,4 +167,9 @@ def test_cli_prints_a_fragment_and_updates_a_scenario_only_with_consent(paper, t
     import json
 
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc["fit"]["ci"]) == set(calibrate.PAPER_PARAMETERS) and (tmp_path / "fit.png").stat().st_size > 0
+    names = [calibrate.CAMERA_NAMES[k] for k in calibrate.PAPER_PARAMETERS]   # the scenario's, with units
+    assert names == ["k_xy", "k_z", "k_rxy", "k_rz", "floor_t_m", "floor_r_rad"]
+    assert {*names, *map(calibrate.interval_name, names)} <= set(doc["fit"]) and (tmp_path / "fit.png").stat().st_size > 0
+    for name in names:
+        lo, hi = doc["fit"][calibrate.interval_name(name)]
+        assert lo <= doc["fit"][name] <= hi or (name.startswith("floor") and lo == 0.0), name

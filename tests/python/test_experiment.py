@@ -65,10 +65,10 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeyp
         lo, hi = m["confidence_interval"]
         assert 0.0 <= lo <= m["success_rate"] <= hi <= 1.0
     cal = doc["calibration"]
-    std = np.asarray(cal["joints"]["std_rad"])
+    std = np.asarray(cal["joints"]["joint_noise_std_rad"])
     paper = np.radians([0.01, 0.05, 0.03, 0.02, 0.01, 0.02])
     assert np.all(std > 0.3 * paper) and np.all(std < 3.0 * paper)     # the torques' per-period effect
-    assert set(cal["camera"]["noise"]) == {"k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r"}
+    assert {"k_xy", "k_z", "k_rxy", "k_rz", "floor_t_m", "floor_r_rad"} <= set(cal["camera"])
     for f in ("experiment.json", "report.html", "tube.png", "pbvs_tube.png", "calibration_camera.png",
               "calibration_joints.png", "camera_frames.png", "capture.gif", "trajectory.csv", "scenario.toml"):
         assert (out / f).is_file(), f
