@@ -338,7 +338,8 @@ class Scenario:
             "servo_time_constant_s": (None if self.actuator is None or not self.actuator.lagged
                                       else list(map(float, self.actuator.time_constant_s))),
             "hold_s": self.hold_s,
-            "camera_noise": dict(self.camera_noise),
+            # the file's names (camera.k_xy, ..., camera.floor_t_m, camera.floor_r_rad), SI units
+            "camera_noise": {_NOISE_NAMES.get(k, k): v for k, v in self.camera_noise.items()},
             "box_center_m": self.box_center.tolist(),
             "box_half_width_m": self.box_half_width.tolist(),
             "box_half_angle_rad": None if self.box_half_angle is None else self.box_half_angle.tolist(),
@@ -363,6 +364,10 @@ class Scenario:
     def _base_dir(self) -> Path:
         p = Path(self.source)
         return p.parent if p.suffix == ".toml" else Path.cwd()
+
+
+# The JSON names of the CameraNoise fields (the scenario file's keys, units in the names).
+_NOISE_NAMES = {"floor_t": "floor_t_m", "floor_r": "floor_r_rad"}
 
 
 # --------------------------------------------------------------------------------------
