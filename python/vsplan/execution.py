@@ -216,9 +216,11 @@ def _tracker_record(controller: Any) -> dict | None:
     if settings is None or not hasattr(settings, "abort_deviation"):
         return None
     vec = lambda v: None if v is None else np.asarray(v, dtype=float).tolist()  # noqa: E731
+    # The JSON names of these quantities everywhere (the scenario summary's abort_deviation_rad,
+    # the schema's limits in SI: max_joint_speed_rad_s, max_joint_accel_rad_s2).
     return {"alpha": float(settings.alpha), "beta": float(settings.beta),
-            "max_joint_speed": vec(settings.max_joint_speed), "max_joint_accel": vec(settings.max_joint_accel),
-            "gate_threshold": float(settings.gate_threshold), "abort_deviation": float(settings.abort_deviation)}
+            "max_joint_speed_rad_s": vec(settings.max_joint_speed), "max_joint_accel_rad_s2": vec(settings.max_joint_accel),
+            "gate_threshold": float(settings.gate_threshold), "abort_deviation_rad": float(settings.abort_deviation)}
 
 
 def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5, max_missed: int = 3,

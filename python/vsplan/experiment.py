@@ -331,8 +331,9 @@ def _tracker_text(t: dict | None) -> str:
     if not t:
         return "settings not recorded"
     deg = lambda v: "none" if v is None else ", ".join(f"{math.degrees(x):.3g}" for x in v)  # noqa: E731
-    return (f"speed limits {deg(t['max_joint_speed'])} deg/s, acceleration limits {deg(t['max_joint_accel'])} deg/s^2, "
-            f"gate at {t['gate_threshold']:.4g}, abort at {math.degrees(t['abort_deviation']):.3g} deg")
+    return (f"speed limits {deg(t['max_joint_speed_rad_s'])} deg/s, acceleration limits "
+            f"{deg(t['max_joint_accel_rad_s2'])} deg/s^2, gate at {t['gate_threshold']:.4g}, abort at "
+            f"{math.degrees(t['abort_deviation_rad']):.3g} deg")
 
 
 def _angles_text(sc: dict) -> str:
@@ -610,7 +611,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         "command": "experiment", "arm": arm, "seed": sc.seed, "runs": runs, "workers": workers,
         "versions": report.versions(), "output": str(folder),
         "scenario": sc.summary() | {"description": sc.description},
-        "mujoco": {f: getattr(settings, f) for f in settings.__dataclass_fields__},
+        "mujoco": settings.to_dict(),
         "calibration": {"camera": _public(cal["camera"]), "joints": _public(cal["joints"]), "logs": cal["logs"],
                         "camera_error_std": np.concatenate(cal["camera_errors"]).std(axis=0),
                         "camera_error_mean": np.concatenate(cal["camera_errors"]).mean(axis=0)},

@@ -144,6 +144,12 @@ class MujocoSettings:
             u0, v0 = (float(v) for v in self.principal)
         return px, py, u0, v0
 
+    def to_dict(self) -> dict[str, Any]:
+        """The settings for a JSON report, under the scenario file's [mujoco] names (units in the
+        names, as the schema has them: timestep_s, focal_px, torque_noise_Nm, ...)."""
+        names = {field: key for key, field in _FILE_KEYS.items()}
+        return {names[f.name]: getattr(self, f.name) for f in fields(self)}
+
     @classmethod
     def from_scenario(cls, sc: Any) -> "MujocoSettings":
         """From a Scenario's ``[mujoco]`` section (file units, see the README's table)."""

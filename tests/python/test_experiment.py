@@ -86,9 +86,9 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeyp
     tracker = vsplan.api.tracker_settings(sc)
     executed = doc["planned"]["tracker"]
     assert executed is not None
-    np.testing.assert_allclose(executed["max_joint_speed"], np.broadcast_to(tracker.max_joint_speed, (sc.dof,)))
-    np.testing.assert_allclose(executed["max_joint_accel"], np.broadcast_to(tracker.max_joint_accel, (sc.dof,)))
-    assert executed["abort_deviation"] == pytest.approx(tracker.abort_deviation)
+    np.testing.assert_allclose(executed["max_joint_speed_rad_s"], np.broadcast_to(tracker.max_joint_speed, (sc.dof,)))
+    np.testing.assert_allclose(executed["max_joint_accel_rad_s2"], np.broadcast_to(tracker.max_joint_accel, (sc.dof,)))
+    assert executed["abort_deviation_rad"] == pytest.approx(tracker.abort_deviation)
     assert executed["gate_threshold"] == pytest.approx(tracker.gate_threshold)
     assert doc["planned"]["success_test"] == ("pose (position and rotation error, 6-D)" if sc.box().has_angles
                                               else "position (3-D)")

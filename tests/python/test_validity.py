@@ -148,9 +148,9 @@ def test_the_execution_log_records_the_tracker_it_ran(paper, tmp_path):
                          vsplan.CaptureController(model, np.asarray(q.best_trajectory), settings=settings),
                          log_path=tmp_path / "run.csv")
     t = log.tracker
-    np.testing.assert_allclose(t["max_joint_speed"], np.broadcast_to(settings.max_joint_speed, (sc.dof,)))
-    np.testing.assert_allclose(t["max_joint_accel"], np.broadcast_to(settings.max_joint_accel, (sc.dof,)))
-    assert t["abort_deviation"] == settings.abort_deviation and t["alpha"] == sc.alpha
+    np.testing.assert_allclose(t["max_joint_speed_rad_s"], np.broadcast_to(settings.max_joint_speed, (sc.dof,)))
+    np.testing.assert_allclose(t["max_joint_accel_rad_s2"], np.broadcast_to(settings.max_joint_accel, (sc.dof,)))
+    assert t["abort_deviation_rad"] == settings.abort_deviation and t["alpha"] == sc.alpha
     assert vsplan.ExecutionLog.read_tracker(tmp_path / "run.csv") == t
 
 
