@@ -689,7 +689,8 @@ def init_scenario(path: str | Path, start: str = "paper", force: bool = False) -
               f"# `vsplan plan {path.name}`; every key, its unit and its range: README, Scenario keys.{nl}{nl}")
     files.write_atomic(path, header + text)
     sc = load(path)   # what was written is a valid scenario
-    return report.jsonable({"command": "init", "scenario": str(path), "from": start,
+    # "file" as `vsplan scenarios` names a scenario's file ("scenario" is a summary everywhere else)
+    return report.jsonable({"command": "init", "file": str(path), "from": start,
                             "name": sc.name, "output_folder": str(sc.output)})
 
 
@@ -954,7 +955,7 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
     p = {"steps": int(pred.steps), "converged_step": int(pred.converged_step),
          "truncation": float(pred.probability(box, method="truncation", model=model)),
          "exact": float(pred.probability(box, method="exact", seed=sc.seed, model=model)),
-         "gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
+         "pbvs_gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
     if box.has_angles:
         # The PBVS prediction's pose statistics at its end (docs/method.md s.11), scored in 6-D.
         m6, c6 = pbvs_pose_stats(model, pred, box.orientation)

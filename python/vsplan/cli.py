@@ -539,8 +539,8 @@ def _cmd_init(args: argparse.Namespace) -> int:
     doc = api.init_scenario(args.file, start=args.start, force=args.force)
 
     def human(d: dict) -> None:
-        print(f"wrote {d['scenario']} (from the shipped scenario '{d['from']}'; output folder {d['output_folder']}); "
-              f"edit it, then: vsplan plan {d['scenario']}")
+        print(f"wrote {d['file']} (from the shipped scenario '{d['from']}'; output folder {d['output_folder']}); "
+              f"edit it, then: vsplan plan {d['file']}")
 
     return _emit(args, doc, human)
 
