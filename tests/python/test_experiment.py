@@ -62,13 +62,13 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeyp
         assert 0.0 <= p["predicted"] <= 1.0
         m = p["measured"]
         assert m["runs"] == 3 and 0 <= m["successes"] <= 3
-        lo, hi = m["confidence_interval"]
+        lo, hi = m["success_rate_ci"]
         assert 0.0 <= lo <= m["success_rate"] <= hi <= 1.0
     cal = doc["calibration"]
-    std = np.asarray(cal["joints"]["std_rad"])
+    std = np.asarray(cal["joints"]["joint_noise_std_rad"])
     paper = np.radians([0.01, 0.05, 0.03, 0.02, 0.01, 0.02])
     assert np.all(std > 0.3 * paper) and np.all(std < 3.0 * paper)     # the torques' per-period effect
-    assert set(cal["camera"]["noise"]) == {"k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r"}
+    assert {"k_xy", "k_z", "k_rxy", "k_rz", "floor_t_m", "floor_r_rad"} <= set(cal["camera"])
     for f in ("experiment.json", "report.html", "tube.png", "pbvs_tube.png", "calibration_camera.png",
               "calibration_joints.png", "camera_frames.png", "capture.gif", "trajectory.csv", "scenario.toml"):
         assert (out / f).is_file(), f
@@ -86,9 +86,9 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeyp
     tracker = vsplan.api.tracker_settings(sc)
     executed = doc["planned"]["tracker"]
     assert executed is not None
-    np.testing.assert_allclose(executed["max_joint_speed"], np.broadcast_to(tracker.max_joint_speed, (sc.dof,)))
-    np.testing.assert_allclose(executed["max_joint_accel"], np.broadcast_to(tracker.max_joint_accel, (sc.dof,)))
-    assert executed["abort_deviation"] == pytest.approx(tracker.abort_deviation)
+    np.testing.assert_allclose(executed["max_joint_speed_rad_s"], np.broadcast_to(tracker.max_joint_speed, (sc.dof,)))
+    np.testing.assert_allclose(executed["max_joint_accel_rad_s2"], np.broadcast_to(tracker.max_joint_accel, (sc.dof,)))
+    assert executed["abort_deviation_rad"] == pytest.approx(tracker.abort_deviation)
     assert executed["gate_threshold"] == pytest.approx(tracker.gate_threshold)
     assert doc["planned"]["success_test"] == ("pose (position and rotation error, 6-D)" if sc.box().has_angles
                                               else "position (3-D)")
