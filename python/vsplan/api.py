@@ -322,7 +322,7 @@ def _sim_summary(sim: Any, seed: int) -> dict:
         "steps": int(sim.steps),
         "successes": int(sim.successes),
         "success_rate": float(sim.success_rate),
-        "success_rate_ci": list(sim.confidence_interval),
+        "confidence_interval": list(sim.confidence_interval),
         "diverged": int(sim.diverged),
         "aborted": int(sim.aborted),
         "final_mean_m": np.asarray(sim.final_mean),
@@ -403,15 +403,14 @@ def _check_summary(check: dict | None) -> dict:
     """The closed-loop check of a plan (docs/method.md s.19) as the reports carry it."""
     if check is None:
         return {"runs": 0}
-    out = {k: v for k, v in check.items() if k != "confidence_interval"}
-    return out | {"success_rate_ci": list(check["confidence_interval"])}   # the JSON name of the rate's interval
+    return dict(check) | {"confidence_interval": list(check["confidence_interval"])}
 
 
 def check_verdict(check: dict) -> str:
     """One line: predicted against simulated, and whether they agree (docs/method.md s.15, s.19)."""
     if not check or not check.get("runs"):
         return "closed-loop check: off (--check 0)"
-    lo, hi = check["success_rate_ci"]
+    lo, hi = check["confidence_interval"]
     verdict = "AGREES" if check["agrees"] else "DOES NOT AGREE: the prediction does not hold for this plan"
     line = (f"closed-loop check: predicted {100 * check['predicted']:.1f} %, simulated {100 * check['success_rate']:.1f} % "
             f"({check['successes']} of {check['runs']} runs, 95 % {100 * lo:.1f} to {100 * hi:.1f} %, seed "
@@ -867,7 +866,7 @@ def _mc_check(pred: dict, mc: dict) -> dict:
     import vsplan
 
     return {"runs": mc["runs"], "seed": mc["seed"], "successes": mc["successes"], "aborted": mc["aborted"],
-            "success_rate": mc["success_rate"], "success_rate_ci": list(mc["success_rate_ci"]),
+            "success_rate": mc["success_rate"], "confidence_interval": list(mc["confidence_interval"]),
             "predicted": pred["exact"], "agrees": bool(vsplan.prediction_agrees(pred["exact"], mc["success_rate"],
                                                                                  mc["runs"]))}
 
@@ -877,7 +876,7 @@ def _agreement(pred: dict, mc: dict) -> dict:
     it inside the simulated rate's 95 % interval?"""
     import vsplan
 
-    lo, hi = mc["success_rate_ci"]
+    lo, hi = mc["confidence_interval"]
     rate, runs = float(mc["success_rate"]), int(mc["runs"])
     return {"agrees": bool(vsplan._core.prediction_agrees(pred["exact"], rate, runs)),
             "tolerance": float(vsplan._core.agreement_tolerance(pred["exact"], runs)),
@@ -1287,9 +1286,9 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
     info = {"runs": res.runs, "period_s": first.period, "candidates": int(candidates), "margin": float(margin),
             "first_plan_predicted": res.initial_probability,
             "replanning": {"successes": res.successes, "success_rate": res.success_rate,
-                           "success_rate_ci": list(res.confidence_interval)},
+                           "confidence_interval": list(res.confidence_interval)},
             "fixed": {"successes": res.fixed_successes, "success_rate": res.fixed_success_rate,
-                      "success_rate_ci": list(res.fixed_confidence_interval)},
+                      "confidence_interval": list(res.fixed_confidence_interval)},
             "paired_difference": {"mean": mean, "standard_error": se},
             "target_prior_std": sc.target_prior_std, "target_offset": sc.target_offset,
             "switches": {"runs_that_switched": int(np.count_nonzero(res.replans)), "total": int(res.replans.sum()),

@@ -258,7 +258,7 @@ def _print_prediction(title: str, pred: dict) -> None:
 
 
 def _print_mc(title: str, mc: dict) -> None:
-    lo, hi = mc["success_rate_ci"]
+    lo, hi = mc["confidence_interval"]
     print(f"{title}: simulated {mc['successes']} of {mc['runs']} in the box = {_pct(mc['success_rate'])} "
           f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %), diverged {mc['diverged']}, aborted {mc.get('aborted', 0)}")
     print(f"    final std x, y, z: {', '.join(f'{s:.3f}' for s in mc['final_std_mm'])} mm")
@@ -441,7 +441,7 @@ def _cmd_replan(args: argparse.Namespace) -> int:
         r = d["replan"]
         for name, key in (("re-planning", "replanning"), ("fixed plan", "fixed")):
             m = r[key]
-            lo, hi = m["success_rate_ci"]
+            lo, hi = m["confidence_interval"]
             print(f"{name:12s} simulated {m['successes']} of {r['runs']} = {_pct(m['success_rate'])} "
                   f"(95 % {100 * lo:.1f} to {100 * hi:.1f} %)")
         sw = r["switches"]
@@ -526,7 +526,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         for name, key in (("planned trajectory", "planned"), ("plain PBVS", "pbvs")):
             part = d[key]
             m = part["measured"]
-            lo, hi = m["success_rate_ci"]
+            lo, hi = m["confidence_interval"]
             print(f"{name:18s} predicted {100 * part['predicted']:5.1f} %   measured on the arm "
                   f"{m['successes']}/{m['runs']} = {100 * m['success_rate']:5.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]   "
                   f"gap {part['gap_points']:+.1f} points" + (f"   lost {m['lost']}" if m["lost"] else ""))

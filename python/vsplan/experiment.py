@@ -449,7 +449,7 @@ def _measured(results: list[dict]) -> dict:
     s = sum(r["success"] for r in results)
     P = np.array([r["final_position"] for r in results]) if results else np.zeros((0, 3))
     return {"successes": int(s), "runs": n, "success_rate": s / n if n else float("nan"),
-            "success_rate_ci": list(wilson_interval(s, n)),
+            "confidence_interval": list(wilson_interval(s, n)),
             "lost": int(sum(r["lost"] for r in results)),
             "stop_reasons": sorted({r["stop_reason"] for r in results}),
             "final_mean_m": P.mean(axis=0) if n else None,
@@ -495,7 +495,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
 
     Returns the report (the JSON document): ``report["planned"]["predicted"]`` (the exact
     probability of the calibrated model), ``report["planned"]["measured"]`` ({successes,
-    runs, success_rate, success_rate_ci}), the same under ``report["pbvs"]``, and
+    runs, success_rate, confidence_interval}), the same under ``report["pbvs"]``, and
     ``report["calibration"]``.
     """
     import vsplan
@@ -622,8 +622,8 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
                     "success_test": "pose (position and rotation error, 6-D)" if box.has_angles else "position (3-D)",
                     "measured": m_planned,
                     "gap_points": 100 * (m_planned["success_rate"] - pred["exact"]),
-                    "predicted_inside_interval": bool(m_planned["success_rate_ci"][0] <= pred["exact"]
-                                                      <= m_planned["success_rate_ci"][1])},
+                    "predicted_inside_interval": bool(m_planned["confidence_interval"][0] <= pred["exact"]
+                                                      <= m_planned["confidence_interval"][1])},
         "pbvs": {"predicted": pb_exact,
                  "predicted_truncation": float(pb_pred.probability(box, method="truncation")),
                  "prediction": {"final_std_mm": np.sqrt(np.clip(np.diag(np.asarray(pb_pred.ee_cov[-1])), 0, None)) * 1e3,
@@ -772,7 +772,7 @@ def _write_html(path: Path, doc: dict, figs: dict[str, str]) -> None:
 
     def row(name: str, part: dict) -> str:
         m = part["measured"]
-        lo, hi = m["success_rate_ci"]
+        lo, hi = m["confidence_interval"]
         std = m.get("final_std_mm") or []
         return (f"<tr><td>{html.escape(name)}</td><td>{pct(part['predicted'])}</td>"
                 f"<td>{m['successes']} / {m['runs']} = {pct(m['success_rate'])} [{pct(lo)}, {pct(hi)}]</td>"

@@ -225,16 +225,16 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: 
 
     rows = [
         ("Planned trajectory (LQG tracking)", _pct(pred.get("truncation")), _pct(pred.get("exact")),
-         _pct(mc.get("success_rate")) + _ci(mc.get("success_rate_ci")), fmt_std(cmp_.get("planned_final_std_mm"))),
+         _pct(mc.get("success_rate")) + _ci(mc.get("confidence_interval")), fmt_std(cmp_.get("planned_final_std_mm"))),
         ("Plain PBVS loop", _pct(pbp.get("truncation")), _pct(pbp.get("exact")),
-         _pct(pbm.get("success_rate")) + _ci(pbm.get("success_rate_ci")), fmt_std(cmp_.get("pbvs_final_std_mm"))),
+         _pct(pbm.get("success_rate")) + _ci(pbm.get("confidence_interval")), fmt_std(cmp_.get("pbvs_final_std_mm"))),
     ]
     opt = report.get("optimization", {})
     if opt:
         om = opt.get("montecarlo", {})
         rows.append((f"Optimised (alpha {opt.get('alpha', 0):.3g}, beta {opt.get('beta', 0):.3g}, "
                      f"{opt.get('duration_s', 0):.2f} s)", _pct(opt.get("truncation")), _pct(opt.get("probability")),
-                     _pct(om.get("success_rate")) + _ci(om.get("success_rate_ci")),
+                     _pct(om.get("success_rate")) + _ci(om.get("confidence_interval")),
                      fmt_std(om.get("final_std_mm") or opt.get("final_std_mm"))))
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
                       for a, b, c, d, e in rows)

@@ -63,7 +63,7 @@ GAUSS = {"final_mean_m": VEC3, "final_cov_m2": MAT3, "final_std_mm": VEC3}
 PREDICTION = GAUSS | {"truncation": NUM, "exact": NUM, "steps": int, "duration_s": NUM,
                       "truncation_steps": ("list", 6, {"axis": str, "side": str, "probability": NUM})}
 MONTECARLO = GAUSS | {"runs": int, "seed": int, "successes": int, "success_rate": NUM,
-                      "success_rate_ci": ("list", 2, NUM), "diverged": int}
+                      "confidence_interval": ("list", 2, NUM), "diverged": int}
 HEADER = {"command": str, "seed": int, "seeds": dict, "output": str, "files": ("list", None, str),
           "versions": {"vsplan": str, "numpy": str, "python": str},
           "scenario": {"name": str, "seed": int, "robot": str, "dof": int, "box_half_width_m": VEC3}}
@@ -115,7 +115,7 @@ def test_demo_end_to_end(demo_run):
     assert probs[doc["plan"]["best"]] == max(probs) and doc["plan"]["ranking"][0] == doc["plan"]["best"]
     mc = doc["montecarlo"]
     assert mc["successes"] == round(mc["success_rate"] * mc["runs"])
-    lo, hi = mc["success_rate_ci"]
+    lo, hi = mc["confidence_interval"]
     assert lo <= mc["success_rate"] <= hi
     for name in ["report.json", "report.html", "trajectory.csv", "scenario.toml", *doc["figures"]]:
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name

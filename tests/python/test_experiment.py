@@ -62,7 +62,7 @@ def test_short_experiment_from_the_command_line(short, tmp_path, capsys, monkeyp
         assert 0.0 <= p["predicted"] <= 1.0
         m = p["measured"]
         assert m["runs"] == 3 and 0 <= m["successes"] <= 3
-        lo, hi = m["success_rate_ci"]
+        lo, hi = m["confidence_interval"]
         assert 0.0 <= lo <= m["success_rate"] <= hi <= 1.0
     cal = doc["calibration"]
     std = np.asarray(cal["joints"]["joint_noise_std_rad"])

@@ -67,9 +67,9 @@ def test_html(tmp_path):
     doc = {"scenario": {"name": "t", "description": "a <test>", "robot": "puma560", "box_half_width_m": [0.0025] * 3},
            "seed": 4, "plan": {"count": 3, "best": 1},
            "prediction": {"truncation": 0.8513, "exact": 0.8399},
-           "montecarlo": {"runs": 100, "success_rate": 0.86, "success_rate_ci": [0.78, 0.91]},
+           "montecarlo": {"runs": 100, "success_rate": 0.86, "confidence_interval": [0.78, 0.91]},
            "pbvs": {"prediction": {"truncation": 0.5, "exact": 0.49},
-                    "montecarlo": {"success_rate": 0.47, "success_rate_ci": [0.4, 0.55]}},
+                    "montecarlo": {"success_rate": 0.47, "confidence_interval": [0.4, 0.55]}},
            "comparison": {"planned_final_std_mm": [0.9, 1.1, 1.6], "pbvs_final_std_mm": [1.5, 2.0, 3.1]},
            "versions": {"vsplan": "0.1.0", "numpy": "x", "python": "3.11"}}
     page = report.write_html(tmp_path / "r.html", doc, {"Fig A": "a.png"}).read_text()
