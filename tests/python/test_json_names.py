@@ -67,7 +67,10 @@ OLD_NAMES = {
     "floor_t": "floor_t_m",                          # scenario.camera_noise, calibrate camera
     "floor_r": "floor_r_rad",
     "pixel_std": "pixel_std_px",                     # calibrate camera --model points
-    "confidence_interval": "success_rate_ci",        # every Monte Carlo, check, replan, experiment
+    # A Monte Carlo's 95 % interval of its success rate is "confidence_interval" beside
+    # "success_rate" everywhere: the name ../design's API fixes for the experiment's report, and
+    # the Python attribute's (Simulation.confidence_interval); "success_rate_ci" may not appear.
+    "success_rate_ci": "confidence_interval",
     "abort_deviation": "abort_deviation_rad",        # experiment: planned.tracker
     "max_joint_speed": "max_joint_speed_rad_s",
     "max_joint_accel": "max_joint_accel_rad_s2",
@@ -386,9 +389,11 @@ def test_an_interval_is_named_after_its_estimate(gathered):
                     count += 1
                     stem, unit = split_unit(k)
                     estimate = stem[:-3] + ("_" + unit if unit else "") if stem.endswith("_ci") else None
+                    if k == "confidence_interval":   # a success rate's (the API's name for it)
+                        estimate = "success_rate"
                     if estimate is None or estimate not in obj:
                         problems.append(f"{where(doc_name, path, k)}: an interval is <quantity>_ci[_<unit>] beside "
-                                        "<quantity>[_<unit>]")
+                                        "<quantity>[_<unit>] (a success rate's: confidence_interval)")
                 visit(doc_name, v, path + (k,))
         elif isinstance(obj, list):
             for i, x in enumerate(obj):
