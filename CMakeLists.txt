@@ -12,6 +12,9 @@ project(vsplan VERSION ${_vsplan_version} LANGUAGES CXX)
 
 option(VSPLAN_BUILD_PYTHON "Build the pybind11 module vsplan._core" ON)
 option(VSPLAN_BUILD_TESTS "Build the GoogleTest suite and the C++ benchmarks" OFF)
+# Precompiled headers: Eigen (every file of the engine) and pybind11 (every file of the module)
+# are parsed once per target instead of once per file; a fresh build is about a third shorter.
+option(VSPLAN_PRECOMPILED_HEADERS "Precompile the third-party headers every file includes" ON)
 
 # A compiler cache, where one is installed, makes rebuilds across worktrees cheap.
 find_program(VSPLAN_CCACHE ccache)
@@ -73,6 +76,10 @@ target_link_libraries(vsplan
           Threads::Threads tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
 target_include_directories(vsplan SYSTEM PRIVATE
   ${orocos_kdl_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS} ${OMPL_INCLUDE_DIRS} ${VISP_INCLUDE_DIRS})
+if(VSPLAN_PRECOMPILED_HEADERS)
+  target_precompile_headers(vsplan PRIVATE <Eigen/Dense> <Eigen/Geometry> <string> <vector> <memory> <functional>
+                                           <stdexcept> <optional>)
+endif()
 
 # ---------------------------------------------------------------- install (the SDK)
 if(SKBUILD)
@@ -116,6 +123,9 @@ if(VSPLAN_BUILD_PYTHON)
   file(GLOB VSPLAN_BINDINGS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp")
   pybind11_add_module(_core ${VSPLAN_BINDINGS})
   target_link_libraries(_core PRIVATE vsplan)
+  if(VSPLAN_PRECOMPILED_HEADERS)
+    target_precompile_headers(_core PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/bindings/bindings.hpp")
+  endif()
   set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib")
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION .)

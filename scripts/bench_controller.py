@@ -32,7 +32,7 @@ def find_binary(build_dir: str | None) -> Path:
             if cand.is_file():
                 return cand
     raise SystemExit(f"bench_controller: no C++ benchmark binary in {', '.join(map(str, dirs))}; build with "
-                     "VSPLAN_BUILD_TESTS=ON (scripts/setup does) or pass --build-dir")
+                     "VSPLAN_BUILD_TESTS=ON (scripts/setup --tests does) or pass --build-dir")
 
 
 def run_cpp(binary: Path, steps: int, dropouts: bool) -> dict:

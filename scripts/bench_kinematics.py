@@ -8,7 +8,7 @@ baseline, all measured in this run. Prints the figures and their ratios.
 --quick (for the test suite): 5000 C++ calls a batch and Python batches of 0.02 s instead of
 0.3 s; the same checks and output.
 
-The C++ program is looked for in DIR (default: build/wheel, the build of scripts/setup, which
+The C++ program is looked for in DIR (default: build/wheel, the build of scripts/setup --tests, which
 configures with VSPLAN_BUILD_TESTS=ON). A DIR holding a development tree (DIR/python/vsplan)
 is also what gets imported.
 """
@@ -73,7 +73,7 @@ def find_bench(build_dir: Path) -> Path:
         if cand.is_file():
             return cand
     sys.exit(
-        f"bench_kinematics: no C++ benchmark program in {build_dir}; run scripts/setup (it builds with "
+        f"bench_kinematics: no C++ benchmark program in {build_dir}; run scripts/setup --tests (it builds with "
         "VSPLAN_BUILD_TESTS=ON) or pass --build-dir of a build configured with -DVSPLAN_BUILD_TESTS=ON"
     )
 

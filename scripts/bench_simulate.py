@@ -11,7 +11,7 @@ way to write this in NumPy, not a per-run Python loop. It runs on one core, so t
 compares it with threads=1. Beside it, the plain per-run NumPy loop (the same function called
 with one run at a time, so each period is a handful of small NumPy operations on one state, as
 a straightforward NumPy loop over runs and steps would be) is timed on --loop-runs runs. The C++ benchmark program tests/bench/bench_simulate.cpp (a similar
-PUMA scene) is run too when found in --build-dir (default build/wheel, the build of scripts/setup).
+PUMA scene) is run too when found in --build-dir (default build/wheel, the build of scripts/setup --tests).
 
 Targets: >= 5e5 rollout-steps/s with all cores of this 2-core machine, and >= 100x the
 NumPy loop per core; the per-core ratio is printed against both NumPy baselines.

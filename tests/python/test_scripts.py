@@ -3,7 +3,7 @@ repeats, the same code and output), as a program with this interpreter: exit sta
 line that says what it measured. So that none rots again (issue 25: bench_lqgmp.py had stopped
 on a start outside the joint limits, and nothing ran it).
 
-The benchmarks also run their C++ programs from build/wheel/ (scripts/setup builds them): the
+The benchmarks also run their C++ programs from build/wheel/ (scripts/setup --tests builds them): the
 two that cannot run without theirs (bench_controller, bench_kinematics) fail when the program is
 missing, except under VSPLAN_DEV_TREE=1 (a development tree without the installed build), where
 they are skipped with the reason. No script needs an optional extra (MuJoCo, Dask)."""
@@ -73,7 +73,7 @@ def test_script_runs_in_its_quick_mode(name, tmp_path):
     if program is not None and not (BUILD / program).is_file():
         if os.environ.get("VSPLAN_DEV_TREE") == "1":
             pytest.skip(f"VSPLAN_DEV_TREE=1: no C++ benchmark program {BUILD / program}")
-        pytest.fail(f"{name} needs the C++ program {BUILD / program}; scripts/setup builds it")
+        pytest.fail(f"{name} needs the C++ program {BUILD / program}; scripts/setup --tests builds it")
     if name == "example.py":
         args = [str(tmp_path / "out")]
     r = subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=180,
