@@ -2,14 +2,5 @@
 #include "detail/propagator.hpp"
 
 namespace vsplan::detail {
-
-template <int N>
-void run_propagator(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha, double beta,
-                    const Mat& P0, LqgGains& g, Belief* b) {
-  Propagator<N>(model).run(q_traj, alpha, beta, P0, g, b);
-}
-
-template void run_propagator<12>(const Model&, const Eigen::Ref<const RowMat>&, double, double, const Mat&,
-                                  LqgGains&, Belief*);
-
+template VSPLAN_PROPAGATOR(12);
 }  // namespace vsplan::detail

@@ -531,10 +531,22 @@ struct Propagator {
   }
 };
 
-/// One forward pass with Propagator<N> (explicitly instantiated for N = 6, 7, 12 and Dynamic).
+/// One forward pass with Propagator<N>, explicitly instantiated for N = 6 and 7
+/// (propagate_small.cpp), 12 (propagate_lagged.cpp) and Dynamic (propagate_dynamic.cpp).
 template <int N>
 void run_propagator(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha, double beta,
-                    const Mat& P0, LqgGains& g, Belief* b);
+                    const Mat& P0, LqgGains& g, Belief* b) {
+  Propagator<N>(model).run(q_traj, alpha, beta, P0, g, b);
+}
+
+// Instantiated in those files only, so that a file including this one compiles none of them.
+#define VSPLAN_PROPAGATOR(N)                                                                                    \
+  void run_propagator<N>(const Model&, const Eigen::Ref<const RowMat>&, double, double, const Mat&, LqgGains&, \
+                         Belief*)
+extern template VSPLAN_PROPAGATOR(6);
+extern template VSPLAN_PROPAGATOR(7);
+extern template VSPLAN_PROPAGATOR(12);
+extern template VSPLAN_PROPAGATOR(Eigen::Dynamic);
 
 }  // namespace detail
 }  // namespace vsplan
