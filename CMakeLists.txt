@@ -12,8 +12,8 @@ project(vsplan VERSION ${_vsplan_version} LANGUAGES CXX)
 
 option(VSPLAN_BUILD_PYTHON "Build the pybind11 module vsplan._core" ON)
 option(VSPLAN_BUILD_TESTS "Build the GoogleTest suite and the C++ benchmarks" OFF)
-# Precompiled headers: Eigen (every file of the engine) and pybind11 (every file of the module)
-# are parsed once per target instead of once per file; a fresh build is about a third shorter.
+# Precompiled headers: Eigen and the standard library, parsed once for the engine's files
+# instead of once per file.
 option(VSPLAN_PRECOMPILED_HEADERS "Precompile the third-party headers every file includes" ON)
 
 # A compiler cache, where one is installed, makes rebuilds across worktrees cheap.
@@ -121,11 +121,17 @@ if(VSPLAN_BUILD_PYTHON)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
   find_package(pybind11 CONFIG REQUIRED)
   file(GLOB VSPLAN_BINDINGS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp")
+  # No link-time optimisation of the module (pybind11's default in Release): the bindings only
+  # convert arguments, and LTO made their link a 30 s serial step at the end of every build.
+  if(NOT DEFINED CMAKE_INTERPROCEDURAL_OPTIMIZATION)
+    set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
+  endif()
   pybind11_add_module(_core ${VSPLAN_BINDINGS})
   target_link_libraries(_core PRIVATE vsplan)
-  if(VSPLAN_PRECOMPILED_HEADERS)
-    target_precompile_headers(_core PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/bindings/bindings.hpp")
-  endif()
+  # The binding files compile in two batches (a unity build): pybind11's templates for the
+  # engine's types are instantiated once a batch instead of once a file, which more than halves
+  # the module's compile time (and makes a precompiled header not worth building).
+  set_target_properties(_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
   set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib")
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION .)

@@ -254,4 +254,222 @@ Mat4 Tracker::believed_target(const TrackerState& s) const {
   return target_ * target_offset_transform(s.xt.tail<6>());
 }
 
+// ------------------------------------------------------------------ the step
+
+const Vec& Tracker::finish_zero(TrackerState& s, std::uint32_t flags) const {
+  s.u.setZero();
+  s.last_flags = flags;
+  return s.u;
+}
+
+const Vec& Tracker::step(TrackerState& s, const double* z) const {
+  bool valid = z != nullptr;
+  if (valid)
+    for (int i = 0; i < 6; ++i) valid = valid && std::isfinite(z[i]);
+  if (dof_ == 6 && ns_ == 6) return step_n<6>(s, valid ? z : nullptr, z != nullptr, valid);
+  return step_n<Eigen::Dynamic>(s, valid ? z : nullptr, z != nullptr, valid);
+}
+
+template <int N>
+void Tracker::predict_cov(TrackerState& s, const Eigen::Ref<const Mat>& P, Eigen::Map<Eigen::Matrix<double, N, N>> Pm) const {
+  // P- = A P A' + M (A = I for the integrator; s.20 for a lagged actuator).
+  const LqgGains& g = *gains_;
+  const int ns = ns_;
+  if (g.lagged()) {
+    Eigen::Map<Mat> tmp(s.IKH.data(), ns, ns);   // free until the update
+    tmp.noalias() = g.A * P;
+    Pm.noalias() = tmp * g.A.transpose();
+  } else {
+    Pm = P;
+  }
+  Pm += Eigen::Map<const Eigen::Matrix<double, N, N>>(M_.data(), ns, ns);
+}
+
+template <int N>
+void Tracker::limit(TrackerState& s, std::uint32_t& flags) const {
+  const int n = dof_;
+  Eigen::Map<Eigen::Matrix<double, N, 1>> u(s.u.data(), n);
+  const Eigen::Map<const Eigen::Matrix<double, N, 1>> u_prev(s.u_prev.data(), n);
+  bool limited = false;
+  if (has_accel_limit_) {
+    for (int i = 0; i < n; ++i) {
+      const double du = settings_.max_joint_accel[i] * tau_;
+      const double lo = u_prev[i] - du, hi = u_prev[i] + du;
+      if (u[i] < lo) { u[i] = lo; limited = true; }
+      if (u[i] > hi) { u[i] = hi; limited = true; }
+    }
+  }
+  if (has_speed_limit_) {
+    for (int i = 0; i < n; ++i) {
+      const double v = settings_.max_joint_speed[i];
+      if (u[i] < -v) { u[i] = -v; limited = true; }
+      if (u[i] > v) { u[i] = v; limited = true; }
+    }
+  }
+  if (limited) {
+    ++s.limited;
+    flags |= kStepLimited;
+  }
+}
+
+template <int N>
+const Vec& Tracker::step_n(TrackerState& s, const double* z, bool have_z, bool valid_z) const {
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
+  using Mat6N = Eigen::Matrix<double, 6, N>;
+  using MatN6 = Eigen::Matrix<double, N, 6>;
+  const int ns = ns_, nu = dof_;   // the state's size and the command's (equal for a known target)
+  const LqgGains& g = *gains_;
+
+  if (s.aborted) {
+    // Bring the command to rest within the acceleration limit, then stay there.
+    if (settled_(s)) return finish_zero(s, kStepAfterEnd | kStepAborted);
+    std::uint32_t flags = kStepAborted;
+    s.u.setZero();
+    limit<N>(s, flags);
+    s.u_prev = s.u;
+    s.last_flags = flags;
+    return s.u;
+  }
+  if (done(s)) return finish_zero(s, kStepAfterEnd | kStepDone);
+
+  Eigen::Map<VecN> xt(s.xt.data(), ns), ub(s.ub.data(), nu), u(s.u.data(), nu);
+  std::uint32_t flags = 0;
+  const int t = s.t;
+  s.last_d2 = std::numeric_limits<double>::quiet_NaN();
+  if (have_z && !valid_z) {
+    ++s.invalid;
+    ++s.rejected;
+    flags |= kStepMeasurementInvalid;
+  } else if (!have_z) {
+    ++s.missing;
+    flags |= kStepMeasurementMissing;
+  }
+
+  if (t == 0) {
+    // docs/method.md s.4: R_0 = blkdiag(P0, 0); the first estimate is the nominal start.
+    if (valid_z) flags |= kStepNoUpdate;
+  } else {
+    // Predict (A = I, B = tau I, V = I; with the target error B = [tau I; 0], s.12; with a
+    // lagged actuator the actuator's A and B, s.20).
+    if constexpr (N == Eigen::Dynamic) {
+      if (g.lagged()) {
+        Eigen::Map<Vec> xa(s.xa.data(), ns);
+        xa.noalias() = g.A * xt;
+        xa.noalias() += g.B * ub;
+        xt = xa;
+      } else {
+        xt.head(nu) += tau_ * ub;
+      }
+    } else {
+      xt.noalias() += tau_ * ub;
+    }
+    const bool planned_update = g.visible[t] != 0;
+    if (!planned_update) flags |= kStepNotVisible;
+    bool accepted = false;
+    if (valid_z && planned_update) {
+      const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, ns);
+      for (int i = 0; i < 6; ++i) s.y[i] = z[i] - g.z_nominal[t][i];
+      s.y.noalias() -= H * xt;
+      if (s.nominal_cov) {
+        s.last_d2 = s.y.dot(S_inv_[t] * s.y);
+        accepted = s.last_d2 <= settings_.gate_threshold;
+      } else {
+        Eigen::Map<MatN> Pm(s.P_minus.data(), ns, ns);
+        predict_cov<N>(s, Eigen::Map<const MatN>(s.P.data(), ns, ns), Pm);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, ns);
+        HP.noalias() = H * Pm;
+        s.S.noalias() = HP * H.transpose();
+        s.S += g.noise_cov[t];
+        s.llt.compute(s.S);
+        if (s.llt.info() == Eigen::Success) {
+          s.Sy = s.llt.solve(s.y);
+          s.last_d2 = s.y.dot(s.Sy);
+          accepted = s.last_d2 <= settings_.gate_threshold;
+        }
+      }
+      if (!accepted) {
+        ++s.rejected;
+        flags |= kStepMeasurementRejected;
+      }
+    }
+    if (accepted) {
+      flags |= kStepMeasurementUsed;
+      if (s.nominal_cov) {
+        xt.noalias() += Eigen::Map<const MatN6>(g.K[t].data(), ns, 6) * s.y;
+      } else {
+        const Eigen::Map<const Mat6N> H(g.H[t].data(), 6, ns);
+        Eigen::Map<MatN> Pm(s.P_minus.data(), ns, ns), P(s.P.data(), ns, ns), IKH(s.IKH.data(), ns, ns),
+            tmp(s.tmp.data(), ns, ns);
+        Eigen::Map<Mat6N> HP(s.HP.data(), 6, ns);
+        Eigen::Map<MatN6> K(s.K.data(), ns, 6), KN(s.KN.data(), ns, 6);
+        // K = P- H' S^-1 = (S^-1 H P-)' as S is symmetric: one solve for all n columns.
+        Eigen::Map<Mat6N> X(s.X.data(), 6, ns);
+        X = HP;
+        s.llt.solveInPlace(X);
+        K = X.transpose();
+        xt.noalias() += K * s.y;
+        // Joseph form: P = (I - K H) P- (I - K H)' + K N K'.
+        IKH.setIdentity();
+        IKH.noalias() -= K * H;
+        tmp.noalias() = IKH * Pm;
+        P.noalias() = tmp * IKH.transpose();
+        KN.noalias() = K * g.noise_cov[t];
+        P.noalias() += KN * K.transpose();
+        tmp = P.transpose();
+        P += tmp;
+        P *= 0.5;
+      }
+    } else if (planned_update || !s.nominal_cov) {
+      // No update: P_t = P-_t. Without a planned update that is what the precomputed P_t is.
+      if (s.nominal_cov) {
+        Eigen::Map<MatN>(s.P.data(), ns, ns) = Eigen::Map<const MatN>(g.P[t - 1].data(), ns, ns);
+        s.nominal_cov = false;
+      }
+      Eigen::Map<MatN> P(s.P.data(), ns, ns), tmp(s.tmp.data(), ns, ns);
+      tmp = P;
+      predict_cov<N>(s, tmp, P);
+    }
+  }
+
+  s.estimate_t = t;
+  // The estimated deviation from the nominal trajectory; with an uncertain target from the
+  // trajectory moved with the estimated target, xt_q - Gamma dt (s.12).
+  double deviation;
+  if constexpr (N == Eigen::Dynamic) {
+    if (g.uncertain_target()) {
+      Eigen::Map<Vec> dev(s.dev.data(), nu);
+      dev.noalias() = g.goal_shift * xt.tail(6);
+      dev = xt.head(nu) - dev;
+      deviation = dev.cwiseAbs().maxCoeff();
+    } else {
+      deviation = xt.head(nu).cwiseAbs().maxCoeff();   // the joints (s.20: not the actuator's states)
+    }
+  } else {
+    deviation = xt.cwiseAbs().maxCoeff();
+  }
+  if (!(deviation <= settings_.abort_deviation)) {
+    s.aborted = true;
+    ub.setZero();
+    flags |= kStepAborted;
+    u.setZero();
+    limit<N>(s, flags);
+    s.u_prev = s.u;
+    s.last_flags = flags;
+    return s.u;
+  }
+
+  // u_t = u*_t + L_t xt_t, then the arm's limits.
+  const Eigen::Map<const VecN> u_nom(u_nom_.data() + static_cast<std::ptrdiff_t>(t) * nu, nu);   // row t, contiguous
+  u.noalias() = Eigen::Map<const MatN>(g.L[t].data(), nu, ns) * xt;
+  u += u_nom;
+  limit<N>(s, flags);
+  ub = u - u_nom;
+  Eigen::Map<VecN>(s.u_prev.data(), nu) = u;
+  ++s.t;
+  if (done(s)) flags |= kStepDone;
+  s.last_flags = flags;
+  return s.u;
+}
+
 }  // namespace vsplan

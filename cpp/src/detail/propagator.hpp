@@ -1,7 +1,7 @@
 // The LQG-MP forward pass (docs/method.md s.3-5, s.12, s.20), a template over the estimated
-// state's size: private to the library. It is instantiated in its own files (propagate_*.cpp),
-// one size each, so that the heaviest code of the engine compiles in parallel; lqg.cpp picks
-// the size at run time (run_propagator).
+// state's size: private to the library. It is instantiated in its own file (propagate.cpp), so
+// that the heaviest code of the engine compiles beside the rest; lqg.cpp picks the size at run
+// time (run_propagator).
 #pragma once
 
 #include "vsplan/lqg.hpp"
@@ -531,15 +531,15 @@ struct Propagator {
   }
 };
 
-/// One forward pass with Propagator<N>, explicitly instantiated for N = 6 and 7
-/// (propagate_small.cpp), 12 (propagate_lagged.cpp) and Dynamic (propagate_dynamic.cpp).
+/// One forward pass with Propagator<N>, explicitly instantiated in propagate.cpp for N = 6, 7,
+/// 12 and Dynamic.
 template <int N>
 void run_propagator(const Model& model, const Eigen::Ref<const RowMat>& q_traj, double alpha, double beta,
                     const Mat& P0, LqgGains& g, Belief* b) {
   Propagator<N>(model).run(q_traj, alpha, beta, P0, g, b);
 }
 
-// Instantiated in those files only, so that a file including this one compiles none of them.
+// Instantiated in that file only, so that a file including this one compiles none of them.
 #define VSPLAN_PROPAGATOR(N)                                                                                    \
   void run_propagator<N>(const Model&, const Eigen::Ref<const RowMat>&, double, double, const Mat&, LqgGains&, \
                          Belief*)
