@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
 
     sc = vsplan.scenario.load_default()
     model, box = sc.model(), sc.box()
-    lim = vsplan.api._limits(sc)
+    lim = vsplan.pipeline.limit_kwargs(sc)
     kw = dict(max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
 
     t0 = time.perf_counter()

@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         "straight line only": measure(plan(candidates=1, threads=0), args.repeats),
     }
     # The scenario's own plan (vsplan plan): the old path against room to correct plus the check.
-    full = vsplan.api._plan_kwargs(sc, check_runs=check) | {"method": args.method}
+    full = vsplan.pipeline.plan_kwargs(sc, check_runs=check) | {"method": args.method}
     old = full | {"limit_fraction": 1.0, "check_runs": 0}
     now = f"vsplan plan now: room + check ({check} runs)"
     rows["vsplan plan before: at the limits, no check"] = measure(

@@ -39,8 +39,9 @@ from vsplan import mapping
 from vsplan.mapping import ProbabilityMap, probability_map
 from vsplan.api import run_map
 from vsplan.replanning import ReplanningController, simulate_replanning
-from vsplan.experiment import PbvsController, run_experiment
-from vsplan.optimize import Optimized, optimize
+from vsplan.control import Controller, PbvsController
+from vsplan.experiment import run_experiment
+from vsplan.optimization import Optimized, optimize
 
 __version__: str = _core.__version__
 
@@ -133,6 +134,7 @@ __all__ = [
     "list_models",
     "run_experiment",
     "PbvsController",
+    "Controller",
     "optimize",
     "Optimized",
     "PbvsLaw",

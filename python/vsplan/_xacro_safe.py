@@ -28,6 +28,8 @@ import operator
 import os
 from pathlib import Path
 
+from vsplan import files as vfiles
+
 MAX_SIZE = 10_000_000        # elements of a string, list or range an expression may build
 MAX_STEPS = 2_000_000        # expression nodes evaluated in one expansion
 MAX_MACRO_CALLS = 100_000    # macro calls in one expansion
@@ -413,8 +415,6 @@ def locate(needle: str | None, files: list[str]) -> tuple[str, int] | None:
     """The first file of ``files`` and the line in it where ``needle`` occurs."""
     if not needle:
         return None
-    from vsplan import files as vfiles
-
     for f in files:
         try:
             text = vfiles.read_text(f, "xacro", MAX_INCLUDE_BYTES)

@@ -4,7 +4,6 @@ Each takes a scenario (a :class:`vsplan.Scenario`, a path, or None for the shipp
 scenario), writes its files to the output folder and returns the report as a dict (the
 same document ``--json`` prints)::
 
-    import vsplan
     report = vsplan.run_demo(output="out", seed=1)
     print(report["prediction"]["exact"], report["montecarlo"]["success_rate"])
 
@@ -15,19 +14,26 @@ the planned trajectory ``s + 1``; the Monte Carlo of the PBVS loop ``s + 2``.
 from __future__ import annotations
 
 import functools
-import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, TypeVar
+from typing import Any, Callable, TypeVar
 
 import numpy as np
 
-from vsplan import report
-from vsplan.scenario import Scenario, load, load_default
+from vsplan import _core, files, mapping, models, replanning, report, toml_edit
+from vsplan import scenario as scenarios
+from vsplan import urdf as urdf_files
+from vsplan.experiment import run_experiment
+from vsplan.optimization import optimize as optimize_trajectory, probability_grid
+from vsplan.pipeline import (FIGURE_POINTS, SILENT, Progress, check_trajectory, check_verdict,
+                             engine_busy, gaussian_summary, limit_kwargs, plan_candidates, plan_options,
+                             predict, resolve_scenario, simulate_plan, simulation_summary, target_error,
+                             tracker_settings)
+from vsplan.scenario import Scenario, load
 
-__all__ = ["Progress", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "run_replan",
-           "list_models",
+__all__ = ["Progress", "engine_busy", "check_verdict", "tracker_settings", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "run_replan",
+           "run_experiment", "list_models",
            "OUTPUT_FILES"]
 
 T = TypeVar("T")
@@ -43,9 +49,6 @@ class _Figures:
 
 
 figures = _Figures()
-
-#: End points of a Monte Carlo kept for the figures (the first runs; the statistics use all).
-FIGURE_POINTS = 20000
 
 #: Files each command writes into its output folder.
 OUTPUT_FILES: dict[str, list[str]] = {
@@ -65,174 +68,7 @@ OUTPUT_FILES: dict[str, list[str]] = {
 }
 
 
-# --------------------------------------------------------------------------------------
-# Progress on stderr
-
-
-def _duration(seconds: float) -> str:
-    """A time left in words a bar can hold: 42 s, 3 min 05 s, 2 h 07 min."""
-    s = int(round(max(seconds, 0.0)))
-    if s < 60:
-        return f"{s} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60:02d} s"
-    return f"{s // 3600} h {s % 3600 // 60:02d} min"
-
-
-class Progress:
-    """Messages and progress bars on stderr. ``bars``: draw bars (meant for a terminal);
-    ``messages``: one line per stage. Both off: silent."""
-
-    def __init__(self, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28,
-                 counts: bool = False):
-        self.bars, self.messages, self.width, self.counts = bars, messages, width, counts
-        self.stream = stream if stream is not None else sys.stderr
-
-    def log(self, msg: str) -> None:
-        if self.messages:
-            print(msg, file=self.stream, flush=True)
-
-    @staticmethod
-    def tail(done: int | None, total: int | None, elapsed: float) -> str:
-        """What follows a bar: "done/total  pct %  elapsed, time left" when the count is known
-        (the time left from the rate so far, once a run is done), the elapsed time alone else."""
-        if done is None or not total:
-            return f"{elapsed:6.1f} s"
-        frac = min(max(done / total, 0.0), 1.0)
-        left = "   ? left" if done <= 0 else f"{_duration(elapsed * (total - done) / done):>5s} left"
-        return f"{done}/{total} {100 * frac:5.1f} % {elapsed:6.1f} s, {left}"
-
-    def _draw(self, label: str, done: int | None, total: int | None, elapsed: float, tick: int) -> None:
-        if done is None or not total:  # indeterminate: a block bouncing along the bar
-            pos = tick % (2 * (self.width - 4))
-            pos = pos if pos < self.width - 4 else 2 * (self.width - 4) - pos
-            bar = " " * pos + "####" + " " * (self.width - 4 - pos)
-        else:
-            n = int(round(min(max(done / total, 0.0), 1.0) * self.width))
-            bar = "#" * n + "." * (self.width - n)
-        self.stream.write(f"\r{label[:40]:40s} [{bar}] {self.tail(done, total, elapsed)}\033[K")
-        self.stream.flush()
-
-    def _end(self, label: str, elapsed: float) -> None:
-        self.stream.write(f"\r{label[:40]:40s} [{'#' * self.width}] done {elapsed:6.1f} s\n")
-        self.stream.flush()
-
-    def task(self, label: str, fn: Callable[..., T], *args: Any, stoppable: bool = False, counted: bool = False,
-             **kwargs: Any) -> T:
-        """Run fn(*args, **kwargs); while it runs (the engine releases the GIL), animate a bar.
-        ``stoppable``: fn takes ``stop=`` (a vsplan.StopToken), requested on Ctrl-C so that
-        the engine returns within about a second. ``counted``: fn takes ``progress=`` and calls it
-        as progress(done, total): the bar fills with it, and without bars (``counts``) a line
-        every 10 s says how far it is."""
-        self.log(f"{label} ...") if not self.bars else None
-        t0 = time.perf_counter()
-        state: dict[str, Any] = {"count": (None, None), "said": t0}
-        if counted:
-            def on_progress(done: int, total: int) -> None:
-                state["count"] = (int(done), int(total))
-                now = time.perf_counter()
-                if not self.bars and self.counts and (now - state["said"] >= 10.0 or done == total):
-                    state["said"] = now
-                    print(f"{label}: {done} of {total} done, {now - t0:.0f} s", file=self.stream, flush=True)
-
-            kwargs["progress"] = on_progress
-        if not self.bars:
-            # In the calling thread the engine call itself turns Ctrl-C into a stop.
-            out = fn(*args, **kwargs)
-            return out
-        stop = None
-        if stoppable:
-            from vsplan import _core
-
-            stop = kwargs["stop"] = _core.StopToken()
-        box: dict[str, Any] = {}
-        # Its own "finished" flag: Thread.join interrupted by Ctrl-C can mark a thread that is still
-        # running as stopped (CPython 3.11's tstate-lock handling), so join / is_alive cannot be
-        # trusted after a KeyboardInterrupt.
-        finished = threading.Event()
-
-        def work() -> None:
-            try:
-                box["out"] = fn(*args, **kwargs)
-            except BaseException as e:  # re-raised in the calling thread
-                box["err"] = e
-            finally:
-                finished.set()
-
-        th = threading.Thread(target=work, daemon=True)
-        th.start()
-        _ENGINE_CALLS.add(finished)
-        tick = 0
-        try:
-            while not finished.wait(0.1):
-                if stop is not None and not counted:   # the engine counts its runs on the token
-                    done, total = stop.progress
-                    state["count"] = (done, total) if total else (None, None)
-                self._draw(label, *state["count"], time.perf_counter() - t0, tick)
-                tick += 1
-        except KeyboardInterrupt:
-            if stop is not None:
-                stop.request()
-                finished.wait(10.0)   # the engine stops between runs, within about a second
-            self.stream.write("\n")
-            raise
-        finally:
-            if finished.is_set():
-                _ENGINE_CALLS.discard(finished)
-        if "err" in box:
-            self.stream.write("\n")
-            raise box["err"]
-        self._end(label, time.perf_counter() - t0)
-        return box["out"]
-
-    def each(self, label: str, items: Iterable[T], total: int | None = None) -> Iterator[T]:
-        """Iterate with a bar that fills item by item."""
-        items = list(items) if total is None else items
-        n = total if total is not None else len(items)  # type: ignore[arg-type]
-        self.log(f"{label} ...") if not self.bars else None
-        t0 = time.perf_counter()
-        for i, it in enumerate(items):
-            if self.bars:
-                self._draw(label, i, n, time.perf_counter() - t0, i)
-            yield it
-        if self.bars:
-            self._end(label, time.perf_counter() - t0)
-
-
-_SILENT = Progress()
-
-# Engine calls still running in a progress bar's worker thread (a Ctrl-C left them behind). The
-# interpreter must not shut down under them: its finalisation unwinds such a thread through the
-# engine's own threads and the C++ runtime aborts the process (SIGABRT), so the command line ends
-# the process at once instead (engine_busy).
-_ENGINE_CALLS: set[threading.Event] = set()
-
-
-def engine_busy() -> bool:
-    """Whether an engine call interrupted by Ctrl-C is still running in a worker thread."""
-    return any(not done.is_set() for done in _ENGINE_CALLS)
-
-
-# --------------------------------------------------------------------------------------
 # Helpers
-
-
-def _scenario(scenario: Scenario | str | Path | None, seed: int | None = None, runs: int | None = None,
-              candidates: int | None = None) -> Scenario:
-    if scenario is None:
-        sc = load_default()
-    elif isinstance(scenario, Scenario):
-        sc = scenario
-    else:
-        sc = load(scenario)
-    changes: dict[str, Any] = {}
-    if seed is not None:
-        changes["scenario__seed"] = seed
-    if runs is not None:
-        changes["montecarlo__runs"] = runs
-    if candidates is not None:
-        changes["planner__candidates"] = candidates
-    return sc.replace(**changes) if changes else sc
 
 
 _outputs = threading.local()
@@ -310,220 +146,6 @@ def _header(command: str, sc: Scenario, folder: Path) -> dict:
     }
 
 
-def _gaussian_summary(mean: np.ndarray, cov: np.ndarray) -> dict:
-    return {"final_mean_m": np.asarray(mean), "final_cov_m2": np.asarray(cov),
-            "final_std_mm": np.sqrt(np.clip(np.diag(cov), 0, None)) * 1e3}
-
-
-def _sim_summary(sim: Any, seed: int) -> dict:
-    return {
-        "runs": int(sim.runs),
-        "seed": int(seed),
-        "steps": int(sim.steps),
-        "successes": int(sim.successes),
-        "success_rate": float(sim.success_rate),
-        "confidence_interval": list(sim.confidence_interval),
-        "diverged": int(sim.diverged),
-        "aborted": int(sim.aborted),
-        "final_mean_m": np.asarray(sim.final_mean),
-        "final_cov_m2": np.asarray(sim.final_cov),
-        "final_std_mm": np.sqrt(np.clip(np.diag(np.asarray(sim.final_cov)), 0, None)) * 1e3,
-    }
-
-
-def _limits(sc: Scenario, check_limits: bool = True) -> dict:
-    """The arm's limits that every given trajectory is checked against and the tracker
-    clips its command to (Scenario.motion_limits), as keywords."""
-    speed, accel = sc.motion_limits()
-    return {"max_joint_speed": speed, "max_joint_accel": accel, "check_limits": bool(check_limits)}
-
-
-def tracker_settings(sc: Scenario, check_limits: bool = True) -> Any:
-    """The scenario's tracker (vsplan.TrackerSettings): Scenario.tracker_settings, kept here by name."""
-    return sc.tracker_settings(check_limits)
-
-
-def _check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:
-    """A given trajectory the arm cannot follow is refused before any work (ValueError
-    naming the file, the row, the joint and the limit)."""
-    import vsplan
-
-    if not check_limits:
-        return
-    kw = _limits(sc)
-    try:
-        vsplan._core.check_trajectory_limits(model.robot, q, sc.tau, kw["max_joint_speed"], kw["max_joint_accel"])
-    except ValueError as e:
-        raise ValueError(f"{source}: {e} (check_limits=False / --no-limit-check to analyse it anyway)") from None
-
-
-def _predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
-             check_limits: bool = True, belief: Any = None) -> tuple[Any, dict, list]:
-    """LQG-MP along q_traj (docs/method.md s.3-5), or the belief already computed for it (the
-    plan's), and the final success probability both ways."""
-    import vsplan
-
-    if belief is None:
-        belief = vsplan.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **_limits(sc, check_limits),
-                                  settings=tracker_settings(sc, check_limits))
-    mean = np.asarray(belief.ee_mean[-1])
-    cov = np.asarray(belief.ee_cov[-1])
-    position_box = vsplan.ToleranceBox(box.center, box.half_width)
-    steps = vsplan.truncation_steps(mean, cov, position_box)
-    pred = {
-        "steps": int(q_traj.shape[0] - 1),
-        "duration_s": float((q_traj.shape[0] - 1) * sc.tau),
-        # 3-D or 6-D as the box says (docs/method.md s.11)
-        "truncation": float(vsplan.success_probability(belief, box, method="truncation")),
-        "exact": float(vsplan.success_probability(belief, box, method="exact", seed=sc.seed)),
-        "truncation_steps": [{"axis": "xyz"[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
-                              "probability": float(s.probability)} for s in steps],
-        "final_state_std_rad": np.sqrt(np.clip(np.diag(np.asarray(belief.state_cov[-1])), 0, None)),
-        # docs/method.md s.19: how likely the tracker's corrections clip, abort or gate along the path.
-        "validity": _validity_summary(belief),
-    } | _gaussian_summary(mean, cov)
-    if box.has_angles:
-        pred |= _orientation_summary(belief, box, sc.seed)
-    if model.has_target_prior:
-        # docs/method.md s.12: what the same trajectory predicts when the target is taken as known.
-        blind = vsplan.Model(model.robot, model.camera, model.target, model.joint_noise_std, model.tau)
-        b0 = vsplan.propagate(blind, q_traj, alpha=belief.alpha, beta=belief.beta, P0=sc.P0, check_limits=False)
-        pred["target_prior_std"] = np.asarray(model.target_prior_std)
-        pred["target_blind_exact"] = float(vsplan.success_probability(b0, box, method="exact", seed=sc.seed))
-    return belief, pred, steps
-
-
-def _validity_summary(belief: Any) -> dict:
-    """The prediction's validity for the scenario's tracker (docs/method.md s.19)."""
-    v = belief.validity
-    return {} if v is None else dict(v.as_dict())
-
-
-def _check_summary(check: dict | None) -> dict:
-    """The closed-loop check of a plan (docs/method.md s.19) as the reports carry it."""
-    if check is None:
-        return {"runs": 0}
-    return dict(check) | {"confidence_interval": list(check["confidence_interval"])}
-
-
-def check_verdict(check: dict) -> str:
-    """One line: predicted against simulated, and whether they agree (docs/method.md s.15, s.19)."""
-    if not check or not check.get("runs"):
-        return "closed-loop check: off (--check 0)"
-    lo, hi = check["confidence_interval"]
-    verdict = "AGREES" if check["agrees"] else "DOES NOT AGREE: the prediction does not hold for this plan"
-    line = (f"closed-loop check: predicted {100 * check['predicted']:.1f} %, simulated {100 * check['success_rate']:.1f} % "
-            f"({check['successes']} of {check['runs']} runs, 95 % {100 * lo:.1f} to {100 * hi:.1f} %, seed "
-            f"{check['seed']}): {verdict}")
-    if len(check.get("tries", [])) > 1 or not check["agrees"]:
-        line += f"\n    what the planner did: {check.get('summary', '')}" if check.get("summary") else ""
-    return line
-
-
-def _orientation_summary(belief: Any, box: Any, seed: int) -> dict:
-    """The 6-D numbers of a box with angle limits (docs/method.md s.11): the position-only
-    probabilities beside them, the final rotation error's mean and spread against the limits."""
-    import vsplan
-
-    position_box = vsplan.ToleranceBox(box.center, box.half_width)
-    m6, c6 = belief.pose_stats(-1, box.orientation)
-    m6, c6 = np.asarray(m6), np.asarray(c6)
-    steps6 = vsplan.truncation_steps(m6, c6, box)
-    axes = ["x", "y", "z", "rx", "ry", "rz"]
-    return {
-        "exact_position": float(vsplan.success_probability(belief, position_box, method="exact", seed=seed)),
-        "truncation_position": float(vsplan.success_probability(belief, position_box, method="truncation")),
-        "half_angle_rad": np.asarray(box.half_angle),
-        "final_rotation_error_mean_rad": m6[3:],
-        "final_rotation_error_std_rad": np.sqrt(np.clip(np.diag(c6)[3:], 0, None)),
-        "final_pose_cov": c6,
-        "truncation_steps_pose": [{"axis": axes[s.axis], "side": "<= upper" if s.side > 0 else ">= lower",
-                                   "probability": float(s.probability)} for s in steps6],
-    }
-
-
-def _simulate(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: int, traces: bool,
-              check_limits: bool = True, stop: Any = None):
-    """The Monte Carlo of the scenario's tracker on the belief's trajectory, with its gains."""
-    import vsplan
-
-    # Only what is reported is kept: the traces drawn and a bounded sample of end points.
-    # An uncertain target (docs/method.md s.12): each run's true target drawn from the prior, or the
-    # scenario's fixed [target] offset.
-    return vsplan.simulate(model, belief, box, runs, seed=seed, settings=tracker_settings(sc, check_limits),
-                           threads=sc.threads, keep_traces=sc.traces if traces else False,
-                           keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
-
-
-def _plan_kwargs(sc: Scenario, check_runs: int | None = None) -> dict:
-    kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, alpha=sc.alpha, beta=sc.beta,
-                              threads=sc.threads, probability_seed=sc.seed, keep_beliefs=True,
-                              check_runs=sc.check_runs if check_runs is None else int(check_runs),
-                              settings=tracker_settings(sc), **_map_plan_options(sc))
-    if sc.goal == "goal_deg":
-        kw["q_goal"] = sc.q_goal
-    return kw
-
-
-def target_error(sc: Scenario, message: str) -> str:
-    """An engine message about the model's target ("model.target: ...", e.g. an unreachable
-    capture pose) said of the scenario: its file and the [target] keys that set the target.
-    Other messages are returned as they are."""
-    head = "model.target: "
-    if not message.startswith(head):
-        return message
-    given = [f"target.{k}" for k in ("xyz_m", "rpy_deg", "goal_deg") if k in sc.raw.get("target", {})]
-    return f"{sc.source}: {' and '.join(given) or 'target'}: {message[len(head):]}"
-
-
-def _do_plan(sc: Scenario, model: Any, box: Any, progress: Progress,
-             check_runs: int | None = None) -> tuple[Any, dict, list, list]:
-    """Plan and rank; every candidate's belief and both probabilities; the chosen plan checked in
-    closed loop (docs/method.md s.19; check_runs None: the scenario's planner.check_runs)."""
-    import vsplan
-
-    kw = _plan_kwargs(sc, check_runs)
-    label = f"planning {sc.candidates} candidates" + (f", checking in {kw['check_runs']} runs" if kw["check_runs"] else "")
-    try:
-        plan = progress.task(label, vsplan.plan, model, sc.q_start, box, **kw)
-    except ValueError as e:
-        raise ValueError(target_error(sc, str(e))) from None
-    cands = [np.asarray(c) for c in plan.candidates]
-    probs = np.asarray(plan.probabilities, dtype=float)
-    beliefs = list(plan.beliefs)
-    other_method = "truncation" if sc.method == "exact" else "exact"
-    other = [float(vsplan.success_probability(b, box, method=other_method, seed=sc.seed)) for b in beliefs]
-    best = int(plan.best)
-    ranking = [int(i) for i in plan.ranking]
-    info = {
-        "count": len(cands),
-        "best": best,
-        "method": sc.method,
-        "probabilities": probs,
-        f"probabilities_{other_method}": np.asarray(other),
-        "ranking": ranking,
-        "steps": [int(c.shape[0] - 1) for c in cands],
-        "durations_s": [float((c.shape[0] - 1) * sc.tau) for c in cands],
-        "path_lengths_rad": [float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum()) for c in cands],
-        "q_goal_rad": cands[best][-1],
-    }
-    info |= {"sources": list(plan.sources), "goal_index": [int(g) for g in plan.goal_index],
-             "goals_rad": np.asarray(plan.goals), "planner_runs": int(plan.planner_runs),
-             "planner_failures": int(plan.planner_failures), "duplicates": int(plan.duplicates),
-             "visibility_refused": int(plan.visibility_refused),
-             "rejected": list(plan.rejected),
-             # docs/method.md s.19: room to correct, and the prediction's own validity
-             "limit_fraction": sc.limit_fraction,
-             "speed_fraction": np.asarray(plan.speed_fraction), "accel_fraction": np.asarray(plan.accel_fraction),
-             "clip_probabilities": np.asarray(plan.clip_probabilities),
-             "no_room": [bool(x) for x in plan.no_room],
-             "check": _check_summary(plan.check),
-             # docs/method.md s.20: the actuator and the hold at the goal the prediction covers
-             "actuator": sc.actuator_kind, "hold_steps": int(plan.hold_steps),
-             "hold_s": float(plan.hold_steps * sc.tau)}
-    return plan, info, cands, beliefs
-
-
 def _plan_figures(folder: Path, sc: Scenario, info: dict, cands: list, beliefs: list,
                   simulated: dict[int, float] | None = None) -> dict[str, str]:
     other_method = "truncation" if sc.method == "exact" else "exact"
@@ -564,14 +186,12 @@ def _do_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, cand
                  progress: Progress) -> tuple[int, Any, dict]:
     """vsplan.optimize from each of the plan's most likely candidates ([optimize] candidates);
     the best result: (candidate index, Optimized, its summary for the report)."""
-    from vsplan.optimize import optimize as run_optimize
-
     budget = _optimize_budget(sc)
-    lim = _limits(sc)
+    lim = limit_kwargs(sc)
     paths = list(plan.paths)
     results = []
     for i in info["ranking"][: budget["candidates"]]:
-        o = progress.task(f"optimising candidate {i}", run_optimize, model, cands[i], box, alpha=sc.alpha,
+        o = progress.task(f"optimising candidate {i}", optimize_trajectory, model, cands[i], box, alpha=sc.alpha,
                           beta=sc.beta, seed=sc.seed, max_evaluations=budget["max_evaluations"],
                           max_seconds=budget["max_seconds"], path=np.asarray(paths[i]), P0=sc.P0,
                           max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"],
@@ -599,8 +219,6 @@ def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, star
                           start_index: int, opt: Any) -> dict[str, str]:
     """optimized.png (the optimised trajectory beside the best candidate) and gains.png (the
     probability over alpha and beta for the optimised path)."""
-    from vsplan.optimize import probability_grid
-
     runs = [{"label": f"best RRT candidate {start_index}", "ee_mean": np.asarray(start_belief.ee_mean),
              "ee_cov": np.asarray(start_belief.ee_cov), "tau": sc.tau, "probability": start_prob},
             {"label": "optimised", "ee_mean": np.asarray(opt.belief.ee_mean), "ee_cov": np.asarray(opt.belief.ee_cov),
@@ -610,7 +228,7 @@ def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, star
     lb = np.log10([sc.beta, opt.beta])
     alphas = 10.0 ** np.linspace(la.min() - 2.0, la.max() + 2.0, 19)
     betas = 10.0 ** np.linspace(lb.min() - 2.0, lb.max() + 2.0, 17)
-    lim = _limits(sc)
+    lim = limit_kwargs(sc)
     kw = dict(seed=sc.seed, P0=sc.P0, max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
     grid = probability_grid(model, opt.trajectory, box, alphas, betas, **kw)
     # The two marked weights' own values on this path (they lie between the grid's points).
@@ -632,11 +250,7 @@ def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, 
     """The shipped robot models: name, dof, joint types and limits (rad or m). With ``urdf``
     (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf";
     a .xacro expanded safely unless ``trust_xacro`` (docs/security.md)."""
-    from vsplan import models
-
     if urdf is not None:
-        from vsplan import urdf as urdf_files
-
         return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path,
                                                                                     trust_xacro)})
 
@@ -653,8 +267,6 @@ def list_scenarios() -> dict:
     """The scenarios shipped in the package (``vsplan scenarios``): name, description, robot and
     output folder of each; any of them is a scenario argument by name and a start for
     :func:`init_scenario`."""
-    from vsplan import scenario as scenarios
-
     out = []
     for name in scenarios.shipped():
         sc = load(name)
@@ -668,8 +280,6 @@ def init_scenario(path: str | Path, start: str = "paper", force: bool = False) -
     ``start`` (see :func:`list_scenarios`) with its comments, renamed after the file and writing
     into its own output folder (``<stem>-output`` beside it), checked by loading it. An existing
     file is kept unless ``force``; the write is atomic."""
-    from vsplan import files, scenario as scenarios, toml_edit
-
     names = scenarios.shipped()
     if start not in names:
         raise ValueError(f"--from: expected a shipped scenario ({', '.join(names)}; vsplan scenarios), got {start!r}")
@@ -709,15 +319,15 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
     weights found (a ``# vsplan tracker:`` line that evaluate and validate read), scenario.toml
     has them as lqg.alpha and lqg.beta, plan.json["optimization"] says what each part gained,
     and optimized.png and gains.png show it."""
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed, candidates=candidates)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed, candidates=candidates)
     folder = _output(sc, output, "plan_optimize" if optimize else "plan", force)
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
     timing: dict[str, float] = {}
-    plan, info, cands, beliefs = _do_plan(sc, model, box, progress, check_runs=check)
+    plan, info, cands, beliefs = plan_candidates(sc, model, box, progress, check_runs=check)
     timing["plan"] = time.perf_counter() - t0
-    _, pred, _ = _predict(sc, model, box, cands[info["best"]], belief=beliefs[info["best"]])
+    _, pred, _ = predict(sc, model, box, cands[info["best"]], belief=beliefs[info["best"]])
     figs = _plan_figures(folder, sc, info, cands, beliefs)
     doc = _header("plan", sc, folder) | {"plan": info, "check": info["check"]}
     out_sc, q = sc, cands[info["best"]]
@@ -726,7 +336,7 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
         start_i, opt, summary = _do_optimize(sc, model, box, plan, info, cands, progress)
         timing["optimize"] = time.perf_counter() - t1
         out_sc, q = _with_tracker(sc, opt.alpha, opt.beta), opt.trajectory
-        _, opt_pred, _ = _predict(out_sc, model, box, q, belief=opt.belief)
+        _, opt_pred, _ = predict(out_sc, model, box, q, belief=opt.belief)
         doc["optimization"] = summary | {"start_prediction": pred, "truncation": opt_pred["truncation"],
                                          "final_std_mm": opt_pred["final_std_mm"]}
         pred = opt_pred
@@ -757,8 +367,8 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
     The trajectory must stay within the arm's joint limits and the scenario's joint speed
     and acceleration limits (the planner's defaults where it gives none), else ValueError
     names the row, the joint and the limit; ``check_limits=False`` evaluates it anyway."""
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed)
     if runs < 0:
         raise ValueError(f"runs: expected an integer >= 0, got {runs}")
     tracker = None
@@ -772,10 +382,10 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
         q = np.asarray(trajectory, dtype=float)
         source = "trajectory"
     model, box = sc.model(), sc.box()
-    _check_trajectory(sc, model, q, source, check_limits)
+    check_trajectory(sc, model, q, source, check_limits)
     folder = _output(sc, output, "evaluate", force)
     t0 = time.perf_counter()
-    belief, pred, steps = progress.task("predicting (LQG-MP)", _predict, sc, model, box, q, check_limits)
+    belief, pred, steps = progress.task("predicting (LQG-MP)", predict, sc, model, box, q, check_limits)
     doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred,
                                              "limits_checked": bool(check_limits)}
     if tracker is not None:
@@ -786,9 +396,9 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
         raise ValueError(f"check: expected an integer >= 0 (0: no closed-loop check), got {check_runs}")
     if runs > 0 or check_runs > 0:
         n = runs if runs > 0 else check_runs
-        sim = progress.task(f"Monte Carlo ({n} runs)", _simulate, sc, model, box, belief, n, sc.seed + 1,
+        sim = progress.task(f"Monte Carlo ({n} runs)", simulate_plan, sc, model, box, belief, n, sc.seed + 1,
                             False, check_limits, stoppable=True)
-        mc = _sim_summary(sim, sc.seed + 1)
+        mc = simulation_summary(sim, sc.seed + 1)
         if runs > 0:
             doc["montecarlo"] = mc
             points, rate = np.asarray(sim.final_positions), float(sim.success_rate)
@@ -816,8 +426,8 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
     """Predicted against simulated: plan (or read ``trajectory``), predict, then the
     closed-loop Monte Carlo on the full nonlinear system. A given trajectory is checked
     against the limits as in :func:`run_evaluate` (``check_limits=False`` to skip)."""
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed, runs=runs)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed, runs=runs)
     if sc.runs < 1:
         raise ValueError("runs: expected at least 1 Monte Carlo run to validate against, got 0")
     given = None if trajectory is None else report.read_trajectory(trajectory, sc.dof, sc.tau)
@@ -826,13 +436,13 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
         sc = _with_tracker(sc, tracker["alpha"], tracker["beta"])
     model, box = sc.model(), sc.box()
     if given is not None:
-        _check_trajectory(sc, model, given, str(trajectory), check_limits)
+        check_trajectory(sc, model, given, str(trajectory), check_limits)
     folder = _output(sc, output, "validate", force)
     t0 = time.perf_counter()
     doc = _header("validate", sc, folder)
     planned = None
     if given is None:
-        _, info, cands, beliefs = _do_plan(sc, model, box, progress)
+        _, info, cands, beliefs = plan_candidates(sc, model, box, progress)
         q = cands[info["best"]]
         planned = beliefs[info["best"]]
         doc["plan"] = info
@@ -841,11 +451,11 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
         doc["trajectory"] = str(trajectory)
         if tracker is not None:
             doc["tracker_from_trajectory"] = tracker
-    belief, pred, _ = _predict(sc, model, box, q, check_limits, belief=planned)
+    belief, pred, _ = predict(sc, model, box, q, check_limits, belief=planned)
     doc["limits_checked"] = bool(check_limits)
-    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, belief, sc.runs, sc.seed + 1,
+    sim = progress.task(f"Monte Carlo ({sc.runs} runs)", simulate_plan, sc, model, box, belief, sc.runs, sc.seed + 1,
                         True, check_limits, stoppable=True)
-    mc = _sim_summary(sim, sc.seed + 1)
+    mc = simulation_summary(sim, sc.seed + 1)
     doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
     _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
     figures.final_spread(folder / "final_spread.png", belief.ee_mean[-1], belief.ee_cov[-1], sc.box_center,
@@ -863,23 +473,19 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
 
 def _mc_check(pred: dict, mc: dict) -> dict:
     """A Monte Carlo of the scenario's tracker as the closed-loop check of a prediction (s.19)."""
-    import vsplan
-
     return {"runs": mc["runs"], "seed": mc["seed"], "successes": mc["successes"], "aborted": mc["aborted"],
             "success_rate": mc["success_rate"], "confidence_interval": list(mc["confidence_interval"]),
-            "predicted": pred["exact"], "agrees": bool(vsplan.prediction_agrees(pred["exact"], mc["success_rate"],
+            "predicted": pred["exact"], "agrees": bool(_core.prediction_agrees(pred["exact"], mc["success_rate"],
                                                                                  mc["runs"]))}
 
 
 def _agreement(pred: dict, mc: dict) -> dict:
     """Does the prediction agree with the simulation (the one rule, docs/method.md s.15)? And is
     it inside the simulated rate's 95 % interval?"""
-    import vsplan
-
     lo, hi = mc["confidence_interval"]
     rate, runs = float(mc["success_rate"]), int(mc["runs"])
-    return {"agrees": bool(vsplan._core.prediction_agrees(pred["exact"], rate, runs)),
-            "tolerance": float(vsplan._core.agreement_tolerance(pred["exact"], runs)),
+    return {"agrees": bool(_core.prediction_agrees(pred["exact"], rate, runs)),
+            "tolerance": float(_core.agreement_tolerance(pred["exact"], runs)),
             "exact_minus_simulated": pred["exact"] - mc["success_rate"],
             "truncation_minus_simulated": pred["truncation"] - mc["success_rate"],
             "exact_inside_interval": bool(lo <= pred["exact"] <= hi),
@@ -932,38 +538,34 @@ def _point_figures(folder: Path, sc: Scenario, model: Any, q: np.ndarray, doc: d
 def pbvs_pose_stats(model: Any, pred: Any, orientation: np.ndarray, step: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """(mean (6,), cov (6, 6)) of [position; rotation error about ``orientation``] of a PBVS
     prediction at ``step``: its joint covariance through the tool Jacobian (docs/method.md s.11)."""
-    import vsplan
-
     q = np.asarray(pred.q[step])
     X = np.asarray(pred.state_cov[step])
     J = np.asarray(model.robot.jacobian(q))
     T = np.asarray(model.robot.fk(q))
-    m6, c6 = vsplan._core.pose_moments(T[:3, :3], np.asarray(pred.ee_mean[step]), np.zeros(6), J @ X @ J.T,
+    m6, c6 = _core.pose_moments(T[:3, :3], np.asarray(pred.ee_mean[step]), np.zeros(6), J @ X @ J.T,
                                        orientation)
     return np.asarray(m6), np.asarray(c6)
 
 
 def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: bool) -> tuple[Any, Any, dict]:
-    import vsplan
-
     kw: dict[str, Any] = {}
     if sc.max_joint_speed is not None:
         kw["max_joint_speed"] = sc.max_joint_speed
-    pred = progress.task("predicting the PBVS loop", vsplan.predict_pbvs, model, sc.q_start, gain=sc.pbvs_gain,
+    pred = progress.task("predicting the PBVS loop", _core.predict_pbvs, model, sc.q_start, gain=sc.pbvs_gain,
                          steps=sc.pbvs_steps, P0=sc.P0, **kw)
     mean, cov = np.asarray(pred.ee_mean[-1]), np.asarray(pred.ee_cov[-1])
     p = {"steps": int(pred.steps), "converged_step": int(pred.converged_step),
          "truncation": float(pred.probability(box, method="truncation", model=model)),
          "exact": float(pred.probability(box, method="exact", seed=sc.seed, model=model)),
-         "pbvs_gain": sc.pbvs_gain} | _gaussian_summary(mean, cov)
+         "pbvs_gain": sc.pbvs_gain} | gaussian_summary(mean, cov)
     if box.has_angles:
         # The PBVS prediction's pose statistics at its end (docs/method.md s.11), scored in 6-D.
         m6, c6 = pbvs_pose_stats(model, pred, box.orientation)
-        flat = vsplan.ToleranceBox(box.center, box.half_width)
+        flat = _core.ToleranceBox(box.center, box.half_width)
         p |= {"exact_position": float(pred.probability(flat, method="exact", seed=sc.seed)),
               "truncation_position": float(pred.probability(flat, method="truncation")),
-              "exact": float(vsplan.success_probability(m6, c6, box, method="exact", seed=sc.seed)),
-              "truncation": float(vsplan.success_probability(m6, c6, box, method="truncation")),
+              "exact": float(_core.success_probability(m6, c6, box, method="exact", seed=sc.seed)),
+              "truncation": float(_core.success_probability(m6, c6, box, method="truncation")),
               "final_rotation_error_mean_rad": m6[3:],
               "final_rotation_error_std_rad": np.sqrt(np.clip(np.diag(c6)[3:], 0, None))}
     out: dict[str, Any] = {"prediction": p}
@@ -971,11 +573,11 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
     if sc.runs > 0:
         # Only what is reported is kept: the traces drawn and a bounded sample of end points
         # for the figures; the rate and the moments are over every run (README: memory).
-        sim = progress.task(f"Monte Carlo of PBVS ({sc.runs} runs)", vsplan.simulate_pbvs, model, sc.q_start, box,
+        sim = progress.task(f"Monte Carlo of PBVS ({sc.runs} runs)", _core.simulate_pbvs, model, sc.q_start, box,
                             sc.runs, seed=sc.seed + 2, gain=sc.pbvs_gain, steps=sc.pbvs_steps, threads=sc.threads,
                             keep_traces=sc.traces if traces else False, keep_runs=FIGURE_POINTS, P0=sc.P0,
                             stoppable=True, **kw)
-        out["montecarlo"] = _sim_summary(sim, sc.seed + 2)
+        out["montecarlo"] = simulation_summary(sim, sc.seed + 2)
     return pred, sim, out
 
 
@@ -985,8 +587,8 @@ def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path |
              progress: Progress | None = None) -> dict:
     """The plain PBVS loop from the start configuration: its predicted spread and success
     probability, and its Monte Carlo."""
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed, runs=runs)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed, runs=runs)
     folder = _output(sc, output, "pbvs", force)
     model, box = sc.model(), sc.box()
     t0 = time.perf_counter()
@@ -1012,26 +614,26 @@ def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path |
     the best (checked in closed loop, ``check`` runs: docs/method.md s.19), predict its spread,
     compare the plain PBVS loop, validate both by Monte Carlo; writes report.json, report.html,
     trajectory.csv, scenario.toml and the figures."""
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed, runs=runs, candidates=candidates)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed, runs=runs, candidates=candidates)
     folder = _output(sc, output, "demo", force)
     model, box = sc.model(), sc.box()
     timing: dict[str, float] = {}
     t0 = time.perf_counter()
-    plan, info, cands, beliefs = _do_plan(sc, model, box, progress, check_runs=check)
+    plan, info, cands, beliefs = plan_candidates(sc, model, box, progress, check_runs=check)
     timing["plan"] = time.perf_counter() - t0
     q = cands[info["best"]]
     t1 = time.perf_counter()
     # The plan's own belief of the chosen candidate: no second LQG pass.
-    belief, pred, steps = _predict(sc, model, box, q, belief=beliefs[info["best"]])
+    belief, pred, steps = predict(sc, model, box, q, belief=beliefs[info["best"]])
     timing["predict"] = time.perf_counter() - t1
     doc = _header("demo", sc, folder) | {"plan": info, "prediction": pred, "check": info["check"]}
     sim = None
     if sc.runs > 0:
         t1 = time.perf_counter()
-        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", _simulate, sc, model, box, belief, sc.runs, sc.seed + 1,
+        sim = progress.task(f"Monte Carlo ({sc.runs} runs)", simulate_plan, sc, model, box, belief, sc.runs, sc.seed + 1,
                             True, stoppable=True)
-        doc["montecarlo"] = _sim_summary(sim, sc.seed + 1)
+        doc["montecarlo"] = simulation_summary(sim, sc.seed + 1)
         doc["agreement"] = _agreement(pred, doc["montecarlo"])
         timing["montecarlo"] = time.perf_counter() - t1
     t1 = time.perf_counter()
@@ -1095,13 +697,13 @@ def _demo_optimize(sc: Scenario, model: Any, box: Any, plan: Any, info: dict, ca
     the result's own Monte Carlo (seed s + 4) with the tracker found, to confirm the gain."""
     start, opt, summary = _do_optimize(sc, model, box, plan, info, cands, progress)
     opt_sc = _with_tracker(sc, opt.alpha, opt.beta)
-    _, pred, _ = _predict(opt_sc, model, box, opt.trajectory, belief=opt.belief)
+    _, pred, _ = predict(opt_sc, model, box, opt.trajectory, belief=opt.belief)
     summary |= {"truncation": pred["truncation"], "final_std_mm": pred["final_std_mm"],
                 "trajectory": "trajectory_optimized.csv"}
     if sc.runs > 0:
-        sim = progress.task(f"Monte Carlo of the optimised trajectory ({sc.runs} runs)", _simulate, opt_sc, model,
+        sim = progress.task(f"Monte Carlo of the optimised trajectory ({sc.runs} runs)", simulate_plan, opt_sc, model,
                             box, opt.belief, sc.runs, sc.seed + 4, False, stoppable=True)
-        summary["montecarlo"] = _sim_summary(sim, sc.seed + 4)
+        summary["montecarlo"] = simulation_summary(sim, sc.seed + 4)
     return start, opt, summary
 
 
@@ -1150,28 +752,11 @@ def _shared_ylim(pairs: list, sc: Scenario) -> tuple[float, float]:
 # The probability map (docs/method.md s.17)
 
 
-def _map_plan_options(sc: Scenario) -> dict:
-    """The scenario's planner settings (planner, method, P0, visibility, the arm's limits): what
-    `vsplan plan` gives vsplan.plan and vsplan.probability_map gives each target's plan."""
-    kw: dict[str, Any] = dict(planner=sc.planner, method=sc.method, P0=sc.P0, limit_fraction=sc.limit_fraction)
-    if sc.require_visible_s > 0:
-        kw["require_visible_s"] = sc.require_visible_s
-    if sc.hold_s is not None:
-        kw["hold_s"] = sc.hold_s
-    if sc.max_joint_speed is not None:
-        kw["max_joint_speed"] = sc.max_joint_speed
-    if sc.max_joint_accel is not None:
-        kw["max_joint_accel"] = sc.max_joint_accel
-    return kw
-
-
 def _write_map_csv(path: Path, pm: Any) -> Path:
     """One row per target: index, position (mm), probability, reachable, the reason if not."""
     import csv
 
     reach = pm.reachable
-    from vsplan import files
-
     with files.atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["target", "x_mm", "y_mm", "z_mm", "probability", "reachable", "reason"])
@@ -1189,10 +774,8 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     """The probability map of the scenario's [map] targets (vsplan.probability_map): map.json,
     map.csv, the best target's trajectory (trajectory.csv), map.html with a heat map per slice of
     the grid and a 3-D view. ``force``: overwrite files and allow more than map.max_targets."""
-    from vsplan import mapping
-
-    progress = progress or _SILENT
-    sc = _scenario(scenario, seed=seed)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed)
     grid = mapping.grid_targets(sc, force=force)
     folder = _output(sc, output, "map", force)
     model, box = sc.model(), sc.box()
@@ -1202,17 +785,17 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     pm = progress.task(f"mapping {grid.targets.shape[0]} targets x {candidates} candidates", mapping.probability_map,
                        model, sc.q_start, box, grid.targets, candidates=candidates, seed=sc.seed, alpha=sc.alpha,
                        beta=sc.beta, scheduler=scheduler, threads=sc.threads, stoppable=True, counted=True,
-                       **_map_plan_options(sc))
+                       **plan_options(sc))
     pm.grid, pm.axes = grid.shape, grid.axes
     info = pm.to_dict() | {"orientation": grid.orientation, "best_rpy_deg": None}
-    files = ["map.json", "map.csv", "map.html", "scenario.toml"]
+    written = ["map.json", "map.csv", "map.html", "scenario.toml"]
     figs: dict[str, str] = {}
     if pm.best >= 0:
         R = pm.best_target[:3, :3]   # R = Rz(yaw) Ry(pitch) Rx(roll), the scenario's convention
         info["best_rpy_deg"] = np.degrees([np.arctan2(R[2, 1], R[2, 2]), np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)),
                                            np.arctan2(R[1, 0], R[0, 0])])
         report.write_trajectory(folder / "trajectory.csv", pm.best_trajectory, sc.tau)
-        files.insert(3, "trajectory.csv")
+        written.insert(3, "trajectory.csv")
         info["best_trajectory"] = {"file": "trajectory.csv", "steps": int(pm.best_trajectory.shape[0] - 1),
                                    "duration_s": float((pm.best_trajectory.shape[0] - 1) * sc.tau),
                                    "q_goal_rad": pm.best_trajectory[-1]}
@@ -1226,7 +809,7 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     figures.map_3d(folder / "map_3d.png", pm.positions, pm.probabilities, pm.best, pm.reachable,
                    start=np.asarray(model.robot.fk(sc.q_start))[:3, 3])
     figs["The targets in 3-D, coloured by predicted success probability"] = "map_3d.png"
-    files += list(figs.values())
+    written += list(figs.values())
     view3d, scripts = None, []
     try:
         path = None
@@ -1236,10 +819,10 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
         view3d = figures.map_view3d_html(pm.positions, pm.probabilities, pm.best, pm.reachable, best_path=path,
                                          start=np.asarray(model.robot.fk(sc.q_start))[:3, 3])
         scripts = [figures.write_plotlyjs(folder).name]
-        files += scripts
+        written += scripts
     except ImportError:   # plotly missing: the page has the static figures only
         pass
-    doc = _header("map", sc, folder) | {"map": info, "files": files,
+    doc = _header("map", sc, folder) | {"map": info, "files": written,
                                         "timing_s": {"total": time.perf_counter() - t0, "map": pm.timing_s["total"]}}
     doc = report.jsonable(doc)
     report.write_json(folder / "map.json", doc)
@@ -1259,15 +842,13 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
     times, beside the fixed first plan on the same arms (vsplan.simulate_replanning): replan.json
     (both success rates, every switch), the first plan's trajectory.csv and replan.png (when it
     switched). Seeds: the plans ``s``, the arms ``s + 1``."""
-    from vsplan import replanning
-
-    progress = progress or _SILENT
+    progress = progress or SILENT
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
-    sc = _scenario(scenario, seed=seed)
+    sc = resolve_scenario(scenario, seed=seed)
     folder = _output(sc, output, "replan", force)
     model, box = sc.model(), sc.box()
-    options = {k: v for k, v in _map_plan_options(sc).items() if k != "P0"}
+    options = {k: v for k, v in plan_options(sc).items() if k != "P0"}
     t0 = time.perf_counter()
     try:
         res = progress.task(f"re-planning Monte Carlo ({runs} runs)", replanning.simulate_replanning, model,

@@ -14,45 +14,15 @@ with faults to inject for tests: dropped frames, outliers, a frozen (stale) came
 
 from __future__ import annotations
 
-import abc
 from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["Arm", "MujocoArm", "SimulatedArm"]
+from vsplan import _core
+from vsplan.arm_base import Arm
+from vsplan.mujoco_arm import MujocoArm, MujocoSettings   # MuJoCo itself is imported on first use
 
-
-class Arm(abc.ABC):
-    """An arm with an eye-in-hand camera, as the online loop sees it.
-
-    Units: rad, rad/s, s; the measurement is the camera's pose6 of the target
-    ``[c_t_o (m); theta-u of c_R_o (rad)]``.
-    """
-
-    @property
-    @abc.abstractmethod
-    def period(self) -> float:
-        """The control period, s: one command is held for this long."""
-
-    @abc.abstractmethod
-    def joint_positions(self) -> np.ndarray:
-        """The joint positions the arm reports, (dof,) rad."""
-
-    @abc.abstractmethod
-    def target_measurement(self) -> np.ndarray | None:
-        """The camera's latest pose6 of the target (6,), or None when it has none."""
-
-    @abc.abstractmethod
-    def command_joint_velocities(self, qd: np.ndarray) -> None:
-        """Hold joint velocities ``qd`` (dof,) rad/s for the next period."""
-
-    @abc.abstractmethod
-    def stop(self) -> None:
-        """Bring the arm to rest; must be safe to call more than once."""
-
-    def prepare(self, q_start: np.ndarray) -> None:
-        """Called once by :func:`vsplan.execute` before the loop with the trajectory's start
-        configuration (dof,) rad. The default does nothing; a simulated arm places itself there."""
+__all__ = ["Arm", "MujocoArm", "MujocoSettings", "SimulatedArm"]
 
 
 def _steps(values: Iterable[int] | None, name: str) -> frozenset[int]:
@@ -114,8 +84,6 @@ class SimulatedArm(Arm):
                  measurement_noise: bool = True, dropout_rate: float = 0.0, outlier_rate: float = 0.0,
                  outlier_size: float = 0.2, dropout_steps=None, outlier_steps=None,
                  stale_from: int | None = None, target_offset=None) -> None:
-        from vsplan import _core
-
         if not isinstance(model, _core.Model):
             raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
         for name, v in (("seed", seed), ("run", run)):
@@ -229,12 +197,3 @@ class SimulatedArm(Arm):
         if not self._placed:
             raise RuntimeError("SimulatedArm: no start configuration; give q0 or call prepare(q_start) "
                                "(vsplan.execute does)")
-
-
-def __getattr__(name: str):
-    # The physics arm imports MuJoCo (an optional extra): only when asked for.
-    if name in ("MujocoArm", "MujocoSettings"):
-        from vsplan import mujoco_arm
-
-        return getattr(mujoco_arm, name)
-    raise AttributeError(f"module 'vsplan.arm' has no attribute {name!r}")

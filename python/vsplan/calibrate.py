@@ -39,7 +39,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from vsplan import files
+from vsplan import _core, files, toml_edit
+from vsplan.arm import SimulatedArm
+from vsplan.toml_edit import toml_value
 
 __all__ = [
     "JointCalibration",
@@ -196,8 +198,6 @@ class JointCalibration:
 
     def actuator_model(self):
         """The fitted actuator as a vsplan.Actuator (for vsplan.Model(..., actuator=))."""
-        from vsplan import _core
-
         if self.actuator == "integrator":
             return _core.Actuator("integrator")
         return _core.Actuator(self.actuator, [float(v) for v in self.time_constant_s])
@@ -542,8 +542,6 @@ def calibrate_camera(measurements: Sequence[np.ndarray], model: str = "paper", c
 def _calibrate_points(camera, mean, dev, nu, distance, angle, measured_std, counts) -> CameraCalibration:
     from scipy.stats import chi2
 
-    from vsplan import _core
-
     if not isinstance(camera, _core.PointCamera):
         raise ValueError(f"camera: expected the vsplan.PointCamera of the log (model='points'), got "
                          f"{type(camera).__name__}")
@@ -643,8 +641,6 @@ class _Group:
 
 
 def _calibrate_paper(nu, ss, distance, angle, measured_std, counts) -> CameraCalibration:
-    from vsplan import _core
-
     K = len(nu)
     if K < 3 or np.ptp(distance) <= 1e-3 * np.max(distance) or np.ptp(angle**2) <= 1e-6:
         raise ValueError(f"measurements: the paper model needs configurations at several distances and viewing angles "
@@ -901,8 +897,6 @@ def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(
 def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
     """Hold a :class:`vsplan.arm.SimulatedArm` still at each configuration and take ``repeats``
     measurements there: the list of (repeats, 6) arrays (and the CSV at ``path`` when given)."""
-    from vsplan.arm import SimulatedArm
-
     qs = np.asarray(configurations, dtype=float)
     if qs.ndim != 2 or qs.shape[1] != model.dof:
         raise ValueError(f"configurations: expected shape (K, {model.dof}), got {qs.shape}")
@@ -929,8 +923,6 @@ def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: f
     that many motions, each from rest at q_start with its own noise (run k of ``seed``), one after
     the other: (q_measured, qd_commanded (N, dof; each motion's last command 0), segments (N,)),
     and the CSV at ``path`` has a segment column."""
-    from vsplan.arm import SimulatedArm
-
     if int(periods) < 1:
         raise ValueError(f"periods: expected at least 1, got {periods}")
     if int(motions) < 1:
@@ -965,12 +957,10 @@ def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: f
 
 
 def _fragment(values: dict[str, dict[str, Any]]) -> str:
-    from vsplan.scenario import _toml_value
-
     out = []
     for sec, kv in values.items():
         out.append(f"[{sec}]")
-        out.extend(f"{k} = {_toml_value(v)}" for k, v in kv.items())
+        out.extend(f"{k} = {toml_value(v)}" for k, v in kv.items())
     return "\n".join(out) + "\n"
 
 
@@ -981,8 +971,6 @@ def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bo
     changed keys). The TOML document is edited, not its lines (vsplan.toml_edit.set_keys): a key
     that is there with another value is replaced only with ``force``, and what cannot be edited
     faithfully is refused; ValueError naming the file, the key and the line."""
-    from vsplan import toml_edit
-
     flat = {(sec, key): v for sec, kv in values.items() for key, v in kv.items()}
     return toml_edit.set_keys(text, flat, force=force, source=source)
 

@@ -14,11 +14,12 @@ import argparse
 import math
 import os
 import sys
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from vsplan import api, report
+from vsplan import _core, api, calibrate, files, report, scenario, urdf
 from vsplan.scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -63,10 +64,8 @@ def _runs(p: argparse.ArgumentParser, help_: str, default: int | None = None) ->
 
 
 def build_parser() -> argparse.ArgumentParser:
-    import vsplan
-
     p = _Parser(prog="vsplan", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--version", action="version", version=f"vsplan {vsplan.__version__}")
+    p.add_argument("--version", action="version", version=f"vsplan {_core.__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     d = sub.add_parser("demo", help="the paper's capture experiment end to end, with a report",
@@ -454,10 +453,6 @@ def _cmd_replan(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from vsplan import calibrate, files, scenario
-
     if args.figure:   # before any work: the no-overwrite rule of every output (--force replaces)
         files.check_output(args.figure, args.force)
     if args.write:
@@ -514,12 +509,10 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from vsplan.experiment import run_experiment
-
     _check_count("runs", args.runs, 1)
     if args.workers is not None:
         _check_count("workers", args.workers, 1)
-    doc = run_experiment(args.scenario, runs=args.runs, arm=args.arm, seed=args.seed, output=args.output,
+    doc = api.run_experiment(args.scenario, runs=args.runs, arm=args.arm, seed=args.seed, output=args.output,
                          workers=args.workers, force=args.force, progress=_progress(args))
 
     def human(d: dict) -> None:
@@ -604,8 +597,6 @@ def _cmd_models_urdf(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from vsplan import urdf
-
     seed = getattr(args, "seed", None)
     if seed is not None and not 0 <= seed <= 2**63 - 1:   # the option's fault, not the scenario file's
         print(f"vsplan {args.command}: error: --seed: expected an integer from 0 to {2**63 - 1}, got {seed}",
@@ -620,8 +611,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         if isinstance(e, OSError) and msg.startswith("[Errno"):   # the cause in words, with the file
-            from vsplan import files
-
             msg = files.os_error_message(e) if e.filename else (e.strerror or msg)
         print(f"vsplan {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -40,7 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from vsplan.arm import Arm
+from vsplan import files
+from vsplan.arm_base import Arm
+from vsplan.control import Controller
 
 __all__ = ["ExecutionLog", "WatchdogTripped", "execute"]
 
@@ -124,8 +126,6 @@ class ExecutionLog:
         path = Path(path)
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path}: exists; not overwritten (pass overwrite=True)")
-        from vsplan import files
-
         with files.atomic_open(path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(self.columns())
@@ -228,13 +228,13 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
             start_tolerance: float | None = None, raise_on_watchdog: bool = False,
             clock: Callable[[], float] = time.perf_counter,
             sleep: Callable[[float], None] = time.sleep) -> ExecutionLog:
-    """Run ``controller`` (a vsplan.CaptureController, or a vsplan.PbvsController for plain PBVS, at
-    t = 0) on ``arm`` until done.
+    """Run ``controller`` (any vsplan.control.Controller at t = 0: a vsplan.CaptureController, a
+    vsplan.ReplanningController, or a vsplan.PbvsController for plain PBVS) on ``arm`` until done.
 
     Parameters
     ----------
     arm : vsplan.arm.Arm
-    controller : vsplan.CaptureController
+    controller : vsplan.control.Controller
     realtime : bool
         Pace the loop at ``arm.period`` (sleep to each deadline) and watch for missed periods.
         Off (the default, for simulated arms) runs the periods back to back.
@@ -262,17 +262,11 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
     or not finite are such an error, at once. Ctrl-C (KeyboardInterrupt) stops the arm and
     returns the log with stop_reason ``"interrupted"``.
     """
-    from vsplan import _core
-
     if not isinstance(arm, Arm):
         raise ValueError(f"arm: expected a vsplan.arm.Arm, got {type(arm).__name__}")
-    from vsplan.experiment import PbvsController
-
-    from vsplan.replanning import ReplanningController
-
-    if not isinstance(controller, (_core.CaptureController, PbvsController, ReplanningController)):
-        raise ValueError(f"controller: expected a vsplan.CaptureController, a vsplan.ReplanningController or a "
-                         f"vsplan.PbvsController, got {type(controller).__name__}")
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller: expected a vsplan.control.Controller (vsplan.CaptureController, "
+                         f"vsplan.ReplanningController, vsplan.PbvsController), got {type(controller).__name__}")
     if controller.t != 0 or controller.aborted:
         raise ValueError(f"controller: expected a controller at t = 0 (call reset()), got t = {controller.t}"
                          f"{' (aborted)' if controller.aborted else ''}")

@@ -33,94 +33,20 @@ from typing import Any
 
 import numpy as np
 
-from vsplan import files, report
-from vsplan.scenario import Scenario
+from vsplan import _core, files, report
+from vsplan.calibrate import CAMERA_NAMES, PAPER_PARAMETERS, calibrate_camera, calibrate_joints
+from vsplan.control import PbvsController
+from vsplan.execution import execute
+from vsplan.mujoco_arm import MujocoArm, MujocoSettings, tag_in_view
+from vsplan.pipeline import SILENT, plan_candidates, predict, resolve_scenario
+from vsplan.scenario import Scenario, loads
+from vsplan.stats import wilson_interval
 
-__all__ = ["PbvsController", "run_experiment", "wilson_interval", "EXPERIMENT_FILES"]
+__all__ = ["PbvsController", "run_experiment", "wilson_interval", "EXPERIMENT_FILES"]   # PbvsController: vsplan.control; wilson_interval: vsplan.stats
 
 EXPERIMENT_FILES = ["experiment.json", "report.html", "trajectory.csv", "scenario.toml", "tube.png",
                     "pbvs_tube.png", "final_spread.png", "comparison.png", "calibration_camera.png",
                     "calibration_joints.png", "camera_frames.png", "capture.gif"]
-
-
-def wilson_interval(successes: int, runs: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (the same as the Monte Carlo's)."""
-    if runs <= 0:
-        return (0.0, 1.0)
-    p = successes / runs
-    d = 1.0 + z * z / runs
-    c = (p + z * z / (2 * runs)) / d
-    h = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / d
-    return (0.0 if successes == 0 else max(0.0, c - h), 1.0 if successes == runs else min(1.0, c + h))
-
-
-class PbvsController:
-    """The plain PBVS law (:class:`vsplan.PbvsLaw`, the law of :func:`vsplan.predict_pbvs`) as a
-    controller for :func:`vsplan.execute`: each period the command for the measured pose6 at
-    the arm's encoder joints; zero velocity when there is no measurement. Done after ``steps``
-    periods or at convergence.
-    """
-
-    def __init__(self, model: Any, arm: Any, q_start: np.ndarray, gain: float = 0.5, steps: int = 200,
-                 max_joint_speed: np.ndarray | None = None, *, unlimited: bool = False) -> None:
-        from vsplan import _core
-
-        if max_joint_speed is None and not unlimited:
-            # The robot description's limits (a URDF's <limit velocity>), as CaptureController.
-            max_joint_speed = model.robot.joint_speed_limits
-        if max_joint_speed is None and not unlimited:
-            raise ValueError("max_joint_speed: none given, and the robot description gives none; the controller "
-                             "drives an arm: give the arm's limit (Scenario.motion_limits()[0]), or unlimited=True "
-                             "to run without (simulation only)")
-
-        self._law_args = dict(gain=gain, steps=steps, max_joint_speed=max_joint_speed)
-        self._model = model
-        self._law = _core.PbvsLaw(model, **self._law_args)
-        self._arm = arm
-        self.dof = int(model.dof)
-        self.tau = float(model.tau)
-        self.steps = int(steps)
-        q = np.asarray(q_start, dtype=float)
-        if q.shape != (self.dof,):
-            raise ValueError(f"q_start: expected shape ({self.dof},), got {q.shape}")
-        self.q_nominal = q[None, :].copy()
-        self.reset()
-
-    def reset(self) -> None:
-        self._law = __import__("vsplan")._core.PbvsLaw(self._model, **self._law_args)
-        self.t = 0
-        self.converged = False
-        self.aborted = False
-        self.rejected = 0
-        self.last_flags = 0
-        self.last_mahalanobis2 = 0.0
-        self.last_status = {"rejected": False, "invalid": False}
-        self.estimate = np.zeros(self.dof)
-
-    @property
-    def done(self) -> bool:
-        return self.converged or self.t >= self.steps
-
-    @property
-    def finished(self) -> bool:
-        """Nothing more to send (PBVS does not abort: the same as done)."""
-        return self.done
-
-    def step(self, z: np.ndarray | None) -> np.ndarray:
-        if self.done:
-            return np.zeros(self.dof)
-        self.t += 1
-        if z is None:
-            return np.zeros(self.dof)
-        zz = np.asarray(z, dtype=float)
-        if zz.shape != (6,) or not np.all(np.isfinite(zz)):
-            self.rejected += 1
-            self.last_status = {"rejected": False, "invalid": True}
-            return np.zeros(self.dof)
-        self.last_status = {"rejected": False, "invalid": False}
-        qd, conv = self._law.command(np.asarray(self._arm.joint_positions(), dtype=float), zz)
-        self.converged = bool(conv)
-        return np.asarray(qd, dtype=float)
 
 
 # --------------------------------------------------------------------------------------
@@ -167,12 +93,10 @@ def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, 
     Returns {"camera", "joints", "logs", ...}: the fits as vsplan calibrate reports them (camera
     k_xy, ..., floor_t_m, floor_r_rad; joints joint_noise_std_rad, servo_time_constant_s; each
     with its 95 % interval <name>_ci[_<unit>]), and the logs themselves."""
-    import vsplan
-
     rng = np.random.default_rng(np.random.SeedSequence([seed, 10]))
     arm.reset(int(rng.integers(2**31)))
     robot, target = arm.robot, arm.target
-    ref_cam = vsplan.EyeInHandCamera(arm.hand_eye, vsplan.CameraNoise())
+    ref_cam = _core.EyeInHandCamera(arm.hand_eye, _core.CameraNoise())
     centres = _calibration_centres(sc, arm, poses, rng)
     if len(centres) < 3:
         raise ValueError("camera calibration: the tag was detected at fewer than 3 static poses between the start "
@@ -225,85 +149,38 @@ def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, 
 def _fit_joints(Q: np.ndarray, U: np.ndarray, tau: float, segments: np.ndarray) -> dict:
     """The arm's actuator and per-joint motion noise, by vsplan.calibrate_joints (docs/method.md
     s.20: every actuator model fitted, the one the log supports chosen)."""
-    from vsplan.calibrate import calibrate_joints
-
     cal = calibrate_joints(Q, U, tau, segments=segments)
     return cal.to_dict() | {"method": "vsplan.calibrate_joints"}   # the names of `vsplan calibrate joints`
 
 
 def _actuator(joints: dict) -> Any:
-    """The calibrated actuator (vsplan.Actuator) of a _fit_joints result."""
-    import vsplan
-
+    """The calibrated actuator (_core.Actuator) of a _fit_joints result."""
     if joints.get("actuator", "integrator") == "integrator":
-        return vsplan.Actuator("integrator")
-    return vsplan.Actuator(joints["actuator"], [float(v) for v in joints["servo_time_constant_s"]])
+        return _core.Actuator("integrator")
+    return _core.Actuator(joints["actuator"], [float(v) for v in joints["servo_time_constant_s"]])
 
 
-_NOISE_KEYS = ("k_xy", "k_z", "k_rxy", "k_rz", "floor_t", "floor_r")
+
 
 
 def camera_noise(camera: dict) -> dict[str, float]:
     """The CameraNoise keyword arguments of a camera fit (calibrate_on_arm's ``"camera"``, named
     as in JSON: k_xy, ..., floor_t_m, floor_r_rad)."""
-    from vsplan.calibrate import CAMERA_NAMES
-
-    return {k: float(camera[CAMERA_NAMES[k]]) for k in _NOISE_KEYS}
-
-
-def _paper_stds(params: np.ndarray, d: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    k_xy, k_z, k_rxy, k_rz, f_t, f_r = params
-    a2 = phi**2
-    return np.stack([k_xy * d + f_t, k_xy * d + f_t, k_z * d + f_t, k_rxy * a2 + f_r, k_rxy * a2 + f_r,
-                     k_rz * a2 + f_r], axis=1)
+    return {k: float(camera[CAMERA_NAMES[k]]) for k in PAPER_PARAMETERS}
 
 
 def _fit_camera(measurements: list[np.ndarray]) -> dict:
-    """The paper model's coefficients, maximum likelihood from the spread at each static pose
-    (docs/method.md s.1: stds k_xy d + floor_t, k_z d + floor_t, k_rxy phi^2 + floor_r, ...)."""
-    import vsplan
-    from vsplan.calibrate import CAMERA_NAMES, interval_name
-
-    if hasattr(vsplan, "calibrate_camera"):
-        cal = vsplan.calibrate_camera(measurements, model="paper")
-        return cal.to_dict() | {"method": "vsplan.calibrate_camera"}   # the names of `vsplan calibrate camera`
-    from scipy import optimize
-
-    d = np.array([np.linalg.norm(m[:, :3].mean(axis=0)) for m in measurements])
-    phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / max(np.linalg.norm(m[:, :3].mean(axis=0)), 1e-12),
-                                            -1, 1))) for m in measurements])
-    centred = [m - m.mean(axis=0) for m in measurements]
-    n_k = np.array([m.shape[0] for m in measurements], dtype=float)
-    ss = np.array([np.sum(c**2, axis=0) for c in centred])        # (K, 6)
-    dof_k = n_k - 1.0                                               # the mean is fitted per pose
-
-    def nll(logp: np.ndarray) -> float:
-        s = _paper_stds(np.exp(logp), d, phi)
-        return float(np.sum(dof_k[:, None] * np.log(s) + ss / (2 * s * s)))
-
-    sd = np.sqrt(ss / dof_k[:, None]).mean(axis=0)
-    start = np.log(np.maximum([sd[0] / d.mean() * 0.5, sd[2] / d.mean() * 0.5, 1e-4, 1e-4,
-                               sd[:3].min() * 0.5, sd[3:].min() * 0.5], 1e-9))
-    best = optimize.minimize(nll, start, method="Nelder-Mead", options={"maxiter": 20000, "xatol": 1e-7, "fatol": 1e-10})
-    best = optimize.minimize(nll, best.x, method="BFGS")
-    p = np.exp(best.x)
-    # Wald intervals on the log parameters from BFGS's inverse Hessian.
-    se = np.sqrt(np.clip(np.diag(np.asarray(best.hess_inv)), 0, None))
-    fit: dict[str, Any] = {"model": "paper"}
-    for i, k in enumerate(_NOISE_KEYS):
-        fit[CAMERA_NAMES[k]] = float(p[i])
-        fit[interval_name(CAMERA_NAMES[k])] = [float(p[i] * math.exp(-1.96 * se[i])), float(p[i] * math.exp(1.96 * se[i]))]
-    return fit | {"method": "maximum likelihood (log parameters), Wald intervals", "distance_m": d, "angle_rad": phi,
-                  "measured_std": np.sqrt(ss / dof_k[:, None])}
+    """The paper model's coefficients fitted by vsplan.calibrate_camera (docs/method.md s.1: stds
+    k_xy d + floor_t, k_z d + floor_t, k_rxy phi^2 + floor_r, ...), named as `vsplan calibrate camera`."""
+    cal = calibrate_camera(measurements, model="paper")
+    return cal.to_dict() | {"method": "vsplan.calibrate_camera"}
 
 
 def calibrated_model(sc: Scenario, robot: Any, calibration: dict) -> Any:
     """The scenario's model with the calibrated camera noise and joint noise."""
-    import vsplan
-
-    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**camera_noise(calibration["camera"])))
+    cam = _core.EyeInHandCamera(sc.hand_eye, _core.CameraNoise(**camera_noise(calibration["camera"])))
     std = np.maximum(np.asarray(calibration["joints"]["joint_noise_std_rad"], dtype=float), 1e-7)
-    return vsplan.Model(robot, cam, sc.target, std, sc.tau, actuator=_actuator(calibration["joints"]))
+    return _core.Model(robot, cam, sc.target, std, sc.tau, actuator=_actuator(calibration["joints"]))
 
 
 # --------------------------------------------------------------------------------------
@@ -342,25 +219,18 @@ def _angles_text(sc: dict) -> str:
 
 
 def _job_scenario(job: _Job) -> Scenario:
-    from vsplan.scenario import loads
-
     return loads(job.scenario_toml, source=job.source)
 
 
 def _job_model(job: _Job, robot: Any, sc: Scenario) -> Any:
     """The calibrated model a job's runs are predicted with: its camera noise, joint noise and actuator."""
-    import vsplan
-
-    cam = vsplan.EyeInHandCamera(sc.hand_eye, vsplan.CameraNoise(**job.noise))
+    cam = _core.EyeInHandCamera(sc.hand_eye, _core.CameraNoise(**job.noise))
     kind, tc = job.actuator
-    return vsplan.Model(robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau,
+    return _core.Model(robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau,
                         actuator=_actuator({"actuator": kind, "servo_time_constant_s": tc}))
 
 
 def _worker_init(job: _Job) -> None:
-    from vsplan.mujoco_arm import MujocoArm
-    import vsplan
-
     sc = _job_scenario(job)
     arm = MujocoArm(sc, seed=0, settings=job.settings)
     model = _job_model(job, arm.robot, sc)
@@ -378,22 +248,18 @@ def _pool_worker_init(job: _Job) -> None:
 
 
 def _one_run(kind: str, k: int) -> dict:
-    import vsplan
-
     arm, model, job, box, sc = (_WORKER[k] for k in ("arm", "model", "job", "box", "scenario"))
     entropy = [job.seed, 1 if kind == "planned" else 2, k]
     arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
     P0 = np.diag(np.maximum(job.joint_std, 1e-7) ** 2)
     if kind == "planned":
         # The tracker that was predicted: the scenario's limits, gate and abort with the calibrated P0.
-        from vsplan import api
-
-        controller = vsplan.CaptureController(model, job.q_traj, settings=api.tracker_settings(sc).replace(P0=P0))
+        controller = _core.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(P0=P0))
     else:
         controller = PbvsController(model, arm, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps,
                                     max_joint_speed=sc.motion_limits()[0])
     t0 = time.perf_counter()
-    log = vsplan.execute(arm, controller, max_stale=job.max_stale)
+    log = execute(arm, controller, max_stale=job.max_stale)
     elapsed = time.perf_counter() - t0
     p = arm.true_tool_pose()[:3, 3].copy()
     # The success test of the box that was predicted: the pose (6-D) where the box limits angles.
@@ -498,16 +364,12 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
     runs, success_rate, confidence_interval}), the same under ``report["pbvs"]``, and
     ``report["calibration"]``.
     """
-    import vsplan
-    from vsplan import api
-    from vsplan.mujoco_arm import MujocoArm, MujocoSettings, tag_in_view
-
     if arm != "mujoco":
         raise ValueError(f"arm: expected 'mujoco' (the physics arm), got {arm!r}")
     if not isinstance(runs, (int, np.integer)) or isinstance(runs, bool) or runs < 1:
         raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
-    progress = progress or api._SILENT
-    sc = api._scenario(scenario, seed=seed)
+    progress = progress or SILENT
+    sc = resolve_scenario(scenario, seed=seed)
     workers = _default_workers(runs) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
@@ -562,7 +424,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
                             motion__actuator=cal["joints"]["actuator"],
                             motion__servo_time_constant_s=(None if cal["joints"]["actuator"] == "integrator" else
                                                            [float(v) for v in cal["joints"]["servo_time_constant_s"]]))
-        plan, info, cands, beliefs = api._do_plan(sc_cal, model, box, progress)
+        plan, info, cands, beliefs = plan_candidates(sc_cal, model, box, progress)
         # The camera model of the plan has no field of view: keep the candidates that hold the
         # tag in the image all the way, and take the most likely of those.
         in_view = [all(tag_in_view(robot, sc.hand_eye, sc.target, settings, q) for q in c) for c in cands]
@@ -574,12 +436,12 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         info["best"] = ranked[0]
         info["tag_in_view"] = in_view
         q_traj = cands[info["best"]]
-        belief, pred, steps = api._predict(sc_cal, model, box, q_traj)
+        belief, pred, steps = predict(sc_cal, model, box, q_traj)
         del steps
         kw: dict[str, Any] = {}
         if sc.max_joint_speed is not None:
             kw["max_joint_speed"] = sc.max_joint_speed
-        pb_pred = vsplan.predict_pbvs(model, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps, P0=P0, **kw)
+        pb_pred = _core.predict_pbvs(model, sc.q_start, gain=sc.pbvs_gain, steps=sc.pbvs_steps, P0=P0, **kw)
         pb_exact = float(pb_pred.probability(box, method="exact", seed=sc.seed))
         timing["plan_and_predict"] = time.perf_counter() - t0
 
@@ -588,7 +450,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         for q in (q_traj[len(q_traj) // 2], q_traj[-1]):
             the_arm.place(q)
             img = the_arm.camera_image(noise=True, full=True)
-            det = [d for d in the_arm._detector.detect(img) if d.id == settings.tag_id]
+            det = the_arm.detect(img)
             frames_shown.append((img, det[0] if det else None))
     finally:
         the_arm.close()
@@ -717,11 +579,12 @@ def _calibration_figures(folder: Path, cal: dict) -> None:
     phi = np.array([math.acos(float(np.clip(m[:, 2].mean() / np.linalg.norm(m[:, :3].mean(axis=0)), -1, 1)))
                     for m in ms])
     sd = np.array([m.std(axis=0, ddof=1) for m in ms])
-    p = np.array(list(camera_noise(cal["camera"]).values()))
-    # The paper model's position stds depend on the distance alone, its rotation stds on the angle alone.
+    noise = _core.CameraNoise(**camera_noise(cal["camera"]))
+    # The paper model's position stds depend on the distance alone, its rotation stds on the angle
+    # alone: the engine's CameraNoise.stds (docs/method.md s.1; any d > 0 for the rotation terms).
     F.calibration_camera(folder / "calibration_camera.png", d, phi, sd,
-                         position_std=lambda dd: _paper_stds(p, dd, np.zeros_like(dd))[:, :3],
-                         rotation_std=lambda ph: _paper_stds(p, np.zeros_like(ph), ph)[:, 3:])
+                         position_std=lambda dd: np.array([np.asarray(noise.stds(x, 0.0))[:3] for x in dd]),
+                         rotation_std=lambda ph: np.array([np.asarray(noise.stds(1.0, x))[3:] for x in ph]))
     j = cal["joints"]
     F.calibration_joints(folder / "calibration_joints.png", j["joint_noise_std_rad"], j["joint_noise_std_ci_rad"],
                          j["periods"])
@@ -731,16 +594,13 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
     """Run 0 of the planned trajectory again, seen from outside, as an animated GIF."""
     from PIL import Image
 
-    import vsplan
-    from vsplan.mujoco_arm import MujocoArm
-
     arm = MujocoArm(sc, seed=0, settings=settings)
     images: list = []
     try:
         entropy = [job.seed, 1, 0]
         arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
         model = _job_model(job, arm.robot, sc)
-        controller = vsplan.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(
+        controller = _core.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(
             P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2)))
 
         every = max(1, int(round(0.1 / sc.tau)))

@@ -58,6 +58,8 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
 
+from vsplan import files  # noqa: E402
+
 __all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
            "write_plotlyjs", "view3d_html", "view3d_figure", "zoomed_scene", "scene_view", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
@@ -73,8 +75,6 @@ DPI = 110
 
 
 def _save(fig, path: str | Path) -> Path:
-    from vsplan import files
-
     path = Path(path)
     try:
         files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
@@ -988,8 +988,6 @@ def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
     js = get_plotlyjs()
     path = Path(folder) / name
     if os.path.islink(path) or not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
-        from vsplan import files
-
         files.write_atomic(path, js)
     return path
 

@@ -20,6 +20,8 @@ import tempfile
 from pathlib import Path
 from typing import IO, Callable, Iterator, Union
 
+from vsplan import _core
+
 __all__ = ["MAX_URDF_BYTES", "MAX_LOG_BYTES", "OutputExists", "read_bytes", "read_text", "atomic_open",
            "write_atomic", "save_figure", "check_output", "os_error_message"]
 
@@ -36,8 +38,6 @@ def read_bytes(path: str | os.PathLike, what: str, max_bytes: int) -> bytes:
     """The bytes of a regular file of at most ``max_bytes``; ValueError naming the file (and
     what it should have been) otherwise: missing, a folder, a FIFO/device/socket, too large,
     unreadable."""
-    from vsplan import _core
-
     return _core.read_regular_file(os.fspath(path), what, int(max_bytes))
 
 

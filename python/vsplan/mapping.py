@@ -28,6 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from vsplan import _core
+from vsplan.scenario import ScenarioError
+from vsplan.stats import splitmix64
 
 __all__ = ["ProbabilityMap", "probability_map", "target_seed", "grid_targets", "MapGrid",
            "DEFAULT_CONNECT_TIMEOUT_S", "MAP_IK_ATTEMPTS"]
@@ -42,21 +44,11 @@ MAX_GRID_TARGETS = 1_000_000
 #: Seeded inverse-kinematics starts per target (vsplan.plan's ik_attempts; the plan's default is 32).
 MAP_IK_ATTEMPTS = 16
 
-_MASK64 = (1 << 64) - 1
-
-
-def _splitmix64(x: int) -> int:
-    x = (x + 0x9E3779B97F4A7C15) & _MASK64
-    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
-    return x ^ (x >> 31)
-
-
 def target_seed(seed: int, k: int) -> int:
     """The planner seed of target ``k`` of a map with seed ``seed`` (docs/method.md s.17): a
     splitmix64 hash of both, so that it depends on nothing else (not the order, the chunk or the
     worker that plans it). A 63-bit non-negative integer."""
-    return _splitmix64(_splitmix64(int(seed) ^ 0x6D61705F73656564) + int(k)) >> 1
+    return splitmix64(splitmix64(int(seed) ^ 0x6D61705F73656564) + int(k)) >> 1
 
 
 # --------------------------------------------------------------------------------------
@@ -653,8 +645,6 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
     explicit positions_mm list. Orientation "fixed": the scenario target's rotation; "facing":
     the target's z axis (the tool's, at capture) towards facing_point_mm. More than
     map.max_targets grid targets are refused unless ``force``. ScenarioError naming the key."""
-    from vsplan.scenario import ScenarioError
-
     m = dict(sc.raw.get("map", {}))
     lines = getattr(sc.table, "lines", {}) if sc.table is not None else {}
 

@@ -31,7 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from vsplan.arm import Arm
+from vsplan import _core
+from vsplan.arm_base import Arm
+from vsplan.scenario import Scenario, load
 
 __all__ = ["MujocoArm", "MujocoSettings", "MujocoUnavailable", "import_mujoco", "tag_in_view"]
 
@@ -270,8 +272,6 @@ def chain_geometry(robot: Any) -> ChainGeometry:
 def build_spec(mujoco: Any, robot: Any, hand_eye: np.ndarray, target: np.ndarray, settings: MujocoSettings,
                tau: float) -> Any:
     """The MjSpec of the arm, its camera and the tagged target (see the module docstring)."""
-    from vsplan import _core
-
     geo = chain_geometry(robot)
     dof = len(geo.types)
     spec = mujoco.MjSpec()
@@ -408,8 +408,6 @@ def tag_in_view(robot: Any, hand_eye: np.ndarray, target: np.ndarray, settings: 
 
 
 def _scenario(scenario: Any):
-    from vsplan.scenario import Scenario, load
-
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, (str, Path)):
@@ -476,7 +474,6 @@ class MujocoArm(Arm):
         self._scene_option.geomgroup[:] = 0
         self._scene_option.geomgroup[0] = 1
         self._scene_option.sitegroup[:] = 0
-        from vsplan import _core
 
         px, py, u0, v0 = self.settings.intrinsics
         self.intrinsics = (px, py, u0, v0, self.settings.image_width, self.settings.image_height)
@@ -585,12 +582,18 @@ class MujocoArm(Arm):
         if img.size == 0:
             self.last_detection = None
             return None
-        found = [d for d in self._detector.detect(img, self.last_origin) if d.id == int(self.settings.tag_id)]
+        found = self.detect(img, self.last_origin)
         self.last_detection = found[0] if found else None
         if not found:
             return None
         self.detections += 1
         return _pose6(np.asarray(found[0].cTo))
+
+    def detect(self, image: np.ndarray, origin: tuple[int, int] = (0, 0)) -> list:
+        """The arm's tag (settings.tag_id) in a camera image (``origin``: the image's top-left
+        pixel in the full image, for a window): the detector's vsplan.TagDetection list, empty
+        when it is not found."""
+        return [d for d in self._detector.detect(image, origin) if d.id == int(self.settings.tag_id)]
 
     def command_joint_velocities(self, qd) -> None:
         u = np.asarray(qd, dtype=float)

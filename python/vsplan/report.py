@@ -18,7 +18,7 @@ __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "r
            "write_html", "write_map_html", "OutputExists", "check_writable", "append_tracker", "read_tracker"]
 
 
-from vsplan import files
+from vsplan import _core, files
 from vsplan.files import OutputExists  # noqa: E402  (one class: an output that may not be written)
 
 
@@ -77,10 +77,8 @@ def versions() -> dict[str, str]:
     import matplotlib
     import scipy
 
-    import vsplan
-
     return {
-        "vsplan": vsplan.__version__,
+        "vsplan": _core.__version__,
         "numpy": np.__version__,
         "scipy": scipy.__version__,
         "matplotlib": matplotlib.__version__,
@@ -155,8 +153,6 @@ def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
     angles in rad, with or without a time column) -> (l+1, dof). A time column must step by
     ``tau``. The engine's reader, the one the C interface uses: a first row none of whose cells
     is a number is the header; ValueError names the file and the line."""
-    from vsplan import _core
-
     return np.asarray(_core.read_trajectory_csv(str(path), int(dof), float(tau)))
 
 

@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from vsplan import _core
+from vsplan import _core, files, models, urdf
+from vsplan.toml_edit import toml_key, toml_value
 
 __all__ = [
     "SCHEMA",
@@ -95,15 +96,15 @@ SCHEMA: dict[str, dict[str, Key]] = _read_schema()
 def _engine_default(where: str) -> str:
     """The engine's default named by a schema entry, in file units, for the README."""
     if where.startswith("CameraNoise."):
-        return _toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
+        return toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
     if where == "TrackerSettings.gate_probability":
-        return f"{_toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
+        return f"{toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
     if where == "TrackerSettings.abort_deviation":
-        return f"{_toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
+        return f"{toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
     if where.startswith("MotionLimits.defaults."):
         vel, acc = _core.default_motion_limits(1)
         v = vel if where.endswith("max_joint_speed") else acc
-        return f"{_toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
+        return f"{toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
     return f"engine: {where}"
 
 
@@ -119,7 +120,7 @@ def schema_markdown() -> str:
             if k.required:
                 d = "required"
             elif k.default is not None:
-                d = _toml_value(k.default)
+                d = toml_value(k.default)
             elif k.engine_default:
                 d = _engine_default(k.engine_default)
             else:
@@ -223,20 +224,14 @@ class Scenario:
     def camera(self):
         """The camera: vsplan.EyeInHandCamera (camera.model = "paper") or vsplan.PointCamera
         (camera.model = "points")."""
-        import vsplan
-
         if self.camera_model == "points":
             return self.engine_camera
-        _require(vsplan, "CameraNoise", "EyeInHandCamera")
-        return vsplan.EyeInHandCamera(self.hand_eye, vsplan.CameraNoise(**self.camera_noise))
+        return _core.EyeInHandCamera(self.hand_eye, _core.CameraNoise(**self.camera_noise))
 
     def model(self, robot=None):
         """The capture model (vsplan.Model): robot, camera, target, joint noise, tau."""
-        import vsplan
-
-        _require(vsplan, "Model")
         prior = self.target_prior_std if self.has_target_prior else None
-        return vsplan.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
+        return _core.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
                             self.joint_noise_std, self.tau, target_prior_std=prior, actuator=self.actuator)
 
     @property
@@ -259,12 +254,9 @@ class Scenario:
     def box(self):
         """The tolerance box (vsplan.ToleranceBox) around the target position; with the rotation-error
         limits tolerance.half_angle_deg about tolerance.angle_frame's axes when given (docs/method.md s.11)."""
-        import vsplan
-
-        _require(vsplan, "ToleranceBox")
         if self.box_half_angle is None:
-            return vsplan.ToleranceBox(self.box_center, self.box_half_width)
-        return vsplan.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
+            return _core.ToleranceBox(self.box_center, self.box_half_width)
+        return _core.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
                                    orientation=self.box_orientation)
 
     def motion_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -311,13 +303,11 @@ class Scenario:
         raw = copy.deepcopy(self.raw)
         if "urdf" in raw.get("robot", {}):
             raw["robot"]["urdf"] = str((self._base_dir() / raw["robot"]["urdf"]).resolve())
-        head = f"# vsplan scenario {_toml_value(self.name)} (written by vsplan; units in the key names)\n"
+        head = f"# vsplan scenario {toml_value(self.name)} (written by vsplan; units in the key names)\n"
         return head + _dump(raw)
 
     def save(self, path: str | Path) -> Path:
         """Write :meth:`to_toml` to ``path``; returns the path."""
-        from vsplan import files
-
         return files.write_atomic(path, self.to_toml())
 
     def summary(self) -> dict:
@@ -426,8 +416,6 @@ def _engine(f: Any, *args: Any) -> Any:
 
 
 def _from_table(table: Any, base_dir: Path, trust_xacro: bool | None = None) -> Scenario:
-    from vsplan import urdf
-
     source = table.source
     trust = bool(table.to_dict().get("robot", {}).get("trust_xacro", False)) or urdf.trusted(trust_xacro)
     robot = _build_robot(table, base_dir, trust)
@@ -491,8 +479,6 @@ def _from_table(table: Any, base_dir: Path, trust_xacro: bool | None = None) -> 
 def _build_robot(table: Any, base_dir: Path, trust_xacro: bool = False):
     """The scenario's arm (robot.model or robot.urdf, with the tool), by the engine's reader; a
     .xacro expanded safely unless ``trust_xacro``."""
-    from vsplan import models
-
     robot = table.to_dict().get("robot", {})
     urdf_xml = None
     if str(robot.get("urdf", "")).endswith(".xacro"):
@@ -504,8 +490,6 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = F
     """robot.urdf a .xacro file: its URDF text, expanded with robot.xacro_args and
     robot.package_path (entries relative to the scenario file). None when the file is missing
     (the engine's reader reports that)."""
-    from vsplan import urdf
-
     path = Path(robot["urdf"])
     path = path if path.is_absolute() else base_dir / path
     if not path.is_file():
@@ -527,12 +511,6 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = F
         raise ScenarioError(f"{where(key)}: {key}: {msg}") from None
 
 
-def _require(module: Any, *names: str) -> None:
-    missing = [n for n in names if not hasattr(module, n)]
-    if missing:
-        raise RuntimeError(f"this vsplan build lacks {', '.join(missing)} (engine not built with it)")
-
-
 def _dump(raw: dict) -> str:
     """Sections and keys in the schema's order as TOML."""
     out: list[str] = []
@@ -542,48 +520,9 @@ def _dump(raw: dict) -> str:
         if not keys:
             continue
         out.append(f"\n[{sec}]")
-        out.extend(f"{_toml_key(k)} = {_toml_value(table[k])}" for k in keys)
+        out.extend(f"{toml_key(k)} = {toml_value(table[k])}" for k in keys)
     for sec in raw:
         if sec not in SCHEMA:      # kept so that the reader names it
-            out.append(f"\n[{_toml_key(sec)}]")
-            out.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in raw[sec].items())
+            out.append(f"\n[{toml_key(sec)}]")
+            out.extend(f"{toml_key(k)} = {toml_value(v)}" for k, v in raw[sec].items())
     return "\n".join(out).lstrip("\n") + "\n"
-
-
-_BARE = set("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
-
-
-def _toml_key(k: str) -> str:
-    return k if k and set(k) <= _BARE else _toml_value(str(k))
-
-
-def _toml_value(v: Any) -> str:
-    """A value as TOML that reads back to the same value (strings with control characters
-    escaped, floats at full precision)."""
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, str):
-        out = []
-        for ch in v:
-            o = ord(ch)
-            if ch == "\\":
-                out.append("\\\\")
-            elif ch == '"':
-                out.append('\\"')
-            elif o < 0x20 or o == 0x7F:
-                out.append({"\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}.get(ch, f"\\u{o:04X}"))
-            elif 0xD800 <= o <= 0xDFFF:
-                raise TypeError(f"cannot write a lone surrogate (U+{o:04X}) to TOML")
-            else:
-                out.append(ch)
-        return '"' + "".join(out) + '"'
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(e) for e in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_toml_key(str(k))} = {_toml_value(e)}" for k, e in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")

@@ -20,7 +20,9 @@ import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["set_keys", "TomlEditError"]
+import numpy as np
+
+__all__ = ["set_keys", "TomlEditError", "toml_value", "toml_key"]
 
 
 class TomlEditError(ValueError):
@@ -241,16 +243,41 @@ class _Lexer:
         return entries, headers
 
 
-def _toml(v: Any) -> str:
-    from vsplan.scenario import _toml_value
+def toml_key(k: str) -> str:
+    """A key as TOML: bare where it may be, else quoted."""
+    return k if k and set(k) <= _BARE else toml_value(str(k))
 
-    return _toml_value(v)
 
-
-def _toml_key(k: str) -> str:
-    from vsplan.scenario import _toml_key as key
-
-    return key(k)
+def toml_value(v: Any) -> str:
+    """A value as TOML that reads back to the same value (strings with control characters
+    escaped, floats at full precision)."""
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        out = []
+        for ch in v:
+            o = ord(ch)
+            if ch == "\\":
+                out.append("\\\\")
+            elif ch == '"':
+                out.append('\\"')
+            elif o < 0x20 or o == 0x7F:
+                out.append({"\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}.get(ch, f"\\u{o:04X}"))
+            elif 0xD800 <= o <= 0xDFFF:
+                raise TypeError(f"cannot write a lone surrogate (U+{o:04X}) to TOML")
+            else:
+                out.append(ch)
+        return '"' + "".join(out) + '"'
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(toml_value(e) for e in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{toml_key(str(k))} = {toml_value(e)}" for k, e in v.items()) + "}"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 def _same(old: Any, new: Any) -> bool:
@@ -272,7 +299,7 @@ def _same(old: Any, new: Any) -> bool:
 
 def _plain(v: Any) -> Any:
     """A value as TOML reads it back (NumPy arrays and scalars as lists and numbers)."""
-    return tomllib.loads(f"v = {_toml(v)}")["v"]
+    return tomllib.loads(f"v = {toml_value(v)}")["v"]
 
 
 def _lookup(doc: dict, path: tuple) -> Any:
@@ -307,7 +334,7 @@ def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
 
     for (sec, key), value in values.items():
         name = f"{sec}.{key}"
-        new_text = _toml(value)
+        new_text = toml_value(value)
         new_value = _plain(value)
         current = _lookup(doc, (sec, key))
         section = _lookup(doc, (sec,))
@@ -316,7 +343,7 @@ def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
         if current is not _MISSING and _same(current, new_value):
             continue
         if current is not _MISSING and not force:
-            raise TomlEditError(f"{source}: {name}: already set to {_toml(current)}; give --force (force=True) to "
+            raise TomlEditError(f"{source}: {name}: already set to {toml_value(current)}; give --force (force=True) to "
                                 f"replace it with {new_text}")
         exact = [e for e in entries if e.path == (sec, key) and not e.array_table]
         holder = [e for e in entries if e.path == (sec,) and e.value.kind == "inline"]
@@ -332,7 +359,7 @@ def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
                     and not any(c for _, _, c in v.elements):
                 # Element by element: the layout and the comments between elements are kept.
                 for (s, t_, _), item in zip(v.elements, value if not hasattr(value, "tolist") else value.tolist()):
-                    edits.append((s, t_, _toml(item)))
+                    edits.append((s, t_, toml_value(item)))
             elif v.kind == "array" and v.comments:
                 raise TomlEditError(f"{source}:{e.line}: {name}: an array with comments inside ({len(v.elements)} "
                                     "elements); replacing it would lose them (a new length, or comments inside its "
@@ -347,13 +374,13 @@ def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
                                     f"[[{sec}]]; cannot set {name}")
             if (sec,) in headers:
                 after = max([lex.eol(e.value.end) for e in in_header] or [headers[(sec,)][1]])
-                edits.append((after, after, _line_before(text, after, nl) + f"{_toml_key(key)} = {new_text}{nl}"))
+                edits.append((after, after, _line_before(text, after, nl) + f"{toml_key(key)} = {new_text}{nl}"))
             elif dotted:
                 after = max(lex.eol(e.value.end) for e in dotted)
                 edits.append((after, after, _line_before(text, after, nl)
-                              + f"{_toml_key(sec)}.{_toml_key(key)} = {new_text}{nl}"))
+                              + f"{toml_key(sec)}.{toml_key(key)} = {new_text}{nl}"))
             else:
-                appended.setdefault(sec, []).append(f"{_toml_key(key)} = {new_text}")
+                appended.setdefault(sec, []).append(f"{toml_key(key)} = {new_text}")
         expected.setdefault(sec, {})[key] = new_value
         changed.append(name)
 
@@ -364,7 +391,7 @@ def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
         if out and not out.endswith("\n"):
             out += nl
         for sec, lines in appended.items():
-            out += nl + f"[{_toml_key(sec)}]" + nl + nl.join(lines) + nl
+            out += nl + f"[{toml_key(sec)}]" + nl + nl.join(lines) + nl
     if changed:
         try:
             again = tomllib.loads(out)

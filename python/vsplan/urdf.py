@@ -20,6 +20,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vsplan import _xacro_safe as safe
 from vsplan import files
 from vsplan._core import urdf_links
 
@@ -183,8 +184,6 @@ def expand_xacro(path: str | os.PathLike, args: Mapping[str, object] | None = No
     except ImportError:
         raise ValueError(f"path: '{path}' is a xacro file; expanding it needs the xacro package "
                          "(pip install 'vsplan[xacro]' or pip install xacro)") from None
-    from vsplan import _xacro_safe as safe
-
     trust = trusted(trust_xacro)
     path = Path(path)
     top_text = files.read_text(path, "xacro", files.MAX_URDF_BYTES)

@@ -16,7 +16,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from vsplan import _core
+from vsplan import _core, models
+from vsplan.scenario import transform
 
 __all__ = [
     "ValidationScenario",
@@ -34,8 +35,6 @@ _DEG = math.pi / 180.0
 
 def _transform(xyz: Sequence[float], rpy_deg: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """4x4 from a translation (m) and roll-pitch-yaw (deg), the scenario files' convention."""
-    from vsplan.scenario import transform
-
     return transform(xyz, np.radians(np.asarray(rpy_deg, dtype=float)))
 
 
@@ -78,8 +77,6 @@ class ValidationResult:
     @property
     def agrees(self) -> bool:
         """The one agreement rule (vsplan.prediction_agrees, docs/method.md s.15)."""
-        from vsplan import _core
-
         return bool(_core.prediction_agrees(self.predicted_exact, self.simulated, self.runs))
 
     @property
@@ -185,8 +182,6 @@ def build_scenario(sc: ValidationScenario) -> dict[str, Any]:
 
 
 def _load_shipped(name: str):
-    from vsplan import models
-
     return models.load(name)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import vsplan
-from vsplan.optimize import PARTS, waypoints_of
+from vsplan.optimization import PARTS, waypoints_of
 
 HERE = Path(__file__).resolve().parent
 SMALL = HERE.parent / "data" / "scenarios" / "small.toml"
@@ -109,7 +109,7 @@ def test_the_limit_check_keeps_the_prediction_honest():
     the weights off until the Monte Carlo agrees, and the gain over the start is still real."""
     sc = vsplan.scenario.load_default().replace(lqg__beta=0.1, start__q_deg=[80, 70, -150, -10, -75, 5])
     model, box = sc.model(), sc.box()
-    lim = vsplan.api._limits(sc)
+    lim = vsplan.pipeline.limit_kwargs(sc)
     kw = dict(max_joint_speed=lim["max_joint_speed"], max_joint_accel=lim["max_joint_accel"])
     q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, **kw)
     settings = vsplan.api.tracker_settings(sc)

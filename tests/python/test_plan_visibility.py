@@ -101,15 +101,15 @@ def test_nothing_left_and_bad_values_are_named(vscene):
 
 
 def test_the_scenario_key_reaches_the_planner(tmp_path):
-    from vsplan import api
+    from vsplan import api, pipeline
 
     sc = vsplan.scenario.loads(points_text(), source="points.toml")
-    assert sc.require_visible_s == 0.0 and "require_visible_s" not in api._plan_kwargs(sc)
+    assert sc.require_visible_s == 0.0 and "require_visible_s" not in pipeline.plan_kwargs(sc)
     assert sc.raw["planner"]["require_visible_s"] == 0.0
     start = [round(float(np.degrees(v)), 6) for v in sc.q_goal + TURN]
     on = sc.replace(planner__require_visible_s=1.0, planner__candidates=4, planner__goal="goal_deg",
                     start__q_deg=start)
-    assert on.require_visible_s == 1.0 and api._plan_kwargs(on)["require_visible_s"] == 1.0
+    assert on.require_visible_s == 1.0 and pipeline.plan_kwargs(on)["require_visible_s"] == 1.0
     # Written back out and read again.
     again = vsplan.scenario.loads(on.to_toml(), source="again.toml")
     assert again.require_visible_s == 1.0

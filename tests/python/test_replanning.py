@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import vsplan
-from vsplan.replanning import _rest_rows
+from vsplan.control import _rest_rows
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ import pytest
 import vsplan
 from vsplan import cli
 from vsplan import scenario as S
+from vsplan.toml_edit import toml_value
 
 from conftest import c_create
 
@@ -79,11 +80,11 @@ def dump(table: dict) -> str:
     out = []
     for sec, keys in table.items():
         if not isinstance(keys, dict):
-            out.insert(0, f"{sec} = {keys if isinstance(keys, Raw) else S._toml_value(keys)}")
+            out.insert(0, f"{sec} = {keys if isinstance(keys, Raw) else toml_value(keys)}")
             continue
         out.append(f"\n[{sec}]")
         for k, v in keys.items():
-            out.append(f"{k} = {v if isinstance(v, Raw) else S._toml_value(v)}")
+            out.append(f"{k} = {v if isinstance(v, Raw) else toml_value(v)}")
     return "\n".join(out) + "\n"
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import vsplan
-from vsplan import api, scenario
+from vsplan import api, pipeline, scenario
 
 
 def test_agreement_rule_is_two_sided_on_the_prediction():
@@ -77,7 +77,7 @@ def test_validity_counts_the_closed_loops_clips(paper):
 
 def test_plan_leaves_room_and_checks_the_chosen_plan(paper):
     sc, model, box = paper
-    kw = api._plan_kwargs(sc, check_runs=1000) | {"candidates": 6}
+    kw = pipeline.plan_kwargs(sc, check_runs=1000) | {"candidates": 6}
     p = vsplan.plan(model, sc.q_start, box, **kw)
     assert np.all(np.asarray(p.accel_fraction) <= 0.75 + 1e-12)
     assert len(p.validity) == len(p.candidates) == len(p.clip_probabilities)
@@ -96,7 +96,7 @@ def test_plan_leaves_room_and_checks_the_chosen_plan(paper):
 
 def test_a_fixed_limit_fraction_is_the_nominal_peak(paper):
     sc, model, box = paper
-    p = vsplan.plan(model, sc.q_start, box, **(api._plan_kwargs(sc, check_runs=0) | {"candidates": 3,
+    p = vsplan.plan(model, sc.q_start, box, **(pipeline.plan_kwargs(sc, check_runs=0) | {"candidates": 3,
                                                                                     "limit_fraction": 0.5}))
     np.testing.assert_allclose(np.asarray(p.accel_fraction), 0.5)
     for v in p.validity:
@@ -121,7 +121,7 @@ def test_cli_plan_prints_the_verdict_and_writes_the_check(tmp_path, capsys):
 
 def test_evaluate_checks_a_given_trajectory(tmp_path):
     sc = scenario.load("paper")
-    q = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(api._plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
+    q = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(pipeline.plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
     doc = api.run_evaluate(np.asarray(q.best_trajectory), sc, output=tmp_path / "e", check=500)
     assert doc["check"]["runs"] == 500
     assert doc["check"]["agrees"] == vsplan.prediction_agrees(doc["check"]["predicted"], doc["check"]["success_rate"],
@@ -142,7 +142,7 @@ def test_report_flags_a_disagreement_in_red():
 def test_the_execution_log_records_the_tracker_it_ran(paper, tmp_path):
     """What ran on the arm is in the log (docs/method.md s.19: the experiment reads it back)."""
     sc, model, box = paper
-    q = vsplan.plan(model, sc.q_start, box, **(api._plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
+    q = vsplan.plan(model, sc.q_start, box, **(pipeline.plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
     settings = api.tracker_settings(sc)
     log = vsplan.execute(vsplan.arm.SimulatedArm(model, seed=1),
                          vsplan.CaptureController(model, np.asarray(q.best_trajectory), settings=settings),
@@ -180,7 +180,7 @@ def test_scenarios_not_shipped_plan_and_agree_with_their_check(path):
     """Other arms, cameras and boxes (the note's seed sweeps ran them at 20000 runs): each plans, and
     its chosen plan agrees with a short closed-loop check."""
     sc = scenario.load(path)
-    p = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(api._plan_kwargs(sc, check_runs=600) | {"candidates": 3}))
+    p = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(pipeline.plan_kwargs(sc, check_runs=600) | {"candidates": 3}))
     assert p.check["agrees"], p.check["summary"]
 
 
