@@ -29,16 +29,18 @@ from vsplan._core import (DEFAULT_ABORT_DEVIATION, DEFAULT_GATE_PROBABILITY, STE
 from vsplan._core import PbvsLaw, TagDetection, TagDetector, tag36h11_count, tag36h11_image
 from vsplan import models
 from vsplan import arm
-from vsplan.execution import ExecutionLog, execute
+from vsplan.execution import ExecutionLog, WatchdogTripped, execute
 from vsplan import calibrate
 from vsplan.calibrate import CameraCalibration, JointCalibration, calibrate_camera, calibrate_joints
 from vsplan import scenario
 from vsplan.scenario import Scenario, ScenarioError
-from vsplan.api import list_models, run_demo, run_evaluate, run_pbvs, run_plan, run_validate
+from vsplan.api import (list_models, run_calibrate, run_demo, run_evaluate, run_pbvs, run_plan, run_replan,
+                        run_validate, tracker_settings)
 from vsplan import mapping
 from vsplan.mapping import ProbabilityMap, probability_map
 from vsplan.api import run_map
 from vsplan.replanning import ReplanningController, simulate_replanning
+from vsplan import control
 from vsplan.control import Controller, PbvsController
 from vsplan.experiment import run_experiment
 from vsplan.optimization import Optimized, optimize
@@ -117,6 +119,7 @@ __all__ = [
     "JointCalibration",
     "CameraCalibration",
     "ExecutionLog",
+    "WatchdogTripped",
     "scenario",
     "Scenario",
     "ScenarioError",
@@ -126,6 +129,9 @@ __all__ = [
     "run_validate",
     "run_pbvs",
     "run_map",
+    "run_replan",
+    "run_calibrate",
+    "tracker_settings",
     "mapping",
     "probability_map",
     "ProbabilityMap",
@@ -135,6 +141,7 @@ __all__ = [
     "run_experiment",
     "PbvsController",
     "Controller",
+    "control",
     "optimize",
     "Optimized",
     "PbvsLaw",

@@ -4,8 +4,13 @@ Each takes a scenario (a :class:`vsplan.Scenario`, a path, or None for the shipp
 scenario), writes its files to the output folder and returns the report as a dict (the
 same document ``--json`` prints)::
 
+    import vsplan
     report = vsplan.run_demo(output="out", seed=1)
     print(report["prediction"]["exact"], report["montecarlo"]["success_rate"])
+
+The scenario and the output folder are the two positional arguments of every ``run_*``; the
+rest are keyword-only, in one order: seed, runs, candidates, what to read, check, the
+command's own options, force, progress.
 
 Seeds: the planner and the probabilities use the scenario's seed ``s``; the Monte Carlo of
 the planned trajectory ``s + 1``; the Monte Carlo of the PBVS loop ``s + 2``.
@@ -21,7 +26,7 @@ from typing import Any, Callable, TypeVar
 
 import numpy as np
 
-from vsplan import _core, files, mapping, models, replanning, report, toml_edit
+from vsplan import _core, calibrate, files, mapping, models, replanning, report, toml_edit
 from vsplan import scenario as scenarios
 from vsplan import urdf as urdf_files
 from vsplan.experiment import run_experiment
@@ -33,7 +38,7 @@ from vsplan.pipeline import (FIGURE_POINTS, SILENT, Progress, check_trajectory, 
 from vsplan.scenario import Scenario, load
 
 __all__ = ["Progress", "engine_busy", "check_verdict", "tracker_settings", "run_demo", "run_plan", "run_evaluate", "run_validate", "run_pbvs", "run_map", "run_replan",
-           "run_experiment", "list_models",
+           "run_experiment", "run_calibrate", "list_models",
            "OUTPUT_FILES"]
 
 T = TypeVar("T")
@@ -245,7 +250,7 @@ def _optimization_figures(folder: Path, sc: Scenario, model: Any, box: Any, star
 # The commands
 
 
-def list_models(urdf: str | Path | None = None, xacro_args: dict | None = None, package_path=None,
+def list_models(urdf: str | Path | None = None, *, xacro_args: dict | None = None, package_path=None,
                 trust_xacro: bool | None = None) -> dict:
     """The shipped robot models: name, dof, joint types and limits (rad or m). With ``urdf``
     (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf";
@@ -275,7 +280,7 @@ def list_scenarios() -> dict:
     return report.jsonable({"command": "scenarios", "scenarios": out})
 
 
-def init_scenario(path: str | Path, start: str = "paper", force: bool = False) -> dict:
+def init_scenario(path: str | Path, *, start: str = "paper", force: bool = False) -> dict:
     """Write a scenario to start from at ``path`` (``vsplan init``): the shipped scenario
     ``start`` (see :func:`list_scenarios`) with its comments, renamed after the file and writing
     into its own output folder (``<stem>-output`` beside it), checked by loading it. An existing
@@ -305,9 +310,9 @@ def init_scenario(path: str | Path, start: str = "paper", force: bool = False) -
 
 
 @_cleans_up
-def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
-             seed: int | None = None, candidates: int | None = None, force: bool = False,
-             progress: Progress | None = None, optimize: bool = False, check: int | None = None) -> dict:
+def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+             seed: int | None = None, candidates: int | None = None, check: int | None = None,
+             optimize: bool = False, force: bool = False, progress: Progress | None = None) -> dict:
     """Plan candidates, rank them by success probability, write the chosen trajectory
     (trajectory.csv), plan.json and the candidate and ranking figures.
 
@@ -354,10 +359,10 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
 
 
 @_cleans_up
-def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str | Path | None = None,
-                 output: str | Path | None = None, runs: int = 0, seed: int | None = None,
-                 force: bool = False, progress: Progress | None = None, check_limits: bool = True,
-                 check: int | None = None) -> dict:
+def run_evaluate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+                 trajectory: str | Path | np.ndarray, seed: int | None = None, runs: int = 0,
+                 check: int | None = None, check_limits: bool = True, force: bool = False,
+                 progress: Progress | None = None) -> dict:
     """Predict the success probability of a given trajectory (a CSV file or an (l+1, dof)
     array, rad), by truncation and exactly; with ``runs`` > 0 also by Monte Carlo.
 
@@ -420,9 +425,9 @@ def run_evaluate(trajectory: str | Path | np.ndarray, scenario: Scenario | str |
 
 
 @_cleans_up
-def run_validate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
-                 runs: int | None = None, seed: int | None = None, trajectory: str | Path | None = None,
-                 force: bool = False, progress: Progress | None = None, check_limits: bool = True) -> dict:
+def run_validate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+                 seed: int | None = None, runs: int | None = None, trajectory: str | Path | None = None,
+                 check_limits: bool = True, force: bool = False, progress: Progress | None = None) -> dict:
     """Predicted against simulated: plan (or read ``trajectory``), predict, then the
     closed-loop Monte Carlo on the full nonlinear system. A given trajectory is checked
     against the limits as in :func:`run_evaluate` (``check_limits=False`` to skip)."""
@@ -582,8 +587,8 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
 
 
 @_cleans_up
-def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
-             runs: int | None = None, seed: int | None = None, force: bool = False,
+def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+             seed: int | None = None, runs: int | None = None, force: bool = False,
              progress: Progress | None = None) -> dict:
     """The plain PBVS loop from the start configuration: its predicted spread and success
     probability, and its Monte Carlo."""
@@ -607,9 +612,9 @@ def run_pbvs(scenario: Scenario | str | Path | None = None, output: str | Path |
 
 
 @_cleans_up
-def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+def run_demo(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
              seed: int | None = None, runs: int | None = None, candidates: int | None = None,
-             force: bool = False, progress: Progress | None = None, check: int | None = None) -> dict:
+             check: int | None = None, force: bool = False, progress: Progress | None = None) -> dict:
     """The paper's experiment end to end (docs/method.md s.8): plan candidates, rank them, pick
     the best (checked in closed loop, ``check`` runs: docs/method.md s.19), predict its spread,
     compare the plain PBVS loop, validate both by Monte Carlo; writes report.json, report.html,
@@ -768,7 +773,7 @@ def _write_map_csv(path: Path, pm: Any) -> Path:
 
 
 @_cleans_up
-def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
+def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
             seed: int | None = None, scheduler: Any = None, force: bool = False,
             progress: Progress | None = None) -> dict:
     """The probability map of the scenario's [map] targets (vsplan.probability_map): map.json,
@@ -835,8 +840,8 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
 
 
 @_cleans_up
-def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None,
-               seed: int | None = None, runs: int = 100, period: float = 0.1, candidates: int = 16,
+def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+               seed: int | None = None, runs: int = 100, candidates: int = 16, period: float = 0.1,
                margin: float = 0.01, force: bool = False, progress: Progress | None = None) -> dict:
     """The re-planning controller (vsplan.ReplanningController) on the simulated arm, ``runs``
     times, beside the fixed first plan on the same arms (vsplan.simulate_replanning): replan.json
@@ -886,3 +891,66 @@ def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path
     doc = report.jsonable(doc)
     report.write_json(folder / "replan.json", doc)
     return doc
+
+
+# --------------------------------------------------------------------------------------
+# Calibration from logs (docs/method.md s.1, s.20)
+
+
+def run_calibrate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
+                  what: str, log: str | Path, model: str | None = None, write: str | Path | None = None,
+                  force: bool = False) -> dict:
+    """Fit a noise model to a log (``vsplan calibrate joints|camera LOG.csv``).
+
+    ``what``: "joints" (vsplan.calibrate_joints on a joint log: the actuator, the per-period joint
+    noise) or "camera" (vsplan.calibrate_camera on a camera log; ``model`` "paper" or "points", by
+    default the scenario's camera.model). ``scenario``: the arm the log was taken on (its dof and
+    tau are checked; for model="points" its camera); default ``write``. ``output``: a figure file
+    of the camera fit (refused if it exists, unless ``force``). ``write``: a scenario file whose
+    keys are set to the fit (its other bytes kept; an existing value replaced only with ``force``;
+    the result must load). Returns {"command", "what", "log", "fit", "toml", "warnings", and
+    "figure" / "written" when asked}."""
+    if what not in ("joints", "camera"):
+        raise ValueError(f"what: expected 'joints' or 'camera', got {what!r}")
+    if output is not None:   # before any work: the no-overwrite rule of every output (force replaces)
+        files.check_output(output, force)
+    if write is not None:
+        files.check_output(write, True)   # it is edited in place, but never through a link
+    source = scenario if scenario is not None else write
+    sc = None if source is None else (source if isinstance(source, Scenario) else load(source))
+    named = None if sc is None else (str(source) if not isinstance(source, Scenario) else str(sc.source))
+    warnings: list[str] = []
+    if what == "joints":
+        if model is not None or output is not None:
+            raise ValueError("--model and --figure go with 'calibrate camera'")
+        q, qd, tau, segments = calibrate.read_joint_log(log, with_segments=True)
+        if sc is not None and q.shape[1] != sc.dof:
+            raise ValueError(f"{log}: expected {sc.dof} joints (the arm of {named}), got {q.shape[1]}")
+        if sc is not None and abs(tau - sc.tau) > 1e-6 * sc.tau:
+            raise ValueError(f"{log}: t_s steps by {tau:g} s, but the control period of {named} is "
+                             f"motion.tau_s = {sc.tau:g} s")
+        cal = calibrate.calibrate_joints(q, qd, tau, segments=segments)
+        warnings = list(cal.warnings)
+    else:
+        model = model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
+        camera = None
+        if model == "points":
+            if sc is None:
+                raise ValueError("--model points: give the scenario of the camera (--scenario or --write)")
+            camera = sc.camera()
+        cal = calibrate.calibrate_camera(calibrate.read_camera_log(log), model=model, camera=camera)
+    doc: dict = {"command": "calibrate", "what": what, "log": str(log), "fit": cal.to_dict(),
+                 "toml": cal.to_toml(), "warnings": warnings}
+    if output is not None:
+        doc["figure"] = str(calibrate.figure(output, cal))
+    if write is not None:
+        path = Path(write)
+        # The document's keys are edited (vsplan.toml_edit), its bytes otherwise kept (CRLF too);
+        # the result is checked to be a valid scenario, then replaces the file atomically.
+        text, changed = calibrate.update_scenario_text(files.read_text(path, "scenario", 1 << 20),
+                                                       cal.scenario_values(), force=force, source=str(path))
+        scenarios.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
+        if changed:
+            files.write_atomic(path, text)
+        doc["written"] = {"file": str(path), "changed": changed}
+    return report.jsonable(doc)

@@ -984,12 +984,9 @@ def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
     components) and by viewing angle (right: rotation components): per bin the mean of the
     configurations' measured stds (points, with the bin's spread as bars) and of the fitted
     model's (lines)."""
-    import matplotlib
+    from vsplan import figures   # matplotlib is loaded by the figures only
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = figures.subplots(1, 2, figsize=(11, 4.2))
     panels = [(axes[0], cal.distance, "viewing distance |c_t_o| (m)", (0, 1, 2), 1e3, "position noise std (mm)",
                ("x", "y", "z")),
               (axes[1], np.degrees(cal.angle), "viewing angle (deg)", (3, 4, 5), np.degrees(1.0),
@@ -1019,8 +1016,5 @@ def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
     fig.suptitle(f"camera noise ({cal.model} model, {cal.configurations} configurations): {what}", fontsize=10)
     fig.tight_layout()
     p = Path(path)
-    try:
-        files.save_figure(fig, p, dpi=110, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+    files.save_figure(fig, p, dpi=110, bbox_inches="tight")
     return p

@@ -14,12 +14,11 @@ import argparse
 import math
 import os
 import sys
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from vsplan import _core, api, calibrate, files, report, scenario, urdf
+from vsplan import _core, api, files, report, urdf
 from vsplan.scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -357,7 +356,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
     _warn_unchecked(args)
     _check_count("check", args.check, 0)
-    doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
+    doc = api.run_evaluate(args.scenario, args.output, trajectory=args.trajectory, runs=args.runs, seed=args.seed,
                            force=args.force, progress=_progress(args), check_limits=not args.no_limit_check,
                            check=args.check)
 
@@ -453,47 +452,11 @@ def _cmd_replan(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    if args.figure:   # before any work: the no-overwrite rule of every output (--force replaces)
-        files.check_output(args.figure, args.force)
-    if args.write:
-        files.check_output(args.write, True)   # it is edited in place, but never through a link
-    source = args.scenario or args.write
-    sc = scenario.load(source) if source else None
-    if args.what == "joints":
-        if args.model or args.figure:
-            raise ValueError("--model and --figure go with 'calibrate camera'")
-        q, qd, tau, segments = calibrate.read_joint_log(args.log, with_segments=True)
-        if sc is not None and q.shape[1] != sc.dof:
-            raise ValueError(f"{args.log}: expected {sc.dof} joints (the arm of {source}), got {q.shape[1]}")
-        if sc is not None and abs(tau - sc.tau) > 1e-6 * sc.tau:
-            raise ValueError(f"{args.log}: t_s steps by {tau:g} s, but the control period of {source} is "
-                             f"motion.tau_s = {sc.tau:g} s")
-        cal = calibrate.calibrate_joints(q, qd, tau, segments=segments)
-        if not args.quiet:
-            for w in cal.warnings:
-                print(f"warning: {args.log}: {w}", file=sys.stderr)
-    else:
-        model = args.model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
-        camera = None
-        if model == "points":
-            if sc is None:
-                raise ValueError("--model points: give the scenario of the camera (--scenario or --write)")
-            camera = sc.camera()
-        cal = calibrate.calibrate_camera(calibrate.read_camera_log(args.log), model=model, camera=camera)
-    doc: dict = {"command": "calibrate", "what": args.what, "log": str(args.log), "fit": cal.to_dict(),
-                 "toml": cal.to_toml()}
-    if args.figure:
-        doc["figure"] = str(calibrate.figure(args.figure, cal))
-    if args.write:
-        path = Path(args.write)
-        # The document's keys are edited (vsplan.toml_edit), its bytes otherwise kept (CRLF too);
-        # the result is checked to be a valid scenario, then replaces the file atomically.
-        text, changed = calibrate.update_scenario_text(files.read_text(path, "scenario", 1 << 20),
-                                                       cal.scenario_values(), force=args.force, source=str(path))
-        scenario.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
-        if changed:
-            files.write_atomic(path, text)
-        doc["written"] = {"file": str(path), "changed": changed}
+    doc = api.run_calibrate(args.scenario, args.figure, what=args.what, log=args.log, model=args.model,
+                            write=args.write, force=args.force)
+    if not args.quiet:
+        for w in doc.get("warnings", []):
+            print(f"warning: {args.log}: {w}", file=sys.stderr)
 
     def human(d: dict) -> None:
         if "written" in d:

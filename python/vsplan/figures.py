@@ -1,7 +1,8 @@
-"""Figures of a capture study (matplotlib, Agg backend, PNG); every axis in mm.
+"""Figures of a capture study (matplotlib, PNG); every axis in mm.
 
-Each function takes plain NumPy arrays in SI units (m, m^2, s), draws one figure, writes it
-to ``path`` and returns the path. They mirror the paper's figures:
+Each function takes plain NumPy arrays in SI units (m, m^2, s), draws one figure on a
+matplotlib Figure of its own (:func:`new_figure`: an Agg canvas, never pyplot, so the caller's
+backend is left as it is), writes it to ``path`` and returns the path. They mirror the paper's figures:
 
 - :func:`candidates`   tool paths in 3-D with 3-sigma ellipsoids along them (Fig. 8)
 - :func:`tube`         simulated traces against the predicted 3-sigma tube (Fig. 10, Fig. 11)
@@ -47,20 +48,17 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
+import matplotlib.cm
+import matplotlib.colors
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Ellipse, Patch, Rectangle
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
-matplotlib.use("Agg")
+from vsplan import files
 
-import matplotlib.cm  # noqa: E402
-import matplotlib.colors  # noqa: E402
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
-from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
-
-from vsplan import files  # noqa: E402
-
-__all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
+__all__ = ["new_figure", "subplots", "candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
            "write_plotlyjs", "view3d_html", "view3d_figure", "zoomed_scene", "scene_view", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
            "replan_switches", "calibration_camera", "calibration_joints", "camera_frames",
@@ -74,12 +72,27 @@ BOX_COLOR = "#2ca02c"
 DPI = 110
 
 
+_SUBPLOTS_KEYS = ("sharex", "sharey", "squeeze", "width_ratios", "height_ratios", "subplot_kw", "gridspec_kw")
+
+
+def new_figure(**figure_kw) -> Figure:
+    """A matplotlib Figure of its own with an Agg canvas: never pyplot, so drawing leaves the
+    caller's backend and figure manager (a Jupyter session's) as they are."""
+    fig = Figure(**figure_kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def subplots(nrows: int = 1, ncols: int = 1, **kw):
+    """(figure, axes) as pyplot.subplots gives them, on :func:`new_figure`."""
+    sub = {k: kw.pop(k) for k in _SUBPLOTS_KEYS if k in kw}
+    fig = new_figure(**kw)
+    return fig, fig.subplots(nrows, ncols, **sub)
+
+
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
-    try:
-        files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+    files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
     return path
 
 
@@ -161,10 +174,10 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
     probabilities = np.asarray(probabilities, dtype=float)
     if probabilities.shape != (len(paths),):
         raise ValueError(f"probabilities: expected ({len(paths)},), got {probabilities.shape}")
-    fig = plt.figure(figsize=(14, 6.8))
+    fig = new_figure(figsize=(14, 6.8))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     allpts = np.concatenate([np.asarray(p) for p in paths]) * MM
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     pmin, pmax = float(probabilities.min()), float(probabilities.max())
     norm = matplotlib.colors.Normalize(vmin=100 * pmin, vmax=100 * max(pmax, pmin + 1e-9))
     order = np.argsort(probabilities)  # the best drawn last, on top
@@ -238,7 +251,7 @@ def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
         raise ValueError(f"mean, cov: expected ({n}, 3) and ({n}, 3, 3) for {n} times, got {mean.shape} and {cov.shape}")
     ref = mean if reference is None else np.asarray(reference, dtype=float)
     std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0.0, None))
-    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    fig, axs = subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
     for a, ax in enumerate(axs):
         dm = (mean[:, a] - ref[:, a]) * MM
         ax.fill_between(t, dm - k * std[:, a] * MM, dm + k * std[:, a] * MM, color=color, alpha=0.22,
@@ -290,7 +303,7 @@ def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center
     an arm)."""
     mean, cov = np.asarray(mean, float), np.asarray(cov, float)
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig = plt.figure(figsize=(11, 9))
+    fig = new_figure(figsize=(11, 9))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     _draw_box3d(ax3, -half, half)
     X, Y, Z = _ellipsoid_mesh((mean - center) * MM, cov * MM * MM, k)
@@ -348,7 +361,7 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
         raise ValueError(f"steps: expected 6 truncation steps, got {len(steps)}")
     planes = list(planes or [(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)])
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig, axs = plt.subplots(2, 3, figsize=(13, 8.5))
+    fig, axs = subplots(2, 3, figsize=(13, 8.5))
     prev_m, prev_c = np.asarray(mean, float), np.asarray(cov, float)
     total = 1.0
     ext = max(float(half.max()), k * float(np.sqrt(np.diag(prev_c)).max()) * MM + float(np.abs((prev_m - center) * MM).max())) * 1.15
@@ -402,7 +415,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     if p.ndim != 1 or p.size == 0:
         raise ValueError(f"probabilities: expected a non-empty 1-D array, got shape {p.shape}")
     order = np.argsort(-p, kind="stable")
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.32 * p.size + 2.5), 4.8))
+    fig, ax = subplots(figsize=(max(6.0, 0.32 * p.size + 2.5), 4.8))
     x = np.arange(p.size)
     colors = [PBVS_COLOR if i == best else PLAN_COLOR for i in order]
     ax.bar(x, 100 * p[order], color=colors, width=0.7)
@@ -436,7 +449,7 @@ def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_cent
     (``pbvs``) in the three coordinate planes against the box, with the predicted k-sigma
     ellipses (mean, cov) of each when given."""
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig, axs = plt.subplots(1, 3, figsize=(14, 5))
+    fig, axs = subplots(1, 3, figsize=(14, 5))
     pts = [np.asarray(planned, float), np.asarray(pbvs, float)]
     allp = np.concatenate([(p - center) * MM for p in pts if len(p)] or [np.zeros((1, 3))])
     ext = max(float(half.max()) * 1.5, float(np.percentile(np.abs(allp), 99.5)) * 1.15)
@@ -589,7 +602,7 @@ def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, m
     L, n = pix.shape[0], pix.shape[1]
     seen = np.ones(L, dtype=bool) if visible is None else np.asarray(visible, dtype=bool)
     scale = 1.0 if tau is None else float(tau)
-    fig, ax = plt.subplots(figsize=(9, 7.2))
+    fig, ax = subplots(figsize=(9, 7.2))
     ax.add_patch(Rectangle((0, 0), width - 1, height - 1, fill=False, ec="k", lw=1.6, label="image border"))
     if margin_px > 0:
         ax.add_patch(Rectangle((margin_px, margin_px), width - 1 - 2 * margin_px, height - 1 - 2 * margin_px,
@@ -640,7 +653,7 @@ def measurement_spread(path: str | Path, spread: dict, tau: float | None = None,
     scale = 1.0 if tau is None else float(tau)
     unit = np.array([MM] * 3 + [MRAD] * 3)
     names = ["mm"] * 3 + ["mrad"] * 3
-    fig = plt.figure(figsize=(13, 11))
+    fig = new_figure(figsize=(13, 11))
     steps_all = np.asarray(spread["time_steps"])
     pred_all = np.asarray(spread["predicted_std_all"], dtype=float)
     # The curve breaks where the target is out of view (no N there).
@@ -762,7 +775,7 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
     best_idx = np.unravel_index(best, shape) if best >= 0 else None
     cols = min(len(picks), 4)
     rows = int(np.ceil(len(picks) / cols))
-    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
+    fig, axs = subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
     cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
     norm = _map_norm(P, reach, 100.0)    # in %, as the cells are written
     annotate = shape[a] * shape[b] <= 100
@@ -813,7 +826,7 @@ def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, b
     X = np.asarray(positions, dtype=float) * MM
     P = np.asarray(probabilities, dtype=float)
     reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
-    fig = plt.figure(figsize=(7.5, 6.2))
+    fig = new_figure(figsize=(7.5, 6.2))
     ax = fig.add_subplot(projection="3d")
     norm = _map_norm(P, reach, 100.0)
     sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=100 * P[reach], cmap=MAP_CMAP, norm=norm, s=28,
@@ -859,7 +872,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
         raise ValueError("runs: expected at least one trajectory, got none")
     colors = [PLAN_COLOR, PBVS_COLOR, "#ff7f0e", "#9467bd"]
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig = plt.figure(figsize=(13, 9.5))
+    fig = new_figure(figsize=(13, 9.5))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     axt = fig.add_subplot(2, 2, 2)
     planes = [fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]
@@ -954,7 +967,7 @@ def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, proba
     if P.shape != A.shape:
         raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
     Z, lo, hi = _failure_scale(P)
-    fig, ax = plt.subplots(figsize=(7.5, 6))
+    fig, ax = subplots(figsize=(7.5, 6))
     levels = np.linspace(lo, hi, 25)
     cs = ax.contourf(A, B, Z, levels=levels, cmap="viridis", extend="neither")
     ticks, labels = _success_ticks(lo, hi)
@@ -1178,7 +1191,7 @@ def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau
     to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
     the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
     (rate, (lo, hi))), and the first plan's prediction."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    fig, (a, b) = subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
     times = np.array([t * tau for run in switch_steps for t in run], dtype=float)
     runs = len(switch_steps)
     switched = sum(1 for run in switch_steps if run)
@@ -1236,7 +1249,7 @@ def calibration_camera(path: str | Path, distance: np.ndarray, angle: np.ndarray
     if d.size == 0 or phi.shape != d.shape or sd.shape != (d.size, 6):
         raise ValueError(f"distance, angle, measured_std: expected (K,), (K,) and (K, 6) for K >= 1 poses, got "
                          f"{d.shape}, {phi.shape} and {sd.shape}")
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.8))
+    fig, axes = subplots(2, 3, figsize=(12, 6.8))
     names = ["x", "y", "z", "rx", "ry", "rz"]
     d_grid = np.linspace(d.min(), d.max(), 100) if np.ptp(d) > 0 else d[:1]
     p_grid = np.linspace(phi.min(), phi.max(), 100) if np.ptp(phi) > 0 else phi[:1]
@@ -1266,7 +1279,7 @@ def calibration_joints(path: str | Path, std_rad: np.ndarray, ci_rad: np.ndarray
     (``std_rad`` (dof,)) with its 95 % interval (``ci_rad`` (dof, 2)), in degrees."""
     std = np.degrees(np.asarray(std_rad, dtype=float).ravel())
     ci = np.degrees(np.asarray(ci_rad, dtype=float)).reshape(std.size, 2)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = subplots(figsize=(7, 4))
     x = np.arange(std.size) + 1
     ax.bar(x, std, color=PLAN_COLOR, alpha=0.7, label="calibrated std per period")
     ax.errorbar(x, std, yerr=[std - ci[:, 0], ci[:, 1] - std], fmt="none", color="k", capsize=4, label="95 % interval")
@@ -1287,7 +1300,7 @@ def camera_frames(path: str | Path, frames: Sequence[tuple], names: Sequence[str
     distance (a title above the image, not clipped)."""
     if len(frames) == 0:
         raise ValueError("frames: expected at least one camera image, got none")
-    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 3.9), squeeze=False)
+    fig, axes = subplots(1, len(frames), figsize=(4.2 * len(frames), 3.9), squeeze=False)
     for i, (ax, (img, det)) in enumerate(zip(axes[0], frames)):
         name = names[i] if i < len(names) else f"image {i + 1}"
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
@@ -1346,7 +1359,7 @@ def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, po
     std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None)) * DEG
     m_all = mean[:, 3:] * DEG
     s0 = _zoom_start(m_all, std, half * DEG, k)
-    fig, axs = plt.subplots(3, 2, figsize=(11.5, 7.8), sharex="col", gridspec_kw={"width_ratios": [1.25, 1.0]})
+    fig, axs = subplots(3, 2, figsize=(11.5, 7.8), sharex="col", gridspec_kw={"width_ratios": [1.25, 1.0]})
     for a in range(3):
         m, h = m_all[:, a], half[a] * DEG
         for ax, sel in ((axs[a, 0], slice(None)), (axs[a, 1], slice(s0, None))):
@@ -1388,7 +1401,7 @@ def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray,
     m = np.asarray(mean6, dtype=float).reshape(6)[3:] * DEG
     s = np.sqrt(np.clip(np.diag(np.asarray(cov6, dtype=float).reshape(6, 6))[3:], 0.0, None)) * DEG
     half = np.asarray(half_angle, dtype=float).reshape(3) * DEG
-    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6))
+    fig, axs = subplots(1, 3, figsize=(11, 3.6))
     for a, ax in enumerate(axs):
         sd = max(s[a], 1e-12)
         ext = max(1.3 * half[a], abs(m[a]) + 4 * sd)

@@ -349,3 +349,37 @@ def test_3d_view_opens_on_the_capture_with_the_paths_in_range():
     assert h2 == pytest.approx(40.0)
     with pytest.raises(ValueError, match="view_mm"):
         F.zoomed_scene(np.zeros((2, 3)), np.zeros(3), 0.0)
+
+
+def test_drawing_leaves_the_host_backend_alone(tmp_path):
+    """Importing vsplan, its figures, the calibration and the experiment, and drawing, keep the
+    backend the host chose (a Jupyter session's): no matplotlib.use, no pyplot (STYLE.md). In a
+    fresh interpreter, since this one imported the figures already."""
+    import os
+    import subprocess
+    import sys
+
+    code = f"""
+import sys, matplotlib
+matplotlib.use("svg")
+before = matplotlib.get_backend()
+import vsplan, vsplan.figures, vsplan.calibrate, vsplan.experiment
+p = vsplan.figures.ranking({str(tmp_path / "r.png")!r}, [0.5, 0.7, 0.6], 1)
+assert p.read_bytes()[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
+assert matplotlib.get_backend() == before, (before, matplotlib.get_backend())
+assert "matplotlib.pyplot" not in sys.modules
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy(),
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+
+
+def test_import_vsplan_loads_no_matplotlib():
+    import os
+    import subprocess
+    import sys
+
+    code = "import sys, vsplan; assert 'matplotlib' not in sys.modules, 'matplotlib loaded by import vsplan'"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy(),
+                       timeout=120)
+    assert r.returncode == 0, r.stderr

@@ -122,11 +122,11 @@ def test_cli_plan_prints_the_verdict_and_writes_the_check(tmp_path, capsys):
 def test_evaluate_checks_a_given_trajectory(tmp_path):
     sc = scenario.load("paper")
     q = vsplan.plan(sc.model(), sc.q_start, sc.box(), **(pipeline.plan_kwargs(sc, check_runs=0) | {"candidates": 2}))
-    doc = api.run_evaluate(np.asarray(q.best_trajectory), sc, output=tmp_path / "e", check=500)
+    doc = api.run_evaluate(sc, tmp_path / "e", trajectory=np.asarray(q.best_trajectory), check=500)
     assert doc["check"]["runs"] == 500
     assert doc["check"]["agrees"] == vsplan.prediction_agrees(doc["check"]["predicted"], doc["check"]["success_rate"],
                                                               500)
-    assert api.run_evaluate(np.asarray(q.best_trajectory), sc, output=tmp_path / "f", check=0)["check"] == {"runs": 0}
+    assert api.run_evaluate(sc, tmp_path / "f", trajectory=np.asarray(q.best_trajectory), check=0)["check"] == {"runs": 0}
 
 
 def test_report_flags_a_disagreement_in_red():
