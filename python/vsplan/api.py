@@ -110,27 +110,7 @@ def _cleans_up(fn: Callable[..., T]) -> Callable[..., T]:
 
 
 def _output(sc: Scenario, output: str | Path | None, command: str, force: bool) -> Path:
-    if output is not None:
-        if not str(output).strip():
-            # Path("") is the current folder: never write there by accident.
-            raise ValueError(f"--output: expected a folder name, got an empty string {str(output)!r}")
-        folder = Path(output)
-        report.check_writable(folder, OUTPUT_FILES[command], force)
-    else:
-        # The scenario's default folder: an earlier run's files are kept, and this run goes
-        # to the first free sibling (vsplan-demo-2, -3, ...), so the README's command can be
-        # run again without --force and without losing anything.
-        folder = sc.output
-        for k in range(2, 10000):
-            try:
-                report.check_writable(folder, OUTPUT_FILES[command], force)
-                break
-            except report.OutputExists:
-                if force or (folder.exists() and not folder.is_dir()):
-                    raise
-                folder = sc.output.with_name(f"{sc.output.name}-{k}")
-        else:
-            raise report.OutputExists(f"{sc.output}: no free output folder beside it; give --output")
+    folder = report.output_folder(output, sc.output, OUTPUT_FILES[command], force)
     created = not folder.exists()
     fresh = [folder / n for n in OUTPUT_FILES[command] if not (folder / n).exists()]
     folder.mkdir(parents=True, exist_ok=True)
@@ -917,7 +897,7 @@ def run_calibrate(scenario: Scenario | str | Path | None = None, output: str | P
     if write is not None:
         files.check_output(write, True)   # it is edited in place, but never through a link
     source = scenario if scenario is not None else write
-    sc = None if source is None else (source if isinstance(source, Scenario) else load(source))
+    sc = None if source is None else scenarios.resolve(source)
     named = None if sc is None else (str(source) if not isinstance(source, Scenario) else str(sc.source))
     warnings: list[str] = []
     if what == "joints":

@@ -40,7 +40,7 @@ from vsplan.execution import execute
 from vsplan.mujoco_arm import MujocoArm, MujocoSettings, tag_in_view
 from vsplan.pipeline import SILENT, plan_candidates, predict, resolve_scenario
 from vsplan.scenario import Scenario, loads
-from vsplan.stats import wilson_interval
+from vsplan.stats import captured, wilson_interval
 
 __all__ = ["PbvsController", "run_experiment", "wilson_interval", "EXPERIMENT_FILES"]   # PbvsController: vsplan.control; wilson_interval: vsplan.stats
 
@@ -176,10 +176,21 @@ def _fit_camera(measurements: list[np.ndarray]) -> dict:
     return cal.to_dict() | {"method": "vsplan.calibrate_camera"}
 
 
+#: The least per-period joint noise std (rad) a calibrated model gets: a fit of zero (an encoder
+#: that adds no noise) would make the model's motion noise and P0 = diag(std^2) singular.
+JOINT_STD_FLOOR = 1e-7
+
+
+def calibrated_joint_std(calibration: dict) -> np.ndarray:
+    """The calibrated per-period joint noise std (dof,) rad, floored at JOINT_STD_FLOOR: the
+    model's joint_noise_std and, squared, its P0 (docs/method.md s.1)."""
+    return np.maximum(np.asarray(calibration["joints"]["joint_noise_std_rad"], dtype=float), JOINT_STD_FLOOR)
+
+
 def calibrated_model(sc: Scenario, robot: Any, calibration: dict) -> Any:
     """The scenario's model with the calibrated camera noise and joint noise."""
     cam = _core.EyeInHandCamera(sc.hand_eye, _core.CameraNoise(**camera_noise(calibration["camera"])))
-    std = np.maximum(np.asarray(calibration["joints"]["joint_noise_std_rad"], dtype=float), 1e-7)
+    std = calibrated_joint_std(calibration)
     return _core.Model(robot, cam, sc.target, std, sc.tau, actuator=_actuator(calibration["joints"]))
 
 
@@ -195,7 +206,7 @@ class _Job:
     source: str
     settings: Any
     noise: dict
-    joint_std: np.ndarray
+    joint_std: np.ndarray      # the calibrated std, floored (calibrated_joint_std)
     actuator: tuple            # (kind, time constants): the calibrated actuator (docs/method.md s.20)
     q_traj: np.ndarray
     seed: int
@@ -226,7 +237,7 @@ def _job_model(job: _Job, robot: Any, sc: Scenario) -> Any:
     """The calibrated model a job's runs are predicted with: its camera noise, joint noise and actuator."""
     cam = _core.EyeInHandCamera(sc.hand_eye, _core.CameraNoise(**job.noise))
     kind, tc = job.actuator
-    return _core.Model(robot, cam, sc.target, np.maximum(job.joint_std, 1e-7), sc.tau,
+    return _core.Model(robot, cam, sc.target, job.joint_std, sc.tau,
                         actuator=_actuator({"actuator": kind, "servo_time_constant_s": tc}))
 
 
@@ -251,7 +262,7 @@ def _one_run(kind: str, k: int) -> dict:
     arm, model, job, box, sc = (_WORKER[k] for k in ("arm", "model", "job", "box", "scenario"))
     entropy = [job.seed, 1 if kind == "planned" else 2, k]
     arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
-    P0 = np.diag(np.maximum(job.joint_std, 1e-7) ** 2)
+    P0 = np.diag(job.joint_std ** 2)
     if kind == "planned":
         # The tracker that was predicted: the scenario's limits, gate and abort with the calibrated P0.
         controller = _core.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(P0=P0))
@@ -261,14 +272,17 @@ def _one_run(kind: str, k: int) -> dict:
     t0 = time.perf_counter()
     log = execute(arm, controller, max_stale=job.max_stale)
     elapsed = time.perf_counter() - t0
-    p = arm.true_tool_pose()[:3, 3].copy()
-    # The success test of the box that was predicted: the pose (6-D) where the box limits angles.
     pose = arm.true_tool_pose()
-    out = {"kind": kind, "run": k, "final_position": p, "success": bool(box.contains(pose if box.has_angles else p)),
+    lost = log.stop_reason.startswith("watchdog")
+    # The success test of the box that was predicted (the pose, 6-D, where the box limits angles),
+    # as the engine's Monte Carlo scores a run: a run the tracker aborted, or that the watchdog
+    # stopped (the target lost: the engine's PBVS Monte Carlo ends such a run as diverged), fails.
+    success = captured(box, pose, aborted=bool(log.aborted) or lost)
+    out = {"kind": kind, "run": k, "final_position": pose[:3, 3].copy(), "success": success,
            "tracker": log.tracker,
            "stop_reason": log.stop_reason, "periods": log.periods, "frames": arm.frames,
            "detections": arm.detections, "rejected": int(log.rejected), "time_s": elapsed,
-           "lost": log.stop_reason.startswith("watchdog")}
+           "lost": lost}
     if k < job.traces:
         robot = arm.robot
         out["trace"] = np.array([np.asarray(robot.fk(q))[:3, 3] for q in log.states if np.all(np.isfinite(q))])
@@ -375,19 +389,8 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
     settings = MujocoSettings.from_scenario(sc)
     max_stale = int(sc.raw.get("mujoco", {}).get("max_stale", 10))
-    if output is not None:
-        folder = Path(output)
-        report.check_writable(folder, EXPERIMENT_FILES, force)
-    else:
-        folder = sc.output.with_name(sc.output.name + "-experiment")
-        for k in range(2, 10000):
-            try:
-                report.check_writable(folder, EXPERIMENT_FILES, force)
-                break
-            except report.OutputExists:
-                if force:
-                    raise
-                folder = sc.output.with_name(f"{sc.output.name}-experiment-{k}")
+    folder = report.output_folder(output, sc.output.with_name(sc.output.name + "-experiment"), EXPERIMENT_FILES,
+                                  force)
     timing: dict[str, float] = {}
     t_all = time.perf_counter()
 
@@ -413,7 +416,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
         robot = the_arm.robot
         model = calibrated_model(sc, robot, cal)
         box = sc.box()
-        joint_std = np.maximum(np.asarray(cal["joints"]["joint_noise_std_rad"], dtype=float), 1e-7)
+        joint_std = calibrated_joint_std(cal)
         noise = camera_noise(cal["camera"])
         P0 = np.diag(joint_std ** 2)
         sc_cal = sc.replace(motion__joint_noise_std_deg=np.degrees(joint_std).tolist(),
@@ -457,7 +460,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
 
     # 4. The executions.
     job = _Job(scenario_toml=sc.to_toml(), source=str(sc.source), settings=settings, noise=camera_noise(cal["camera"]),
-               joint_std=np.asarray(cal["joints"]["joint_noise_std_rad"], dtype=float),
+               joint_std=calibrated_joint_std(cal),
                actuator=(cal["joints"]["actuator"], [float(v) for v in cal["joints"]["servo_time_constant_s"]]),
                q_traj=q_traj, seed=sc.seed,
                max_stale=max_stale, traces=max(sc.traces, 1))
@@ -601,7 +604,7 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
         arm.reset(int(np.random.SeedSequence(entropy).generate_state(1)[0]))
         model = _job_model(job, arm.robot, sc)
         controller = _core.CaptureController(model, job.q_traj, settings=sc.tracker_settings().replace(
-            P0=np.diag(np.maximum(job.joint_std, 1e-7) ** 2)))
+            P0=np.diag(job.joint_std ** 2)))
 
         every = max(1, int(round(0.1 / sc.tau)))
         arm.prepare(job.q_traj[0])

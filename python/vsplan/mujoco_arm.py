@@ -26,14 +26,13 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from vsplan import _core
 from vsplan.arm_base import Arm
-from vsplan.scenario import Scenario, load
+from vsplan.scenario import resolve
 
 __all__ = ["MujocoArm", "MujocoSettings", "MujocoUnavailable", "import_mujoco", "tag_in_view"]
 
@@ -407,14 +406,6 @@ def tag_in_view(robot: Any, hand_eye: np.ndarray, target: np.ndarray, settings: 
                 and np.all(uv[:, 1] >= margin_px) and np.all(uv[:, 1] <= h - 1 - margin_px))
 
 
-def _scenario(scenario: Any):
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, (str, Path)):
-        return load(scenario)
-    raise ValueError(f"scenario: expected a vsplan.Scenario or a path, got {type(scenario).__name__}")
-
-
 class MujocoArm(Arm):
     """The scenario's arm in MuJoCo with a rendered eye-in-hand camera and an AprilTag target.
 
@@ -439,7 +430,7 @@ class MujocoArm(Arm):
                  window: bool = True) -> None:
         if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
             raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
-        sc = _scenario(scenario)
+        sc = resolve(scenario, allow_none=False)
         self.scenario = sc
         self.settings = settings if settings is not None else MujocoSettings.from_scenario(sc)
         self.robot = sc.robot()

@@ -18,7 +18,7 @@ from typing import Any, Callable, Iterable, Iterator, TypeVar
 import numpy as np
 
 from vsplan import _core
-from vsplan.scenario import Scenario, load, load_default
+from vsplan.scenario import Scenario, resolve
 
 __all__ = ["Progress", "SILENT", "engine_busy", "resolve_scenario", "tracker_settings", "limit_kwargs",
            "check_trajectory", "predict", "validity_summary", "check_summary", "check_verdict",
@@ -182,14 +182,11 @@ def engine_busy() -> bool:
 # The scenario and the shared stages
 
 
-def resolve_scenario(scenario: Scenario | str | Path | None, seed: int | None = None, runs: int | None = None,
-              candidates: int | None = None) -> Scenario:
-    if scenario is None:
-        sc = load_default()
-    elif isinstance(scenario, Scenario):
-        sc = scenario
-    else:
-        sc = load(scenario)
+def resolve_scenario(scenario: Scenario | str | Path | None, *, seed: int | None = None, runs: int | None = None,
+                     candidates: int | None = None) -> Scenario:
+    """The scenario (vsplan.scenario.resolve) with a command's overrides: its seed, Monte Carlo
+    runs and planner candidates where given."""
+    sc = resolve(scenario)
     changes: dict[str, Any] = {}
     if seed is not None:
         changes["scenario__seed"] = seed

@@ -129,6 +129,32 @@ def check_writable(folder: Path, names: Iterable[str], force: bool) -> None:
         files.check_output(folder / n, force)
 
 
+def output_folder(output: str | Path | None, default: Path, names: Iterable[str], force: bool) -> Path:
+    """The folder a command writes ``names`` into, checked before any work (:func:`check_writable`).
+
+    ``output`` given: that folder (an empty name is refused: it would be the current folder).
+    None: ``default``, or when an earlier run's files are there its first free sibling
+    (``<default>-2``, ``-3``, ...), so that the same command can be run again without ``force``
+    and without losing anything; with ``force`` the default folder itself is overwritten."""
+    names = list(names)
+    if output is not None:
+        if not str(output).strip():
+            raise ValueError(f"--output: expected a folder name, got an empty string {str(output)!r}")
+        folder = Path(output)
+        check_writable(folder, names, force)
+        return folder
+    folder = Path(default)
+    for k in range(2, 10000):
+        try:
+            check_writable(folder, names, force)
+            return folder
+        except OutputExists:
+            if force or (folder.exists() and not folder.is_dir()):
+                raise
+            folder = Path(default).with_name(f"{Path(default).name}-{k}")
+    raise OutputExists(f"{default}: no free output folder beside it; give --output")
+
+
 #: The comment line that says how many last rows hold the goal (docs/method.md s.20).
 HOLD_COMMENT = "# vsplan hold:"
 

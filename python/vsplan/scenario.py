@@ -381,6 +381,20 @@ def shipped_path(name: str) -> Path:
     return _DATA / f"{name}.toml"
 
 
+def resolve(scenario: "Scenario | str | Path | None", allow_none: bool = True) -> Scenario:
+    """The Scenario a caller means: a Scenario as it is, a path or a shipped scenario's name
+    loaded (:func:`load`), None the shipped paper scenario (:func:`load_default`) where
+    ``allow_none``. The one place every command, the experiment and MujocoArm take a scenario."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, Path)):
+        return load(scenario)
+    if scenario is None and allow_none:
+        return load_default()
+    raise ValueError(f"scenario: expected a vsplan.Scenario or a path{', or None' if allow_none else ''}, got "
+                     f"{type(scenario).__name__}")
+
+
 def load_default() -> Scenario:
     """The paper's capture experiment (docs/method.md s.8), shipped in the package."""
     return load(default_path())
