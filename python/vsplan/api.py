@@ -154,10 +154,8 @@ def _exact_probabilities(info: dict) -> np.ndarray:
 
 def _optimize_budget(sc: Scenario) -> dict:
     """The scenario's [optimize] section: candidates, max_evaluations, max_seconds (None: none)."""
-    o = sc.raw.get("optimize", {})
-    seconds = float(o.get("max_seconds", 0.0))
-    return {"candidates": int(o.get("candidates", 3)), "max_evaluations": int(o.get("max_evaluations", 2000)),
-            "max_seconds": seconds if seconds > 0 else None}
+    o = sc.optimize_settings
+    return {"candidates": o.candidates, "max_evaluations": o.max_evaluations, "max_seconds": o.max_seconds}
 
 
 def _with_tracker(sc: Scenario, alpha: float, beta: float) -> Scenario:
@@ -764,8 +762,7 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
     grid = mapping.grid_targets(sc, force=force)
     folder = _output(sc, output, "map", force)
     model, box = sc.model(), sc.box()
-    m = sc.raw.get("map", {})
-    candidates = int(m.get("candidates", 8))
+    candidates = sc.map_settings.candidates
     t0 = time.perf_counter()
     pm = progress.task(f"mapping {grid.targets.shape[0]} targets x {candidates} candidates", mapping.probability_map,
                        model, sc.q_start, box, grid.targets, candidates=candidates, seed=sc.seed, alpha=sc.alpha,
@@ -912,7 +909,7 @@ def run_calibrate(scenario: Scenario | str | Path | None = None, output: str | P
         cal = calibrate.calibrate_joints(q, qd, tau, segments=segments)
         warnings = list(cal.warnings)
     else:
-        model = model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
+        model = model or (sc.camera_model if sc is not None else "paper")
         camera = None
         if model == "points":
             if sc is None:

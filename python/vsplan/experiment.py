@@ -388,7 +388,7 @@ def run_experiment(scenario: Scenario | str | Path | None = None, runs: int = 10
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
     settings = MujocoSettings.from_scenario(sc)
-    max_stale = int(sc.raw.get("mujoco", {}).get("max_stale", 10))
+    max_stale = settings.max_stale
     folder = report.output_folder(output, sc.output.with_name(sc.output.name + "-experiment"), EXPERIMENT_FILES,
                                   force)
     timing: dict[str, float] = {}

@@ -700,7 +700,7 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
                                       f"(equal only with one point there), got lower {1e3 * lo[i]:g} mm, "
                                       f"upper {1e3 * hi[i]:g} mm")
         total = math.prod(counts)
-        limit = int(m.get("max_targets", 10000))
+        limit = sc.map_settings.max_targets
         shown = " x ".join(map(str, counts))
         if total > MAX_GRID_TARGETS:
             raise err("counts" if "counts" in m else "step_mm",
@@ -717,7 +717,7 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
         shape = tuple(int(n) for n in counts)
         X, Y, Z = np.meshgrid(*axes, indexing="ij")
         P = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
-    rule = m.get("orientation", "fixed")
+    rule = sc.map_settings.orientation
     if rule == "facing" and "facing_point_mm" not in m:
         raise err("facing_point_mm", "required with orientation = \"facing\" (the point the tool's z axis faces), mm")
     if rule != "facing" and "facing_point_mm" in m:

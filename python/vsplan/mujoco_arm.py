@@ -32,7 +32,7 @@ import numpy as np
 
 from vsplan import _core
 from vsplan.arm_base import Arm
-from vsplan.scenario import resolve
+from vsplan.scenario import SCHEMA, resolve
 
 __all__ = ["MujocoArm", "MujocoSettings", "MujocoUnavailable", "import_mujoco", "tag_in_view"]
 
@@ -63,34 +63,44 @@ def import_mujoco():
     return mujoco
 
 
+def _schema_default(key: str) -> Any:
+    """The schema's default of mujoco.<key> (file units): the one place it is written."""
+    v = SCHEMA["mujoco"][key].default
+    return tuple(v) if isinstance(v, list) else v
+
+
 @dataclass
 class MujocoSettings:
-    """The physics arm's settings (the scenario's ``[mujoco]`` section, SI units).
+    """The physics arm's settings: the scenario's ``[mujoco]`` section (:meth:`from_scenario`),
+    SI units, under the fields' names; the file's keys and their ranges are the schema's
+    (data/scenario_schema.toml), and :meth:`validate` checks a settings object against them.
 
-    Per-joint values accept one number for every joint. Defaults give a plausible mid-size arm.
+    Defaults are the schema's. The per-joint values (armature, damping, friction, torque_noise)
+    have none there (their length is the arm's); the schema's doc gives the ones used here, and
+    they accept one number for every joint.
     """
 
-    timestep: float = 0.002                 # physics step, s (a divisor of the control period)
-    servo_time_constant: float = 0.005      # velocity servo: kv = (inertia + armature) / this, s
-    armature: Any = 0.5                     # reflected rotor inertia, kg m^2 (per joint)
-    damping: Any = 0.5                      # viscous joint damping, N m s/rad (per joint)
-    friction: Any = 0.0                     # Coulomb joint friction, N m (per joint)
-    torque_noise: Any = 0.0                 # std of the random torque, held each period, N m (per joint)
-    encoder_counts: int = 2**20             # encoder counts per revolution (0: exact readings)
-    link_density: float = 1200.0            # kg/m^3 of the link capsules
-    link_radius: float = 0.0                # m; 0: from the arm's size
-    image_width: int = 640                  # pixels
-    image_height: int = 480
-    focal: tuple[float, float] = (260.0, 260.0)          # px, py, pixels
-    principal: tuple[float, float] | None = None         # u0, v0, pixels; None: the image centre
-    image_noise: float = 2.0                # std of the Gaussian sensor noise, grey levels (0-255)
-    tag_size: float = 0.06                  # side of the tag's black square, m
-    tag_id: int = 0
-    detector_decimate: float = 1.0
-    detector_blur: float = 0.0
-    settle_periods: int = 1                 # periods the arm holds still at the start before a run
-    drive_feedforward: bool = False         # the drives reach each new command at once (acceleration feedforward)
-    drive: str = "velocity"                 # "velocity" servos, or "position" servos streamed servoj style
+    timestep: float = _schema_default("timestep_s")                 # physics step, s (a divisor of the control period)
+    servo_time_constant: float = _schema_default("servo_time_constant_s")   # kv = (inertia + armature) / this, s
+    armature: Any = 0.5                     # reflected rotor inertia, kg m^2 (per joint; schema doc: 0.5 each)
+    damping: Any = 0.5                      # viscous joint damping, N m s/rad (per joint; schema doc: 0.5 each)
+    friction: Any = 0.0                     # Coulomb joint friction, N m (per joint; schema doc: 0)
+    torque_noise: Any = 0.0                 # std of the random torque, held each period, N m (per joint; schema doc: 0)
+    encoder_counts: int = _schema_default("encoder_counts")         # counts per revolution (0: exact readings)
+    link_density: float = _schema_default("link_density_kg_m3")     # kg/m^3 of the link capsules
+    image_width: int = _schema_default("image_width_px")            # pixels
+    image_height: int = _schema_default("image_height_px")
+    focal: tuple[float, float] = _schema_default("focal_px")        # px, py, pixels
+    principal: tuple[float, float] | None = None                    # u0, v0, pixels; None: the image centre
+    image_noise: float = _schema_default("image_noise")             # std of the sensor noise, grey levels (0-255)
+    tag_size: float = _schema_default("tag_size_m")                 # side of the tag's black square, m
+    tag_id: int = _schema_default("tag_id")
+    detector_decimate: float = _schema_default("detector_decimate")
+    detector_blur: float = _schema_default("detector_blur_px")
+    settle_periods: int = _schema_default("settle_periods")         # periods held still at the start of a run
+    drive_feedforward: bool = _schema_default("drive_feedforward")  # the drives reach each new command at once
+    drive: str = _schema_default("drive")   # "velocity" servos, or "position" servos streamed servoj style
+    max_stale: int = _schema_default("max_stale")   # execute's watchdog: periods without a usable measurement
 
     def per_joint(self, name: str, dof: int) -> np.ndarray:
         v = np.asarray(getattr(self, name), dtype=float)
@@ -101,39 +111,40 @@ class MujocoSettings:
         return v
 
     def validate(self, dof: int, tau: float) -> None:
-        for name in ("timestep", "servo_time_constant", "link_density", "tag_size"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"mujoco.{name}: expected a number > 0, got {v!r}")
-        for name in ("armature", "damping", "friction", "torque_noise"):
-            self.per_joint(name, dof)
-        if self.drive not in ("velocity", "position"):
-            raise ValueError(f"mujoco.drive: expected \"velocity\" or \"position\", got {self.drive!r}")
+        """Each value within its schema key's range (the scenario reader's rule, for settings made
+        or changed in code), the per-joint values one or ``dof`` numbers, and the rules between
+        keys: a timestep dividing the control period ``tau``, feedforward with velocity drives."""
+        for key, name in _FILE_KEYS.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            k = SCHEMA["mujoco"][key]
+            if name in ("armature", "damping", "friction", "torque_noise"):
+                self.per_joint(name, dof)
+                continue
+            if k.kind == "int" and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
+                raise ValueError(f"mujoco.{name}: expected an integer, got {value!r}")
+            if k.choices is not None:
+                if value not in k.choices:
+                    raise ValueError(f"mujoco.{name}: expected one of {', '.join(map(repr, k.choices))}, got {value!r}")
+                continue
+            if k.kind == "bool":
+                continue
+            v = np.atleast_1d(np.asarray(value, dtype=float))
+            if k.kind == "vec" and isinstance(k.length, int) and v.shape != (k.length,):
+                raise ValueError(f"mujoco.{name}: expected {k.length} numbers, got {value!r}")
+            bad = (not np.all(np.isfinite(v)) or (k.positive and np.any(v <= 0))
+                   or (k.min is not None and np.any(v < k.min)) or (k.max is not None and np.any(v > k.max)))
+            if bad:
+                rng = " and ".join(x for x in ("> 0" if k.positive else "", f">= {k.min:g}" if k.min is not None else "",
+                                              f"<= {k.max:g}" if k.max is not None else "") if x) or "finite"
+                raise ValueError(f"mujoco.{name}: expected a value {rng} (schema key mujoco.{key}), got {value!r}")
         if self.drive == "position" and self.drive_feedforward:
             raise ValueError("mujoco.drive_feedforward: goes with mujoco.drive = \"velocity\", not \"position\"")
         n = tau / self.timestep
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
             raise ValueError(f"mujoco.timestep: expected a divisor of the control period {tau:g} s, "
                              f"got {self.timestep:g} s")
-        for name in ("image_width", "image_height"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or not 16 <= v <= 8192:
-                raise ValueError(f"mujoco.{name}: expected an image size in pixels in [16, 8192], got {v!r}")
-        f = np.asarray(self.focal, dtype=float)
-        if f.shape != (2,) or not np.all(f > 0):
-            raise ValueError(f"mujoco.focal: expected 2 focal lengths > 0 (pixels), got {self.focal!r}")
-        if self.principal is not None:
-            p = np.asarray(self.principal, dtype=float)
-            if p.shape != (2,) or not np.all(np.isfinite(p)):
-                raise ValueError(f"mujoco.principal: expected 2 pixel coordinates, got {self.principal!r}")
-        if not (math.isfinite(self.image_noise) and self.image_noise >= 0):
-            raise ValueError(f"mujoco.image_noise: expected a std >= 0 grey levels, got {self.image_noise!r}")
-        if not isinstance(self.encoder_counts, (int, np.integer)) or self.encoder_counts < 0:
-            raise ValueError(f"mujoco.encoder_counts: expected counts per revolution >= 0, got {self.encoder_counts!r}")
-        if not isinstance(self.settle_periods, (int, np.integer)) or self.settle_periods < 0:
-            raise ValueError(f"mujoco.settle_periods: expected an integer >= 0, got {self.settle_periods!r}")
-        if not 1.0 <= float(self.detector_decimate) <= 8.0:
-            raise ValueError(f"mujoco.detector_decimate: expected a factor in [1, 8], got {self.detector_decimate!r}")
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -171,11 +182,11 @@ class MujocoSettings:
 _FILE_KEYS = {
     "timestep_s": "timestep", "servo_time_constant_s": "servo_time_constant", "armature_kgm2": "armature",
     "damping_Nms": "damping", "friction_Nm": "friction", "torque_noise_Nm": "torque_noise",
-    "encoder_counts": "encoder_counts", "link_density_kg_m3": "link_density", "link_radius_m": "link_radius",
+    "encoder_counts": "encoder_counts", "link_density_kg_m3": "link_density",
     "image_width_px": "image_width", "image_height_px": "image_height", "focal_px": "focal",
     "principal_px": "principal", "image_noise": "image_noise", "tag_size_m": "tag_size", "tag_id": "tag_id",
     "detector_decimate": "detector_decimate", "detector_blur_px": "detector_blur", "settle_periods": "settle_periods",
-    "drive_feedforward": "drive_feedforward", "drive": "drive",
+    "drive_feedforward": "drive_feedforward", "drive": "drive", "max_stale": "max_stale",
 }
 
 
@@ -307,7 +318,7 @@ def build_spec(mujoco: Any, robot: Any, hand_eye: np.ndarray, target: np.ndarray
     lengths = [np.linalg.norm(geo.point[i + 1] - geo.point[i]) for i in range(dof - 1)]
     lengths.append(np.linalg.norm(geo.tool0[:3, 3] - geo.point[-1]))
     reach = max(sum(lengths), 0.2)
-    r0 = settings.link_radius if settings.link_radius > 0 else float(np.clip(0.045 * reach, 0.015, 0.08))
+    r0 = float(np.clip(0.045 * reach, 0.015, 0.08))   # the link capsules' radius, from the arm's size
     armature = settings.per_joint("armature", dof)
     damping = settings.per_joint("damping", dof)
     friction = settings.per_joint("friction", dof)

@@ -33,12 +33,15 @@ from vsplan.toml_edit import toml_key, toml_value
 
 __all__ = [
     "SCHEMA",
+    "MapSettings",
+    "OptimizeSettings",
     "Scenario",
     "ScenarioError",
     "default_path",
     "load",
     "load_default",
     "loads",
+    "resolve",
     "rpy_to_matrix",
     "shipped",
     "transform",
@@ -150,6 +153,26 @@ def transform(xyz: Any, rpy: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
 # The scenario
 
 
+@dataclass(frozen=True)
+class OptimizeSettings:
+    """The scenario's ``[optimize]`` section (docs/method.md s.16), read from the filled table."""
+
+    candidates: int                 # the plan's most likely candidates optimised from
+    max_evaluations: int            # per start
+    max_seconds: float | None       # per start; None: no limit (the file's 0)
+
+
+@dataclass(frozen=True)
+class MapSettings:
+    """The scenario's ``[map]`` section's settings (docs/method.md s.17), read from the filled
+    table; the region itself (lower_mm, upper_mm, counts, step_mm, positions_mm, facing_point_mm)
+    is read by vsplan.mapping.grid_targets, which checks how those keys go together."""
+
+    candidates: int                 # planned per target
+    max_targets: int                # grid targets allowed without force
+    orientation: str                # "fixed" or "facing"
+
+
 @dataclass
 class Scenario:
     """A validated scenario, in SI units (m, rad, s). Build engine objects with
@@ -258,6 +281,19 @@ class Scenario:
             return _core.ToleranceBox(self.box_center, self.box_half_width)
         return _core.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
                                    orientation=self.box_orientation)
+
+    @property
+    def optimize_settings(self) -> OptimizeSettings:
+        """[optimize] as typed settings (the schema's defaults filled in)."""
+        o = self.raw["optimize"]
+        seconds = float(o["max_seconds"])
+        return OptimizeSettings(int(o["candidates"]), int(o["max_evaluations"]), seconds if seconds > 0 else None)
+
+    @property
+    def map_settings(self) -> MapSettings:
+        """[map]'s settings as typed settings (the schema's defaults filled in)."""
+        m = self.raw["map"]
+        return MapSettings(int(m["candidates"]), int(m["max_targets"]), str(m["orientation"]))
 
     def motion_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(max_joint_speed, max_joint_accel), (dof,) rad/s and rad/s^2: the scenario's, or the

@@ -77,7 +77,7 @@ OLD_NAMES = {
     # experiment: mujoco (the physics arm's settings), now the scenario file's names
     "timestep": "timestep_s", "servo_time_constant": "servo_time_constant_s", "armature": "armature_kgm2",
     "damping": "damping_Nms", "friction": "friction_Nm", "torque_noise": "torque_noise_Nm",
-    "link_density": "link_density_kg_m3", "link_radius": "link_radius_m", "image_width": "image_width_px",
+    "link_density": "link_density_kg_m3", "image_width": "image_width_px",
     "image_height": "image_height_px", "focal": "focal_px", "principal": "principal_px", "tag_size": "tag_size_m",
     "detector_blur": "detector_blur_px",
 }

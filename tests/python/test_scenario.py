@@ -249,3 +249,42 @@ def test_schema_file_is_the_one_the_engine_reads():
 
     assert S.SCHEMA_PATH.read_text() == _core.scenario_schema()
     assert _core.scenario_keys() == [f"{s}.{k}" for s, keys in S.SCHEMA.items() for k in keys]
+
+
+def test_typed_sections_come_from_the_schema():
+    """[optimize], [map] and [mujoco] as typed settings, every default the schema's (no default
+    written twice), and the physics arm's ranges the schema's."""
+    import dataclasses
+
+    from vsplan.mujoco_arm import MujocoSettings
+
+    S = vsplan.scenario.SCHEMA
+    sc = vsplan.scenario.load_default()
+    o = sc.optimize_settings
+    assert (o.candidates, o.max_evaluations) == (S["optimize"]["candidates"].default,
+                                                 S["optimize"]["max_evaluations"].default)
+    assert o.max_seconds is None and S["optimize"]["max_seconds"].default == 0.0
+    assert sc.replace(optimize__max_seconds=2.5).optimize_settings.max_seconds == 2.5
+    m = sc.map_settings
+    assert (m.candidates, m.max_targets, m.orientation) == tuple(S["map"][k].default
+                                                                 for k in ("candidates", "max_targets", "orientation"))
+    # Every field of MujocoSettings is a [mujoco] key; the defaults of those with one are the schema's.
+    from vsplan import mujoco_arm
+
+    keys = {field: key for key, field in mujoco_arm._FILE_KEYS.items()}
+    d = MujocoSettings()
+    for f in dataclasses.fields(MujocoSettings):
+        assert keys[f.name] in S["mujoco"], f.name
+        default = S["mujoco"][keys[f.name]].default
+        if default is not None:
+            assert getattr(d, f.name) == (tuple(default) if isinstance(default, list) else default), f.name
+    s = MujocoSettings.from_scenario(sc)
+    assert s.max_stale == sc.raw["mujoco"]["max_stale"]
+    s.validate(sc.dof, sc.tau)
+    for name, bad, key in (("image_noise", 150.0, "image_noise"), ("settle_periods", 5000, "settle_periods"),
+                           ("drive", "torque", "drive"), ("timestep", 0.0, "timestep_s")):
+        t = dataclasses.replace(s, **{name: bad})
+        with pytest.raises(ValueError, match=f"mujoco.{name}"):
+            t.validate(sc.dof, sc.tau)
+        with pytest.raises(vsplan.ScenarioError, match=f"mujoco.{key}"):
+            sc.replace(**{f"mujoco__{key}": bad})
