@@ -185,21 +185,32 @@ def _mean_end_pose(model: Any, belief: Any, traj: np.ndarray, row: int, est: np.
     step before it and the command u_prev issued there, with the settings' speed and acceleration
     limits clipping the command; ``belief``: LQG-MP along traj (its gains: any P0). The linear goal
     shift Gamma dt asks for motion beyond a trajectory already timed at those limits, which LQG-MP
-    does not see."""
-    lam = np.asarray(belief.L)[:, 0, 0]
-    gamma = belief.goal_shift
-    shift = np.zeros(traj.shape[1]) if gamma is None else np.asarray(gamma) @ d_est
+    does not see.
+
+    The tracker's law with its full gain matrices, as the engine's step (cpp/include/vsplan/
+    tracker.hpp): u_t = u*_t + L_t xt_t, L_t (dof, n) from ``belief.L``, xt_t the estimate's
+    deviation [joints; target error d_est] (n = dof + 6 with an uncertain target, dof without;
+    docs/method.md s.4, s.12). No scalar gain is assumed (for the integrator L_t's joint block is
+    lambda_t I and its target block -lambda_t Gamma, the special form this once used). The
+    engine has no binding for its mean step yet, so the step is re-run here.
+    """
+    L = np.asarray(belief.L)
     tau = float(model.tau)
     u_nom = np.diff(traj, axis=0) / tau
     dof = traj.shape[1]
+    n = L.shape[2]
+    if n not in (dof, dof + 6):
+        raise ValueError(f"belief: expected gains over the joints (and the target), n = {dof} or {dof + 6}, got {n} "
+                         "(an actuator's states: re-planning supports the integrator only, docs/method.md s.20)")
+    d = np.asarray(d_est, dtype=float)
     speed = None if settings.max_joint_speed is None else np.broadcast_to(np.asarray(settings.max_joint_speed), (dof,))
     accel = None if settings.max_joint_accel is None else np.broadcast_to(np.asarray(settings.max_joint_accel), (dof,))
     x = np.array(est, dtype=float)
     u_last = np.array(u_prev, dtype=float)
     if row > 0:
         x += tau * (u_last - u_nom[row - 1])    # xt- = xt + tau ub
-    for t in range(row, lam.size):
-        u = u_nom[t] + lam[t] * (x - shift)
+    for t in range(row, L.shape[0]):
+        u = u_nom[t] + L[t] @ (x if n == dof else np.concatenate([x, d]))
         if accel is not None:
             u = np.clip(u, u_last - accel * tau, u_last + accel * tau)
         if speed is not None:

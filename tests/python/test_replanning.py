@@ -188,3 +188,39 @@ def test_a_switch_recentres_the_model_on_the_believed_target(scene):
     assert np.linalg.norm(used[:3, 3] - arm.true_target()[:3, 3]) < 2e-3
     np.testing.assert_allclose(rc.believed_target[:3, 3], arm.true_target()[:3, 3], atol=2e-3)
     assert np.linalg.norm(arm.tool_pose_from_target()[:3, 3] - sc.box_center) < 2.5e-3
+
+
+def test_the_mean_end_pose_uses_the_full_gain_matrices():
+    """vsplan.control._mean_end_pose runs the tracker's law u = u* + L_t xt with L_t (dof, dof + 6)
+    whole: on the integrator, whose gains are lambda_t I and -lambda_t Gamma, it equals the scalar
+    special form it replaced; with gains that are not of that form, their off-diagonal terms act."""
+    from types import SimpleNamespace
+
+    from vsplan.control import _mean_end_pose
+
+    sc = vsplan.scenario.load("uncertain_target")
+    model = sc.model()
+    plan = vsplan.plan(model, sc.q_start, sc.box(), candidates=2, seed=0, check_runs=0)
+    q = np.asarray(plan.best_trajectory)
+    b = vsplan.propagate(model, q, alpha=sc.alpha, beta=sc.beta, P0=np.eye(model.state_size) * 1e-6,
+                         check_limits=False)
+    L, G, dof = np.asarray(b.L), np.asarray(b.goal_shift), model.dof
+    assert np.allclose(L[:, :, :dof], L[:, :1, :1] * np.eye(dof)) and np.allclose(L[:, :, dof:], -L[:, :, :dof] @ G)
+    unlimited = SimpleNamespace(max_joint_speed=None, max_joint_accel=None)
+    est, d = np.full(dof, 2e-3), np.array([3e-3, -2e-3, 1e-3, 0.01, -0.02, 0.005])
+    row = 10
+
+    def scalar_form(gains):
+        lam, x = gains[:, 0, 0], est + model.tau * (np.zeros(dof) - np.diff(q, axis=0)[row - 1] / model.tau)
+        for t in range(row, lam.size):
+            x = x + model.tau * lam[t] * (x - G @ d)
+        return x
+
+    T = _mean_end_pose(model, b, q, row, est, d, np.zeros(dof), unlimited)
+    believed = np.asarray(model.target) @ np.asarray(vsplan.target_offset_transform(d))
+    expect = np.asarray(model.target) @ np.linalg.inv(believed) @ np.asarray(model.robot.fk(q[-1] + scalar_form(L)))
+    assert np.allclose(T, expect, atol=1e-12)
+    coupled = L.copy()
+    coupled[:, 0, 1] = 0.5 * coupled[:, 0, 0]      # joint 2's deviation now drives joint 1
+    T2 = _mean_end_pose(model, SimpleNamespace(L=coupled), q, row, est, d, np.zeros(dof), unlimited)
+    assert not np.allclose(T2, T, atol=1e-9)
