@@ -22,6 +22,7 @@ worker processes.
 
 from __future__ import annotations
 
+import html
 import math
 import multiprocessing
 import os
@@ -222,11 +223,6 @@ def _tracker_text(t: dict | None) -> str:
     return (f"speed limits {deg(t['max_joint_speed_rad_s'])} deg/s, acceleration limits "
             f"{deg(t['max_joint_accel_rad_s2'])} deg/s^2, gate at {t['gate_threshold']:.4g}, abort at "
             f"{math.degrees(t['abort_deviation_rad']):.3g} deg")
-
-
-def _angles_text(sc: dict) -> str:
-    a = sc.get("box_half_angle_rad")
-    return "" if not a else " and &plusmn;" + ", ".join(f"{math.degrees(x):g}" for x in a) + " deg of rotation error"
 
 
 def _job_scenario(job: _Job) -> Scenario:
@@ -627,9 +623,7 @@ def _gif(folder: Path, sc: Scenario, settings: Any, job: _Job) -> dict[str, str]
 
 
 def _write_html(path: Path, doc: dict, figs: dict[str, str]) -> None:
-    import datetime as _dt
-    import html
-
+    """report.html: the shared page (report.html_page, one style with the other reports)."""
     def pct(x: Any) -> str:
         return "-" if x is None else f"{100 * x:.1f} %"
 
@@ -646,25 +640,14 @@ def _write_html(path: Path, doc: dict, figs: dict[str, str]) -> None:
     cal = doc["calibration"]
     noise = cal["camera"]
     jstd = ", ".join(f"{math.degrees(v):.4f}" for v in cal["joints"]["joint_noise_std_rad"])
-    figures = "\n".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(c)}"><figcaption>{html.escape(c)}</figcaption></figure>'
-        for c, f in figs.items())
     t = doc["timing_s"]
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>vsplan experiment: {html.escape(sc['name'])}</title>
-<style>
-body {{ font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }}
-table {{ border-collapse: collapse; margin: 1em 0; }} td, th {{ border: 1px solid #bbb; padding: 0.35em 0.7em; text-align: right; }}
-td:first-child, th:first-child {{ text-align: left; }} th {{ background: #eef; }}
-figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }} figcaption {{ color: #555; }}
-.small {{ color: #666; font-size: 0.85em; }}
-</style></head><body>
-<h1>vsplan experiment on the MuJoCo arm: {html.escape(sc['name'])}</h1>
+    body = f"""<h1>vsplan experiment on the MuJoCo arm: {html.escape(sc['name'])}</h1>
 <p>{html.escape(sc.get('description', ''))}. The noise models were calibrated on the arm, the trajectory planned and
 its success predicted with them, then executed {doc['runs']} times (and plain PBVS as often) by the tracker that was
 predicted ({html.escape(_tracker_text(doc['planned'].get('tracker')))}); each run is scored by the true tool
 {html.escape(doc['planned'].get('success_test', 'position'))} from the physics state against the
-&plusmn;{', '.join(f'{1e3 * h:g}' for h in sc['box_half_width_m'])} mm box{_angles_text(sc)}. Seed {doc['seed']}.</p>
+&plusmn;{', '.join(f'{1e3 * h:g}' for h in sc['box_half_width_m'])} mm box{report.angle_text(sc)} (a run the
+tracker aborted or the watchdog stopped fails). Seed {doc['seed']}.</p>
 <table><tr><th></th><th>predicted (exact)</th><th>measured on the arm (95 % interval)</th><th>gap (points)</th>
 <th>lost (watchdog)</th><th>final std x, y, z (mm)</th></tr>
 {row('Planned trajectory (LQG tracking)', doc['planned'])}
@@ -676,9 +659,6 @@ floor_t = {noise['floor_t_m']:.3g} m, floor_r = {noise['floor_r_rad']:.3g} rad (
 <p>Time: calibration {t.get('calibration', 0):.1f} s, planning {t.get('plan_and_predict', 0):.1f} s, planned runs
 {t.get('planned_runs', 0):.1f} s, PBVS runs {t.get('pbvs_runs', 0):.1f} s, total {t.get('total', 0):.1f} s
 with {doc['workers']} worker processes.</p>
-{figures}
-<p class="small">vsplan {html.escape(doc['versions'].get('vsplan', ''))}; written
-{_dt.datetime.now().isoformat(timespec='seconds')}. Every number is in experiment.json next to this page.</p>
-</body></html>
-"""
-    files.write_atomic(path, page)
+{report.figures_html(figs)}
+{report.written_note(doc['versions'], "experiment.json")}"""
+    files.write_atomic(path, report.html_page(f"vsplan experiment: {sc['name']}", body))

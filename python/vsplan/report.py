@@ -38,6 +38,35 @@ figcaption { color: #555; font-size: 0.95em; }
 </style>"""
 
 
+def figures_html(figures: dict[str, str], view3d: str | None = None) -> str:
+    """The figures of a page (caption -> file name next to it), an interactive view's HTML first."""
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
+        for cap, f in figures.items())
+    return f'<section class="view3d">{view3d}</section>\n' + figs if view3d else figs
+
+
+def html_page(title: str, body: str, scripts: Iterable[str] = ()) -> str:
+    """Every page vsplan writes (the report, the map, the experiment): one head with the one
+    style (PAGE_STYLE), ``scripts`` loaded by relative path (so the page works offline), ``body``."""
+    heads = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+{heads}<title>{html.escape(title)}</title>
+{PAGE_STYLE}</head><body>
+{body}
+</body></html>
+"""
+
+
+def written_note(versions: dict, json_name: str, extra: str = "") -> str:
+    """The page's last line: the versions, when it was written, where its numbers are."""
+    v = versions
+    return (f'<p class="small">vsplan {html.escape(v.get("vsplan", ""))}, numpy {html.escape(v.get("numpy", ""))},\n'
+            f'Python {html.escape(v.get("python", ""))}; written {_dt.datetime.now().isoformat(timespec="seconds")}.\n'
+            f"Every number is in {json_name} next to this page{extra}.</p>")
+
+
 def verdict_html(report: dict) -> str:
     """The closed-loop checks of a report (docs/method.md s.15, s.19) as a banner: the plan's check
     and the report's own Monte Carlo, each predicted against simulated, a disagreement in red with
@@ -261,35 +290,20 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: 
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
                       for a, b, c, d, e in rows)
     plan = report.get("plan", {})
-    v = report.get("versions", {})
-    figs = "\n".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
-        for cap, f in figures.items())
     runs = mc.get("runs", 0)
-    head_scripts = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
-    if view3d:
-        figs = f'<section class="view3d">{view3d}</section>\n' + figs
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-{head_scripts}
-<title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
-{PAGE_STYLE}</head><body>
-<h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
+    body = f"""<h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
-chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{_angle_text(sc)};
+chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{angle_text(sc)};
 seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
 {verdict_html(report)}
 <table>
 <tr><th></th><th>predicted (truncation)</th><th>predicted (exact)</th><th>simulated (95 % interval)</th><th>final std x, y, z (mm)</th></tr>
 {table}
 </table>
-{figs}
-<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
-Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
-Every number is in report.json next to this page.</p>
-</body></html>
-"""
+{figures_html(figures, view3d)}
+{written_note(report.get("versions", {}), "report.json")}"""
+    page = html_page(f"vsplan report: {sc.get('name', '')}", body, scripts)
     return files.write_atomic(path, page)
 
 
@@ -325,18 +339,8 @@ def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top:
     unreach = "\n".join(f"<tr><td>{html.escape(k)}</td><td style=\"text-align:left\">{html.escape(r)}</td></tr>"
                         for k, r in list(reasons.items())[:top])
     more = f"<p class=\"small\">... and {len(reasons) - top} more (map.csv).</p>" if len(reasons) > top else ""
-    figs = "\n".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
-        for cap, f in figures.items())
-    if view3d:
-        figs = f'<section class="view3d">{view3d}</section>\n' + figs
-    heads = "".join(f'<script src="{html.escape(s)}"></script>\n' for s in scripts)
     grid = m.get("grid")
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-{heads}<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
-{PAGE_STYLE}</head><body>
-<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
+    body = f"""<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>; {m.get('targets', 0)} targets
 ({'a ' + ' x '.join(map(str, grid)) + ' grid' if grid else 'a list'}, orientation {html.escape(str(m.get('orientation', '')))}),
@@ -350,16 +354,13 @@ tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_
 {rows}
 </table>
 {'<h2>Unreachable targets</h2><table><tr><th>target</th><th>reason</th></tr>' + unreach + '</table>' + more if reasons else ''}
-{figs}
-<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
-Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
-Every number is in map.json next to this page, one row per target in map.csv.</p>
-</body></html>
-"""
+{figures_html(figures, view3d)}
+{written_note(v, "map.json", ", one row per target in map.csv")}"""
+    page = html_page(f"vsplan map: {sc.get('name', '')}", body, scripts)
     return files.write_atomic(path, page)
 
 
-def _angle_text(sc: dict) -> str:
+def angle_text(sc: dict) -> str:
     """The box's rotation-error limits for the page (docs/method.md s.11), or nothing."""
     a = sc.get("box_half_angle_rad")
     if not a:

@@ -76,3 +76,18 @@ def test_html(tmp_path):
     for s in ("85.1 %", "84.0 %", "86.0 % [78.0, 91.0]", "47.0 %", "0.90, 1.10, 1.60", 'src="a.png"', "Fig A",
               "a &lt;test&gt;", "&plusmn;2.5"):
         assert s in page, s
+
+
+def test_one_page_template_and_one_style():
+    """The report, the map and the experiment pages come from report.html_page: one <style> in the
+    package (report.PAGE_STYLE), one <!DOCTYPE."""
+    from pathlib import Path
+
+    from vsplan import report as R
+
+    src = Path(__file__).resolve().parents[2] / "python" / "vsplan"
+    texts = {p.name: p.read_text(encoding="utf-8") for p in src.glob("*.py")}
+    assert [n for n, t in texts.items() if "<style>" in t] == ["report.py"]
+    assert sum(t.count("<!DOCTYPE html>") for t in texts.values()) == 1
+    page = R.html_page("a <b>", "<p>x</p>", scripts=["plotly.min.js"])
+    assert R.PAGE_STYLE in page and "<title>a &lt;b&gt;</title>" in page and 'src="plotly.min.js"' in page
