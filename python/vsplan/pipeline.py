@@ -19,6 +19,7 @@ import numpy as np
 
 from vsplan import _core
 from vsplan.scenario import Scenario, resolve
+from vsplan.validation import tracker_belief, tracker_simulation
 
 __all__ = ["Progress", "SILENT", "engine_busy", "resolve_scenario", "tracker_settings", "limit_kwargs",
            "check_trajectory", "predict", "validity_summary", "check_summary", "check_verdict",
@@ -247,8 +248,7 @@ def predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
     """LQG-MP along q_traj (docs/method.md s.3-5), or the belief already computed for it (the
     plan's), and the final success probability both ways."""
     if belief is None:
-        belief = _core.propagate(model, q_traj, alpha=sc.alpha, beta=sc.beta, P0=sc.P0, **limit_kwargs(sc, check_limits),
-                                  settings=tracker_settings(sc, check_limits))
+        belief = tracker_belief(model, q_traj, tracker_settings(sc, check_limits), check_limits)
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
     position_box = _core.ToleranceBox(box.center, box.half_width)
@@ -329,9 +329,9 @@ def simulate_plan(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, se
     # Only what is reported is kept: the traces drawn and a bounded sample of end points.
     # An uncertain target (docs/method.md s.12): each run's true target drawn from the prior, or the
     # scenario's fixed [target] offset.
-    return _core.simulate(model, belief, box, runs, seed=seed, settings=tracker_settings(sc, check_limits),
-                           threads=sc.threads, keep_traces=sc.traces if traces else False,
-                           keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
+    return tracker_simulation(model, belief, box, runs, seed, tracker_settings(sc, check_limits),
+                              threads=sc.threads, keep_traces=sc.traces if traces else False,
+                              keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
 
 
 def plan_kwargs(sc: Scenario, check_runs: int | None = None) -> dict:

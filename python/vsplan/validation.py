@@ -23,6 +23,10 @@ __all__ = [
     "ValidationScenario",
     "ValidationResult",
     "validate_trajectory",
+    "timed_for_tracker",
+    "default_tracker",
+    "tracker_belief",
+    "tracker_simulation",
     "default_suite",
     "build_scenario",
     "validate_scenario",
@@ -96,27 +100,59 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
+def default_tracker(model: Any, alpha: float = 1.0, beta: float = 1.0, P0: Any = None) -> Any:
+    """The tracker of a model that has no scenario (the suite's): these LQR weights and P0, the
+    engine's gate and abort, and the engine's default motion limits -- what a scenario that gives
+    no limits gets (Scenario.motion_limits, Scenario.tracker_settings)."""
+    speed, accel = _core.default_motion_limits(model.dof)
+    return _core.TrackerSettings(alpha=float(alpha), beta=float(beta), P0=P0, max_joint_speed=np.asarray(speed),
+                                 max_joint_accel=np.asarray(accel))
+
+
+def tracker_belief(model: Any, q_traj: np.ndarray, settings: Any, check_limits: bool = True) -> Any:
+    """LQG-MP along ``q_traj`` for the tracker ``settings`` (a vsplan.TrackerSettings): its LQR
+    weights, P0 and limits, its validity assessed against it (docs/method.md s.3-5, s.19). The one
+    prediction the commands (vsplan.pipeline.predict) and the validation suite make."""
+    return _core.propagate(model, q_traj, alpha=settings.alpha, beta=settings.beta, P0=settings.P0,
+                           max_joint_speed=settings.max_joint_speed, max_joint_accel=settings.max_joint_accel,
+                           check_limits=bool(check_limits), settings=settings.replace(check_limits=bool(check_limits)))
+
+
+def tracker_simulation(model: Any, belief: Any, box: Any, runs: int, seed: int, settings: Any, **kw: Any) -> Any:
+    """The closed-loop Monte Carlo of the tracker ``settings`` on the belief's trajectory with its
+    gains (vsplan.simulate, docs/method.md s.15): the one the commands (vsplan.pipeline.simulate_plan)
+    and the validation suite run. ``kw``: vsplan.simulate's other keywords (threads, keep_runs, ...)."""
+    return _core.simulate(model, belief, box, runs, seed=seed, settings=settings, **kw)
+
+
 def validate_trajectory(model, q_traj, box, runs: int = 10000, seed: int = 0, threads: int = 0,
                         alpha: float = 1.0, beta: float = 1.0, P0=None, name: str = "scenario",
                         q_start=None, pbvs_runs: int = 0, pbvs_gain: float = 0.5,
-                        pbvs_steps: int = 200) -> ValidationResult:
+                        pbvs_steps: int = 200, *, settings: Any = None) -> ValidationResult:
     """Prediction of LQG-MP along ``q_traj`` against ``runs`` closed-loop runs, and (with
     ``pbvs_runs`` > 0) the PBVS loop from ``q_start`` (default ``q_traj[0]``) against its
-    Monte Carlo. ``box`` is a ``vsplan.ToleranceBox``."""
+    Monte Carlo. ``box`` is a ``vsplan.ToleranceBox``.
+
+    ``settings``: the tracker validated (a vsplan.TrackerSettings: a scenario's
+    Scenario.tracker_settings()); default :func:`default_tracker` with ``alpha``, ``beta`` and
+    ``P0``: the engine's default limits, gate and abort. The prediction and the Monte Carlo are
+    those of the commands (:func:`tracker_belief`, :func:`tracker_simulation`), limits included."""
     q_traj = np.asarray(q_traj, dtype=float)
-    belief = _core.propagate(model, q_traj, alpha=alpha, beta=beta, P0=P0)
-    mean, cov = np.array(belief.ee_mean[-1]), np.array(belief.ee_cov[-1])
-    p_trunc = _core.success_probability(mean, cov, box, method="truncation")
-    p_exact = _core.success_probability(mean, cov, box, method="exact", seed=seed)
+    if settings is None:
+        settings = default_tracker(model, alpha, beta, P0)
+    belief = tracker_belief(model, q_traj, settings)
+    cov = np.array(belief.ee_cov[-1])
+    p_trunc = _core.success_probability(belief, box, method="truncation")
+    p_exact = _core.success_probability(belief, box, method="exact", seed=seed)
     # Only the summary is read: no per-run output is kept, so memory does not grow with runs.
-    sim = _core.simulate(model, q_traj, box, runs, seed=seed, alpha=alpha, beta=beta, P0=P0, threads=threads,
-                         keep_runs=False)
+    sim = tracker_simulation(model, belief, box, runs, seed, settings, threads=threads, keep_runs=False)
     lo, hi = sim.confidence_interval
     res = ValidationResult(
         name=name, runs=runs, steps=q_traj.shape[0] - 1, predicted_truncation=p_trunc, predicted_exact=p_exact,
         simulated=sim.success_rate, ci_low=lo, ci_high=hi, diverged=sim.diverged,
         cov_rel_error=_rel(np.array(sim.final_cov), cov), predicted_cov=cov, simulated_cov=np.array(sim.final_cov))
     if pbvs_runs > 0:
+        P0 = settings.P0
         q0 = q_traj[0] if q_start is None else np.asarray(q_start, dtype=float)
         pred = _core.predict_pbvs(model, q0, gain=pbvs_gain, steps=pbvs_steps, P0=P0)
         psim = _core.simulate_pbvs(model, q0, box, pbvs_runs, seed=seed + 1, gain=pbvs_gain, steps=pbvs_steps,
@@ -156,7 +192,9 @@ class ValidationScenario:
 
 
 def build_scenario(sc: ValidationScenario) -> dict[str, Any]:
-    """Model, box, start, goal and nominal trajectory of a suite scenario."""
+    """Model, box, start, goal and nominal trajectories of a suite scenario: ``q_traj`` the
+    constant-speed line (for a tracker without limits), ``q_timed`` the same path rest to rest
+    with room for the limited tracker (:func:`timed_for_tracker`)."""
     robot = _load_shipped(sc.robot)
     q_goal = np.asarray(sc.q_goal_deg, dtype=float) * _DEG
     bTo = robot.fk(q_goal)
@@ -178,7 +216,25 @@ def build_scenario(sc: ValidationScenario) -> dict[str, Any]:
     s = np.linspace(0.0, 1.0, steps + 1)[:, None]
     q_traj = q_start[None, :] + s * (q_end - q_start)[None, :]
     box = _core.ToleranceBox(bTo[:3, 3], np.asarray(sc.half_width_mm, dtype=float) * 1e-3)
-    return dict(model=model, box=box, q_start=q_start, q_goal=q_end, q_traj=q_traj, target=bTo)
+    return dict(model=model, box=box, q_start=q_start, q_goal=q_end, q_traj=q_traj, target=bTo,
+                q_timed=timed_for_tracker(model, q_start, q_end, sc.max_joint_speed))
+
+
+#: The part of each of the tracker's limits a suite trajectory's nominal uses (docs/method.md s.19:
+#: room for the corrections, as the planner's limit_fraction leaves).
+SUITE_LIMIT_FRACTION = 0.5
+
+
+def timed_for_tracker(model: Any, q_start: np.ndarray, q_end: np.ndarray, max_speed: float) -> np.ndarray:
+    """The straight joint path from q_start to q_end, rest to rest (vsplan.time_parameterize) at
+    SUITE_LIMIT_FRACTION of the default tracker's limits (and at most ``max_speed`` rad/s): a
+    trajectory the limited tracker (:func:`default_tracker`) can follow with room to correct. The
+    constant-speed line ``q_traj`` of :func:`build_scenario` starts and stops with a jump in velocity
+    that only a tracker without acceleration limits follows."""
+    speed, accel = (np.asarray(v, dtype=float) for v in _core.default_motion_limits(model.dof))
+    return np.asarray(_core.time_parameterize(np.vstack([q_start, q_end]), float(model.tau),
+                                              np.minimum(speed, max_speed) * SUITE_LIMIT_FRACTION,
+                                              accel * SUITE_LIMIT_FRACTION))
 
 
 def _load_shipped(name: str):
@@ -210,9 +266,11 @@ def default_suite() -> list[ValidationScenario]:
 
 def validate_scenario(sc: ValidationScenario, runs: int = 10000, seed: int = 0, threads: int = 0,
                       pbvs_runs: int = 2000, pbvs_gain: float = 0.5, pbvs_steps: int = 200) -> ValidationResult:
-    """Build one suite scenario and validate it (:func:`validate_trajectory`)."""
+    """Build one suite scenario and validate it (:func:`validate_trajectory`): the default tracker,
+    limits included, on the rest-to-rest trajectory timed for it (``q_timed``)."""
     b = build_scenario(sc)
-    return validate_trajectory(b["model"], b["q_traj"], b["box"], runs=runs, seed=seed, threads=threads,
+    # The shipped tracker (its limits, gate and abort) on a trajectory timed for it.
+    return validate_trajectory(b["model"], b["q_timed"], b["box"], runs=runs, seed=seed, threads=threads,
                                name=sc.name, q_start=b["q_start"], pbvs_runs=pbvs_runs, pbvs_gain=pbvs_gain,
                                pbvs_steps=pbvs_steps)
 

@@ -115,3 +115,27 @@ def test_bad_input(scene):
     away = vsplan.Model(m.robot, vsplan.EyeInHandCamera(back), m.target, m.joint_noise_std, m.tau)
     with pytest.raises(ValueError, match="q_traj.*sees the target at none"):
         vsplan.simulate(away, q, box, 10)
+
+
+def test_the_validation_suite_and_vsplan_validate_take_one_path(tmp_path):
+    """validation.validate_trajectory with a scenario's tracker is vsplan validate's prediction and
+    Monte Carlo, number for number (one path: the limits, gate and abort included); without one it
+    validates the engine's default tracker, limits included (it used to run without any)."""
+    from vsplan import api, report
+
+    sc = vsplan.scenario.load_default()
+    model = sc.model()
+    q = vsplan.time_parameterize(np.vstack([sc.q_start, sc.q_goal]), sc.tau, sc.max_joint_speed,
+                                 np.full(6, np.radians(60.0)))
+    path = report.write_trajectory(tmp_path / "q.csv", q, sc.tau)
+    doc = api.run_validate(sc, tmp_path / "v", runs=300, trajectory=path)
+    q_read = report.read_trajectory(path, sc.dof, sc.tau)
+    res = validation.validate_trajectory(model, q_read, sc.box(), runs=300, seed=sc.seed + 1,
+                                         settings=sc.tracker_settings())
+    assert res.simulated == doc["montecarlo"]["success_rate"]
+    assert res.predicted_truncation == pytest.approx(doc["prediction"]["truncation"], abs=1e-12)
+    assert res.predicted_exact == pytest.approx(doc["prediction"]["exact"], abs=5e-3)
+    assert (res.ci_low, res.ci_high) == tuple(doc["montecarlo"]["confidence_interval"])
+    default = validation.default_tracker(model, sc.alpha, sc.beta, sc.P0)
+    speed, accel = vsplan.default_motion_limits(model.dof)
+    assert np.allclose(default.max_joint_speed, speed) and np.allclose(default.max_joint_accel, accel)
