@@ -40,7 +40,7 @@ class XacroRefused(ValueError):
     """A construct the safe expansion does not run: ``construct`` names it as written, ``needle``
     is text to find it by in the source (for the line)."""
 
-    def __init__(self, construct: str, why: str, needle: str | None = None):
+    def __init__(self, construct: str, why: str, *, needle: str | None = None):
         super().__init__(f"{construct}: {why}")
         self.construct = construct
         self.why = why

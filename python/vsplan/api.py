@@ -234,8 +234,8 @@ def list_models(urdf: str | Path | None = None, *, xacro_args: dict | None = Non
     (a .urdf or .xacro file), the chains it holds instead (vsplan.urdf.describe), under "urdf";
     a .xacro expanded safely unless ``trust_xacro`` (docs/security.md)."""
     if urdf is not None:
-        return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path,
-                                                                                    trust_xacro)})
+        return report.jsonable({"command": "models", "urdf": urdf_files.describe(urdf, xacro_args, package_path=package_path,
+                                                                                    trust_xacro=trust_xacro)})
 
     out = []
     for name in models.names():
@@ -338,7 +338,7 @@ def run_plan(scenario: Scenario | str | Path | None = None, output: str | Path |
 
 @_cleans_up
 def run_evaluate(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
-                 trajectory: str | Path | np.ndarray, seed: int | None = None, runs: int = 0,
+                 seed: int | None = None, runs: int = 0, trajectory: str | Path | np.ndarray,
                  check: int | None = None, check_limits: bool = True, force: bool = False,
                  progress: Progress | None = None) -> dict:
     """Predict the success probability of a given trajectory (a CSV file or an (l+1, dof)
@@ -368,7 +368,7 @@ def run_evaluate(scenario: Scenario | str | Path | None = None, output: str | Pa
     check_trajectory(sc, model, q, source, check_limits)
     folder = _output(sc, output, "evaluate", force)
     t0 = time.perf_counter()
-    belief, pred, steps = progress.task("predicting (LQG-MP)", predict, sc, model, box, q, check_limits)
+    belief, pred, steps = progress.task("predicting (LQG-MP)", predict, sc, model, box, q, check_limits=check_limits)
     doc = _header("evaluate", sc, folder) | {"trajectory": source, "prediction": pred,
                                              "limits_checked": bool(check_limits)}
     if tracker is not None:
@@ -380,7 +380,7 @@ def run_evaluate(scenario: Scenario | str | Path | None = None, output: str | Pa
     if runs > 0 or check_runs > 0:
         n = runs if runs > 0 else check_runs
         sim = progress.task(f"Monte Carlo ({n} runs)", simulate_plan, sc, model, box, belief, n, sc.seed + 1,
-                            False, check_limits, stoppable=True)
+                            False, check_limits=check_limits, stoppable=True)
         mc = simulation_summary(sim, sc.seed + 1)
         if runs > 0:
             doc["montecarlo"] = mc
@@ -434,10 +434,10 @@ def run_validate(scenario: Scenario | str | Path | None = None, output: str | Pa
         doc["trajectory"] = str(trajectory)
         if tracker is not None:
             doc["tracker_from_trajectory"] = tracker
-    belief, pred, _ = predict(sc, model, box, q, check_limits, belief=planned)
+    belief, pred, _ = predict(sc, model, box, q, check_limits=check_limits, belief=planned)
     doc["limits_checked"] = bool(check_limits)
     sim = progress.task(f"Monte Carlo ({sc.runs} runs)", simulate_plan, sc, model, box, belief, sc.runs, sc.seed + 1,
-                        True, check_limits, stoppable=True)
+                        True, check_limits=check_limits, stoppable=True)
     mc = simulation_summary(sim, sc.seed + 1)
     doc |= {"prediction": pred, "montecarlo": mc, "agreement": _agreement(pred, mc)}
     _tube(folder / "tube.png", belief, sim, sc, "LQG tracking of the chosen trajectory: simulated vs predicted")
@@ -518,7 +518,7 @@ def _point_figures(folder: Path, sc: Scenario, model: Any, q: np.ndarray, doc: d
     return figs
 
 
-def pbvs_pose_stats(model: Any, pred: Any, orientation: np.ndarray, step: int = -1) -> tuple[np.ndarray, np.ndarray]:
+def pbvs_pose_stats(model: Any, pred: Any, orientation: np.ndarray, *, step: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """(mean (6,), cov (6, 6)) of [position; rotation error about ``orientation``] of a PBVS
     prediction at ``step``: its joint covariance through the tool Jacobian (docs/method.md s.11)."""
     q = np.asarray(pred.q[step])

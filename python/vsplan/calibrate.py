@@ -351,7 +351,7 @@ class _JointFit:
 
 
 def calibrate_joints(q_measured, qd_commanded, tau: float, segments=None,
-                     actuators: Sequence[str] = ACTUATORS) -> JointCalibration:
+                     *, actuators: Sequence[str] = ACTUATORS) -> JointCalibration:
     """The arm's actuator model and per-period joint noise from a joint log (docs/method.md s.20).
 
     Every model of ``actuators`` is fitted to each joint by maximum likelihood (the noise std
@@ -728,7 +728,7 @@ def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int 
     return out
 
 
-def read_joint_log(path: str | Path, with_segments: bool = False):
+def read_joint_log(path: str | Path, *, with_segments: bool = False):
     """(q_measured (N, dof), qd_commanded (N - 1, dof), tau) from a joint log CSV (see the module
     doc); with ``with_segments`` also the motion label of each row (N,): the log's ``segment``
     column, else a new motion wherever t_s does not step by one control period (a restart)."""
@@ -796,7 +796,7 @@ def read_camera_log(path: str | Path) -> list[np.ndarray]:
     return out
 
 
-def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segments=None) -> Path:
+def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, *, segments=None) -> Path:
     """Write a joint log CSV: q (N, dof) rad, qd (N - 1 or N, dof) rad/s (the last row's command
     is 0). With ``segments`` (N,) motion labels a ``segment`` column is written and t_s restarts
     at 0 with each motion."""
@@ -825,7 +825,7 @@ def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segm
     return p
 
 
-def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], configurations=None) -> Path:
+def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], *, configurations=None) -> Path:
     """Write a camera log CSV: the measurements (J_k, 6) of each configuration k, with the
     configuration's joint angles (K, dof) rad when given."""
     groups = [np.asarray(m, dtype=float) for m in measurements]
@@ -847,7 +847,7 @@ def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], confi
 # Recording logs with a simulated arm
 
 
-def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(0.6, 2.5), angle_max: float = 0.5):
+def calibration_configurations(model, *, count: int = 12, seed: int = 0, distance=(0.6, 2.5), angle_max: float = 0.5):
     """Joint configurations from which the camera sees the target at a spread of distances and
     viewing angles (for a camera log): (count, dof) rad.
 
@@ -894,7 +894,7 @@ def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(
     return np.array(out)
 
 
-def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
+def record_camera_log(model, configurations, *, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
     """Hold a :class:`vsplan.arm.SimulatedArm` still at each configuration and take ``repeats``
     measurements there: the list of (repeats, 6) arrays (and the CSV at ``path`` when given)."""
     qs = np.asarray(configurations, dtype=float)
@@ -911,11 +911,11 @@ def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, p
             raise ValueError(f"configurations[{k}]: the camera does not see the target there")
         groups.append(np.array(zs))
     if path is not None:
-        write_camera_log(path, groups, qs)
+        write_camera_log(path, groups, configurations=qs)
     return groups
 
 
-def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: float = 0.05,
+def record_joint_log(model, q_start, *, periods: int = 200, seed: int = 0, speed: float = 0.05,
                      path: str | Path | None = None, motions: int = 1):
     """Drive a :class:`vsplan.arm.SimulatedArm` (the model's actuator and noise) with random
     smooth joint velocity commands (about ``speed`` rad/s) for ``periods`` periods and read its
@@ -964,7 +964,7 @@ def _fragment(values: dict[str, dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
-def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bool = False,
+def update_scenario_text(text: str, values: dict[str, dict[str, Any]], *, force: bool = False,
                          source: str = "<scenario>") -> tuple[str, list[str]]:
     """The scenario TOML ``text`` with the keys of ``values`` ({section: {key: value}}, file
     units) set, everything else (other keys, comments, line endings, order) kept; returns (text,
@@ -979,7 +979,7 @@ def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bo
 # Figure
 
 
-def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
+def figure(path: str | Path, cal: CameraCalibration, *, bins: int = 5) -> Path:
     """The fitted noise against the measured spread, binned by distance (left: position
     components) and by viewing angle (right: rotation components): per bin the mean of the
     configurations' measured stds (points, with the bin's spread as bars) and of the fitted

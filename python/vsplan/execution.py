@@ -119,7 +119,7 @@ class ExecutionLog:
                 + [f"z{i + 1}" for i in range(6)] + [f"u{i + 1}_rad_s" for i in range(n)]
                 + [f"estimate{i + 1}_rad" for i in range(n)] + ["flags", "stale", "missed"])
 
-    def to_csv(self, path: str | Path, overwrite: bool = False) -> Path:
+    def to_csv(self, path: str | Path, *, overwrite: bool = False) -> Path:
         """Write the log as CSV, one row per period (a header names the columns with their
         units; a final ``# stop_reason`` comment line). Refuses to replace an existing file
         unless ``overwrite``."""
@@ -223,7 +223,7 @@ def _tracker_record(controller: Any) -> dict | None:
             "gate_threshold": float(settings.gate_threshold), "abort_deviation_rad": float(settings.abort_deviation)}
 
 
-def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5, max_missed: int = 3,
+def execute(arm: Arm, controller, *, realtime: bool = False, max_stale: int = 5, max_missed: int = 3,
             min_valid_fraction: float = 0.5, log_path: str | Path | None = None, overwrite: bool = False,
             start_tolerance: float | None = None, raise_on_watchdog: bool = False,
             clock: Callable[[], float] = time.perf_counter,

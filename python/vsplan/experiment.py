@@ -81,7 +81,7 @@ def _joint_log(q_logs: list[np.ndarray], u_logs: list[np.ndarray]) -> tuple[np.n
     return Q, U, seg
 
 
-def calibrate_on_arm(sc: Scenario, arm: Any, poses: int = 10, frames: int = 16, motions: int = 3,
+def calibrate_on_arm(sc: Scenario, arm: Any, *, poses: int = 10, frames: int = 16, motions: int = 3,
                      motion_periods: int = 40, jitter_deg: float = 0.3, seed: int = 0, progress: Any = None) -> dict:
     """Logs taken on the arm and both noise models fitted to them (docs/method.md s.1).
 

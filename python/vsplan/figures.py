@@ -163,7 +163,7 @@ def _few_ticks_3d(ax, n: int = 5) -> None:
 def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Sequence[float],
                best: int, ellipsoid_covs: Sequence[np.ndarray] | None = None,
                box_center: np.ndarray | None = None, box_half_width: np.ndarray | None = None,
-               k: float = 3.0, count: int = 9, magnify: float | None = None,
+               *, k: float = 3.0, count: int = 9, magnify: float | None = None,
                title: str = "Candidate tool paths with 3-sigma ellipsoids") -> Path:
     """Fig. 8: tool paths (each (n_i, 3), m) in 3-D, coloured by success probability (left),
     and the chosen path with the k-sigma ellipsoids of ``ellipsoid_covs[best]``
@@ -234,7 +234,7 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
 
 
 def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
-         traces: np.ndarray | None = None, reference: np.ndarray | None = None,
+         traces: np.ndarray | None = None, *, reference: np.ndarray | None = None,
          box_half_width: np.ndarray | None = None, k: float = 3.0, color: str = PLAN_COLOR,
          title: str = "Simulated traces against the predicted 3-sigma tube",
          ylim_mm: Sequence[float] | None = None, runs_label: str = "simulated") -> Path:
@@ -292,7 +292,7 @@ def _draw_projection(ax, a: int, b: int, mean: np.ndarray, cov: np.ndarray, cent
 
 
 def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
-                 box_half_width: np.ndarray, points: np.ndarray | None = None, k: float = 3.0,
+                 box_half_width: np.ndarray, points: np.ndarray | None = None, *, k: float = 3.0,
                  probability: float | None = None, simulated: float | None = None,
                  title: str = "Final 3-sigma ellipsoid against the tolerance box",
                  runs_label: str = "simulated") -> Path:
@@ -350,7 +350,7 @@ _PLANE_NAMES = {(0, 1): "x <= upper", (0, -1): "x >= lower", (1, 1): "y <= upper
 
 
 def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
-               box_half_width: np.ndarray, steps: Sequence[tuple], k: float = 3.0,
+               box_half_width: np.ndarray, steps: Sequence[tuple], *, k: float = 3.0,
                planes: Sequence[tuple[int, int]] | None = None,
                title: str = "Success probability by sequential truncation") -> Path:
     """Fig. 13: the six truncations (docs/method.md s.6). ``steps`` holds per plane
@@ -406,7 +406,7 @@ def ranking_limits(probabilities: Sequence[float], other: Sequence[float] | None
 
 
 def ranking(path: str | Path, probabilities: Sequence[float], best: int,
-            other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
+            *, other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
             simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
     """The candidates sorted by success probability (``probabilities``, by ``method``), the
     chosen one marked; ``other`` the same by a second method, ``simulated`` Monte Carlo rates
@@ -442,7 +442,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
 
 def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_center: np.ndarray,
                box_half_width: np.ndarray, planned_pred: tuple[np.ndarray, np.ndarray] | None = None,
-               pbvs_pred: tuple[np.ndarray, np.ndarray] | None = None, k: float = 3.0,
+               pbvs_pred: tuple[np.ndarray, np.ndarray] | None = None, *, k: float = 3.0,
                rates: tuple[float, float] | None = None,
                title: str = "Final positions: planned trajectory vs plain PBVS") -> Path:
     """End points of the planned trajectory (``planned`` (runs, 3), m) and of plain PBVS
@@ -515,7 +515,7 @@ def _nearest_theta_u(tu: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return alt if np.linalg.norm(alt - ref) < np.linalg.norm(tu - ref) else tu
 
 
-def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, steps: int | Sequence[int] = 4,
+def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, *, steps: int | Sequence[int] = 4,
                 samples: int = 400, seed: int = 0) -> dict:
     """The measurement spread of a vsplan.PointCamera along ``q_traj``, predicted against
     sampled (docs/method.md s.9): at ``steps`` periods (a count, spread evenly over the steps
@@ -591,7 +591,7 @@ def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, steps: in
 
 
 def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, margin_px: float = 0.0,
-                visible: np.ndarray | None = None, tau: float | None = None,
+                visible: np.ndarray | None = None, *, tau: float | None = None,
                 title: str = "The marker in the image along the trajectory") -> Path:
     """The target points' pixels ``pixels`` (l+1, n, 2) (NaN: behind the camera) along a
     trajectory, coloured by time, with the image border (pixel centres 0..width-1,
@@ -643,7 +643,7 @@ def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, m
     return _save(fig, path)
 
 
-def measurement_spread(path: str | Path, spread: dict, tau: float | None = None, k: float = 3.0,
+def measurement_spread(path: str | Path, spread: dict, *, tau: float | None = None, k: float = 3.0,
                        title: str = "Pose measurement spread: predicted N against estimate_pose") -> Path:
     """The predicted std of each pose6 component (sqrt(diag N), a line over every visible step)
     against the std of estimate_pose over simulated noisy pixels at the sampled steps (markers,
@@ -700,7 +700,7 @@ def measurement_spread(path: str | Path, spread: dict, tau: float | None = None,
 
 
 def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, target: np.ndarray,
-                         tau: float | None = None, samples: int = 300, seed: int = 0) -> tuple[dict, dict]:
+                         *, tau: float | None = None, samples: int = 300, seed: int = 0) -> tuple[dict, dict]:
     """Both figures of a points camera for a report in ``folder``: image_plane.png and
     measurement_spread.png. Returns ({caption: file name}, numbers for the report: the sampled
     steps, predicted and sampled stds (m, rad), samples and failures, the visible steps)."""
@@ -757,7 +757,7 @@ def _map_norm(P: np.ndarray, reach: np.ndarray, scale: float = 1.0):
 
 
 def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
-               reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
+               *, reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
     """Heat maps of the predicted success probability over a grid of targets, one panel per
     slice. axes: the grid's x, y, z coordinates (m); probabilities (nx, ny, nz); best: the flat
     (C-order) index of the best target, starred; reachable (nx, ny, nz) bool, unreachable cells
@@ -819,7 +819,7 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
 
 
 def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, best: int,
-           reachable: np.ndarray | None = None, start: np.ndarray | None = None) -> Path:
+           reachable: np.ndarray | None = None, *, start: np.ndarray | None = None) -> Path:
     """The targets in 3-D (positions (K, 3), m), coloured by predicted success probability;
     unreachable targets grey crosses, the best a red star, the tool's start position (3,) a
     black square."""
@@ -863,7 +863,7 @@ def _plain_log_y(ax) -> None:
 
 
 def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
-              k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
+              *, k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
     """The optimised trajectory beside the plan's best candidate: their tool paths (3-D), their
     k-sigma spread along each axis over time, and their final k-sigma ellipses in the x-y and x-z
     planes against the box. ``runs``: one dict per trajectory with "label", "ee_mean" (n, 3) m,
@@ -953,7 +953,7 @@ def _success_ticks(lo: float, hi: float, most: int = 9) -> tuple[list[float], li
 
 
 def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
-                  chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
+                  *, chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
                   chosen_probability: float | None = None, start_probability: float | None = None,
                   title: str = "Predicted success over the LQR weights") -> Path:
     """The predicted success probability over a grid of LQR weights (``probabilities``
@@ -993,7 +993,7 @@ def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, proba
     return _save(fig, path)
 
 
-def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
+def write_plotlyjs(folder: str | Path, *, name: str = "plotly.min.js") -> Path:
     """plotly.js (from the plotly Python package) written into ``folder``, for pages that must
     work offline; an existing file of the same size is kept."""
     from plotly.offline import get_plotlyjs
@@ -1061,7 +1061,7 @@ def scene_view(scene: dict) -> tuple[np.ndarray, float]:
 
 
 def view3d_figure(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
-                  ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                  ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, *, k: float = 3.0,
                   count: int = 40, optimized_path: np.ndarray | None = None, view_mm: float | None = None):
     """The plotly figure of :func:`view3d_html`. It opens zoomed on the capture (the box centre,
     ``view_mm`` high; default 8 box half widths, at least 4 k-sigma of the final spread and
@@ -1127,7 +1127,7 @@ def view3d_figure(paths: Sequence[np.ndarray], probabilities: Sequence[float], b
 
 
 def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
-                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, *, k: float = 3.0,
                 count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d",
                 view_mm: float | None = None) -> str:
     """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
@@ -1143,7 +1143,7 @@ def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], bes
 
 
 def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int, reachable: np.ndarray,
-                    best_path: np.ndarray | None = None, start: np.ndarray | None = None,
+                    *, best_path: np.ndarray | None = None, start: np.ndarray | None = None,
                     div_id: str = "mapview3d") -> str:
     """The probability map as an interactive 3-D view (a plotly <div>, without plotly.js): the
     targets (positions (K, 3), m) coloured by predicted success, the unreachable grey, the best
@@ -1186,7 +1186,7 @@ def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int,
 
 
 def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau: float, steps: int,
-                    rates: dict[str, tuple[float, tuple[float, float]]], predicted: float | None = None) -> Path:
+                    rates: dict[str, tuple[float, tuple[float, float]]], *, predicted: float | None = None) -> Path:
     """The re-planning controller's Monte Carlo (docs/method.md s.18): left, when the runs switched
     to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
     the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
@@ -1235,7 +1235,7 @@ def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau
 
 def calibration_camera(path: str | Path, distance: np.ndarray, angle: np.ndarray, measured_std: np.ndarray,
                        position_std, rotation_std,
-                       title: str = "Camera noise: spread of the AprilTag pose at static poses vs the calibrated "
+                       *, title: str = "Camera noise: spread of the AprilTag pose at static poses vs the calibrated "
                                     "paper model") -> Path:
     """The camera calibration of the experiment: at each static pose (``distance`` (K,) m to the
     tag, viewing ``angle`` (K,) rad off the optical axis) the measured std of each pose6
@@ -1292,7 +1292,7 @@ def calibration_joints(path: str | Path, std_rad: np.ndarray, ci_rad: np.ndarray
     return _save(fig, path)
 
 
-def camera_frames(path: str | Path, frames: Sequence[tuple], names: Sequence[str] = ("start", "half way",
+def camera_frames(path: str | Path, frames: Sequence[tuple], *, names: Sequence[str] = ("start", "half way",
                                                                                       "capture pose")) -> Path:
     """The eye-in-hand camera's images (``frames``: (grey image (h, w), detection or None) each;
     a detection has ``corners`` (4, 2) px, ``id`` and ``cTo`` (4, 4)), side by side, the
@@ -1339,7 +1339,7 @@ def _zoom_start(mean_deg: np.ndarray, std_deg: np.ndarray, half_deg: np.ndarray,
 
 
 def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, pose_cov: np.ndarray,
-                      half_angle: np.ndarray, k: float = 3.0, color: str = PLAN_COLOR,
+                      half_angle: np.ndarray, *, k: float = 3.0, color: str = PLAN_COLOR,
                       title: str = "Rotation error: predicted 3-sigma band against the angle limits") -> Path:
     """Per axis of the box's frame, the predicted rotation error (``pose_mean`` (n, 6), its last
     three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s, in
@@ -1390,7 +1390,7 @@ def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, po
 
 
 def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray, half_angle: np.ndarray,
-                          probability: float | None = None, position_probability: float | None = None,
+                          *, probability: float | None = None, position_probability: float | None = None,
                           title: str = "Final rotation error: predicted marginals against the angle limits") -> Path:
     """The final rotation error's predicted Gaussian marginal per axis (from ``mean6`` (6,) and
     ``cov6`` (6, 6) of [position; rotation error], rad), in degrees, with the limits shaded, the

@@ -431,7 +431,7 @@ def _connect(scheduler: Any, timeout: float) -> tuple[Any, bool, str]:
 
 
 def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates: int = 8, seed: int = 0,
-                    alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, threads: int = 0,
+                    alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, *, threads: int = 0,
                     chunk_size: int | None = None, connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
                     keep_trajectories: bool = False, progress: Any = None, stop: Any = None,
                     **plan_options: Any) -> ProbabilityMap:
@@ -639,7 +639,7 @@ def _facing_rotation(p: np.ndarray, point: np.ndarray, ref: np.ndarray) -> np.nd
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def grid_targets(sc: Any, force: bool = False) -> MapGrid:
+def grid_targets(sc: Any, *, force: bool = False) -> MapGrid:
     """The targets of scenario ``sc``'s [map] section (docs/method.md s.17). A grid: lower_mm,
     upper_mm and counts (points per axis, ends included; one point: the middle) or step_mm; or an
     explicit positions_mm list. Orientation "fixed": the scenario target's rotation; "facing":

@@ -405,7 +405,7 @@ def tag_corners_px(cTo: np.ndarray, settings: MujocoSettings, scale: float = 1.0
 
 
 def tag_in_view(robot: Any, hand_eye: np.ndarray, target: np.ndarray, settings: MujocoSettings, q: np.ndarray,
-                margin_px: float = 4.0) -> bool:
+                *, margin_px: float = 4.0) -> bool:
     """Whether the tag and its white quiet zone lie inside the image by ``margin_px`` at the
     joints ``q`` (kinematics only: what the camera could see, not whether it is detected)."""
     bTc = np.asarray(robot.fk(q), dtype=float) @ hand_eye
@@ -711,7 +711,7 @@ class MujocoArm(Arm):
         m.cam_sensorsize[c] = [float(ww), float(wh)]
         m.cam_intrinsic[c] = [px, py, *_principal_offset(u0 - ou, v0 - ov, ww, wh)]
 
-    def outside_image(self, width: int = 480, height: int = 360, distance: float | None = None,
+    def outside_image(self, width: int = 480, height: int = 360, *, distance: float | None = None,
                       azimuth: float = 135.0, elevation: float = -25.0) -> np.ndarray:
         """An RGB view (height, width, 3) of the whole scene from a free camera, for figures."""
         self._require_placed()

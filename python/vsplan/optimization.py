@@ -205,7 +205,7 @@ def _trajectory(q_traj: Any, dof: int, name: str = "q_traj") -> np.ndarray:
 # Paths and their timing
 
 
-def waypoints_of(q_traj: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+def waypoints_of(q_traj: np.ndarray, *, tol: float = 1e-7) -> np.ndarray:
     """The corners of a piecewise-linear joint trajectory (k, dof): the rows where it leaves a
     straight line by more than ``tol`` rad (Ramer-Douglas-Peucker), first and last included."""
     q = np.asarray(q_traj, dtype=float)
@@ -744,7 +744,7 @@ def _limit_check(ev: _Evaluator, model: Any, box: Any, q0: np.ndarray, x0: float
 
 
 def probability_grid(model: Any, q_traj: Any, box: Any, alphas: Sequence[float], betas: Sequence[float],
-                     seed: int = 0, P0: Any = None, method: str = "exact",
+                     *, seed: int = 0, P0: Any = None, method: str = "exact",
                      max_joint_speed: Any = None, max_joint_accel: Any = None) -> np.ndarray:
     """The predicted success probability of q_traj for every (alpha, beta) of a grid:
     (len(betas), len(alphas)), row i for betas[i] (for a contour plot)."""

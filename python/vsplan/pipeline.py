@@ -49,7 +49,7 @@ class Progress:
     """Messages and progress bars on stderr. ``bars``: draw bars (meant for a terminal);
     ``messages``: one line per stage. Both off: silent."""
 
-    def __init__(self, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28,
+    def __init__(self, *, bars: bool = False, messages: bool = False, stream: Any = None, width: int = 28,
                  counts: bool = False):
         self.bars, self.messages, self.width, self.counts = bars, messages, width, counts
         self.stream = stream if stream is not None else sys.stderr
@@ -149,7 +149,7 @@ class Progress:
         self._end(label, time.perf_counter() - t0)
         return box["out"]
 
-    def each(self, label: str, items: Iterable[T], total: int | None = None) -> Iterator[T]:
+    def each(self, label: str, items: Iterable[T], *, total: int | None = None) -> Iterator[T]:
         """Iterate with a bar that fills item by item."""
         items = list(items) if total is None else items
         n = total if total is not None else len(items)  # type: ignore[arg-type]
@@ -219,16 +219,16 @@ def simulation_summary(sim: Any, seed: int) -> dict:
     }
 
 
-def limit_kwargs(sc: Scenario, check_limits: bool = True) -> dict:
+def limit_kwargs(sc: Scenario, *, check_limits: bool = True) -> dict:
     """The arm's limits that every given trajectory is checked against and the tracker
     clips its command to (Scenario.motion_limits), as keywords."""
     speed, accel = sc.motion_limits()
     return {"max_joint_speed": speed, "max_joint_accel": accel, "check_limits": bool(check_limits)}
 
 
-def tracker_settings(sc: Scenario, check_limits: bool = True) -> Any:
+def tracker_settings(sc: Scenario, *, check_limits: bool = True) -> Any:
     """The scenario's tracker (vsplan.TrackerSettings): Scenario.tracker_settings, kept here by name."""
-    return sc.tracker_settings(check_limits)
+    return sc.tracker_settings(check_limits=check_limits)
 
 
 def check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check_limits: bool) -> None:
@@ -244,11 +244,12 @@ def check_trajectory(sc: Scenario, model: Any, q: np.ndarray, source: str, check
 
 
 def predict(sc: Scenario, model: Any, box: Any, q_traj: np.ndarray,
-             check_limits: bool = True, belief: Any = None) -> tuple[Any, dict, list]:
+             *, check_limits: bool = True, belief: Any = None) -> tuple[Any, dict, list]:
     """LQG-MP along q_traj (docs/method.md s.3-5), or the belief already computed for it (the
     plan's), and the final success probability both ways."""
     if belief is None:
-        belief = tracker_belief(model, q_traj, tracker_settings(sc, check_limits), check_limits)
+        belief = tracker_belief(model, q_traj, tracker_settings(sc, check_limits=check_limits),
+                                check_limits=check_limits)
     mean = np.asarray(belief.ee_mean[-1])
     cov = np.asarray(belief.ee_cov[-1])
     position_box = _core.ToleranceBox(box.center, box.half_width)
@@ -324,17 +325,17 @@ def orientation_summary(belief: Any, box: Any, seed: int) -> dict:
 
 
 def simulate_plan(sc: Scenario, model: Any, box: Any, belief: Any, runs: int, seed: int, traces: bool,
-              check_limits: bool = True, stop: Any = None):
+              *, check_limits: bool = True, stop: Any = None):
     """The Monte Carlo of the scenario's tracker on the belief's trajectory, with its gains."""
     # Only what is reported is kept: the traces drawn and a bounded sample of end points.
     # An uncertain target (docs/method.md s.12): each run's true target drawn from the prior, or the
     # scenario's fixed [target] offset.
-    return tracker_simulation(model, belief, box, runs, seed, tracker_settings(sc, check_limits),
+    return tracker_simulation(model, belief, box, runs, seed, tracker_settings(sc, check_limits=check_limits),
                               threads=sc.threads, keep_traces=sc.traces if traces else False,
                               keep_runs=FIGURE_POINTS, stop=stop, target_offset=sc.target_offset_transform())
 
 
-def plan_kwargs(sc: Scenario, check_runs: int | None = None) -> dict:
+def plan_kwargs(sc: Scenario, *, check_runs: int | None = None) -> dict:
     kw: dict[str, Any] = dict(candidates=sc.candidates, seed=sc.seed, alpha=sc.alpha, beta=sc.beta,
                               threads=sc.threads, probability_seed=sc.seed, keep_beliefs=True,
                               check_runs=sc.check_runs if check_runs is None else int(check_runs),
@@ -356,10 +357,10 @@ def target_error(sc: Scenario, message: str) -> str:
 
 
 def plan_candidates(sc: Scenario, model: Any, box: Any, progress: Progress,
-             check_runs: int | None = None) -> tuple[Any, dict, list, list]:
+             *, check_runs: int | None = None) -> tuple[Any, dict, list, list]:
     """Plan and rank; every candidate's belief and both probabilities; the chosen plan checked in
     closed loop (docs/method.md s.19; check_runs None: the scenario's planner.check_runs)."""
-    kw = plan_kwargs(sc, check_runs)
+    kw = plan_kwargs(sc, check_runs=check_runs)
     label = f"planning {sc.candidates} candidates" + (f", checking in {kw['check_runs']} runs" if kw["check_runs"] else "")
     try:
         plan = progress.task(label, _core.plan, model, sc.q_start, box, **kw)

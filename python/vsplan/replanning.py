@@ -49,7 +49,7 @@ class ReplanningSimulation:
     _diff: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
 
 
-def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, seed: int = 0, plan_seed: int = 0,
+def simulate_replanning(model: Any, q_start: Any, box: Any, runs: int, *, seed: int = 0, plan_seed: int = 0,
                         target_offset: Any = None, progress: Any = None, stop: Any = None,
                         **controller: Any) -> ReplanningSimulation:
     """Run ``runs`` captures with a ReplanningController (seed ``plan_seed``, keywords ``controller``; wait=True) on

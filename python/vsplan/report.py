@@ -188,7 +188,7 @@ def output_folder(output: str | Path | None, default: Path, names: Iterable[str]
 HOLD_COMMENT = "# vsplan hold:"
 
 
-def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, hold_steps: int = 0) -> Path:
+def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, *, hold_steps: int = 0) -> Path:
     """The trajectory as CSV: a header ``t_s,q1_rad,...``, one row per control period. With
     ``hold_steps`` > 0 a comment line ``# vsplan hold: the last N rows (S s) hold the goal``
     follows (the rows are in the file; the readers skip comments)."""
@@ -256,7 +256,7 @@ def _ci(ci: Any) -> str:
     return "" if not ci else f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
-def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: str | None = None,
+def write_html(path: str | Path, report: dict, figures: dict[str, str], *, view3d: str | None = None,
                scripts: Iterable[str] = ()) -> Path:
     """One page: the headline numbers in a short table (predicted vs simulated, PBVS vs
     planned, and the optimised trajectory where report["optimization"] has one) and the figures
@@ -307,7 +307,7 @@ seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
     return files.write_atomic(path, page)
 
 
-def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10,
+def write_map_html(path: str | Path, report: dict, figures: dict[str, str], *, top: int = 10,
                    view3d: str | None = None, scripts: Iterable[str] = ()) -> Path:
     """The probability map's page (``vsplan map``): the best target, its probability and its
     trajectory file, the ``top`` most likely targets, the unreachable ones with their reasons,

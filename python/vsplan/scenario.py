@@ -251,7 +251,7 @@ class Scenario:
             return self.engine_camera
         return _core.EyeInHandCamera(self.hand_eye, _core.CameraNoise(**self.camera_noise))
 
-    def model(self, robot=None):
+    def model(self, *, robot=None):
         """The capture model (vsplan.Model): robot, camera, target, joint noise, tau."""
         prior = self.target_prior_std if self.has_target_prior else None
         return _core.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
@@ -304,7 +304,7 @@ class Scenario:
         accel = self.max_joint_accel if self.max_joint_accel is not None else np.asarray(default_accel)
         return speed, accel
 
-    def tracker_settings(self, check_limits: bool = True):
+    def tracker_settings(self, *, check_limits: bool = True):
         """The scenario's tracker (vsplan.TrackerSettings): its LQR weights, P0, gate and abort, and
         the arm's limits; the controller, the Monte Carlo, the plan's check and the reports use it."""
         speed, accel = self.motion_limits()
@@ -417,7 +417,7 @@ def shipped_path(name: str) -> Path:
     return _DATA / f"{name}.toml"
 
 
-def resolve(scenario: "Scenario | str | Path | None", allow_none: bool = True) -> Scenario:
+def resolve(scenario: "Scenario | str | Path | None", *, allow_none: bool = True) -> Scenario:
     """The Scenario a caller means: a Scenario as it is, a path or a shipped scenario's name
     loaded (:func:`load`), None the shipped paper scenario (:func:`load_default`) where
     ``allow_none``. The one place every command, the experiment and MujocoArm take a scenario."""
@@ -436,7 +436,7 @@ def load_default() -> Scenario:
     return load(default_path())
 
 
-def load(path: str | Path, trust_xacro: bool | None = None) -> Scenario:
+def load(path: str | Path, *, trust_xacro: bool | None = None) -> Scenario:
     """Read and validate a scenario file; a shipped scenario may be given by name ("paper").
     ``trust_xacro=True`` expands a .xacro robot with the full xacro language (as the key
     robot.trust_xacro = true does); by default it is expanded safely (docs/security.md)."""
@@ -447,7 +447,7 @@ def load(path: str | Path, trust_xacro: bool | None = None) -> Scenario:
     return _from_table(table, p.resolve().parent, trust_xacro)
 
 
-def loads(text: str, source: str = "<string>", base_dir: str | Path | None = None,
+def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
           trust_xacro: bool | None = None) -> Scenario:
     """A scenario from TOML text; ``source`` names it in messages, ``base_dir`` anchors
     a relative URDF path (default: the current directory); ``trust_xacro`` as for :func:`load`."""
@@ -554,7 +554,7 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = F
         except ValueError as e:
             raise ScenarioError(f"{where('robot.package_path')}: robot.package_path: {str(e).split(': ', 1)[1]}") from None
     try:
-        return urdf.read(path, robot.get("xacro_args") or {}, search, trust_xacro=bool(trust_xacro)).xml
+        return urdf.read(path, robot.get("xacro_args") or {}, package_path=search, trust_xacro=bool(trust_xacro)).xml
     except ValueError as e:
         msg = str(e)
         key = "robot.xacro_args" if msg.startswith("xacro_args") else "robot.urdf"

@@ -21,7 +21,7 @@ Z95 = 1.959963984540054
 _MASK64 = (1 << 64) - 1
 
 
-def captured(box: Any, tool_pose: np.ndarray, aborted: bool = False) -> bool:
+def captured(box: Any, tool_pose: np.ndarray, *, aborted: bool = False) -> bool:
     """Whether a run ended as a capture: the true tool pose ``tool_pose`` (4, 4), in the frame the
     box is given in, inside the tolerance box -- its position, and its rotation error too where the
     box limits angles (docs/method.md s.11) -- and the tracker did not abort. As the engine's
@@ -36,7 +36,7 @@ def captured(box: Any, tool_pose: np.ndarray, aborted: bool = False) -> bool:
     return bool(box.contains(np.ascontiguousarray(T[:3, 3])))
 
 
-def wilson_interval(successes: int, runs: int, z: float = Z95) -> tuple[float, float]:
+def wilson_interval(successes: int, runs: int, *, z: float = Z95) -> tuple[float, float]:
     """The Wilson score interval (95 % by default) of a success rate ``successes / runs``: the
     interval the engine's Monte Carlo reports as ``Simulation.confidence_interval``. Exactly 0
     (1) at the lower (upper) end when no run failed (succeeded); (0, 1) without runs."""

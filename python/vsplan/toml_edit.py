@@ -313,7 +313,7 @@ def _lookup(doc: dict, path: tuple) -> Any:
 _MISSING = object()
 
 
-def set_keys(text: str, values: dict[tuple[str, str], Any], force: bool = False,
+def set_keys(text: str, values: dict[tuple[str, str], Any], *, force: bool = False,
              source: str = "<scenario>") -> tuple[str, list[str]]:
     """``text`` with each ``(section, key)`` of ``values`` set to its value (in file units);
     returns (new text, the "section.key" names changed). A key already set to another value is

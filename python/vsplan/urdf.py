@@ -101,7 +101,7 @@ def find_package(name: str, path: list[Path]) -> Path:
                      "package_path= (scenario: robot.package_path) or VSPLAN_PACKAGE_PATH")
 
 
-def resolve_uri(uri: str, path: list[Path], base_dir: Path | None = None) -> Path:
+def resolve_uri(uri: str, path: list[Path], *, base_dir: Path | None = None) -> Path:
     """A file named by ``package://pkg/rel``, ``file://...`` or a path (relative to base_dir)."""
     if uri.startswith("package://"):
         pkg, _, rel = uri[len("package://"):].partition("/")
@@ -165,7 +165,7 @@ _TRUST_HINT = ("a robot description is data unless trusted: pass trust_xacro=Tru
 
 
 def expand_xacro(path: str | os.PathLike, args: Mapping[str, object] | None = None,
-                 package_path=None, trust_xacro: bool | None = None) -> Description:
+                 *, package_path=None, trust_xacro: bool | None = None) -> Description:
     """Expand a xacro file to URDF text. ``args`` sets its ``<xacro:arg>`` values by name.
 
     Unless ``trust_xacro`` (default: False, or the block's :func:`trusting`), the expansion is
@@ -329,7 +329,7 @@ def mesh_notes(xml: str, search: list[Path], base_dir: Path | None) -> list[str]
         if not uri:
             continue
         try:
-            found = resolve_uri(uri, search, base_dir).is_file()
+            found = resolve_uri(uri, search, base_dir=base_dir).is_file()
         except ValueError:
             found = False
         if not found and uri not in missing:
@@ -344,10 +344,12 @@ def read(path: str | os.PathLike, xacro_args: Mapping[str, object] | None = None
          trust_xacro: bool | None = None) -> Description:
     """The URDF text of a .urdf file, or of a .xacro file expanded with xacro_args (safely unless
     ``trust_xacro``: see :func:`expand_xacro`). Both are read like every input: a regular file of at
-    most 16 MiB of UTF-8 text (ValueError naming the file otherwise)."""
+    most 16 MiB of UTF-8 text (ValueError naming the file otherwise).
+
+    Its four parameters stay positional: vsplan.Robot.from_urdf (bindings/robot.cpp) calls it so."""
     p = Path(path)
     if p.suffix == ".xacro":
-        desc = expand_xacro(p, xacro_args, package_path, trust_xacro)
+        desc = expand_xacro(p, xacro_args, package_path=package_path, trust_xacro=trust_xacro)
     else:
         if xacro_args:
             raise ValueError(f"xacro_args: given for '{p}', which is not a .xacro file")
@@ -390,7 +392,7 @@ def chains(xml: str, source: str = "<string>") -> list[Chain]:
     return _chains(urdf_links(xml, source))[0]
 
 
-def refused_joints(xml: str, source: str = "<string>") -> list[str]:
+def refused_joints(xml: str, *, source: str = "<string>") -> list[str]:
     """Why each joint that no chain may pass through is refused (the engine's words)."""
     return [r[4] for r in urdf_links(xml, source) if r[4]]
 
@@ -452,10 +454,10 @@ def _chains(rows) -> tuple[list[Chain], list[str]]:
     return out, notes
 
 
-def describe(path: str | os.PathLike, xacro_args=None, package_path=None, trust_xacro: bool | None = None) -> dict:
+def describe(path: str | os.PathLike, xacro_args=None, *, package_path=None, trust_xacro: bool | None = None) -> dict:
     """What ``vsplan models --urdf FILE`` prints: the robot's name, its links and its chains
     (a .xacro expanded safely unless ``trust_xacro``)."""
-    desc = read(path, xacro_args, package_path, trust_xacro)
+    desc = read(path, xacro_args, package_path=package_path, trust_xacro=trust_xacro)
     rows = urdf_links(desc.xml, desc.source)
     found, refused = _chains(rows)
     try:

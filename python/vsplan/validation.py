@@ -100,7 +100,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
-def default_tracker(model: Any, alpha: float = 1.0, beta: float = 1.0, P0: Any = None) -> Any:
+def default_tracker(model: Any, *, alpha: float = 1.0, beta: float = 1.0, P0: Any = None) -> Any:
     """The tracker of a model that has no scenario (the suite's): these LQR weights and P0, the
     engine's gate and abort, and the engine's default motion limits -- what a scenario that gives
     no limits gets (Scenario.motion_limits, Scenario.tracker_settings)."""
@@ -109,7 +109,7 @@ def default_tracker(model: Any, alpha: float = 1.0, beta: float = 1.0, P0: Any =
                                  max_joint_accel=np.asarray(accel))
 
 
-def tracker_belief(model: Any, q_traj: np.ndarray, settings: Any, check_limits: bool = True) -> Any:
+def tracker_belief(model: Any, q_traj: np.ndarray, settings: Any, *, check_limits: bool = True) -> Any:
     """LQG-MP along ``q_traj`` for the tracker ``settings`` (a vsplan.TrackerSettings): its LQR
     weights, P0 and limits, its validity assessed against it (docs/method.md s.3-5, s.19). The one
     prediction the commands (vsplan.pipeline.predict) and the validation suite make."""
@@ -139,7 +139,7 @@ def validate_trajectory(model, q_traj, box, runs: int = 10000, seed: int = 0, th
     those of the commands (:func:`tracker_belief`, :func:`tracker_simulation`), limits included."""
     q_traj = np.asarray(q_traj, dtype=float)
     if settings is None:
-        settings = default_tracker(model, alpha, beta, P0)
+        settings = default_tracker(model, alpha=alpha, beta=beta, P0=P0)
     belief = tracker_belief(model, q_traj, settings)
     cov = np.array(belief.ee_cov[-1])
     p_trunc = _core.success_probability(belief, box, method="truncation")
@@ -264,7 +264,7 @@ def default_suite() -> list[ValidationScenario]:
     ]
 
 
-def validate_scenario(sc: ValidationScenario, runs: int = 10000, seed: int = 0, threads: int = 0,
+def validate_scenario(sc: ValidationScenario, *, runs: int = 10000, seed: int = 0, threads: int = 0,
                       pbvs_runs: int = 2000, pbvs_gain: float = 0.5, pbvs_steps: int = 200) -> ValidationResult:
     """Build one suite scenario and validate it (:func:`validate_trajectory`): the default tracker,
     limits included, on the rest-to-rest trajectory timed for it (``q_timed``)."""
@@ -275,7 +275,7 @@ def validate_scenario(sc: ValidationScenario, runs: int = 10000, seed: int = 0, 
                                pbvs_steps=pbvs_steps)
 
 
-def run_suite(scenarios: Sequence[ValidationScenario] | None = None, runs: int = 10000, seed: int = 0,
+def run_suite(*, scenarios: Sequence[ValidationScenario] | None = None, runs: int = 10000, seed: int = 0,
               threads: int = 0, pbvs_runs: int = 2000, pbvs_gain: float = 0.5,
               pbvs_steps: int = 200) -> list[ValidationResult]:
     """Validate every scenario (default: :func:`default_suite`)."""

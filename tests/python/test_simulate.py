@@ -136,6 +136,6 @@ def test_the_validation_suite_and_vsplan_validate_take_one_path(tmp_path):
     assert res.predicted_truncation == pytest.approx(doc["prediction"]["truncation"], abs=1e-12)
     assert res.predicted_exact == pytest.approx(doc["prediction"]["exact"], abs=5e-3)
     assert (res.ci_low, res.ci_high) == tuple(doc["montecarlo"]["confidence_interval"])
-    default = validation.default_tracker(model, sc.alpha, sc.beta, sc.P0)
+    default = validation.default_tracker(model, alpha=sc.alpha, beta=sc.beta, P0=sc.P0)
     speed, accel = vsplan.default_motion_limits(model.dof)
     assert np.allclose(default.max_joint_speed, speed) and np.allclose(default.max_joint_accel, accel)

@@ -59,7 +59,7 @@ def test_arguments_change_the_description():
                             xacro_args={"prefix": "left_", "wrist_yaw": True}, package_path=[PACKAGES])
     assert robot.dof == 6
     assert robot.joint_names[4] == "left_wrist_yaw"
-    xml = urdf.expand_xacro(ARM, {"prefix": "left_", "wrist_yaw": "true"}, PACKAGES).xml
+    xml = urdf.expand_xacro(ARM, {"prefix": "left_", "wrist_yaw": "true"}, package_path=PACKAGES).xml
     check_against_reference(robot, xml, "left_base_link", "left_wrist_roll_link", seed=1)
 
 
