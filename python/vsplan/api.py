@@ -29,6 +29,7 @@ import numpy as np
 from vsplan import _core, calibrate, files, mapping, models, replanning, report, toml_edit
 from vsplan import scenario as scenarios
 from vsplan import urdf as urdf_files
+from vsplan.control import REPLAN_CANDIDATES, REPLAN_MARGIN, REPLAN_PERIOD_S
 from vsplan.experiment import run_experiment
 from vsplan.optimization import optimize as optimize_trajectory, probability_grid
 from vsplan.pipeline import (FIGURE_POINTS, SILENT, Progress, check_trajectory, check_verdict,
@@ -815,11 +816,16 @@ def run_map(scenario: Scenario | str | Path | None = None, output: str | Path | 
 # --------------------------------------------------------------------------------------
 # Re-planning online (docs/method.md s.18)
 
+#: Simulated runs of each of re-planning and the fixed plan (a re-plan every period of every run:
+#: far slower than the engine's Monte Carlo, whose montecarlo.runs is meant for thousands).
+REPLAN_RUNS = 100
+
 
 @_cleans_up
 def run_replan(scenario: Scenario | str | Path | None = None, output: str | Path | None = None, *,
-               seed: int | None = None, runs: int = 100, candidates: int = 16, period: float = 0.1,
-               margin: float = 0.01, force: bool = False, progress: Progress | None = None) -> dict:
+               seed: int | None = None, runs: int = REPLAN_RUNS, candidates: int = REPLAN_CANDIDATES,
+               period: float = REPLAN_PERIOD_S, margin: float = REPLAN_MARGIN, force: bool = False,
+               progress: Progress | None = None) -> dict:
     """The re-planning controller (vsplan.ReplanningController) on the simulated arm, ``runs``
     times, beside the fixed first plan on the same arms (vsplan.simulate_replanning): replan.json
     (both success rates, every switch), the first plan's trajectory.csv and replan.png (when it

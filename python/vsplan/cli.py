@@ -151,11 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
                                     "same arms; write replan.json, the first plan's trajectory.csv and replan.png "
                                     "(when it switched).")
     _common(rp)
-    _runs(rp, "simulated runs of each (default 100)", default=100)
-    rp.add_argument("--period", type=float, default=0.1, metavar="S", help="re-planning period, s (default 0.1)")
-    rp.add_argument("--candidates", type=int, default=16, help="candidates per re-plan (default 16)")
-    rp.add_argument("--margin", type=float, default=0.01,
-                    help="predicted success a re-plan must add to be taken (default 0.01)")
+    _runs(rp, f"simulated runs of each (default {api.REPLAN_RUNS})", default=api.REPLAN_RUNS)
+    rp.add_argument("--period", type=float, default=api.REPLAN_PERIOD_S, metavar="S",
+                    help=f"re-planning period, s (default {api.REPLAN_PERIOD_S:g})")
+    rp.add_argument("--candidates", type=int, default=api.REPLAN_CANDIDATES,
+                    help=f"candidates per re-plan (default {api.REPLAN_CANDIDATES})")
+    rp.add_argument("--margin", type=float, default=api.REPLAN_MARGIN,
+                    help=f"predicted success a re-plan must add to be taken (default {api.REPLAN_MARGIN:g})")
     rp.set_defaults(func=_cmd_replan)
 
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 %% intervals",

@@ -35,7 +35,13 @@ from vsplan import _core
 from vsplan._core import CaptureController
 from vsplan.stats import splitmix64
 
-__all__ = ["Controller", "CaptureController", "PbvsController", "ReplanningController", "Switch"]
+__all__ = ["Controller", "CaptureController", "PbvsController", "ReplanningController", "Switch",
+           "REPLAN_PERIOD_S", "REPLAN_CANDIDATES", "REPLAN_MARGIN"]
+
+# The re-planning controller's defaults (API.md), written once: vsplan replan and run_replan use them.
+REPLAN_PERIOD_S = 0.1      # s between re-plans
+REPLAN_CANDIDATES = 16     # trajectories planned at the start and at every re-plan
+REPLAN_MARGIN = 0.01       # predicted success a re-plan must add to be taken
 
 
 @runtime_checkable
@@ -274,8 +280,9 @@ class ReplanningController:
     re-plans computed.
     """
 
-    def __init__(self, model: Any, q_start: Any, box: Any, period: float = 0.1, candidates: int = 16,
-                 alpha: float = 1.0, beta: float = 1.0, seed: int = 0, *, margin: float = 0.01,
+    def __init__(self, model: Any, q_start: Any, box: Any, period: float = REPLAN_PERIOD_S,
+                 candidates: int = REPLAN_CANDIDATES, alpha: float = 1.0, beta: float = 1.0, seed: int = 0, *,
+                 margin: float = REPLAN_MARGIN,
                  settings: Any = None, wait: bool = False, unlimited: bool = False, **plan_options: Any):
         if not isinstance(model, _core.Model):
             raise ValueError(f"model: expected a vsplan.Model, got {type(model).__name__}")
