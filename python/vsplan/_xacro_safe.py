@@ -28,6 +28,8 @@ import operator
 import os
 from pathlib import Path
 
+from vsplan import files as vfiles
+
 MAX_SIZE = 10_000_000        # elements of a string, list or range an expression may build
 MAX_STEPS = 2_000_000        # expression nodes evaluated in one expansion
 MAX_MACRO_CALLS = 100_000    # macro calls in one expansion
@@ -38,7 +40,7 @@ class XacroRefused(ValueError):
     """A construct the safe expansion does not run: ``construct`` names it as written, ``needle``
     is text to find it by in the source (for the line)."""
 
-    def __init__(self, construct: str, why: str, needle: str | None = None):
+    def __init__(self, construct: str, why: str, *, needle: str | None = None):
         super().__init__(f"{construct}: {why}")
         self.construct = construct
         self.why = why
@@ -413,8 +415,6 @@ def locate(needle: str | None, files: list[str]) -> tuple[str, int] | None:
     """The first file of ``files`` and the line in it where ``needle`` occurs."""
     if not needle:
         return None
-    from vsplan import files as vfiles
-
     for f in files:
         try:
             text = vfiles.read_text(f, "xacro", MAX_INCLUDE_BYTES)

@@ -39,7 +39,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from vsplan import files
+from vsplan import _core, files, toml_edit
+from vsplan.arm import SimulatedArm
+from vsplan.toml_edit import toml_value
 
 __all__ = [
     "JointCalibration",
@@ -196,8 +198,6 @@ class JointCalibration:
 
     def actuator_model(self):
         """The fitted actuator as a vsplan.Actuator (for vsplan.Model(..., actuator=))."""
-        from vsplan import _core
-
         if self.actuator == "integrator":
             return _core.Actuator("integrator")
         return _core.Actuator(self.actuator, [float(v) for v in self.time_constant_s])
@@ -351,7 +351,7 @@ class _JointFit:
 
 
 def calibrate_joints(q_measured, qd_commanded, tau: float, segments=None,
-                     actuators: Sequence[str] = ACTUATORS) -> JointCalibration:
+                     *, actuators: Sequence[str] = ACTUATORS) -> JointCalibration:
     """The arm's actuator model and per-period joint noise from a joint log (docs/method.md s.20).
 
     Every model of ``actuators`` is fitted to each joint by maximum likelihood (the noise std
@@ -542,8 +542,6 @@ def calibrate_camera(measurements: Sequence[np.ndarray], model: str = "paper", c
 def _calibrate_points(camera, mean, dev, nu, distance, angle, measured_std, counts) -> CameraCalibration:
     from scipy.stats import chi2
 
-    from vsplan import _core
-
     if not isinstance(camera, _core.PointCamera):
         raise ValueError(f"camera: expected the vsplan.PointCamera of the log (model='points'), got "
                          f"{type(camera).__name__}")
@@ -643,8 +641,6 @@ class _Group:
 
 
 def _calibrate_paper(nu, ss, distance, angle, measured_std, counts) -> CameraCalibration:
-    from vsplan import _core
-
     K = len(nu)
     if K < 3 or np.ptp(distance) <= 1e-3 * np.max(distance) or np.ptp(angle**2) <= 1e-6:
         raise ValueError(f"measurements: the paper model needs configurations at several distances and viewing angles "
@@ -732,7 +728,7 @@ def _numbers(rows: list[list[str]], header: list[str], p: Path, first_line: int 
     return out
 
 
-def read_joint_log(path: str | Path, with_segments: bool = False):
+def read_joint_log(path: str | Path, *, with_segments: bool = False):
     """(q_measured (N, dof), qd_commanded (N - 1, dof), tau) from a joint log CSV (see the module
     doc); with ``with_segments`` also the motion label of each row (N,): the log's ``segment``
     column, else a new motion wherever t_s does not step by one control period (a restart)."""
@@ -800,7 +796,7 @@ def read_camera_log(path: str | Path) -> list[np.ndarray]:
     return out
 
 
-def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segments=None) -> Path:
+def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, *, segments=None) -> Path:
     """Write a joint log CSV: q (N, dof) rad, qd (N - 1 or N, dof) rad/s (the last row's command
     is 0). With ``segments`` (N,) motion labels a ``segment`` column is written and t_s restarts
     at 0 with each motion."""
@@ -829,7 +825,7 @@ def write_joint_log(path: str | Path, q_measured, qd_commanded, tau: float, segm
     return p
 
 
-def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], configurations=None) -> Path:
+def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], *, configurations=None) -> Path:
     """Write a camera log CSV: the measurements (J_k, 6) of each configuration k, with the
     configuration's joint angles (K, dof) rad when given."""
     groups = [np.asarray(m, dtype=float) for m in measurements]
@@ -851,7 +847,7 @@ def write_camera_log(path: str | Path, measurements: Sequence[np.ndarray], confi
 # Recording logs with a simulated arm
 
 
-def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(0.6, 2.5), angle_max: float = 0.5):
+def calibration_configurations(model, *, count: int = 12, seed: int = 0, distance=(0.6, 2.5), angle_max: float = 0.5):
     """Joint configurations from which the camera sees the target at a spread of distances and
     viewing angles (for a camera log): (count, dof) rad.
 
@@ -898,11 +894,9 @@ def calibration_configurations(model, count: int = 12, seed: int = 0, distance=(
     return np.array(out)
 
 
-def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
+def record_camera_log(model, configurations, *, repeats: int = 20, seed: int = 0, path: str | Path | None = None):
     """Hold a :class:`vsplan.arm.SimulatedArm` still at each configuration and take ``repeats``
     measurements there: the list of (repeats, 6) arrays (and the CSV at ``path`` when given)."""
-    from vsplan.arm import SimulatedArm
-
     qs = np.asarray(configurations, dtype=float)
     if qs.ndim != 2 or qs.shape[1] != model.dof:
         raise ValueError(f"configurations: expected shape (K, {model.dof}), got {qs.shape}")
@@ -917,11 +911,11 @@ def record_camera_log(model, configurations, repeats: int = 20, seed: int = 0, p
             raise ValueError(f"configurations[{k}]: the camera does not see the target there")
         groups.append(np.array(zs))
     if path is not None:
-        write_camera_log(path, groups, qs)
+        write_camera_log(path, groups, configurations=qs)
     return groups
 
 
-def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: float = 0.05,
+def record_joint_log(model, q_start, *, periods: int = 200, seed: int = 0, speed: float = 0.05,
                      path: str | Path | None = None, motions: int = 1):
     """Drive a :class:`vsplan.arm.SimulatedArm` (the model's actuator and noise) with random
     smooth joint velocity commands (about ``speed`` rad/s) for ``periods`` periods and read its
@@ -929,8 +923,6 @@ def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: f
     that many motions, each from rest at q_start with its own noise (run k of ``seed``), one after
     the other: (q_measured, qd_commanded (N, dof; each motion's last command 0), segments (N,)),
     and the CSV at ``path`` has a segment column."""
-    from vsplan.arm import SimulatedArm
-
     if int(periods) < 1:
         raise ValueError(f"periods: expected at least 1, got {periods}")
     if int(motions) < 1:
@@ -965,24 +957,20 @@ def record_joint_log(model, q_start, periods: int = 200, seed: int = 0, speed: f
 
 
 def _fragment(values: dict[str, dict[str, Any]]) -> str:
-    from vsplan.scenario import _toml_value
-
     out = []
     for sec, kv in values.items():
         out.append(f"[{sec}]")
-        out.extend(f"{k} = {_toml_value(v)}" for k, v in kv.items())
+        out.extend(f"{k} = {toml_value(v)}" for k, v in kv.items())
     return "\n".join(out) + "\n"
 
 
-def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bool = False,
+def update_scenario_text(text: str, values: dict[str, dict[str, Any]], *, force: bool = False,
                          source: str = "<scenario>") -> tuple[str, list[str]]:
     """The scenario TOML ``text`` with the keys of ``values`` ({section: {key: value}}, file
     units) set, everything else (other keys, comments, line endings, order) kept; returns (text,
     changed keys). The TOML document is edited, not its lines (vsplan.toml_edit.set_keys): a key
     that is there with another value is replaced only with ``force``, and what cannot be edited
     faithfully is refused; ValueError naming the file, the key and the line."""
-    from vsplan import toml_edit
-
     flat = {(sec, key): v for sec, kv in values.items() for key, v in kv.items()}
     return toml_edit.set_keys(text, flat, force=force, source=source)
 
@@ -991,17 +979,14 @@ def update_scenario_text(text: str, values: dict[str, dict[str, Any]], force: bo
 # Figure
 
 
-def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
+def figure(path: str | Path, cal: CameraCalibration, *, bins: int = 5) -> Path:
     """The fitted noise against the measured spread, binned by distance (left: position
     components) and by viewing angle (right: rotation components): per bin the mean of the
     configurations' measured stds (points, with the bin's spread as bars) and of the fitted
     model's (lines)."""
-    import matplotlib
+    from vsplan import figures   # matplotlib is loaded by the figures only
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = figures.subplots(1, 2, figsize=(11, 4.2))
     panels = [(axes[0], cal.distance, "viewing distance |c_t_o| (m)", (0, 1, 2), 1e3, "position noise std (mm)",
                ("x", "y", "z")),
               (axes[1], np.degrees(cal.angle), "viewing angle (deg)", (3, 4, 5), np.degrees(1.0),
@@ -1031,8 +1016,5 @@ def figure(path: str | Path, cal: CameraCalibration, bins: int = 5) -> Path:
     fig.suptitle(f"camera noise ({cal.model} model, {cal.configurations} configurations): {what}", fontsize=10)
     fig.tight_layout()
     p = Path(path)
-    try:
-        files.save_figure(fig, p, dpi=110, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+    files.save_figure(fig, p, dpi=110, bbox_inches="tight")
     return p

@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from vsplan import api, report
+from vsplan import _core, api, files, report, urdf
 from vsplan.scenario import ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -63,10 +63,8 @@ def _runs(p: argparse.ArgumentParser, help_: str, default: int | None = None) ->
 
 
 def build_parser() -> argparse.ArgumentParser:
-    import vsplan
-
     p = _Parser(prog="vsplan", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--version", action="version", version=f"vsplan {vsplan.__version__}")
+    p.add_argument("--version", action="version", version=f"vsplan {_core.__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     d = sub.add_parser("demo", help="the paper's capture experiment end to end, with a report",
@@ -153,11 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
                                     "same arms; write replan.json, the first plan's trajectory.csv and replan.png "
                                     "(when it switched).")
     _common(rp)
-    _runs(rp, "simulated runs of each (default 100)", default=100)
-    rp.add_argument("--period", type=float, default=0.1, metavar="S", help="re-planning period, s (default 0.1)")
-    rp.add_argument("--candidates", type=int, default=16, help="candidates per re-plan (default 16)")
-    rp.add_argument("--margin", type=float, default=0.01,
-                    help="predicted success a re-plan must add to be taken (default 0.01)")
+    _runs(rp, f"simulated runs of each (default {api.REPLAN_RUNS})", default=api.REPLAN_RUNS)
+    rp.add_argument("--period", type=float, default=api.REPLAN_PERIOD_S, metavar="S",
+                    help=f"re-planning period, s (default {api.REPLAN_PERIOD_S:g})")
+    rp.add_argument("--candidates", type=int, default=api.REPLAN_CANDIDATES,
+                    help=f"candidates per re-plan (default {api.REPLAN_CANDIDATES})")
+    rp.add_argument("--margin", type=float, default=api.REPLAN_MARGIN,
+                    help=f"predicted success a re-plan must add to be taken (default {api.REPLAN_MARGIN:g})")
     rp.set_defaults(func=_cmd_replan)
 
     ca = sub.add_parser("calibrate", help="noise parameters from logs (camera or joints), with 95 %% intervals",
@@ -358,7 +358,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     _check_count("runs", args.runs, 0)
     _warn_unchecked(args)
     _check_count("check", args.check, 0)
-    doc = api.run_evaluate(args.trajectory, args.scenario, output=args.output, runs=args.runs, seed=args.seed,
+    doc = api.run_evaluate(args.scenario, args.output, trajectory=args.trajectory, runs=args.runs, seed=args.seed,
                            force=args.force, progress=_progress(args), check_limits=not args.no_limit_check,
                            check=args.check)
 
@@ -454,51 +454,11 @@ def _cmd_replan(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from vsplan import calibrate, files, scenario
-
-    if args.figure:   # before any work: the no-overwrite rule of every output (--force replaces)
-        files.check_output(args.figure, args.force)
-    if args.write:
-        files.check_output(args.write, True)   # it is edited in place, but never through a link
-    source = args.scenario or args.write
-    sc = scenario.load(source) if source else None
-    if args.what == "joints":
-        if args.model or args.figure:
-            raise ValueError("--model and --figure go with 'calibrate camera'")
-        q, qd, tau, segments = calibrate.read_joint_log(args.log, with_segments=True)
-        if sc is not None and q.shape[1] != sc.dof:
-            raise ValueError(f"{args.log}: expected {sc.dof} joints (the arm of {source}), got {q.shape[1]}")
-        if sc is not None and abs(tau - sc.tau) > 1e-6 * sc.tau:
-            raise ValueError(f"{args.log}: t_s steps by {tau:g} s, but the control period of {source} is "
-                             f"motion.tau_s = {sc.tau:g} s")
-        cal = calibrate.calibrate_joints(q, qd, tau, segments=segments)
-        if not args.quiet:
-            for w in cal.warnings:
-                print(f"warning: {args.log}: {w}", file=sys.stderr)
-    else:
-        model = args.model or (sc.raw.get("camera", {}).get("model", "paper") if sc is not None else "paper")
-        camera = None
-        if model == "points":
-            if sc is None:
-                raise ValueError("--model points: give the scenario of the camera (--scenario or --write)")
-            camera = sc.camera()
-        cal = calibrate.calibrate_camera(calibrate.read_camera_log(args.log), model=model, camera=camera)
-    doc: dict = {"command": "calibrate", "what": args.what, "log": str(args.log), "fit": cal.to_dict(),
-                 "toml": cal.to_toml()}
-    if args.figure:
-        doc["figure"] = str(calibrate.figure(args.figure, cal))
-    if args.write:
-        path = Path(args.write)
-        # The document's keys are edited (vsplan.toml_edit), its bytes otherwise kept (CRLF too);
-        # the result is checked to be a valid scenario, then replaces the file atomically.
-        text, changed = calibrate.update_scenario_text(files.read_text(path, "scenario", 1 << 20),
-                                                       cal.scenario_values(), force=args.force, source=str(path))
-        scenario.loads(text, source=str(path), base_dir=path.resolve().parent)   # still a valid scenario
-        if changed:
-            files.write_atomic(path, text)
-        doc["written"] = {"file": str(path), "changed": changed}
+    doc = api.run_calibrate(args.scenario, args.figure, what=args.what, log=args.log, model=args.model,
+                            write=args.write, force=args.force)
+    if not args.quiet:
+        for w in doc.get("warnings", []):
+            print(f"warning: {args.log}: {w}", file=sys.stderr)
 
     def human(d: dict) -> None:
         if "written" in d:
@@ -514,12 +474,10 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from vsplan.experiment import run_experiment
-
     _check_count("runs", args.runs, 1)
     if args.workers is not None:
         _check_count("workers", args.workers, 1)
-    doc = run_experiment(args.scenario, runs=args.runs, arm=args.arm, seed=args.seed, output=args.output,
+    doc = api.run_experiment(args.scenario, runs=args.runs, arm=args.arm, seed=args.seed, output=args.output,
                          workers=args.workers, force=args.force, progress=_progress(args))
 
     def human(d: dict) -> None:
@@ -604,8 +562,6 @@ def _cmd_models_urdf(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from vsplan import urdf
-
     seed = getattr(args, "seed", None)
     if seed is not None and not 0 <= seed <= 2**63 - 1:   # the option's fault, not the scenario file's
         print(f"vsplan {args.command}: error: --seed: expected an integer from 0 to {2**63 - 1}, got {seed}",
@@ -620,8 +576,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         if isinstance(e, OSError) and msg.startswith("[Errno"):   # the cause in words, with the file
-            from vsplan import files
-
             msg = files.os_error_message(e) if e.filename else (e.strerror or msg)
         print(f"vsplan {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,7 +1,8 @@
-"""Figures of a capture study (matplotlib, Agg backend, PNG); every axis in mm.
+"""Figures of a capture study (matplotlib, PNG); every axis in mm.
 
-Each function takes plain NumPy arrays in SI units (m, m^2, s), draws one figure, writes it
-to ``path`` and returns the path. They mirror the paper's figures:
+Each function takes plain NumPy arrays in SI units (m, m^2, s), draws one figure on a
+matplotlib Figure of its own (:func:`new_figure`: an Agg canvas, never pyplot, so the caller's
+backend is left as it is), writes it to ``path`` and returns the path. They mirror the paper's figures:
 
 - :func:`candidates`   tool paths in 3-D with 3-sigma ellipsoids along them (Fig. 8)
 - :func:`tube`         simulated traces against the predicted 3-sigma tube (Fig. 10, Fig. 11)
@@ -47,18 +48,17 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib
+import matplotlib.cm
+import matplotlib.colors
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Ellipse, Patch, Rectangle
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
-matplotlib.use("Agg")
+from vsplan import files
 
-import matplotlib.cm  # noqa: E402
-import matplotlib.colors  # noqa: E402
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Ellipse, Patch, Rectangle  # noqa: E402
-from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
-
-__all__ = ["candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
+__all__ = ["new_figure", "subplots", "candidates", "tube", "final_spread", "truncation", "ranking", "comparison", "image_track", "pose_spread",
            "image_plane", "measurement_spread", "point_camera_figures", "optimized", "gains_contour",
            "write_plotlyjs", "view3d_html", "view3d_figure", "zoomed_scene", "scene_view", "ranking_limits", "map_slices", "map_3d", "map_view3d_html",
            "replan_switches", "calibration_camera", "calibration_joints", "camera_frames",
@@ -72,14 +72,27 @@ BOX_COLOR = "#2ca02c"
 DPI = 110
 
 
-def _save(fig, path: str | Path) -> Path:
-    from vsplan import files
+_SUBPLOTS_KEYS = ("sharex", "sharey", "squeeze", "width_ratios", "height_ratios", "subplot_kw", "gridspec_kw")
 
+
+def new_figure(**figure_kw) -> Figure:
+    """A matplotlib Figure of its own with an Agg canvas: never pyplot, so drawing leaves the
+    caller's backend and figure manager (a Jupyter session's) as they are."""
+    fig = Figure(**figure_kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def subplots(nrows: int = 1, ncols: int = 1, **kw):
+    """(figure, axes) as pyplot.subplots gives them, on :func:`new_figure`."""
+    sub = {k: kw.pop(k) for k in _SUBPLOTS_KEYS if k in kw}
+    fig = new_figure(**kw)
+    return fig, fig.subplots(nrows, ncols, **sub)
+
+
+def _save(fig, path: str | Path) -> Path:
     path = Path(path)
-    try:
-        files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+    files.save_figure(fig, path, dpi=DPI, bbox_inches="tight")
     return path
 
 
@@ -150,7 +163,7 @@ def _few_ticks_3d(ax, n: int = 5) -> None:
 def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Sequence[float],
                best: int, ellipsoid_covs: Sequence[np.ndarray] | None = None,
                box_center: np.ndarray | None = None, box_half_width: np.ndarray | None = None,
-               k: float = 3.0, count: int = 9, magnify: float | None = None,
+               *, k: float = 3.0, count: int = 9, magnify: float | None = None,
                title: str = "Candidate tool paths with 3-sigma ellipsoids") -> Path:
     """Fig. 8: tool paths (each (n_i, 3), m) in 3-D, coloured by success probability (left),
     and the chosen path with the k-sigma ellipsoids of ``ellipsoid_covs[best]``
@@ -161,10 +174,10 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
     probabilities = np.asarray(probabilities, dtype=float)
     if probabilities.shape != (len(paths),):
         raise ValueError(f"probabilities: expected ({len(paths)},), got {probabilities.shape}")
-    fig = plt.figure(figsize=(14, 6.8))
+    fig = new_figure(figsize=(14, 6.8))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     allpts = np.concatenate([np.asarray(p) for p in paths]) * MM
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     pmin, pmax = float(probabilities.min()), float(probabilities.max())
     norm = matplotlib.colors.Normalize(vmin=100 * pmin, vmax=100 * max(pmax, pmin + 1e-9))
     order = np.argsort(probabilities)  # the best drawn last, on top
@@ -221,7 +234,7 @@ def candidates(path: str | Path, paths: Sequence[np.ndarray], probabilities: Seq
 
 
 def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
-         traces: np.ndarray | None = None, reference: np.ndarray | None = None,
+         traces: np.ndarray | None = None, *, reference: np.ndarray | None = None,
          box_half_width: np.ndarray | None = None, k: float = 3.0, color: str = PLAN_COLOR,
          title: str = "Simulated traces against the predicted 3-sigma tube",
          ylim_mm: Sequence[float] | None = None, runs_label: str = "simulated") -> Path:
@@ -238,7 +251,7 @@ def tube(path: str | Path, t: np.ndarray, mean: np.ndarray, cov: np.ndarray,
         raise ValueError(f"mean, cov: expected ({n}, 3) and ({n}, 3, 3) for {n} times, got {mean.shape} and {cov.shape}")
     ref = mean if reference is None else np.asarray(reference, dtype=float)
     std = np.sqrt(np.clip(np.einsum("nii->ni", cov), 0.0, None))
-    fig, axs = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    fig, axs = subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
     for a, ax in enumerate(axs):
         dm = (mean[:, a] - ref[:, a]) * MM
         ax.fill_between(t, dm - k * std[:, a] * MM, dm + k * std[:, a] * MM, color=color, alpha=0.22,
@@ -279,7 +292,7 @@ def _draw_projection(ax, a: int, b: int, mean: np.ndarray, cov: np.ndarray, cent
 
 
 def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
-                 box_half_width: np.ndarray, points: np.ndarray | None = None, k: float = 3.0,
+                 box_half_width: np.ndarray, points: np.ndarray | None = None, *, k: float = 3.0,
                  probability: float | None = None, simulated: float | None = None,
                  title: str = "Final 3-sigma ellipsoid against the tolerance box",
                  runs_label: str = "simulated") -> Path:
@@ -290,7 +303,7 @@ def final_spread(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center
     an arm)."""
     mean, cov = np.asarray(mean, float), np.asarray(cov, float)
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig = plt.figure(figsize=(11, 9))
+    fig = new_figure(figsize=(11, 9))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     _draw_box3d(ax3, -half, half)
     X, Y, Z = _ellipsoid_mesh((mean - center) * MM, cov * MM * MM, k)
@@ -337,7 +350,7 @@ _PLANE_NAMES = {(0, 1): "x <= upper", (0, -1): "x >= lower", (1, 1): "y <= upper
 
 
 def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: np.ndarray,
-               box_half_width: np.ndarray, steps: Sequence[tuple], k: float = 3.0,
+               box_half_width: np.ndarray, steps: Sequence[tuple], *, k: float = 3.0,
                planes: Sequence[tuple[int, int]] | None = None,
                title: str = "Success probability by sequential truncation") -> Path:
     """Fig. 13: the six truncations (docs/method.md s.6). ``steps`` holds per plane
@@ -348,7 +361,7 @@ def truncation(path: str | Path, mean: np.ndarray, cov: np.ndarray, box_center: 
         raise ValueError(f"steps: expected 6 truncation steps, got {len(steps)}")
     planes = list(planes or [(0, 1), (0, -1), (1, 1), (1, -1), (2, 1), (2, -1)])
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig, axs = plt.subplots(2, 3, figsize=(13, 8.5))
+    fig, axs = subplots(2, 3, figsize=(13, 8.5))
     prev_m, prev_c = np.asarray(mean, float), np.asarray(cov, float)
     total = 1.0
     ext = max(float(half.max()), k * float(np.sqrt(np.diag(prev_c)).max()) * MM + float(np.abs((prev_m - center) * MM).max())) * 1.15
@@ -393,7 +406,7 @@ def ranking_limits(probabilities: Sequence[float], other: Sequence[float] | None
 
 
 def ranking(path: str | Path, probabilities: Sequence[float], best: int,
-            other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
+            *, other: Sequence[float] | None = None, method: str = "exact", other_method: str = "truncation",
             simulated: dict[int, float] | None = None, title: str = "Candidates ranked by success probability") -> Path:
     """The candidates sorted by success probability (``probabilities``, by ``method``), the
     chosen one marked; ``other`` the same by a second method, ``simulated`` Monte Carlo rates
@@ -402,7 +415,7 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
     if p.ndim != 1 or p.size == 0:
         raise ValueError(f"probabilities: expected a non-empty 1-D array, got shape {p.shape}")
     order = np.argsort(-p, kind="stable")
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.32 * p.size + 2.5), 4.8))
+    fig, ax = subplots(figsize=(max(6.0, 0.32 * p.size + 2.5), 4.8))
     x = np.arange(p.size)
     colors = [PBVS_COLOR if i == best else PLAN_COLOR for i in order]
     ax.bar(x, 100 * p[order], color=colors, width=0.7)
@@ -429,14 +442,14 @@ def ranking(path: str | Path, probabilities: Sequence[float], best: int,
 
 def comparison(path: str | Path, planned: np.ndarray, pbvs: np.ndarray, box_center: np.ndarray,
                box_half_width: np.ndarray, planned_pred: tuple[np.ndarray, np.ndarray] | None = None,
-               pbvs_pred: tuple[np.ndarray, np.ndarray] | None = None, k: float = 3.0,
+               pbvs_pred: tuple[np.ndarray, np.ndarray] | None = None, *, k: float = 3.0,
                rates: tuple[float, float] | None = None,
                title: str = "Final positions: planned trajectory vs plain PBVS") -> Path:
     """End points of the planned trajectory (``planned`` (runs, 3), m) and of plain PBVS
     (``pbvs``) in the three coordinate planes against the box, with the predicted k-sigma
     ellipses (mean, cov) of each when given."""
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig, axs = plt.subplots(1, 3, figsize=(14, 5))
+    fig, axs = subplots(1, 3, figsize=(14, 5))
     pts = [np.asarray(planned, float), np.asarray(pbvs, float)]
     allp = np.concatenate([(p - center) * MM for p in pts if len(p)] or [np.zeros((1, 3))])
     ext = max(float(half.max()) * 1.5, float(np.percentile(np.abs(allp), 99.5)) * 1.15)
@@ -502,7 +515,7 @@ def _nearest_theta_u(tu: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return alt if np.linalg.norm(alt - ref) < np.linalg.norm(tu - ref) else tu
 
 
-def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, steps: int | Sequence[int] = 4,
+def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, *, steps: int | Sequence[int] = 4,
                 samples: int = 400, seed: int = 0) -> dict:
     """The measurement spread of a vsplan.PointCamera along ``q_traj``, predicted against
     sampled (docs/method.md s.9): at ``steps`` periods (a count, spread evenly over the steps
@@ -578,7 +591,7 @@ def pose_spread(camera, robot, q_traj: np.ndarray, target: np.ndarray, steps: in
 
 
 def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, margin_px: float = 0.0,
-                visible: np.ndarray | None = None, tau: float | None = None,
+                visible: np.ndarray | None = None, *, tau: float | None = None,
                 title: str = "The marker in the image along the trajectory") -> Path:
     """The target points' pixels ``pixels`` (l+1, n, 2) (NaN: behind the camera) along a
     trajectory, coloured by time, with the image border (pixel centres 0..width-1,
@@ -589,7 +602,7 @@ def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, m
     L, n = pix.shape[0], pix.shape[1]
     seen = np.ones(L, dtype=bool) if visible is None else np.asarray(visible, dtype=bool)
     scale = 1.0 if tau is None else float(tau)
-    fig, ax = plt.subplots(figsize=(9, 7.2))
+    fig, ax = subplots(figsize=(9, 7.2))
     ax.add_patch(Rectangle((0, 0), width - 1, height - 1, fill=False, ec="k", lw=1.6, label="image border"))
     if margin_px > 0:
         ax.add_patch(Rectangle((margin_px, margin_px), width - 1 - 2 * margin_px, height - 1 - 2 * margin_px,
@@ -630,7 +643,7 @@ def image_plane(path: str | Path, pixels: np.ndarray, width: int, height: int, m
     return _save(fig, path)
 
 
-def measurement_spread(path: str | Path, spread: dict, tau: float | None = None, k: float = 3.0,
+def measurement_spread(path: str | Path, spread: dict, *, tau: float | None = None, k: float = 3.0,
                        title: str = "Pose measurement spread: predicted N against estimate_pose") -> Path:
     """The predicted std of each pose6 component (sqrt(diag N), a line over every visible step)
     against the std of estimate_pose over simulated noisy pixels at the sampled steps (markers,
@@ -640,7 +653,7 @@ def measurement_spread(path: str | Path, spread: dict, tau: float | None = None,
     scale = 1.0 if tau is None else float(tau)
     unit = np.array([MM] * 3 + [MRAD] * 3)
     names = ["mm"] * 3 + ["mrad"] * 3
-    fig = plt.figure(figsize=(13, 11))
+    fig = new_figure(figsize=(13, 11))
     steps_all = np.asarray(spread["time_steps"])
     pred_all = np.asarray(spread["predicted_std_all"], dtype=float)
     # The curve breaks where the target is out of view (no N there).
@@ -687,7 +700,7 @@ def measurement_spread(path: str | Path, spread: dict, tau: float | None = None,
 
 
 def point_camera_figures(folder: str | Path, camera, robot, q_traj: np.ndarray, target: np.ndarray,
-                         tau: float | None = None, samples: int = 300, seed: int = 0) -> tuple[dict, dict]:
+                         *, tau: float | None = None, samples: int = 300, seed: int = 0) -> tuple[dict, dict]:
     """Both figures of a points camera for a report in ``folder``: image_plane.png and
     measurement_spread.png. Returns ({caption: file name}, numbers for the report: the sampled
     steps, predicted and sampled stds (m, rad), samples and failures, the visible steps)."""
@@ -744,7 +757,7 @@ def _map_norm(P: np.ndarray, reach: np.ndarray, scale: float = 1.0):
 
 
 def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.ndarray, best: int,
-               reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
+               *, reachable: np.ndarray | None = None, slice_axis: int | None = None) -> Path:
     """Heat maps of the predicted success probability over a grid of targets, one panel per
     slice. axes: the grid's x, y, z coordinates (m); probabilities (nx, ny, nz); best: the flat
     (C-order) index of the best target, starred; reachable (nx, ny, nz) bool, unreachable cells
@@ -762,7 +775,7 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
     best_idx = np.unravel_index(best, shape) if best >= 0 else None
     cols = min(len(picks), 4)
     rows = int(np.ceil(len(picks) / cols))
-    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
+    fig, axs = subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.3 * rows + 0.6), squeeze=False)
     cmap = matplotlib.colormaps[MAP_CMAP].with_extremes(bad="#cccccc")
     norm = _map_norm(P, reach, 100.0)    # in %, as the cells are written
     annotate = shape[a] * shape[b] <= 100
@@ -806,14 +819,14 @@ def map_slices(path: str | Path, axes: Sequence[np.ndarray], probabilities: np.n
 
 
 def map_3d(path: str | Path, positions: np.ndarray, probabilities: np.ndarray, best: int,
-           reachable: np.ndarray | None = None, start: np.ndarray | None = None) -> Path:
+           reachable: np.ndarray | None = None, *, start: np.ndarray | None = None) -> Path:
     """The targets in 3-D (positions (K, 3), m), coloured by predicted success probability;
     unreachable targets grey crosses, the best a red star, the tool's start position (3,) a
     black square."""
     X = np.asarray(positions, dtype=float) * MM
     P = np.asarray(probabilities, dtype=float)
     reach = np.ones(P.shape, dtype=bool) if reachable is None else np.asarray(reachable, dtype=bool)
-    fig = plt.figure(figsize=(7.5, 6.2))
+    fig = new_figure(figsize=(7.5, 6.2))
     ax = fig.add_subplot(projection="3d")
     norm = _map_norm(P, reach, 100.0)
     sc = ax.scatter(X[reach, 0], X[reach, 1], X[reach, 2], c=100 * P[reach], cmap=MAP_CMAP, norm=norm, s=28,
@@ -850,7 +863,7 @@ def _plain_log_y(ax) -> None:
 
 
 def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, box_half_width: np.ndarray,
-              k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
+              *, k: float = 3.0, title: str = "The optimised trajectory beside the best RRT candidate") -> Path:
     """The optimised trajectory beside the plan's best candidate: their tool paths (3-D), their
     k-sigma spread along each axis over time, and their final k-sigma ellipses in the x-y and x-z
     planes against the box. ``runs``: one dict per trajectory with "label", "ee_mean" (n, 3) m,
@@ -859,7 +872,7 @@ def optimized(path: str | Path, runs: Sequence[dict], box_center: np.ndarray, bo
         raise ValueError("runs: expected at least one trajectory, got none")
     colors = [PLAN_COLOR, PBVS_COLOR, "#ff7f0e", "#9467bd"]
     center, half = np.asarray(box_center, float), np.asarray(box_half_width, float) * MM
-    fig = plt.figure(figsize=(13, 9.5))
+    fig = new_figure(figsize=(13, 9.5))
     ax3 = fig.add_subplot(2, 2, 1, projection="3d")
     axt = fig.add_subplot(2, 2, 2)
     planes = [fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]
@@ -940,7 +953,7 @@ def _success_ticks(lo: float, hi: float, most: int = 9) -> tuple[list[float], li
 
 
 def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, probabilities: np.ndarray,
-                  chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
+                  *, chosen: tuple[float, float] | None = None, start: tuple[float, float] | None = None,
                   chosen_probability: float | None = None, start_probability: float | None = None,
                   title: str = "Predicted success over the LQR weights") -> Path:
     """The predicted success probability over a grid of LQR weights (``probabilities``
@@ -954,7 +967,7 @@ def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, proba
     if P.shape != A.shape:
         raise ValueError(f"probabilities: expected {A.shape} (len(betas), len(alphas)), got {P.shape}")
     Z, lo, hi = _failure_scale(P)
-    fig, ax = plt.subplots(figsize=(7.5, 6))
+    fig, ax = subplots(figsize=(7.5, 6))
     levels = np.linspace(lo, hi, 25)
     cs = ax.contourf(A, B, Z, levels=levels, cmap="viridis", extend="neither")
     ticks, labels = _success_ticks(lo, hi)
@@ -980,7 +993,7 @@ def gains_contour(path: str | Path, alphas: np.ndarray, betas: np.ndarray, proba
     return _save(fig, path)
 
 
-def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
+def write_plotlyjs(folder: str | Path, *, name: str = "plotly.min.js") -> Path:
     """plotly.js (from the plotly Python package) written into ``folder``, for pages that must
     work offline; an existing file of the same size is kept."""
     from plotly.offline import get_plotlyjs
@@ -988,8 +1001,6 @@ def write_plotlyjs(folder: str | Path, name: str = "plotly.min.js") -> Path:
     js = get_plotlyjs()
     path = Path(folder) / name
     if os.path.islink(path) or not (path.is_file() and path.stat().st_size == len(js.encode("utf-8"))):
-        from vsplan import files
-
         files.write_atomic(path, js)
     return path
 
@@ -1050,7 +1061,7 @@ def scene_view(scene: dict) -> tuple[np.ndarray, float]:
 
 
 def view3d_figure(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
-                  ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                  ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, *, k: float = 3.0,
                   count: int = 40, optimized_path: np.ndarray | None = None, view_mm: float | None = None):
     """The plotly figure of :func:`view3d_html`. It opens zoomed on the capture (the box centre,
     ``view_mm`` high; default 8 box half widths, at least 4 k-sigma of the final spread and
@@ -1116,7 +1127,7 @@ def view3d_figure(paths: Sequence[np.ndarray], probabilities: Sequence[float], b
 
 
 def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], best: int, ee_mean: np.ndarray,
-                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, k: float = 3.0,
+                ee_cov: np.ndarray, box_center: np.ndarray, box_half_width: np.ndarray, *, k: float = 3.0,
                 count: int = 40, optimized_path: np.ndarray | None = None, div_id: str = "view3d",
                 view_mm: float | None = None) -> str:
     """An interactive 3-D view (a plotly <div>, without plotly.js itself): the candidate tool
@@ -1132,7 +1143,7 @@ def view3d_html(paths: Sequence[np.ndarray], probabilities: Sequence[float], bes
 
 
 def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int, reachable: np.ndarray,
-                    best_path: np.ndarray | None = None, start: np.ndarray | None = None,
+                    *, best_path: np.ndarray | None = None, start: np.ndarray | None = None,
                     div_id: str = "mapview3d") -> str:
     """The probability map as an interactive 3-D view (a plotly <div>, without plotly.js): the
     targets (positions (K, 3), m) coloured by predicted success, the unreachable grey, the best
@@ -1175,12 +1186,12 @@ def map_view3d_html(positions: np.ndarray, probabilities: np.ndarray, best: int,
 
 
 def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau: float, steps: int,
-                    rates: dict[str, tuple[float, tuple[float, float]]], predicted: float | None = None) -> Path:
+                    rates: dict[str, tuple[float, tuple[float, float]]], *, predicted: float | None = None) -> Path:
     """The re-planning controller's Monte Carlo (docs/method.md s.18): left, when the runs switched
     to a re-planned trajectory (a histogram over the capture's time, s; ``steps`` its periods at
     the start); right, the simulated success rates with their 95 % intervals (``rates``: label ->
     (rate, (lo, hi))), and the first plan's prediction."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
+    fig, (a, b) = subplots(1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1.6, 1.0]})
     times = np.array([t * tau for run in switch_steps for t in run], dtype=float)
     runs = len(switch_steps)
     switched = sum(1 for run in switch_steps if run)
@@ -1224,7 +1235,7 @@ def replan_switches(path: str | Path, switch_steps: Sequence[Sequence[int]], tau
 
 def calibration_camera(path: str | Path, distance: np.ndarray, angle: np.ndarray, measured_std: np.ndarray,
                        position_std, rotation_std,
-                       title: str = "Camera noise: spread of the AprilTag pose at static poses vs the calibrated "
+                       *, title: str = "Camera noise: spread of the AprilTag pose at static poses vs the calibrated "
                                     "paper model") -> Path:
     """The camera calibration of the experiment: at each static pose (``distance`` (K,) m to the
     tag, viewing ``angle`` (K,) rad off the optical axis) the measured std of each pose6
@@ -1238,7 +1249,7 @@ def calibration_camera(path: str | Path, distance: np.ndarray, angle: np.ndarray
     if d.size == 0 or phi.shape != d.shape or sd.shape != (d.size, 6):
         raise ValueError(f"distance, angle, measured_std: expected (K,), (K,) and (K, 6) for K >= 1 poses, got "
                          f"{d.shape}, {phi.shape} and {sd.shape}")
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.8))
+    fig, axes = subplots(2, 3, figsize=(12, 6.8))
     names = ["x", "y", "z", "rx", "ry", "rz"]
     d_grid = np.linspace(d.min(), d.max(), 100) if np.ptp(d) > 0 else d[:1]
     p_grid = np.linspace(phi.min(), phi.max(), 100) if np.ptp(phi) > 0 else phi[:1]
@@ -1268,7 +1279,7 @@ def calibration_joints(path: str | Path, std_rad: np.ndarray, ci_rad: np.ndarray
     (``std_rad`` (dof,)) with its 95 % interval (``ci_rad`` (dof, 2)), in degrees."""
     std = np.degrees(np.asarray(std_rad, dtype=float).ravel())
     ci = np.degrees(np.asarray(ci_rad, dtype=float)).reshape(std.size, 2)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = subplots(figsize=(7, 4))
     x = np.arange(std.size) + 1
     ax.bar(x, std, color=PLAN_COLOR, alpha=0.7, label="calibrated std per period")
     ax.errorbar(x, std, yerr=[std - ci[:, 0], ci[:, 1] - std], fmt="none", color="k", capsize=4, label="95 % interval")
@@ -1281,7 +1292,7 @@ def calibration_joints(path: str | Path, std_rad: np.ndarray, ci_rad: np.ndarray
     return _save(fig, path)
 
 
-def camera_frames(path: str | Path, frames: Sequence[tuple], names: Sequence[str] = ("start", "half way",
+def camera_frames(path: str | Path, frames: Sequence[tuple], *, names: Sequence[str] = ("start", "half way",
                                                                                       "capture pose")) -> Path:
     """The eye-in-hand camera's images (``frames``: (grey image (h, w), detection or None) each;
     a detection has ``corners`` (4, 2) px, ``id`` and ``cTo`` (4, 4)), side by side, the
@@ -1289,7 +1300,7 @@ def camera_frames(path: str | Path, frames: Sequence[tuple], names: Sequence[str
     distance (a title above the image, not clipped)."""
     if len(frames) == 0:
         raise ValueError("frames: expected at least one camera image, got none")
-    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 3.9), squeeze=False)
+    fig, axes = subplots(1, len(frames), figsize=(4.2 * len(frames), 3.9), squeeze=False)
     for i, (ax, (img, det)) in enumerate(zip(axes[0], frames)):
         name = names[i] if i < len(names) else f"image {i + 1}"
         ax.imshow(img, cmap="gray", vmin=0, vmax=255)
@@ -1328,7 +1339,7 @@ def _zoom_start(mean_deg: np.ndarray, std_deg: np.ndarray, half_deg: np.ndarray,
 
 
 def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, pose_cov: np.ndarray,
-                      half_angle: np.ndarray, k: float = 3.0, color: str = PLAN_COLOR,
+                      half_angle: np.ndarray, *, k: float = 3.0, color: str = PLAN_COLOR,
                       title: str = "Rotation error: predicted 3-sigma band against the angle limits") -> Path:
     """Per axis of the box's frame, the predicted rotation error (``pose_mean`` (n, 6), its last
     three columns, rad) and its k-sigma band (``pose_cov`` (n, 6, 6)) over time ``t`` (n,) s, in
@@ -1348,7 +1359,7 @@ def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, po
     std = np.sqrt(np.clip(np.einsum("nii->ni", cov)[:, 3:], 0.0, None)) * DEG
     m_all = mean[:, 3:] * DEG
     s0 = _zoom_start(m_all, std, half * DEG, k)
-    fig, axs = plt.subplots(3, 2, figsize=(11.5, 7.8), sharex="col", gridspec_kw={"width_ratios": [1.25, 1.0]})
+    fig, axs = subplots(3, 2, figsize=(11.5, 7.8), sharex="col", gridspec_kw={"width_ratios": [1.25, 1.0]})
     for a in range(3):
         m, h = m_all[:, a], half[a] * DEG
         for ax, sel in ((axs[a, 0], slice(None)), (axs[a, 1], slice(s0, None))):
@@ -1379,7 +1390,7 @@ def orientation_bands(path: str | Path, t: np.ndarray, pose_mean: np.ndarray, po
 
 
 def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray, half_angle: np.ndarray,
-                          probability: float | None = None, position_probability: float | None = None,
+                          *, probability: float | None = None, position_probability: float | None = None,
                           title: str = "Final rotation error: predicted marginals against the angle limits") -> Path:
     """The final rotation error's predicted Gaussian marginal per axis (from ``mean6`` (6,) and
     ``cov6`` (6, 6) of [position; rotation error], rad), in degrees, with the limits shaded, the
@@ -1390,7 +1401,7 @@ def orientation_marginals(path: str | Path, mean6: np.ndarray, cov6: np.ndarray,
     m = np.asarray(mean6, dtype=float).reshape(6)[3:] * DEG
     s = np.sqrt(np.clip(np.diag(np.asarray(cov6, dtype=float).reshape(6, 6))[3:], 0.0, None)) * DEG
     half = np.asarray(half_angle, dtype=float).reshape(3) * DEG
-    fig, axs = plt.subplots(1, 3, figsize=(11, 3.6))
+    fig, axs = subplots(1, 3, figsize=(11, 3.6))
     for a, ax in enumerate(axs):
         sd = max(s[a], 1e-12)
         ext = max(1.3 * half[a], abs(m[a]) + 4 * sd)

@@ -28,16 +28,20 @@ from typing import Any
 
 import numpy as np
 
-from vsplan import _core
+from vsplan import _core, files, models, urdf
+from vsplan.toml_edit import toml_key, toml_value
 
 __all__ = [
     "SCHEMA",
+    "MapSettings",
+    "OptimizeSettings",
     "Scenario",
     "ScenarioError",
     "default_path",
     "load",
     "load_default",
     "loads",
+    "resolve",
     "rpy_to_matrix",
     "shipped",
     "transform",
@@ -95,15 +99,15 @@ SCHEMA: dict[str, dict[str, Key]] = _read_schema()
 def _engine_default(where: str) -> str:
     """The engine's default named by a schema entry, in file units, for the README."""
     if where.startswith("CameraNoise."):
-        return _toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
+        return toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
     if where == "TrackerSettings.gate_probability":
-        return f"{_toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
+        return f"{toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
     if where == "TrackerSettings.abort_deviation":
-        return f"{_toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
+        return f"{toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
     if where.startswith("MotionLimits.defaults."):
         vel, acc = _core.default_motion_limits(1)
         v = vel if where.endswith("max_joint_speed") else acc
-        return f"{_toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
+        return f"{toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
     return f"engine: {where}"
 
 
@@ -119,7 +123,7 @@ def schema_markdown() -> str:
             if k.required:
                 d = "required"
             elif k.default is not None:
-                d = _toml_value(k.default)
+                d = toml_value(k.default)
             elif k.engine_default:
                 d = _engine_default(k.engine_default)
             else:
@@ -147,6 +151,26 @@ def transform(xyz: Any, rpy: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
 
 # --------------------------------------------------------------------------------------
 # The scenario
+
+
+@dataclass(frozen=True)
+class OptimizeSettings:
+    """The scenario's ``[optimize]`` section (docs/method.md s.16), read from the filled table."""
+
+    candidates: int                 # the plan's most likely candidates optimised from
+    max_evaluations: int            # per start
+    max_seconds: float | None       # per start; None: no limit (the file's 0)
+
+
+@dataclass(frozen=True)
+class MapSettings:
+    """The scenario's ``[map]`` section's settings (docs/method.md s.17), read from the filled
+    table; the region itself (lower_mm, upper_mm, counts, step_mm, positions_mm, facing_point_mm)
+    is read by vsplan.mapping.grid_targets, which checks how those keys go together."""
+
+    candidates: int                 # planned per target
+    max_targets: int                # grid targets allowed without force
+    orientation: str                # "fixed" or "facing"
 
 
 @dataclass
@@ -223,20 +247,14 @@ class Scenario:
     def camera(self):
         """The camera: vsplan.EyeInHandCamera (camera.model = "paper") or vsplan.PointCamera
         (camera.model = "points")."""
-        import vsplan
-
         if self.camera_model == "points":
             return self.engine_camera
-        _require(vsplan, "CameraNoise", "EyeInHandCamera")
-        return vsplan.EyeInHandCamera(self.hand_eye, vsplan.CameraNoise(**self.camera_noise))
+        return _core.EyeInHandCamera(self.hand_eye, _core.CameraNoise(**self.camera_noise))
 
-    def model(self, robot=None):
+    def model(self, *, robot=None):
         """The capture model (vsplan.Model): robot, camera, target, joint noise, tau."""
-        import vsplan
-
-        _require(vsplan, "Model")
         prior = self.target_prior_std if self.has_target_prior else None
-        return vsplan.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
+        return _core.Model(robot if robot is not None else self.robot(), self.camera(), self.target,
                             self.joint_noise_std, self.tau, target_prior_std=prior, actuator=self.actuator)
 
     @property
@@ -259,13 +277,23 @@ class Scenario:
     def box(self):
         """The tolerance box (vsplan.ToleranceBox) around the target position; with the rotation-error
         limits tolerance.half_angle_deg about tolerance.angle_frame's axes when given (docs/method.md s.11)."""
-        import vsplan
-
-        _require(vsplan, "ToleranceBox")
         if self.box_half_angle is None:
-            return vsplan.ToleranceBox(self.box_center, self.box_half_width)
-        return vsplan.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
+            return _core.ToleranceBox(self.box_center, self.box_half_width)
+        return _core.ToleranceBox(self.box_center, self.box_half_width, half_angle=self.box_half_angle,
                                    orientation=self.box_orientation)
+
+    @property
+    def optimize_settings(self) -> OptimizeSettings:
+        """[optimize] as typed settings (the schema's defaults filled in)."""
+        o = self.raw["optimize"]
+        seconds = float(o["max_seconds"])
+        return OptimizeSettings(int(o["candidates"]), int(o["max_evaluations"]), seconds if seconds > 0 else None)
+
+    @property
+    def map_settings(self) -> MapSettings:
+        """[map]'s settings as typed settings (the schema's defaults filled in)."""
+        m = self.raw["map"]
+        return MapSettings(int(m["candidates"]), int(m["max_targets"]), str(m["orientation"]))
 
     def motion_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(max_joint_speed, max_joint_accel), (dof,) rad/s and rad/s^2: the scenario's, or the
@@ -276,7 +304,7 @@ class Scenario:
         accel = self.max_joint_accel if self.max_joint_accel is not None else np.asarray(default_accel)
         return speed, accel
 
-    def tracker_settings(self, check_limits: bool = True):
+    def tracker_settings(self, *, check_limits: bool = True):
         """The scenario's tracker (vsplan.TrackerSettings): its LQR weights, P0, gate and abort, and
         the arm's limits; the controller, the Monte Carlo, the plan's check and the reports use it."""
         speed, accel = self.motion_limits()
@@ -311,13 +339,11 @@ class Scenario:
         raw = copy.deepcopy(self.raw)
         if "urdf" in raw.get("robot", {}):
             raw["robot"]["urdf"] = str((self._base_dir() / raw["robot"]["urdf"]).resolve())
-        head = f"# vsplan scenario {_toml_value(self.name)} (written by vsplan; units in the key names)\n"
+        head = f"# vsplan scenario {toml_value(self.name)} (written by vsplan; units in the key names)\n"
         return head + _dump(raw)
 
     def save(self, path: str | Path) -> Path:
         """Write :meth:`to_toml` to ``path``; returns the path."""
-        from vsplan import files
-
         return files.write_atomic(path, self.to_toml())
 
     def summary(self) -> dict:
@@ -391,12 +417,26 @@ def shipped_path(name: str) -> Path:
     return _DATA / f"{name}.toml"
 
 
+def resolve(scenario: "Scenario | str | Path | None", *, allow_none: bool = True) -> Scenario:
+    """The Scenario a caller means: a Scenario as it is, a path or a shipped scenario's name
+    loaded (:func:`load`), None the shipped paper scenario (:func:`load_default`) where
+    ``allow_none``. The one place every command, the experiment and MujocoArm take a scenario."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, Path)):
+        return load(scenario)
+    if scenario is None and allow_none:
+        return load_default()
+    raise ValueError(f"scenario: expected a vsplan.Scenario or a path{', or None' if allow_none else ''}, got "
+                     f"{type(scenario).__name__}")
+
+
 def load_default() -> Scenario:
     """The paper's capture experiment (docs/method.md s.8), shipped in the package."""
     return load(default_path())
 
 
-def load(path: str | Path, trust_xacro: bool | None = None) -> Scenario:
+def load(path: str | Path, *, trust_xacro: bool | None = None) -> Scenario:
     """Read and validate a scenario file; a shipped scenario may be given by name ("paper").
     ``trust_xacro=True`` expands a .xacro robot with the full xacro language (as the key
     robot.trust_xacro = true does); by default it is expanded safely (docs/security.md)."""
@@ -407,7 +447,7 @@ def load(path: str | Path, trust_xacro: bool | None = None) -> Scenario:
     return _from_table(table, p.resolve().parent, trust_xacro)
 
 
-def loads(text: str, source: str = "<string>", base_dir: str | Path | None = None,
+def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
           trust_xacro: bool | None = None) -> Scenario:
     """A scenario from TOML text; ``source`` names it in messages, ``base_dir`` anchors
     a relative URDF path (default: the current directory); ``trust_xacro`` as for :func:`load`."""
@@ -426,8 +466,6 @@ def _engine(f: Any, *args: Any) -> Any:
 
 
 def _from_table(table: Any, base_dir: Path, trust_xacro: bool | None = None) -> Scenario:
-    from vsplan import urdf
-
     source = table.source
     trust = bool(table.to_dict().get("robot", {}).get("trust_xacro", False)) or urdf.trusted(trust_xacro)
     robot = _build_robot(table, base_dir, trust)
@@ -491,8 +529,6 @@ def _from_table(table: Any, base_dir: Path, trust_xacro: bool | None = None) -> 
 def _build_robot(table: Any, base_dir: Path, trust_xacro: bool = False):
     """The scenario's arm (robot.model or robot.urdf, with the tool), by the engine's reader; a
     .xacro expanded safely unless ``trust_xacro``."""
-    from vsplan import models
-
     robot = table.to_dict().get("robot", {})
     urdf_xml = None
     if str(robot.get("urdf", "")).endswith(".xacro"):
@@ -504,8 +540,6 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = F
     """robot.urdf a .xacro file: its URDF text, expanded with robot.xacro_args and
     robot.package_path (entries relative to the scenario file). None when the file is missing
     (the engine's reader reports that)."""
-    from vsplan import urdf
-
     path = Path(robot["urdf"])
     path = path if path.is_absolute() else base_dir / path
     if not path.is_file():
@@ -520,17 +554,11 @@ def _expand_xacro(table: Any, robot: dict, base_dir: Path, trust_xacro: bool = F
         except ValueError as e:
             raise ScenarioError(f"{where('robot.package_path')}: robot.package_path: {str(e).split(': ', 1)[1]}") from None
     try:
-        return urdf.read(path, robot.get("xacro_args") or {}, search, trust_xacro=bool(trust_xacro)).xml
+        return urdf.read(path, robot.get("xacro_args") or {}, package_path=search, trust_xacro=bool(trust_xacro)).xml
     except ValueError as e:
         msg = str(e)
         key = "robot.xacro_args" if msg.startswith("xacro_args") else "robot.urdf"
         raise ScenarioError(f"{where(key)}: {key}: {msg}") from None
-
-
-def _require(module: Any, *names: str) -> None:
-    missing = [n for n in names if not hasattr(module, n)]
-    if missing:
-        raise RuntimeError(f"this vsplan build lacks {', '.join(missing)} (engine not built with it)")
 
 
 def _dump(raw: dict) -> str:
@@ -542,48 +570,9 @@ def _dump(raw: dict) -> str:
         if not keys:
             continue
         out.append(f"\n[{sec}]")
-        out.extend(f"{_toml_key(k)} = {_toml_value(table[k])}" for k in keys)
+        out.extend(f"{toml_key(k)} = {toml_value(table[k])}" for k in keys)
     for sec in raw:
         if sec not in SCHEMA:      # kept so that the reader names it
-            out.append(f"\n[{_toml_key(sec)}]")
-            out.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in raw[sec].items())
+            out.append(f"\n[{toml_key(sec)}]")
+            out.extend(f"{toml_key(k)} = {toml_value(v)}" for k, v in raw[sec].items())
     return "\n".join(out).lstrip("\n") + "\n"
-
-
-_BARE = set("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
-
-
-def _toml_key(k: str) -> str:
-    return k if k and set(k) <= _BARE else _toml_value(str(k))
-
-
-def _toml_value(v: Any) -> str:
-    """A value as TOML that reads back to the same value (strings with control characters
-    escaped, floats at full precision)."""
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, str):
-        out = []
-        for ch in v:
-            o = ord(ch)
-            if ch == "\\":
-                out.append("\\\\")
-            elif ch == '"':
-                out.append('\\"')
-            elif o < 0x20 or o == 0x7F:
-                out.append({"\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}.get(ch, f"\\u{o:04X}"))
-            elif 0xD800 <= o <= 0xDFFF:
-                raise TypeError(f"cannot write a lone surrogate (U+{o:04X}) to TOML")
-            else:
-                out.append(ch)
-        return '"' + "".join(out) + '"'
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_toml_value(e) for e in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_toml_key(str(k))} = {_toml_value(e)}" for k, e in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
