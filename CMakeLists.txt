@@ -162,8 +162,8 @@ if(VSPLAN_BUILD_TESTS)
     target_compile_definitions(${test_name} PRIVATE
       VSPLAN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tests/data"
       VSPLAN_MODEL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/python/vsplan/data/models")
-    if(test_name STREQUAL "test_point_camera")
-      # ViSP's own pose estimation is this test's reference.
+    if(test_name STREQUAL "test_point_camera" OR test_name STREQUAL "test_camera")
+      # ViSP is these tests' reference: its pose estimation, its cTo and theta-u.
       target_link_libraries(${test_name} PRIVATE ${VISP_LIBRARIES})
       target_include_directories(${test_name} SYSTEM PRIVATE ${VISP_INCLUDE_DIRS})
     endif()

@@ -1,4 +1,4 @@
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 
 #include "bindings.hpp"
 

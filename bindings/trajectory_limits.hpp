@@ -4,7 +4,7 @@
 #pragma once
 
 #include "bindings.hpp"
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/trajectory.hpp"
 
 namespace vsplan::py_bindings {

@@ -1,12 +1,10 @@
 #include "vsplan/camera.hpp"
+#include "detail/format.hpp"
 
 #include "detail/pose6.hpp"
 #include "visp_convert.hpp"
 
 #include <visp3/core/vpHomogeneousMatrix.h>
-#include <visp3/core/vpRotationMatrix.h>
-#include <visp3/core/vpThetaUVector.h>
-#include <visp3/core/vpTranslationVector.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -14,24 +12,15 @@
 
 namespace vsplan {
 
+using detail::num;
+
+
 namespace {
 
 using detail::to_eigen;
 using detail::to_visp;
 
 using detail::theta_u;
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
-
-[[noreturn]] void behind_camera(double z) {
-  throw std::invalid_argument("target: expected in front of the camera (c_t_o z >= " + num(kMinTargetDepth) +
-                              " m), got z = " + num(z) + " m");
-}
 
 }  // namespace
 
@@ -183,31 +172,6 @@ std::string EyeInHandCamera::not_visible_message(const Mat4& bTe, const Mat4& bT
          " m";
 }
 
-Vec6 EyeInHandCamera::measure(const Robot& robot, const Eigen::Ref<const Vec>& q, const Mat4& bTo) const {
-  robot.check_q(q);
-  check::transform(bTo, "target");
-  const vpHomogeneousMatrix cTo = (to_visp(robot.fk(q)) * to_visp(eTc_)).inverse() * to_visp(bTo);
-  const vpTranslationVector t = cTo.getTranslationVector();
-  if (!(t[2] >= kMinTargetDepth)) behind_camera(t[2]);
-  const vpRotationMatrix R = cTo.getRotationMatrix();
-  Vec6 z;
-  z << t[0], t[1], t[2], 0, 0, 0;
-  // ViSP 3.5 switches to a square-root extraction when 1 + cos(theta) < 1e-4, which keeps only
-  // about half the digits (theta-u off by ~1e-9, so finite differences of h are off by ~1e-3);
-  // there the quaternion route gives full precision.
-  const double c = 0.5 * (R[0][0] + R[1][1] + R[2][2] - 1.0);
-  if (1.0 + c > 1e-3) {
-    const vpThetaUVector tu(R);
-    z.tail<3>() << tu[0], tu[1], tu[2];
-  } else {
-    Mat3 Re;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) Re(i, j) = R[i][j];
-    z.tail<3>() = theta_u(Re);
-  }
-  return z;
-}
-
 namespace {
 // d = |c_t_o| and phi = the angle between the optical axis and c_t_o (docs/method.md s.1).
 inline void distance_angle(const Vec6& z, double& d, double& phi) {
@@ -242,42 +206,7 @@ bool EyeInHandCamera::sample_measurement(const Mat4& bTe, const Mat4& bTo, Rng& 
   return true;
 }
 
-// ---------------------------------------------------------------- Model
-
-Model::Model(const Robot& robot, const Camera& camera, const Mat4& target, const Vec& joint_noise_std, double tau,
-             const Vec6& target_prior_std, const Actuator& actuator)
-    : Model(robot, std::shared_ptr<const Camera>(camera.clone()), target, joint_noise_std, tau, target_prior_std,
-            actuator) {}
-
-Model::Model(const Robot& robot, std::shared_ptr<const Camera> camera, const Mat4& target, const Vec& joint_noise_std,
-             double tau, const Vec6& target_prior_std, const Actuator& actuator)
-    : robot_(robot), camera_(std::move(camera)) {
-  if (!camera_) throw std::invalid_argument("camera: expected a camera, got null");
-  check::transform(target, "target");
-  check::vector(joint_noise_std, robot.dof(), "joint_noise_std");
-  for (Eigen::Index i = 0; i < joint_noise_std.size(); ++i)
-    if (!(joint_noise_std[i] >= 0))
-      throw std::invalid_argument("joint_noise_std: expected stds >= 0 (rad), got " + num(joint_noise_std[i]) +
-                                  " at index " + std::to_string(i));
-  check::positive(tau, "tau");
-  for (int i = 0; i < 6; ++i)
-    if (!(std::isfinite(target_prior_std[i]) && target_prior_std[i] >= 0))
-      throw std::invalid_argument("target_prior_std: expected 6 finite stds >= 0 ([m, m, m, rad, rad, rad]), got " +
-                                  num(target_prior_std[i]) + " at index " + std::to_string(i));
-  target_ = target;
-  sigma_ = joint_noise_std;
-  tau_ = tau;
-  prior_std_ = target_prior_std;
-  actuator_ = actuator.resolved(robot.dof());
-}
-
-Model Model::with_target_prior(const Vec6& target_prior_std) const {
-  return Model(robot_, camera_, target_, sigma_, tau_, target_prior_std, actuator_);
-}
-
-Model Model::with_actuator(const Actuator& actuator) const {
-  return Model(robot_, camera_, target_, sigma_, tau_, prior_std_, actuator);
-}
+// ---------------------------------------------------------------- the target offset (s.12)
 
 Mat4 target_offset_transform(const Vec6& d) {
   Mat4 T = Mat4::Identity();
@@ -298,7 +227,5 @@ Mat6 target_motion_jacobian(const Mat4& bTe, const Mat4& bTo) {
   E.bottomRightCorner<3, 3>() = -Ro;
   return E;
 }
-
-Mat Model::motion_cov() const { return sigma_.array().square().matrix().asDiagonal(); }
 
 }  // namespace vsplan

@@ -1,6 +1,7 @@
 #include "vsplan/montecarlo.hpp"
 
 #include "vsplan/simulate.hpp"
+#include "detail/threads.hpp"
 
 #include <Eigen/Eigenvalues>
 
@@ -9,7 +10,6 @@
 #include <limits>
 #include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 namespace vsplan {
@@ -69,34 +69,19 @@ RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
   const long block = std::max(256L, (runs + 4095) / 4096);
   const long blocks = (runs + block - 1) / block;
   std::vector<RunTally> tallies(static_cast<size_t>(blocks));
-  std::atomic<long> next{0};
   std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  std::mutex error_mutex;
   if (stop) stop->start(runs);
-  auto work = [&]() {
-    for (;;) {
-      if (failed.load(std::memory_order_relaxed) || (stop && stop->requested())) return;
-      const long b = next.fetch_add(1);
-      if (b >= blocks) return;
-      try {
-        body(b * block, std::min(runs, (b + 1) * block), tallies[static_cast<size_t>(b)]);
-        if (stop) stop->advance(std::min(runs, (b + 1) * block) - b * block);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        failed = true;
-        return;
-      }
+  // Once a block has thrown or a stop is requested, the blocks not yet started are skipped.
+  detail::parallel_for(blocks, threads, [&](long b) {
+    if (failed.load(std::memory_order_relaxed) || (stop && stop->requested())) return;
+    try {
+      body(b * block, std::min(runs, (b + 1) * block), tallies[static_cast<size_t>(b)]);
+    } catch (...) {
+      failed = true;
+      throw;
     }
-  };
-  const int n = static_cast<int>(std::max(1L, std::min<long>(std::max(threads, 1), blocks)));
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<size_t>(n - 1));
-  for (int i = 1; i < n; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+    if (stop) stop->advance(std::min(runs, (b + 1) * block) - b * block);
+  });
   check_stop(stop);
   RunTally total;
   for (const RunTally& t : tallies) total.merge(t);

@@ -1,10 +1,13 @@
 #include "vsplan/pbvs.hpp"
+#include "detail/format.hpp"
 
 #include "vsplan/montecarlo.hpp"
 #include "vsplan/plant.hpp"
 #include "vsplan/simulate.hpp"
 
 #include "visp_convert.hpp"
+#include "detail/pose6.hpp"
+#include "detail/threads.hpp"
 
 #include <visp3/core/vpColVector.h>
 #include <visp3/core/vpHomogeneousMatrix.h>
@@ -19,29 +22,14 @@
 
 namespace vsplan {
 
+using detail::num;
+
+
 namespace {
-
-std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-Mat3 rotation_from_theta_u(const Vec3& tu) {
-  const double theta = tu.norm();
-  if (theta < 1e-12) {
-    Mat3 R = Mat3::Identity();
-    R(0, 1) = -tu.z(); R(0, 2) = tu.y();
-    R(1, 0) = tu.z();  R(1, 2) = -tu.x();
-    R(2, 0) = -tu.y(); R(2, 1) = tu.x();
-    return R;
-  }
-  return Eigen::AngleAxisd(theta, tu / theta).toRotationMatrix();
-}
 
 Mat4 pose_from_z(const Vec6& z) {
   Mat4 T = Mat4::Identity();
-  T.topLeftCorner<3, 3>() = rotation_from_theta_u(z.tail<3>());
+  T.topLeftCorner<3, 3>() = detail::rotation(z.tail<3>());
   T.topRightCorner<3, 1>() = z.head<3>();
   return T;
 }
@@ -102,8 +90,7 @@ struct PbvsLaw::Impl {
     limits = o.speed_limits(n);
     cdTo = rigid_inverse(m.camera().hand_eye());
     zd.head<3>() = cdTo.topRightCorner<3, 1>();
-    const Eigen::AngleAxisd aa(Mat3(cdTo.topLeftCorner<3, 3>()));
-    zd.tail<3>() = aa.angle() * aa.axis();
+    zd.tail<3>() = detail::theta_u(cdTo.topLeftCorner<3, 3>());
     J.resize(6, n);
     Jc.resize(6, n);
     task.setServo(vpServo::EYEINHAND_CAMERA);
@@ -138,8 +125,8 @@ void PbvsLaw::command(const Eigen::Ref<const Vec>& q, const Vec6& z, Eigen::Ref<
   // cd_T_c = cd_T_o (c_T_o measured)^-1: where the camera is, seen from where it should be.
   const Mat4 cdTc = m.cdTo * rigid_inverse(pose_from_z(z));
   if (converged) {
-    const Eigen::AngleAxisd aa(Mat3(cdTc.topLeftCorner<3, 3>()));
-    *converged = cdTc.topRightCorner<3, 1>().norm() < m.opt.tolerance_t && std::abs(aa.angle()) < m.opt.tolerance_r;
+    const double angle = detail::theta_u(cdTc.topLeftCorner<3, 3>()).norm();
+    *converged = cdTc.topRightCorner<3, 1>().norm() < m.opt.tolerance_t && angle < m.opt.tolerance_r;
   }
   const vpHomogeneousMatrix M = to_visp(cdTc);
   m.s_t.buildFrom(M);
@@ -316,7 +303,7 @@ Simulation simulate_pbvs(const Model& model, const Eigen::Ref<const Vec>& q_star
   options.validate(n);
   outputs.validate();
   const Mat X0 = check_pbvs_start(model, q_start, P0);
-  const int nthreads = resolve_threads(threads, runs);
+  const int nthreads = detail::resolve_threads(threads, runs);
   const Mat X0_sqrt = symmetric_sqrt(X0);
   const int steps = options.steps;
   const Vec q0 = q_start;

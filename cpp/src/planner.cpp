@@ -1,4 +1,7 @@
 #include "vsplan/planner.hpp"
+#include "detail/format.hpp"
+#include "detail/threads.hpp"
+#include "vsplan/rng.hpp"
 
 #include "vsplan/simulate.hpp"
 
@@ -32,6 +35,11 @@
 
 namespace vsplan {
 
+using detail::num;
+using detail::parallel_for;
+using detail::resolve_threads;
+
+
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
 
@@ -39,60 +47,13 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 // A seed for item k of stream `stream` under the user's seed: independent of thread count.
 std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t stream, std::uint64_t k) {
   return splitmix64(splitmix64(seed ^ (stream * 0xD1B54A32D192ED03ull)) + k);
 }
 
-int resolve_threads(int threads) {
-  if (threads > 0) return threads;
-  const unsigned hw = std::thread::hardware_concurrency();
-  return hw == 0 ? 1 : static_cast<int>(hw);
-}
-
-// Runs f(0..n-1) on up to `threads` threads; rethrows the exception of the lowest index.
-template <class F>
-void parallel_for(int n, int threads, F&& f) {
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(n, 0)));
-  auto guarded = [&](int i) {
-    try {
-      f(i);
-    } catch (...) {
-      errors[i] = std::current_exception();
-    }
-  };
-  const int workers = std::min(threads, n);
-  if (workers <= 1) {
-    for (int i = 0; i < n; ++i) guarded(i);
-  } else {
-    std::atomic<int> next{0};
-    std::vector<std::thread> pool;
-    pool.reserve(workers);
-    for (int w = 0; w < workers; ++w)
-      pool.emplace_back([&]() {
-        for (int i = next++; i < n; i = next++) guarded(i);
-      });
-    for (auto& t : pool) t.join();
-  }
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
-}
-
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(4);
-  s << v;
-  return s.str();
 }
 
 // ---------------------------------------------------------------- geometry
@@ -144,7 +105,7 @@ Vec3 project_on_line(const Vec3& p, const Vec3& o, const Vec3& d) { return o + d
 void WorkspaceOptions::validate() const {
   check::non_negative(link_radius, "link_radius");
   if (!(fov_half_angle > 0.0) || !(fov_half_angle <= kPi / 2 + 1e-12))
-    throw std::invalid_argument("fov_half_angle: expected an angle in (0, pi/2] rad, got " + num(fov_half_angle));
+    throw std::invalid_argument("fov_half_angle: expected an angle in (0, pi/2] rad, got " + num(fov_half_angle, 4));
   for (size_t k = 0; k < spheres.size(); ++k) {
     check::vector(spheres[k].center, 3, "spheres[" + std::to_string(k) + "].center");
     check::positive(spheres[k].radius, "spheres[" + std::to_string(k) + "].radius");
@@ -239,8 +200,8 @@ std::string WorkspaceChecker::check(const Eigen::Ref<const Vec>& q, bool want_re
   for (int j = 0; j < robot.dof(); ++j)
     if (!(q[j] >= L(j, 0) - 1e-9 && q[j] <= L(j, 1) + 1e-9)) {
       if (!want_reason) return "x";
-      return "outside the joint limits: joint " + std::to_string(j) + " = " + num(q[j]) + " rad, limits [" +
-             num(L(j, 0)) + ", " + num(L(j, 1)) + "]";
+      return "outside the joint limits: joint " + std::to_string(j) + " = " + num(q[j], 4) + " rad, limits [" +
+             num(L(j, 0), 4) + ", " + num(L(j, 1), 4) + "]";
     }
   Mat4 T;
   Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 16> J(6, robot.dof());
@@ -252,11 +213,11 @@ std::string WorkspaceChecker::check(const Eigen::Ref<const Vec>& q, bool want_re
   const Mat4 bTc = T * model_.camera().hand_eye();
   const Vec3 c_t_o = bTc.topLeftCorner<3, 3>().transpose() * (model_.target().block<3, 1>(0, 3) - bTc.block<3, 1>(0, 3));
   if (!(c_t_o.z() >= kMinTargetDepth))
-    return want_reason ? "target not in view: behind the camera or nearer than " + num(kMinTargetDepth) + " m" : "x";
+    return want_reason ? "target not in view: behind the camera or nearer than " + num(kMinTargetDepth, 4) + " m" : "x";
   const double angle = std::atan2(c_t_o.head<2>().norm(), c_t_o.z());
   if (angle > options_.fov_half_angle)
-    return want_reason ? "target not in view: " + num(angle) + " rad off the optical axis (limit " +
-                             num(options_.fov_half_angle) + " rad)"
+    return want_reason ? "target not in view: " + num(angle, 4) + " rad off the optical axis (limit " +
+                             num(options_.fov_half_angle, 4) + " rad)"
                        : "x";
   if (!obstacles) return "";
   thread_local std::vector<Vec3> pts;
@@ -564,20 +525,20 @@ void check_options(const PlanOptions& o) {
   check::non_negative(o.require_visible_s, "require_visible_s");
   if (!(o.limit_fraction == 0.0 || (o.limit_fraction > 0.0 && o.limit_fraction <= 1.0)))
     throw std::invalid_argument("limit_fraction: expected a part of the limits in (0, 1], or 0 for the automatic one, got " +
-                                num(o.limit_fraction));
+                                num(o.limit_fraction, 4));
   if (!(o.max_clip_probability >= 0.0 && o.max_clip_probability <= 1.0))
     throw std::invalid_argument("max_clip_probability: expected a probability in [0, 1], got " +
-                                num(o.max_clip_probability));
+                                num(o.max_clip_probability, 4));
   if (!(std::isfinite(o.hold_s) && o.hold_s <= 3600.0))
     throw std::invalid_argument("hold_s: expected a hold at the goal in [0, 3600] s (negative: from the actuator), got " +
-                                num(o.hold_s));
+                                num(o.hold_s, 4));
   if (o.check_runs < 0 || o.check_runs > kMaxMonteCarloRuns)
     throw std::invalid_argument("check_runs: expected 0 (no check) to " + std::to_string(kMaxMonteCarloRuns) + ", got " +
                                 std::to_string(o.check_runs));
   if (o.check_attempts < 1)
     throw std::invalid_argument("check_attempts: expected >= 1, got " + std::to_string(o.check_attempts));
   if (!(o.goal_bias >= 0.0 && o.goal_bias <= 1.0))
-    throw std::invalid_argument("goal_bias: expected a value in [0, 1], got " + num(o.goal_bias));
+    throw std::invalid_argument("goal_bias: expected a value in [0, 1], got " + num(o.goal_bias, 4));
   if (std::find(known_planners().begin(), known_planners().end(), o.planner) == known_planners().end()) {
     std::string all;
     for (const auto& n : known_planners()) all += (all.empty() ? "" : ", ") + n;
@@ -613,7 +574,7 @@ namespace {
 
 // Joint j's value or limit in the unit a user reads: degrees for a revolute joint, m else.
 std::string joint_value(const Robot& robot, int j, double v) {
-  if (robot.joint_types()[j] == JointType::Prismatic) return num(v) + " m";
+  if (robot.joint_types()[j] == JointType::Prismatic) return num(v, 4) + " m";
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(1);
@@ -675,7 +636,7 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
     }
   }
   std::vector<IKResult> results(n);
-  parallel_for(n, resolve_threads(o.threads),
+  parallel_for(n, resolve_threads(o.threads, n),
                [&](int k) { results[k] = robot.ik(T, seeds[k], derive_seed(o.seed, 11, k), 0, o.ik_tolerance); });
 
   // Arms with 6 joints or more reach the whole pose; fewer reach the position and as much of
@@ -724,7 +685,7 @@ GoalSet capture_goals(const Model& model, const Eigen::Ref<const Vec>& q_start, 
     if (!outside.empty()) throw std::invalid_argument(what + outside);
     throw std::invalid_argument(what + "inverse kinematics failed in " + std::to_string(n) +
                                 " seeded attempts, inside the joint limits or not; best residual " +
-                                num(out.best_position_error) + " m, " + num(out.best_orientation_error) + " rad");
+                                num(out.best_position_error, 4) + " m, " + num(out.best_orientation_error, 4) + " rad");
   }
   if (good.empty())
     throw std::invalid_argument("model.target: every inverse-kinematics solution of the capture pose is invalid (" +
@@ -755,7 +716,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     const int ns = model.state_size();
     check::spd(*o.P0, ns > dof && o.P0->rows() == ns ? ns : dof, "P0");
   }
-  const int threads = resolve_threads(o.threads);
+  const int threads = resolve_threads(o.threads, std::numeric_limits<int>::max());
   const WorkspaceChecker checker(model, o.workspace);
   {
     const std::string why = checker.why_invalid(q_start);
@@ -827,9 +788,9 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     if (t < 0) return true;
     ++res.visibility_refused;
     res.rejected.push_back("candidate from " + a.source + " to goal " + std::to_string(a.goal) +
-                           " refused: the target is not visible at t = " + num(t * model.tau()) + " s (step " +
+                           " refused: the target is not visible at t = " + num(t * model.tau(), 4) + " s (step " +
                            std::to_string(t) + " of " + std::to_string(a.traj.rows() - 1) + "), within the last " +
-                           num(o.require_visible_s) + " s (require_visible_s)");
+                           num(o.require_visible_s, 4) + " s (require_visible_s)");
     return false;
   };
   const int want = o.candidates;
@@ -895,7 +856,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     if (sees_to_end(reserve[k])) accepted.push_back(std::move(reserve[k]));
   if (accepted.empty() && res.visibility_refused > 0)
     throw std::runtime_error("planner: every one of the " + std::to_string(res.visibility_refused) +
-                             " candidates found loses the target within its last " + num(o.require_visible_s) +
+                             " candidates found loses the target within its last " + num(o.require_visible_s, 4) +
                              " s (require_visible_s; the last: " + res.rejected.back() + ")");
   if (accepted.empty())
     throw std::runtime_error("planner: no exact solution from " + o.planner + " within max_iterations=" +
@@ -908,7 +869,7 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
                            std::to_string(res.planner_runs) + " planner runs had no exact solution" +
                            (res.visibility_refused > 0 ? ", " + std::to_string(res.visibility_refused) +
                                                              " candidates lost the target in their last " +
-                                                             num(o.require_visible_s) + " s"
+                                                             num(o.require_visible_s, 4) + " s"
                                                        : std::string()));
   res.timing.planning = seconds_since(t0);
 
@@ -979,8 +940,8 @@ PlanResult plan(const Model& model, const Eigen::Ref<const Vec>& q_start_in, con
     if (ev[i].no_room)
       res.rejected.push_back("candidate " + std::to_string(k) + " (from " + res.sources.back() + " to goal " +
                              std::to_string(accepted[i].goal) + "): its corrections do not fit inside the limits even at " +
-                             num(kMinLimitFraction) + " of them; late clip probability " +
-                             num(res.validity.back().late_clip_probability));
+                             num(kMinLimitFraction, 4) + " of them; late clip probability " +
+                             num(res.validity.back().late_clip_probability, 4));
     kept.push_back(std::move(ev[i].belief));
   }
   if (res.candidates.empty()) {

@@ -1,4 +1,5 @@
 #include "vsplan/point_camera.hpp"
+#include "detail/format.hpp"
 
 #include <limits>
 #include <memory>
@@ -22,19 +23,15 @@
 
 namespace vsplan {
 
+using detail::num;
+
+
 namespace {
 
 using detail::skew;
 
 // Closer than this to the camera plane a point counts as behind it (its pixels blow up).
 constexpr double kMinDepth = 1e-6;
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
 
 Vec6 pose6(const vpHomogeneousMatrix& M) {
   Mat3 R;

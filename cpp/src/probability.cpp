@@ -1,4 +1,5 @@
 #include "vsplan/probability.hpp"
+#include "detail/format.hpp"
 
 #include "detail/pose6.hpp"
 #include "vsplan/lqg.hpp"
@@ -14,6 +15,9 @@
 #include <sstream>
 
 namespace vsplan {
+
+using detail::num;
+
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -214,13 +218,6 @@ inline Mills mills(double alpha) {
 [[noreturn]] void fail(const std::string& name, const std::string& expected, const std::string& got) {
   throw std::invalid_argument(name + ": expected " + expected + ", got " + got);
 }
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
-
 // A symmetric positive semi-definite n x n covariance from `cov`: asymmetry up to 1e-8 of the
 // largest entry is rounding and is averaged away; more, or an eigenvalue below -1e-10 of the
 // largest, is an error naming the argument.

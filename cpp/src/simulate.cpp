@@ -4,10 +4,10 @@
 #include <algorithm>
 #include <exception>
 #include <sstream>
-#include <thread>
 
 #include "vsplan/lqg.hpp"
 #include "vsplan/montecarlo.hpp"
+#include "detail/threads.hpp"
 
 namespace vsplan {
 
@@ -33,34 +33,6 @@ double agreement_tolerance(double predicted, long runs) {
 bool prediction_agrees(double predicted, double rate, long runs) {
   if (!(rate >= 0 && rate <= 1)) throw std::invalid_argument("rate: expected a rate in [0, 1], got " + std::to_string(rate));
   return std::abs(predicted - rate) <= agreement_tolerance(predicted, runs);
-}
-
-int resolve_threads(int threads, long runs) {
-  if (threads < 0) throw std::invalid_argument("threads: expected >= 0 (0 = all cores), got " + std::to_string(threads));
-  long n = threads;
-  if (n == 0) n = std::max(1u, std::thread::hardware_concurrency());
-  return static_cast<int>(std::max(1L, std::min(n, runs)));
-}
-
-void parallel_chunks(long runs, int threads, const std::function<void(long, long)>& body) {
-  if (runs <= 0) return;
-  const int n = static_cast<int>(std::max(1L, std::min<long>(threads, runs)));
-  std::vector<std::exception_ptr> errors(n);
-  auto chunk = [&](int i) {
-    const long begin = runs * i / n, end = runs * (i + 1) / n;
-    try {
-      body(begin, end);
-    } catch (...) {
-      errors[i] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(n - 1);
-  for (int i = 1; i < n; ++i) pool.emplace_back(chunk, i);
-  chunk(0);
-  for (auto& th : pool) th.join();
-  for (auto& e : errors)
-    if (e) std::rethrow_exception(e);
 }
 
 void check_target_in_front(const Model& model, const Eigen::Ref<const Vec>& q, const std::string& name,
@@ -132,7 +104,7 @@ Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceB
   if (std::abs(plant.tau() - tracker.tau()) > 1e-12 * std::max(1.0, tracker.tau()))
     throw std::invalid_argument("plant: expected the tracker's control period " + std::to_string(tracker.tau()) +
                                 " s, got " + std::to_string(plant.tau()) + " s");
-  const int nthreads = resolve_threads(threads, runs);
+  const int nthreads = detail::resolve_threads(threads, runs);
   const Mat P0_sqrt = symmetric_sqrt(*tracker.settings().P0);
   const Vec q0 = tracker.nominal().row(0).transpose();
 

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <optional>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/robot.hpp"
 

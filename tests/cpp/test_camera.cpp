@@ -13,7 +13,11 @@
 #include <random>
 #include <string>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
+
+#include <visp3/core/vpHomogeneousMatrix.h>
+#include <visp3/core/vpThetaUVector.h>
+#include <visp3/core/vpTranslationVector.h>
 
 // Counts heap allocations made by this thread while `g_count` is set (glibc: the real
 // allocator stays reachable as __libc_malloc), so that the hot path can be shown to allocate nothing.
@@ -123,6 +127,25 @@ TEST(Camera, HotPathAgreesWithVispAndEigen) {
     ASSERT_TRUE(cam.evaluate(bTe, J, s.bTo, z, &Href, &var));
     const Vec6 zv = cam.measure(robot, s.q, s.bTo);
     EXPECT_LT((z - zv).cwiseAbs().maxCoeff(), 1e-12) << "theta = " << angle;
+    // Independent: ViSP's cTo and theta-u (ViSP 3.5 keeps only about half the digits within
+    // 1e-3 of theta = pi, so there only to 1e-6).
+    {
+      vpHomogeneousMatrix bTe_v, eTc_v, bTo_v;
+      for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+          bTe_v[i][j] = bTe(i, j);
+          eTc_v[i][j] = s.eTc(i, j);
+          bTo_v[i][j] = s.bTo(i, j);
+        }
+      const vpHomogeneousMatrix cTo_v = (bTe_v * eTc_v).inverse() * bTo_v;
+      const vpThetaUVector tu_v(cTo_v.getRotationMatrix());
+      const vpTranslationVector t_v = cTo_v.getTranslationVector();
+      const double tol = angle > 3.1 ? 1e-6 : 1e-12;
+      for (int i = 0; i < 3; ++i) {
+        EXPECT_NEAR(z[i], t_v[i], 1e-12) << "theta = " << angle;
+        EXPECT_NEAR(z[3 + i], tu_v[i], tol) << "theta = " << angle;
+      }
+    }
     // Independent: cTo with Eigen's inverse, theta-u from Eigen's angle-axis.
     const Mat4 cTo = (bTe * s.eTc).inverse() * s.bTo;
     const Eigen::AngleAxisd aa(Mat3(cTo.topLeftCorner<3, 3>()));

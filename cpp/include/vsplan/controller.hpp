@@ -7,7 +7,7 @@
 
 #include <cstdint>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/lqg.hpp"
 #include "vsplan/tracker.hpp"

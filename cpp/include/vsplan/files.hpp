@@ -11,6 +11,10 @@ namespace vsplan {
 
 /// The largest URDF file read (bytes): real arms are well below 2 MiB.
 inline constexpr std::size_t kMaxUrdfBytes = std::size_t{16} << 20;
+/// The largest scenario or models.toml file read (bytes).
+inline constexpr std::size_t kMaxScenarioBytes = std::size_t{1} << 20;
+/// The largest trajectory CSV read (bytes).
+inline constexpr std::size_t kMaxTrajectoryBytes = std::size_t{64} << 20;
 
 /// The bytes of the regular file `path`, at most `max_bytes`. Throws std::invalid_argument naming
 /// the file and `what` it should be ("scenario", "URDF", ...) when it is missing, a folder, not a

@@ -8,7 +8,7 @@
 #include <optional>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 
 namespace vsplan {

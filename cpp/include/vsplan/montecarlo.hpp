@@ -86,8 +86,9 @@ struct VSPLAN_EXPORT RunTally {
 /// only (at most ~4096 blocks), spread over `threads` std::threads that take the next free
 /// block; the block tallies are merged in block order, so the result is the same for any
 /// thread count. `stop` is checked before each block and handed to the body to check
-/// between runs; once requested, Stopped is thrown after every thread has finished. The
-/// first exception of any block is rethrown after all threads have joined.
+/// between runs; once requested, Stopped is thrown after every thread has finished. After a
+/// block throws, no further block starts, and the exception of the lowest block that threw is
+/// rethrown after all threads have joined.
 VSPLAN_EXPORT RunTally run_in_blocks(long runs, int threads, const StopToken* stop,
                                      const std::function<void(long, long, RunTally&)>& body);
 

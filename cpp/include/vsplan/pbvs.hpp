@@ -10,7 +10,7 @@
 #include <optional>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/montecarlo.hpp"
 #include "vsplan/probability.hpp"

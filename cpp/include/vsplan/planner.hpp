@@ -10,7 +10,7 @@
 #include <utility>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/lqg.hpp"
 #include "vsplan/probability.hpp"

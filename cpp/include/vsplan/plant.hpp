@@ -12,7 +12,7 @@
 #include <utility>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/rng.hpp"
 

@@ -16,7 +16,7 @@
 #include <variant>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/probability.hpp"
 #include "vsplan/robot.hpp"

@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/montecarlo.hpp"
 #include "vsplan/plant.hpp"
@@ -30,15 +30,6 @@ VSPLAN_EXPORT std::pair<double, double> wilson_interval(long successes, long run
 /// agreement_tolerance(p, runs) = max(0.01, 3 sqrt(p (1 - p) / runs)), the rate's spread if p is right.
 VSPLAN_EXPORT double agreement_tolerance(double predicted, long runs);
 VSPLAN_EXPORT bool prediction_agrees(double predicted, double rate, long runs);
-
-/// Threads for `runs` runs: `threads` (0 = std::thread::hardware_concurrency()), at most runs.
-/// Throws std::invalid_argument naming `threads` when negative.
-VSPLAN_EXPORT int resolve_threads(int threads, long runs);
-
-/// Calls body(begin, end) on contiguous chunks of [0, runs) over `threads` std::threads
-/// (the calling thread takes the first chunk). The first exception thrown by any chunk is
-/// rethrown after all threads have joined.
-VSPLAN_EXPORT void parallel_chunks(long runs, int threads, const std::function<void(long, long)>& body);
 
 /// The result of a closed-loop Monte Carlo (LQG tracking or PBVS).
 struct VSPLAN_EXPORT Simulation {
@@ -82,7 +73,7 @@ VSPLAN_EXPORT CaptureOutcome run_capture(const Tracker& tracker, TrackerState& s
 /// at the nominal start plus a draw from N(0, P0) (the tracker's P0) in the stream (seed, r),
 /// runs run_capture and is a success when it ends inside `box` without diverging or aborting.
 /// Memory O(kept_runs + traced_runs x steps) whatever `runs` (up to kMaxMonteCarloRuns); stops
-/// with Stopped when outputs.stop is requested (montecarlo.hpp). threads as in resolve_threads.
+/// with Stopped when outputs.stop is requested (montecarlo.hpp). threads: 0 = every core.
 VSPLAN_EXPORT Simulation simulate(const Tracker& tracker, const Plant& plant, const ToleranceBox& box, long runs,
                                   std::uint64_t seed = 0, int threads = 0,
                                   const MonteCarloOptions& outputs = MonteCarloOptions());

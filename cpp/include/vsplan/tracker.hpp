@@ -17,7 +17,7 @@
 #include <optional>
 #include <vector>
 
-#include "vsplan/camera.hpp"
+#include "vsplan/model.hpp"
 #include "vsplan/common.hpp"
 #include "vsplan/lqg.hpp"
 

@@ -1,0 +1,137 @@
+// Inverse kinematics: KDL's Levenberg-Marquardt from many seeds, polished, limits first
+// (vsplan/robot.hpp).
+#include "detail/robot_impl.hpp"
+#include "vsplan/robot.hpp"
+#include "detail/format.hpp"
+#include "detail/pose6.hpp"
+
+#include "vsplan/files.hpp"
+
+#include <console_bridge/console.h>
+#include <tinyxml.h>
+#include <urdf_parser/urdf_parser.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/QR>
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <cmath>
+#include <fstream>
+#include <kdl/chain.hpp>
+#include <kdl/chainiksolverpos_lma.hpp>
+#include <kdl/frames.hpp>
+#include <kdl/jntarray.hpp>
+#include <map>
+#include <atomic>
+#include <mutex>
+#include <random>
+#include <sstream>
+
+namespace vsplan {
+
+using detail::num;
+
+
+namespace {
+
+// What an unsuccessful IK run could not do, in words.
+std::string ik_message(const IKResult& r, int dof, double tolerance, bool inside) {
+  if (!inside) return "no solution inside the joint limits was found (best " + num(r.position_error, 3) + " m, " + num(r.orientation_error, 3) + " rad off)";
+  if (!r.position_reached)
+    return "the position is not reached: " + num(r.position_error, 3) + " m off at best (orientation " + num(r.orientation_error, 3) + " rad off)";
+  const Vec3 axis = r.orientation_residual.normalized();
+  std::string s = "the position is reached (" + num(r.position_error, 3) + " m) but not the orientation: " +
+                  num(r.orientation_error, 3) + " rad off at best, about the base-frame axis [" + num(axis.x(), 3) + ", " +
+                  num(axis.y(), 3) + ", " + num(axis.z(), 3) + "]";
+  if (dof < 6) s += " (a " + std::to_string(dof) + "-joint arm cannot set all three rotations at every position)";
+  else s += " (tolerance " + num(tolerance, 3) + ")";
+  return s;
+}
+
+}  // namespace
+
+IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint64_t seed, int max_restarts,
+                   double tolerance) const {
+  check::transform(T, "T");
+  check_q(q_seed, "q_seed");
+  if (max_restarts < 0) throw std::invalid_argument("max_restarts: expected >= 0, got " + std::to_string(max_restarts));
+  check::positive(tolerance, "tolerance");
+  const int n = dof();
+  const Mat& L = impl_->limits;
+  const KDL::Frame target = to_kdl(T);
+  Eigen::Matrix<double, 6, 1> weights;
+  weights << 1, 1, 1, 0.1, 0.1, 0.1;
+  KDL::ChainIkSolverPos_LMA solver(impl_->chain, weights, 1e-12, 500, 1e-15);
+  std::mt19937_64 rng(seed);
+
+  IKResult best;
+  best.q = q_seed;
+  best.position_error = std::numeric_limits<double>::infinity();
+  best.orientation_error = std::numeric_limits<double>::infinity();
+  bool best_inside = false;
+  KDL::JntArray qin(n), qout(n);
+  for (int attempt = 0; attempt <= max_restarts; ++attempt) {
+    for (int i = 0; i < n; ++i) {
+      if (attempt == 0) {
+        qin(i) = q_seed[i];
+      } else {
+        std::uniform_real_distribution<double> u(L(i, 0), L(i, 1));
+        qin(i) = u(rng);
+      }
+    }
+    solver.CartToJnt(qin, target, qout);
+    best.iterations += solver.lastNrOfIter;
+    Vec q(n);
+    for (int i = 0; i < n; ++i) q[i] = qout(i);
+    if (!q.allFinite()) continue;
+    best.iterations += n >= 6 ? impl_->polish(T, q) : impl_->polish_position_first(T, q);
+    // Wrap revolute joints by multiples of 2 pi into their limits where that fits, taking the
+    // representative closest to the seed when several do.
+    for (int i = 0; i < n; ++i) {
+      if (impl_->types[i] != JointType::Revolute) continue;
+      const double r = std::remainder(q[i], 2 * M_PI);
+      double pick = q[i];
+      bool found = false;
+      for (int k = -3; k <= 3; ++k) {
+        const double c = r + 2 * M_PI * k;
+        if (c < L(i, 0) || c > L(i, 1)) continue;
+        if (!found || std::abs(c - q_seed[i]) < std::abs(pick - q_seed[i])) pick = c;
+        found = true;
+      }
+      q[i] = pick;
+    }
+    Mat4 Tq;
+    impl_->evaluate<Mat>(q, Tq, nullptr);
+    const double pe = (Tq.block<3, 1>(0, 3) - T.block<3, 1>(0, 3)).norm();
+    const Mat3 dR = Tq.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>();
+    const double oe = detail::theta_u(dR).norm();
+    const bool inside = within_limits(q, 1e-9);
+    const bool reached = inside && pe <= tolerance;
+    // A solution inside the limits beats any outside; one that reaches the position beats any
+    // that does not (what an arm with fewer than 6 joints can promise); among equals the
+    // smaller error wins.
+    bool better;
+    if (inside != best_inside) better = inside;
+    else if (reached != best.position_reached) better = reached;
+    else if (reached) better = oe < best.orientation_error - 1e-12 || (oe <= best.orientation_error + 1e-12 && pe < best.position_error);
+    else better = pe + oe < best.position_error + best.orientation_error;
+    if (better) {
+      best.q = q;
+      best.position_error = pe;
+      best.orientation_error = oe;
+      best.orientation_residual = detail::theta_u(T.topLeftCorner<3, 3>() * Tq.topLeftCorner<3, 3>().transpose());
+      best.restarts = attempt;
+      best_inside = inside;
+      best.position_reached = reached;
+    }
+    if (best_inside && best.position_error <= tolerance && best.orientation_error <= tolerance) {
+      best.success = true;
+      break;
+    }
+  }
+  if (!best.success) best.message = ik_message(best, n, tolerance, best_inside);
+  return best;
+}
+
+}  // namespace vsplan
