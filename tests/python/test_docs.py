@@ -1,0 +1,269 @@
+"""The documentation runs as written: every fenced python / sh / bash / shell / console block of
+README.md and docs/**/*.md is executed as a user would type it, and the generated pages are current.
+
+A page's blocks run in document order in one fresh interpreter (``sys.executable``) in a temporary
+working directory: python blocks share one namespace, like a session typed in order; shell blocks run
+with bash (``-e -o pipefail``) in the same directory, with the interpreter's bin directory first on
+PATH so that ``vsplan`` and ``python`` are this installation's. A block that cannot run in a test is
+marked on the line before its fence with ``<!-- docs-test: skip (the reason) -->``; the set of such
+blocks is pinned below (SKIPPED), so a new skip is a deliberate edit of this file.
+
+Other fences must say what they hold (toml, cpp, c, text, ...): an untagged fence is an error, so
+nothing runnable hides in one."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import textwrap
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+GENERATOR = ROOT / "scripts" / "gen_scenario_keys.py"
+KEYS_PAGE = DOCS / "scenario_keys.md"
+
+RUNNABLE = {"python": "python", "py": "python", "sh": "sh", "bash": "sh", "shell": "sh", "console": "console"}
+INERT = {"toml", "cpp", "c", "text", "csv", "json", "cmake", "xml", "ini", "diff"}
+SKIP = re.compile(r"<!--\s*docs-test:\s*skip\s*\((?P<why>[^)]+)\)\s*-->")
+MARKER = re.compile(r"<!--\s*docs-test:")
+
+# (page relative to the repository, the skipped block's first line of code): exactly these are skipped.
+SKIPPED = {
+    ("README.md", "scripts/demo"),          # the setup commands: they would build and recurse into this suite
+    ("docs/cpp.md", "cmake -S cpp/examples/capture_controller -B build-example \\"),  # compiles; test_example.py runs it
+    ("docs/arm.md", "import vsplan"),      # needs a real arm (a user's Arm subclass)
+}
+
+README_MAX_LINES = 250
+
+
+@dataclass
+class Block:
+    page: Path
+    line: int          # 1-based line of the opening fence
+    lang: str          # the fence's info string's first word
+    code: str
+    skip: str | None   # the reason, for a marked block
+
+    @property
+    def where(self) -> str:
+        return f"{self.page.relative_to(ROOT)}:{self.line}"
+
+
+def pages() -> list[Path]:
+    return [README] + sorted(DOCS.rglob("*.md"))
+
+
+def blocks(page: Path) -> list[Block]:
+    """The fenced blocks of one page (top-level ``` fences, possibly indented in a list)."""
+    out: list[Block] = []
+    lines = page.read_text(encoding="utf-8").splitlines()
+    i = 0
+    while i < len(lines):
+        m = re.match(r"^(\s*)(`{3,})(.*)$", lines[i])
+        if not m:
+            i += 1
+            continue
+        indent, fence, info = m.group(1), m.group(2), m.group(3).strip()
+        start = i
+        body = []
+        i += 1
+        while i < len(lines) and not re.match(rf"^\s*{fence}\s*$", lines[i]):
+            body.append(lines[i][len(indent):] if lines[i].startswith(indent) else lines[i])
+            i += 1
+        if i >= len(lines):
+            raise AssertionError(f"{page.relative_to(ROOT)}:{start + 1}: a fence that is never closed")
+        i += 1
+        prev = next((lines[j] for j in range(start - 1, -1, -1) if lines[j].strip()), "")
+        sk = SKIP.search(prev)
+        if MARKER.search(prev) and not sk:
+            raise AssertionError(f"{page.relative_to(ROOT)}:{start}: a docs-test marker without a reason in "
+                                 f"parentheses: {prev.strip()}")
+        out.append(Block(page, start + 1, info.split()[0] if info else "", "\n".join(body) + "\n",
+                         sk.group("why").strip() if sk else None))
+    return out
+
+
+def all_blocks() -> list[Block]:
+    return [b for p in pages() for b in blocks(p)]
+
+
+def _first_line(b: Block) -> str:
+    return next((ln for ln in b.code.splitlines() if ln.strip()), "")
+
+
+# ------------------------------------------------------------------------------------------
+# The runner: one interpreter per page, the blocks in order.
+
+DRIVER = r'''
+import json, os, subprocess, sys, traceback
+blocks = json.loads(sys.stdin.read())
+ns = {"__name__": "__main__"}
+for b in blocks:
+    print(f"\n>>> {b['where']} ({b['lang']})", flush=True)
+    if b["lang"] == "python":
+        try:
+            exec(compile(b["code"], b["where"], "exec"), ns)
+        except BaseException:
+            traceback.print_exc()
+            print(f"<<< FAILED {b['where']}", flush=True)
+            sys.exit(1)
+        sys.stdout.flush(); sys.stderr.flush()
+    else:
+        code = b["code"]
+        if b["lang"] == "console":   # the lines after "$ " are the commands; the rest is output
+            code = "\n".join(ln[2:] for ln in code.splitlines() if ln.startswith("$ ")) + "\n"
+        sys.stdout.flush(); sys.stderr.flush()
+        r = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", code], stdin=subprocess.DEVNULL)
+        if r.returncode != 0:
+            print(f"<<< FAILED {b['where']}: exit status {r.returncode}", flush=True)
+            sys.exit(1)
+'''
+
+
+def _bin_dir(tmp: Path) -> Path:
+    """The interpreter's bin directory, or a shim for ``vsplan`` = ``python -m vsplan``."""
+    bin_dir = Path(sys.executable).parent
+    if (bin_dir / "vsplan").exists() and (bin_dir / "python").exists():
+        return bin_dir
+    shim = tmp / ".bin"
+    shim.mkdir(exist_ok=True)
+    (shim / "vsplan").write_text(f'#!/bin/sh\nexec "{sys.executable}" -m vsplan "$@"\n')
+    (shim / "python").write_text(f'#!/bin/sh\nexec "{sys.executable}" "$@"\n')
+    for f in shim.iterdir():
+        f.chmod(0o755)
+    return shim
+
+
+def _page_id(p: Path) -> str:
+    return str(p.relative_to(ROOT))
+
+
+RUN_PAGES = [p for p in pages() if any(b.lang in RUNNABLE and b.skip is None for b in blocks(p))]
+
+
+@pytest.mark.parametrize("page", RUN_PAGES, ids=_page_id)
+def test_page_runs_as_written(page, tmp_path):
+    todo = [dict(where=b.where, lang=RUNNABLE[b.lang], code=b.code)
+            for b in blocks(page) if b.lang in RUNNABLE and b.skip is None]
+    bin_dir = _bin_dir(tmp_path)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "COV_"))}
+    env.update(PATH=f"{bin_dir}{os.pathsep}{env.get('PATH', '')}", MPLBACKEND="Agg", PYTHONHASHSEED="0")
+    driver = tmp_path / ".docs_driver.py"
+    driver.write_text(DRIVER)
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, str(driver)], input=json.dumps(todo), text=True, cwd=tmp_path,
+                       env=env, capture_output=True, timeout=600)
+    took = time.monotonic() - t0
+    if p.returncode != 0:
+        failed = re.findall(r"<<< FAILED (\S+)", p.stdout)
+        where = failed[0] if failed else _page_id(page)
+        out = textwrap.indent((p.stdout + "\n" + p.stderr)[-6000:], "    ")
+        pytest.fail(f"{where}: the block fails as written (exit {p.returncode}, {took:.0f} s); output:\n{out}",
+                    pytrace=False)
+
+
+# ------------------------------------------------------------------------------------------
+# What may be skipped, and the fences
+
+
+def test_only_the_pinned_blocks_are_skipped():
+    got = {(_page_id(b.page), _first_line(b)) for b in all_blocks() if b.skip is not None}
+    assert got == SKIPPED, (f"skipped blocks changed: now {sorted(got)}; a skip needs a reason and an "
+                            f"entry in SKIPPED (tests/python/test_docs.py)")
+
+
+def test_every_fence_says_what_it_holds():
+    bad = [f"{b.where}: ```{b.lang}" for b in all_blocks() if b.lang not in RUNNABLE and b.lang not in INERT]
+    assert not bad, "fences without a known language (python, sh, toml, cpp, text, ...):\n" + "\n".join(bad)
+
+
+def test_toml_fragments_that_say_so_are_valid_toml():
+    for b in all_blocks():
+        if b.lang == "toml":
+            try:
+                tomllib.loads(b.code)
+            except tomllib.TOMLDecodeError as e:
+                pytest.fail(f"{b.where}: not TOML: {e}")
+
+
+# ------------------------------------------------------------------------------------------
+# The README is a door
+
+
+def test_readme_is_short_and_starts_with_the_two_commands():
+    text = README.read_text(encoding="utf-8")
+    n = len(text.splitlines())
+    assert n <= README_MAX_LINES, f"README.md has {n} lines (at most {README_MAX_LINES}): move detail to docs/"
+    first = blocks(README)[0]
+    assert first.code.split() == ["scripts/demo", "scripts/test"], f"README's first block: {first.code!r}"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r"^scripts/test$", ci, re.M), ".ci/run must call the README's test command, scripts/test"
+
+
+def _links(page: Path) -> list[str]:
+    text = page.read_text(encoding="utf-8")
+    return re.findall(r"\]\(([^)\s]+)\)", text)
+
+
+def test_relative_links_resolve():
+    bad = []
+    for page in pages():
+        for link in _links(page):
+            if re.match(r"^[a-z]+:", link) or link.startswith("#"):
+                continue
+            target = (page.parent / link.split("#")[0]).resolve()
+            if not target.exists():
+                bad.append(f"{_page_id(page)}: {link}")
+    assert not bad, "links to nothing:\n" + "\n".join(bad)
+
+
+def test_the_readme_and_the_index_link_every_page():
+    every = {p.resolve() for p in DOCS.rglob("*.md")}
+    for door in (README, DOCS / "index.md"):
+        linked = {(door.parent / ln.split("#")[0]).resolve() for ln in _links(door)}
+        missing = sorted(str(p.relative_to(ROOT)) for p in every - linked - {door.resolve()})
+        assert not missing, f"{_page_id(door)} does not link: {missing}"
+
+
+def test_layout_lists_every_module_and_source():
+    layout = (DOCS / "layout.md").read_text(encoding="utf-8")
+    names = [f"python/vsplan/{p.name}" for p in (ROOT / "python" / "vsplan").glob("*.py")]
+    names += [f"cpp/src/{p.name}" for p in (ROOT / "cpp" / "src").glob("*.[ch]pp")]
+    names += [f"cpp/src/detail/{p.name}" for p in (ROOT / "cpp" / "src" / "detail").glob("*.[ch]pp")]
+    names += [f"cpp/include/vsplan/{p.name}" for p in (ROOT / "cpp" / "include" / "vsplan").glob("*.h*")]
+    missing = sorted(n for n in names if f"`{Path(n).name}`" not in layout)
+    assert not missing, f"docs/layout.md does not list: {missing}"
+    listed = set(re.findall(r"`([A-Za-z0-9_]+\.(?:py|cpp|hpp|h))`", layout))
+    stale = sorted(n for n in listed if not any(Path(m).name == n for m in names)
+                   and not list(ROOT.glob(f"**/{n}")))
+    assert not stale, f"docs/layout.md lists files that do not exist: {stale}"
+
+
+# ------------------------------------------------------------------------------------------
+# The generated scenario-key reference
+
+
+def test_scenario_key_reference_is_current():
+    p = subprocess.run([sys.executable, str(GENERATOR), "--stdout"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert KEYS_PAGE.read_text(encoding="utf-8") == p.stdout, (
+        "docs/scenario_keys.md is out of date with python/vsplan/data/scenario_schema.toml: "
+        "regenerate it with `python scripts/gen_scenario_keys.py` (the installed package's python)")
+
+
+def test_scenario_key_reference_names_every_key():
+    schema = tomllib.loads((ROOT / "python" / "vsplan" / "data" / "scenario_schema.toml").read_text())
+    text = KEYS_PAGE.read_text(encoding="utf-8")
+    missing = [e["key"] for e in schema["key"] if f"`{e['key']}`" not in text]
+    assert not missing, missing
