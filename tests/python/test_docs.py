@@ -106,11 +106,12 @@ def _first_line(b: Block) -> str:
 # The runner: one interpreter per page, the blocks in order.
 
 DRIVER = r'''
-import json, os, subprocess, sys, traceback
+import json, os, subprocess, sys, time, traceback
 blocks = json.loads(sys.stdin.read())
 ns = {"__name__": "__main__"}
 for b in blocks:
     print(f"\n>>> {b['where']} ({b['lang']})", flush=True)
+    t0 = time.monotonic()
     if b["lang"] == "python":
         try:
             exec(compile(b["code"], b["where"], "exec"), ns)
@@ -128,6 +129,7 @@ for b in blocks:
         if r.returncode != 0:
             print(f"<<< FAILED {b['where']}: exit status {r.returncode}", flush=True)
             sys.exit(1)
+    print(f"<<< {b['where']}: {time.monotonic() - t0:.1f} s", flush=True)
 '''
 
 
@@ -165,6 +167,8 @@ def test_page_runs_as_written(page, tmp_path):
     p = subprocess.run([sys.executable, str(driver)], input=json.dumps(todo), text=True, cwd=tmp_path,
                        env=env, capture_output=True, timeout=600)
     took = time.monotonic() - t0
+    if os.environ.get("VSPLAN_DOCS_SHOW"):   # VSPLAN_DOCS_SHOW=1 pytest -s: every block's output and time
+        print(p.stdout, p.stderr)
     if p.returncode != 0:
         failed = re.findall(r"<<< FAILED (\S+)", p.stdout)
         where = failed[0] if failed else _page_id(page)
