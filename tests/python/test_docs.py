@@ -41,7 +41,7 @@ MARKER = re.compile(r"<!--\s*docs-test:")
 SKIPPED = {
     ("README.md", "scripts/demo"),          # the setup commands: they would build and recurse into this suite
     ("docs/cpp.md", "cmake -S cpp/examples/capture_controller -B build-example \\"),  # compiles; test_example.py runs it
-    ("docs/arm.md", "import vsplan"),      # needs a real arm (a user's Arm subclass)
+    ("docs/mujoco.md", "vsplan experiment                                  # the shipped paper scenario, 100 runs of each loop"),
 }
 
 README_MAX_LINES = 250
@@ -154,27 +154,53 @@ def _page_id(p: Path) -> str:
 RUN_PAGES = [p for p in pages() if any(b.lang in RUNNABLE and b.skip is None for b in blocks(p))]
 
 
-@pytest.mark.parametrize("page", RUN_PAGES, ids=_page_id)
-def test_page_runs_as_written(page, tmp_path):
+def _run_page(page: Path, tmp: Path) -> tuple[int, str, float]:
+    """Runs one page's blocks in order in a fresh interpreter in `tmp`: (exit status, output, seconds)."""
     todo = [dict(where=b.where, lang=RUNNABLE[b.lang], code=b.code)
             for b in blocks(page) if b.lang in RUNNABLE and b.skip is None]
-    bin_dir = _bin_dir(tmp_path)
+    bin_dir = _bin_dir(tmp)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "COV_"))}
     env.update(PATH=f"{bin_dir}{os.pathsep}{env.get('PATH', '')}", MPLBACKEND="Agg", PYTHONHASHSEED="0")
-    driver = tmp_path / ".docs_driver.py"
+    driver = tmp / ".docs_driver.py"
     driver.write_text(DRIVER)
     t0 = time.monotonic()
-    p = subprocess.run([sys.executable, str(driver)], input=json.dumps(todo), text=True, cwd=tmp_path,
-                       env=env, capture_output=True, timeout=600)
-    took = time.monotonic() - t0
+    try:
+        p = subprocess.run([sys.executable, str(driver)], input=json.dumps(todo), text=True, cwd=tmp,
+                           env=env, capture_output=True, timeout=600)
+        return p.returncode, p.stdout + "\n" + p.stderr, time.monotonic() - t0
+    except subprocess.TimeoutExpired as e:
+        return -1, f"timed out after {e.timeout} s\n{e.stdout or ''}\n{e.stderr or ''}", time.monotonic() - t0
+
+
+@pytest.fixture(scope="session")
+def page_runs(request, tmp_path_factory):
+    """The selected pages, run two at a time (VSPLAN_DOCS_JOBS sets how many): page -> future."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    selected = [item.callspec.params["page"] for item in request.session.items
+                if getattr(item, "originalname", "") == "test_page_runs_as_written"]
+    jobs = max(1, int(os.environ.get("VSPLAN_DOCS_JOBS", "2")))
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    # The slowest pages first, so that the two lanes end together.
+    selected.sort(key=lambda p: -sum(len(b.code) for b in blocks(p) if b.lang in RUNNABLE))
+    runs = {p: pool.submit(_run_page, p, tmp_path_factory.mktemp(p.stem)) for p in selected}
+    yield runs
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+@pytest.mark.parametrize("page", RUN_PAGES, ids=_page_id)
+def test_page_runs_as_written(page, page_runs, tmp_path):
+    if page in page_runs:
+        status, out, took = page_runs[page].result()
+    else:   # not collected through the session (e.g. called directly)
+        status, out, took = _run_page(page, tmp_path)
     if os.environ.get("VSPLAN_DOCS_SHOW"):   # VSPLAN_DOCS_SHOW=1 pytest -s: every block's output and time
-        print(p.stdout, p.stderr)
-    if p.returncode != 0:
-        failed = re.findall(r"<<< FAILED (\S+)", p.stdout)
+        print(out)
+    if status != 0:
+        failed = re.findall(r"<<< FAILED (\S+)", out)
         where = failed[0] if failed else _page_id(page)
-        out = textwrap.indent((p.stdout + "\n" + p.stderr)[-6000:], "    ")
-        pytest.fail(f"{where}: the block fails as written (exit {p.returncode}, {took:.0f} s); output:\n{out}",
-                    pytrace=False)
+        pytest.fail(f"{where}: the block fails as written (exit {status}, {took:.0f} s); output:\n"
+                    f"{textwrap.indent(out[-6000:], '    ')}", pytrace=False)
 
 
 # ------------------------------------------------------------------------------------------
@@ -246,9 +272,9 @@ def test_layout_lists_every_module_and_source():
     names += [f"cpp/src/{p.name}" for p in (ROOT / "cpp" / "src").glob("*.[ch]pp")]
     names += [f"cpp/src/detail/{p.name}" for p in (ROOT / "cpp" / "src" / "detail").glob("*.[ch]pp")]
     names += [f"cpp/include/vsplan/{p.name}" for p in (ROOT / "cpp" / "include" / "vsplan").glob("*.h*")]
-    missing = sorted(n for n in names if f"`{Path(n).name}`" not in layout)
+    missing = sorted(n for n in names if not re.search(rf"[`/]{re.escape(Path(n).name)}`", layout))
     assert not missing, f"docs/layout.md does not list: {missing}"
-    listed = set(re.findall(r"`([A-Za-z0-9_]+\.(?:py|cpp|hpp|h))`", layout))
+    listed = set(re.findall(r"[`/]([A-Za-z0-9_]+\.(?:py|cpp|hpp|h|pyi))`", layout))
     stale = sorted(n for n in listed if not any(Path(m).name == n for m in names)
                    and not list(ROOT.glob(f"**/{n}")))
     assert not stale, f"docs/layout.md lists files that do not exist: {stale}"
