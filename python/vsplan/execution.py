@@ -40,7 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from vsplan.arm import Arm
+from vsplan import files
+from vsplan.arm_base import Arm
+from vsplan.control import Controller
 
 __all__ = ["ExecutionLog", "WatchdogTripped", "execute"]
 
@@ -117,15 +119,13 @@ class ExecutionLog:
                 + [f"z{i + 1}" for i in range(6)] + [f"u{i + 1}_rad_s" for i in range(n)]
                 + [f"estimate{i + 1}_rad" for i in range(n)] + ["flags", "stale", "missed"])
 
-    def to_csv(self, path: str | Path, overwrite: bool = False) -> Path:
+    def to_csv(self, path: str | Path, *, overwrite: bool = False) -> Path:
         """Write the log as CSV, one row per period (a header names the columns with their
         units; a final ``# stop_reason`` comment line). Refuses to replace an existing file
         unless ``overwrite``."""
         path = Path(path)
         if path.exists() and not overwrite:
             raise FileExistsError(f"{path}: exists; not overwritten (pass overwrite=True)")
-        from vsplan import files
-
         with files.atomic_open(path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(self.columns())
@@ -223,18 +223,18 @@ def _tracker_record(controller: Any) -> dict | None:
             "gate_threshold": float(settings.gate_threshold), "abort_deviation_rad": float(settings.abort_deviation)}
 
 
-def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5, max_missed: int = 3,
+def execute(arm: Arm, controller, *, realtime: bool = False, max_stale: int = 5, max_missed: int = 3,
             min_valid_fraction: float = 0.5, log_path: str | Path | None = None, overwrite: bool = False,
             start_tolerance: float | None = None, raise_on_watchdog: bool = False,
             clock: Callable[[], float] = time.perf_counter,
             sleep: Callable[[float], None] = time.sleep) -> ExecutionLog:
-    """Run ``controller`` (a vsplan.CaptureController, or a vsplan.PbvsController for plain PBVS, at
-    t = 0) on ``arm`` until done.
+    """Run ``controller`` (any vsplan.control.Controller at t = 0: a vsplan.CaptureController, a
+    vsplan.ReplanningController, or a vsplan.PbvsController for plain PBVS) on ``arm`` until done.
 
     Parameters
     ----------
     arm : vsplan.arm.Arm
-    controller : vsplan.CaptureController
+    controller : vsplan.control.Controller
     realtime : bool
         Pace the loop at ``arm.period`` (sleep to each deadline) and watch for missed periods.
         Off (the default, for simulated arms) runs the periods back to back.
@@ -262,17 +262,11 @@ def execute(arm: Arm, controller, realtime: bool = False, *, max_stale: int = 5,
     or not finite are such an error, at once. Ctrl-C (KeyboardInterrupt) stops the arm and
     returns the log with stop_reason ``"interrupted"``.
     """
-    from vsplan import _core
-
     if not isinstance(arm, Arm):
         raise ValueError(f"arm: expected a vsplan.arm.Arm, got {type(arm).__name__}")
-    from vsplan.experiment import PbvsController
-
-    from vsplan.replanning import ReplanningController
-
-    if not isinstance(controller, (_core.CaptureController, PbvsController, ReplanningController)):
-        raise ValueError(f"controller: expected a vsplan.CaptureController, a vsplan.ReplanningController or a "
-                         f"vsplan.PbvsController, got {type(controller).__name__}")
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller: expected a vsplan.control.Controller (vsplan.CaptureController, "
+                         f"vsplan.ReplanningController, vsplan.PbvsController), got {type(controller).__name__}")
     if controller.t != 0 or controller.aborted:
         raise ValueError(f"controller: expected a controller at t = 0 (call reset()), got t = {controller.t}"
                          f"{' (aborted)' if controller.aborted else ''}")

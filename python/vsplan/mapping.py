@@ -28,6 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from vsplan import _core
+from vsplan.scenario import ScenarioError
+from vsplan.stats import splitmix64
 
 __all__ = ["ProbabilityMap", "probability_map", "target_seed", "grid_targets", "MapGrid",
            "DEFAULT_CONNECT_TIMEOUT_S", "MAP_IK_ATTEMPTS"]
@@ -42,21 +44,11 @@ MAX_GRID_TARGETS = 1_000_000
 #: Seeded inverse-kinematics starts per target (vsplan.plan's ik_attempts; the plan's default is 32).
 MAP_IK_ATTEMPTS = 16
 
-_MASK64 = (1 << 64) - 1
-
-
-def _splitmix64(x: int) -> int:
-    x = (x + 0x9E3779B97F4A7C15) & _MASK64
-    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
-    return x ^ (x >> 31)
-
-
 def target_seed(seed: int, k: int) -> int:
     """The planner seed of target ``k`` of a map with seed ``seed`` (docs/method.md s.17): a
     splitmix64 hash of both, so that it depends on nothing else (not the order, the chunk or the
     worker that plans it). A 63-bit non-negative integer."""
-    return _splitmix64(_splitmix64(int(seed) ^ 0x6D61705F73656564) + int(k)) >> 1
+    return splitmix64(splitmix64(int(seed) ^ 0x6D61705F73656564) + int(k)) >> 1
 
 
 # --------------------------------------------------------------------------------------
@@ -439,7 +431,7 @@ def _connect(scheduler: Any, timeout: float) -> tuple[Any, bool, str]:
 
 
 def probability_map(model: Any, q_start: Any, box: Any, targets: Any, candidates: int = 8, seed: int = 0,
-                    alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, threads: int = 0,
+                    alpha: float = 1.0, beta: float = 1.0, scheduler: Any = None, *, threads: int = 0,
                     chunk_size: int | None = None, connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
                     keep_trajectories: bool = False, progress: Any = None, stop: Any = None,
                     **plan_options: Any) -> ProbabilityMap:
@@ -647,14 +639,12 @@ def _facing_rotation(p: np.ndarray, point: np.ndarray, ref: np.ndarray) -> np.nd
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def grid_targets(sc: Any, force: bool = False) -> MapGrid:
+def grid_targets(sc: Any, *, force: bool = False) -> MapGrid:
     """The targets of scenario ``sc``'s [map] section (docs/method.md s.17). A grid: lower_mm,
     upper_mm and counts (points per axis, ends included; one point: the middle) or step_mm; or an
     explicit positions_mm list. Orientation "fixed": the scenario target's rotation; "facing":
     the target's z axis (the tool's, at capture) towards facing_point_mm. More than
     map.max_targets grid targets are refused unless ``force``. ScenarioError naming the key."""
-    from vsplan.scenario import ScenarioError
-
     m = dict(sc.raw.get("map", {}))
     lines = getattr(sc.table, "lines", {}) if sc.table is not None else {}
 
@@ -710,7 +700,7 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
                                       f"(equal only with one point there), got lower {1e3 * lo[i]:g} mm, "
                                       f"upper {1e3 * hi[i]:g} mm")
         total = math.prod(counts)
-        limit = int(m.get("max_targets", 10000))
+        limit = sc.map_settings.max_targets
         shown = " x ".join(map(str, counts))
         if total > MAX_GRID_TARGETS:
             raise err("counts" if "counts" in m else "step_mm",
@@ -727,7 +717,7 @@ def grid_targets(sc: Any, force: bool = False) -> MapGrid:
         shape = tuple(int(n) for n in counts)
         X, Y, Z = np.meshgrid(*axes, indexing="ij")
         P = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
-    rule = m.get("orientation", "fixed")
+    rule = sc.map_settings.orientation
     if rule == "facing" and "facing_point_mm" not in m:
         raise err("facing_point_mm", "required with orientation = \"facing\" (the point the tool's z axis faces), mm")
     if rule != "facing" and "facing_point_mm" in m:

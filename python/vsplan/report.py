@@ -18,7 +18,7 @@ __all__ = ["jsonable", "versions", "write_json", "dumps", "write_trajectory", "r
            "write_html", "write_map_html", "OutputExists", "check_writable", "append_tracker", "read_tracker"]
 
 
-from vsplan import files
+from vsplan import _core, files
 from vsplan.files import OutputExists  # noqa: E402  (one class: an output that may not be written)
 
 
@@ -36,6 +36,35 @@ figcaption { color: #555; font-size: 0.95em; }
 .agrees { background: #e6f4ea; border: 1px solid #5a9; }
 .disagrees { background: #fdecea; border: 2px solid #c33; color: #900; }
 </style>"""
+
+
+def figures_html(figures: dict[str, str], view3d: str | None = None) -> str:
+    """The figures of a page (caption -> file name next to it), an interactive view's HTML first."""
+    figs = "\n".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
+        for cap, f in figures.items())
+    return f'<section class="view3d">{view3d}</section>\n' + figs if view3d else figs
+
+
+def html_page(title: str, body: str, scripts: Iterable[str] = ()) -> str:
+    """Every page vsplan writes (the report, the map, the experiment): one head with the one
+    style (PAGE_STYLE), ``scripts`` loaded by relative path (so the page works offline), ``body``."""
+    heads = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+{heads}<title>{html.escape(title)}</title>
+{PAGE_STYLE}</head><body>
+{body}
+</body></html>
+"""
+
+
+def written_note(versions: dict, json_name: str, extra: str = "") -> str:
+    """The page's last line: the versions, when it was written, where its numbers are."""
+    v = versions
+    return (f'<p class="small">vsplan {html.escape(v.get("vsplan", ""))}, numpy {html.escape(v.get("numpy", ""))},\n'
+            f'Python {html.escape(v.get("python", ""))}; written {_dt.datetime.now().isoformat(timespec="seconds")}.\n'
+            f"Every number is in {json_name} next to this page{extra}.</p>")
 
 
 def verdict_html(report: dict) -> str:
@@ -77,10 +106,8 @@ def versions() -> dict[str, str]:
     import matplotlib
     import scipy
 
-    import vsplan
-
     return {
-        "vsplan": vsplan.__version__,
+        "vsplan": _core.__version__,
         "numpy": np.__version__,
         "scipy": scipy.__version__,
         "matplotlib": matplotlib.__version__,
@@ -131,11 +158,37 @@ def check_writable(folder: Path, names: Iterable[str], force: bool) -> None:
         files.check_output(folder / n, force)
 
 
+def output_folder(output: str | Path | None, default: Path, names: Iterable[str], force: bool) -> Path:
+    """The folder a command writes ``names`` into, checked before any work (:func:`check_writable`).
+
+    ``output`` given: that folder (an empty name is refused: it would be the current folder).
+    None: ``default``, or when an earlier run's files are there its first free sibling
+    (``<default>-2``, ``-3``, ...), so that the same command can be run again without ``force``
+    and without losing anything; with ``force`` the default folder itself is overwritten."""
+    names = list(names)
+    if output is not None:
+        if not str(output).strip():
+            raise ValueError(f"--output: expected a folder name, got an empty string {str(output)!r}")
+        folder = Path(output)
+        check_writable(folder, names, force)
+        return folder
+    folder = Path(default)
+    for k in range(2, 10000):
+        try:
+            check_writable(folder, names, force)
+            return folder
+        except OutputExists:
+            if force or (folder.exists() and not folder.is_dir()):
+                raise
+            folder = Path(default).with_name(f"{Path(default).name}-{k}")
+    raise OutputExists(f"{default}: no free output folder beside it; give --output")
+
+
 #: The comment line that says how many last rows hold the goal (docs/method.md s.20).
 HOLD_COMMENT = "# vsplan hold:"
 
 
-def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, hold_steps: int = 0) -> Path:
+def write_trajectory(path: str | Path, q_traj: np.ndarray, tau: float, *, hold_steps: int = 0) -> Path:
     """The trajectory as CSV: a header ``t_s,q1_rad,...``, one row per control period. With
     ``hold_steps`` > 0 a comment line ``# vsplan hold: the last N rows (S s) hold the goal``
     follows (the rows are in the file; the readers skip comments)."""
@@ -155,8 +208,6 @@ def read_trajectory(path: str | Path, dof: int, tau: float) -> np.ndarray:
     angles in rad, with or without a time column) -> (l+1, dof). A time column must step by
     ``tau``. The engine's reader, the one the C interface uses: a first row none of whose cells
     is a number is the header; ValueError names the file and the line."""
-    from vsplan import _core
-
     return np.asarray(_core.read_trajectory_csv(str(path), int(dof), float(tau)))
 
 
@@ -205,7 +256,7 @@ def _ci(ci: Any) -> str:
     return "" if not ci else f" [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
-def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: str | None = None,
+def write_html(path: str | Path, report: dict, figures: dict[str, str], *, view3d: str | None = None,
                scripts: Iterable[str] = ()) -> Path:
     """One page: the headline numbers in a short table (predicted vs simulated, PBVS vs
     planned, and the optimised trajectory where report["optimization"] has one) and the figures
@@ -239,39 +290,24 @@ def write_html(path: str | Path, report: dict, figures: dict[str, str], view3d: 
     table = "\n".join(f"<tr><td>{html.escape(a)}</td><td>{b}</td><td>{c}</td><td>{d}</td><td>{e}</td></tr>"
                       for a, b, c, d, e in rows)
     plan = report.get("plan", {})
-    v = report.get("versions", {})
-    figs = "\n".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
-        for cap, f in figures.items())
     runs = mc.get("runs", 0)
-    head_scripts = "".join(f'<script src="{html.escape(str(js))}"></script>\n' for js in scripts)
-    if view3d:
-        figs = f'<section class="view3d">{view3d}</section>\n' + figs
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-{head_scripts}
-<title>vsplan report: {html.escape(str(sc.get('name', '')))}</title>
-{PAGE_STYLE}</head><body>
-<h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
+    body = f"""<h1>vsplan: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>, {plan.get('count', '-')} candidate trajectories,
-chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{_angle_text(sc)};
+chosen candidate {plan.get('best', '-')}; tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_m', []))} mm{angle_text(sc)};
 seed {report.get('seed', '-')}; {runs} Monte Carlo runs each.</p>
 {verdict_html(report)}
 <table>
 <tr><th></th><th>predicted (truncation)</th><th>predicted (exact)</th><th>simulated (95 % interval)</th><th>final std x, y, z (mm)</th></tr>
 {table}
 </table>
-{figs}
-<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
-Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
-Every number is in report.json next to this page.</p>
-</body></html>
-"""
+{figures_html(figures, view3d)}
+{written_note(report.get("versions", {}), "report.json")}"""
+    page = html_page(f"vsplan report: {sc.get('name', '')}", body, scripts)
     return files.write_atomic(path, page)
 
 
-def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top: int = 10,
+def write_map_html(path: str | Path, report: dict, figures: dict[str, str], *, top: int = 10,
                    view3d: str | None = None, scripts: Iterable[str] = ()) -> Path:
     """The probability map's page (``vsplan map``): the best target, its probability and its
     trajectory file, the ``top`` most likely targets, the unreachable ones with their reasons,
@@ -303,18 +339,8 @@ def write_map_html(path: str | Path, report: dict, figures: dict[str, str], top:
     unreach = "\n".join(f"<tr><td>{html.escape(k)}</td><td style=\"text-align:left\">{html.escape(r)}</td></tr>"
                         for k, r in list(reasons.items())[:top])
     more = f"<p class=\"small\">... and {len(reasons) - top} more (map.csv).</p>" if len(reasons) > top else ""
-    figs = "\n".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(cap)}"><figcaption>{html.escape(cap)}</figcaption></figure>'
-        for cap, f in figures.items())
-    if view3d:
-        figs = f'<section class="view3d">{view3d}</section>\n' + figs
-    heads = "".join(f'<script src="{html.escape(s)}"></script>\n' for s in scripts)
     grid = m.get("grid")
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8">
-{heads}<title>vsplan map: {html.escape(str(sc.get('name', '')))}</title>
-{PAGE_STYLE}</head><body>
-<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
+    body = f"""<h1>vsplan map: {html.escape(str(sc.get('name', '')))}</h1>
 <p>{html.escape(str(sc.get('description', '')))}</p>
 <p>Robot <b>{html.escape(str(sc.get('robot', '')))}</b>; {m.get('targets', 0)} targets
 ({'a ' + ' x '.join(map(str, grid)) + ' grid' if grid else 'a list'}, orientation {html.escape(str(m.get('orientation', '')))}),
@@ -328,16 +354,13 @@ tolerance box &plusmn;{', '.join(f'{1e3 * h:g}' for h in sc.get('box_half_width_
 {rows}
 </table>
 {'<h2>Unreachable targets</h2><table><tr><th>target</th><th>reason</th></tr>' + unreach + '</table>' + more if reasons else ''}
-{figs}
-<p class="small">vsplan {html.escape(v.get('vsplan', ''))}, numpy {html.escape(v.get('numpy', ''))},
-Python {html.escape(v.get('python', ''))}; written {_dt.datetime.now().isoformat(timespec='seconds')}.
-Every number is in map.json next to this page, one row per target in map.csv.</p>
-</body></html>
-"""
+{figures_html(figures, view3d)}
+{written_note(v, "map.json", ", one row per target in map.csv")}"""
+    page = html_page(f"vsplan map: {sc.get('name', '')}", body, scripts)
     return files.write_atomic(path, page)
 
 
-def _angle_text(sc: dict) -> str:
+def angle_text(sc: dict) -> str:
     """The box's rotation-error limits for the page (docs/method.md s.11), or nothing."""
     a = sc.get("box_half_angle_rad")
     if not a:
