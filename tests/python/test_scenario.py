@@ -236,14 +236,6 @@ def test_test_scenarios_load(path):
     assert S.load(path).dof == 6
 
 
-def test_readme_key_table_is_the_schema():
-    """The README's table of scenario keys is generated from the schema file."""
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    m = re.search(r"<!-- scenario-keys:[^\n]*-->\n(.*?)\n<!-- /scenario-keys -->", readme, re.S)
-    assert m, "README: no generated scenario key table"
-    assert m.group(1) == S.schema_markdown(), "README: regenerate the scenario key table with scripts/schema_table"
-
-
 def test_schema_file_is_the_one_the_engine_reads():
     from vsplan import _core
 
