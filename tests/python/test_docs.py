@@ -41,7 +41,7 @@ MARKER = re.compile(r"<!--\s*docs-test:")
 SKIPPED = {
     ("README.md", "scripts/demo"),          # the setup commands: they would build and recurse into this suite
     ("docs/cpp.md", "cmake -S cpp/examples/capture_controller -B build-example \\"),  # compiles; test_example.py runs it
-    ("docs/mujoco.md", "vsplan experiment                                  # the shipped paper scenario, 100 runs of each loop"),
+    ("docs/mujoco.md", "vsplan experiment"),   # 100 runs take minutes; the next block runs it through run_experiment
 }
 
 README_MAX_LINES = 250
@@ -99,7 +99,8 @@ def all_blocks() -> list[Block]:
 
 
 def _first_line(b: Block) -> str:
-    return next((ln for ln in b.code.splitlines() if ln.strip()), "")
+    """The block's first command, without its comment: how SKIPPED names a block."""
+    return next((ln.split(" #")[0].strip() for ln in b.code.splitlines() if ln.strip()), "")
 
 
 # ------------------------------------------------------------------------------------------
@@ -114,7 +115,8 @@ for b in blocks:
     t0 = time.monotonic()
     if b["lang"] == "python":
         try:
-            exec(compile(b["code"], b["where"], "exec"), ns)
+            # Padded so that a traceback's line numbers are the page's.
+            exec(compile("\n" * b["line"] + b["code"], b["page"], "exec"), ns)
         except BaseException:
             traceback.print_exc()
             print(f"<<< FAILED {b['where']}", flush=True)
@@ -156,7 +158,7 @@ RUN_PAGES = [p for p in pages() if any(b.lang in RUNNABLE and b.skip is None for
 
 def _run_page(page: Path, tmp: Path) -> tuple[int, str, float]:
     """Runs one page's blocks in order in a fresh interpreter in `tmp`: (exit status, output, seconds)."""
-    todo = [dict(where=b.where, lang=RUNNABLE[b.lang], code=b.code)
+    todo = [dict(where=b.where, page=_page_id(b.page), line=b.line, lang=RUNNABLE[b.lang], code=b.code)
             for b in blocks(page) if b.lang in RUNNABLE and b.skip is None]
     bin_dir = _bin_dir(tmp)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST", "COV_"))}
