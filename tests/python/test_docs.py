@@ -41,6 +41,7 @@ MARKER = re.compile(r"<!--\s*docs-test:")
 SKIPPED = {
     ("README.md", "scripts/demo"),          # the setup commands: they would build and recurse into this suite
     ("docs/cpp.md", "cmake -S cpp/examples/capture_controller -B build-example \\"),  # compiles; test_example.py runs it
+    ("docs/map.md", "vsplan map map_paper"),   # the full map, and a Dask cluster
     ("docs/mujoco.md", "vsplan experiment"),   # 100 runs take minutes; the next block runs it through run_experiment
 }
 
