@@ -17,6 +17,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+from vsplan.toml_edit import toml_value  # the one TOML writer of the package
+
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "python" / "vsplan" / "data" / "scenario_schema.toml"
 PAGE = ROOT / "docs" / "scenario_keys.md"
@@ -38,20 +40,6 @@ SECTIONS = {
     "mujoco": "the physics arm of `vsplan experiment` (all optional)",
     "output": "where the commands write",
 }
-
-
-def toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return f'"{v}"'
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
-    return str(v)
 
 
 def engine_default(where: str) -> str:

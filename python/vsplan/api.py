@@ -280,7 +280,7 @@ def init_scenario(path: str | Path, *, start: str = "paper", force: bool = False
                                  force=True, source=str(source))
     nl = "\r\n" if "\r\n" in text else "\n"
     header = (f"# {path.name}: started from vsplan's shipped scenario '{start}' (vsplan init). Edit it, then run{nl}"
-              f"# `vsplan plan {path.name}`; every key, its unit and its range: README, Scenario keys.{nl}{nl}")
+              f"# `vsplan plan {path.name}`; every key, its unit and its range: docs/scenario_keys.md.{nl}{nl}")
     files.write_atomic(path, header + text)
     sc = load(path)   # what was written is a valid scenario
     # "file" as `vsplan scenarios` names a scenario's file ("scenario" is a summary everywhere else)
@@ -556,7 +556,7 @@ def _do_pbvs(sc: Scenario, model: Any, box: Any, progress: Progress, traces: boo
     sim = None
     if sc.runs > 0:
         # Only what is reported is kept: the traces drawn and a bounded sample of end points
-        # for the figures; the rate and the moments are over every run (README: memory).
+        # for the figures; the rate and the moments are over every run (docs/benchmarks.md, memory).
         sim = progress.task(f"Monte Carlo of PBVS ({sc.runs} runs)", _core.simulate_pbvs, model, sc.q_start, box,
                             sc.runs, seed=sc.seed + 2, gain=sc.pbvs_gain, steps=sc.pbvs_steps, threads=sc.threads,
                             keep_traces=sc.traces if traces else False, keep_runs=FIGURE_POINTS, P0=sc.P0,

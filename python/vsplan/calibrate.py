@@ -17,7 +17,7 @@ s.9), with 95 % intervals:
   whitened sum of squares is ``pixel_std^2 chi2(6 sum(J_k - 1))``, so the estimate and its
   interval are exact chi-square ones.
 
-Logs are CSV files (documented in the README, written by :func:`write_joint_log` and
+Logs are CSV files (documented in docs/calibration.md, written by :func:`write_joint_log` and
 :func:`write_camera_log`; :func:`record_joint_log` and :func:`record_camera_log` make them with a
 :class:`vsplan.arm.SimulatedArm`):
 

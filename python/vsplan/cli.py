@@ -49,7 +49,7 @@ def _common(p: argparse.ArgumentParser, scenario: bool = True, output: bool = Tr
 def _trust(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trust-xacro", action="store_true",
                    help="expand a .xacro robot with the full xacro language (it may run code, read environment "
-                        "variables and any file); by default a robot file is data (README: Trust model)")
+                        "variables and any file); by default a robot file is data (docs/robots.md, docs/security.md)")
 
 
 def _check(p: argparse.ArgumentParser) -> None:
@@ -170,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "restarts) by maximum likelihood, with 95 % intervals. Prints a scenario TOML fragment, or updates "
                                     "the scenario given with --write (other keys and comments kept; a key already "
                                     "set to another value is replaced only with --force). The CSV formats are in "
-                                    "the README.")
+                                    "docs/calibration.md.")
     ca.add_argument("what", choices=["camera", "joints"],
                     help="which to fit: the camera's noise, or the joints' actuator and noise")
     ca.add_argument("log", metavar="LOG.csv", help="the log file")

@@ -22,10 +22,13 @@ worker processes.
 
 from __future__ import annotations
 
+import contextlib
 import html
 import math
 import multiprocessing
 import os
+import signal
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -247,11 +250,26 @@ def _worker_init(job: _Job) -> None:
 def _pool_worker_init(job: _Job) -> None:
     """A worker process's start: Ctrl-C in a terminal reaches every process of the foreground
     group; the workers ignore it and the parent stops them (each would else print a
-    KeyboardInterrupt traceback and the pool would wait for the runs in flight)."""
-    import signal
-
+    KeyboardInterrupt traceback and the pool would wait for the runs in flight). They are
+    started with SIGINT ignored already (_sigint_ignored_by_children), so that a ^C typed while
+    they import is not theirs either; this keeps it so whatever started them."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _worker_init(job)
+
+
+@contextlib.contextmanager
+def _sigint_ignored_by_children():
+    """Processes started inside this block begin with SIGINT ignored: an ignored signal stays
+    ignored across exec, and a Python interpreter started so installs no KeyboardInterrupt
+    handler. The parent ignores it for the few milliseconds the block lasts."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _one_run(kind: str, k: int) -> dict:
@@ -301,7 +319,8 @@ def _run_many(job: _Job, kind: str, runs: int, workers: int, progress: Any) -> l
     ctx = multiprocessing.get_context("spawn")
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_pool_worker_init, initargs=(job,))
     try:
-        futures = [ex.submit(_one_run, kind, k) for k in range(runs)]
+        with _sigint_ignored_by_children():   # the pool starts its workers at the first submits
+            futures = [ex.submit(_one_run, kind, k) for k in range(runs)]
         it = progress.each(label, futures) if progress is not None else futures
         for f in it:
             results.append(f.result())

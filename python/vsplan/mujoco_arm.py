@@ -164,7 +164,7 @@ class MujocoSettings:
 
     @classmethod
     def from_scenario(cls, sc: Any) -> "MujocoSettings":
-        """From a Scenario's ``[mujoco]`` section (file units, see the README's table)."""
+        """From a Scenario's ``[mujoco]`` section (file units, docs/scenario_keys.md)."""
         table = dict(getattr(sc, "raw", {}).get("mujoco", {}) or {})
         s = cls()
         names = {f.name for f in fields(cls)}

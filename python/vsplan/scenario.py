@@ -19,7 +19,6 @@ The paper's scenario ships inside the package: :func:`load_default`.
 from __future__ import annotations
 
 import copy
-import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -55,7 +54,7 @@ class ScenarioError(ValueError):
 
 
 # --------------------------------------------------------------------------------------
-# The schema (data/scenario_schema.toml), for the README's table and for writing files back.
+# The schema (data/scenario_schema.toml), for docs/scenario_keys.md and for writing files back.
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "data" / "scenario_schema.toml"
 
@@ -94,46 +93,6 @@ def _read_schema(path: Path = SCHEMA_PATH) -> dict[str, dict[str, Key]]:
 
 
 SCHEMA: dict[str, dict[str, Key]] = _read_schema()
-
-
-def _engine_default(where: str) -> str:
-    """The engine's default named by a schema entry, in file units, for the README."""
-    if where.startswith("CameraNoise."):
-        return toml_value(float(getattr(_core.CameraNoise(), where.split(".", 1)[1])))
-    if where == "TrackerSettings.gate_probability":
-        return f"{toml_value(float(_core.DEFAULT_GATE_PROBABILITY))} (engine)"
-    if where == "TrackerSettings.abort_deviation":
-        return f"{toml_value(round(math.degrees(float(_core.DEFAULT_ABORT_DEVIATION)), 12))} (engine)"
-    if where.startswith("MotionLimits.defaults."):
-        vel, acc = _core.default_motion_limits(1)
-        v = vel if where.endswith("max_joint_speed") else acc
-        return f"{toml_value(round(math.degrees(float(v[0])), 12))} each (engine)"
-    return f"engine: {where}"
-
-
-def schema_markdown() -> str:
-    """The schema as a Markdown table (the README's scenario keys)."""
-    lines = ["| key | type | default | meaning |", "| --- | --- | --- | --- |"]
-    for sec, keys in SCHEMA.items():
-        for name, k in keys.items():
-            kind = {"vec": f"{k.length} numbers" if k.length else "list of numbers", "matrix": f"rows of {k.columns} numbers",
-                    "table": "table of strings"}.get(k.kind, k.kind)
-            if k.choices:
-                kind = " \\| ".join(f'"{c}"' for c in k.choices)
-            if k.required:
-                d = "required"
-            elif k.default is not None:
-                d = toml_value(k.default)
-            elif k.engine_default:
-                d = _engine_default(k.engine_default)
-            else:
-                d = "-"
-            lines.append(f"| `{sec}.{name}` | {kind} | {d} | {k.doc} |")
-    return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------------------
-# Geometry helpers (the engine's, so that both languages turn angles the same way)
 
 
 def rpy_to_matrix(rpy: Any) -> np.ndarray:

@@ -16,7 +16,7 @@ from vsplan import api, pipeline, scenario
 
 
 def test_agreement_rule_is_two_sided_on_the_prediction():
-    # The README's C++ example: 198 of 200 against 0.968 agrees, as 189 of 200 does.
+    # The C++ example of docs/cpp.md: 198 of 200 against 0.968 agrees, as 189 of 200 does.
     assert vsplan.prediction_agrees(0.968, 0.99, 200)
     assert vsplan.prediction_agrees(0.968, 0.946, 200)
     p, n = 0.9, 400
