@@ -128,10 +128,10 @@ if(VSPLAN_BUILD_PYTHON)
   endif()
   pybind11_add_module(_core ${VSPLAN_BINDINGS})
   target_link_libraries(_core PRIVATE vsplan)
-  # The binding files compile in two batches (a unity build): pybind11's templates for the
+  # The binding files compile in three batches (a unity build): pybind11's templates for the
   # engine's types are instantiated once a batch instead of once a file, which more than halves
   # the module's compile time (and makes a precompiled header not worth building).
-  set_target_properties(_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  set_target_properties(_core PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
   set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib")
   if(SKBUILD)
     install(TARGETS _core LIBRARY DESTINATION .)

@@ -268,4 +268,95 @@ bool Robot::within_limits(const Eigen::Ref<const Vec>& q, double tol) const {
   return true;
 }
 
+// ---------------------------------------------------------------- the chain's compilation and evaluation (Robot::Impl)
+
+void Robot::Impl::compile(const KDL::Chain& c) {
+  pre.clear();
+  types.clear();
+  joint_names.clear();
+  Rigid acc;
+  for (unsigned s = 0; s < c.getNrOfSegments(); ++s) {
+    const KDL::Segment& seg = c.getSegment(s);
+    const KDL::Joint& j = seg.getJoint();
+    const Rigid tip = from_kdl(seg.getFrameToTip());
+    if (j.getType() == KDL::Joint::None) {
+      acc = acc * tip;
+      continue;
+    }
+    // KDL: segment pose(q) = Trans(o) Rot(a, q) Trans(-o) tip (Trans(a q) tip if prismatic),
+    // o and a the joint's origin and unit axis in the segment's root frame. With A a rotation
+    // taking z onto a, Rot(a, q) = A Rz(q) A^T, so the joint frame is Trans(o) A.
+    const KDL::Vector o = j.JointOrigin();
+    const KDL::Vector a = j.JointAxis();
+    Rigid at_joint;
+    at_joint.p = Vec3(o.x(), o.y(), o.z());
+    at_joint.R = frame_with_z(Vec3(a.x(), a.y(), a.z()));
+    pre.push_back(acc * at_joint);
+    const bool prismatic = j.getType() == KDL::Joint::TransAxis || j.getType() == KDL::Joint::TransX ||
+                           j.getType() == KDL::Joint::TransY || j.getType() == KDL::Joint::TransZ;
+    types.push_back(prismatic ? JointType::Prismatic : JointType::Revolute);
+    joint_names.push_back(j.getName());
+    acc = at_joint.inverse() * tip;
+  }
+  tail = acc;
+  pre_axis.clear();
+  for (const Rigid& r : pre) pre_axis.push_back(principal_axis(r.R));
+  set_tool(tool);
+}
+
+template <class Jac>
+void Robot::Impl::evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J, Mat4* frames) const {
+  const int n = static_cast<int>(pre.size());
+  Mat3 R = Mat3::Identity();
+  Vec3 p = Vec3::Zero();
+  // Joint axes and points on them in the base frame: on the stack up to 16 joints.
+  Eigen::Matrix<double, 3, 2 * kStackJoints> stack;
+  Eigen::Matrix3Xd heap;
+  const bool on_heap = J && n > kStackJoints;
+  if (on_heap) heap.resize(3, 2 * n);
+  double* store = on_heap ? heap.data() : stack.data();  // unused without J
+  Eigen::Map<Eigen::Matrix3Xd> zs(store, 3, n), os(store + 3 * n, 3, n);
+  for (int i = 0; i < n; ++i) {
+    p += R * pre[i].p;
+    turn_by(R, pre[i].R, pre_axis[i]);
+    if (J) {
+      zs.col(i) = R.col(2);
+      os.col(i) = p;
+    }
+    if (types[i] == JointType::Revolute) {
+      const double c = std::cos(q[i]), s = std::sin(q[i]);
+      const Vec3 x = R.col(0);
+      R.col(0) = c * x + s * R.col(1);
+      R.col(1) = c * R.col(1) - s * x;
+    } else {
+      p += q[i] * R.col(2);
+    }
+    if (frames) {
+      frames[i].topLeftCorner<3, 3>() = R;
+      frames[i].block<3, 1>(0, 3) = p;
+      frames[i].row(3) << 0, 0, 0, 1;
+    }
+  }
+  p += R * tail_tool.p;
+  R = R * tail_tool.R;
+  T.topLeftCorner<3, 3>() = R;
+  T.block<3, 1>(0, 3) = p;
+  T.row(3) << 0, 0, 0, 1;
+  if (J) {
+    for (int i = 0; i < n; ++i) {
+      if (types[i] == JointType::Revolute) {
+        J->template block<3, 1>(0, i) = zs.col(i).cross(p - os.col(i));
+        J->template block<3, 1>(3, i) = zs.col(i);
+      } else {
+        J->template block<3, 1>(0, i) = zs.col(i);
+        J->template block<3, 1>(3, i).setZero();
+      }
+    }
+  }
+}
+
+// The two Jacobian types the engine evaluates with (robot.cpp, robot_ik.cpp).
+template void Robot::Impl::evaluate<Mat>(const Eigen::Ref<const Vec>&, Mat4&, Mat*, Mat4*) const;
+template void Robot::Impl::evaluate<Eigen::Ref<Mat>>(const Eigen::Ref<const Vec>&, Mat4&, Eigen::Ref<Mat>*, Mat4*) const;
+
 }  // namespace vsplan

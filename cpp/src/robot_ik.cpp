@@ -134,4 +134,128 @@ IKResult Robot::ik(const Mat4& T, const Eigen::Ref<const Vec>& q_seed, std::uint
   return best;
 }
 
+// ---------------------------------------------------------------- polishing an IK solution (Robot::Impl)
+
+int Robot::Impl::polish(const Mat4& target, Vec& q) const {
+  const int n = static_cast<int>(pre.size());
+  const Vec3 p_t = target.block<3, 1>(0, 3);
+  const Mat3 R_t = target.topLeftCorner<3, 3>();
+  Mat4 T;
+  Mat J(6, n);
+  auto error = [&](const Mat4& Tq) {
+    Vec6 e;
+    e.head<3>() = p_t - Tq.block<3, 1>(0, 3);
+    e.tail<3>() = detail::theta_u(R_t * Tq.topLeftCorner<3, 3>().transpose());
+    return e;
+  };
+  evaluate<Mat>(q, T, &J);
+  Vec6 e = error(T);
+  int it = 0;
+  for (; it < 20 && e.norm() > 1e-15; ++it) {
+    const Vec dq = J.completeOrthogonalDecomposition().solve(e);
+    Vec q_new = q + dq;
+    Mat4 T_new;
+    evaluate<Mat>(q_new, T_new, nullptr);
+    const Vec6 e_new = error(T_new);
+    if (!(e_new.norm() < e.norm())) break;
+    q = q_new;
+    e = e_new;
+    evaluate<Mat>(q, T, &J);
+  }
+  return it;
+}
+
+int Robot::Impl::polish_position_first(const Mat4& target, Vec& q) const {
+  const int n = static_cast<int>(pre.size());
+  const Vec3 p_t = target.block<3, 1>(0, 3);
+  const Mat3 R_t = target.topLeftCorner<3, 3>();
+  Mat4 T;
+  Mat J(6, n);
+  auto errors = [&](const Mat4& Tq, Vec3& ep, Vec3& eo) {
+    ep = p_t - Tq.block<3, 1>(0, 3);
+    eo = detail::theta_u(R_t * Tq.topLeftCorner<3, 3>().transpose());
+  };
+  auto better = [](double ep_new, double eo_new, double ep, double eo) {
+    if (ep >= 1e-6) return ep_new < ep;                                     // still reaching
+    if (ep_new <= std::max(ep, 1e-10) && eo_new < eo - 1e-15) return true;  // turning
+    return ep_new < ep && eo_new <= eo + 1e-12;                             // settling
+  };
+  // The orientation's optimum may lie outside the joint limits: joints are kept inside them,
+  // and a joint at a limit that a step would push further out is held for that step.
+  for (int i = 0; i < n; ++i) {
+    if (types[i] == JointType::Revolute && (q[i] < limits(i, 0) || q[i] > limits(i, 1))) {
+      const double r = limits(i, 0) + std::fmod(std::fmod(q[i] - limits(i, 0), 2 * M_PI) + 2 * M_PI, 2 * M_PI);
+      if (r <= limits(i, 1)) q[i] = r;
+    }
+    q[i] = std::clamp(q[i], limits(i, 0), limits(i, 1));
+  }
+  auto step_of = [&](const Mat& Jq, const Vec3& ep_, const Vec3& eo_) {
+    std::vector<char> held(n, 0);
+    Vec dq = Vec::Zero(n);
+    for (int pass = 0; pass <= n; ++pass) {
+      Mat Jm = Jq;
+      for (int i = 0; i < n; ++i)
+        if (held[i]) Jm.col(i).setZero();
+      const Mat Jp = Jm.topRows<3>(), Jo = Jm.bottomRows<3>();
+      const Eigen::CompleteOrthogonalDecomposition<Mat> cp(Jp);
+      const Vec dq1 = cp.solve(ep_);
+      const Mat Np = Mat::Identity(n, n) - cp.pseudoInverse() * Jp;
+      const Vec dq2 = (Jo * Np).completeOrthogonalDecomposition().solve(eo_ - Jo * dq1);
+      dq = dq1 + Np * dq2;
+      for (int i = 0; i < n; ++i)
+        if (held[i]) dq[i] = 0;
+      bool changed = false;
+      for (int i = 0; i < n; ++i) {
+        const double span = 1e-12 * (1 + std::abs(q[i]));
+        if (!held[i] && ((q[i] <= limits(i, 0) + span && dq[i] < 0) || (q[i] >= limits(i, 1) - span && dq[i] > 0))) {
+          held[i] = 1;
+          changed = true;
+        }
+      }
+      if (!changed) break;
+    }
+    return dq;
+  };
+  auto inside = [&](Vec x) {
+    for (int i = 0; i < n; ++i) x[i] = std::clamp(x[i], limits(i, 0), limits(i, 1));
+    return x;
+  };
+  Vec3 ep, eo;
+  evaluate<Mat>(q, T, &J);
+  errors(T, ep, eo);
+  int it = 0;
+  for (; it < 100; ++it) {
+    const Vec dq = step_of(J, ep, eo);
+    bool moved = false;
+    for (double step = 1.0; step > 1e-3 && !moved; step *= 0.5) {
+      const Vec q_new = inside(q + step * dq);
+      Mat4 T_new;
+      evaluate<Mat>(q_new, T_new, nullptr);
+      Vec3 ep_new, eo_new;
+      errors(T_new, ep_new, eo_new);
+      if (better(ep_new.norm(), eo_new.norm(), ep.norm(), eo.norm())) {
+        q = q_new;
+        ep = ep_new;
+        eo = eo_new;
+        moved = true;
+      }
+    }
+    if (!moved) break;
+    evaluate<Mat>(q, T, &J);
+  }
+  // The position to rounding; the orientation moves by the square of what is left.
+  for (int k = 0; k < 3 && ep.norm() > 1e-15; ++k, ++it) {
+    const Vec q_new = inside(q + J.topRows<3>().completeOrthogonalDecomposition().solve(ep));
+    Mat4 T_new;
+    evaluate<Mat>(q_new, T_new, &J);
+    Vec3 ep_new, eo_new;
+    errors(T_new, ep_new, eo_new);
+    if (!(ep_new.norm() < ep.norm())) break;
+    q = q_new;
+    ep = ep_new;
+    eo = eo_new;
+  }
+  return it;
+}
+
 }  // namespace vsplan

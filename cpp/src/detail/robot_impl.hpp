@@ -92,39 +92,7 @@ struct Robot::Impl {
   }
 
   // Builds pre/tail from the KDL chain (without the tool segment).
-  void compile(const KDL::Chain& c) {
-    pre.clear();
-    types.clear();
-    joint_names.clear();
-    Rigid acc;
-    for (unsigned s = 0; s < c.getNrOfSegments(); ++s) {
-      const KDL::Segment& seg = c.getSegment(s);
-      const KDL::Joint& j = seg.getJoint();
-      const Rigid tip = from_kdl(seg.getFrameToTip());
-      if (j.getType() == KDL::Joint::None) {
-        acc = acc * tip;
-        continue;
-      }
-      // KDL: segment pose(q) = Trans(o) Rot(a, q) Trans(-o) tip (Trans(a q) tip if prismatic),
-      // o and a the joint's origin and unit axis in the segment's root frame. With A a rotation
-      // taking z onto a, Rot(a, q) = A Rz(q) A^T, so the joint frame is Trans(o) A.
-      const KDL::Vector o = j.JointOrigin();
-      const KDL::Vector a = j.JointAxis();
-      Rigid at_joint;
-      at_joint.p = Vec3(o.x(), o.y(), o.z());
-      at_joint.R = frame_with_z(Vec3(a.x(), a.y(), a.z()));
-      pre.push_back(acc * at_joint);
-      const bool prismatic = j.getType() == KDL::Joint::TransAxis || j.getType() == KDL::Joint::TransX ||
-                             j.getType() == KDL::Joint::TransY || j.getType() == KDL::Joint::TransZ;
-      types.push_back(prismatic ? JointType::Prismatic : JointType::Revolute);
-      joint_names.push_back(j.getName());
-      acc = at_joint.inverse() * tip;
-    }
-    tail = acc;
-    pre_axis.clear();
-    for (const Rigid& r : pre) pre_axis.push_back(principal_axis(r.R));
-    set_tool(tool);
-  }
+  void compile(const KDL::Chain& c);
 
   // 3 when R is the identity, k when R is a rotation about axis k alone (row and column k are
   // the unit vector e_k), -1 otherwise; exact comparisons, so evaluate() does the same
@@ -145,132 +113,14 @@ struct Robot::Impl {
   // symmetric to 1e-6 (KDL::epsilon), so it stalls at orientation errors of 1e-8..1e-6 rad;
   // here the error is the angle-axis vector of R_target R(q)^T, accurate to machine precision.
   // Steps are accepted only while they reduce the error. Returns the iterations used.
-  int polish(const Mat4& target, Vec& q) const {
-    const int n = static_cast<int>(pre.size());
-    const Vec3 p_t = target.block<3, 1>(0, 3);
-    const Mat3 R_t = target.topLeftCorner<3, 3>();
-    Mat4 T;
-    Mat J(6, n);
-    auto error = [&](const Mat4& Tq) {
-      Vec6 e;
-      e.head<3>() = p_t - Tq.block<3, 1>(0, 3);
-      e.tail<3>() = detail::theta_u(R_t * Tq.topLeftCorner<3, 3>().transpose());
-      return e;
-    };
-    evaluate<Mat>(q, T, &J);
-    Vec6 e = error(T);
-    int it = 0;
-    for (; it < 20 && e.norm() > 1e-15; ++it) {
-      const Vec dq = J.completeOrthogonalDecomposition().solve(e);
-      Vec q_new = q + dq;
-      Mat4 T_new;
-      evaluate<Mat>(q_new, T_new, nullptr);
-      const Vec6 e_new = error(T_new);
-      if (!(e_new.norm() < e.norm())) break;
-      q = q_new;
-      e = e_new;
-      evaluate<Mat>(q, T, &J);
-    }
-    return it;
-  }
+  int polish(const Mat4& target, Vec& q) const;
 
   // For arms that cannot set all six pose coordinates: the position as the first task and the
   // orientation, as far as the arm allows, in the null space of the position (Gauss-Newton on
   // the orientation error restricted to motions that keep the position). A step is accepted
   // while it lowers the position error, or leaves it below 1e-12 m and lowers the orientation
   // error. Returns the iterations used.
-  int polish_position_first(const Mat4& target, Vec& q) const {
-    const int n = static_cast<int>(pre.size());
-    const Vec3 p_t = target.block<3, 1>(0, 3);
-    const Mat3 R_t = target.topLeftCorner<3, 3>();
-    Mat4 T;
-    Mat J(6, n);
-    auto errors = [&](const Mat4& Tq, Vec3& ep, Vec3& eo) {
-      ep = p_t - Tq.block<3, 1>(0, 3);
-      eo = detail::theta_u(R_t * Tq.topLeftCorner<3, 3>().transpose());
-    };
-    auto better = [](double ep_new, double eo_new, double ep, double eo) {
-      if (ep >= 1e-6) return ep_new < ep;                                     // still reaching
-      if (ep_new <= std::max(ep, 1e-10) && eo_new < eo - 1e-15) return true;  // turning
-      return ep_new < ep && eo_new <= eo + 1e-12;                             // settling
-    };
-    // The orientation's optimum may lie outside the joint limits: joints are kept inside them,
-    // and a joint at a limit that a step would push further out is held for that step.
-    for (int i = 0; i < n; ++i) {
-      if (types[i] == JointType::Revolute && (q[i] < limits(i, 0) || q[i] > limits(i, 1))) {
-        const double r = limits(i, 0) + std::fmod(std::fmod(q[i] - limits(i, 0), 2 * M_PI) + 2 * M_PI, 2 * M_PI);
-        if (r <= limits(i, 1)) q[i] = r;
-      }
-      q[i] = std::clamp(q[i], limits(i, 0), limits(i, 1));
-    }
-    auto step_of = [&](const Mat& Jq, const Vec3& ep_, const Vec3& eo_) {
-      std::vector<char> held(n, 0);
-      Vec dq = Vec::Zero(n);
-      for (int pass = 0; pass <= n; ++pass) {
-        Mat Jm = Jq;
-        for (int i = 0; i < n; ++i)
-          if (held[i]) Jm.col(i).setZero();
-        const Mat Jp = Jm.topRows<3>(), Jo = Jm.bottomRows<3>();
-        const Eigen::CompleteOrthogonalDecomposition<Mat> cp(Jp);
-        const Vec dq1 = cp.solve(ep_);
-        const Mat Np = Mat::Identity(n, n) - cp.pseudoInverse() * Jp;
-        const Vec dq2 = (Jo * Np).completeOrthogonalDecomposition().solve(eo_ - Jo * dq1);
-        dq = dq1 + Np * dq2;
-        for (int i = 0; i < n; ++i)
-          if (held[i]) dq[i] = 0;
-        bool changed = false;
-        for (int i = 0; i < n; ++i) {
-          const double span = 1e-12 * (1 + std::abs(q[i]));
-          if (!held[i] && ((q[i] <= limits(i, 0) + span && dq[i] < 0) || (q[i] >= limits(i, 1) - span && dq[i] > 0))) {
-            held[i] = 1;
-            changed = true;
-          }
-        }
-        if (!changed) break;
-      }
-      return dq;
-    };
-    auto inside = [&](Vec x) {
-      for (int i = 0; i < n; ++i) x[i] = std::clamp(x[i], limits(i, 0), limits(i, 1));
-      return x;
-    };
-    Vec3 ep, eo;
-    evaluate<Mat>(q, T, &J);
-    errors(T, ep, eo);
-    int it = 0;
-    for (; it < 100; ++it) {
-      const Vec dq = step_of(J, ep, eo);
-      bool moved = false;
-      for (double step = 1.0; step > 1e-3 && !moved; step *= 0.5) {
-        const Vec q_new = inside(q + step * dq);
-        Mat4 T_new;
-        evaluate<Mat>(q_new, T_new, nullptr);
-        Vec3 ep_new, eo_new;
-        errors(T_new, ep_new, eo_new);
-        if (better(ep_new.norm(), eo_new.norm(), ep.norm(), eo.norm())) {
-          q = q_new;
-          ep = ep_new;
-          eo = eo_new;
-          moved = true;
-        }
-      }
-      if (!moved) break;
-      evaluate<Mat>(q, T, &J);
-    }
-    // The position to rounding; the orientation moves by the square of what is left.
-    for (int k = 0; k < 3 && ep.norm() > 1e-15; ++k, ++it) {
-      const Vec q_new = inside(q + J.topRows<3>().completeOrthogonalDecomposition().solve(ep));
-      Mat4 T_new;
-      evaluate<Mat>(q_new, T_new, &J);
-      Vec3 ep_new, eo_new;
-      errors(T_new, ep_new, eo_new);
-      if (!(ep_new.norm() < ep.norm())) break;
-      q = q_new;
-      ep = ep_new;
-      eo = eo_new;
-    }
-    return it;
-  }
+  int polish_position_first(const Mat4& target, Vec& q) const;
 
   // R <- R pre.R for a joint's fixed rotation, by its structure (pre_axis).
   static void turn_by(Mat3& R, const Mat3& pre_R, int axis) {
@@ -289,55 +139,7 @@ struct Robot::Impl {
   // T = base -> tool; J (6 x dof, rows [v; w]) when not null; frames[i] = base -> joint i's
   // frame after its motion, when not null (dof entries). No heap allocation.
   template <class Jac>
-  void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J, Mat4* frames = nullptr) const {
-    const int n = static_cast<int>(pre.size());
-    Mat3 R = Mat3::Identity();
-    Vec3 p = Vec3::Zero();
-    // Joint axes and points on them in the base frame: on the stack up to 16 joints.
-    Eigen::Matrix<double, 3, 2 * kStackJoints> stack;
-    Eigen::Matrix3Xd heap;
-    const bool on_heap = J && n > kStackJoints;
-    if (on_heap) heap.resize(3, 2 * n);
-    double* store = on_heap ? heap.data() : stack.data();  // unused without J
-    Eigen::Map<Eigen::Matrix3Xd> zs(store, 3, n), os(store + 3 * n, 3, n);
-    for (int i = 0; i < n; ++i) {
-      p += R * pre[i].p;
-      turn_by(R, pre[i].R, pre_axis[i]);
-      if (J) {
-        zs.col(i) = R.col(2);
-        os.col(i) = p;
-      }
-      if (types[i] == JointType::Revolute) {
-        const double c = std::cos(q[i]), s = std::sin(q[i]);
-        const Vec3 x = R.col(0);
-        R.col(0) = c * x + s * R.col(1);
-        R.col(1) = c * R.col(1) - s * x;
-      } else {
-        p += q[i] * R.col(2);
-      }
-      if (frames) {
-        frames[i].topLeftCorner<3, 3>() = R;
-        frames[i].block<3, 1>(0, 3) = p;
-        frames[i].row(3) << 0, 0, 0, 1;
-      }
-    }
-    p += R * tail_tool.p;
-    R = R * tail_tool.R;
-    T.topLeftCorner<3, 3>() = R;
-    T.block<3, 1>(0, 3) = p;
-    T.row(3) << 0, 0, 0, 1;
-    if (J) {
-      for (int i = 0; i < n; ++i) {
-        if (types[i] == JointType::Revolute) {
-          J->template block<3, 1>(0, i) = zs.col(i).cross(p - os.col(i));
-          J->template block<3, 1>(3, i) = zs.col(i);
-        } else {
-          J->template block<3, 1>(0, i) = zs.col(i);
-          J->template block<3, 1>(3, i).setZero();
-        }
-      }
-    }
-  }
+  void evaluate(const Eigen::Ref<const Vec>& q, Mat4& T, Jac* J, Mat4* frames = nullptr) const;  // robot.cpp
 };
 
 namespace detail {
