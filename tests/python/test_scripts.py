@@ -50,6 +50,8 @@ CASES: dict[str, tuple[list[str], list[str], str | None]] = {
                         None),
     "bench_simulate.py": (["--quick"], [r"closed-loop Monte Carlo, 300 runs x 100 steps \(PUMA 560 capture\)",
                                         rf"\s+vsplan\.simulate threads=1:\s+{NUM} s\s+\d+ rollout-steps/s"], None),
+    "stub_types.py": (["--stdout", str(Path(__file__).resolve().parents[2] / "python" / "vsplan" / "_core.pyi")],
+                      [r"def simulate\(model: Model, q_traj: numpy\.typing\.ArrayLike, box: ToleranceBox, .*"], None),
     "gen_scenario_keys.py": (["--stdout"], [r"# Scenario keys", r"\| `scenario\.seed` \| int \| .*"], None),
     "example.py": ([], [rf"chosen candidate \d+ of 4: predicted success {NUM} %",
                         rf"simulated: \d+ of 200 runs in the box \({NUM} %\)"], None),
