@@ -2,43 +2,25 @@
 // s.1); DH parameters; the recipe that rebuilds it (vsplan/robot.hpp).
 #include "detail/robot_impl.hpp"
 #include "vsplan/robot.hpp"
-#include "detail/format.hpp"
-#include "detail/pose6.hpp"
-
-#include "vsplan/files.hpp"
-
-#include <console_bridge/console.h>
-#include <tinyxml.h>
-#include <urdf_parser/urdf_parser.h>
 
 #include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <algorithm>
-#include <cctype>
 #include <cstdlib>
 #include <cmath>
-#include <fstream>
 #include <kdl/chain.hpp>
-#include <kdl/chainiksolverpos_lma.hpp>
 #include <kdl/frames.hpp>
 #include <kdl/jntarray.hpp>
-#include <map>
-#include <atomic>
-#include <mutex>
-#include <random>
 #include <sstream>
 
 namespace vsplan {
 
-using detail::num;
 using detail::check_limits;
 using detail::default_limits;
 using detail::finish;
 using detail::to_kdl;
 
 Robot::Robot(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
-
-
 
 Mat detail::default_limits(const std::vector<JointType>& types) {
   Mat L(types.size(), 2);
@@ -71,8 +53,6 @@ std::shared_ptr<Robot::Impl> detail::finish(std::shared_ptr<Robot::Impl> impl, c
   impl->chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None), to_kdl(impl->tool)));
   return impl;
 }
-
-
 
 Robot Robot::from_dh(const std::vector<DHRow>& rows, bool modified, const std::optional<Mat4>& tool,
                      const std::optional<Mat>& joint_limits, const std::string& name) {

@@ -5,33 +5,20 @@
 #include "detail/format.hpp"
 #include "detail/pose6.hpp"
 
-#include "vsplan/files.hpp"
-
-#include <console_bridge/console.h>
-#include <tinyxml.h>
-#include <urdf_parser/urdf_parser.h>
-
 #include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <algorithm>
-#include <cctype>
 #include <cstdlib>
 #include <cmath>
-#include <fstream>
 #include <kdl/chain.hpp>
 #include <kdl/chainiksolverpos_lma.hpp>
 #include <kdl/frames.hpp>
 #include <kdl/jntarray.hpp>
-#include <map>
-#include <atomic>
-#include <mutex>
 #include <random>
-#include <sstream>
 
 namespace vsplan {
 
 using detail::num;
-
 
 namespace {
 

@@ -2,7 +2,6 @@
 #include "detail/robot_impl.hpp"
 #include "vsplan/robot.hpp"
 #include "detail/format.hpp"
-#include "detail/pose6.hpp"
 
 #include "vsplan/files.hpp"
 
@@ -16,20 +15,16 @@
 #include <cctype>
 #include <cstdlib>
 #include <cmath>
-#include <fstream>
 #include <kdl/chain.hpp>
-#include <kdl/chainiksolverpos_lma.hpp>
 #include <kdl/frames.hpp>
 #include <kdl/jntarray.hpp>
 #include <map>
 #include <atomic>
 #include <mutex>
-#include <random>
 #include <sstream>
 
 namespace vsplan {
 
-using detail::num;
 using detail::check_limits;
 using detail::default_limits;
 using detail::finish;
