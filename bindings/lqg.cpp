@@ -104,17 +104,6 @@ gate_probability = P(the gate rejects at least one measurement).)doc")
                ", abort_probability=" + std::to_string(v.abort_probability) + ")";
       });
 
-  m.def(
-      "assess_validity",
-      [](const Belief& b, py::object settings, py::kwargs kw) {
-        const TrackerSettings s = settings_from_python(settings, kw);
-        py::gil_scoped_release release;
-        return assess_validity(b, s);
-      },
-      py::arg("belief"), py::arg("settings") = py::none(),
-      "The Validity of belief's prediction for a tracker (a TrackerSettings and/or its fields as keywords;\n"
-      "docs/method.md s.19).");
-
   py::class_<Belief>(m, "Belief",
                      R"doc(LQG-MP belief along a nominal trajectory (docs/method.md s.3-5).
 
@@ -318,6 +307,18 @@ The arrays are read-only views of the engine's buffers (no copy).)doc")
       .def("__repr__", [](const Belief& b) {
         return "Belief(dof=" + std::to_string(b.dof()) + ", steps=" + std::to_string(b.steps()) + ")";
       });
+
+  // After Belief's class, so that the signature names its Python type.
+  m.def(
+      "assess_validity",
+      [](const Belief& b, py::object settings, py::kwargs kw) {
+        const TrackerSettings s = settings_from_python(settings, kw);
+        py::gil_scoped_release release;
+        return assess_validity(b, s);
+      },
+      py::arg("belief"), py::arg("settings") = py::none(),
+      "The Validity of belief's prediction for a tracker (a TrackerSettings and/or its fields as keywords;\n"
+      "docs/method.md s.19).");
 
   m.def(
       "pose_moments",

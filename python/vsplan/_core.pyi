@@ -1823,7 +1823,7 @@ def agreement_tolerance(predicted: typing.SupportsFloat | typing.SupportsIndex, 
     """
     max(0.01, 3 sqrt(p (1 - p) / runs)) for the prediction p: how far a simulated rate over `runs` runs may be from it (docs/method.md s.15).
     """
-def assess_validity(belief: ..., settings: TrackerSettings | None = None, **kwargs) -> Validity:
+def assess_validity(belief: Belief, settings: TrackerSettings | None = None, **kwargs) -> Validity:
     """
     The Validity of belief's prediction for a tracker (a TrackerSettings and/or its fields as keywords;
     docs/method.md s.19).
